@@ -25,21 +25,37 @@ pub struct BenchArgs {
 fn machine() -> String {
     let cpu = std::fs::read_to_string("/proc/cpuinfo")
         .ok()
-        .and_then(|s| s.lines().find(|l| l.starts_with("model name")).map(|l| l.split(':').nth(1).unwrap_or("").trim().to_string()))
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("model name"))
+                .map(|l| l.split(':').nth(1).unwrap_or("").trim().to_string())
+        })
         .unwrap_or_else(|| "unknown CPU".into());
-    let cores = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
+    let cores = std::thread::available_parallelism()
+        .map(|n| n.get())
+        .unwrap_or(1);
     format!("{cpu}, {cores} cores")
 }
 
 /// The 1-minute load average, so that a reader can tell whether other work shared the cores.
 fn load_average() -> String {
-    std::fs::read_to_string("/proc/loadavg").ok().and_then(|s| s.split_whitespace().next().map(String::from)).unwrap_or_else(|| "unknown".into())
+    std::fs::read_to_string("/proc/loadavg")
+        .ok()
+        .and_then(|s| s.split_whitespace().next().map(String::from))
+        .unwrap_or_else(|| "unknown".into())
 }
 
 pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
-    let wanted: Vec<&str> = if args.only.is_empty() { SECTIONS.to_vec() } else { args.only.iter().map(|s| s.as_str()).collect() };
+    let wanted: Vec<&str> = if args.only.is_empty() {
+        SECTIONS.to_vec()
+    } else {
+        args.only.iter().map(|s| s.as_str()).collect()
+    };
     if let Some(bad) = wanted.iter().find(|s| !SECTIONS.contains(s)) {
-        anyhow::bail!("unknown bench section '{bad}' (known: {})", SECTIONS.join(", "));
+        anyhow::bail!(
+            "unknown bench section '{bad}' (known: {})",
+            SECTIONS.join(", ")
+        );
     }
     let mut doc = format!(
         "# ksgn benchmarks\n\nWritten by `ksgn bench{}` (seed {}) on {}. Every figure below was measured in that run; \
@@ -60,9 +76,15 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
                 ..Default::default()
             })
             .context("pointcloud bench")?,
-            "kg" => ksgn_kg_build::bench::run(&ksgn_kg_build::bench::BenchConfig { seed: args.seed, ..Default::default() })
-                .context("knowledge-graph bench")?,
-            "model" => ksgn_model::bench::run(&ksgn_model::bench::BenchOptions { seed: args.seed as i64, ..Default::default() }),
+            "kg" => ksgn_kg_build::bench::run(&ksgn_kg_build::bench::BenchConfig {
+                seed: args.seed,
+                ..Default::default()
+            })
+            .context("knowledge-graph bench")?,
+            "model" => ksgn_model::bench::run(&ksgn_model::bench::BenchOptions {
+                seed: args.seed as i64,
+                ..Default::default()
+            }),
             "predict" => ksgn_predict::bench::run(&ksgn_predict::bench::BenchOptions {
                 seed: args.seed,
                 plot: Some(PathBuf::from("results/bench/predict_latency.png")),
@@ -78,7 +100,8 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
     doc.push_str(&format!("Load average at the end: {}.\n", load_average()));
     let tmp = args.out.with_extension("md.tmp");
     std::fs::write(&tmp, doc).with_context(|| format!("writing {}", tmp.display()))?;
-    std::fs::rename(&tmp, &args.out).with_context(|| format!("renaming to {}", args.out.display()))?;
+    std::fs::rename(&tmp, &args.out)
+        .with_context(|| format!("renaming to {}", args.out.display()))?;
     println!("wrote {}", args.out.display());
     Ok(())
 }

@@ -12,7 +12,11 @@ use clap::{Parser, Subcommand};
 use std::process::ExitCode;
 
 #[derive(Parser)]
-#[command(name = "ksgn", version, about = "3D scene graph prediction on point clouds with commonsense knowledge graphs")]
+#[command(
+    name = "ksgn",
+    version,
+    about = "3D scene graph prediction on point clouds with commonsense knowledge graphs"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,

@@ -49,10 +49,12 @@ pub fn run(args: &SynthArgs) -> anyhow::Result<()> {
     cfg.blueprints = args.blueprints.clone();
     cfg.sweep_frames = args.sweep_frames;
     let stats = match &args.stats {
-        Some(p) => ksgn_synth::SceneStatistics::load(p).with_context(|| format!("loading scene statistics {}", p.display()))?,
+        Some(p) => ksgn_synth::SceneStatistics::load(p)
+            .with_context(|| format!("loading scene statistics {}", p.display()))?,
         None => ksgn_synth::SceneStatistics::embedded(),
     };
-    let rep = ksgn_synth::generate(&args.out, &stats, &cfg, !args.quiet).with_context(|| format!("writing synthetic dataset to {}", args.out.display()))?;
+    let rep = ksgn_synth::generate(&args.out, &stats, &cfg, !args.quiet)
+        .with_context(|| format!("writing synthetic dataset to {}", args.out.display()))?;
     let m = &rep.stats_match;
     println!(
         "{} scans ({} already complete), {} points in {:.1} s -> {}\nstatistics match: class-frequency r = {:.3}, predicate-frequency r = {:.3}, objects per scan {:.1} (source {:.1})",
@@ -80,8 +82,10 @@ pub struct SynthStatsArgs {
 }
 
 pub fn run_stats(args: &SynthStatsArgs) -> anyhow::Result<()> {
-    let s = ksgn_synth::fit_statistics(&args.relationships).with_context(|| format!("fitting statistics to {}", args.relationships.display()))?;
-    s.save(&args.out).with_context(|| format!("writing {}", args.out.display()))?;
+    let s = ksgn_synth::fit_statistics(&args.relationships)
+        .with_context(|| format!("fitting statistics to {}", args.relationships.display()))?;
+    s.save(&args.out)
+        .with_context(|| format!("writing {}", args.out.display()))?;
     print!("{}", s.summary());
     println!("written to {}", args.out.display());
     Ok(())

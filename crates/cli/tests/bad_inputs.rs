@@ -9,24 +9,48 @@ use common::*;
 use std::path::Path;
 
 fn finish(failures: Vec<String>) {
-    assert!(failures.is_empty(), "{} failing case(s):\n\n{}", failures.len(), failures.join("\n\n"));
+    assert!(
+        failures.is_empty(),
+        "{} failing case(s):\n\n{}",
+        failures.len(),
+        failures.join("\n\n")
+    );
 }
 
 /// No file may be left in an output location after a rejected run.
 fn no_output(case: &str, dir: &Path, failures: &mut Vec<String>) {
     let left = files_under(dir);
     if !left.is_empty() {
-        failures.push(format!("{case}: partial output left in {}: {left:?}", dir.display()));
+        failures.push(format!(
+            "{case}: partial output left in {}: {left:?}",
+            dir.display()
+        ));
     }
 }
 
 /// `ksgn prep` on a one-scan dataset whose only scan (or root file) is broken.
-fn prep_case(case: &str, ply: Option<&Path>, semseg: Option<&Path>, rels: Option<&Path>, file_name: &str, failures: &mut Vec<String>) {
+fn prep_case(
+    case: &str,
+    ply: Option<&Path>,
+    semseg: Option<&Path>,
+    rels: Option<&Path>,
+    file_name: &str,
+    failures: &mut Vec<String>,
+) {
     let t = tempfile::tempdir().unwrap();
     let data = t.path().join("data");
     one_scan_dataset(&data, ply, semseg, rels);
     let cache = t.path().join("cache");
-    let r = ksgn(&[&"prep", &"--data", &data, &"--cache", &cache, &"--quiet", &"--threads", &"1"]);
+    let r = ksgn(&[
+        &"prep",
+        &"--data",
+        &data,
+        &"--cache",
+        &cache,
+        &"--quiet",
+        &"--threads",
+        &"1",
+    ]);
     if let Err(e) = assert_rejected(case, &r, file_name) {
         failures.push(e);
     }
@@ -34,14 +58,32 @@ fn prep_case(case: &str, ply: Option<&Path>, semseg: Option<&Path>, rels: Option
 }
 
 /// `ksgn prep` on a case that is a documented counted skip: exit 0, the summary line present.
-fn prep_tolerated(case: &str, ply: Option<&Path>, rels: Option<&Path>, summary_line: &str, failures: &mut Vec<String>) {
+fn prep_tolerated(
+    case: &str,
+    ply: Option<&Path>,
+    rels: Option<&Path>,
+    summary_line: &str,
+    failures: &mut Vec<String>,
+) {
     let t = tempfile::tempdir().unwrap();
     let data = t.path().join("data");
     one_scan_dataset(&data, ply, None, rels);
     let cache = t.path().join("cache");
-    let r = ksgn(&[&"prep", &"--data", &data, &"--cache", &cache, &"--quiet", &"--threads", &"1"]);
+    let r = ksgn(&[
+        &"prep",
+        &"--data",
+        &data,
+        &"--cache",
+        &cache,
+        &"--quiet",
+        &"--threads",
+        &"1",
+    ]);
     if r.code != Some(0) || !r.stdout.contains(summary_line) {
-        failures.push(format!("{case}: expected exit 0 and '{summary_line}' in the summary\n{}", r.describe()));
+        failures.push(format!(
+            "{case}: expected exit 0 and '{summary_line}' in the summary\n{}",
+            r.describe()
+        ));
     }
 }
 
@@ -50,7 +92,14 @@ fn good_dataset_preps() {
     // The base every case breaks one thing of must itself be accepted, or the cases prove nothing.
     let t = tempfile::tempdir().unwrap();
     one_scan_dataset(&t.path().join("data"), None, None, None);
-    let r = ksgn_ok(&[&"prep", &"--data", &t.path().join("data"), &"--cache", &t.path().join("cache"), &"--quiet"]);
+    let r = ksgn_ok(&[
+        &"prep",
+        &"--data",
+        &t.path().join("data"),
+        &"--cache",
+        &t.path().join("cache"),
+        &"--quiet",
+    ]);
     assert!(r.stdout.contains("train"), "{}", r.describe());
 }
 
@@ -71,18 +120,43 @@ fn ply_cases() {
         "instance-not-integer",
     ] {
         let p = corpus(&format!("ply/{case}.ply"));
-        prep_case(&format!("ply/{case} (prep)"), Some(&p), None, None, "labels.instances.annotated.v2.ply", &mut failures);
+        prep_case(
+            &format!("ply/{case} (prep)"),
+            Some(&p),
+            None,
+            None,
+            "labels.instances.annotated.v2.ply",
+            &mut failures,
+        );
     }
-    prep_tolerated("ply/nan-inf-coordinates", Some(&corpus("ply/nan-inf-coordinates.ply")), None, "non-finite vertices dropped: 2", &mut failures);
+    prep_tolerated(
+        "ply/nan-inf-coordinates",
+        Some(&corpus("ply/nan-inf-coordinates.ply")),
+        None,
+        "non-finite vertices dropped: 2",
+        &mut failures,
+    );
     finish(failures);
 }
 
 #[test]
 fn semseg_cases() {
     let mut failures = Vec::new();
-    for case in ["malformed", "wrong-type", "missing-key", "duplicate-object-id"] {
+    for case in [
+        "malformed",
+        "wrong-type",
+        "missing-key",
+        "duplicate-object-id",
+    ] {
         let p = corpus(&format!("semseg/{case}.json"));
-        prep_case(&format!("semseg/{case}"), None, Some(&p), None, "semseg.v2.json", &mut failures);
+        prep_case(
+            &format!("semseg/{case}"),
+            None,
+            Some(&p),
+            None,
+            "semseg.v2.json",
+            &mut failures,
+        );
     }
     finish(failures);
 }
@@ -92,7 +166,14 @@ fn relationships_cases() {
     let mut failures = Vec::new();
     for case in ["malformed", "wrong-type", "missing-key"] {
         let p = corpus(&format!("relationships/{case}.json"));
-        prep_case(&format!("relationships/{case}"), None, None, Some(&p), "relationships.json", &mut failures);
+        prep_case(
+            &format!("relationships/{case}"),
+            None,
+            None,
+            Some(&p),
+            "relationships.json",
+            &mut failures,
+        );
     }
     // 3DSSG_subset lists a scan once per sub-graph: repeated entries are merged, repeats counted.
     prep_tolerated(
@@ -130,7 +211,9 @@ fn objects_cases() {
             Err(e) => {
                 let m = e.to_string();
                 if !m.contains(&format!("{case}.json")) || !has_position(&m) {
-                    failures.push(format!("objects/{case}: message without file/position: {m}"));
+                    failures.push(format!(
+                        "objects/{case}: message without file/position: {m}"
+                    ));
                 }
             }
         }
@@ -139,7 +222,9 @@ fn objects_cases() {
 }
 
 fn wordnet_available() -> bool {
-    let dir = std::env::var_os("KSGN_WORDNET").map(std::path::PathBuf::from).unwrap_or_else(|| "/usr/share/wordnet".into());
+    let dir = std::env::var_os("KSGN_WORDNET")
+        .map(std::path::PathBuf::from)
+        .unwrap_or_else(|| "/usr/share/wordnet".into());
     dir.join("data.noun").exists()
 }
 
@@ -148,7 +233,14 @@ fn kg_case(case: &str, flag: &str, file: &Path, file_name: &str, failures: &mut 
     kg_case_at(case, flag, file, file_name, true, failures)
 }
 
-fn kg_case_at(case: &str, flag: &str, file: &Path, file_name: &str, need_position: bool, failures: &mut Vec<String>) {
+fn kg_case_at(
+    case: &str,
+    flag: &str,
+    file: &Path,
+    file_name: &str,
+    need_position: bool,
+    failures: &mut Vec<String>,
+) {
     let t = tempfile::tempdir().unwrap();
     let out = t.path().join("kg");
     let r = ksgn(&[&"kg", &"--out", &out, &"--quiet", &flag, &file]);
@@ -162,18 +254,60 @@ fn kg_case_at(case: &str, flag: &str, file: &Path, file_name: &str, need_positio
 fn knowledge_graph_source_cases() {
     let mut failures = Vec::new();
     // WordNet cases need no installed WordNet (the bad one is passed); the others do.
-    kg_case("wordnet/crlf", "--wordnet", &corpus("wordnet/crlf"), "data.noun", &mut failures);
-    kg_case_at("wordnet/missing-files", "--wordnet", &corpus("wordnet/missing-files"), "missing-files", false, &mut failures);
-    kg_case_at("wordnet/missing-index", "--wordnet", &corpus("wordnet/missing-index"), "index.noun", false, &mut failures);
+    kg_case(
+        "wordnet/crlf",
+        "--wordnet",
+        &corpus("wordnet/crlf"),
+        "data.noun",
+        &mut failures,
+    );
+    kg_case_at(
+        "wordnet/missing-files",
+        "--wordnet",
+        &corpus("wordnet/missing-files"),
+        "missing-files",
+        false,
+        &mut failures,
+    );
+    kg_case_at(
+        "wordnet/missing-index",
+        "--wordnet",
+        &corpus("wordnet/missing-index"),
+        "index.noun",
+        false,
+        &mut failures,
+    );
     for case in ["ragged-rows", "non-numeric", "empty"] {
-        kg_case(&format!("glove/{case}"), "--glove", &corpus(&format!("glove/{case}.txt")), &format!("{case}.txt"), &mut failures);
+        kg_case(
+            &format!("glove/{case}"),
+            "--glove",
+            &corpus(&format!("glove/{case}.txt")),
+            &format!("{case}.txt"),
+            &mut failures,
+        );
     }
     if wordnet_available() {
         for case in ["malformed", "wrong-type", "missing-key", "not-an-array"] {
-            kg_case(&format!("vg/{case}"), "--vg-relationships", &corpus(&format!("vg/{case}.json")), &format!("{case}.json"), &mut failures);
+            kg_case(
+                &format!("vg/{case}"),
+                "--vg-relationships",
+                &corpus(&format!("vg/{case}.json")),
+                &format!("{case}.json"),
+                &mut failures,
+            );
         }
-        for case in ["wrong-column-count.csv", "bad-gzip.csv.gz", "truncated-gzip.csv.gz"] {
-            kg_case(&format!("conceptnet/{case}"), "--conceptnet", &corpus(&format!("conceptnet/{case}")), case, &mut failures);
+        for case in [
+            "wrong-column-count.csv",
+            "bad-gzip.csv.gz",
+            "truncated-gzip.csv.gz",
+        ] {
+            kg_case(
+                &format!("conceptnet/{case}"),
+                "--conceptnet",
+                &corpus(&format!("conceptnet/{case}")),
+                case,
+                &mut failures,
+            );
         }
     } else {
         eprintln!("SKIPPED vg/conceptnet corpus cases: no WordNet database (/usr/share/wordnet or $KSGN_WORDNET) absent");
@@ -187,7 +321,18 @@ fn synth_stats_cases() {
     for case in ["malformed", "wrong-type"] {
         let t = tempfile::tempdir().unwrap();
         let out = t.path().join("synth");
-        let r = ksgn(&[&"synth", &"--out", &out, &"--preset", &"small", &"--scans", &"1", &"--quiet", &"--stats", &corpus(&format!("stats/{case}.json"))]);
+        let r = ksgn(&[
+            &"synth",
+            &"--out",
+            &out,
+            &"--preset",
+            &"small",
+            &"--scans",
+            &"1",
+            &"--quiet",
+            &"--stats",
+            &corpus(&format!("stats/{case}.json")),
+        ]);
         if let Err(e) = assert_rejected(&format!("stats/{case}"), &r, &format!("{case}.json")) {
             failures.push(e);
         }
@@ -202,7 +347,16 @@ fn config_cases() {
     for case in ["unknown-key", "wrong-type", "malformed"] {
         let t = tempfile::tempdir().unwrap();
         let out = t.path().join("run");
-        let r = ksgn(&[&"train", &"--config", &corpus(&format!("config/{case}.toml")), &"--out", &out, &"--data", &t.path(), &"--quiet"]);
+        let r = ksgn(&[
+            &"train",
+            &"--config",
+            &corpus(&format!("config/{case}.toml")),
+            &"--out",
+            &out,
+            &"--data",
+            &t.path(),
+            &"--quiet",
+        ]);
         if let Err(e) = assert_rejected(&format!("config/{case}"), &r, &format!("{case}.toml")) {
             failures.push(e);
         }
@@ -250,7 +404,18 @@ fn checkpoint_and_predict_cases() {
     let mut failures = Vec::new();
     // the good run predicts (the base of the cases works)
     let good_out = t.path().join("good-out");
-    let r = ksgn(&[&"predict", &"--checkpoint", &run, &"--scan", &scan_ply, &"--out", &good_out, &"--quiet", &"--dot-binary", &"never"]);
+    let r = ksgn(&[
+        &"predict",
+        &"--checkpoint",
+        &run,
+        &"--scan",
+        &scan_ply,
+        &"--out",
+        &good_out,
+        &"--quiet",
+        &"--dot-binary",
+        &"never",
+    ]);
     if r.code != Some(0) {
         failures.push(format!("good run does not predict:\n{}", r.describe()));
     }
@@ -258,7 +423,11 @@ fn checkpoint_and_predict_cases() {
     let broken = |name: &str, file: &str, with: Option<&Path>| {
         let dir = t.path().join(format!("run-{name}"));
         copy_dir(&run, &dir);
-        let target = if file == "last.json" { dir.join("checkpoints/last.json") } else { last_checkpoint(&dir).join(file) };
+        let target = if file == "last.json" {
+            dir.join("checkpoints/last.json")
+        } else {
+            last_checkpoint(&dir).join(file)
+        };
         match with {
             Some(src) => {
                 std::fs::copy(src, &target).unwrap();
@@ -270,19 +439,53 @@ fn checkpoint_and_predict_cases() {
             }
         }
         // point best at last so eval (best) and predict see the broken checkpoint
-        let _ = std::fs::copy(dir.join("checkpoints/last.json"), dir.join("checkpoints/best.json"));
+        let _ = std::fs::copy(
+            dir.join("checkpoints/last.json"),
+            dir.join("checkpoints/best.json"),
+        );
         dir
     };
     // (case, run copy, file the message must name). Weights are binary whole-file formats: the
     // file and the reason are required, no position. best.json is a copy of the broken last.json.
     let cases: Vec<(&str, std::path::PathBuf, &str)> = vec![
-        ("checkpoint/weights-truncated (real file cut in half)", broken("wt", "weights.safetensors", None), "weights.safetensors"),
-        ("checkpoint/weights-truncated.safetensors", broken("wt2", "weights.safetensors", Some(&corpus("checkpoint/weights-truncated.safetensors"))), "weights.safetensors"),
-        ("checkpoint/pointer-dangling.json", broken("pd", "last.json", Some(&corpus("checkpoint/pointer-dangling.json"))), "best.json"),
+        (
+            "checkpoint/weights-truncated (real file cut in half)",
+            broken("wt", "weights.safetensors", None),
+            "weights.safetensors",
+        ),
+        (
+            "checkpoint/weights-truncated.safetensors",
+            broken(
+                "wt2",
+                "weights.safetensors",
+                Some(&corpus("checkpoint/weights-truncated.safetensors")),
+            ),
+            "weights.safetensors",
+        ),
+        (
+            "checkpoint/pointer-dangling.json",
+            broken(
+                "pd",
+                "last.json",
+                Some(&corpus("checkpoint/pointer-dangling.json")),
+            ),
+            "best.json",
+        ),
     ];
     for (case, dir, file_name) in &cases {
         let out = t.path().join(format!("out-{}", file_name));
-        let r = ksgn(&[&"predict", &"--checkpoint", dir, &"--scan", &scan_ply, &"--out", &out, &"--quiet", &"--dot-binary", &"never"]);
+        let r = ksgn(&[
+            &"predict",
+            &"--checkpoint",
+            dir,
+            &"--scan",
+            &scan_ply,
+            &"--out",
+            &out,
+            &"--quiet",
+            &"--dot-binary",
+            &"never",
+        ]);
         if let Err(e) = assert_rejected_at(&format!("{case} (predict)"), &r, file_name, false) {
             failures.push(e);
         }
@@ -297,9 +500,25 @@ fn checkpoint_and_predict_cases() {
     }
     // A truncated state.json is what --resume reads (predict and eval need only the weights).
     {
-        let dir = broken("st", "state.json", Some(&corpus("checkpoint/state-truncated.json")));
-        let r = ksgn(&[&"train", &"--config", &dir.join("config.toml"), &"--out", &dir, &"--resume", &"--quiet"]);
-        if let Err(e) = assert_rejected("checkpoint/state-truncated.json (train --resume)", &r, "state.json") {
+        let dir = broken(
+            "st",
+            "state.json",
+            Some(&corpus("checkpoint/state-truncated.json")),
+        );
+        let r = ksgn(&[
+            &"train",
+            &"--config",
+            &dir.join("config.toml"),
+            &"--out",
+            &dir,
+            &"--resume",
+            &"--quiet",
+        ]);
+        if let Err(e) = assert_rejected(
+            "checkpoint/state-truncated.json (train --resume)",
+            &r,
+            "state.json",
+        ) {
             failures.push(e);
         }
     }
@@ -312,22 +531,74 @@ fn checkpoint_and_predict_cases() {
         c.model = ksgn_model::ModelConfig::quick(ksgn_model::ModelKind::Sgfn);
         c.save(&cfg_path).unwrap();
         let out = t.path().join("out-other");
-        let r = ksgn(&[&"predict", &"--checkpoint", &dir, &"--scan", &scan_ply, &"--out", &out, &"--quiet", &"--dot-binary", &"never"]);
-        if let Err(e) = assert_rejected_at("checkpoint/other-model (predict)", &r, "weights.safetensors", false) {
+        let r = ksgn(&[
+            &"predict",
+            &"--checkpoint",
+            &dir,
+            &"--scan",
+            &scan_ply,
+            &"--out",
+            &out,
+            &"--quiet",
+            &"--dot-binary",
+            &"never",
+        ]);
+        if let Err(e) = assert_rejected_at(
+            "checkpoint/other-model (predict)",
+            &r,
+            "weights.safetensors",
+            false,
+        ) {
             failures.push(e);
         }
         no_output("checkpoint/other-model", &out, &mut failures);
         // and the explicit guard: --model names another model than the checkpoint's
-        let r = ksgn(&[&"predict", &"--checkpoint", &run, &"--scan", &scan_ply, &"--out", &out, &"--quiet", &"--model", &"ksgn"]);
+        let r = ksgn(&[
+            &"predict",
+            &"--checkpoint",
+            &run,
+            &"--scan",
+            &scan_ply,
+            &"--out",
+            &out,
+            &"--quiet",
+            &"--model",
+            &"ksgn",
+        ]);
         if r.code == Some(0) || r.code == Some(101) || r.stderr.contains("panicked at") {
-            failures.push(format!("predict --model ksgn on an SGPN run not refused cleanly\n{}", r.describe()));
+            failures.push(format!(
+                "predict --model ksgn on an SGPN run not refused cleanly\n{}",
+                r.describe()
+            ));
         }
     }
     // PLY cases through predict --scan (a PLY read outside prep)
-    for case in ["count-too-large", "count-huge", "unknown-property-type", "missing-property-z", "truncated-binary", "non-numeric-ascii", "zero-vertices", "not-a-ply"] {
+    for case in [
+        "count-too-large",
+        "count-huge",
+        "unknown-property-type",
+        "missing-property-z",
+        "truncated-binary",
+        "non-numeric-ascii",
+        "zero-vertices",
+        "not-a-ply",
+    ] {
         let out = t.path().join(format!("out-ply-{case}"));
-        let r = ksgn(&[&"predict", &"--checkpoint", &run, &"--scan", &corpus(&format!("ply/{case}.ply")), &"--out", &out, &"--quiet", &"--dot-binary", &"never"]);
-        if let Err(e) = assert_rejected(&format!("ply/{case} (predict)"), &r, &format!("{case}.ply")) {
+        let r = ksgn(&[
+            &"predict",
+            &"--checkpoint",
+            &run,
+            &"--scan",
+            &corpus(&format!("ply/{case}.ply")),
+            &"--out",
+            &out,
+            &"--quiet",
+            &"--dot-binary",
+            &"never",
+        ]);
+        if let Err(e) =
+            assert_rejected(&format!("ply/{case} (predict)"), &r, &format!("{case}.ply"))
+        {
             failures.push(e);
         }
         no_output(&format!("ply/{case} (predict)"), &out, &mut failures);
@@ -366,14 +637,27 @@ fn wordnet_loader_cases() {
     let mut failures = Vec::new();
     for case in ["hypernym-cycle", "no-lemma", "word-count-huge"] {
         let out = std::process::Command::new(std::env::current_exe().unwrap())
-            .args(["--exact", "wordnet_loader_cases", "--nocapture", "--test-threads=1"])
+            .args([
+                "--exact",
+                "wordnet_loader_cases",
+                "--nocapture",
+                "--test-threads=1",
+            ])
             .env("KSGN_WORDNET_CASE", case)
             .output()
             .unwrap();
         if !out.status.success() {
             let err = String::from_utf8_lossy(&out.stderr);
-            let tail: Vec<&str> = err.lines().filter(|l| !l.trim().is_empty()).take(4).collect();
-            failures.push(format!("wordnet/{case}: child {} — {}", out.status, tail.join(" | ")));
+            let tail: Vec<&str> = err
+                .lines()
+                .filter(|l| !l.trim().is_empty())
+                .take(4)
+                .collect();
+            failures.push(format!(
+                "wordnet/{case}: child {} — {}",
+                out.status,
+                tail.join(" | ")
+            ));
         }
     }
     finish(failures);

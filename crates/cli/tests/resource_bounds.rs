@@ -22,12 +22,16 @@ const SIDE: f32 = 0.02;
 fn write_big_scan(root: &Path) {
     let scan = root.join("big0");
     std::fs::create_dir_all(&scan).unwrap();
-    let mut f = std::io::BufWriter::new(std::fs::File::create(scan.join("labels.instances.annotated.v2.ply")).unwrap());
+    let mut f = std::io::BufWriter::new(
+        std::fs::File::create(scan.join("labels.instances.annotated.v2.ply")).unwrap(),
+    );
     write!(f, "ply\nformat binary_little_endian 1.0\nelement vertex {POINTS}\nproperty float x\nproperty float y\nproperty float z\nproperty ushort objectId\nend_header\n").unwrap();
     let per = POINTS / OBJECTS;
     let mut state: u64 = 42;
     let mut rnd = || {
-        state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
         ((state >> 40) as f32) / (1u64 << 24) as f32
     };
     for i in 0..POINTS {
@@ -41,11 +45,33 @@ fn write_big_scan(root: &Path) {
     drop(f);
     let labels = ["chair", "table", "box", "lamp", "shelf", "pillow"];
     let groups: Vec<String> = (0..OBJECTS)
-        .map(|k| format!(r#"{{"id": {k}, "objectId": {}, "label": "{}", "segments": []}}"#, k + 1, labels[k % labels.len()]))
+        .map(|k| {
+            format!(
+                r#"{{"id": {k}, "objectId": {}, "label": "{}", "segments": []}}"#,
+                k + 1,
+                labels[k % labels.len()]
+            )
+        })
         .collect();
-    std::fs::write(scan.join("semseg.v2.json"), format!(r#"{{"scan_id": "big0", "segGroups": [{}]}}"#, groups.join(","))).unwrap();
-    let rels: Vec<String> = (1..OBJECTS).map(|k| format!("[{}, {}, 1, \"supported by\"]", k + 1, k)).collect();
-    std::fs::write(root.join("relationships.json"), format!(r#"{{"scans": [{{"scan": "big0", "relationships": [{}]}}]}}"#, rels.join(","))).unwrap();
+    std::fs::write(
+        scan.join("semseg.v2.json"),
+        format!(
+            r#"{{"scan_id": "big0", "segGroups": [{}]}}"#,
+            groups.join(",")
+        ),
+    )
+    .unwrap();
+    let rels: Vec<String> = (1..OBJECTS)
+        .map(|k| format!("[{}, {}, 1, \"supported by\"]", k + 1, k))
+        .collect();
+    std::fs::write(
+        root.join("relationships.json"),
+        format!(
+            r#"{{"scans": [{{"scan": "big0", "relationships": [{}]}}]}}"#,
+            rels.join(",")
+        ),
+    )
+    .unwrap();
     std::fs::write(root.join("train_scans.txt"), "big0\n").unwrap();
 }
 
@@ -65,7 +91,12 @@ fn measured(args: &[&dyn AsRef<std::ffi::OsStr>]) -> (Option<i32>, f64, f64, Str
         .find_map(|l| l.trim().strip_prefix("Maximum resident set size (kbytes):"))
         .and_then(|v| v.trim().parse().ok())
         .unwrap_or(f64::NAN);
-    (out.status.code(), kb / 1024.0, secs, format!("{}{err}", String::from_utf8_lossy(&out.stdout)))
+    (
+        out.status.code(),
+        kb / 1024.0,
+        secs,
+        format!("{}{err}", String::from_utf8_lossy(&out.stdout)),
+    )
 }
 
 #[test]
@@ -78,7 +109,14 @@ fn big_scan_prep_and_predict_peak_rss() {
     let t = tempfile::tempdir().unwrap();
     let data = t.path().join("big");
     write_big_scan(&data);
-    let (code, rss, secs, out) = measured(&[&"prep", &"--data", &data, &"--cache", &t.path().join("cache"), &"--quiet"]);
+    let (code, rss, secs, out) = measured(&[
+        &"prep",
+        &"--data",
+        &data,
+        &"--cache",
+        &t.path().join("cache"),
+        &"--quiet",
+    ]);
     println!("prep: {POINTS} points, {OBJECTS} objects: exit {code:?}, peak RSS {rss:.0} MiB, {secs:.1} s\n{out}");
     assert_eq!(code, Some(0), "{out}");
 
@@ -90,7 +128,16 @@ fn big_scan_prep_and_predict_peak_rss() {
     tiny_config(&cfg, &small, &run, 4, 4);
     ksgn_ok(&[&"train", &"--config", &cfg, &"--quiet"]);
     let (code, rss, secs, out) = measured(&[
-        &"predict", &"--checkpoint", &run, &"--scan", &data.join("big0"), &"--out", &t.path().join("pred"), &"--quiet", &"--dot-binary", &"never",
+        &"predict",
+        &"--checkpoint",
+        &run,
+        &"--scan",
+        &data.join("big0"),
+        &"--out",
+        &t.path().join("pred"),
+        &"--quiet",
+        &"--dot-binary",
+        &"never",
     ]);
     println!("predict: {POINTS} points, {OBJECTS} objects: exit {code:?}, peak RSS {rss:.0} MiB, {secs:.1} s\n{out}");
     assert_eq!(code, Some(0), "{out}");

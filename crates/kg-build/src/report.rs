@@ -11,7 +11,11 @@ use std::path::{Path, PathBuf};
 /// Fraction of non-zero entries of type `t`.
 pub fn density(m: &Matrix3, t: usize) -> f64 {
     let n = m.rows * m.cols;
-    m.data[t * n..(t + 1) * n].iter().filter(|x| **x != 0.0).count() as f64 / n.max(1) as f64
+    m.data[t * n..(t + 1) * n]
+        .iter()
+        .filter(|x| **x != 0.0)
+        .count() as f64
+        / n.max(1) as f64
 }
 
 /// Whether type `t` is symmetric (square blocks only).
@@ -25,7 +29,10 @@ fn heatmap(m: &Matrix3, t: usize, path: &Path) -> Result<()> {
     let tmp = path.with_extension("tmp.png");
     {
         let root = BitMapBackend::new(&tmp, (w, h)).into_drawing_area();
-        let err = |e: String| KgError::Format { file: path.to_path_buf(), msg: format!("heatmap: {e}") };
+        let err = |e: String| KgError::Format {
+            file: path.to_path_buf(),
+            msg: format!("heatmap: {e}"),
+        };
         root.fill(&WHITE).map_err(|e| err(e.to_string()))?;
         for r in 0..m.rows {
             for c in 0..m.cols {
@@ -33,9 +40,17 @@ fn heatmap(m: &Matrix3, t: usize, path: &Path) -> Result<()> {
                 if v > 0.0 {
                     // White → dark blue; sqrt so that small statistical weights stay visible.
                     let s = v.clamp(0.0, 1.0).sqrt() as f64;
-                    let col = RGBColor((255.0 * (1.0 - s)) as u8, (255.0 * (1.0 - 0.8 * s)) as u8, (255.0 - 100.0 * s) as u8);
+                    let col = RGBColor(
+                        (255.0 * (1.0 - s)) as u8,
+                        (255.0 * (1.0 - 0.8 * s)) as u8,
+                        (255.0 - 100.0 * s) as u8,
+                    );
                     let (x, y) = (c as i32 * cell as i32, r as i32 * cell as i32);
-                    root.draw(&Rectangle::new([(x, y), (x + cell as i32, y + cell as i32)], col.filled())).map_err(|e| err(e.to_string()))?;
+                    root.draw(&Rectangle::new(
+                        [(x, y), (x + cell as i32, y + cell as i32)],
+                        col.filled(),
+                    ))
+                    .map_err(|e| err(e.to_string()))?;
                 }
             }
         }
@@ -46,19 +61,46 @@ fn heatmap(m: &Matrix3, t: usize, path: &Path) -> Result<()> {
 
 /// Writes `report_<setting>_<variant>.md`, `manifest_<setting>_<variant>.json` and
 /// `heatmap_<setting>_<variant>_<block>_<type>.png` into `out_dir`; returns the paths.
-pub fn write_report(kg: &KnowledgeGraph, manifest: &KgManifest, coverage: &CoverageReport, out_dir: &Path) -> Result<Vec<PathBuf>> {
+pub fn write_report(
+    kg: &KnowledgeGraph,
+    manifest: &KgManifest,
+    coverage: &CoverageReport,
+    out_dir: &Path,
+) -> Result<Vec<PathBuf>> {
     std::fs::create_dir_all(out_dir).map_err(|e| KgError::io(out_dir, e))?;
-    let stem = format!("{}_{}", kg.setting.name(), serde_json::to_value(kg.variant).unwrap().as_str().unwrap_or("kg"));
+    let stem = format!(
+        "{}_{}",
+        kg.setting.name(),
+        serde_json::to_value(kg.variant)
+            .unwrap()
+            .as_str()
+            .unwrap_or("kg")
+    );
     let l = kg.setting.labels();
     let classes = &l.classes;
     let preds = l.kg_predicate_names();
     let mut written = Vec::new();
     let mut md = String::new();
     let _ = writeln!(md, "# Knowledge graph `{stem}`\n");
-    let _ = writeln!(md, "{} classes, {} predicate nodes (`none` = 0), GloVe {}d.\n", kg.n_classes(), kg.n_pred_nodes(), kg.embedding_dim);
+    let _ = writeln!(
+        md,
+        "{} classes, {} predicate nodes (`none` = 0), GloVe {}d.\n",
+        kg.n_classes(),
+        kg.n_pred_nodes(),
+        kg.embedding_dim
+    );
     let _ = writeln!(md, "## Sources\n\n| source | kind | version | bytes | sha256 | note |\n|---|---|---|---|---|---|");
     for s in &manifest.sources {
-        let _ = writeln!(md, "| {} | {} | {} | {} | `{}` | {} |", s.source, s.kind, s.version, s.bytes, &s.sha256[..16.min(s.sha256.len())], s.note);
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {} | `{}` | {} |",
+            s.source,
+            s.kind,
+            s.version,
+            s.bytes,
+            &s.sha256[..16.min(s.sha256.len())],
+            s.note
+        );
     }
     let _ = writeln!(md, "\n## Matrices\n\n| block | k | type | source | shape | non-zeros | density | max | symmetric | heatmap |\n|---|---|---|---|---|---|---|---|---|---|");
     for (name, m, types) in kg.blocks() {
@@ -69,7 +111,8 @@ pub fn write_report(kg: &KnowledgeGraph, manifest: &KgManifest, coverage: &Cover
             let max = vals.iter().copied().fold(0.0f32, f32::max);
             let png = out_dir.join(format!("heatmap_{stem}_{name}_{t}_{}.png", ty.name));
             heatmap(m, t, &png)?;
-            let _ = writeln!(
+            let _ =
+                writeln!(
                 md,
                 "| {name} | {t} | {} | {:?} | {}×{} | {nnz} | {:.4} | {max:.3} | {} | ![]({}) |",
                 ty.name,
@@ -88,51 +131,153 @@ pub fn write_report(kg: &KnowledgeGraph, manifest: &KgManifest, coverage: &Cover
         let mut parts = Vec::new();
         for (name, m, types) in kg.blocks().into_iter().take(2) {
             for (t, ty) in types.iter().enumerate() {
-                let mut e: Vec<(usize, f32)> = (0..m.cols).map(|j| (j, m.get(t, i, j))).filter(|x| x.1 > 0.0).collect();
+                let mut e: Vec<(usize, f32)> = (0..m.cols)
+                    .map(|j| (j, m.get(t, i, j)))
+                    .filter(|x| x.1 > 0.0)
+                    .collect();
                 e.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
                 if e.is_empty() {
                     continue;
                 }
-                let names: Vec<String> = e.iter().take(3).map(|&(j, w)| format!("{} {w:.2}", if name == "obj_obj" { classes[j].as_str() } else { preds[j] })).collect();
+                let names: Vec<String> = e
+                    .iter()
+                    .take(3)
+                    .map(|&(j, w)| {
+                        format!(
+                            "{} {w:.2}",
+                            if name == "obj_obj" {
+                                classes[j].as_str()
+                            } else {
+                                preds[j]
+                            }
+                        )
+                    })
+                    .collect();
                 parts.push(format!("{}: {}", ty.name, names.join(", ")));
             }
         }
-        let _ = writeln!(md, "- **{c}**: {}", if parts.is_empty() { "no edges".to_string() } else { parts.join("; ") });
+        let _ = writeln!(
+            md,
+            "- **{c}**: {}",
+            if parts.is_empty() {
+                "no edges".to_string()
+            } else {
+                parts.join("; ")
+            }
+        );
     }
     let _ = writeln!(md, "\n## Coverage and unmapped names\n");
     if !coverage.classes.is_empty() {
         let no_vg = coverage.classes_without_vg();
         let no_cn = coverage.classes_without_conceptnet();
-        let _ = writeln!(md, "- Classes with a VG150 label: {} of {}. Without: {}.", coverage.classes.len() - no_vg.len(), coverage.classes.len(), no_vg.join(", "));
+        let _ = writeln!(
+            md,
+            "- Classes with a VG150 label: {} of {}. Without: {}.",
+            coverage.classes.len() - no_vg.len(),
+            coverage.classes.len(),
+            no_vg.join(", ")
+        );
         let _ = writeln!(md, "- ConceptNet RelatedTo pairs: {}; classes without a ConceptNet edge ({}; WordNet fallback, {} pairs): {}.", coverage.conceptnet_related_to_edges, no_cn.len(), coverage.wordnet_fallback_edges, no_cn.join(", "));
-        let miss: Vec<String> = coverage.classes.iter().filter(|c| !c.glove_missing_tokens.is_empty()).map(|c| format!("{} ({})", c.name, c.glove_missing_tokens.join(" "))).collect();
-        let _ = writeln!(md, "- GloVe tokens missing: {}.", if miss.is_empty() { "none".to_string() } else { miss.join(", ") });
-        let no_vgp: Vec<&str> = coverage.predicates.iter().filter(|p| p.vg50.is_empty()).map(|p| p.name.as_str()).collect();
-        let _ = writeln!(md, "- Predicates without a VG50 counterpart: {}.", no_vgp.join(", "));
+        let miss: Vec<String> = coverage
+            .classes
+            .iter()
+            .filter(|c| !c.glove_missing_tokens.is_empty())
+            .map(|c| format!("{} ({})", c.name, c.glove_missing_tokens.join(" ")))
+            .collect();
+        let _ = writeln!(
+            md,
+            "- GloVe tokens missing: {}.",
+            if miss.is_empty() {
+                "none".to_string()
+            } else {
+                miss.join(", ")
+            }
+        );
+        let no_vgp: Vec<&str> = coverage
+            .predicates
+            .iter()
+            .filter(|p| p.vg50.is_empty())
+            .map(|p| p.name.as_str())
+            .collect();
+        let _ = writeln!(
+            md,
+            "- Predicates without a VG50 counterpart: {}.",
+            no_vgp.join(", ")
+        );
         let _ = writeln!(md, "\n| class | WordNet | VG150 | match | VG count | ConceptNet | WN fallback |\n|---|---|---|---|---|---|---|");
         for c in &coverage.classes {
-            let _ = writeln!(md, "| {} | {} | {} | {:?} | {} | {} | {} |", c.name, c.wordnet, c.vg150.as_deref().unwrap_or("–"), c.vg_match, c.vg_object_count.map_or("–".into(), |n| n.to_string()), c.conceptnet_edges, c.wordnet_fallback_edges);
+            let _ = writeln!(
+                md,
+                "| {} | {} | {} | {:?} | {} | {} | {} |",
+                c.name,
+                c.wordnet,
+                c.vg150.as_deref().unwrap_or("–"),
+                c.vg_match,
+                c.vg_object_count.map_or("–".into(), |n| n.to_string()),
+                c.conceptnet_edges,
+                c.wordnet_fallback_edges
+            );
         }
         let _ = writeln!(md, "\n| predicate | WordNet | VG50 |\n|---|---|---|");
         for p in &coverage.predicates {
-            let _ = writeln!(md, "| {} | {} | {} |", p.name, p.wordnet, if p.vg50.is_empty() { "–".into() } else { p.vg50.join(", ") });
+            let _ = writeln!(
+                md,
+                "| {} | {} | {} |",
+                p.name,
+                p.wordnet,
+                if p.vg50.is_empty() {
+                    "–".into()
+                } else {
+                    p.vg50.join(", ")
+                }
+            );
         }
     }
     if coverage.vg_relationships > 0 {
-        let _ = writeln!(md, "\n- VG dump: {} images, {} relationships, {} mapped.", coverage.vg_images, coverage.vg_relationships, coverage.vg_relationships_mapped);
-        let top: Vec<String> = coverage.unmapped_vg_names.iter().take(30).map(|(n, k)| format!("{n} ({k})")).collect();
-        let _ = writeln!(md, "- Most frequent unmapped VG object names: {}.", top.join(", "));
-        let top: Vec<String> = coverage.unmapped_vg_predicates.iter().take(30).map(|(n, k)| format!("{n} ({k})")).collect();
-        let _ = writeln!(md, "- Most frequent unmapped VG predicates: {}.", top.join(", "));
+        let _ = writeln!(
+            md,
+            "\n- VG dump: {} images, {} relationships, {} mapped.",
+            coverage.vg_images, coverage.vg_relationships, coverage.vg_relationships_mapped
+        );
+        let top: Vec<String> = coverage
+            .unmapped_vg_names
+            .iter()
+            .take(30)
+            .map(|(n, k)| format!("{n} ({k})"))
+            .collect();
+        let _ = writeln!(
+            md,
+            "- Most frequent unmapped VG object names: {}.",
+            top.join(", ")
+        );
+        let top: Vec<String> = coverage
+            .unmapped_vg_predicates
+            .iter()
+            .take(30)
+            .map(|(n, k)| format!("{n} ({k})"))
+            .collect();
+        let _ = writeln!(
+            md,
+            "- Most frequent unmapped VG predicates: {}.",
+            top.join(", ")
+        );
     }
     if let Some(s) = &coverage.conceptnet {
-        let _ = writeln!(md, "- ConceptNet dump: {} lines, {} assertions, {} dirty lines skipped (first: {:?}).", s.lines, s.assertions, s.dirty, s.first_dirty.first());
+        let _ = writeln!(
+            md,
+            "- ConceptNet dump: {} lines, {} assertions, {} dirty lines skipped (first: {:?}).",
+            s.lines,
+            s.assertions,
+            s.dirty,
+            s.first_dirty.first()
+        );
     }
     let md_path = out_dir.join(format!("report_{stem}.md"));
     write_atomic(&md_path, md.as_bytes())?;
     written.push(md_path);
     let mut json = serde_json::to_value(manifest).map_err(|e| KgError::Invalid(e.to_string()))?;
-    json["coverage"] = serde_json::to_value(coverage).map_err(|e| KgError::Invalid(e.to_string()))?;
+    json["coverage"] =
+        serde_json::to_value(coverage).map_err(|e| KgError::Invalid(e.to_string()))?;
     let man_path = out_dir.join(format!("manifest_{stem}.json"));
     write_atomic(&man_path, &serde_json::to_vec_pretty(&json).unwrap())?;
     written.push(man_path);

@@ -11,7 +11,11 @@ pub fn xavier_linear(p: nn::Path, d_in: i64, d_out: i64) -> nn::Linear {
         p,
         d_in,
         d_out,
-        nn::LinearConfig { ws_init: nn::Init::Randn { mean: 0.0, stdev }, bs_init: Some(nn::Init::Const(0.0)), bias: true },
+        nn::LinearConfig {
+            ws_init: nn::Init::Randn { mean: 0.0, stdev },
+            bs_init: Some(nn::Init::Const(0.0)),
+            bias: true,
+        },
     )
 }
 
@@ -35,7 +39,13 @@ impl Mlp {
         let layers = dims
             .windows(2)
             .enumerate()
-            .map(|(i, w)| if xavier { xavier_linear(p / i, w[0], w[1]) } else { default_linear(p / i, w[0], w[1]) })
+            .map(|(i, w)| {
+                if xavier {
+                    xavier_linear(p / i, w[0], w[1])
+                } else {
+                    default_linear(p / i, w[0], w[1])
+                }
+            })
             .collect();
         Mlp { layers, relu_last }
     }
@@ -54,7 +64,10 @@ impl Mlp {
 
     /// Multiply-add FLOPs of one row through the stack (2 per weight).
     pub fn flops_per_row(&self) -> i64 {
-        self.layers.iter().map(|l| 2 * l.ws.size()[0] * l.ws.size()[1]).sum()
+        self.layers
+            .iter()
+            .map(|l| 2 * l.ws.size()[0] * l.ws.size()[1])
+            .sum()
     }
 }
 
@@ -73,7 +86,10 @@ impl PointNet {
         let mut dims = vec![c_in];
         dims.extend_from_slice(widths);
         dims.push(d_out);
-        PointNet { mlp: Mlp::new(&(p / "mlp"), &dims, true, true), d_out }
+        PointNet {
+            mlp: Mlp::new(&(p / "mlp"), &dims, true, true),
+            d_out,
+        }
     }
 
     /// `[N, C, P]` → `[N, D_out]`. N = 0 gives `[0, D_out]`.
@@ -83,7 +99,10 @@ impl PointNet {
             return Tensor::zeros([n, self.d_out], (points.kind(), points.device()));
         }
         let rows = points.transpose(1, 2).reshape([n * p, c]);
-        self.mlp.forward(&rows).reshape([n, p, self.d_out]).amax(1i64, false)
+        self.mlp
+            .forward(&rows)
+            .reshape([n, p, self.d_out])
+            .amax(1i64, false)
     }
 
     /// Matmul FLOPs of one forward pass on `n` sets of `p` points.
@@ -97,7 +116,9 @@ impl PointNet {
         let mut x = points.shallow_clone();
         for l in &self.mlp.layers {
             let w = l.ws.unsqueeze(-1);
-            x = x.conv1d(&w, l.bs.as_ref(), [1i64], [0i64], [1i64], 1).relu();
+            x = x
+                .conv1d(&w, l.bs.as_ref(), [1i64], [0i64], [1i64], 1)
+                .relu();
         }
         x.amax(2i64, false)
     }
@@ -126,7 +147,12 @@ impl ClassifierHead {
 
     /// `[M, D]` → `[M, n_out]` logits.
     pub fn forward_t(&self, x: &Tensor, train: bool) -> Tensor {
-        x.apply(&self.l0).relu().apply(&self.l1).dropout(self.dropout, train).relu().apply(&self.l2)
+        x.apply(&self.l0)
+            .relu()
+            .apply(&self.l1)
+            .dropout(self.dropout, train)
+            .relu()
+            .apply(&self.l2)
     }
 }
 

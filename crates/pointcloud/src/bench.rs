@@ -24,7 +24,13 @@ pub struct BenchOptions {
 
 impl Default for BenchOptions {
     fn default() -> Self {
-        BenchOptions { data_root: None, scans: 12, vertices: 80_000, reps: 5, seed: 7 }
+        BenchOptions {
+            data_root: None,
+            scans: 12,
+            vertices: 80_000,
+            reps: 5,
+            seed: 7,
+        }
     }
 }
 
@@ -43,12 +49,19 @@ fn best_of<T>(reps: usize, mut f: impl FnMut() -> T) -> (f64, T) {
 fn cpu_model() -> String {
     std::fs::read_to_string("/proc/cpuinfo")
         .ok()
-        .and_then(|s| s.lines().find(|l| l.starts_with("model name")).map(|l| l.split(':').nth(1).unwrap_or("").trim().to_string()))
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("model name"))
+                .map(|l| l.split(':').nth(1).unwrap_or("").trim().to_string())
+        })
         .unwrap_or_else(|| "unknown".to_string())
 }
 
 fn io_err(p: &Path) -> impl FnOnce(std::io::Error) -> PrepError + '_ {
-    move |source| PrepError::Io { path: p.to_path_buf(), source }
+    move |source| PrepError::Io {
+        path: p.to_path_buf(),
+        source,
+    }
 }
 
 /// Runs the measurements and returns a Markdown section.
@@ -61,7 +74,9 @@ pub fn run(opts: &BenchOptions) -> Result<String, PrepError> {
 
 fn run_in(opts: &BenchOptions, work: &Path) -> Result<String, PrepError> {
     let mut md = String::new();
-    let nproc = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
+    let nproc = std::thread::available_parallelism()
+        .map(|n| n.get())
+        .unwrap_or(1);
     md.push_str("## Point clouds: PLY parsing and preprocessing (`ksgn-pointcloud`)\n\n");
     md.push_str(&format!(
         "Machine: {} (`nproc` = {nproc}); seed {}; best of {} repetitions for parsing.\n\n",
@@ -71,16 +86,24 @@ fn run_in(opts: &BenchOptions, work: &Path) -> Result<String, PrepError> {
     ));
 
     // PLY parsing of one generated scan in each format.
-    md.push_str(&format!("### PLY parse throughput ({} vertices, 1 thread)\n\n", opts.vertices));
+    md.push_str(&format!(
+        "### PLY parse throughput ({} vertices, 1 thread)\n\n",
+        opts.vertices
+    ));
     md.push_str("| format | file MB | fs::read MB/s | parse (read + parse) MB/s | parse / read time |\n|---|---|---|---|---|\n");
     let scan = room_scan("bench-scan", opts.vertices, opts.seed);
-    for (format, name) in [(PlyFormat::Ascii, "ascii"), (PlyFormat::BinaryLittleEndian, "binary_little_endian")] {
+    for (format, name) in [
+        (PlyFormat::Ascii, "ascii"),
+        (PlyFormat::BinaryLittleEndian, "binary_little_endian"),
+    ] {
         let root = work.join(name);
         write_scan(&root, &scan, opts.vertices / 20, format, opts.seed).map_err(io_err(&root))?;
         let path = root.join(&scan.scan_id).join(PLY_FILE);
         let mb = std::fs::metadata(&path).map_err(io_err(&path))?.len() as f64 / 1e6;
         let (t_read, _) = best_of(opts.reps, || std::fs::read(&path).map(|b| b.len()));
-        let (t_parse, cloud) = best_of(opts.reps, || read_labeled_ply(&path, &PlyReadOptions::default()));
+        let (t_parse, cloud) = best_of(opts.reps, || {
+            read_labeled_ply(&path, &PlyReadOptions::default())
+        });
         let n = cloud?.len();
         md.push_str(&format!(
             "| {name} ({n} vertices) | {mb:.2} | {:.0} | {:.0} | {:.1}× |\n",
@@ -95,20 +118,35 @@ fn run_in(opts: &BenchOptions, work: &Path) -> Result<String, PrepError> {
         Some(r) => (r.clone(), format!("dataset `{}`", r.display())),
         None => {
             let r = work.join("dataset");
-            write_dataset(&r, opts.scans, opts.vertices, PlyFormat::Ascii, opts.seed).map_err(io_err(&r))?;
-            (r, format!("generated dataset: {} ascii scans of {} vertices", opts.scans, opts.vertices))
+            write_dataset(&r, opts.scans, opts.vertices, PlyFormat::Ascii, opts.seed)
+                .map_err(io_err(&r))?;
+            (
+                r,
+                format!(
+                    "generated dataset: {} ascii scans of {} vertices",
+                    opts.scans, opts.vertices
+                ),
+            )
         }
     };
-    let cfg = PrepConfig { seed: opts.seed, ..PrepConfig::default() };
+    let cfg = PrepConfig {
+        seed: opts.seed,
+        ..PrepConfig::default()
+    };
     md.push_str(&format!(
         "\n### Preprocessing throughput (uncached `prepare`, {what}; setting {}, P = {}, Pu = {}, edge rule {:?})\n\n",
         cfg.setting, cfg.points_per_object, cfg.points_per_union, cfg.edge_rule
     ));
-    md.push_str("| threads | scans | seconds | scans/s | speed-up vs 1 thread |\n|---|---|---|---|---|\n");
+    md.push_str(
+        "| threads | scans | seconds | scans/s | speed-up vs 1 thread |\n|---|---|---|---|---|\n",
+    );
     let mut base = None;
     let mut summary_line = String::new();
     for threads in [1usize, 2] {
-        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().map_err(|e| PrepError::Config(e.to_string()))?;
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .map_err(|e| PrepError::Config(e.to_string()))?;
         let cache = work.join(format!("cache-{threads}"));
         let t = Instant::now();
         let ds = pool.install(|| prepare(&root, &cfg, &cache, false))?;
@@ -117,7 +155,9 @@ fn run_in(opts: &BenchOptions, work: &Path) -> Result<String, PrepError> {
         let rate = used as f64 / secs;
         let speedup = base.map(|b: f64| rate / b).unwrap_or(1.0);
         base.get_or_insert(rate);
-        md.push_str(&format!("| {threads} | {used} | {secs:.2} | {rate:.2} | {speedup:.2}× |\n"));
+        md.push_str(&format!(
+            "| {threads} | {used} | {secs:.2} | {rate:.2} | {speedup:.2}× |\n"
+        ));
         if threads == 1 {
             let t = Instant::now();
             let again = prepare(&root, &cfg, &cache, false)?;

@@ -20,7 +20,7 @@
 use crate::geometry::{context_vector, edge_descriptor, Aabb, PointGrid};
 use crate::ply::{read_labeled_ply, PlyError, PlyReadOptions};
 use crate::readers::{read_semseg, ReadError};
-use ksgn_vocab::formats::{RelationshipTuple, ScanRelationships, SEMSEG_FILE, PLY_FILE};
+use ksgn_vocab::formats::{RelationshipTuple, ScanRelationships, PLY_FILE, SEMSEG_FILE};
 use ksgn_vocab::{predicate_name, LabelSet, SceneSample, Setting, CONTEXT_DIM};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -134,7 +134,10 @@ pub enum PrepError {
     #[error(transparent)]
     Read(#[from] ReadError),
     #[error("{}: {source}", path.display())]
-    Io { path: PathBuf, source: std::io::Error },
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
     #[error("scan {scan}: {msg}")]
     Input { scan: String, msg: String },
     #[error("dataset {}: {msg}", root.display())]
@@ -184,18 +187,45 @@ impl ScanSkips {
         [
             ("non-finite vertices dropped", self.nonfinite_vertices),
             ("vertices over the per-scan cap", self.vertices_over_cap),
-            ("objects without a semseg entry", self.objects_without_semseg),
-            ("objects with a label outside the setting", self.objects_unmapped_label),
+            (
+                "objects without a semseg entry",
+                self.objects_without_semseg,
+            ),
+            (
+                "objects with a label outside the setting",
+                self.objects_unmapped_label,
+            ),
             ("objects with too few points", self.objects_too_few_points),
-            ("semseg objects without points", self.semseg_objects_without_points),
-            ("relationships whose id disagrees with the name", self.relationships_name_mismatch),
-            ("relationships with a predicate outside the setting", self.relationships_not_in_setting),
-            ("relationships from an object to itself", self.relationships_self),
-            ("relationships naming a missing object", self.relationships_dangling),
+            (
+                "semseg objects without points",
+                self.semseg_objects_without_points,
+            ),
+            (
+                "relationships whose id disagrees with the name",
+                self.relationships_name_mismatch,
+            ),
+            (
+                "relationships with a predicate outside the setting",
+                self.relationships_not_in_setting,
+            ),
+            (
+                "relationships from an object to itself",
+                self.relationships_self,
+            ),
+            (
+                "relationships naming a missing object",
+                self.relationships_dangling,
+            ),
             ("duplicate relationships", self.relationships_duplicate),
-            ("ground-truth triplets on non-candidate pairs", self.triplets_not_candidate),
+            (
+                "ground-truth triplets on non-candidate pairs",
+                self.triplets_not_candidate,
+            ),
             ("edges over the per-scan cap", self.edges_over_cap),
-            ("scans without a relationships entry", self.scans_without_relationships),
+            (
+                "scans without a relationships entry",
+                self.scans_without_relationships,
+            ),
         ]
     }
 
@@ -230,7 +260,10 @@ impl fmt::Display for ScanSkips {
 
 /// Seed of one scan's generator: independent of scan order and thread scheduling.
 pub fn scan_seed(seed: u64, scan_id: &str) -> u64 {
-    let h = Sha256::new().chain_update(seed.to_le_bytes()).chain_update(scan_id.as_bytes()).finalize();
+    let h = Sha256::new()
+        .chain_update(seed.to_le_bytes())
+        .chain_update(scan_id.as_bytes())
+        .finalize();
     u64::from_le_bytes(h[..8].try_into().unwrap())
 }
 
@@ -285,10 +318,16 @@ pub fn subset_predicate_counts(
             .objects
             .iter()
             .flatten()
-            .filter_map(|(id, label)| Some((id.trim().parse::<u32>().ok()?, ls.class_of_label(label)?)))
+            .filter_map(|(id, label)| {
+                Some((id.trim().parse::<u32>().ok()?, ls.class_of_label(label)?))
+            })
             .collect();
         // Node index = the object id itself here: only membership matters for counting.
-        let (triplets, s) = filter_relationships(&entry.relationships, |id| kept.get(&id).map(|_| id as usize), ls);
+        let (triplets, s) = filter_relationships(
+            &entry.relationships,
+            |id| kept.get(&id).map(|_| id as usize),
+            ls,
+        );
         for t in triplets {
             counts[t[2] as usize] += 1;
         }
@@ -335,20 +374,35 @@ pub fn sample_from_points(
     cfg: &PrepConfig,
 ) -> Result<(SceneSample, ScanSkips), PrepError> {
     cfg.validate()?;
-    let input_err = |msg: String| PrepError::Input { scan: scan_id.to_string(), msg };
+    let input_err = |msg: String| PrepError::Input {
+        scan: scan_id.to_string(),
+        msg,
+    };
     if instance.len() != points.len() {
-        return Err(input_err(format!("{} instance ids for {} points", instance.len(), points.len())));
+        return Err(input_err(format!(
+            "{} instance ids for {} points",
+            instance.len(),
+            points.len()
+        )));
     }
     if let Some(c) = colors {
         if c.len() != points.len() {
-            return Err(input_err(format!("{} colours for {} points", c.len(), points.len())));
+            return Err(input_err(format!(
+                "{} colours for {} points",
+                c.len(),
+                points.len()
+            )));
         }
     }
     if cfg.use_rgb && colors.is_none() {
-        return Err(input_err("use_rgb is set but the scan has no red/green/blue".to_string()));
+        return Err(input_err(
+            "use_rgb is set but the scan has no red/green/blue".to_string(),
+        ));
     }
     if let Some(bad) = points.iter().position(|p| !p.iter().all(|c| c.is_finite())) {
-        return Err(input_err(format!("point {bad} has a non-finite coordinate")));
+        return Err(input_err(format!(
+            "point {bad} has a non-finite coordinate"
+        )));
     }
     let ls = cfg.setting.labels();
     let mut rng = ChaCha8Rng::seed_from_u64(scan_seed(cfg.seed, scan_id));
@@ -367,7 +421,11 @@ pub fn sample_from_points(
                     Cow::Owned(keep.iter().map(|&i| instance[i]).collect()),
                 )
             }
-            _ => (Cow::Borrowed(points), colors.map(Cow::Borrowed), Cow::Borrowed(instance)),
+            _ => (
+                Cow::Borrowed(points),
+                colors.map(Cow::Borrowed),
+                Cow::Borrowed(instance),
+            ),
         };
 
     // 2. nodes
@@ -378,7 +436,10 @@ pub fn sample_from_points(
         }
     }
     if let Some(l) = labels {
-        skips.semseg_objects_without_points = l.keys().filter(|id| **id != 0 && !by_instance.contains_key(id)).count();
+        skips.semseg_objects_without_points = l
+            .keys()
+            .filter(|id| **id != 0 && !by_instance.contains_key(id))
+            .count();
     }
     let mut nodes = Vec::new();
     for (id, verts) in by_instance {
@@ -403,10 +464,19 @@ pub fn sample_from_points(
             continue;
         }
         let aabb = Aabb::of(verts.iter().map(|&i| points[i as usize]));
-        nodes.push(Node { object_id: id, class, vertices: verts, aabb });
+        nodes.push(Node {
+            object_id: id,
+            class,
+            vertices: verts,
+            aabb,
+        });
     }
     let n = nodes.len();
-    let node_of: HashMap<u32, usize> = nodes.iter().enumerate().map(|(i, nd)| (nd.object_id, i)).collect();
+    let node_of: HashMap<u32, usize> = nodes
+        .iter()
+        .enumerate()
+        .map(|(i, nd)| (nd.object_id, i))
+        .collect();
 
     // 3. per-object sampling
     let c = cfg.channels();
@@ -414,15 +484,20 @@ pub fn sample_from_points(
     let mut object_points = vec![0f32; n * c * p];
     let mut object_context = Vec::with_capacity(n * CONTEXT_DIM);
     for (k, node) in nodes.iter().enumerate() {
-        let pick: Vec<u32> =
-            sample_indices(&mut rng, node.vertices.len(), p).into_iter().map(|i| node.vertices[i]).collect();
+        let pick: Vec<u32> = sample_indices(&mut rng, node.vertices.len(), p)
+            .into_iter()
+            .map(|i| node.vertices[i])
+            .collect();
         let raw = pick.iter().map(|&i| points[i as usize]);
         let ctx = context_vector(raw.clone());
         object_context.extend_from_slice(&ctx);
         let mean = [ctx[0], ctx[1], ctx[2]];
         let radius = raw
             .clone()
-            .map(|q| ((q[0] - mean[0]).powi(2) + (q[1] - mean[1]).powi(2) + (q[2] - mean[2]).powi(2)).sqrt())
+            .map(|q| {
+                ((q[0] - mean[0]).powi(2) + (q[1] - mean[1]).powi(2) + (q[2] - mean[2]).powi(2))
+                    .sqrt()
+            })
             .fold(0f32, f32::max);
         let scale = if radius > 0.0 { 1.0 / radius } else { 1.0 };
         let out = &mut object_points[k * c * p..(k + 1) * c * p];
@@ -441,9 +516,13 @@ pub fn sample_from_points(
     }
 
     // ground truth on nodes
-    let (gt_triplets, rel_skips) = filter_relationships(relationships, |id| node_of.get(&id).copied(), ls);
+    let (gt_triplets, rel_skips) =
+        filter_relationships(relationships, |id| node_of.get(&id).copied(), ls);
     skips.add(&rel_skips);
-    let gt_pairs: HashSet<(u32, u32)> = gt_triplets.iter().map(|t| (t[0].min(t[1]), t[0].max(t[1]))).collect();
+    let gt_pairs: HashSet<(u32, u32)> = gt_triplets
+        .iter()
+        .map(|t| (t[0].min(t[1]), t[0].max(t[1])))
+        .collect();
 
     // 4. candidate pairs
     let mut pairs: Vec<(u32, u32)> = Vec::new();
@@ -466,13 +545,24 @@ pub fn sample_from_points(
                     if nodes[i].aabb.gap(&nodes[j].aabb) >= max_m {
                         continue;
                     }
-                    let (small, big) =
-                        if nodes[i].vertices.len() <= nodes[j].vertices.len() { (i, j) } else { (j, i) };
+                    let (small, big) = if nodes[i].vertices.len() <= nodes[j].vertices.len() {
+                        (i, j)
+                    } else {
+                        (j, i)
+                    };
                     let grid = grids[big].get_or_insert_with(|| {
-                        PointGrid::new(nodes[big].vertices.iter().map(|&v| points[v as usize]), max_m)
+                        PointGrid::new(
+                            nodes[big].vertices.iter().map(|&v| points[v as usize]),
+                            max_m,
+                        )
                     });
-                    let q = pts_of[small]
-                        .get_or_insert_with(|| nodes[small].vertices.iter().map(|&v| points[v as usize]).collect());
+                    let q = pts_of[small].get_or_insert_with(|| {
+                        nodes[small]
+                            .vertices
+                            .iter()
+                            .map(|&v| points[v as usize])
+                            .collect()
+                    });
                     if grid.any_closer_than_cell(q) {
                         pairs.push((i as u32, j as u32));
                     }
@@ -483,7 +573,8 @@ pub fn sample_from_points(
     if let Some(max) = cfg.max_edges_per_scan {
         let max_pairs = max / 2;
         if pairs.len() > max_pairs {
-            let (mut keep, mut rest): (Vec<_>, Vec<_>) = pairs.iter().partition(|pr| gt_pairs.contains(pr));
+            let (mut keep, mut rest): (Vec<_>, Vec<_>) =
+                pairs.iter().partition(|pr| gt_pairs.contains(pr));
             if keep.len() > max_pairs {
                 let idx = rand::seq::index::sample(&mut rng, keep.len(), max_pairs).into_vec();
                 keep = idx.into_iter().map(|i| keep[i]).collect();
@@ -518,9 +609,15 @@ pub fn sample_from_points(
             let b = nodes[s as usize].aabb.union(&nodes[o as usize].aabb);
             let lo = xs.partition_point(|&x| x < b.min[0]);
             let hi = xs.partition_point(|&x| x <= b.max[0]);
-            by_x[lo..hi].iter().copied().filter(|&i| b.contains(points[i as usize])).collect()
+            by_x[lo..hi]
+                .iter()
+                .copied()
+                .filter(|&i| b.contains(points[i as usize]))
+                .collect()
         });
-        let pick: Vec<u32> = (0..pu).map(|_| inside[rng.gen_range(0..inside.len())]).collect();
+        let pick: Vec<u32> = (0..pu)
+            .map(|_| inside[rng.gen_range(0..inside.len())])
+            .collect();
         let ctx = context_vector(pick.iter().map(|&i| points[i as usize]));
         union_context.extend_from_slice(&ctx);
         let (sid, oid) = (nodes[s as usize].object_id, nodes[o as usize].object_id);
@@ -552,7 +649,11 @@ pub fn sample_from_points(
 
     // 6. targets
     let r = ls.n_predicates();
-    let edge_index: HashMap<(u32, u32), usize> = edges.iter().enumerate().map(|(k, e)| ((e[0], e[1]), k)).collect();
+    let edge_index: HashMap<(u32, u32), usize> = edges
+        .iter()
+        .enumerate()
+        .map(|(k, e)| ((e[0], e[1]), k))
+        .collect();
     let mut predicate_targets = vec![0f32; e * r];
     for t in &gt_triplets {
         match edge_index.get(&(t[0], t[1])) {
@@ -589,9 +690,17 @@ pub fn sample_scan(
     scan_relationships: Option<&ScanRelationships>,
     cfg: &PrepConfig,
 ) -> Result<(SceneSample, ScanSkips), PrepError> {
-    let scan_id = scan_dir.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+    let scan_id = scan_dir
+        .file_name()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
     let ply = scan_dir.join(PLY_FILE);
-    let cloud = read_labeled_ply(&ply, &PlyReadOptions { instance_property: cfg.instance_property.clone() })?;
+    let cloud = read_labeled_ply(
+        &ply,
+        &PlyReadOptions {
+            instance_property: cfg.instance_property.clone(),
+        },
+    )?;
     if cloud.is_empty() {
         // Nothing to sample: an error of the file, reported at its vertex count.
         return Err(PrepError::Ply(PlyError::Format {
@@ -606,11 +715,18 @@ pub fn sample_scan(
     let semseg_path = scan_dir.join(SEMSEG_FILE);
     let labels: Option<HashMap<u32, String>> = if semseg_path.exists() {
         let s = read_semseg(&semseg_path)?;
-        Some(s.seg_groups.into_iter().map(|g| (g.object_id, g.label)).collect())
+        Some(
+            s.seg_groups
+                .into_iter()
+                .map(|g| (g.object_id, g.label))
+                .collect(),
+        )
     } else {
         None
     };
-    let rels = scan_relationships.map(|r| r.relationships.as_slice()).unwrap_or(&[]);
+    let rels = scan_relationships
+        .map(|r| r.relationships.as_slice())
+        .unwrap_or(&[]);
     let (sample, mut skips) = sample_from_points(
         &scan_id,
         &cloud.positions,

@@ -15,16 +15,28 @@ pub fn scan_ply_path(scan: &Path) -> Result<PathBuf> {
         if p.is_file() {
             return Ok(p);
         }
-    } else if scan.is_file() && scan.extension().is_some_and(|e| e.eq_ignore_ascii_case("ply")) {
+    } else if scan.is_file()
+        && scan
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("ply"))
+    {
         return Ok(scan.to_path_buf());
     }
-    Err(PredictError::NotAScan { path: scan.to_path_buf(), ply: PLY_FILE })
+    Err(PredictError::NotAScan {
+        path: scan.to_path_buf(),
+        ply: PLY_FILE,
+    })
 }
 
 /// Scan id of a scan argument: the folder name, or the PLY's file stem.
 pub fn scan_id_of(scan: &Path) -> String {
-    let name = if scan.is_dir() { scan.file_name() } else { scan.file_stem() };
-    name.map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "scan".into())
+    let name = if scan.is_dir() {
+        scan.file_name()
+    } else {
+        scan.file_stem()
+    };
+    name.map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "scan".into())
 }
 
 /// Reads a scan folder or bare PLY; `instance_property` names the instance-id property.
@@ -38,7 +50,9 @@ pub fn read_scan(scan: &Path, instance_property: &str) -> Result<ScanPoints> {
             line: cloud.vertex_line,
             msg: match cloud.nonfinite_skipped {
                 0 => "the vertex element is empty: no object to predict on".to_string(),
-                n => format!("all {n} vertices have a NaN / infinite coordinate: no object to predict on"),
+                n => format!(
+                    "all {n} vertices have a NaN / infinite coordinate: no object to predict on"
+                ),
             },
         });
     }
@@ -51,9 +65,19 @@ pub fn read_ply_as(ply: &Path, scan_id: &str, instance_property: &str) -> Result
 }
 
 fn read_cloud(ply: &Path, instance_property: &str) -> Result<LabeledCloud> {
-    Ok(read_labeled_ply(ply, &PlyReadOptions { instance_property: instance_property.to_string() })?)
+    Ok(read_labeled_ply(
+        ply,
+        &PlyReadOptions {
+            instance_property: instance_property.to_string(),
+        },
+    )?)
 }
 
 fn points_of(cloud: LabeledCloud, scan_id: &str) -> ScanPoints {
-    ScanPoints { scan_id: scan_id.to_string(), positions: cloud.positions, colors: cloud.colors, instances: cloud.instance }
+    ScanPoints {
+        scan_id: scan_id.to_string(),
+        positions: cloud.positions,
+        colors: cloud.colors,
+        instances: cloud.instance,
+    }
 }

@@ -26,12 +26,16 @@ pub fn list_frames(dir: &Path) -> Result<Vec<PathBuf>> {
         .map_err(io_err(dir))?
         .filter_map(|e| e.ok().map(|e| e.path()))
         .filter(|p| {
-            p.file_name().and_then(|n| n.to_str()).is_some_and(|n| n.starts_with("frame-") && n.ends_with(".ply"))
+            p.file_name()
+                .and_then(|n| n.to_str())
+                .is_some_and(|n| n.starts_with("frame-") && n.ends_with(".ply"))
         })
         .collect();
     frames.sort();
     if frames.is_empty() {
-        return Err(PredictError::NoFrames { dir: dir.to_path_buf() });
+        return Err(PredictError::NoFrames {
+            dir: dir.to_path_buf(),
+        });
     }
     Ok(frames)
 }
@@ -58,9 +62,23 @@ pub struct OnlinePredictor<'m> {
 
 impl<'m> OnlinePredictor<'m> {
     /// `prep.too_few_points` is forced to [`TooFewPoints::Skip`]: a partial object is not an error.
-    pub fn new(model: &'m dyn SceneGraphModel, labels: &'static LabelSet, prep: &PrepConfig, cfg: &PredictConfig) -> Self {
-        let prep = PrepConfig { too_few_points: TooFewPoints::Skip, ..prep.clone() };
-        OnlinePredictor { model, labels, prep, cfg: cfg.clone(), cache: PrepCache::default() }
+    pub fn new(
+        model: &'m dyn SceneGraphModel,
+        labels: &'static LabelSet,
+        prep: &PrepConfig,
+        cfg: &PredictConfig,
+    ) -> Self {
+        let prep = PrepConfig {
+            too_few_points: TooFewPoints::Skip,
+            ..prep.clone()
+        };
+        OnlinePredictor {
+            model,
+            labels,
+            prep,
+            cfg: cfg.clone(),
+            cache: PrepCache::default(),
+        }
     }
 
     /// Updates the graph with the points seen so far.
@@ -82,7 +100,12 @@ impl<'m> OnlinePredictor<'m> {
         let prep_s = t0.elapsed().as_secs_f64();
         let t1 = Instant::now();
         let graph = predict_prepared(self.model, &prepared, self.labels, &self.cfg)?;
-        Ok(FrameUpdate { graph, stats: prepared.stats, prep_s, model_s: t1.elapsed().as_secs_f64() })
+        Ok(FrameUpdate {
+            graph,
+            stats: prepared.stats,
+            prep_s,
+            model_s: t1.elapsed().as_secs_f64(),
+        })
     }
 }
 
@@ -138,11 +161,16 @@ impl OnlineRun {
 
     /// One line per frame plus a summary, for the terminal.
     pub fn report(&self) -> String {
-        let mut s = String::from("frame\tobjects\tedges\ttriplets\treused_objects\treused_edges\tlatency_ms\n");
+        let mut s = String::from(
+            "frame\tobjects\tedges\ttriplets\treused_objects\treused_edges\tlatency_ms\n",
+        );
         for t in &self.timings {
             s.push_str(&format!(
                 "{}\t{}\t{}\t{}\t{}/{}\t{}/{}\t{:.1}\n",
-                t.frame.file_name().map(|n| n.to_string_lossy()).unwrap_or_default(),
+                t.frame
+                    .file_name()
+                    .map(|n| n.to_string_lossy())
+                    .unwrap_or_default(),
                 t.n_objects,
                 t.n_edges,
                 t.n_relationships,
@@ -153,7 +181,11 @@ impl OnlineRun {
                 t.latency_s * 1e3
             ));
         }
-        s.push_str(&format!("{} frames, {:.1} frames per second\n", self.timings.len(), self.frames_per_second()));
+        s.push_str(&format!(
+            "{} frames, {:.1} frames per second\n",
+            self.timings.len(),
+            self.frames_per_second()
+        ));
         s
     }
 }
@@ -193,6 +225,12 @@ pub fn run_online(
         });
         last = Some((update.graph, scan));
     }
-    let (last_graph, last_scan) = last.ok_or_else(|| PredictError::NoFrames { dir: PathBuf::new() })?;
-    Ok(OnlineRun { timings, last_graph, last_scan })
+    let (last_graph, last_scan) = last.ok_or_else(|| PredictError::NoFrames {
+        dir: PathBuf::new(),
+    })?;
+    Ok(OnlineRun {
+        timings,
+        last_graph,
+        last_scan,
+    })
 }

@@ -26,13 +26,22 @@ pub struct OutputFiles {
 }
 
 /// Writes the JSON graph, the triplet list, DOT, SVG and the class-coloured PLY of `scan`.
-pub fn write_outputs(graph: &SceneGraph, scan: &ScanPoints, out_dir: &Path, dot_binary: DotBinary) -> Result<OutputFiles> {
+pub fn write_outputs(
+    graph: &SceneGraph,
+    scan: &ScanPoints,
+    out_dir: &Path,
+    dot_binary: DotBinary,
+) -> Result<OutputFiles> {
     let json = out_dir.join(JSON_FILE);
     write_atomic(&json, graph.to_json_pretty().as_bytes())?;
     let triplets = out_dir.join(TRIPLETS_FILE);
     write_atomic(&triplets, graph.triplet_lines().as_bytes())?;
     let svg_renderer = write_dot_and_svg(graph, out_dir, GRAPH_STEM, dot_binary)?;
-    let class_of: std::collections::HashMap<u32, usize> = graph.objects.iter().map(|o| (o.id, o.class_index)).collect();
+    let class_of: std::collections::HashMap<u32, usize> = graph
+        .objects
+        .iter()
+        .map(|o| (o.id, o.class_index))
+        .collect();
     let colored_ply = out_dir.join(COLORED_PLY_FILE);
     let cloud = crate::ply_io::SegmentedCloud {
         positions: scan.positions.clone(),

@@ -192,7 +192,12 @@ fn sample_indices(n: usize, k: usize, rng: &mut ChaCha8Rng) -> Vec<usize> {
 /// not on the order in which a scanner delivered the points.
 fn point_key(scan: &ScanPoints, i: usize) -> (u32, u32, u32, [u8; 3]) {
     let p = scan.positions[i];
-    (p[0].to_bits(), p[1].to_bits(), p[2].to_bits(), scan.colors.as_ref().map_or([0; 3], |c| c[i]))
+    (
+        p[0].to_bits(),
+        p[1].to_bits(),
+        p[2].to_bits(),
+        scan.colors.as_ref().map_or([0; 3], |c| c[i]),
+    )
 }
 
 /// Order-independent hash of a point multiset: two independent 64-bit sums of per-point hashes
@@ -201,7 +206,11 @@ fn hash_points(idx: &[usize], scan: &ScanPoints, with_rgb: bool) -> ObjHash {
     let (mut a, mut b) = (0u64, 0u64);
     for &i in idx {
         let (x, y, z, c) = point_key(scan, i);
-        let c = if with_rgb { u32::from_le_bytes([c[0], c[1], c[2], 0]) } else { 0 };
+        let c = if with_rgb {
+            u32::from_le_bytes([c[0], c[1], c[2], 0])
+        } else {
+            0
+        };
         let h = mix_seed(&[x as u64 | (y as u64) << 32, z as u64 | (c as u64) << 32]);
         a = a.wrapping_add(h);
         b = b.wrapping_add(mix_seed(&[h, 0xA5A5]));
@@ -209,7 +218,13 @@ fn hash_points(idx: &[usize], scan: &ScanPoints, with_rgb: bool) -> ObjHash {
     [a, b, idx.len() as u64]
 }
 
-fn object_part(id: u32, idx: &[usize], scan: &ScanPoints, cfg: &PrepConfig, channels: usize) -> ObjectPart {
+fn object_part(
+    id: u32,
+    idx: &[usize],
+    scan: &ScanPoints,
+    cfg: &PrepConfig,
+    channels: usize,
+) -> ObjectPart {
     let pts = |i: usize| scan.positions[i];
     let n = idx.len();
     let mut idx = idx.to_vec();
@@ -225,13 +240,21 @@ fn object_part(id: u32, idx: &[usize], scan: &ScanPoints, cfg: &PrepConfig, chan
     let centroid = sum.map(|s| (s / n as f64) as f32);
     let mut rng = ChaCha8Rng::seed_from_u64(mix_seed(&[cfg.seed, 1, id as u64]));
     let p = cfg.points_per_object;
-    let chosen: Vec<usize> = sample_indices(n, p, &mut rng).into_iter().map(|j| idx[j]).collect();
+    let chosen: Vec<usize> = sample_indices(n, p, &mut rng)
+        .into_iter()
+        .map(|j| idx[j])
+        .collect();
     let context = context_vector(chosen.iter().map(|&i| pts(i)));
     // Centre on the context mean and scale to the unit sphere, in f32 as the training prep.
     let mean = [context[0], context[1], context[2]];
     let radius = chosen
         .iter()
-        .map(|&i| ((pts(i)[0] - mean[0]).powi(2) + (pts(i)[1] - mean[1]).powi(2) + (pts(i)[2] - mean[2]).powi(2)).sqrt())
+        .map(|&i| {
+            ((pts(i)[0] - mean[0]).powi(2)
+                + (pts(i)[1] - mean[1]).powi(2)
+                + (pts(i)[2] - mean[2]).powi(2))
+            .sqrt()
+        })
         .fold(0f32, f32::max);
     let scale = if radius > 0.0 { 1.0 / radius } else { 1.0 };
     let mut points = vec![0f32; channels * p];
@@ -246,24 +269,64 @@ fn object_part(id: u32, idx: &[usize], scan: &ScanPoints, cfg: &PrepConfig, chan
             }
         }
     }
-    ObjectPart { geometry: ObjectGeometry { id, n_points: n, centroid, min: lo, max: hi }, points, context }
+    ObjectPart {
+        geometry: ObjectGeometry {
+            id,
+            n_points: n,
+            centroid,
+            min: lo,
+            max: hi,
+        },
+        points,
+        context,
+    }
 }
 
 /// Union part of edge (s, o); `nearby` are (instance id, point indices) of every group whose box
 /// meets the union box.
-fn edge_part(s: &ObjectGeometry, o: &ObjectGeometry, nearby: &[(u32, &[usize])], scan: &ScanPoints, cfg: &PrepConfig, channels: usize) -> EdgePart {
-    let b = Aabb { min: s.min, max: s.max }.union(&Aabb { min: o.min, max: o.max });
+fn edge_part(
+    s: &ObjectGeometry,
+    o: &ObjectGeometry,
+    nearby: &[(u32, &[usize])],
+    scan: &ScanPoints,
+    cfg: &PrepConfig,
+    channels: usize,
+) -> EdgePart {
+    let b = Aabb {
+        min: s.min,
+        max: s.max,
+    }
+    .union(&Aabb {
+        min: o.min,
+        max: o.max,
+    });
     let mut inside: Vec<(usize, f32)> = Vec::new();
     for &(id, idx) in nearby {
-        let mask = if id == s.id { 1.0 } else if id == o.id { 2.0 } else { 0.0 };
-        inside.extend(idx.iter().filter(|&&i| b.contains(scan.positions[i])).map(|&i| (i, mask)));
+        let mask = if id == s.id {
+            1.0
+        } else if id == o.id {
+            2.0
+        } else {
+            0.0
+        };
+        inside.extend(
+            idx.iter()
+                .filter(|&&i| b.contains(scan.positions[i]))
+                .map(|&i| (i, mask)),
+        );
     }
     // Canonical order (see the module docs); the subject's and object's own points are always
     // inside, so `inside` is never empty.
-    inside.sort_by(|x, y| point_key(scan, x.0).cmp(&point_key(scan, y.0)).then(x.1.total_cmp(&y.1)));
+    inside.sort_by(|x, y| {
+        point_key(scan, x.0)
+            .cmp(&point_key(scan, y.0))
+            .then(x.1.total_cmp(&y.1))
+    });
     let pu = cfg.points_per_union;
     let mut rng = ChaCha8Rng::seed_from_u64(mix_seed(&[cfg.seed, 2, s.id as u64, o.id as u64]));
-    let chosen: Vec<(usize, f32)> = (0..pu).map(|_| inside[rng.gen_range(0..inside.len())]).collect();
+    let chosen: Vec<(usize, f32)> = (0..pu)
+        .map(|_| inside[rng.gen_range(0..inside.len())])
+        .collect();
     let union_context = context_vector(chosen.iter().map(|&(i, _)| scan.positions[i]));
     let mut union_points = vec![0f32; (channels + 1) * pu];
     for (j, &(i, mask)) in chosen.iter().enumerate() {
@@ -278,7 +341,10 @@ fn edge_part(s: &ObjectGeometry, o: &ObjectGeometry, nearby: &[(u32, &[usize])],
         }
         union_points[channels * pu + j] = mask;
     }
-    EdgePart { union_points, union_context }
+    EdgePart {
+        union_points,
+        union_context,
+    }
 }
 
 fn boxes_meet(a_lo: &[f32; 3], a_hi: &[f32; 3], b_lo: &[f32; 3], b_hi: &[f32; 3]) -> bool {
@@ -287,24 +353,42 @@ fn boxes_meet(a_lo: &[f32; 3], a_hi: &[f32; 3], b_lo: &[f32; 3], b_hi: &[f32; 3]
 
 /// Preprocesses a scan into a [`SceneSample`] (labels −1 and targets zero: nothing is known), reusing
 /// and refilling `cache` when given.
-pub fn prepare(scan: &ScanPoints, cfg: &PrepConfig, labels: &LabelSet, cache: Option<&mut PrepCache>) -> Result<Prepared> {
-    let sample_err = |msg: String| PredictError::Sample { scan: scan.scan_id.clone(), msg };
+pub fn prepare(
+    scan: &ScanPoints,
+    cfg: &PrepConfig,
+    labels: &LabelSet,
+    cache: Option<&mut PrepCache>,
+) -> Result<Prepared> {
+    let sample_err = |msg: String| PredictError::Sample {
+        scan: scan.scan_id.clone(),
+        msg,
+    };
     let m = scan.positions.len();
     if scan.instances.len() != m || scan.colors.as_ref().is_some_and(|c| c.len() != m) {
-        return Err(sample_err(format!("{m} positions but {} instance ids / colours", scan.instances.len())));
+        return Err(sample_err(format!(
+            "{m} positions but {} instance ids / colours",
+            scan.instances.len()
+        )));
     }
     if cfg.points_per_object == 0 || cfg.points_per_union == 0 || cfg.min_points_per_object == 0 {
-        return Err(sample_err("points_per_object, points_per_union and min_points_per_object must be > 0".into()));
+        return Err(sample_err(
+            "points_per_object, points_per_union and min_points_per_object must be > 0".into(),
+        ));
     }
     if cfg.use_rgb && scan.colors.is_none() {
-        return Err(sample_err("the model uses rgb (6 point channels) but the scan has no red/green/blue".into()));
+        return Err(sample_err(
+            "the model uses rgb (6 point channels) but the scan has no red/green/blue".into(),
+        ));
     }
     let channels = if cfg.use_rgb { 6 } else { 3 };
     let mut local = PrepCache::default();
     let cache = cache.unwrap_or(&mut local);
     let shape = (channels, cfg.points_per_object, cfg.points_per_union);
     if cache.shape != Some(shape) {
-        *cache = PrepCache { shape: Some(shape), ..Default::default() };
+        *cache = PrepCache {
+            shape: Some(shape),
+            ..Default::default()
+        };
     }
     // Group point indices by instance (ascending id; instance 0 = unlabelled scene points).
     let mut groups: std::collections::BTreeMap<u32, Vec<usize>> = Default::default();
@@ -349,7 +433,9 @@ pub fn prepare(scan: &ScanPoints, cfg: &PrepConfig, labels: &LabelSet, cache: Op
     }
     stats.objects_total = parts.len();
     if parts.is_empty() {
-        return Err(PredictError::NoObjects { scan: scan.scan_id.clone() });
+        return Err(PredictError::NoObjects {
+            scan: scan.scan_id.clone(),
+        });
     }
     // Boxes of every group (including unlabelled points and skipped objects: they are scene
     // points of the unions).
@@ -378,15 +464,33 @@ pub fn prepare(scan: &ScanPoints, cfg: &PrepConfig, labels: &LabelSet, cache: Op
             let ok = match cache.pairs.get(&key) {
                 Some(&ok) => ok,
                 None => {
-                    let (ba, bb) = (Aabb { min: ga.min, max: ga.max }, Aabb { min: gb.min, max: gb.max });
+                    let (ba, bb) = (
+                        Aabb {
+                            min: ga.min,
+                            max: ga.max,
+                        },
+                        Aabb {
+                            min: gb.min,
+                            max: gb.max,
+                        },
+                    );
                     match cfg.edge_rule {
                         EdgeRule::BBoxOverlap { margin_m } => ba.grown_overlap(&bb, margin_m),
                         EdgeRule::Distance { max_m } => {
                             // The largest per-axis gap is a lower bound of the point distance.
                             ba.gap(&bb) < max_m && {
-                                let (small, big) = if ga.n_points <= gb.n_points { (a, b) } else { (b, a) };
-                                let pts = |k: usize| groups[&parts[k].geometry.id].iter().map(|&i| scan.positions[i]);
-                                let grid = grids[big].get_or_insert_with(|| PointGrid::new(pts(big), max_m));
+                                let (small, big) = if ga.n_points <= gb.n_points {
+                                    (a, b)
+                                } else {
+                                    (b, a)
+                                };
+                                let pts = |k: usize| {
+                                    groups[&parts[k].geometry.id]
+                                        .iter()
+                                        .map(|&i| scan.positions[i])
+                                };
+                                let grid = grids[big]
+                                    .get_or_insert_with(|| PointGrid::new(pts(big), max_m));
                                 grid.any_closer_than_cell(&pts(small).collect::<Vec<_>>())
                             }
                         }
@@ -407,9 +511,19 @@ pub fn prepare(scan: &ScanPoints, cfg: &PrepConfig, labels: &LabelSet, cache: Op
                 continue;
             }
             let (ga, gb) = (&parts[a].geometry, &parts[b].geometry);
-            let ub = Aabb { min: ga.min, max: ga.max }.union(&Aabb { min: gb.min, max: gb.max });
-            let nearby: Vec<(u32, &[usize])> =
-                group_boxes.iter().filter(|g| boxes_meet(&g.1, &g.2, &ub.min, &ub.max)).map(|g| (g.0, g.3)).collect();
+            let ub = Aabb {
+                min: ga.min,
+                max: ga.max,
+            }
+            .union(&Aabb {
+                min: gb.min,
+                max: gb.max,
+            });
+            let nearby: Vec<(u32, &[usize])> = group_boxes
+                .iter()
+                .filter(|g| boxes_meet(&g.1, &g.2, &ub.min, &ub.max))
+                .map(|g| (g.0, g.3))
+                .collect();
             let mut key = Sha256::new();
             key.update(ga.id.to_le_bytes());
             key.update(gb.id.to_le_bytes());
@@ -443,13 +557,21 @@ pub fn prepare(scan: &ScanPoints, cfg: &PrepConfig, labels: &LabelSet, cache: Op
         channels,
         points_per_object: cfg.points_per_object,
         points_per_union: cfg.points_per_union,
-        object_points: parts.iter().flat_map(|p| p.points.iter().copied()).collect(),
+        object_points: parts
+            .iter()
+            .flat_map(|p| p.points.iter().copied())
+            .collect(),
         object_context: parts.iter().flat_map(|p| p.context).collect(),
-        union_points: edge_parts.iter().flat_map(|e| e.union_points.iter().copied()).collect(),
+        union_points: edge_parts
+            .iter()
+            .flat_map(|e| e.union_points.iter().copied())
+            .collect(),
         union_context: edge_parts.iter().flat_map(|e| e.union_context).collect(),
         edge_descriptor: edges
             .iter()
-            .flat_map(|[a, b]| edge_descriptor(&parts[*a as usize].context, &parts[*b as usize].context))
+            .flat_map(|[a, b]| {
+                edge_descriptor(&parts[*a as usize].context, &parts[*b as usize].context)
+            })
             .collect(),
         edges,
         object_labels: vec![-1; n],
@@ -458,5 +580,9 @@ pub fn prepare(scan: &ScanPoints, cfg: &PrepConfig, labels: &LabelSet, cache: Op
         gt_triplets: Vec::new(),
     };
     sample.check_shapes().map_err(sample_err)?;
-    Ok(Prepared { geometry: parts.iter().map(|p| p.geometry).collect(), sample, stats })
+    Ok(Prepared {
+        geometry: parts.iter().map(|p| p.geometry).collect(),
+        sample,
+        stats,
+    })
 }

@@ -28,11 +28,18 @@ pub(crate) fn small_synth_scan(index: usize, vertices: usize, objects: usize) ->
 }
 
 pub(crate) fn tiny_prep() -> PrepConfig {
-    PrepConfig { points_per_object: 32, points_per_union: 64, ..PrepConfig::default() }
+    PrepConfig {
+        points_per_object: 32,
+        points_per_union: 64,
+        ..PrepConfig::default()
+    }
 }
 
 /// A randomly initialised quick-config model (seeded).
-pub(crate) fn tiny_model(kind: ModelKind, setting: Setting) -> (tch::nn::VarStore, Box<dyn SceneGraphModel>) {
+pub(crate) fn tiny_model(
+    kind: ModelKind,
+    setting: Setting,
+) -> (tch::nn::VarStore, Box<dyn SceneGraphModel>) {
     tch::manual_seed(3);
     let vs = tch::nn::VarStore::new(tch::Device::Cpu);
     let mut cfg = ModelConfig::quick(kind);
@@ -40,7 +47,15 @@ pub(crate) fn tiny_model(kind: ModelKind, setting: Setting) -> (tch::nn::VarStor
         c.kg_mode = KgMode::None;
     }
     let l = setting.labels();
-    let m = build_model(&vs.root(), &cfg, l.n_classes() as i64, l.n_predicates() as i64, 3, None).unwrap();
+    let m = build_model(
+        &vs.root(),
+        &cfg,
+        l.n_classes() as i64,
+        l.n_predicates() as i64,
+        3,
+        None,
+    )
+    .unwrap();
     (vs, m)
 }
 
@@ -61,43 +76,73 @@ fn prediction_json_validates_against_schema_and_uses_only_the_settings_vocabular
         let labels = setting.labels();
         let (_vs, model) = tiny_model(ModelKind::Sgfn, setting);
         let prepared = prepare(&points, &tiny_prep(), labels, None).unwrap();
-        assert!(prepared.sample.n_edges() > 0, "the synthetic room has neighbouring objects");
+        assert!(
+            prepared.sample.n_edges() > 0,
+            "the synthetic room has neighbouring objects"
+        );
         // Threshold at the median score, so that some triplets pass and some do not.
         let probs = run_model(model.as_ref(), &prepared.sample, labels).unwrap();
         let mut sorted = probs.predicates.clone();
         sorted.sort_by(f32::total_cmp);
         let threshold = sorted[sorted.len() / 2];
-        let cfg = PredictConfig { model_name: "sgfn".into(), predicate_threshold: threshold, ..Default::default() };
+        let cfg = PredictConfig {
+            model_name: "sgfn".into(),
+            predicate_threshold: threshold,
+            ..Default::default()
+        };
         let graph = predict_prepared(model.as_ref(), &prepared, labels, &cfg).unwrap();
         // Schema.
         let json: serde_json::Value = serde_json::from_str(&graph.to_json_pretty()).unwrap();
         validate_scene_graph(&json).unwrap_or_else(|e| panic!("{setting}: {e:#?}"));
         let mut broken = json.clone();
-        broken["objects"][0].as_object_mut().unwrap().remove("centroid");
+        broken["objects"][0]
+            .as_object_mut()
+            .unwrap()
+            .remove("centroid");
         assert!(validate_scene_graph(&broken).is_err());
         // Vocabulary and threshold.
         let n_above = probs.predicates.iter().filter(|&&p| p >= threshold).count();
         assert_eq!(graph.relationships.len(), n_above);
-        assert!(n_above > 0 && n_above < probs.predicates.len(), "{setting}: {n_above} of {}", probs.predicates.len());
+        assert!(
+            n_above > 0 && n_above < probs.predicates.len(),
+            "{setting}: {n_above} of {}",
+            probs.predicates.len()
+        );
         for o in &graph.objects {
             assert_eq!(labels.classes[o.class_index], o.class);
             assert!(o.top5.iter().all(|c| labels.classes.contains(&c.class)));
             assert_eq!(o.top5.len(), 5);
-            assert!(o.top5.windows(2).all(|w| w[0].probability >= w[1].probability));
+            assert!(o
+                .top5
+                .windows(2)
+                .all(|w| w[0].probability >= w[1].probability));
         }
         for r in &graph.relationships {
-            let k = labels.predicate_index(r.predicate_id).expect("predicate of the setting");
+            let k = labels
+                .predicate_index(r.predicate_id)
+                .expect("predicate of the setting");
             assert_eq!(labels.predicate_name(k), r.predicate);
             assert!(r.score >= threshold);
-            assert!(graph.object(r.subject).is_some() && graph.object(r.object).is_some() && r.subject != r.object);
+            assert!(
+                graph.object(r.subject).is_some()
+                    && graph.object(r.object).is_some()
+                    && r.subject != r.object
+            );
         }
         // Geometry is that of the raw points.
         let o = &graph.objects[0];
-        let pts: Vec<[f32; 3]> =
-            (0..points.positions.len()).filter(|&i| points.instances[i] == o.id).map(|i| points.positions[i]).collect();
+        let pts: Vec<[f32; 3]> = (0..points.positions.len())
+            .filter(|&i| points.instances[i] == o.id)
+            .map(|i| points.positions[i])
+            .collect();
         assert_eq!(o.n_points, pts.len());
-        assert!((0..3).all(|k| pts.iter().all(|p| p[k] >= o.aabb.min[k] && p[k] <= o.aabb.max[k])));
-        assert_eq!(graph.triplet_lines().lines().count(), graph.relationships.len());
+        assert!((0..3).all(|k| pts
+            .iter()
+            .all(|p| p[k] >= o.aabb.min[k] && p[k] <= o.aabb.max[k])));
+        assert_eq!(
+            graph.triplet_lines().lines().count(),
+            graph.relationships.len()
+        );
     }
 }
 
@@ -112,33 +157,53 @@ fn dot_svg_and_ply_outputs_parse_back() {
     let labels = Setting::O27R7.labels();
     let (_vs, model) = tiny_model(ModelKind::Sgpn, Setting::O27R7);
     let prepared = prepare(&points, &tiny_prep(), labels, None).unwrap();
-    let cfg = PredictConfig { predicate_threshold: 0.4, ..Default::default() };
+    let cfg = PredictConfig {
+        predicate_threshold: 0.4,
+        ..Default::default()
+    };
     let graph = predict_prepared(model.as_ref(), &prepared, labels, &cfg).unwrap();
     let out = tmp.path().join("out");
     let files = write_outputs(&graph, &points, &out, DotBinary::Never).unwrap();
     assert_eq!(files.svg_renderer, SvgRenderer::BuiltIn);
     // DOT: one node per object, one edge per relationship with its predicate in the label.
     let dot = parse_dot(&std::fs::read_to_string(&files.dot).unwrap()).unwrap();
-    let nodes: Vec<_> = dot.iter().filter(|s| matches!(s, DotStatement::Node { .. })).collect();
+    let nodes: Vec<_> = dot
+        .iter()
+        .filter(|s| matches!(s, DotStatement::Node { .. }))
+        .collect();
     assert_eq!(nodes.len(), graph.objects.len());
     let edges: Vec<(String, String, String)> = dot
         .iter()
         .filter_map(|s| match s {
-            DotStatement::Edge { from, to, label } => Some((from.clone(), to.clone(), label.clone())),
+            DotStatement::Edge { from, to, label } => {
+                Some((from.clone(), to.clone(), label.clone()))
+            }
             _ => None,
         })
         .collect();
     assert_eq!(edges.len(), graph.relationships.len());
     for (e, r) in edges.iter().zip(&graph.relationships) {
-        assert_eq!((e.0.as_str(), e.1.as_str()), (format!("o{}", r.subject).as_str(), format!("o{}", r.object).as_str()));
+        assert_eq!(
+            (e.0.as_str(), e.1.as_str()),
+            (
+                format!("o{}", r.subject).as_str(),
+                format!("o{}", r.object).as_str()
+            )
+        );
         assert!(e.2.starts_with(&r.predicate));
     }
     assert!(parse_dot("digraph g {\n  a -> b [label=\"x];\n}\n").is_err());
     // SVG: well-formed XML with one circle per object and one path per relationship.
     let svg = std::fs::read_to_string(&files.svg).unwrap();
     let elements = check_xml(&svg).unwrap();
-    assert_eq!(elements.iter().filter(|e| *e == "circle").count(), graph.objects.len());
-    assert_eq!(elements.iter().filter(|e| *e == "path").count(), graph.relationships.len() + 1); // + arrow head
+    assert_eq!(
+        elements.iter().filter(|e| *e == "circle").count(),
+        graph.objects.len()
+    );
+    assert_eq!(
+        elements.iter().filter(|e| *e == "path").count(),
+        graph.relationships.len() + 1
+    ); // + arrow head
     assert!(svg.contains("scan &lt;&quot;a&quot; &amp; &apos;b&apos;&gt;"));
     assert!(check_xml("<svg><g></svg>").is_err() && check_xml("<svg a=\"<\"/>").is_err());
     // PLY: every point, coloured by its object's predicted class.
@@ -150,7 +215,8 @@ fn dot_svg_and_ply_outputs_parse_back() {
         assert_eq!(colors[i], class_color(o.class_index));
     }
     // JSON round trip.
-    let json: crate::SceneGraph = serde_json::from_str(&std::fs::read_to_string(&files.json).unwrap()).unwrap();
+    let json: crate::SceneGraph =
+        serde_json::from_str(&std::fs::read_to_string(&files.json).unwrap()).unwrap();
     assert_eq!(json, graph);
     // Graphviz, when installed, must produce well-formed SVG too.
     if crate::render::dot_on_path() {
@@ -158,7 +224,9 @@ fn dot_svg_and_ply_outputs_parse_back() {
         assert_eq!(f.svg_renderer, SvgRenderer::Graphviz);
         check_xml(&std::fs::read_to_string(&f.svg).unwrap()).unwrap();
     } else {
-        eprintln!("SKIPPED graphviz part of dot_svg_and_ply_outputs_parse_back: `dot` is not on PATH");
+        eprintln!(
+            "SKIPPED graphviz part of dot_svg_and_ply_outputs_parse_back: `dot` is not on PATH"
+        );
     }
 }
 
@@ -173,16 +241,38 @@ fn online_sweep_ends_with_the_one_shot_graph_and_reuses_unchanged_objects() {
     let labels = Setting::O27R7.labels();
     let (_vs, model) = tiny_model(ModelKind::Ksgn, Setting::O27R7);
     let prep = tiny_prep();
-    let cfg = PredictConfig { predicate_threshold: 0.3, ..Default::default() };
-    let run = run_online(model.as_ref(), &frames, &scan.scan_id, "objectId", labels, &prep, &cfg, |_, _| {}).unwrap();
+    let cfg = PredictConfig {
+        predicate_threshold: 0.3,
+        ..Default::default()
+    };
+    let run = run_online(
+        model.as_ref(),
+        &frames,
+        &scan.scan_id,
+        "objectId",
+        labels,
+        &prep,
+        &cfg,
+        |_, _| {},
+    )
+    .unwrap();
     let full = read_scan(&dir, "objectId").unwrap();
-    let one_shot = predict_prepared(model.as_ref(), &prepare(&full, &prep, labels, None).unwrap(), labels, &cfg).unwrap();
+    let one_shot = predict_prepared(
+        model.as_ref(),
+        &prepare(&full, &prep, labels, None).unwrap(),
+        labels,
+        &cfg,
+    )
+    .unwrap();
     assert!(!one_shot.objects.is_empty() && !one_shot.relationships.is_empty());
     assert_eq!(run.last_graph, one_shot);
     // The sweep grows, so some frame must have reused objects whose points did not change.
     let reused: usize = run.timings.iter().map(|t| t.stats.objects_reused).sum();
     assert!(reused > 0, "{}", run.report());
-    assert!(run.timings.windows(2).all(|w| w[0].n_objects <= w[1].n_objects));
+    assert!(run
+        .timings
+        .windows(2)
+        .all(|w| w[0].n_objects <= w[1].n_objects));
     assert!(run.frames_per_second() > 0.0);
 }
 
@@ -208,7 +298,10 @@ fn cached_parts_equal_fresh_parts_and_point_order_does_not_matter() {
     let mut rev = points.clone();
     rev.positions.reverse();
     rev.instances.reverse();
-    assert_eq!(prepare(&rev, &prep, labels, None).unwrap().sample, first.sample);
+    assert_eq!(
+        prepare(&rev, &prep, labels, None).unwrap().sample,
+        first.sample
+    );
     // Moving one object changes only that object's part and the edges around it.
     let moved_id = first.sample.object_ids[0];
     let mut moved = points.clone();
@@ -238,21 +331,45 @@ fn bad_input_gives_errors_that_name_what_is_wrong() {
     // An instance with too few points.
     let labels = Setting::O27R7.labels();
     let e = prepare(&s, &tiny_prep(), labels, None).unwrap_err();
-    assert!(matches!(e, PredictError::TooFewPoints { object_id: 1, n_points: 2, .. }), "{e}");
+    assert!(
+        matches!(
+            e,
+            PredictError::TooFewPoints {
+                object_id: 1,
+                n_points: 2,
+                ..
+            }
+        ),
+        "{e}"
+    );
     assert!(e.to_string().contains("object 1 has 2 points"), "{e}");
     // A scan without vertices: the file and its vertex count line.
     let empty = tmp.path().join("empty.ply");
     std::fs::write(&empty, "ply\nformat ascii 1.0\nelement vertex 0\nproperty float x\nproperty float y\nproperty float z\nproperty int objectId\nend_header\n").unwrap();
     let e = read_scan(&empty, "objectId").unwrap_err().to_string();
-    assert!(e.contains(&empty.display().to_string()) && e.contains("line 3"), "{e}");
+    assert!(
+        e.contains(&empty.display().to_string()) && e.contains("line 3"),
+        "{e}"
+    );
     // Not a scan.
-    assert!(matches!(read_scan(tmp.path(), "objectId").unwrap_err(), PredictError::NotAScan { .. }));
+    assert!(matches!(
+        read_scan(tmp.path(), "objectId").unwrap_err(),
+        PredictError::NotAScan { .. }
+    ));
     // No frames.
-    assert!(matches!(list_frames(tmp.path()).unwrap_err(), PredictError::NoFrames { .. }));
+    assert!(matches!(
+        list_frames(tmp.path()).unwrap_err(),
+        PredictError::NoFrames { .. }
+    ));
 }
 
 /// Writes a training run directory with a random model's weights.
-fn write_run(dir: &Path, kind: ModelKind, setting: Setting, kg: Option<&Path>) -> (tch::nn::VarStore, Box<dyn SceneGraphModel>) {
+fn write_run(
+    dir: &Path,
+    kind: ModelKind,
+    setting: Setting,
+    kg: Option<&Path>,
+) -> (tch::nn::VarStore, Box<dyn SceneGraphModel>) {
     use ksgn_train::config::{Preset, TrainConfig};
     let mut cfg = TrainConfig::preset(Preset::Quick, kind, Some(KgMode::None), setting);
     cfg.prep.points_per_object = 32;
@@ -279,7 +396,14 @@ fn write_run(dir: &Path, kind: ModelKind, setting: Setting, kg: Option<&Path>) -
         stopped_early: false,
         last_metrics: vec![],
     };
-    ksgn_train::checkpoint::save(dir, ksgn_train::checkpoint::CheckpointKind::Last, &vs, None, &state).unwrap();
+    ksgn_train::checkpoint::save(
+        dir,
+        ksgn_train::checkpoint::CheckpointKind::Last,
+        &vs,
+        None,
+        &state,
+    )
+    .unwrap();
     (vs, m)
 }
 
@@ -288,8 +412,18 @@ fn checkpoint_loads_and_rejects_another_setting_model_or_a_missing_knowledge_gra
     let tmp = tempfile::tempdir().unwrap();
     let run = tmp.path().join("run-sgfn");
     let (_vs, saved) = write_run(&run, ModelKind::Sgfn, Setting::O27R7, None);
-    let loaded = load_run(&run, &Expect { setting: Some(Setting::O27R7), model: Some(ModelKind::Sgfn) }).unwrap();
-    assert_eq!((loaded.setting, loaded.kind), (Setting::O27R7, ModelKind::Sgfn));
+    let loaded = load_run(
+        &run,
+        &Expect {
+            setting: Some(Setting::O27R7),
+            model: Some(ModelKind::Sgfn),
+        },
+    )
+    .unwrap();
+    assert_eq!(
+        (loaded.setting, loaded.kind),
+        (Setting::O27R7, ModelKind::Sgfn)
+    );
     assert_eq!(loaded.prep.points_per_object, 32);
     // The loaded weights are the saved ones: same predictions as the saving model.
     let scan = small_synth_scan(4, 3000, 5);
@@ -301,22 +435,60 @@ fn checkpoint_loads_and_rejects_another_setting_model_or_a_missing_knowledge_gra
     let b = run_model(saved.as_ref(), &prepared.sample, labels).unwrap();
     assert_eq!(a, b);
     // Another setting or model than asked for.
-    let e = load_run(&run, &Expect { setting: Some(Setting::O160R26), model: None }).err().unwrap();
-    assert!(matches!(e, PredictError::CheckpointMismatch { .. }) && e.to_string().contains("o160r26"), "{e}");
-    let e = load_run(&run, &Expect { setting: None, model: Some(ModelKind::Ksgn) }).err().unwrap();
-    assert!(e.to_string().contains("model ksgn") && e.to_string().contains("model sgfn"), "{e}");
+    let e = load_run(
+        &run,
+        &Expect {
+            setting: Some(Setting::O160R26),
+            model: None,
+        },
+    )
+    .err()
+    .unwrap();
+    assert!(
+        matches!(e, PredictError::CheckpointMismatch { .. }) && e.to_string().contains("o160r26"),
+        "{e}"
+    );
+    let e = load_run(
+        &run,
+        &Expect {
+            setting: None,
+            model: Some(ModelKind::Ksgn),
+        },
+    )
+    .err()
+    .unwrap();
+    assert!(
+        e.to_string().contains("model ksgn") && e.to_string().contains("model sgfn"),
+        "{e}"
+    );
     // Weights of another model under this config.
     let other = tmp.path().join("run-sgpn");
     write_run(&other, ModelKind::Sgpn, Setting::O27R7, None);
     std::fs::copy(other.join("config.toml"), tmp.path().join("sgpn.toml")).unwrap();
     std::fs::copy(run.join("config.toml"), other.join("config.toml")).unwrap();
     let e = load_run(&other, &Expect::default()).err().unwrap();
-    assert!(matches!(e, PredictError::Checkpoint { .. }) && e.to_string().contains("weights.safetensors"), "{e}");
+    assert!(
+        matches!(e, PredictError::Checkpoint { .. })
+            && e.to_string().contains("weights.safetensors"),
+        "{e}"
+    );
     // KSGN whose knowledge-graph file is missing.
     let ksgn = tmp.path().join("run-ksgn");
-    write_run(&ksgn, ModelKind::Ksgn, Setting::O27R7, Some(&tmp.path().join("no-such-kg.json")));
+    write_run(
+        &ksgn,
+        ModelKind::Ksgn,
+        Setting::O27R7,
+        Some(&tmp.path().join("no-such-kg.json")),
+    );
     let e = load_run(&ksgn, &Expect::default()).err().unwrap();
-    assert!(matches!(e, PredictError::MissingKnowledgeGraph { .. }) && e.to_string().contains("no-such-kg.json"), "{e}");
+    assert!(
+        matches!(e, PredictError::MissingKnowledgeGraph { .. })
+            && e.to_string().contains("no-such-kg.json"),
+        "{e}"
+    );
     // Not a run directory.
-    assert!(matches!(load_run(tmp.path(), &Expect::default()).err().unwrap(), PredictError::Checkpoint { .. }));
+    assert!(matches!(
+        load_run(tmp.path(), &Expect::default()).err().unwrap(),
+        PredictError::Checkpoint { .. }
+    ));
 }

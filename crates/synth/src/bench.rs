@@ -6,7 +6,11 @@ use std::time::Instant;
 fn cpu_model() -> String {
     std::fs::read_to_string("/proc/cpuinfo")
         .ok()
-        .and_then(|s| s.lines().find(|l| l.starts_with("model name")).map(|l| l.split(':').nth(1).unwrap_or("").trim().to_string()))
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("model name"))
+                .map(|l| l.split(':').nth(1).unwrap_or("").trim().to_string())
+        })
         .unwrap_or_else(|| "unknown".into())
 }
 
@@ -31,7 +35,10 @@ pub fn run(timed_scans: usize, seed: u64) -> Result<String, crate::SynthError> {
     let m = stats_match(&stats, &layouts);
     // Full scans (points) in parallel, then PLY encoding.
     let t = Instant::now();
-    let scans: Vec<_> = (0..timed_scans).into_par_iter().map(|i| generate_scan(&stats, i, seed, &cfg)).collect::<Result<_, _>>()?;
+    let scans: Vec<_> = (0..timed_scans)
+        .into_par_iter()
+        .map(|i| generate_scan(&stats, i, seed, &cfg))
+        .collect::<Result<_, _>>()?;
     let gen_s = t.elapsed().as_secs_f64();
     let points: usize = scans.iter().map(|s| s.vertices.len()).sum();
     let t = Instant::now();
@@ -39,7 +46,12 @@ pub fn run(timed_scans: usize, seed: u64) -> Result<String, crate::SynthError> {
         .par_iter()
         .map(|s| {
             let mut b = Vec::new();
-            ksgn_pointcloud::ply::write_labeled_ply(&mut b, &s.vertices, ksgn_pointcloud::ply::PlyFormat::Ascii).unwrap();
+            ksgn_pointcloud::ply::write_labeled_ply(
+                &mut b,
+                &s.vertices,
+                ksgn_pointcloud::ply::PlyFormat::Ascii,
+            )
+            .unwrap();
             b.len()
         })
         .sum();
@@ -49,7 +61,12 @@ pub fn run(timed_scans: usize, seed: u64) -> Result<String, crate::SynthError> {
         .par_iter()
         .map(|s| {
             let mut b = Vec::new();
-            ksgn_pointcloud::ply::write_labeled_ply(&mut b, &s.vertices, ksgn_pointcloud::ply::PlyFormat::BinaryLittleEndian).unwrap();
+            ksgn_pointcloud::ply::write_labeled_ply(
+                &mut b,
+                &s.vertices,
+                ksgn_pointcloud::ply::PlyFormat::BinaryLittleEndian,
+            )
+            .unwrap();
             b.len()
         })
         .sum();
@@ -58,10 +75,28 @@ pub fn run(timed_scans: usize, seed: u64) -> Result<String, crate::SynthError> {
     let mut s = String::from("## Synthetic dataset generation (`ksgn-synth`)\n\n");
     s.push_str(&format!("Machine: {} (nproc {nproc}), rayon threads {threads}, seed {seed}, preset `default` ({} scans, {} target vertices/scan).\n\n", cpu_model(), cfg.scans, cfg.target_vertices));
     s.push_str("| stage | scans | seconds | scans/s | points/s |\n|---|---|---|---|---|\n");
-    s.push_str(&format!("| layout only (baseline, 1 thread, all scans) | {} | {layout_s:.3} | {:.1} | – |\n", cfg.scans, cfg.scans as f64 / layout_s));
-    s.push_str(&format!("| layout + points ({threads} threads) | {timed_scans} | {gen_s:.3} | {:.2} | {:.0} |\n", timed_scans as f64 / gen_s, points as f64 / gen_s));
-    s.push_str(&format!("| ascii PLY encoding ({:.1} MB) | {timed_scans} | {ascii_s:.3} | {:.2} | {:.0} |\n", ascii_bytes as f64 / 1e6, timed_scans as f64 / ascii_s, points as f64 / ascii_s));
-    s.push_str(&format!("| binary PLY encoding ({:.1} MB) | {timed_scans} | {bin_s:.3} | {:.2} | {:.0} |\n", bin_bytes as f64 / 1e6, timed_scans as f64 / bin_s, points as f64 / bin_s));
+    s.push_str(&format!(
+        "| layout only (baseline, 1 thread, all scans) | {} | {layout_s:.3} | {:.1} | – |\n",
+        cfg.scans,
+        cfg.scans as f64 / layout_s
+    ));
+    s.push_str(&format!(
+        "| layout + points ({threads} threads) | {timed_scans} | {gen_s:.3} | {:.2} | {:.0} |\n",
+        timed_scans as f64 / gen_s,
+        points as f64 / gen_s
+    ));
+    s.push_str(&format!(
+        "| ascii PLY encoding ({:.1} MB) | {timed_scans} | {ascii_s:.3} | {:.2} | {:.0} |\n",
+        ascii_bytes as f64 / 1e6,
+        timed_scans as f64 / ascii_s,
+        points as f64 / ascii_s
+    ));
+    s.push_str(&format!(
+        "| binary PLY encoding ({:.1} MB) | {timed_scans} | {bin_s:.3} | {:.2} | {:.0} |\n",
+        bin_bytes as f64 / 1e6,
+        timed_scans as f64 / bin_s,
+        points as f64 / bin_s
+    ));
     s.push_str(&format!(
         "\nPoints per scan: {:.0}. Generation with ascii output ≈ {:.2} s/scan → the default dataset ≈ {:.0} s plus disk writes; ratio full-scan/layout-only time per scan: {:.0}×.\n\n",
         points as f64 / timed_scans as f64,
@@ -71,9 +106,21 @@ pub fn run(timed_scans: usize, seed: u64) -> Result<String, crate::SynthError> {
     ));
     s.push_str("Statistics match of the default dataset against the real 3DSSG statistics (committed file):\n\n");
     s.push_str("| measure | generated | source |\n|---|---|---|\n");
-    s.push_str(&format!("| class-frequency Pearson r (160 classes) | {:.3} | 1 |\n", m.class_frequency_r));
-    s.push_str(&format!("| predicate-frequency Pearson r (26 predicates) | {:.3} | 1 |\n", m.predicate_frequency_r));
-    s.push_str(&format!("| mean objects per scan | {:.1} | {:.1} |\n", m.mean_objects_generated, m.mean_objects_source));
-    s.push_str(&format!("| tuples per scan | {:.1} | {:.1} |\n", m.tuples_per_scan_generated, m.tuples_per_scan_source));
+    s.push_str(&format!(
+        "| class-frequency Pearson r (160 classes) | {:.3} | 1 |\n",
+        m.class_frequency_r
+    ));
+    s.push_str(&format!(
+        "| predicate-frequency Pearson r (26 predicates) | {:.3} | 1 |\n",
+        m.predicate_frequency_r
+    ));
+    s.push_str(&format!(
+        "| mean objects per scan | {:.1} | {:.1} |\n",
+        m.mean_objects_generated, m.mean_objects_source
+    ));
+    s.push_str(&format!(
+        "| tuples per scan | {:.1} | {:.1} |\n",
+        m.tuples_per_scan_generated, m.tuples_per_scan_source
+    ));
     Ok(s)
 }

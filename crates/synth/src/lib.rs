@@ -19,10 +19,10 @@ pub mod stats;
 pub mod sweep;
 pub mod write;
 
+pub use ksgn_pointcloud::ply::PlyFormat;
 pub use scene::SynthObject;
 pub use stats::{fit_statistics, SceneStatistics};
 pub use sweep::{camera_sweep, write_sweep};
-pub use ksgn_pointcloud::ply::PlyFormat;
 
 use ksgn_pointcloud::ply::LabeledVertex;
 use ksgn_vocab::formats::{RelationshipTuple, Split};
@@ -35,15 +35,35 @@ use std::path::{Path, PathBuf};
 #[derive(Debug, thiserror::Error)]
 pub enum SynthError {
     #[error("{path}: {source}")]
-    Io { path: String, source: std::io::Error },
+    Io {
+        path: String,
+        source: std::io::Error,
+    },
     #[error("{file}:{line}:{column}: malformed JSON: {msg}")]
-    Json { file: String, line: usize, column: usize, msg: String },
+    Json {
+        file: String,
+        line: usize,
+        column: usize,
+        msg: String,
+    },
     #[error("{file}: {entry}: {msg}")]
-    Statistics { file: String, entry: String, msg: String },
+    Statistics {
+        file: String,
+        entry: String,
+        msg: String,
+    },
     #[error("{file}: {entry}: {msg}")]
-    Blueprint { file: String, entry: String, msg: String },
+    Blueprint {
+        file: String,
+        entry: String,
+        msg: String,
+    },
     #[error("{file}:{line}: {msg}")]
-    ShapeTable { file: String, line: usize, msg: String },
+    ShapeTable {
+        file: String,
+        line: usize,
+        msg: String,
+    },
     #[error("invalid configuration: {0}")]
     Config(String),
 }
@@ -87,22 +107,46 @@ impl SynthConfig {
         };
         match name {
             "default" => Ok(base),
-            "small" => Ok(SynthConfig { scans: 24, target_vertices: 20_000, ..base }),
-            "full" => Ok(SynthConfig { scans: 1335, max_objects: 80, ..base }),
-            _ => Err(SynthError::Config(format!("unknown preset '{name}' (expected small, default or full)"))),
+            "small" => Ok(SynthConfig {
+                scans: 24,
+                target_vertices: 20_000,
+                ..base
+            }),
+            "full" => Ok(SynthConfig {
+                scans: 1335,
+                max_objects: 80,
+                ..base
+            }),
+            _ => Err(SynthError::Config(format!(
+                "unknown preset '{name}' (expected small, default or full)"
+            ))),
         }
     }
 
     fn check(&self) -> Result<(), SynthError> {
         let s: f32 = self.split_fractions.iter().sum();
-        if self.split_fractions.iter().any(|f| !(0.0..=1.0).contains(f)) || (s - 1.0).abs() > 1e-3 {
-            return Err(SynthError::Config(format!("split fractions {:?} must be in [0, 1] and sum to 1", self.split_fractions)));
+        if self
+            .split_fractions
+            .iter()
+            .any(|f| !(0.0..=1.0).contains(f))
+            || (s - 1.0).abs() > 1e-3
+        {
+            return Err(SynthError::Config(format!(
+                "split fractions {:?} must be in [0, 1] and sum to 1",
+                self.split_fractions
+            )));
         }
         if self.min_objects < 2 || self.min_objects > self.max_objects {
-            return Err(SynthError::Config(format!("objects per scan range {}..={} is empty or below 2", self.min_objects, self.max_objects)));
+            return Err(SynthError::Config(format!(
+                "objects per scan range {}..={} is empty or below 2",
+                self.min_objects, self.max_objects
+            )));
         }
         if self.target_vertices < 1000 {
-            return Err(SynthError::Config(format!("target_vertices {} is below 1000", self.target_vertices)));
+            return Err(SynthError::Config(format!(
+                "target_vertices {} is below 1000",
+                self.target_vertices
+            )));
         }
         if self.sweep_frames == Some(0) {
             return Err(SynthError::Config("sweep_frames must be at least 1".into()));
@@ -172,7 +216,13 @@ pub fn assign_splits(n: usize, fractions: [f32; 3], seed: u64) -> Vec<Split> {
     let n_val = ((n as f64 * fractions[1] as f64).round() as usize).min(n - n_train.min(n));
     let mut out = vec![Split::Test; n];
     for (rank, &i) in order.iter().enumerate() {
-        out[i] = if rank < n_train { Split::Train } else if rank < n_train + n_val { Split::Validation } else { Split::Test };
+        out[i] = if rank < n_train {
+            Split::Train
+        } else if rank < n_train + n_val {
+            Split::Validation
+        } else {
+            Split::Test
+        };
     }
     out
 }
@@ -181,7 +231,14 @@ fn uuid_like(seed: u64) -> String {
     let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x1d);
     let a: u128 = rng.gen();
     let h = format!("{a:032x}");
-    format!("{}-{}-{}-{}-{}", &h[0..8], &h[8..12], &h[12..16], &h[16..20], &h[20..32])
+    format!(
+        "{}-{}-{}-{}-{}",
+        &h[0..8],
+        &h[8..12],
+        &h[12..16],
+        &h[16..20],
+        &h[20..32]
+    )
 }
 
 /// Blueprint scans: `(scan id, objects, tuples)` with sub-graphs merged.
@@ -189,7 +246,13 @@ pub(crate) type Blueprint = (String, BTreeMap<u32, String>, Vec<(u32, u32, u8)>)
 
 pub(crate) fn load_blueprints(path: &Path) -> Result<Vec<Blueprint>, SynthError> {
     let file = stats::read_relationships(path)?;
-    let mut scans: BTreeMap<String, (BTreeMap<u32, String>, std::collections::BTreeSet<(u32, u32, u8)>)> = BTreeMap::new();
+    let mut scans: BTreeMap<
+        String,
+        (
+            BTreeMap<u32, String>,
+            std::collections::BTreeSet<(u32, u32, u8)>,
+        ),
+    > = BTreeMap::new();
     let mut order: Vec<String> = Vec::new();
     for (i, s) in file.scans.iter().enumerate() {
         let entry = format!("scans[{i}] (scan {})", s.scan);
@@ -203,18 +266,36 @@ pub(crate) fn load_blueprints(path: &Path) -> Result<Vec<Blueprint>, SynthError>
         }
         let e = scans.entry(s.scan.clone()).or_default();
         for (id, label) in objects {
-            let id: u32 = id.parse().map_err(|_| SynthError::Blueprint { file: path.display().to_string(), entry: entry.clone(), msg: format!("object id '{id}' is not a number") })?;
+            let id: u32 = id.parse().map_err(|_| SynthError::Blueprint {
+                file: path.display().to_string(),
+                entry: entry.clone(),
+                msg: format!("object id '{id}' is not a number"),
+            })?;
             if id == 0 || id > u16::MAX as u32 {
-                return Err(SynthError::Blueprint { file: path.display().to_string(), entry: entry.clone(), msg: format!("object id {id} outside 1..=65535") });
+                return Err(SynthError::Blueprint {
+                    file: path.display().to_string(),
+                    entry: entry.clone(),
+                    msg: format!("object id {id} outside 1..=65535"),
+                });
             }
             e.0.insert(id, label.clone());
         }
         e.1.extend(s.relationships.iter().map(|t| (t.0, t.1, t.2)));
     }
     if order.is_empty() {
-        return Err(SynthError::Blueprint { file: path.display().to_string(), entry: "scans".into(), msg: "no scans".into() });
+        return Err(SynthError::Blueprint {
+            file: path.display().to_string(),
+            entry: "scans".into(),
+            msg: "no scans".into(),
+        });
     }
-    Ok(order.into_iter().map(|s| { let (o, t) = scans.remove(&s).unwrap(); (s, o, t.into_iter().collect()) }).collect())
+    Ok(order
+        .into_iter()
+        .map(|s| {
+            let (o, t) = scans.remove(&s).unwrap();
+            (s, o, t.into_iter().collect())
+        })
+        .collect())
 }
 
 /// The layout (objects and tuples) of one scan, without points.
@@ -230,13 +311,29 @@ pub(crate) fn layout_scan(
     let s = scan_seed(seed, index);
     let mut rng = ChaCha8Rng::seed_from_u64(s);
     let (scan_id, plan) = match blueprint {
-        Some((file, (id, objects, tuples))) => (id.clone(), scene::plan_from_blueprint(file, id, objects, tuples)?),
-        None => (uuid_like(s), sampler.plan(&mut rng, cfg.min_objects, cfg.max_objects)),
+        Some((file, (id, objects, tuples))) => (
+            id.clone(),
+            scene::plan_from_blueprint(file, id, objects, tuples)?,
+        ),
+        None => (
+            uuid_like(s),
+            sampler.plan(&mut rng, cfg.min_objects, cfg.max_objects),
+        ),
     };
-    let n_free = plan.iter().filter(|p| !matches!(p.label.as_str(), "floor" | "wall" | "ceiling")).count();
+    let n_free = plan
+        .iter()
+        .filter(|p| !matches!(p.label.as_str(), "floor" | "wall" | "ceiling"))
+        .count();
     let room = scene::room_size(&mut rng, n_free);
     let objects = scene::place(&mut rng, &plan, room);
-    let mut support: Vec<(u32, u32, u8)> = objects.iter().filter_map(|o| o.support.filter(|s| s.2).map(|(p, pred, _)| (o.id, p, pred))).collect();
+    let mut support: Vec<(u32, u32, u8)> = objects
+        .iter()
+        .filter_map(|o| {
+            o.support
+                .filter(|s| s.2)
+                .map(|(p, pred, _)| (o.id, p, pred))
+        })
+        .collect();
     match blueprint {
         None => support.extend(scene::structural_tuples(&mut rng, stats, &objects)),
         Some((_, (_, _, tuples))) => {
@@ -244,7 +341,11 @@ pub(crate) fn layout_scan(
             let by_id: BTreeMap<u32, &SynthObject> = objects.iter().map(|o| (o.id, o)).collect();
             for &(a, b, p) in tuples {
                 if let (Some(oa), Some(ob)) = (by_id.get(&a), by_id.get(&b)) {
-                    if oa.shape.is_structural() && a != b && rules::support_kind(p).is_some() && rules::support_holds(p, &oa.rule_object(), &ob.rule_object()) {
+                    if oa.shape.is_structural()
+                        && a != b
+                        && rules::support_kind(p).is_some()
+                        && rules::support_holds(p, &oa.rule_object(), &ob.rule_object())
+                    {
                         support.push((a, b, p));
                     }
                 }
@@ -252,12 +353,25 @@ pub(crate) fn layout_scan(
         }
     }
     let relationships = relationships_of(&objects, &support);
-    Ok(SyntheticScan { scan_id, split, room, objects, relationships, vertices: Vec::new() })
+    Ok(SyntheticScan {
+        scan_id,
+        split,
+        room,
+        objects,
+        relationships,
+        vertices: Vec::new(),
+    })
 }
 
 /// All tuples of a scan: the given support tuples plus the rule-derived geometric tuples.
-pub fn relationships_of(objects: &[SynthObject], support: &[(u32, u32, u8)]) -> Vec<RelationshipTuple> {
-    let linked: std::collections::HashSet<(u32, u32)> = support.iter().flat_map(|&(a, b, _)| [(a, b), (b, a)]).collect();
+pub fn relationships_of(
+    objects: &[SynthObject],
+    support: &[(u32, u32, u8)],
+) -> Vec<RelationshipTuple> {
+    let linked: std::collections::HashSet<(u32, u32)> = support
+        .iter()
+        .flat_map(|&(a, b, _)| [(a, b), (b, a)])
+        .collect();
     let mut t: Vec<(u32, u32, u8)> = support.to_vec();
     let ro: Vec<_> = objects.iter().map(|o| o.rule_object()).collect();
     for a in &ro {
@@ -269,19 +383,42 @@ pub fn relationships_of(objects: &[SynthObject], support: &[(u32, u32, u8)]) -> 
     }
     t.sort();
     t.dedup();
-    t.into_iter().map(|(a, b, p)| RelationshipTuple(a, b, p, ksgn_vocab::predicate_name(p).unwrap_or("none").to_string())).collect()
+    t.into_iter()
+        .map(|(a, b, p)| {
+            RelationshipTuple(
+                a,
+                b,
+                p,
+                ksgn_vocab::predicate_name(p).unwrap_or("none").to_string(),
+            )
+        })
+        .collect()
 }
 
 /// Generates scan `scan_index` of the dataset seeded with `seed` in memory (points included).
 /// With `cfg.blueprints` the blueprint file is read on every call (use [`generate`] for many).
-pub fn generate_scan(stats: &SceneStatistics, scan_index: usize, seed: u64, cfg: &SynthConfig) -> Result<SyntheticScan, SynthError> {
+pub fn generate_scan(
+    stats: &SceneStatistics,
+    scan_index: usize,
+    seed: u64,
+    cfg: &SynthConfig,
+) -> Result<SyntheticScan, SynthError> {
     cfg.check()?;
     let sampler = scene::Sampler::new(stats);
     let blue = cfg.blueprints.as_deref().map(load_blueprints).transpose()?;
-    let n = blue.as_ref().map_or(cfg.scans, |b| b.len().min(cfg.scans)).max(scan_index + 1);
+    let n = blue
+        .as_ref()
+        .map_or(cfg.scans, |b| b.len().min(cfg.scans))
+        .max(scan_index + 1);
     let split = assign_splits(n, cfg.split_fractions, seed)[scan_index];
-    let file = cfg.blueprints.as_ref().map(|p| p.display().to_string()).unwrap_or_default();
-    let bp = blue.as_ref().map(|b| (file.as_str(), &b[scan_index % b.len()]));
+    let file = cfg
+        .blueprints
+        .as_ref()
+        .map(|p| p.display().to_string())
+        .unwrap_or_default();
+    let bp = blue
+        .as_ref()
+        .map(|b| (file.as_str(), &b[scan_index % b.len()]));
     let mut scan = layout_scan(stats, &sampler, bp, scan_index, seed, cfg, split)?;
     add_points(&mut scan, seed, scan_index, cfg);
     Ok(scan)
@@ -301,7 +438,11 @@ fn pearson(a: &[f64], b: &[f64]) -> f64 {
         saa += (x - ma).powi(2);
         sbb += (y - mb).powi(2);
     }
-    if saa <= 0.0 || sbb <= 0.0 { 0.0 } else { sab / (saa * sbb).sqrt() }
+    if saa <= 0.0 || sbb <= 0.0 {
+        0.0
+    } else {
+        sab / (saa * sbb).sqrt()
+    }
 }
 
 /// Compares generated scans (layouts suffice) with the source statistics.
@@ -337,11 +478,19 @@ pub fn stats_match(stats: &SceneStatistics, scans: &[SyntheticScan]) -> StatsMat
 /// Writes a dataset under `out_root` (layout in [`write`]). Deterministic: the same statistics,
 /// configuration and seed give byte-identical files. Resumable: a scan whose PLY and semseg
 /// already exist is not rewritten (its layout is recomputed for the dataset-level files).
-pub fn generate(out_root: &Path, stats: &SceneStatistics, cfg: &SynthConfig, progress: bool) -> Result<SynthReport, SynthError> {
+pub fn generate(
+    out_root: &Path,
+    stats: &SceneStatistics,
+    cfg: &SynthConfig,
+    progress: bool,
+) -> Result<SynthReport, SynthError> {
     use rayon::prelude::*;
     cfg.check()?;
     let t0 = std::time::Instant::now();
-    std::fs::create_dir_all(out_root).map_err(|e| SynthError::Io { path: out_root.display().to_string(), source: e })?;
+    std::fs::create_dir_all(out_root).map_err(|e| SynthError::Io {
+        path: out_root.display().to_string(),
+        source: e,
+    })?;
     let blue = cfg.blueprints.as_deref().map(load_blueprints).transpose()?;
     let n = blue.as_ref().map_or(cfg.scans, |b| b.len().min(cfg.scans));
     if n == 0 {
@@ -349,10 +498,19 @@ pub fn generate(out_root: &Path, stats: &SceneStatistics, cfg: &SynthConfig, pro
     }
     let splits = assign_splits(n, cfg.split_fractions, cfg.seed);
     let sampler = scene::Sampler::new(stats);
-    let file = cfg.blueprints.as_ref().map(|p| p.display().to_string()).unwrap_or_default();
+    let file = cfg
+        .blueprints
+        .as_ref()
+        .map(|p| p.display().to_string())
+        .unwrap_or_default();
     let bar = indicatif::ProgressBar::new(n as u64);
     if progress {
-        bar.set_style(indicatif::ProgressStyle::with_template("synth {bar:40} {pos}/{len} scans [{elapsed_precise} < {eta_precise}]").unwrap());
+        bar.set_style(
+            indicatif::ProgressStyle::with_template(
+                "synth {bar:40} {pos}/{len} scans [{elapsed_precise} < {eta_precise}]",
+            )
+            .unwrap(),
+        );
     } else {
         bar.set_draw_target(indicatif::ProgressDrawTarget::hidden());
     }
@@ -389,7 +547,13 @@ pub fn generate(out_root: &Path, stats: &SceneStatistics, cfg: &SynthConfig, pro
         scans.push(s);
     }
     write::write_dataset_files(out_root, &scans)?;
-    Ok(SynthReport { scans: n, scans_skipped: skipped, points, seconds: t0.elapsed().as_secs_f64(), stats_match: stats_match(stats, &scans) })
+    Ok(SynthReport {
+        scans: n,
+        scans_skipped: skipped,
+        points,
+        seconds: t0.elapsed().as_secs_f64(),
+        stats_match: stats_match(stats, &scans),
+    })
 }
 
 #[cfg(test)]

@@ -69,31 +69,50 @@ pub fn current(run_dir: &Path, kind: CheckpointKind) -> Result<Option<PathBuf>> 
     if !pointer.exists() {
         return Ok(None);
     }
-    let p: Pointer = serde_json::from_str(&read_to_string(&pointer)?)
-        .map_err(|e| TrainError::Format { path: pointer.clone(), msg: e.to_string() })?;
+    let p: Pointer =
+        serde_json::from_str(&read_to_string(&pointer)?).map_err(|e| TrainError::Format {
+            path: pointer.clone(),
+            msg: e.to_string(),
+        })?;
     let dir = checkpoints_dir(run_dir).join(p.dir);
     if !dir.join(STATE_FILE).exists() {
-        return Err(TrainError::Format { path: pointer, msg: format!("points at {} which is incomplete", dir.display()) });
+        return Err(TrainError::Format {
+            path: pointer,
+            msg: format!("points at {} which is incomplete", dir.display()),
+        });
     }
     Ok(Some(dir))
 }
 
 pub fn read_state(dir: &Path) -> Result<TrainState> {
     let path = dir.join(STATE_FILE);
-    serde_json::from_str(&read_to_string(&path)?).map_err(|e| TrainError::Format { path, msg: e.to_string() })
+    serde_json::from_str(&read_to_string(&path)?).map_err(|e| TrainError::Format {
+        path,
+        msg: e.to_string(),
+    })
 }
 
 /// Writes a checkpoint and makes it current; older checkpoints of the same kind are deleted.
-pub fn save(run_dir: &Path, kind: CheckpointKind, vs: &VarStore, adam: Option<&Adam>, state: &TrainState) -> Result<PathBuf> {
+pub fn save(
+    run_dir: &Path,
+    kind: CheckpointKind,
+    vs: &VarStore,
+    adam: Option<&Adam>,
+    state: &TrainState,
+) -> Result<PathBuf> {
     let root = checkpoints_dir(run_dir);
     create_dir_all(&root)?;
     // unique name: a rerun after a resume may checkpoint the same iteration again
-    let nonce = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_nanos()).unwrap_or(0);
+    let nonce = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_nanos())
+        .unwrap_or(0);
     let name = format!("{}-{:09}-{nonce}", kind.name(), state.iteration);
     let tmp = root.join(format!(".{name}.tmp"));
     create_dir_all(&tmp)?;
     let weights = tmp.join(WEIGHTS_FILE);
-    vs.save(&weights).map_err(|e| TrainError::torch(format!("writing {}", weights.display()), e))?;
+    vs.save(&weights)
+        .map_err(|e| TrainError::torch(format!("writing {}", weights.display()), e))?;
     if let Some(adam) = adam {
         adam.save(&tmp.join(OPTIMIZER_FILE))?;
     }
@@ -101,14 +120,21 @@ pub fn save(run_dir: &Path, kind: CheckpointKind, vs: &VarStore, adam: Option<&A
     write_atomic(&tmp.join(STATE_FILE), json.as_bytes())?;
     let dir = root.join(&name);
     std::fs::rename(&tmp, &dir).map_err(|e| TrainError::io(&dir, e))?;
-    let pointer = serde_json::to_string(&Pointer { dir: name.clone() }).expect("pointer serialises");
-    write_atomic(&root.join(format!("{}.json", kind.name())), pointer.as_bytes())?;
+    let pointer =
+        serde_json::to_string(&Pointer { dir: name.clone() }).expect("pointer serialises");
+    write_atomic(
+        &root.join(format!("{}.json", kind.name())),
+        pointer.as_bytes(),
+    )?;
     // housekeeping only: a failure here leaves extra directories, never a broken checkpoint
     if let Ok(entries) = std::fs::read_dir(&root) {
         for entry in entries.flatten() {
             let n = entry.file_name().to_string_lossy().into_owned();
             let stale_tmp = n.starts_with('.') && n.ends_with(".tmp");
-            if n != name && (n.starts_with(&format!("{}-", kind.name())) || stale_tmp) && entry.path().is_dir() {
+            if n != name
+                && (n.starts_with(&format!("{}-", kind.name())) || stale_tmp)
+                && entry.path().is_dir()
+            {
                 let _ = std::fs::remove_dir_all(entry.path());
             }
         }

@@ -35,6 +35,10 @@ pub struct ReproduceOptions {
     pub jobs: usize,
     /// The `ksgn` executable that trains each run in its own process; `None` = in-process.
     pub worker: Option<PathBuf>,
+    /// Overrides the preset's iteration count of every run (a first look, tests).
+    pub iterations: Option<u64>,
+    /// Overrides the preset's validation interval of every run.
+    pub validation_interval: Option<u64>,
     /// The command line, quoted in README.md.
     pub command: String,
 }
@@ -70,23 +74,65 @@ pub fn study_runs(ablate: bool) -> Vec<StudyRun> {
     let mut runs = vec![
         run("sgpn", "SGPN", ModelKind::Sgpn, None, false),
         run("sgfn", "SGFN", ModelKind::Sgfn, None, false),
-        run("ksgn-internal", "KSGN (internal KG)", ModelKind::Ksgn, Some(KgMode::Internal), false),
-        run("ksgn-external", "KSGN (external KG)", ModelKind::Ksgn, Some(KgMode::External), false),
+        run(
+            "ksgn-internal",
+            "KSGN (internal KG)",
+            ModelKind::Ksgn,
+            Some(KgMode::Internal),
+            false,
+        ),
+        run(
+            "ksgn-external",
+            "KSGN (external KG)",
+            ModelKind::Ksgn,
+            Some(KgMode::External),
+            false,
+        ),
     ];
     if ablate {
-        runs.push(run("ksgn-kg-none", "KSGN (no KG)", ModelKind::Ksgn, Some(KgMode::None), true));
-        runs.push(run("ksgn-kg-stats", "KSGN (statistics KG)", ModelKind::Ksgn, Some(KgMode::Stats), true));
+        runs.push(run(
+            "ksgn-kg-none",
+            "KSGN (no KG)",
+            ModelKind::Ksgn,
+            Some(KgMode::None),
+            true,
+        ));
+        runs.push(run(
+            "ksgn-kg-stats",
+            "KSGN (statistics KG)",
+            ModelKind::Ksgn,
+            Some(KgMode::Stats),
+            true,
+        ));
         for (name, label, src) in [
-            ("ksgn-no-vg", "KSGN (external, without VG)", EdgeSource::VisualGenome),
-            ("ksgn-no-conceptnet", "KSGN (external, without ConceptNet)", EdgeSource::ConceptNet),
-            ("ksgn-no-wordnet", "KSGN (external, without WordNet)", EdgeSource::WordNet),
+            (
+                "ksgn-no-vg",
+                "KSGN (external, without VG)",
+                EdgeSource::VisualGenome,
+            ),
+            (
+                "ksgn-no-conceptnet",
+                "KSGN (external, without ConceptNet)",
+                EdgeSource::ConceptNet,
+            ),
+            (
+                "ksgn-no-wordnet",
+                "KSGN (external, without WordNet)",
+                EdgeSource::WordNet,
+            ),
         ] {
             let mut r = run(name, label, ModelKind::Ksgn, Some(KgMode::External), true);
             r.drop_sources = vec![src];
             runs.push(r);
         }
         for (name, t) in [("ksgn-t1", 1usize), ("ksgn-t2", 2), ("ksgn-t3", 3)] {
-            let mut r = run(name, &format!("KSGN (external, T = {t})"), ModelKind::Ksgn, Some(KgMode::External), true);
+            let mut r = run(
+                name,
+                &format!("KSGN (external, T = {t})"),
+                ModelKind::Ksgn,
+                Some(KgMode::External),
+                true,
+            );
             r.steps = Some(t);
             runs.push(r);
         }
@@ -103,18 +149,31 @@ struct StageTimes {
 
 impl StageTimes {
     fn load(path: &Path) -> StageTimes {
-        std::fs::read_to_string(path).ok().and_then(|t| serde_json::from_str(&t).ok()).unwrap_or_default()
+        std::fs::read_to_string(path)
+            .ok()
+            .and_then(|t| serde_json::from_str(&t).ok())
+            .unwrap_or_default()
     }
     fn add(&mut self, stage: &str, secs: f64, path: &Path) -> Result<()> {
         if !self.stages.contains_key(stage) {
             self.order.push(stage.to_string());
         }
         *self.stages.entry(stage.to_string()).or_default() += secs;
-        write_atomic(path, serde_json::to_string_pretty(self).expect("serialises").as_bytes())
+        write_atomic(
+            path,
+            serde_json::to_string_pretty(self)
+                .expect("serialises")
+                .as_bytes(),
+        )
     }
 }
 
-fn timed<T>(times: &mut StageTimes, path: &Path, stage: &str, f: impl FnOnce() -> Result<T>) -> Result<T> {
+fn timed<T>(
+    times: &mut StageTimes,
+    path: &Path,
+    stage: &str,
+    f: impl FnOnce() -> Result<T>,
+) -> Result<T> {
     let t = Instant::now();
     let r = f()?;
     times.add(stage, t.elapsed().as_secs_f64(), path)?;
@@ -125,13 +184,31 @@ fn timed<T>(times: &mut StageTimes, path: &Path, stage: &str, f: impl FnOnce() -
 fn machine() -> (String, usize) {
     let cpu = std::fs::read_to_string("/proc/cpuinfo")
         .ok()
-        .and_then(|t| t.lines().find(|l| l.starts_with("model name")).and_then(|l| l.split(':').nth(1)).map(|s| s.trim().to_string()))
+        .and_then(|t| {
+            t.lines()
+                .find(|l| l.starts_with("model name"))
+                .and_then(|l| l.split(':').nth(1))
+                .map(|s| s.trim().to_string())
+        })
         .unwrap_or_else(|| "unknown CPU".into());
-    (cpu, std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1))
+    (
+        cpu,
+        std::thread::available_parallelism()
+            .map(|n| n.get())
+            .unwrap_or(1),
+    )
 }
 
 /// The config of one study run.
-pub fn run_config(opts: &ReproduceOptions, run: &StudyRun, setting: Setting, seed: u64, prep_dir: &Path, kg: Option<PathBuf>, run_dir: PathBuf) -> TrainConfig {
+pub fn run_config(
+    opts: &ReproduceOptions,
+    run: &StudyRun,
+    setting: Setting,
+    seed: u64,
+    prep_dir: &Path,
+    kg: Option<PathBuf>,
+    run_dir: PathBuf,
+) -> TrainConfig {
     let mut cfg = TrainConfig::preset(opts.preset, run.kind, run.kg, setting);
     if let ModelConfig::Ksgn(c) = &mut cfg.model {
         if let Some(t) = run.steps {
@@ -144,6 +221,12 @@ pub fn run_config(opts: &ReproduceOptions, run: &StudyRun, setting: Setting, see
     cfg.threads = opts.threads;
     cfg.out = run_dir;
     cfg.knowledge_graph = kg;
+    if let Some(i) = opts.iterations {
+        cfg.optim.iterations = i;
+    }
+    if let Some(v) = opts.validation_interval {
+        cfg.validation.interval = v;
+    }
     cfg
 }
 
@@ -160,12 +243,19 @@ pub fn reproduce(opts: &ReproduceOptions) -> Result<String> {
         None => (PathBuf::from(SYNTH_DEFAULT_DIR), true),
     };
     if synthetic {
-        timed(&mut times, &times_path, "dataset (synthetic default)", || {
-            let cfg = ksgn_synth::SynthConfig::preset("default").map_err(|e| TrainError::stage("dataset", e))?;
-            let stats = ksgn_synth::stats::SceneStatistics::embedded();
-            ksgn_synth::generate(&data_root, &stats, &cfg, opts.progress).map_err(|e| TrainError::stage("dataset", e))?;
-            Ok(())
-        })?;
+        timed(
+            &mut times,
+            &times_path,
+            "dataset (synthetic default)",
+            || {
+                let cfg = ksgn_synth::SynthConfig::preset("default")
+                    .map_err(|e| TrainError::stage("dataset", e))?;
+                let stats = ksgn_synth::stats::SceneStatistics::embedded();
+                ksgn_synth::generate(&data_root, &stats, &cfg, opts.progress)
+                    .map_err(|e| TrainError::stage("dataset", e))?;
+                Ok(())
+            },
+        )?;
     }
 
     // 2. prep, both settings
@@ -173,8 +263,13 @@ pub fn reproduce(opts: &ReproduceOptions) -> Result<String> {
     let mut prep_dirs = BTreeMap::new();
     for setting in SETTINGS {
         let dir = timed(&mut times, &times_path, &format!("prep {setting}"), || {
-            let ds = ksgn_pointcloud::prep::prepare(&data_root, &probe.prep.prep_config(setting), &data_root.join(".ksgn-cache"), opts.progress)
-                .map_err(|e| TrainError::stage(format!("prep {setting}"), e))?;
+            let ds = ksgn_pointcloud::prep::prepare(
+                &data_root,
+                &probe.prep.prep_config(setting),
+                &data_root.join(".ksgn-cache"),
+                opts.progress,
+            )
+            .map_err(|e| TrainError::stage(format!("prep {setting}"), e))?;
             Ok(ds.dir)
         })?;
         prep_dirs.insert(setting, dir);
@@ -183,28 +278,46 @@ pub fn reproduce(opts: &ReproduceOptions) -> Result<String> {
     // 3. knowledge graphs
     let kg_dir = opts.out.join("kg");
     create_dir_all(&kg_dir)?;
-    let kg_path = |setting: Setting, variant: &str| kg_dir.join(format!("{setting}-{variant}.safetensors"));
+    let kg_path =
+        |setting: Setting, variant: &str| kg_dir.join(format!("{setting}-{variant}.safetensors"));
     for setting in SETTINGS {
-        timed(&mut times, &times_path, &format!("knowledge graphs {setting}"), || {
-            let kg_err = |e: ksgn_kg_build::KgError| TrainError::stage(format!("knowledge graph {setting}"), e);
-            let ext_path = kg_path(setting, "external");
-            if !ext_path.exists() {
-                let sources = KgSources { progress: opts.progress, ..Default::default() };
-                let (kg, _manifest, _coverage) = ksgn_kg_build::build_external(setting, &sources).map_err(kg_err)?;
-                kg.save(&ext_path).map_err(kg_err)?;
-            }
-            let int_path = kg_path(setting, "internal");
-            if !int_path.exists() {
-                let ext = KnowledgeGraph::load(&ext_path).map_err(kg_err)?;
-                KnowledgeGraph::internal(setting, &ext).map_err(kg_err)?.save(&int_path).map_err(kg_err)?;
-            }
-            let stats_path = kg_path(setting, "stats");
-            let rel = data_root.join(ksgn_vocab::formats::RELATIONSHIPS_FILE);
-            if opts.ablate && !stats_path.exists() && rel.exists() {
-                ksgn_kg_build::build_stats(setting, &rel).map_err(kg_err)?.save(&stats_path).map_err(kg_err)?;
-            }
-            Ok(())
-        })?;
+        timed(
+            &mut times,
+            &times_path,
+            &format!("knowledge graphs {setting}"),
+            || {
+                let kg_err = |e: ksgn_kg_build::KgError| {
+                    TrainError::stage(format!("knowledge graph {setting}"), e)
+                };
+                let ext_path = kg_path(setting, "external");
+                if !ext_path.exists() {
+                    let sources = KgSources {
+                        progress: opts.progress,
+                        ..Default::default()
+                    };
+                    let (kg, _manifest, _coverage) =
+                        ksgn_kg_build::build_external(setting, &sources).map_err(kg_err)?;
+                    kg.save(&ext_path).map_err(kg_err)?;
+                }
+                let int_path = kg_path(setting, "internal");
+                if !int_path.exists() {
+                    let ext = KnowledgeGraph::load(&ext_path).map_err(kg_err)?;
+                    KnowledgeGraph::internal(setting, &ext)
+                        .map_err(kg_err)?
+                        .save(&int_path)
+                        .map_err(kg_err)?;
+                }
+                let stats_path = kg_path(setting, "stats");
+                let rel = data_root.join(ksgn_vocab::formats::RELATIONSHIPS_FILE);
+                if opts.ablate && !stats_path.exists() && rel.exists() {
+                    ksgn_kg_build::build_stats(setting, &rel)
+                        .map_err(kg_err)?
+                        .save(&stats_path)
+                        .map_err(kg_err)?;
+                }
+                Ok(())
+            },
+        )?;
     }
 
     // 4-5. runs and their test evaluation: `jobs` at a time, each in its own `ksgn` process when
@@ -215,7 +328,11 @@ pub fn reproduce(opts: &ReproduceOptions) -> Result<String> {
     for setting in SETTINGS {
         for run in &runs {
             for seed in 1..=opts.seeds.max(1) {
-                let run_dir = opts.out.join("runs").join(setting.name()).join(format!("{}-seed{seed}", run.name));
+                let run_dir = opts
+                    .out
+                    .join("runs")
+                    .join(setting.name())
+                    .join(format!("{}-seed{seed}", run.name));
                 let kg = match run.kg {
                     Some(KgMode::External) => Some(kg_path(setting, "external")),
                     Some(KgMode::Internal) => Some(kg_path(setting, "internal")),
@@ -224,7 +341,11 @@ pub fn reproduce(opts: &ReproduceOptions) -> Result<String> {
                 };
                 if let Some(k) = &kg {
                     if !k.exists() {
-                        eprintln!("[reproduce] skipping {}: {} is absent", run_dir.display(), k.display());
+                        eprintln!(
+                            "[reproduce] skipping {}: {} is absent",
+                            run_dir.display(),
+                            k.display()
+                        );
                         continue;
                     }
                 }
@@ -258,7 +379,12 @@ pub fn reproduce(opts: &ReproduceOptions) -> Result<String> {
     for (run, setting, seed, cfg) in &jobs {
         let metrics = Metrics::read_json(cfg.out.join("eval-test").join("metrics.json"))
             .map_err(|e| TrainError::stage("reading metrics", e))?;
-        let result = RunResult { model: run.label.clone(), setting: *setting, seed: *seed, metrics };
+        let result = RunResult {
+            model: run.label.clone(),
+            setting: *setting,
+            seed: *seed,
+            metrics,
+        };
         results.push((run.clone(), result, cfg.out.clone()));
     }
 
@@ -268,11 +394,17 @@ pub fn reproduce(opts: &ReproduceOptions) -> Result<String> {
     } else {
         "Study on the dataset given with --data."
     };
-    timed(&mut times, &times_path, "tables, plots, report", || write_reports(&opts.out, &results, note, opts.ablate))?;
+    timed(&mut times, &times_path, "tables, plots, report", || {
+        write_reports(&opts.out, &results, note, opts.ablate)
+    })?;
     let total = started.elapsed().as_secs_f64();
     let readme = results_readme(opts, &data_root, synthetic, note, &times, total);
     write_atomic(&opts.out.join("README.md"), readme.as_bytes())?;
-    Ok(format!("{} runs; tables, plots and README.md in {} ({total:.0} s this invocation)", results.len(), opts.out.display()))
+    Ok(format!(
+        "{} runs; tables, plots and README.md in {} ({total:.0} s this invocation)",
+        results.len(),
+        opts.out.display()
+    ))
 }
 
 /// Trains one run (resuming whatever is there) and evaluates its best checkpoint on the test
@@ -291,7 +423,12 @@ fn run_job(
     if eval_dir.join("metrics.json").exists() {
         return Ok(());
     }
-    let record = |stage: String, secs: f64| times.lock().expect("not poisoned").add(&stage, secs, times_path);
+    let record = |stage: String, secs: f64| {
+        times
+            .lock()
+            .expect("not poisoned")
+            .add(&stage, secs, times_path)
+    };
     let t = Instant::now();
     match &opts.worker {
         Some(exe) => {
@@ -299,46 +436,118 @@ fn run_job(
             let requested = run_dir.join("requested.toml");
             cfg.save(&requested)?;
             eprintln!("[reproduce] training {}", run_dir.display());
-            let status = std::process::Command::new(exe)
+            let mut command = std::process::Command::new(exe);
+            command
                 .args(["train", "--resume", "--quiet", "--config"])
                 .arg(&requested)
-                .stdout(std::process::Stdio::null())
+                .stdout(std::process::Stdio::null());
+            die_with_parent(&mut command);
+            let status = command
                 .status()
                 .map_err(|e| TrainError::stage(format!("starting {}", exe.display()), e))?;
             if !status.success() {
                 return Err(TrainError::stage(
                     format!("train {setting} {} seed {seed}", run.name),
-                    format!("`{} train --config {}` failed ({status})", exe.display(), requested.display()),
+                    format!(
+                        "`{} train --config {}` failed ({status})",
+                        exe.display(),
+                        requested.display()
+                    ),
                 ));
             }
         }
         None => {
-            train(cfg, &RunOptions { resume: true, progress: opts.progress })?;
+            train(
+                cfg,
+                &RunOptions {
+                    resume: true,
+                    progress: opts.progress,
+                },
+            )?;
         }
     }
-    record(format!("train {setting} {} seed {seed}", run.name), t.elapsed().as_secs_f64())?;
+    record(
+        format!("train {setting} {} seed {seed}", run.name),
+        t.elapsed().as_secs_f64(),
+    )?;
     let t = Instant::now();
     evaluate_checkpoint(run_dir, Split::Test, &eval_dir)?;
-    record(format!("eval {setting} {} seed {seed}", run.name), t.elapsed().as_secs_f64())?;
+    record(
+        format!("eval {setting} {} seed {seed}", run.name),
+        t.elapsed().as_secs_f64(),
+    )?;
     eprintln!("[reproduce] finished {}", run_dir.display());
     Ok(())
 }
 
+/// Makes the child get SIGKILL when this process dies, however it dies: a `ksgn reproduce`
+/// killed between or during runs leaves no orphaned `ksgn train` behind (the rerun would find its
+/// run directory locked). The signal follows the *thread* that spawned the child; the worker
+/// thread that spawns it also waits for it.
+#[cfg(target_os = "linux")]
+fn die_with_parent(command: &mut std::process::Command) {
+    use std::os::unix::process::CommandExt;
+    // SAFETY: only async-signal-safe calls (getpid family, prctl, _exit) between fork and exec.
+    let parent = unsafe { libc::getpid() };
+    unsafe {
+        command.pre_exec(move || {
+            if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL) != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
+            // The parent may have died before the prctl took effect.
+            if libc::getppid() != parent {
+                libc::_exit(1);
+            }
+            Ok(())
+        });
+    }
+}
+
+#[cfg(not(target_os = "linux"))]
+fn die_with_parent(_command: &mut std::process::Command) {}
+
 /// Table II (md, tex, csv), the ablation table, convergence plots and the error analysis of
 /// finished runs `(run, test result, run dir)`.
-pub fn write_reports(out: &Path, results: &[(StudyRun, RunResult, PathBuf)], note: &str, ablate: bool) -> Result<()> {
-    let main: Vec<RunResult> = results.iter().filter(|(r, _, _)| !r.ablation).map(|(_, x, _)| x.clone()).collect();
+pub fn write_reports(
+    out: &Path,
+    results: &[(StudyRun, RunResult, PathBuf)],
+    note: &str,
+    ablate: bool,
+) -> Result<()> {
+    let main: Vec<RunResult> = results
+        .iter()
+        .filter(|(r, _, _)| !r.ablation)
+        .map(|(_, x, _)| x.clone())
+        .collect();
     let refs = ksgn_eval::paper_reference_rows();
-    write_atomic(&out.join("table2.md"), ksgn_eval::table2_markdown(&main, &refs, note).as_bytes())?;
-    write_atomic(&out.join("table2.tex"), ksgn_eval::table2_latex(&main, &refs, note).as_bytes())?;
-    write_atomic(&out.join("table2.csv"), ksgn_eval::table2_csv(&main, &refs).as_bytes())?;
+    write_atomic(
+        &out.join("table2.md"),
+        ksgn_eval::table2_markdown(&main, &refs, note).as_bytes(),
+    )?;
+    write_atomic(
+        &out.join("table2.tex"),
+        ksgn_eval::table2_latex(&main, &refs, note).as_bytes(),
+    )?;
+    write_atomic(
+        &out.join("table2.csv"),
+        ksgn_eval::table2_csv(&main, &refs).as_bytes(),
+    )?;
     if ablate {
-        let abl: Vec<RunResult> =
-            results.iter().filter(|(r, _, _)| r.ablation || r.kind == ModelKind::Ksgn).map(|(_, x, _)| x.clone()).collect();
-        write_atomic(&out.join("ablation.md"), ksgn_eval::ablation_markdown(&abl).as_bytes())?;
+        let abl: Vec<RunResult> = results
+            .iter()
+            .filter(|(r, _, _)| r.ablation || r.kind == ModelKind::Ksgn)
+            .map(|(_, x, _)| x.clone())
+            .collect();
+        write_atomic(
+            &out.join("ablation.md"),
+            ksgn_eval::ablation_markdown(&abl).as_bytes(),
+        )?;
     }
     write_plots(out, results)?;
-    write_atomic(&out.join("error_analysis.md"), error_analysis(results).as_bytes())
+    write_atomic(
+        &out.join("error_analysis.md"),
+        error_analysis(results).as_bytes(),
+    )
 }
 
 /// Validation RE and training loss against iteration, one curve per Table II model, per setting.
@@ -348,11 +557,24 @@ fn write_plots(out: &Path, results: &[(StudyRun, RunResult, PathBuf)]) -> Result
     for setting in SETTINGS {
         let mut re_curves = Vec::new();
         let mut loss_curves = Vec::new();
-        for (run, res, dir) in results.iter().filter(|(r, x, _)| !r.ablation && x.setting == setting && x.seed == 1) {
+        for (run, res, dir) in results
+            .iter()
+            .filter(|(r, x, _)| !r.ablation && x.setting == setting && x.seed == 1)
+        {
             let (header, rows) = read_metrics_csv(&dir.join("metrics.csv"))?;
             let col = |name: &str| header.iter().position(|h| h == name);
-            let (Some(it), Some(re), Some(loss)) = (col("iteration"), col("re"), col("train_loss")) else { continue };
-            let curve = |c: usize| rows.iter().map(|r| CurvePoint { iteration: r[it] as u64, value: r[c] }).collect::<Vec<_>>();
+            let (Some(it), Some(re), Some(loss)) = (col("iteration"), col("re"), col("train_loss"))
+            else {
+                continue;
+            };
+            let curve = |c: usize| {
+                rows.iter()
+                    .map(|r| CurvePoint {
+                        iteration: r[it] as u64,
+                        value: r[c],
+                    })
+                    .collect::<Vec<_>>()
+            };
             re_curves.push((run.label.clone(), curve(re)));
             loss_curves.push((res.model.clone(), curve(loss)));
         }
@@ -361,8 +583,22 @@ fn write_plots(out: &Path, results: &[(StudyRun, RunResult, PathBuf)]) -> Result
         }
         let plot_err = |e| TrainError::stage("plots", e);
         let s = setting.name();
-        ksgn_eval::convergence_plot(&re_curves, &format!("Validation RE, {s}"), "RE", &plots.join(format!("{s}-val-re.png")), &plots.join(format!("{s}-val-re.svg"))).map_err(plot_err)?;
-        ksgn_eval::convergence_plot(&loss_curves, &format!("Training loss, {s}"), "loss", &plots.join(format!("{s}-train-loss.png")), &plots.join(format!("{s}-train-loss.svg"))).map_err(plot_err)?;
+        ksgn_eval::convergence_plot(
+            &re_curves,
+            &format!("Validation RE, {s}"),
+            "RE",
+            &plots.join(format!("{s}-val-re.png")),
+            &plots.join(format!("{s}-val-re.svg")),
+        )
+        .map_err(plot_err)?;
+        ksgn_eval::convergence_plot(
+            &loss_curves,
+            &format!("Training loss, {s}"),
+            "loss",
+            &plots.join(format!("{s}-train-loss.png")),
+            &plots.join(format!("{s}-train-loss.svg")),
+        )
+        .map_err(plot_err)?;
     }
     Ok(())
 }
@@ -370,12 +606,25 @@ fn write_plots(out: &Path, results: &[(StudyRun, RunResult, PathBuf)]) -> Result
 /// The top object and predicate confusions of every Table II run (seed 1), as the paper's error analysis.
 fn error_analysis(results: &[(StudyRun, RunResult, PathBuf)]) -> String {
     let mut s = String::from("# Error analysis (test split, top confusions)\n\n");
-    for (run, res, _) in results.iter().filter(|(r, x, _)| !r.ablation && x.seed == 1) {
+    for (run, res, _) in results
+        .iter()
+        .filter(|(r, x, _)| !r.ablation && x.seed == 1)
+    {
         let _ = writeln!(s, "## {} — {}\n", run.label, res.setting);
-        for (title, list) in [("objects", &res.metrics.object_confusions), ("predicates", &res.metrics.predicate_confusions)] {
-            let _ = writeln!(s, "| {title}: ground truth | predicted | count | fraction |\n|---|---|---:|---:|");
+        for (title, list) in [
+            ("objects", &res.metrics.object_confusions),
+            ("predicates", &res.metrics.predicate_confusions),
+        ] {
+            let _ = writeln!(
+                s,
+                "| {title}: ground truth | predicted | count | fraction |\n|---|---|---:|---:|"
+            );
             for c in list {
-                let _ = writeln!(s, "| {} | {} | {} | {:.3} |", c.gt, c.predicted, c.count, c.fraction);
+                let _ = writeln!(
+                    s,
+                    "| {} | {} | {} | {:.3} |",
+                    c.gt, c.predicted, c.count, c.fraction
+                );
             }
             s.push('\n');
         }
@@ -383,20 +632,43 @@ fn error_analysis(results: &[(StudyRun, RunResult, PathBuf)]) -> String {
     s
 }
 
-fn results_readme(opts: &ReproduceOptions, data_root: &Path, synthetic: bool, note: &str, times: &StageTimes, total: f64) -> String {
+fn results_readme(
+    opts: &ReproduceOptions,
+    data_root: &Path,
+    synthetic: bool,
+    note: &str,
+    times: &StageTimes,
+    total: f64,
+) -> String {
     let (cpu, nproc) = machine();
     let mut s = String::new();
-    let _ = writeln!(s, "# Reproduction results ({} preset)\n", opts.preset.name());
+    let _ = writeln!(
+        s,
+        "# Reproduction results ({} preset)\n",
+        opts.preset.name()
+    );
     let _ = writeln!(s, "> **{note}**\n");
     let _ = writeln!(s, "- Command: `{}`", opts.command);
-    let _ = writeln!(s, "- Seeds: 1..={} (run seed; prep seed 0)", opts.seeds.max(1));
+    let _ = writeln!(
+        s,
+        "- Seeds: 1..={} (run seed; prep seed 0)",
+        opts.seeds.max(1)
+    );
     let _ = writeln!(
         s,
         "- Dataset: `{}`{}",
         data_root.display(),
-        if synthetic { " (embedded synthetic default, generated by `ksgn-synth`)" } else { "" }
+        if synthetic {
+            " (embedded synthetic default, generated by `ksgn-synth`)"
+        } else {
+            ""
+        }
     );
-    let _ = writeln!(s, "- Machine: {cpu}, nproc {nproc}, libtorch threads {} per run, {} runs at once", opts.threads, opts.jobs);
+    let _ = writeln!(
+        s,
+        "- Machine: {cpu}, nproc {nproc}, libtorch threads {} per run, {} runs at once",
+        opts.threads, opts.jobs
+    );
     let _ = writeln!(s, "- Wall time of this invocation: {total:.0} s\n");
     let _ = writeln!(s, "Files: `table2.md` / `table2.tex` / `table2.csv` (Table II with the paper's reference rows), `plots/` (convergence), `error_analysis.md`, `runs/<setting>/<run>/` (config.toml, metrics.csv, eval-test/){}.\n", if opts.ablate { ", `ablation.md`" } else { "" });
     let _ = writeln!(s, "## Wall time per stage (seconds, summed over invocations; a stage that was already done, e.g. an existing dataset, takes ~0 s; training runs overlap when several run at once)\n\n| stage | seconds |\n|---|---:|");
@@ -428,21 +700,59 @@ mod tests {
         for setting in SETTINGS {
             let labels = setting.labels();
             let (c, r) = (labels.n_classes(), labels.n_predicates());
-            let train: Vec<_> = (0..4).map(|i| random_scene(&format!("t{i}"), 4, c, r, i)).collect();
-            let test: Vec<_> = (0..2).map(|i| random_scene(&format!("s{i}"), 5, c, r, 50 + i)).collect();
-            for run in study_runs(true).into_iter().filter(|r| !r.ablation || r.name == "ksgn-t1") {
+            let train: Vec<_> = (0..4)
+                .map(|i| random_scene(&format!("t{i}"), 4, c, r, i))
+                .collect();
+            let test: Vec<_> = (0..2)
+                .map(|i| random_scene(&format!("s{i}"), 5, c, r, 50 + i))
+                .collect();
+            for run in study_runs(true)
+                .into_iter()
+                .filter(|r| !r.ablation || r.name == "ksgn-t1")
+            {
                 let run_dir = dir.path().join(setting.name()).join(run.name);
                 let factory: Box<ModelFactory> = Box::new(move |p: &tch::nn::Path| {
                     Ok(Box::new(TinyModel::new(p, c, r)) as Box<dyn ksgn_model::SceneGraphModel>)
                 });
-                let o = OptimConfig { iterations: 6, learning_rate: 0.01, lambda_obj: 0.5, class_weighting: ClassWeighting::None };
-                let v = ValidationConfig { interval: 3, best_metric: "re".into(), patience: None };
-                let validator = EvalValidator { labels, config: Default::default() };
-                train_loop(&run_dir, &o, &v, 1, &train, &test, c, &*factory, None, &validator, &LoopHooks::default()).unwrap();
+                let o = OptimConfig {
+                    iterations: 6,
+                    learning_rate: 0.01,
+                    lambda_obj: 0.5,
+                    class_weighting: ClassWeighting::None,
+                };
+                let v = ValidationConfig {
+                    interval: 3,
+                    best_metric: "re".into(),
+                    patience: None,
+                };
+                let validator = EvalValidator {
+                    labels,
+                    config: Default::default(),
+                };
+                train_loop(
+                    &run_dir,
+                    &o,
+                    &v,
+                    1,
+                    &train,
+                    &test,
+                    c,
+                    &*factory,
+                    None,
+                    &validator,
+                    &LoopHooks::default(),
+                )
+                .unwrap();
                 let vs = tch::nn::VarStore::new(tch::Device::Cpu);
                 let model = factory(&vs.root()).unwrap();
-                let metrics = evaluate_scans(model.as_ref(), &test, labels, &Default::default()).unwrap();
-                let res = RunResult { model: run.label.clone(), setting, seed: 1, metrics };
+                let metrics =
+                    evaluate_scans(model.as_ref(), &test, labels, &Default::default()).unwrap();
+                let res = RunResult {
+                    model: run.label.clone(),
+                    setting,
+                    seed: 1,
+                    metrics,
+                };
                 results.push((run, res, run_dir));
             }
         }
@@ -453,8 +763,16 @@ mod tests {
         }
         assert!(md.contains("SYNTHETIC test note"));
         assert!(!md.contains("T = 1"), "ablation runs stay out of Table II");
-        assert!(std::fs::read_to_string(dir.path().join("ablation.md")).unwrap().contains("T = 1"));
-        for f in ["table2.tex", "table2.csv", "error_analysis.md", "plots/o160r26-val-re.png", "plots/o27r7-train-loss.svg"] {
+        assert!(std::fs::read_to_string(dir.path().join("ablation.md"))
+            .unwrap()
+            .contains("T = 1"));
+        for f in [
+            "table2.tex",
+            "table2.csv",
+            "error_analysis.md",
+            "plots/o160r26-val-re.png",
+            "plots/o27r7-train-loss.svg",
+        ] {
             assert!(dir.path().join(f).exists(), "{f}");
         }
         let ea = std::fs::read_to_string(dir.path().join("error_analysis.md")).unwrap();

@@ -72,16 +72,57 @@ impl std::str::FromStr for Setting {
 
 /// RIO27 class names, index = RIO27 id − 1.
 pub const RIO27_CLASSES: [&str; 27] = [
-    "wall", "floor", "cabinet", "bed", "chair", "sofa", "table", "door", "window", "counter", "shelf",
-    "curtain", "pillow", "clothes", "ceiling", "fridge", "tv", "towel", "plant", "box", "nightstand",
-    "toilet", "sink", "lamp", "bathtub", "object", "blanket",
+    "wall",
+    "floor",
+    "cabinet",
+    "bed",
+    "chair",
+    "sofa",
+    "table",
+    "door",
+    "window",
+    "counter",
+    "shelf",
+    "curtain",
+    "pillow",
+    "clothes",
+    "ceiling",
+    "fridge",
+    "tv",
+    "towel",
+    "plant",
+    "box",
+    "nightstand",
+    "toilet",
+    "sink",
+    "lamp",
+    "bathtub",
+    "object",
+    "blanket",
 ];
 
 /// ScanNet-20 class names (NYU40 spellings, sorted).
 pub const SCANNET20_CLASSES: [&str; 20] = [
-    "bathtub", "bed", "bookshelf", "cabinet", "chair", "counter", "curtain", "desk", "door", "floor",
-    "otherfurniture", "picture", "refridgerator", "shower curtain", "sink", "sofa", "table", "toilet",
-    "wall", "window",
+    "bathtub",
+    "bed",
+    "bookshelf",
+    "cabinet",
+    "chair",
+    "counter",
+    "curtain",
+    "desk",
+    "door",
+    "floor",
+    "otherfurniture",
+    "picture",
+    "refridgerator",
+    "shower curtain",
+    "sink",
+    "sofa",
+    "table",
+    "toilet",
+    "wall",
+    "window",
 ];
 
 /// Object classes and predicates of one setting, with the 3RScan-label mapping.
@@ -101,12 +142,14 @@ impl LabelSet {
         let table = mapping_table();
         let (classes, predicate_ids): (Vec<String>, Vec<u8>) = match setting {
             Setting::O160R26 => (classes160().to_vec(), (1..=26).collect()),
-            Setting::O27R7 => {
-                (RIO27_CLASSES.iter().map(|s| s.to_string()).collect(), SUPPORT_PREDICATE_IDS.to_vec())
-            }
-            Setting::ScanNet20 => {
-                (SCANNET20_CLASSES.iter().map(|s| s.to_string()).collect(), SUPPORT_PREDICATE_IDS.to_vec())
-            }
+            Setting::O27R7 => (
+                RIO27_CLASSES.iter().map(|s| s.to_string()).collect(),
+                SUPPORT_PREDICATE_IDS.to_vec(),
+            ),
+            Setting::ScanNet20 => (
+                SCANNET20_CLASSES.iter().map(|s| s.to_string()).collect(),
+                SUPPORT_PREDICATE_IDS.to_vec(),
+            ),
         };
         let mut label_to_class = HashMap::new();
         for row in table.rows() {
@@ -119,7 +162,12 @@ impl LabelSet {
                 label_to_class.insert(row.label.clone(), c);
             }
         }
-        LabelSet { setting, classes, predicate_ids, label_to_class }
+        LabelSet {
+            setting,
+            classes,
+            predicate_ids,
+            label_to_class,
+        }
     }
 
     pub fn n_classes(&self) -> usize {
@@ -148,7 +196,9 @@ impl LabelSet {
 
     /// Predicate names of the knowledge-graph predicate nodes: `none`, then the outputs.
     pub fn kg_predicate_names(&self) -> Vec<&'static str> {
-        std::iter::once("none").chain((0..self.n_predicates()).map(|k| self.predicate_name(k))).collect()
+        std::iter::once("none")
+            .chain((0..self.n_predicates()).map(|k| self.predicate_name(k)))
+            .collect()
     }
 }
 
@@ -170,7 +220,12 @@ mod tests {
     fn rio27_names_match_mapping_table() {
         for row in mapping_table().rows() {
             if row.rio27_id > 0 {
-                assert_eq!(RIO27_CLASSES[row.rio27_id as usize - 1], row.rio27, "{}", row.label);
+                assert_eq!(
+                    RIO27_CLASSES[row.rio27_id as usize - 1],
+                    row.rio27,
+                    "{}",
+                    row.label
+                );
             }
         }
     }
@@ -188,7 +243,7 @@ mod tests {
         assert_eq!(l20.class_of_label("armchair"), Some(4)); // NYU40 chair
         assert_eq!(l20.class_of_label("air conditioner"), None); // otherprop
         assert_eq!(l20.class_of_label("armoire"), Some(3)); // NYU40 cabinet
-        // predicate outputs
+                                                            // predicate outputs
         assert_eq!(o160.predicate_index(15), Some(14));
         assert_eq!(o27.predicate_index(15), Some(2));
         assert_eq!(o27.predicate_index(2), None);
