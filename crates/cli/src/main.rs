@@ -3,6 +3,7 @@
 
 mod bench;
 mod kg;
+mod limits;
 mod predict;
 mod prep;
 mod synth;

@@ -42,6 +42,8 @@ pub struct PredictArgs {
     /// libtorch threads.
     #[arg(long, default_value_t = 2)]
     pub threads: usize,
+    #[command(flatten)]
+    pub limits: crate::limits::LimitArgs,
     /// Do not print the triplets on stdout.
     #[arg(long)]
     pub quiet: bool,
@@ -57,6 +59,7 @@ pub fn run(args: &PredictArgs) -> anyhow::Result<()> {
         run_dir: args.checkpoint.clone(),
         scan: args.scan.clone(),
         instance_property: args.instance_property.clone(),
+        limits: args.limits.limits(),
         out: args.out.clone(),
         threshold: args.threshold,
         frames: if args.online {

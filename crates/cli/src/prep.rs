@@ -38,6 +38,8 @@ pub struct PrepArgs {
     /// Worker threads (default: all cores).
     #[arg(long)]
     pub threads: Option<usize>,
+    #[command(flatten)]
+    pub limits: crate::limits::LimitArgs,
     /// Hide the progress bar.
     #[arg(long)]
     pub quiet: bool,
@@ -57,6 +59,7 @@ pub fn run(args: &PrepArgs) -> anyhow::Result<()> {
         edge_rule,
         use_rgb: args.rgb,
         seed: args.seed,
+        limits: args.limits.limits(),
         ..PrepConfig::default()
     };
     let cache = args

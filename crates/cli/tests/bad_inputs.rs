@@ -603,6 +603,77 @@ fn checkpoint_and_predict_cases() {
         }
         no_output(&format!("ply/{case} (predict)"), &out, &mut failures);
     }
+    // resource caps through predict: a scan over a cap is refused, naming the flag
+    for (flag, cap) in [
+        ("--max-vertices", "10"),
+        ("--max-objects", "1"),
+        ("--max-edges", "1"),
+    ] {
+        let out = t.path().join(format!("out-cap{flag}"));
+        let r = ksgn(&[
+            &"predict",
+            &"--checkpoint",
+            &run,
+            &"--scan",
+            &scan_ply,
+            &"--out",
+            &out,
+            &"--quiet",
+            &"--dot-binary",
+            &"never",
+            &flag,
+            &cap,
+        ]);
+        // the vertex cap has a position (the header line); the others concern the whole scan
+        let vertices = flag == "--max-vertices";
+        let names = if vertices {
+            "labels.instances.annotated.v2.ply"
+        } else {
+            "labels.instances.annotated.v2"
+        };
+        if let Err(e) = assert_rejected_at(&format!("predict {flag} {cap}"), &r, names, vertices) {
+            failures.push(e);
+        }
+        if !r.stderr.contains(flag) {
+            failures.push(format!(
+                "predict {flag} {cap}: the message does not name {flag}\n{}",
+                r.describe()
+            ));
+        }
+        no_output(&format!("predict {flag}"), &out, &mut failures);
+    }
+    finish(failures);
+}
+
+/// `ksgn prep` refuses a scan over a resource cap with the count, the scan (or file and line) and
+/// the flag that raises the cap, and writes no cache.
+#[test]
+fn resource_cap_cases() {
+    let mut failures = Vec::new();
+    for (flag, cap, names) in [
+        ("--max-vertices", "10", "labels.instances.annotated.v2.ply"),
+        ("--max-objects", "1", "scan0"),
+        ("--max-edges", "1", "scan0"),
+    ] {
+        let t = tempfile::tempdir().unwrap();
+        let data = t.path().join("data");
+        one_scan_dataset(&data, None, None, None);
+        let cache = t.path().join("cache");
+        let r = ksgn(&[
+            &"prep", &"--data", &data, &"--cache", &cache, &"--quiet", &flag, &cap,
+        ]);
+        let case = format!("prep {flag} {cap}");
+        if let Err(e) = assert_rejected_at(&case, &r, names, flag == "--max-vertices") {
+            failures.push(e);
+        }
+        if !r.stderr.contains(flag) {
+            failures.push(format!(
+                "{case}: the message does not name {flag}\n{}",
+                r.describe()
+            ));
+        }
+        no_output(&case, &cache, &mut failures);
+    }
     finish(failures);
 }
 

@@ -71,6 +71,10 @@ impl Mlp {
     }
 }
 
+/// Points (rows of the per-point MLP) encoded at once by [`PointNet::forward`]: 2¹⁶ rows of the
+/// widest layer (256) are 64 MiB.
+pub const POINTNET_CHUNK_ROWS: i64 = 1 << 16;
+
 /// PointNetfeat without transforms: a per-point MLP `C_in → w1 → w2 → D_out` with ReLU after
 /// every layer, then max over points. The 1×1 convolutions are matrix multiplies on
 /// `[N·P, C]` (twice as fast as `conv1d` on CPU, reference-timings.md).
@@ -92,17 +96,28 @@ impl PointNet {
         }
     }
 
-    /// `[N, C, P]` → `[N, D_out]`. N = 0 gives `[0, D_out]`.
+    /// `[N, C, P]` → `[N, D_out]`. N = 0 gives `[0, D_out]`. Large inputs run in chunks of at
+    /// most [`POINTNET_CHUNK_ROWS`] points (each set is encoded on its own, so the result is the
+    /// same), which bounds the activations of a scene with thousands of edges to tens of MiB.
     pub fn forward(&self, points: &Tensor) -> Tensor {
         let (n, c, p) = points.size3().expect("PointNet input must be [N, C, P]");
         if n == 0 || p == 0 {
             return Tensor::zeros([n, self.d_out], (points.kind(), points.device()));
         }
-        let rows = points.transpose(1, 2).reshape([n * p, c]);
-        self.mlp
-            .forward(&rows)
-            .reshape([n, p, self.d_out])
-            .amax(1i64, false)
+        let sets_per_chunk = (POINTNET_CHUNK_ROWS / p).max(1);
+        let encode = |x: &Tensor| {
+            let m = x.size()[0];
+            let rows = x.transpose(1, 2).reshape([m * p, c]);
+            self.mlp
+                .forward(&rows)
+                .reshape([m, p, self.d_out])
+                .amax(1i64, false)
+        };
+        if n <= sets_per_chunk {
+            return encode(points);
+        }
+        let chunks: Vec<Tensor> = points.split(sets_per_chunk, 0).iter().map(encode).collect();
+        Tensor::cat(&chunks, 0)
     }
 
     /// Matmul FLOPs of one forward pass on `n` sets of `p` points.
@@ -172,4 +187,26 @@ pub fn scatter_max(src: &Tensor, index: &Tensor, n: i64) -> Tensor {
 pub fn scatter_add(src: &Tensor, index: &Tensor, n: i64) -> Tensor {
     let d = src.size()[1];
     Tensor::zeros([n, d], (src.kind(), src.device())).index_add(0, index, src)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A scene large enough to be encoded in chunks gives what the unchunked `conv1d` evaluation
+    /// of the same layers gives.
+    #[test]
+    fn chunked_pointnet_equals_one_pass() {
+        let _rng = crate::test_util::rng_lock();
+        tch::manual_seed(5);
+        let vs = nn::VarStore::new(tch::Device::Cpu);
+        let net = PointNet::new(&vs.root(), 4, &[16, 32], 24);
+        let p = 256;
+        let n = 2 * POINTNET_CHUNK_ROWS / p + 3; // three chunks, the last one short
+        let x = Tensor::randn([n, 4, p], (tch::Kind::Float, tch::Device::Cpu));
+        let (chunked, whole) = tch::no_grad(|| (net.forward(&x), net.forward_conv1d(&x)));
+        assert_eq!(chunked.size(), [n, 24]);
+        let diff = (&chunked - &whole).abs().max().double_value(&[]);
+        assert!(diff < 1e-4, "max difference {diff}");
+    }
 }

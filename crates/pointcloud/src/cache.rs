@@ -29,7 +29,8 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 
 const MAGIC: &[u8; 8] = b"KSGNSMP1";
-const FORMAT_VERSION: u32 = 1;
+/// 2: objects and edges sampled from per-id generators (`crate::parts`).
+const FORMAT_VERSION: u32 = 2;
 const MANIFEST: &str = "manifest.json";
 /// 3DSSG_subset files used when the full `relationships.json` is absent (sub-graphs merged per scan).
 const SUBSET_FILES: [&str; 2] = ["relationships_train.json", "relationships_validation.json"];

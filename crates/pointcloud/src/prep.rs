@@ -14,15 +14,20 @@
 //!    with replacement (§2.9); xyz zero-mean, not scaled; 11-d context of the raw sampled points.
 //! 6. Edge descriptor subject − object (§2.8); multi-hot targets from the filtered tuples (§2.10).
 //!
-//! Every random choice comes from a `ChaCha8Rng` seeded by `(seed, scan id)`, so a scan's sample
-//! does not depend on thread scheduling or on which other scans are in the dataset.
+//! Objects and edges are sampled by [`crate::parts`], each from its own generator seeded by the
+//! object (or subject and object) id; the two scan-level choices (the vertex and edge caps) come
+//! from a generator seeded by `(seed, scan id)`. A scan's sample never depends on thread
+//! scheduling or on which other scans are in the dataset.
+//!
+//! [`ResourceLimits`] refuse (with the scan and the count) a scan that is too large to prepare
+//! within bounded memory, instead of letting it exhaust the machine.
 
-use crate::geometry::{context_vector, edge_descriptor, Aabb, PointGrid};
+use crate::parts::{assemble, edge_part, object_part, Cloud, PairTest};
 use crate::ply::{read_labeled_ply, PlyError, PlyReadOptions};
 use crate::readers::{read_semseg, ReadError};
 use ksgn_vocab::formats::{RelationshipTuple, ScanRelationships, PLY_FILE, SEMSEG_FILE};
-use ksgn_vocab::{predicate_name, LabelSet, SceneSample, Setting, CONTEXT_DIM};
-use rand::{Rng, SeedableRng};
+use ksgn_vocab::{predicate_name, LabelSet, SceneSample, Setting};
+use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
@@ -49,7 +54,71 @@ impl Default for EdgeRule {
     }
 }
 
-/// Settings of the preprocessing; every field is part of the cache key ([`PrepConfig::hash`]).
+/// Caps that bound the memory of preparing one scan (and of predicting on it). A scan over a cap
+/// is refused with [`PrepError::Limit`], naming the scan, the count and the flag that raises the
+/// cap. They are properties of the machine, not of the experiment: never saved in a config nor
+/// part of the cache key. The defaults admit every 3RScan scan with a wide margin (the largest
+/// has well under 1.5 M vertices and 200 objects); BENCHMARKS.md gives the peak memory of a 1 M
+/// vertex, 300 object, 5,310 edge scene.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ResourceLimits {
+    /// Vertices of a scan's PLY (checked on its header, before the body is parsed).
+    pub max_vertices: usize,
+    /// Objects (nodes) of a scan.
+    pub max_objects: usize,
+    /// Directed candidate edges of a scan (after `max_edges_per_scan` subsampling).
+    pub max_edges: usize,
+}
+
+impl Default for ResourceLimits {
+    fn default() -> Self {
+        ResourceLimits {
+            max_vertices: 20_000_000,
+            max_objects: 2_000,
+            max_edges: 50_000,
+        }
+    }
+}
+
+impl ResourceLimits {
+    /// Refuses `n` objects over the cap.
+    pub fn check_objects(&self, scan: &str, n: usize) -> Result<(), PrepError> {
+        over_cap(scan, "objects", n, self.max_objects, "--max-objects")
+    }
+
+    /// Refuses `n` directed candidate edges over the cap.
+    pub fn check_edges(&self, scan: &str, n: usize) -> Result<(), PrepError> {
+        over_cap(
+            scan,
+            "directed candidate edges",
+            n,
+            self.max_edges,
+            "--max-edges",
+        )
+    }
+}
+
+fn over_cap(
+    scan: &str,
+    what: &'static str,
+    count: usize,
+    cap: usize,
+    flag: &'static str,
+) -> Result<(), PrepError> {
+    match count > cap {
+        true => Err(PrepError::Limit {
+            scan: scan.to_string(),
+            what,
+            count,
+            cap,
+            flag,
+        }),
+        false => Ok(()),
+    }
+}
+
+/// Settings of the preprocessing; every field but `limits` is part of the cache key
+/// ([`PrepConfig::hash`]).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct PrepConfig {
@@ -71,6 +140,9 @@ pub struct PrepConfig {
     /// Cap on directed candidate edges per scan: pairs with ground truth are kept first, the rest
     /// is a random subset; both directions of a pair are kept or dropped together.
     pub max_edges_per_scan: Option<usize>,
+    /// Not part of the experiment (see [`ResourceLimits`]).
+    #[serde(skip)]
+    pub limits: ResourceLimits,
 }
 
 impl Default for PrepConfig {
@@ -86,6 +158,7 @@ impl Default for PrepConfig {
             seed: 0,
             max_points_per_scan: None,
             max_edges_per_scan: None,
+            limits: ResourceLimits::default(),
         }
     }
 }
@@ -146,6 +219,14 @@ pub enum PrepError {
     Cache { path: PathBuf, msg: String },
     #[error("invalid preprocessing config: {0}")]
     Config(String),
+    #[error("scan {scan}: {count} {what} exceed the cap of {cap} (raise it with {flag} if the machine has the memory)")]
+    Limit {
+        scan: String,
+        what: &'static str,
+        count: usize,
+        cap: usize,
+        flag: &'static str,
+    },
 }
 
 /// Counted skips and notes of one scan (documented, never silent); added up in the summary.
@@ -336,28 +417,6 @@ pub fn subset_predicate_counts(
     (counts, skips)
 }
 
-struct Node {
-    object_id: u32,
-    class: i64,
-    /// Indices into the scan's vertices.
-    vertices: Vec<u32>,
-    aabb: Aabb,
-}
-
-/// Sampled indices into `0..n`: `k` without replacement when `n ≥ k`, else with replacement.
-fn sample_indices(rng: &mut ChaCha8Rng, n: usize, k: usize) -> Vec<usize> {
-    if n >= k {
-        rand::seq::index::sample(rng, n, k).into_vec()
-    } else {
-        (0..k).map(|_| rng.gen_range(0..n)).collect()
-    }
-}
-
-#[inline]
-fn rgb_channel(c: u8) -> f32 {
-    c as f32 / 255.0 * 2.0 - 1.0
-}
-
 /// The core of the preprocessing: one scan's vertices (`points`, optional `colors`, `instance`
 /// ids, all `[V]`) → a [`SceneSample`] and its counted skips.
 ///
@@ -429,6 +488,11 @@ pub fn sample_from_points(
         };
 
     // 2. nodes
+    let cloud = Cloud {
+        positions: &points,
+        colors: colors.as_deref(),
+        instances: &instance,
+    };
     let mut by_instance: BTreeMap<u32, Vec<u32>> = BTreeMap::new();
     for (i, &id) in instance.iter().enumerate() {
         if id != 0 {
@@ -441,7 +505,7 @@ pub fn sample_from_points(
             .filter(|id| **id != 0 && !by_instance.contains_key(id))
             .count();
     }
-    let mut nodes = Vec::new();
+    let mut nodes: Vec<(u32, i64, Vec<u32>)> = Vec::new();
     for (id, verts) in by_instance {
         let class = match labels {
             None => -1,
@@ -463,57 +527,16 @@ pub fn sample_from_points(
             skips.objects_too_few_points += 1;
             continue;
         }
-        let aabb = Aabb::of(verts.iter().map(|&i| points[i as usize]));
-        nodes.push(Node {
-            object_id: id,
-            class,
-            vertices: verts,
-            aabb,
-        });
+        nodes.push((id, class, verts));
     }
-    let n = nodes.len();
-    let node_of: HashMap<u32, usize> = nodes
-        .iter()
-        .enumerate()
-        .map(|(i, nd)| (nd.object_id, i))
-        .collect();
+    cfg.limits.check_objects(scan_id, nodes.len())?;
+    let node_of: HashMap<u32, usize> = nodes.iter().enumerate().map(|(i, nd)| (nd.0, i)).collect();
 
     // 3. per-object sampling
-    let c = cfg.channels();
-    let p = cfg.points_per_object;
-    let mut object_points = vec![0f32; n * c * p];
-    let mut object_context = Vec::with_capacity(n * CONTEXT_DIM);
-    for (k, node) in nodes.iter().enumerate() {
-        let pick: Vec<u32> = sample_indices(&mut rng, node.vertices.len(), p)
-            .into_iter()
-            .map(|i| node.vertices[i])
-            .collect();
-        let raw = pick.iter().map(|&i| points[i as usize]);
-        let ctx = context_vector(raw.clone());
-        object_context.extend_from_slice(&ctx);
-        let mean = [ctx[0], ctx[1], ctx[2]];
-        let radius = raw
-            .clone()
-            .map(|q| {
-                ((q[0] - mean[0]).powi(2) + (q[1] - mean[1]).powi(2) + (q[2] - mean[2]).powi(2))
-                    .sqrt()
-            })
-            .fold(0f32, f32::max);
-        let scale = if radius > 0.0 { 1.0 / radius } else { 1.0 };
-        let out = &mut object_points[k * c * p..(k + 1) * c * p];
-        for (j, &vi) in pick.iter().enumerate() {
-            let q = points[vi as usize];
-            for a in 0..3 {
-                out[a * p + j] = (q[a] - mean[a]) * scale;
-            }
-            if cfg.use_rgb {
-                let col = colors.as_ref().expect("checked above")[vi as usize];
-                for a in 0..3 {
-                    out[(3 + a) * p + j] = rgb_channel(col[a]);
-                }
-            }
-        }
-    }
+    let parts: Vec<_> = nodes
+        .iter()
+        .map(|(id, _, verts)| object_part(&cloud, *id, verts, cfg))
+        .collect();
 
     // ground truth on nodes
     let (gt_triplets, rel_skips) =
@@ -525,51 +548,25 @@ pub fn sample_from_points(
         .collect();
 
     // 4. candidate pairs
+    let n = nodes.len();
+    let mut test = PairTest::new(
+        cfg.edge_rule,
+        cloud,
+        parts
+            .iter()
+            .zip(&nodes)
+            .map(|(p, nd)| (p.geometry.aabb(), nd.2.as_slice()))
+            .collect(),
+    );
     let mut pairs: Vec<(u32, u32)> = Vec::new();
-    match cfg.edge_rule {
-        EdgeRule::BBoxOverlap { margin_m } => {
-            for i in 0..n {
-                for j in i + 1..n {
-                    if nodes[i].aabb.grown_overlap(&nodes[j].aabb, margin_m) {
-                        pairs.push((i as u32, j as u32));
-                    }
-                }
-            }
-        }
-        EdgeRule::Distance { max_m } => {
-            let mut grids: Vec<Option<PointGrid>> = (0..n).map(|_| None).collect();
-            let mut pts_of: Vec<Option<Vec<[f32; 3]>>> = (0..n).map(|_| None).collect();
-            for i in 0..n {
-                for j in i + 1..n {
-                    // The largest per-axis gap is a lower bound of the point distance.
-                    if nodes[i].aabb.gap(&nodes[j].aabb) >= max_m {
-                        continue;
-                    }
-                    let (small, big) = if nodes[i].vertices.len() <= nodes[j].vertices.len() {
-                        (i, j)
-                    } else {
-                        (j, i)
-                    };
-                    let grid = grids[big].get_or_insert_with(|| {
-                        PointGrid::new(
-                            nodes[big].vertices.iter().map(|&v| points[v as usize]),
-                            max_m,
-                        )
-                    });
-                    let q = pts_of[small].get_or_insert_with(|| {
-                        nodes[small]
-                            .vertices
-                            .iter()
-                            .map(|&v| points[v as usize])
-                            .collect()
-                    });
-                    if grid.any_closer_than_cell(q) {
-                        pairs.push((i as u32, j as u32));
-                    }
-                }
+    for i in 0..n {
+        for j in i + 1..n {
+            if test.is_candidate(i, j) {
+                pairs.push((i as u32, j as u32));
             }
         }
     }
+    drop(test);
     if let Some(max) = cfg.max_edges_per_scan {
         let max_pairs = max / 2;
         if pairs.len() > max_pairs {
@@ -591,61 +588,30 @@ pub fn sample_from_points(
     }
     let mut edges: Vec<[u32; 2]> = pairs.iter().flat_map(|&(i, j)| [[i, j], [j, i]]).collect();
     edges.sort_unstable();
-    let e = edges.len();
+    cfg.limits.check_edges(scan_id, edges.len())?;
 
     // 5. union clouds: vertices sorted by x for a range query per pair.
-    let pu = cfg.points_per_union;
-    let cu = c + 1;
     let mut by_x: Vec<u32> = (0..points.len() as u32).collect();
     by_x.sort_unstable_by(|&a, &b| points[a as usize][0].total_cmp(&points[b as usize][0]));
     let xs: Vec<f32> = by_x.iter().map(|&i| points[i as usize][0]).collect();
     let mut union_cache: HashMap<(u32, u32), Vec<u32>> = HashMap::new();
-    let mut union_points = vec![0f32; e * cu * pu];
-    let mut union_context = Vec::with_capacity(e * CONTEXT_DIM);
-    let mut edge_desc = Vec::with_capacity(e * CONTEXT_DIM);
-    for (k, &[s, o]) in edges.iter().enumerate() {
-        let key = (s.min(o), s.max(o));
-        let inside = union_cache.entry(key).or_insert_with(|| {
-            let b = nodes[s as usize].aabb.union(&nodes[o as usize].aabb);
-            let lo = xs.partition_point(|&x| x < b.min[0]);
-            let hi = xs.partition_point(|&x| x <= b.max[0]);
-            by_x[lo..hi]
-                .iter()
-                .copied()
-                .filter(|&i| b.contains(points[i as usize]))
-                .collect()
-        });
-        let pick: Vec<u32> = (0..pu)
-            .map(|_| inside[rng.gen_range(0..inside.len())])
-            .collect();
-        let ctx = context_vector(pick.iter().map(|&i| points[i as usize]));
-        union_context.extend_from_slice(&ctx);
-        let (sid, oid) = (nodes[s as usize].object_id, nodes[o as usize].object_id);
-        let out = &mut union_points[k * cu * pu..(k + 1) * cu * pu];
-        for (j, &vi) in pick.iter().enumerate() {
-            let q = points[vi as usize];
-            for a in 0..3 {
-                out[a * pu + j] = q[a] - ctx[a];
-            }
-            if cfg.use_rgb {
-                let col = colors.as_ref().expect("checked above")[vi as usize];
-                for a in 0..3 {
-                    out[(3 + a) * pu + j] = rgb_channel(col[a]);
-                }
-            }
-            let id = instance[vi as usize];
-            out[c * pu + j] = if id == sid {
-                1.0
-            } else if id == oid {
-                2.0
-            } else {
-                0.0
-            };
-        }
-        let ds = &object_context[s as usize * CONTEXT_DIM..(s as usize + 1) * CONTEXT_DIM];
-        let dob = &object_context[o as usize * CONTEXT_DIM..(o as usize + 1) * CONTEXT_DIM];
-        edge_desc.extend_from_slice(&edge_descriptor(ds, dob));
-    }
+    let edge_parts: Vec<_> = edges
+        .iter()
+        .map(|&[s, o]| {
+            let (gs, go) = (&parts[s as usize].geometry, &parts[o as usize].geometry);
+            let inside = union_cache.entry((s.min(o), s.max(o))).or_insert_with(|| {
+                let b = gs.aabb().union(&go.aabb());
+                let lo = xs.partition_point(|&x| x < b.min[0]);
+                let hi = xs.partition_point(|&x| x <= b.max[0]);
+                by_x[lo..hi]
+                    .iter()
+                    .copied()
+                    .filter(|&i| b.contains(points[i as usize]))
+                    .collect()
+            });
+            edge_part(&cloud, gs, go, inside, cfg)
+        })
+        .collect();
 
     // 6. targets
     let r = ls.n_predicates();
@@ -654,31 +620,26 @@ pub fn sample_from_points(
         .enumerate()
         .map(|(k, e)| ((e[0], e[1]), k))
         .collect();
-    let mut predicate_targets = vec![0f32; e * r];
+    let mut predicate_targets = vec![0f32; edges.len() * r];
     for t in &gt_triplets {
         match edge_index.get(&(t[0], t[1])) {
             Some(&k) => predicate_targets[k * r + t[2] as usize] = 1.0,
             None => skips.triplets_not_candidate += 1,
         }
     }
-    let sample = SceneSample {
-        scan_id: scan_id.to_string(),
-        object_ids: nodes.iter().map(|nd| nd.object_id).collect(),
-        channels: c,
-        points_per_object: p,
-        points_per_union: pu,
-        object_points,
-        object_context,
+    let labels = nodes.iter().map(|nd| nd.1).collect();
+    let sample = assemble(
+        scan_id,
+        cfg,
+        &parts,
         edges,
-        union_points,
-        union_context,
-        edge_descriptor: edge_desc,
-        object_labels: nodes.iter().map(|nd| nd.class).collect(),
+        &edge_parts,
+        labels,
         predicate_targets,
-        n_predicates: r,
+        r,
         gt_triplets,
-    };
-    sample.check_shapes().map_err(input_err)?;
+    )
+    .map_err(input_err)?;
     Ok((sample, skips))
 }
 
@@ -699,6 +660,7 @@ pub fn sample_scan(
         &ply,
         &PlyReadOptions {
             instance_property: cfg.instance_property.clone(),
+            max_vertices: Some(cfg.limits.max_vertices),
         },
     )?;
     if cloud.is_empty() {

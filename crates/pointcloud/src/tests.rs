@@ -159,6 +159,25 @@ fn ply_bad_inputs_name_file_and_position() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("/nonexistent/x.ply"), "{e}");
+    // the vertex cap: refused on the header's element line, at the cap accepted
+    let capped = |max| PlyReadOptions {
+        max_vertices: Some(max),
+        ..Default::default()
+    };
+    let two = head(2) + body;
+    let e = parse_labeled_ply(two.as_bytes(), Path::new("scan/test.ply"), &capped(1))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("scan/test.ply") && e.contains("line 3") && e.contains("--max-vertices"),
+        "{e}"
+    );
+    assert_eq!(
+        parse_labeled_ply(two.as_bytes(), Path::new("scan/test.ply"), &capped(2))
+            .unwrap()
+            .len(),
+        2
+    );
 }
 
 fn labels(pairs: &[(u32, &str)]) -> HashMap<u32, String> {

@@ -11,7 +11,7 @@
 use crate::error::{PredictError, Result};
 use crate::infer::{predict_prepared, PredictConfig};
 use crate::online::OnlinePredictor;
-use crate::prep::{prepare, PrepCache, PrepConfig, Prepared, ScanPoints};
+use crate::prep::{prepare, PrepCache, PrepConfig, Prepared, ScanPoints, TooFewPoints};
 use ksgn_model::{build_model, ModelConfig, ModelKind, SceneGraphModel};
 use ksgn_synth::{camera_sweep, generate_scan, SceneStatistics, SynthConfig, SyntheticScan};
 use ksgn_vocab::Setting;
@@ -185,7 +185,7 @@ pub fn run(opts: &BenchOptions) -> Result<String> {
         let scan = synth_scan(n, (n * opts.vertices_per_object).max(20_000), opts.seed)?;
         let points = points_of(&scan, None);
         let t0 = Instant::now();
-        let prepared = prepare(&points, &prep, labels, None)?;
+        let prepared = prepare(&points, &prep, TooFewPoints::Error, labels, None)?;
         let prep_s = t0.elapsed().as_secs_f64();
         for kind in ModelKind::ALL {
             let (_vs, model) = random_model(kind, false, Setting::O160R26, opts.seed)?;
@@ -223,7 +223,7 @@ pub fn run(opts: &BenchOptions) -> Result<String> {
             let mut edges = 0;
             for rep in 0..=opts.repeats.min(10) {
                 let t0 = Instant::now();
-                let prepared = prepare(&points30, &prep, labels, None)?;
+                let prepared = prepare(&points30, &prep, TooFewPoints::Error, labels, None)?;
                 predict_prepared(model.as_ref(), &prepared, labels, &PredictConfig::default())?;
                 edges = prepared.sample.n_edges();
                 if rep > 0 {
@@ -253,14 +253,10 @@ pub fn run(opts: &BenchOptions) -> Result<String> {
         reused.1 += u.stats.objects_total;
     }
     let online_s = t0.elapsed().as_secs_f64();
-    let scratch_prep = PrepConfig {
-        too_few_points: crate::prep::TooFewPoints::Skip,
-        ..prep.clone()
-    };
     let t0 = Instant::now();
     for f in &frames {
         let mut fresh = PrepCache::default();
-        match prepare(f, &scratch_prep, labels, Some(&mut fresh)) {
+        match prepare(f, &prep, TooFewPoints::Skip, labels, Some(&mut fresh)) {
             Ok(p) => {
                 predict_prepared(ksgn.as_ref(), &p, labels, &cfg)?;
             }

@@ -31,7 +31,7 @@ pub struct LoadedModel {
     pub kind: ModelKind,
     /// The weights file that was loaded.
     pub weights: PathBuf,
-    /// The training preprocessing, as prediction-time settings.
+    /// The training preprocessing (its resource limits and instance property are the defaults).
     pub prep: PrepConfig,
 }
 
@@ -116,15 +116,15 @@ pub fn load_run(run_dir: &Path, expect: &Expect) -> Result<LoadedModel> {
         _ => None,
     };
     let labels = config.setting.labels();
-    let prep = PrepConfig::from_training(&config.prep.prep_config(config.setting));
-    let channels = if prep.use_rgb { 6 } else { 3 };
+    let prep = config.prep.prep_config(config.setting);
+    let channels = prep.channels();
     let mut vs = tch::nn::VarStore::new(tch::Device::Cpu);
     let model = build_model(
         &vs.root(),
         &config.model,
         labels.n_classes() as i64,
         labels.n_predicates() as i64,
-        channels,
+        channels as i64,
         kg.as_ref(),
     )
     .map_err(|e| bad(e.to_string()))?;

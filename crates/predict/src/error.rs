@@ -13,6 +13,9 @@ pub enum PredictError {
     /// file, position and, for a missing instance property, the property.
     #[error("{0}")]
     ScanPly(#[from] ksgn_pointcloud::ply::PlyError),
+    /// A preprocessing refusal, e.g. a scan over a [`ksgn_pointcloud::prep::ResourceLimits`] cap.
+    #[error(transparent)]
+    Prep(#[from] ksgn_pointcloud::prep::PrepError),
     #[error("{path}: byte {offset}: {msg}")]
     Ply {
         path: PathBuf,

@@ -3,7 +3,7 @@
 //! Read through the workspace reader `ksgn_pointcloud::ply`.
 
 use crate::error::{PredictError, Result};
-use crate::prep::ScanPoints;
+use crate::prep::{PrepConfig, ScanPoints};
 use ksgn_pointcloud::ply::{read_labeled_ply, LabeledCloud, PlyReadOptions};
 use ksgn_vocab::formats::PLY_FILE;
 use std::path::{Path, PathBuf};
@@ -39,10 +39,10 @@ pub fn scan_id_of(scan: &Path) -> String {
         .unwrap_or_else(|| "scan".into())
 }
 
-/// Reads a scan folder or bare PLY; `instance_property` names the instance-id property.
-pub fn read_scan(scan: &Path, instance_property: &str) -> Result<ScanPoints> {
+/// Reads a scan folder or bare PLY with the instance property and vertex cap of `cfg`.
+pub fn read_scan(scan: &Path, cfg: &PrepConfig) -> Result<ScanPoints> {
     let ply = scan_ply_path(scan)?;
-    let cloud = read_cloud(&ply, instance_property)?;
+    let cloud = read_cloud(&ply, cfg)?;
     if cloud.is_empty() {
         // A scan (unlike one frame of a sweep) without a single vertex has nothing to predict on.
         return Err(PredictError::PlyLine {
@@ -60,15 +60,16 @@ pub fn read_scan(scan: &Path, instance_property: &str) -> Result<ScanPoints> {
 }
 
 /// Reads one PLY (a frame of a sweep, a bare scan) under a given scan id.
-pub fn read_ply_as(ply: &Path, scan_id: &str, instance_property: &str) -> Result<ScanPoints> {
-    Ok(points_of(read_cloud(ply, instance_property)?, scan_id))
+pub fn read_ply_as(ply: &Path, scan_id: &str, cfg: &PrepConfig) -> Result<ScanPoints> {
+    Ok(points_of(read_cloud(ply, cfg)?, scan_id))
 }
 
-fn read_cloud(ply: &Path, instance_property: &str) -> Result<LabeledCloud> {
+fn read_cloud(ply: &Path, cfg: &PrepConfig) -> Result<LabeledCloud> {
     Ok(read_labeled_ply(
         ply,
         &PlyReadOptions {
-            instance_property: instance_property.to_string(),
+            instance_property: cfg.instance_property.clone(),
+            max_vertices: Some(cfg.limits.max_vertices),
         },
     )?)
 }

@@ -61,17 +61,15 @@ pub struct OnlinePredictor<'m> {
 }
 
 impl<'m> OnlinePredictor<'m> {
-    /// `prep.too_few_points` is forced to [`TooFewPoints::Skip`]: a partial object is not an error.
+    /// Objects with too few points are skipped ([`TooFewPoints::Skip`]): a partial object is not
+    /// an error.
     pub fn new(
         model: &'m dyn SceneGraphModel,
         labels: &'static LabelSet,
         prep: &PrepConfig,
         cfg: &PredictConfig,
     ) -> Self {
-        let prep = PrepConfig {
-            too_few_points: TooFewPoints::Skip,
-            ..prep.clone()
-        };
+        let prep = prep.clone();
         OnlinePredictor {
             model,
             labels,
@@ -84,7 +82,13 @@ impl<'m> OnlinePredictor<'m> {
     /// Updates the graph with the points seen so far.
     pub fn update(&mut self, scan: &ScanPoints) -> Result<FrameUpdate> {
         let t0 = Instant::now();
-        let prepared = match prepare(scan, &self.prep, self.labels, Some(&mut self.cache)) {
+        let prepared = match prepare(
+            scan,
+            &self.prep,
+            TooFewPoints::Skip,
+            self.labels,
+            Some(&mut self.cache),
+        ) {
             Ok(p) => p,
             // Nothing seen yet that is large enough: an empty graph, not an error.
             Err(PredictError::NoObjects { .. }) => {
@@ -196,7 +200,6 @@ pub fn run_online(
     model: &dyn SceneGraphModel,
     frames: &[PathBuf],
     scan_id: &str,
-    instance_property: &str,
     labels: &'static LabelSet,
     prep: &PrepConfig,
     cfg: &PredictConfig,
@@ -207,7 +210,7 @@ pub fn run_online(
     let mut last = None;
     for (i, frame) in frames.iter().enumerate() {
         let t0 = Instant::now();
-        let scan = read_ply_as(frame, scan_id, instance_property)?;
+        let scan = read_ply_as(frame, scan_id, prep)?;
         let read_s = t0.elapsed().as_secs_f64();
         let update = predictor.update(&scan)?;
         let latency_s = t0.elapsed().as_secs_f64();

@@ -7,9 +7,10 @@ use crate::infer::{predict_prepared, PredictConfig};
 use crate::input::{read_scan, scan_id_of};
 use crate::online::{list_frames, run_online};
 use crate::output::write_outputs;
-use crate::prep::prepare;
+use crate::prep::{prepare, TooFewPoints};
 use crate::render::DotBinary;
 use ksgn_model::ModelKind;
+use ksgn_pointcloud::prep::ResourceLimits;
 use std::path::PathBuf;
 
 /// One prediction job.
@@ -19,6 +20,8 @@ pub struct PredictRequest {
     /// Scan folder or PLY (one-shot); for online, optional (names the scene).
     pub scan: Option<PathBuf>,
     pub instance_property: String,
+    /// Caps on the scan's vertices, objects and candidate edges.
+    pub limits: ResourceLimits,
     pub out: PathBuf,
     pub threshold: f32,
     /// `Some(dir)`: online mode over `dir/frame-*.ply`.
@@ -55,8 +58,11 @@ pub fn run_request(req: &PredictRequest, mut print: impl FnMut(&str)) -> Result<
         checkpoint: Some(req.run_dir.display().to_string()),
         predicate_threshold: req.threshold,
         top_k: 5,
-        min_points_per_object: loaded.prep.min_points_per_object,
+        min_points_per_object: loaded.prep.min_object_points,
     };
+    let mut prep = loaded.prep.clone();
+    prep.instance_property = req.instance_property.clone();
+    prep.limits = req.limits;
     if let Some(frames_dir) = &req.frames {
         let frames = list_frames(frames_dir)?;
         let scan_id = req
@@ -68,9 +74,8 @@ pub fn run_request(req: &PredictRequest, mut print: impl FnMut(&str)) -> Result<
             loaded.model.as_ref(),
             &frames,
             &scan_id,
-            &req.instance_property,
             labels,
-            &loaded.prep,
+            &prep,
             &cfg,
             |i, u| {
                 print(&format!(
@@ -100,14 +105,15 @@ pub fn run_request(req: &PredictRequest, mut print: impl FnMut(&str)) -> Result<
         what: "input".into(),
         msg: "a scan (folder or PLY) is needed unless frames are given (online mode)".into(),
     })?;
-    let scan = read_scan(scan_path, &req.instance_property)?;
+    let scan = read_scan(scan_path, &prep)?;
     // The scan id is the file stem; name the file the user gave instead.
-    let prepared = prepare(&scan, &loaded.prep, labels, None).map_err(|e| match e {
-        PredictError::NoObjects { .. } => PredictError::NoObjects {
-            scan: scan_path.display().to_string(),
-        },
-        e => e,
-    })?;
+    let prepared =
+        prepare(&scan, &prep, TooFewPoints::Error, labels, None).map_err(|e| match e {
+            PredictError::NoObjects { .. } => PredictError::NoObjects {
+                scan: scan_path.display().to_string(),
+            },
+            e => e,
+        })?;
     let graph = predict_prepared(loaded.model.as_ref(), &prepared, labels, &cfg)?;
     print(&graph.triplet_lines());
     let files = write_outputs(&graph, &scan, &req.out, req.dot_binary)?;

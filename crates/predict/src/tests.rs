@@ -8,7 +8,7 @@ use crate::input::read_scan;
 use crate::online::{list_frames, run_online};
 use crate::output::write_outputs;
 use crate::ply_io::{class_color, read_segmented_ply};
-use crate::prep::{prepare, PrepCache, PrepConfig, ScanPoints};
+use crate::prep::{prepare, PrepCache, PrepConfig, ScanPoints, TooFewPoints};
 use crate::render::{check_xml, parse_dot, DotBinary, DotStatement, SvgRenderer};
 use crate::schema::validate_scene_graph;
 use ksgn_model::{build_model, KgMode, ModelConfig, ModelKind, SceneGraphModel};
@@ -70,12 +70,12 @@ fn prediction_json_validates_against_schema_and_uses_only_the_settings_vocabular
     let tmp = tempfile::tempdir().unwrap();
     let scan = small_synth_scan(0, 3000, 6);
     let dir = write_scan_folder(tmp.path(), &scan);
-    let points = read_scan(&dir, "objectId").unwrap();
+    let points = read_scan(&dir, &tiny_prep()).unwrap();
     assert_eq!(points.scan_id, scan.scan_id);
     for setting in [Setting::O27R7, Setting::O160R26] {
         let labels = setting.labels();
         let (_vs, model) = tiny_model(ModelKind::Sgfn, setting);
-        let prepared = prepare(&points, &tiny_prep(), labels, None).unwrap();
+        let prepared = prepare(&points, &tiny_prep(), TooFewPoints::Error, labels, None).unwrap();
         assert!(
             prepared.sample.n_edges() > 0,
             "the synthetic room has neighbouring objects"
@@ -151,12 +151,12 @@ fn dot_svg_and_ply_outputs_parse_back() {
     let tmp = tempfile::tempdir().unwrap();
     let scan = small_synth_scan(1, 3000, 5);
     let dir = write_scan_folder(tmp.path(), &scan);
-    let mut points = read_scan(&dir, "objectId").unwrap();
+    let mut points = read_scan(&dir, &tiny_prep()).unwrap();
     // A label that needs escaping in every format.
     points.scan_id = "scan <\"a\" & 'b'>".into();
     let labels = Setting::O27R7.labels();
     let (_vs, model) = tiny_model(ModelKind::Sgpn, Setting::O27R7);
-    let prepared = prepare(&points, &tiny_prep(), labels, None).unwrap();
+    let prepared = prepare(&points, &tiny_prep(), TooFewPoints::Error, labels, None).unwrap();
     let cfg = PredictConfig {
         predicate_threshold: 0.4,
         ..Default::default()
@@ -249,17 +249,16 @@ fn online_sweep_ends_with_the_one_shot_graph_and_reuses_unchanged_objects() {
         model.as_ref(),
         &frames,
         &scan.scan_id,
-        "objectId",
         labels,
         &prep,
         &cfg,
         |_, _| {},
     )
     .unwrap();
-    let full = read_scan(&dir, "objectId").unwrap();
+    let full = read_scan(&dir, &tiny_prep()).unwrap();
     let one_shot = predict_prepared(
         model.as_ref(),
-        &prepare(&full, &prep, labels, None).unwrap(),
+        &prepare(&full, &prep, TooFewPoints::Error, labels, None).unwrap(),
         labels,
         &cfg,
     )
@@ -288,9 +287,23 @@ fn cached_parts_equal_fresh_parts_and_point_order_does_not_matter() {
     let labels = Setting::O27R7.labels();
     let prep = tiny_prep();
     let mut cache = PrepCache::default();
-    let first = prepare(&points, &prep, labels, Some(&mut cache)).unwrap();
+    let first = prepare(
+        &points,
+        &prep,
+        TooFewPoints::Error,
+        labels,
+        Some(&mut cache),
+    )
+    .unwrap();
     assert_eq!(first.stats.objects_reused, 0);
-    let again = prepare(&points, &prep, labels, Some(&mut cache)).unwrap();
+    let again = prepare(
+        &points,
+        &prep,
+        TooFewPoints::Error,
+        labels,
+        Some(&mut cache),
+    )
+    .unwrap();
     assert_eq!(again.stats.objects_reused, again.stats.objects_total);
     assert_eq!(again.stats.edges_reused, again.stats.edges_total);
     assert_eq!(again.sample, first.sample);
@@ -299,7 +312,9 @@ fn cached_parts_equal_fresh_parts_and_point_order_does_not_matter() {
     rev.positions.reverse();
     rev.instances.reverse();
     assert_eq!(
-        prepare(&rev, &prep, labels, None).unwrap().sample,
+        prepare(&rev, &prep, TooFewPoints::Error, labels, None)
+            .unwrap()
+            .sample,
         first.sample
     );
     // Moving one object changes only that object's part and the edges around it.
@@ -310,10 +325,83 @@ fn cached_parts_equal_fresh_parts_and_point_order_does_not_matter() {
             p[2] += 0.01;
         }
     }
-    let after = prepare(&moved, &prep, labels, Some(&mut cache)).unwrap();
+    let after = prepare(&moved, &prep, TooFewPoints::Error, labels, Some(&mut cache)).unwrap();
     assert_eq!(after.stats.objects_reused, after.stats.objects_total - 1);
-    let fresh = prepare(&moved, &prep, labels, None).unwrap();
+    let fresh = prepare(&moved, &prep, TooFewPoints::Error, labels, None).unwrap();
     assert_eq!(after.sample, fresh.sample);
+}
+
+fn scan_points(scan: &SyntheticScan) -> ScanPoints {
+    ScanPoints {
+        scan_id: scan.scan_id.clone(),
+        positions: scan.vertices.iter().map(|v| v.position).collect(),
+        colors: None,
+        instances: scan.vertices.iter().map(|v| v.object_id as u32).collect(),
+    }
+}
+
+/// Prediction and training build samples from the same parts: a one-shot prediction on a
+/// dataset scan sees exactly the sample `ksgn prep` makes of it without labels.
+#[test]
+fn one_shot_prediction_sees_the_sample_of_the_training_preprocessing() {
+    let points = scan_points(&small_synth_scan(4, 3000, 8));
+    let prep = PrepConfig {
+        setting: Setting::O27R7,
+        ..tiny_prep()
+    };
+    let ours = prepare(
+        &points,
+        &prep,
+        TooFewPoints::Skip,
+        prep.setting.labels(),
+        None,
+    )
+    .unwrap()
+    .sample;
+    let (training, _) = ksgn_pointcloud::prep::sample_from_points(
+        &points.scan_id,
+        &points.positions,
+        None,
+        &points.instances,
+        None,
+        &[],
+        &prep,
+    )
+    .unwrap();
+    assert!(ours.n_edges() > 0);
+    assert_eq!(ours, training);
+}
+
+#[test]
+fn scans_over_the_resource_caps_are_refused_with_the_count() {
+    let points = scan_points(&small_synth_scan(5, 3000, 6));
+    let labels = Setting::O27R7.labels();
+    let ok = prepare(&points, &tiny_prep(), TooFewPoints::Error, labels, None)
+        .unwrap()
+        .sample;
+    let (n, e) = (ok.n_objects(), ok.n_edges());
+    let capped = |max_objects, max_edges| PrepConfig {
+        limits: ksgn_pointcloud::prep::ResourceLimits {
+            max_objects,
+            max_edges,
+            ..Default::default()
+        },
+        ..tiny_prep()
+    };
+    let at_caps = prepare(&points, &capped(n, e), TooFewPoints::Error, labels, None).unwrap();
+    assert_eq!(at_caps.sample, ok);
+    for (cfg, flag, count) in [
+        (capped(n - 1, e), "--max-objects", n),
+        (capped(n, e - 1), "--max-edges", e),
+    ] {
+        let msg = prepare(&points, &cfg, TooFewPoints::Error, labels, None)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            msg.contains(&points.scan_id) && msg.contains(flag) && msg.contains(&count.to_string()),
+            "{msg}"
+        );
+    }
 }
 
 #[test]
@@ -322,15 +410,22 @@ fn bad_input_gives_errors_that_name_what_is_wrong() {
     // PLY without the instance property.
     let ply = tmp.path().join("bare.ply");
     std::fs::write(&ply, "ply\nformat ascii 1.0\nelement vertex 2\nproperty float x\nproperty float y\nproperty float z\nproperty int segment\nend_header\n0 0 0 1\n1 1 1 1\n").unwrap();
-    let e = read_scan(&ply, "objectId").unwrap_err().to_string();
+    let e = read_scan(&ply, &tiny_prep()).unwrap_err().to_string();
     assert!(e.contains("bare.ply") && e.contains("objectId"), "{e}");
     // ... the same file with the property named works.
-    let s = read_scan(&ply, "segment").unwrap();
+    let s = read_scan(
+        &ply,
+        &PrepConfig {
+            instance_property: "segment".into(),
+            ..tiny_prep()
+        },
+    )
+    .unwrap();
     assert_eq!(s.instances, vec![1, 1]);
     assert_eq!(s.scan_id, "bare");
     // An instance with too few points.
     let labels = Setting::O27R7.labels();
-    let e = prepare(&s, &tiny_prep(), labels, None).unwrap_err();
+    let e = prepare(&s, &tiny_prep(), TooFewPoints::Error, labels, None).unwrap_err();
     assert!(
         matches!(
             e,
@@ -346,14 +441,14 @@ fn bad_input_gives_errors_that_name_what_is_wrong() {
     // A scan without vertices: the file and its vertex count line.
     let empty = tmp.path().join("empty.ply");
     std::fs::write(&empty, "ply\nformat ascii 1.0\nelement vertex 0\nproperty float x\nproperty float y\nproperty float z\nproperty int objectId\nend_header\n").unwrap();
-    let e = read_scan(&empty, "objectId").unwrap_err().to_string();
+    let e = read_scan(&empty, &tiny_prep()).unwrap_err().to_string();
     assert!(
         e.contains(&empty.display().to_string()) && e.contains("line 3"),
         "{e}"
     );
     // Not a scan.
     assert!(matches!(
-        read_scan(tmp.path(), "objectId").unwrap_err(),
+        read_scan(tmp.path(), &tiny_prep()).unwrap_err(),
         PredictError::NotAScan { .. }
     ));
     // No frames.
@@ -428,9 +523,9 @@ fn checkpoint_loads_and_rejects_another_setting_model_or_a_missing_knowledge_gra
     // The loaded weights are the saved ones: same predictions as the saving model.
     let scan = small_synth_scan(4, 3000, 5);
     let dir = write_scan_folder(tmp.path(), &scan);
-    let points = read_scan(&dir, "objectId").unwrap();
+    let points = read_scan(&dir, &tiny_prep()).unwrap();
     let labels = Setting::O27R7.labels();
-    let prepared = prepare(&points, &loaded.prep, labels, None).unwrap();
+    let prepared = prepare(&points, &loaded.prep, TooFewPoints::Error, labels, None).unwrap();
     let a = run_model(loaded.model.as_ref(), &prepared.sample, labels).unwrap();
     let b = run_model(saved.as_ref(), &prepared.sample, labels).unwrap();
     assert_eq!(a, b);

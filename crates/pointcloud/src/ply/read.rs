@@ -122,12 +122,15 @@ pub enum PlyError {
 pub struct PlyReadOptions {
     /// Vertex property holding the instance id; when absent, `label` is tried (reference §1.2).
     pub instance_property: String,
+    /// Refuse a file whose header declares more vertices (checked before the body is parsed).
+    pub max_vertices: Option<usize>,
 }
 
 impl Default for PlyReadOptions {
     fn default() -> Self {
         PlyReadOptions {
             instance_property: "objectId".to_string(),
+            max_vertices: None,
         }
     }
 }
@@ -413,6 +416,15 @@ pub fn parse_labeled_ply(
         .position(|e| e.name == "vertex")
         .ok_or_else(|| ctx.err(PlyPosition::Line(1), "header declares no 'vertex' element"))?;
     let vertex = &header.elements[vertex_idx];
+    if let Some(cap) = opts.max_vertices.filter(|&cap| vertex.count > cap) {
+        return Err(ctx.err(
+            PlyPosition::Line(vertex.line),
+            format!(
+                "{} vertices exceed the cap of {cap} (raise it with --max-vertices if the machine has the memory)",
+                vertex.count
+            ),
+        ));
+    }
     let has = |n: &str| vertex.props.iter().any(|p| p.name == n);
     for axis in ["x", "y", "z"] {
         if !has(axis) {
