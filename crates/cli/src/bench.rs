@@ -4,11 +4,12 @@ use anyhow::Context;
 use std::path::PathBuf;
 use std::time::Instant;
 
-const SECTIONS: [&str; 5] = ["synth", "pointcloud", "kg", "model", "predict"];
+const SECTIONS: [&str; 6] = ["synth", "pointcloud", "kg", "model", "predict", "resources"];
 
 #[derive(clap::Args, Debug)]
 pub struct BenchArgs {
-    /// Comma-separated sections to run (synth, pointcloud, kg, model, predict); default all.
+    /// Comma-separated sections to run (synth, pointcloud, kg, model, predict, resources);
+    /// default all.
     #[arg(long, value_delimiter = ',')]
     pub only: Vec<String>,
     /// Output Markdown file.
@@ -91,6 +92,7 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
                 ..Default::default()
             })
             .context("predict bench")?,
+            "resources" => crate::bench_resources::run(args.seed).context("resources bench")?,
             _ => unreachable!("checked above"),
         };
         eprintln!("[bench] {s} done in {:.0} s", t.elapsed().as_secs_f64());

@@ -2,6 +2,7 @@
 //! and forwards to a library crate; no pipeline logic lives here.
 
 mod bench;
+mod bench_resources;
 mod kg;
 mod limits;
 mod predict;

@@ -289,3 +289,60 @@ pub fn write_dataset(
     }
     Ok(ids)
 }
+
+/// The stress scene of the resource bounds: `objects` cubes of 2 cm side on a line with 5.7 cm
+/// pitch, `vertices` vertices in all. Each cube has 9 neighbours per side within 0.5 m (closest
+/// points), so the paper's rule gives 2·(9·objects − 45) directed candidate edges: 5,310 for 300
+/// cubes. Object k + 1 is "supported by" object k.
+pub fn line_of_cubes(scan_id: &str, vertices: usize, objects: usize) -> FixtureScan {
+    const PITCH: f32 = 0.057;
+    const SIDE: f32 = 0.02;
+    let labels = ["chair", "table", "box", "lamp", "shelf", "pillow"];
+    let per = vertices / objects.max(1);
+    let objects: Vec<BoxObject> = (0..objects)
+        .map(|k| {
+            let x = k as f32 * PITCH;
+            let n = if k + 1 == objects {
+                vertices - per * k
+            } else {
+                per
+            };
+            BoxObject::new(
+                k as u16 + 1,
+                labels[k % labels.len()],
+                [x, 0.0, 0.0],
+                [x + SIDE, SIDE, SIDE],
+                n,
+            )
+        })
+        .collect();
+    let relationships = (1..objects.len() as u32)
+        .map(|k| tuple(k + 1, k, 1))
+        .collect();
+    FixtureScan {
+        scan_id: scan_id.to_string(),
+        objects,
+        relationships,
+    }
+}
+
+/// Writes a one-scan dataset root (`train_scans.txt`, `relationships.json`, binary PLY) of `scan`.
+pub fn write_one_scan_dataset(root: &Path, scan: &FixtureScan, seed: u64) -> io::Result<()> {
+    write_scan(root, scan, 0, PlyFormat::BinaryLittleEndian, seed)?;
+    let rels = RelationshipsFile {
+        scans: vec![ScanRelationships {
+            scan: scan.scan_id.clone(),
+            split: None,
+            objects: None,
+            relationships: scan.relationships.clone(),
+        }],
+    };
+    std::fs::write(
+        root.join(RELATIONSHIPS_FILE),
+        serde_json::to_vec(&rels).map_err(io::Error::other)?,
+    )?;
+    std::fs::write(
+        root.join(Split::Train.scans_file()),
+        format!("{}\n", scan.scan_id),
+    )
+}

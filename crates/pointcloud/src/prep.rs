@@ -22,7 +22,7 @@
 //! [`ResourceLimits`] refuse (with the scan and the count) a scan that is too large to prepare
 //! within bounded memory, instead of letting it exhaust the machine.
 
-use crate::parts::{assemble, edge_part, object_part, Cloud, PairTest};
+use crate::parts::{assemble, edge_part, object_part, Cloud, EdgePart, PairTest};
 use crate::ply::{read_labeled_ply, PlyError, PlyReadOptions};
 use crate::readers::{read_semseg, ReadError};
 use ksgn_vocab::formats::{RelationshipTuple, ScanRelationships, PLY_FILE, SEMSEG_FILE};
@@ -590,27 +590,29 @@ pub fn sample_from_points(
     edges.sort_unstable();
     cfg.limits.check_edges(scan_id, edges.len())?;
 
-    // 5. union clouds: vertices sorted by x for a range query per pair.
+    // 5. union clouds: vertices sorted by x for a range query per pair; both directions of a pair
+    // share the query, and its vertex list is dropped right after (a scan's lists together can
+    // be far larger than the scan).
     let mut by_x: Vec<u32> = (0..points.len() as u32).collect();
     by_x.sort_unstable_by(|&a, &b| points[a as usize][0].total_cmp(&points[b as usize][0]));
     let xs: Vec<f32> = by_x.iter().map(|&i| points[i as usize][0]).collect();
-    let mut union_cache: HashMap<(u32, u32), Vec<u32>> = HashMap::new();
-    let edge_parts: Vec<_> = edges
+    let mut by_edge: HashMap<[u32; 2], EdgePart> = HashMap::with_capacity(edges.len());
+    for &(i, j) in &pairs {
+        let (gi, gj) = (&parts[i as usize].geometry, &parts[j as usize].geometry);
+        let b = gi.aabb().union(&gj.aabb());
+        let lo = xs.partition_point(|&x| x < b.min[0]);
+        let hi = xs.partition_point(|&x| x <= b.max[0]);
+        let inside: Vec<u32> = by_x[lo..hi]
+            .iter()
+            .copied()
+            .filter(|&v| b.contains(points[v as usize]))
+            .collect();
+        by_edge.insert([i, j], edge_part(&cloud, gi, gj, &inside, cfg));
+        by_edge.insert([j, i], edge_part(&cloud, gj, gi, &inside, cfg));
+    }
+    let edge_parts: Vec<EdgePart> = edges
         .iter()
-        .map(|&[s, o]| {
-            let (gs, go) = (&parts[s as usize].geometry, &parts[o as usize].geometry);
-            let inside = union_cache.entry((s.min(o), s.max(o))).or_insert_with(|| {
-                let b = gs.aabb().union(&go.aabb());
-                let lo = xs.partition_point(|&x| x < b.min[0]);
-                let hi = xs.partition_point(|&x| x <= b.max[0]);
-                by_x[lo..hi]
-                    .iter()
-                    .copied()
-                    .filter(|&i| b.contains(points[i as usize]))
-                    .collect()
-            });
-            edge_part(&cloud, gs, go, inside, cfg)
-        })
+        .map(|e| by_edge.remove(e).expect("a part per edge"))
         .collect();
 
     // 6. targets

@@ -1,0 +1,216 @@
+//! The `resources` section of `ksgn bench`: peak memory of `ksgn prep` and `ksgn predict` on the
+//! stress scene of the resource bounds (1,000,000 vertices, 300 objects, 5,310 directed candidate
+//! edges; `ksgn_pointcloud::fixture::line_of_cubes`), and a refusal by a cap. Each command runs as
+//! a child process of this `ksgn` executable, so its peak resident set size (`ru_maxrss` from
+//! `wait4`) is its own.
+
+use anyhow::{bail, Context};
+use ksgn_model::{KgMode, ModelKind};
+use ksgn_pointcloud::fixture::{line_of_cubes, write_one_scan_dataset};
+use ksgn_train::config::{Preset, TrainConfig};
+use ksgn_vocab::Setting;
+use std::fmt::Write as _;
+use std::path::Path;
+use std::process::{Command, Stdio};
+use std::time::Instant;
+
+pub const VERTICES: usize = 1_000_000;
+pub const OBJECTS: usize = 300;
+
+/// Exit code, peak RSS (MiB), wall seconds and stderr of `ksgn <args>`.
+struct Measured {
+    code: i32,
+    rss_mib: f64,
+    secs: f64,
+    stderr: String,
+}
+
+fn measure(args: &[&dyn AsRef<std::ffi::OsStr>]) -> anyhow::Result<Measured> {
+    let exe = std::env::current_exe().context("locating the ksgn executable")?;
+    let err_path = std::env::temp_dir().join(format!("ksgn-bench-{}.stderr", std::process::id()));
+    let err_file = std::fs::File::create(&err_path)
+        .with_context(|| format!("creating {}", err_path.display()))?;
+    let start = Instant::now();
+    let child = Command::new(&exe)
+        .args(args.iter().map(|a| a.as_ref()))
+        .stdout(Stdio::null())
+        .stderr(err_file)
+        .spawn()
+        .with_context(|| format!("starting {}", exe.display()))?;
+    let (mut status, mut usage) = (0i32, unsafe { std::mem::zeroed::<libc::rusage>() });
+    // SAFETY: waits for our own child, whose pid we hold; `Child` is never waited on afterwards.
+    let pid = unsafe { libc::wait4(child.id() as libc::pid_t, &mut status, 0, &mut usage) };
+    if pid < 0 {
+        bail!("wait4: {}", std::io::Error::last_os_error());
+    }
+    let secs = start.elapsed().as_secs_f64();
+    let stderr = std::fs::read_to_string(&err_path).unwrap_or_default();
+    let _ = std::fs::remove_file(&err_path);
+    let code = if libc::WIFEXITED(status) {
+        libc::WEXITSTATUS(status)
+    } else {
+        -1
+    };
+    // ru_maxrss is in KiB on Linux.
+    Ok(Measured {
+        code,
+        rss_mib: usage.ru_maxrss as f64 / 1024.0,
+        secs,
+        stderr,
+    })
+}
+
+fn ok(what: &str, m: Measured) -> anyhow::Result<Measured> {
+    if m.code != 0 {
+        bail!("{what} failed (exit {}):\n{}", m.code, m.stderr);
+    }
+    Ok(m)
+}
+
+/// A one-iteration run of `kind` (quick preset, so the model has its real size) to predict with.
+fn tiny_run(
+    dir: &Path,
+    data: &Path,
+    kind: ModelKind,
+    seed: u64,
+) -> anyhow::Result<std::path::PathBuf> {
+    let kg = (kind == ModelKind::Ksgn).then_some(KgMode::External);
+    let mut cfg = TrainConfig::preset(Preset::Quick, kind, kg, Setting::O160R26);
+    cfg.data = data.to_path_buf();
+    cfg.out = dir.join(format!("run-{}", kind.name()));
+    cfg.seed = seed;
+    cfg.threads = 1;
+    cfg.optim.iterations = 1;
+    cfg.validation.interval = 1;
+    if kg.is_some() {
+        let path = dir.join("kg.safetensors");
+        if !path.exists() {
+            let (graph, _, _) =
+                ksgn_kg_build::build_external(Setting::O160R26, &Default::default())?;
+            graph.save(&path)?;
+        }
+        cfg.knowledge_graph = Some(path);
+    }
+    let config = dir.join(format!("{}.toml", kind.name()));
+    cfg.save(&config)?;
+    ok(
+        "training the tiny run",
+        measure(&[&"train", &"--config", &config, &"--quiet"])?,
+    )?;
+    Ok(cfg.out)
+}
+
+/// Runs the section; returns its Markdown.
+pub fn run(seed: u64) -> anyhow::Result<String> {
+    let tmp = tempfile::tempdir().context("creating a temporary folder")?;
+    let big = tmp.path().join("big");
+    let scan = line_of_cubes("stress0", VERTICES, OBJECTS);
+    write_one_scan_dataset(&big, &scan, seed).context("writing the stress scene")?;
+    let ply = big.join("stress0").join(ksgn_vocab::formats::PLY_FILE);
+    let ply_mib = std::fs::metadata(&ply)?.len() as f64 / (1024.0 * 1024.0);
+    let small = tmp.path().join("small");
+    let synth = ksgn_synth::SynthConfig {
+        scans: 3,
+        seed,
+        ..ksgn_synth::SynthConfig::preset("small")?
+    };
+    ksgn_synth::generate(
+        &small,
+        &ksgn_synth::stats::SceneStatistics::embedded(),
+        &synth,
+        false,
+    )?;
+
+    let mut md = String::new();
+    let _ = writeln!(
+        md,
+        "## Resource bounds: peak memory of prep and predict (`ksgn bench --only resources`)\n"
+    );
+    let _ = writeln!(
+        md,
+        "Stress scene `ksgn_pointcloud::fixture::line_of_cubes`: {VERTICES} vertices, {OBJECTS} objects, \
+         binary PLY of {ply_mib:.1} MiB; P = 128, Pu = 256, the 0.5 m rule. Each command is a child process; \
+         peak RSS is its `ru_maxrss`. Models: quick preset, one training iteration (memory does not depend on the weights); \
+         libtorch 1 thread. The default caps (`--max-vertices`, `--max-objects`, `--max-edges`) are {:?}.\n",
+        ksgn_pointcloud::prep::ResourceLimits::default()
+    );
+    let _ = writeln!(md, "| command | result | peak RSS (MiB) | peak RSS / PLY size | seconds |\n|---|---|---:|---:|---:|");
+    let mut row = |cmd: &str, result: &str, m: &Measured| {
+        let _ = writeln!(
+            md,
+            "| {cmd} | {result} | {:.0} | {:.1}× | {:.1} |",
+            m.rss_mib,
+            m.rss_mib / ply_mib,
+            m.secs
+        );
+    };
+    let cache = tmp.path().join("cache");
+    let prep = ok(
+        "prep of the stress scene",
+        measure(&[
+            &"prep",
+            &"--data",
+            &big,
+            &"--cache",
+            &cache,
+            &"--quiet",
+            &"--threads",
+            &"1",
+        ])?,
+    )?;
+    let summary = std::fs::read_dir(&cache)?.flatten().count();
+    row(
+        "`ksgn prep` (1 thread)",
+        &format!("prepared ({summary} cache folder)"),
+        &prep,
+    );
+    let refused = measure(&[
+        &"prep",
+        &"--data",
+        &big,
+        &"--cache",
+        &tmp.path().join("cache-capped"),
+        &"--quiet",
+        &"--threads",
+        &"1",
+        &"--max-edges",
+        &"5000",
+    ])?;
+    if refused.code == 0 || !refused.stderr.contains("--max-edges") {
+        bail!("prep --max-edges 5000 was not refused:\n{}", refused.stderr);
+    }
+    row(
+        "`ksgn prep --max-edges 5000`",
+        "refused: 5310 directed candidate edges exceed the cap",
+        &refused,
+    );
+    for kind in ModelKind::ALL {
+        let run = tiny_run(tmp.path(), &small, kind, seed)?;
+        let out = tmp.path().join(format!("pred-{}", kind.name()));
+        let args: [&dyn AsRef<std::ffi::OsStr>; 12] = [
+            &"predict",
+            &"--checkpoint",
+            &run,
+            &"--scan",
+            &ply,
+            &"--out",
+            &out,
+            &"--quiet",
+            &"--dot-binary",
+            &"never",
+            &"--threads",
+            &"1",
+        ];
+        let m = ok("predict on the stress scene", measure(&args)?)?;
+        let graph: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(
+            out.join(ksgn_predict::output::JSON_FILE),
+        )?)?;
+        let n = graph["objects"].as_array().map_or(0, |a| a.len());
+        row(
+            &format!("`ksgn predict` {}", kind.name()),
+            &format!("scene graph of {n} objects"),
+            &m,
+        );
+    }
+    Ok(md)
+}
