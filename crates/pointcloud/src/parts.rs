@@ -5,7 +5,8 @@
 //!
 //! **Seeding.** Every random choice of an object part comes from a generator seeded by
 //! `(seed, object id)`, every choice of an edge part from `(seed, subject id, object id)`, and the
-//! points are put in a canonical order (sorted by coordinates, then colour) before sampling. A part
+//! points are drawn from lists in a canonical order ([`CanonicalCloud`]: by x, y, z, colour and
+//! instance id, whatever order the file or scanner gave). A part
 //! therefore depends only on the point *sets* involved: not on the other objects of the scan, not
 //! on the order in which a scanner delivered the points. So a cached part is bit-identical to a
 //! fresh one, an online sweep ends with exactly the sample of a one-shot run, and a prediction on
@@ -17,6 +18,7 @@ use ksgn_vocab::{SceneSample, CONTEXT_DIM};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::borrow::Borrow;
+use std::collections::BTreeMap;
 
 /// A scan's vertices, borrowed: all slices have one entry per vertex (V).
 #[derive(Debug, Clone, Copy)]
@@ -34,14 +36,22 @@ impl Cloud<'_> {
         self.positions[v as usize]
     }
 
-    /// Canonical sort key of a vertex (see the module docs).
-    fn key(&self, v: u32) -> (u32, u32, u32, [u8; 3]) {
+    /// Canonical sort key of a vertex: coordinates in `f32::total_cmp` order (so the order is
+    /// by x first, which the union-box queries use), colour, instance id.
+    fn key(&self, v: u32) -> ([u32; 3], [u8; 3], u32) {
+        let ordered = |f: f32| {
+            let b = f.to_bits();
+            if b >> 31 == 1 {
+                !b
+            } else {
+                b | 0x8000_0000
+            }
+        };
         let p = self.position(v);
         (
-            p[0].to_bits(),
-            p[1].to_bits(),
-            p[2].to_bits(),
+            p.map(ordered),
             self.colors.map_or([0; 3], |c| c[v as usize]),
+            self.instances[v as usize],
         )
     }
 
@@ -53,6 +63,52 @@ impl Cloud<'_> {
         for a in 0..3 {
             out[(3 + a) * k + j] = c[a] as f32 / 255.0 * 2.0 - 1.0;
         }
+    }
+}
+
+/// A scan's vertices in canonical order (see the module docs), for per-object vertex lists and
+/// union-box queries that come out in that order without sorting again.
+pub struct CanonicalCloud<'a> {
+    pub cloud: Cloud<'a>,
+    /// `[V]` vertex indices in canonical order (ties are identical vertices).
+    order: Vec<u32>,
+    /// `[V]` x of `order[k]`, ascending.
+    xs: Vec<f32>,
+}
+
+impl<'a> CanonicalCloud<'a> {
+    pub fn new(cloud: Cloud<'a>) -> CanonicalCloud<'a> {
+        let mut keyed: Vec<_> = (0..cloud.positions.len() as u32)
+            .map(|v| (cloud.key(v), v))
+            .collect();
+        keyed.sort_unstable_by_key(|&(k, _)| k);
+        let order: Vec<u32> = keyed.into_iter().map(|(_, v)| v).collect();
+        let xs = order.iter().map(|&v| cloud.position(v)[0]).collect();
+        CanonicalCloud { cloud, order, xs }
+    }
+
+    /// The vertices of every instance id (0 included), each list in canonical order.
+    pub fn groups(&self) -> BTreeMap<u32, Vec<u32>> {
+        let mut groups: BTreeMap<u32, Vec<u32>> = BTreeMap::new();
+        for &v in &self.order {
+            groups
+                .entry(self.cloud.instances[v as usize])
+                .or_default()
+                .push(v);
+        }
+        groups
+    }
+
+    /// Every vertex inside `b` (inclusive, as [`Aabb::contains`]), in canonical order.
+    pub fn inside(&self, b: &Aabb) -> Vec<u32> {
+        // IEEE comparisons against a fixed bound are monotone along the total order of `xs`.
+        let lo = self.xs.partition_point(|&x| x < b.min[0]);
+        let hi = self.xs.partition_point(|&x| x <= b.max[0]);
+        self.order[lo..hi]
+            .iter()
+            .copied()
+            .filter(|&v| b.contains(self.cloud.position(v)))
+            .collect()
     }
 }
 
@@ -117,14 +173,13 @@ pub struct EdgePart {
     pub union_context: [f32; CONTEXT_DIM],
 }
 
-/// Object `id` made of `vertices` (non-empty): P points uniformly without replacement (with
-/// replacement only below P), their context, then centred and scaled (reference §2.6–2.7).
+/// Object `id` made of `vertices` (non-empty, in canonical order: a list of
+/// [`CanonicalCloud::groups`]): P points uniformly without replacement (with replacement only
+/// below P), their context, then centred and scaled (reference §2.6–2.7).
 pub fn object_part(cloud: &Cloud, id: u32, vertices: &[u32], cfg: &PrepConfig) -> ObjectPart {
     let n = vertices.len();
-    let mut sorted = vertices.to_vec();
-    sorted.sort_by_key(|&v| cloud.key(v));
     let (mut sum, mut lo, mut hi) = ([0f64; 3], [f32::INFINITY; 3], [f32::NEG_INFINITY; 3]);
-    for &v in &sorted {
+    for &v in vertices {
         let q = cloud.position(v);
         for k in 0..3 {
             sum[k] += q[k] as f64;
@@ -137,7 +192,7 @@ pub fn object_part(cloud: &Cloud, id: u32, vertices: &[u32], cfg: &PrepConfig) -
     let p = cfg.points_per_object;
     let chosen: Vec<u32> = sample_indices(&mut rng, n, p)
         .into_iter()
-        .map(|j| sorted[j])
+        .map(|j| vertices[j])
         .collect();
     let context = context_vector(chosen.iter().map(|&v| cloud.position(v)));
     let mean = [context[0], context[1], context[2]];
@@ -173,8 +228,9 @@ pub fn object_part(cloud: &Cloud, id: u32, vertices: &[u32], cfg: &PrepConfig) -
 }
 
 /// Edge (s, o): `inside` must hold every scan vertex inside [`Aabb::union`] of the two objects'
-/// boxes (inclusive, no padding, as the reference's [M]); Pu of them are drawn with replacement
-/// (reference §2.9). `inside` always holds the objects' own vertices, so it is never empty.
+/// boxes (inclusive, no padding, as the reference's [M]) in canonical order
+/// ([`CanonicalCloud::inside`]); Pu of them are drawn with replacement (reference §2.9).
+/// `inside` always holds the objects' own vertices, so it is never empty.
 pub fn edge_part(
     cloud: &Cloud,
     s: &ObjectGeometry,
@@ -187,13 +243,14 @@ pub fn edge_part(
         id if id == o.id => 2,
         _ => 0,
     };
-    let mut sorted: Vec<(u32, u8)> = inside.iter().map(|&v| (v, mask(v))).collect();
-    sorted.sort_by_key(|&(v, m)| (cloud.key(v), m));
     let pu = cfg.points_per_union;
     let c = cfg.channels();
     let mut rng = ChaCha8Rng::seed_from_u64(mix_seed(&[cfg.seed, 2, s.id as u64, o.id as u64]));
     let chosen: Vec<(u32, u8)> = (0..pu)
-        .map(|_| sorted[rng.gen_range(0..sorted.len())])
+        .map(|_| {
+            let v = inside[rng.gen_range(0..inside.len())];
+            (v, mask(v))
+        })
         .collect();
     let union_context = context_vector(chosen.iter().map(|&(v, _)| cloud.position(v)));
     let mut union_points = vec![0f32; (c + 1) * pu];

@@ -22,7 +22,7 @@
 //! [`ResourceLimits`] refuse (with the scan and the count) a scan that is too large to prepare
 //! within bounded memory, instead of letting it exhaust the machine.
 
-use crate::parts::{assemble, edge_part, object_part, Cloud, EdgePart, PairTest};
+use crate::parts::{assemble, edge_part, object_part, CanonicalCloud, Cloud, EdgePart, PairTest};
 use crate::ply::{read_labeled_ply, PlyError, PlyReadOptions};
 use crate::readers::{read_semseg, ReadError};
 use ksgn_vocab::formats::{RelationshipTuple, ScanRelationships, PLY_FILE, SEMSEG_FILE};
@@ -32,7 +32,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 use std::borrow::Cow;
-use std::collections::{BTreeMap, HashMap, HashSet};
+use std::collections::{HashMap, HashSet};
 use std::fmt;
 use std::path::{Path, PathBuf};
 
@@ -488,17 +488,14 @@ pub fn sample_from_points(
         };
 
     // 2. nodes
-    let cloud = Cloud {
+    let canonical = CanonicalCloud::new(Cloud {
         positions: &points,
         colors: colors.as_deref(),
         instances: &instance,
-    };
-    let mut by_instance: BTreeMap<u32, Vec<u32>> = BTreeMap::new();
-    for (i, &id) in instance.iter().enumerate() {
-        if id != 0 {
-            by_instance.entry(id).or_default().push(i as u32);
-        }
-    }
+    });
+    let cloud = canonical.cloud;
+    let mut by_instance = canonical.groups();
+    by_instance.remove(&0);
     if let Some(l) = labels {
         skips.semseg_objects_without_points = l
             .keys()
@@ -590,23 +587,12 @@ pub fn sample_from_points(
     edges.sort_unstable();
     cfg.limits.check_edges(scan_id, edges.len())?;
 
-    // 5. union clouds: vertices sorted by x for a range query per pair; both directions of a pair
-    // share the query, and its vertex list is dropped right after (a scan's lists together can
-    // be far larger than the scan).
-    let mut by_x: Vec<u32> = (0..points.len() as u32).collect();
-    by_x.sort_unstable_by(|&a, &b| points[a as usize][0].total_cmp(&points[b as usize][0]));
-    let xs: Vec<f32> = by_x.iter().map(|&i| points[i as usize][0]).collect();
+    // 5. union clouds: both directions of a pair share the box query, and its vertex list is
+    // dropped right after (a scan's lists together can be far larger than the scan).
     let mut by_edge: HashMap<[u32; 2], EdgePart> = HashMap::with_capacity(edges.len());
     for &(i, j) in &pairs {
         let (gi, gj) = (&parts[i as usize].geometry, &parts[j as usize].geometry);
-        let b = gi.aabb().union(&gj.aabb());
-        let lo = xs.partition_point(|&x| x < b.min[0]);
-        let hi = xs.partition_point(|&x| x <= b.max[0]);
-        let inside: Vec<u32> = by_x[lo..hi]
-            .iter()
-            .copied()
-            .filter(|&v| b.contains(points[v as usize]))
-            .collect();
+        let inside = canonical.inside(&gi.aabb().union(&gj.aabb()));
         by_edge.insert([i, j], edge_part(&cloud, gi, gj, &inside, cfg));
         by_edge.insert([j, i], edge_part(&cloud, gj, gi, &inside, cfg));
     }

@@ -12,7 +12,10 @@
 //! sample of `ksgn prep` without labels.
 
 use crate::error::{PredictError, Result};
-use ksgn_pointcloud::parts::{assemble, edge_part, mix_seed, object_part, Cloud, PairTest};
+use ksgn_pointcloud::geometry::Aabb;
+use ksgn_pointcloud::parts::{
+    assemble, edge_part, mix_seed, object_part, CanonicalCloud, Cloud, PairTest,
+};
 pub use ksgn_pointcloud::parts::{EdgePart, ObjectGeometry, ObjectPart};
 pub use ksgn_pointcloud::prep::{EdgeRule, PrepConfig};
 use ksgn_vocab::{LabelSet, SceneSample};
@@ -142,6 +145,11 @@ pub fn prepare(
             ..Default::default()
         };
     }
+    // The canonical order costs a sort of the whole frame: only made when a part is not cached.
+    let canonical = std::cell::OnceCell::new();
+    let canonical = || canonical.get_or_init(|| CanonicalCloud::new(cloud));
+    let canonical_groups = std::cell::OnceCell::new();
+    let canonical_groups = || canonical_groups.get_or_init(|| canonical().groups());
     // Point groups by instance (ascending id; instance 0 = unlabelled scene points).
     let mut groups: BTreeMap<u32, Vec<u32>> = BTreeMap::new();
     for (i, &id) in scan.instances.iter().enumerate() {
@@ -177,7 +185,7 @@ pub fn prepare(
                 stats.objects_reused += 1;
                 p.clone()
             }
-            None => Arc::new(object_part(&cloud, id, idx, cfg)),
+            None => Arc::new(object_part(&cloud, id, &canonical_groups()[&id], cfg)),
         };
         new_objects.insert(key, part.clone());
         parts.push(part);
@@ -222,15 +230,12 @@ pub fn prepare(
     cfg.limits.check_edges(&scan.scan_id, edges.len())?;
     // Boxes of every group (unlabelled points and skipped objects too: they are scene points of
     // the unions).
-    let group_boxes: Vec<(u32, ksgn_pointcloud::geometry::Aabb, &[u32])> = groups
+    let group_boxes: Vec<(u32, Aabb)> = groups
         .iter()
         .map(|(&id, idx)| {
             (
                 id,
-                ksgn_pointcloud::geometry::Aabb::of(
-                    idx.iter().map(|&i| scan.positions[i as usize]),
-                ),
-                idx.as_slice(),
+                Aabb::of(idx.iter().map(|&i| scan.positions[i as usize])),
             )
         })
         .collect();
@@ -239,12 +244,11 @@ pub fn prepare(
     for &[a, b] in &edges {
         let (ga, gb) = (&parts[a as usize].geometry, &parts[b as usize].geometry);
         let ub = ga.aabb().union(&gb.aabb());
-        let nearby: Vec<&(u32, _, &[u32])> =
-            group_boxes.iter().filter(|g| g.1.gap(&ub) <= 0.0).collect();
+        let nearby = group_boxes.iter().filter(|g| g.1.gap(&ub) <= 0.0);
         let mut key = Sha256::new();
         key.update(ga.id.to_le_bytes());
         key.update(gb.id.to_le_bytes());
-        for (id, _, _) in &nearby {
+        for (id, _) in nearby {
             key.update(id.to_le_bytes());
             for w in hashes[id] {
                 key.update(w.to_le_bytes());
@@ -256,14 +260,7 @@ pub fn prepare(
                 stats.edges_reused += 1;
                 p.clone()
             }
-            None => {
-                let inside: Vec<u32> = nearby
-                    .iter()
-                    .flat_map(|g| g.2.iter().copied())
-                    .filter(|&i| ub.contains(scan.positions[i as usize]))
-                    .collect();
-                Arc::new(edge_part(&cloud, ga, gb, &inside, cfg))
-            }
+            None => Arc::new(edge_part(&cloud, ga, gb, &canonical().inside(&ub), cfg)),
         };
         new_edges.insert(key, part.clone());
         edge_parts.push(part);
