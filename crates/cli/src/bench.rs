@@ -32,9 +32,7 @@ fn machine() -> String {
                 .map(|l| l.split(':').nth(1).unwrap_or("").trim().to_string())
         })
         .unwrap_or_else(|| "unknown CPU".into());
-    let cores = std::thread::available_parallelism()
-        .map(|n| n.get())
-        .unwrap_or(1);
+    let cores = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
     format!("{cpu}, {cores} cores")
 }
 
@@ -47,16 +45,10 @@ fn load_average() -> String {
 }
 
 pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
-    let wanted: Vec<&str> = if args.only.is_empty() {
-        SECTIONS.to_vec()
-    } else {
-        args.only.iter().map(|s| s.as_str()).collect()
-    };
+    let wanted: Vec<&str> =
+        if args.only.is_empty() { SECTIONS.to_vec() } else { args.only.iter().map(|s| s.as_str()).collect() };
     if let Some(bad) = wanted.iter().find(|s| !SECTIONS.contains(s)) {
-        anyhow::bail!(
-            "unknown bench section '{bad}' (known: {})",
-            SECTIONS.join(", ")
-        );
+        anyhow::bail!("unknown bench section '{bad}' (known: {})", SECTIONS.join(", "));
     }
     let mut doc = format!(
         "# ksgn benchmarks\n\nWritten by `ksgn bench{}` (seed {}) on {}. Every figure below was measured in that run; \
@@ -77,11 +69,10 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
                 ..Default::default()
             })
             .context("pointcloud bench")?,
-            "kg" => ksgn_kg_build::bench::run(&ksgn_kg_build::bench::BenchConfig {
-                seed: args.seed,
-                ..Default::default()
-            })
-            .context("knowledge-graph bench")?,
+            "kg" => {
+                ksgn_kg_build::bench::run(&ksgn_kg_build::bench::BenchConfig { seed: args.seed, ..Default::default() })
+                    .context("knowledge-graph bench")?
+            }
             "model" => ksgn_model::bench::run(&ksgn_model::bench::BenchOptions {
                 seed: args.seed as i64,
                 ..Default::default()
@@ -102,8 +93,7 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
     doc.push_str(&format!("Load average at the end: {}.\n", load_average()));
     let tmp = args.out.with_extension("md.tmp");
     std::fs::write(&tmp, doc).with_context(|| format!("writing {}", tmp.display()))?;
-    std::fs::rename(&tmp, &args.out)
-        .with_context(|| format!("renaming to {}", args.out.display()))?;
+    std::fs::rename(&tmp, &args.out).with_context(|| format!("renaming to {}", args.out.display()))?;
     println!("wrote {}", args.out.display());
     Ok(())
 }

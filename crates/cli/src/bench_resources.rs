@@ -28,8 +28,7 @@ struct Measured {
 fn measure(args: &[&dyn AsRef<std::ffi::OsStr>]) -> anyhow::Result<Measured> {
     let exe = std::env::current_exe().context("locating the ksgn executable")?;
     let err_path = std::env::temp_dir().join(format!("ksgn-bench-{}.stderr", std::process::id()));
-    let err_file = std::fs::File::create(&err_path)
-        .with_context(|| format!("creating {}", err_path.display()))?;
+    let err_file = std::fs::File::create(&err_path).with_context(|| format!("creating {}", err_path.display()))?;
     let start = Instant::now();
     let child = Command::new(&exe)
         .args(args.iter().map(|a| a.as_ref()))
@@ -46,18 +45,9 @@ fn measure(args: &[&dyn AsRef<std::ffi::OsStr>]) -> anyhow::Result<Measured> {
     let secs = start.elapsed().as_secs_f64();
     let stderr = std::fs::read_to_string(&err_path).unwrap_or_default();
     let _ = std::fs::remove_file(&err_path);
-    let code = if libc::WIFEXITED(status) {
-        libc::WEXITSTATUS(status)
-    } else {
-        -1
-    };
+    let code = if libc::WIFEXITED(status) { libc::WEXITSTATUS(status) } else { -1 };
     // ru_maxrss is in KiB on Linux.
-    Ok(Measured {
-        code,
-        rss_mib: usage.ru_maxrss as f64 / 1024.0,
-        secs,
-        stderr,
-    })
+    Ok(Measured { code, rss_mib: usage.ru_maxrss as f64 / 1024.0, secs, stderr })
 }
 
 fn ok(what: &str, m: Measured) -> anyhow::Result<Measured> {
@@ -68,12 +58,7 @@ fn ok(what: &str, m: Measured) -> anyhow::Result<Measured> {
 }
 
 /// A one-iteration run of `kind` (quick preset, so the model has its real size) to predict with.
-fn tiny_run(
-    dir: &Path,
-    data: &Path,
-    kind: ModelKind,
-    seed: u64,
-) -> anyhow::Result<std::path::PathBuf> {
+fn tiny_run(dir: &Path, data: &Path, kind: ModelKind, seed: u64) -> anyhow::Result<std::path::PathBuf> {
     let kg = (kind == ModelKind::Ksgn).then_some(KgMode::External);
     let mut cfg = TrainConfig::preset(Preset::Quick, kind, kg, Setting::O160R26);
     cfg.data = data.to_path_buf();
@@ -85,18 +70,14 @@ fn tiny_run(
     if kg.is_some() {
         let path = dir.join("kg.safetensors");
         if !path.exists() {
-            let (graph, _, _) =
-                ksgn_kg_build::build_external(Setting::O160R26, &Default::default())?;
+            let (graph, _, _) = ksgn_kg_build::build_external(Setting::O160R26, &Default::default())?;
             graph.save(&path)?;
         }
         cfg.knowledge_graph = Some(path);
     }
     let config = dir.join(format!("{}.toml", kind.name()));
     cfg.save(&config)?;
-    ok(
-        "training the tiny run",
-        measure(&[&"train", &"--config", &config, &"--quiet"])?,
-    )?;
+    ok("training the tiny run", measure(&[&"train", &"--config", &config, &"--quiet"])?)?;
     Ok(cfg.out)
 }
 
@@ -109,23 +90,11 @@ pub fn run(seed: u64) -> anyhow::Result<String> {
     let ply = big.join("stress0").join(ksgn_vocab::formats::PLY_FILE);
     let ply_mib = std::fs::metadata(&ply)?.len() as f64 / (1024.0 * 1024.0);
     let small = tmp.path().join("small");
-    let synth = ksgn_synth::SynthConfig {
-        scans: 3,
-        seed,
-        ..ksgn_synth::SynthConfig::preset("small")?
-    };
-    ksgn_synth::generate(
-        &small,
-        &ksgn_synth::stats::SceneStatistics::embedded(),
-        &synth,
-        false,
-    )?;
+    let synth = ksgn_synth::SynthConfig { scans: 3, seed, ..ksgn_synth::SynthConfig::preset("small")? };
+    ksgn_synth::generate(&small, &ksgn_synth::stats::SceneStatistics::embedded(), &synth, false)?;
 
     let mut md = String::new();
-    let _ = writeln!(
-        md,
-        "## Resource bounds: peak memory of prep and predict (`ksgn bench --only resources`)\n"
-    );
+    let _ = writeln!(md, "## Resource bounds: peak memory of prep and predict (`ksgn bench --only resources`)\n");
     let _ = writeln!(
         md,
         "Stress scene `ksgn_pointcloud::fixture::line_of_cubes`: {VERTICES} vertices, {OBJECTS} objects, \
@@ -134,36 +103,18 @@ pub fn run(seed: u64) -> anyhow::Result<String> {
          libtorch 1 thread. The default caps (`--max-vertices`, `--max-objects`, `--max-edges`) are {:?}.\n",
         ksgn_pointcloud::prep::ResourceLimits::default()
     );
-    let _ = writeln!(md, "| command | result | peak RSS (MiB) | peak RSS / PLY size | seconds |\n|---|---|---:|---:|---:|");
+    let _ =
+        writeln!(md, "| command | result | peak RSS (MiB) | peak RSS / PLY size | seconds |\n|---|---|---:|---:|---:|");
     let mut row = |cmd: &str, result: &str, m: &Measured| {
-        let _ = writeln!(
-            md,
-            "| {cmd} | {result} | {:.0} | {:.1}× | {:.1} |",
-            m.rss_mib,
-            m.rss_mib / ply_mib,
-            m.secs
-        );
+        let _ = writeln!(md, "| {cmd} | {result} | {:.0} | {:.1}× | {:.1} |", m.rss_mib, m.rss_mib / ply_mib, m.secs);
     };
     let cache = tmp.path().join("cache");
     let prep = ok(
         "prep of the stress scene",
-        measure(&[
-            &"prep",
-            &"--data",
-            &big,
-            &"--cache",
-            &cache,
-            &"--quiet",
-            &"--threads",
-            &"1",
-        ])?,
+        measure(&[&"prep", &"--data", &big, &"--cache", &cache, &"--quiet", &"--threads", &"1"])?,
     )?;
     let summary = std::fs::read_dir(&cache)?.flatten().count();
-    row(
-        "`ksgn prep` (1 thread)",
-        &format!("prepared ({summary} cache folder)"),
-        &prep,
-    );
+    row("`ksgn prep` (1 thread)", &format!("prepared ({summary} cache folder)"), &prep);
     let refused = measure(&[
         &"prep",
         &"--data",
@@ -179,11 +130,7 @@ pub fn run(seed: u64) -> anyhow::Result<String> {
     if refused.code == 0 || !refused.stderr.contains("--max-edges") {
         bail!("prep --max-edges 5000 was not refused:\n{}", refused.stderr);
     }
-    row(
-        "`ksgn prep --max-edges 5000`",
-        "refused: 5310 directed candidate edges exceed the cap",
-        &refused,
-    );
+    row("`ksgn prep --max-edges 5000`", "refused: 5310 directed candidate edges exceed the cap", &refused);
     for kind in ModelKind::ALL {
         let run = tiny_run(tmp.path(), &small, kind, seed)?;
         let out = tmp.path().join(format!("pred-{}", kind.name()));
@@ -202,15 +149,10 @@ pub fn run(seed: u64) -> anyhow::Result<String> {
             &"1",
         ];
         let m = ok("predict on the stress scene", measure(&args)?)?;
-        let graph: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(
-            out.join(ksgn_predict::output::JSON_FILE),
-        )?)?;
+        let graph: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join(ksgn_predict::output::JSON_FILE))?)?;
         let n = graph["objects"].as_array().map_or(0, |a| a.len());
-        row(
-            &format!("`ksgn predict` {}", kind.name()),
-            &format!("scene graph of {n} objects"),
-            &m,
-        );
+        row(&format!("`ksgn predict` {}", kind.name()), &format!("scene graph of {n} objects"), &m);
     }
     Ok(md)
 }

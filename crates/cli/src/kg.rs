@@ -74,55 +74,39 @@ pub fn run(args: &KgArgs) -> anyhow::Result<()> {
         progress: !args.quiet,
     };
     let (kg, manifest, coverage) = match args.variant {
-        KgVariantArg::External => build_external(args.setting, &sources)
-            .context("building the external knowledge graph")?,
+        KgVariantArg::External => {
+            build_external(args.setting, &sources).context("building the external knowledge graph")?
+        }
         KgVariantArg::Internal => {
             // Zero adjacencies; only the node features (GloVe) come from a source.
-            let (ext, ext_manifest, cov) = build_external(args.setting, &sources).context(
-                "building the graph whose shapes and features the internal graph reuses",
-            )?;
+            let (ext, ext_manifest, cov) = build_external(args.setting, &sources)
+                .context("building the graph whose shapes and features the internal graph reuses")?;
             let kg = KnowledgeGraph::internal(args.setting, &ext)?;
-            let glove = ext_manifest
-                .sources
-                .into_iter()
-                .filter(|s| s.source == "glove")
-                .collect();
+            let glove = ext_manifest.sources.into_iter().filter(|s| s.source == "glove").collect();
             let m = kg.manifest(glove);
             (kg, m, cov)
         }
         KgVariantArg::Stats => {
-            let path = args.stats_relationships.as_ref().context(
-                "--variant stats needs --stats-relationships <3DSSG relationships json>",
-            )?;
+            let path = args
+                .stats_relationships
+                .as_ref()
+                .context("--variant stats needs --stats-relationships <3DSSG relationships json>")?;
             let (kg, m) = build_stats_with(args.setting, path, &sources)
                 .with_context(|| format!("building statistics from {}", path.display()))?;
             (kg, m, Default::default())
         }
     };
-    std::fs::create_dir_all(&args.out)
-        .with_context(|| format!("creating {}", args.out.display()))?;
-    let stem = format!(
-        "{}_{}",
-        args.setting.name(),
-        format!("{:?}", args.variant).to_lowercase()
-    );
+    std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
+    let stem = format!("{}_{}", args.setting.name(), format!("{:?}", args.variant).to_lowercase());
     let file = args.out.join(format!("kg_{stem}.safetensors"));
-    kg.save(&file)
-        .with_context(|| format!("writing {}", file.display()))?;
-    let written =
-        write_report(&kg, &manifest, &coverage, &args.out).context("writing the report")?;
+    kg.save(&file).with_context(|| format!("writing {}", file.display()))?;
+    let written = write_report(&kg, &manifest, &coverage, &args.out).context("writing the report")?;
     if args.npy {
         let dir = args.out.join(format!("npy_{stem}"));
-        kg.export_npy(&dir)
-            .with_context(|| format!("exporting .npy into {}", dir.display()))?;
+        kg.export_npy(&dir).with_context(|| format!("exporting .npy into {}", dir.display()))?;
     }
     if !args.quiet {
-        eprintln!(
-            "wrote {} and {} report files to {}",
-            file.display(),
-            written.len(),
-            args.out.display()
-        );
+        eprintln!("wrote {} and {} report files to {}", file.display(), written.len(), args.out.display());
     }
     Ok(())
 }

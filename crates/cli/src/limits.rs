@@ -19,10 +19,6 @@ pub struct LimitArgs {
 
 impl LimitArgs {
     pub fn limits(&self) -> ResourceLimits {
-        ResourceLimits {
-            max_vertices: self.max_vertices,
-            max_objects: self.max_objects,
-            max_edges: self.max_edges,
-        }
+        ResourceLimits { max_vertices: self.max_vertices, max_objects: self.max_objects, max_edges: self.max_edges }
     }
 }

@@ -50,11 +50,7 @@ pub struct PredictArgs {
 }
 
 pub fn run(args: &PredictArgs) -> anyhow::Result<()> {
-    let model = args
-        .model
-        .as_deref()
-        .map(ksgn_predict::pipeline::parse_model_kind)
-        .transpose()?;
+    let model = args.model.as_deref().map(ksgn_predict::pipeline::parse_model_kind).transpose()?;
     let req = ksgn_predict::pipeline::PredictRequest {
         run_dir: args.checkpoint.clone(),
         scan: args.scan.clone(),
@@ -62,16 +58,9 @@ pub fn run(args: &PredictArgs) -> anyhow::Result<()> {
         limits: args.limits.limits(),
         out: args.out.clone(),
         threshold: args.threshold,
-        frames: if args.online {
-            args.frames.clone()
-        } else {
-            None
-        },
+        frames: if args.online { args.frames.clone() } else { None },
         dot_binary: args.dot_binary,
-        expect: ksgn_predict::checkpoint::Expect {
-            setting: args.setting,
-            model,
-        },
+        expect: ksgn_predict::checkpoint::Expect { setting: args.setting, model },
         threads: args.threads,
     };
     let summary = ksgn_predict::pipeline::run_request(&req, |line| {

@@ -47,9 +47,7 @@ pub struct PrepArgs {
 
 pub fn run(args: &PrepArgs) -> anyhow::Result<()> {
     let edge_rule = match args.edge_rule.as_str() {
-        "bbox" => EdgeRule::BBoxOverlap {
-            margin_m: args.edge_m,
-        },
+        "bbox" => EdgeRule::BBoxOverlap { margin_m: args.edge_m },
         _ => EdgeRule::Distance { max_m: args.edge_m },
     };
     let cfg = PrepConfig {
@@ -62,10 +60,7 @@ pub fn run(args: &PrepArgs) -> anyhow::Result<()> {
         limits: args.limits.limits(),
         ..PrepConfig::default()
     };
-    let cache = args
-        .cache
-        .clone()
-        .unwrap_or_else(|| args.data.join(".ksgn-cache"));
+    let cache = args.cache.clone().unwrap_or_else(|| args.data.join(".ksgn-cache"));
     let ds = prepare_with_threads(&args.data, &cfg, &cache, !args.quiet, args.threads)
         .with_context(|| format!("preprocessing {}", args.data.display()))?;
     print!("{}", ds.summary);

@@ -49,8 +49,9 @@ pub fn run(args: &SynthArgs) -> anyhow::Result<()> {
     cfg.blueprints = args.blueprints.clone();
     cfg.sweep_frames = args.sweep_frames;
     let stats = match &args.stats {
-        Some(p) => ksgn_synth::SceneStatistics::load(p)
-            .with_context(|| format!("loading scene statistics {}", p.display()))?,
+        Some(p) => {
+            ksgn_synth::SceneStatistics::load(p).with_context(|| format!("loading scene statistics {}", p.display()))?
+        }
         None => ksgn_synth::SceneStatistics::embedded(),
     };
     let rep = ksgn_synth::generate(&args.out, &stats, &cfg, !args.quiet)
@@ -84,8 +85,7 @@ pub struct SynthStatsArgs {
 pub fn run_stats(args: &SynthStatsArgs) -> anyhow::Result<()> {
     let s = ksgn_synth::fit_statistics(&args.relationships)
         .with_context(|| format!("fitting statistics to {}", args.relationships.display()))?;
-    s.save(&args.out)
-        .with_context(|| format!("writing {}", args.out.display()))?;
+    s.save(&args.out).with_context(|| format!("writing {}", args.out.display()))?;
     print!("{}", s.summary());
     println!("written to {}", args.out.display());
     Ok(())

@@ -22,9 +22,7 @@ fn parse_kg(s: &str) -> Result<KgMode, String> {
         "internal" => Ok(KgMode::Internal),
         "stats" => Ok(KgMode::Stats),
         "none" => Ok(KgMode::None),
-        _ => Err(format!(
-            "unknown knowledge graph '{s}' (expected external, internal, stats or none)"
-        )),
+        _ => Err(format!("unknown knowledge graph '{s}' (expected external, internal, stats or none)")),
     }
 }
 
@@ -79,9 +77,7 @@ pub struct TrainArgs {
 
 pub fn run(args: &TrainArgs) -> anyhow::Result<()> {
     let mut cfg = match &args.config {
-        Some(p) => {
-            TrainConfig::load(p).with_context(|| format!("reading config {}", p.display()))?
-        }
+        Some(p) => TrainConfig::load(p).with_context(|| format!("reading config {}", p.display()))?,
         None => TrainConfig::preset(args.preset, args.model, args.kg, args.setting),
     };
     if args.config.is_some() {
@@ -107,12 +103,8 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<()> {
     if let Some(i) = args.iterations {
         cfg.optim.iterations = i;
     }
-    let opts = ksgn_train::RunOptions {
-        resume: args.resume,
-        progress: !args.quiet,
-    };
-    let summary = ksgn_train::train(&cfg, &opts)
-        .with_context(|| format!("training in {}", cfg.out.display()))?;
+    let opts = ksgn_train::RunOptions { resume: args.resume, progress: !args.quiet };
+    let summary = ksgn_train::train(&cfg, &opts).with_context(|| format!("training in {}", cfg.out.display()))?;
     println!("{}", summary.describe());
     Ok(())
 }
@@ -131,10 +123,7 @@ pub struct EvalArgs {
 }
 
 pub fn run_eval(args: &EvalArgs) -> anyhow::Result<()> {
-    let out = args
-        .out
-        .clone()
-        .unwrap_or_else(|| args.checkpoint.join(format!("eval-{}", args.split.name())));
+    let out = args.out.clone().unwrap_or_else(|| args.checkpoint.join(format!("eval-{}", args.split.name())));
     let m = ksgn_train::evaluate_checkpoint(&args.checkpoint, args.split, &out)
         .with_context(|| format!("evaluating {}", args.checkpoint.display()))?;
     for (k, v) in m.scalars() {
@@ -190,11 +179,7 @@ pub fn run_reproduce(args: &ReproduceArgs) -> anyhow::Result<()> {
         out: args.out.clone(),
         ablate: args.ablate,
         progress: !args.quiet,
-        jobs: args.jobs.unwrap_or_else(|| {
-            std::thread::available_parallelism()
-                .map(|n| n.get())
-                .unwrap_or(1)
-        }),
+        jobs: args.jobs.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)),
         worker: Some(std::env::current_exe().context("locating the ksgn executable")?),
         iterations: args.iterations,
         validation_interval: args.validation_interval,

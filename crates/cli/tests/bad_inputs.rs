@@ -9,22 +9,14 @@ use common::*;
 use std::path::Path;
 
 fn finish(failures: Vec<String>) {
-    assert!(
-        failures.is_empty(),
-        "{} failing case(s):\n\n{}",
-        failures.len(),
-        failures.join("\n\n")
-    );
+    assert!(failures.is_empty(), "{} failing case(s):\n\n{}", failures.len(), failures.join("\n\n"));
 }
 
 /// No file may be left in an output location after a rejected run.
 fn no_output(case: &str, dir: &Path, failures: &mut Vec<String>) {
     let left = files_under(dir);
     if !left.is_empty() {
-        failures.push(format!(
-            "{case}: partial output left in {}: {left:?}",
-            dir.display()
-        ));
+        failures.push(format!("{case}: partial output left in {}: {left:?}", dir.display()));
     }
 }
 
@@ -41,16 +33,7 @@ fn prep_case(
     let data = t.path().join("data");
     one_scan_dataset(&data, ply, semseg, rels);
     let cache = t.path().join("cache");
-    let r = ksgn(&[
-        &"prep",
-        &"--data",
-        &data,
-        &"--cache",
-        &cache,
-        &"--quiet",
-        &"--threads",
-        &"1",
-    ]);
+    let r = ksgn(&[&"prep", &"--data", &data, &"--cache", &cache, &"--quiet", &"--threads", &"1"]);
     if let Err(e) = assert_rejected(case, &r, file_name) {
         failures.push(e);
     }
@@ -58,32 +41,14 @@ fn prep_case(
 }
 
 /// `ksgn prep` on a case that is a documented counted skip: exit 0, the summary line present.
-fn prep_tolerated(
-    case: &str,
-    ply: Option<&Path>,
-    rels: Option<&Path>,
-    summary_line: &str,
-    failures: &mut Vec<String>,
-) {
+fn prep_tolerated(case: &str, ply: Option<&Path>, rels: Option<&Path>, summary_line: &str, failures: &mut Vec<String>) {
     let t = tempfile::tempdir().unwrap();
     let data = t.path().join("data");
     one_scan_dataset(&data, ply, None, rels);
     let cache = t.path().join("cache");
-    let r = ksgn(&[
-        &"prep",
-        &"--data",
-        &data,
-        &"--cache",
-        &cache,
-        &"--quiet",
-        &"--threads",
-        &"1",
-    ]);
+    let r = ksgn(&[&"prep", &"--data", &data, &"--cache", &cache, &"--quiet", &"--threads", &"1"]);
     if r.code != Some(0) || !r.stdout.contains(summary_line) {
-        failures.push(format!(
-            "{case}: expected exit 0 and '{summary_line}' in the summary\n{}",
-            r.describe()
-        ));
+        failures.push(format!("{case}: expected exit 0 and '{summary_line}' in the summary\n{}", r.describe()));
     }
 }
 
@@ -92,14 +57,7 @@ fn good_dataset_preps() {
     // The base every case breaks one thing of must itself be accepted, or the cases prove nothing.
     let t = tempfile::tempdir().unwrap();
     one_scan_dataset(&t.path().join("data"), None, None, None);
-    let r = ksgn_ok(&[
-        &"prep",
-        &"--data",
-        &t.path().join("data"),
-        &"--cache",
-        &t.path().join("cache"),
-        &"--quiet",
-    ]);
+    let r = ksgn_ok(&[&"prep", &"--data", &t.path().join("data"), &"--cache", &t.path().join("cache"), &"--quiet"]);
     assert!(r.stdout.contains("train"), "{}", r.describe());
 }
 
@@ -142,21 +100,9 @@ fn ply_cases() {
 #[test]
 fn semseg_cases() {
     let mut failures = Vec::new();
-    for case in [
-        "malformed",
-        "wrong-type",
-        "missing-key",
-        "duplicate-object-id",
-    ] {
+    for case in ["malformed", "wrong-type", "missing-key", "duplicate-object-id"] {
         let p = corpus(&format!("semseg/{case}.json"));
-        prep_case(
-            &format!("semseg/{case}"),
-            None,
-            Some(&p),
-            None,
-            "semseg.v2.json",
-            &mut failures,
-        );
+        prep_case(&format!("semseg/{case}"), None, Some(&p), None, "semseg.v2.json", &mut failures);
     }
     finish(failures);
 }
@@ -166,14 +112,7 @@ fn relationships_cases() {
     let mut failures = Vec::new();
     for case in ["malformed", "wrong-type", "missing-key"] {
         let p = corpus(&format!("relationships/{case}.json"));
-        prep_case(
-            &format!("relationships/{case}"),
-            None,
-            None,
-            Some(&p),
-            "relationships.json",
-            &mut failures,
-        );
+        prep_case(&format!("relationships/{case}"), None, None, Some(&p), "relationships.json", &mut failures);
     }
     // 3DSSG_subset lists a scan once per sub-graph: repeated entries are merged, repeats counted.
     prep_tolerated(
@@ -211,9 +150,7 @@ fn objects_cases() {
             Err(e) => {
                 let m = e.to_string();
                 if !m.contains(&format!("{case}.json")) || !has_position(&m) {
-                    failures.push(format!(
-                        "objects/{case}: message without file/position: {m}"
-                    ));
+                    failures.push(format!("objects/{case}: message without file/position: {m}"));
                 }
             }
         }
@@ -222,9 +159,8 @@ fn objects_cases() {
 }
 
 fn wordnet_available() -> bool {
-    let dir = std::env::var_os("KSGN_WORDNET")
-        .map(std::path::PathBuf::from)
-        .unwrap_or_else(|| "/usr/share/wordnet".into());
+    let dir =
+        std::env::var_os("KSGN_WORDNET").map(std::path::PathBuf::from).unwrap_or_else(|| "/usr/share/wordnet".into());
     dir.join("data.noun").exists()
 }
 
@@ -233,14 +169,7 @@ fn kg_case(case: &str, flag: &str, file: &Path, file_name: &str, failures: &mut 
     kg_case_at(case, flag, file, file_name, true, failures)
 }
 
-fn kg_case_at(
-    case: &str,
-    flag: &str,
-    file: &Path,
-    file_name: &str,
-    need_position: bool,
-    failures: &mut Vec<String>,
-) {
+fn kg_case_at(case: &str, flag: &str, file: &Path, file_name: &str, need_position: bool, failures: &mut Vec<String>) {
     let t = tempfile::tempdir().unwrap();
     let out = t.path().join("kg");
     let r = ksgn(&[&"kg", &"--out", &out, &"--quiet", &flag, &file]);
@@ -254,13 +183,7 @@ fn kg_case_at(
 fn knowledge_graph_source_cases() {
     let mut failures = Vec::new();
     // WordNet cases need no installed WordNet (the bad one is passed); the others do.
-    kg_case(
-        "wordnet/crlf",
-        "--wordnet",
-        &corpus("wordnet/crlf"),
-        "data.noun",
-        &mut failures,
-    );
+    kg_case("wordnet/crlf", "--wordnet", &corpus("wordnet/crlf"), "data.noun", &mut failures);
     kg_case_at(
         "wordnet/missing-files",
         "--wordnet",
@@ -296,11 +219,7 @@ fn knowledge_graph_source_cases() {
                 &mut failures,
             );
         }
-        for case in [
-            "wrong-column-count.csv",
-            "bad-gzip.csv.gz",
-            "truncated-gzip.csv.gz",
-        ] {
+        for case in ["wrong-column-count.csv", "bad-gzip.csv.gz", "truncated-gzip.csv.gz"] {
             kg_case(
                 &format!("conceptnet/{case}"),
                 "--conceptnet",
@@ -310,7 +229,9 @@ fn knowledge_graph_source_cases() {
             );
         }
     } else {
-        eprintln!("SKIPPED vg/conceptnet corpus cases: no WordNet database (/usr/share/wordnet or $KSGN_WORDNET) absent");
+        eprintln!(
+            "SKIPPED vg/conceptnet corpus cases: no WordNet database (/usr/share/wordnet or $KSGN_WORDNET) absent"
+        );
     }
     finish(failures);
 }
@@ -423,11 +344,8 @@ fn checkpoint_and_predict_cases() {
     let broken = |name: &str, file: &str, with: Option<&Path>| {
         let dir = t.path().join(format!("run-{name}"));
         copy_dir(&run, &dir);
-        let target = if file == "last.json" {
-            dir.join("checkpoints/last.json")
-        } else {
-            last_checkpoint(&dir).join(file)
-        };
+        let target =
+            if file == "last.json" { dir.join("checkpoints/last.json") } else { last_checkpoint(&dir).join(file) };
         match with {
             Some(src) => {
                 std::fs::copy(src, &target).unwrap();
@@ -439,10 +357,7 @@ fn checkpoint_and_predict_cases() {
             }
         }
         // point best at last so eval (best) and predict see the broken checkpoint
-        let _ = std::fs::copy(
-            dir.join("checkpoints/last.json"),
-            dir.join("checkpoints/best.json"),
-        );
+        let _ = std::fs::copy(dir.join("checkpoints/last.json"), dir.join("checkpoints/best.json"));
         dir
     };
     // (case, run copy, file the message must name). Weights are binary whole-file formats: the
@@ -455,20 +370,12 @@ fn checkpoint_and_predict_cases() {
         ),
         (
             "checkpoint/weights-truncated.safetensors",
-            broken(
-                "wt2",
-                "weights.safetensors",
-                Some(&corpus("checkpoint/weights-truncated.safetensors")),
-            ),
+            broken("wt2", "weights.safetensors", Some(&corpus("checkpoint/weights-truncated.safetensors"))),
             "weights.safetensors",
         ),
         (
             "checkpoint/pointer-dangling.json",
-            broken(
-                "pd",
-                "last.json",
-                Some(&corpus("checkpoint/pointer-dangling.json")),
-            ),
+            broken("pd", "last.json", Some(&corpus("checkpoint/pointer-dangling.json"))),
             "best.json",
         ),
     ];
@@ -500,25 +407,9 @@ fn checkpoint_and_predict_cases() {
     }
     // A truncated state.json is what --resume reads (predict and eval need only the weights).
     {
-        let dir = broken(
-            "st",
-            "state.json",
-            Some(&corpus("checkpoint/state-truncated.json")),
-        );
-        let r = ksgn(&[
-            &"train",
-            &"--config",
-            &dir.join("config.toml"),
-            &"--out",
-            &dir,
-            &"--resume",
-            &"--quiet",
-        ]);
-        if let Err(e) = assert_rejected(
-            "checkpoint/state-truncated.json (train --resume)",
-            &r,
-            "state.json",
-        ) {
+        let dir = broken("st", "state.json", Some(&corpus("checkpoint/state-truncated.json")));
+        let r = ksgn(&[&"train", &"--config", &dir.join("config.toml"), &"--out", &dir, &"--resume", &"--quiet"]);
+        if let Err(e) = assert_rejected("checkpoint/state-truncated.json (train --resume)", &r, "state.json") {
             failures.push(e);
         }
     }
@@ -543,12 +434,7 @@ fn checkpoint_and_predict_cases() {
             &"--dot-binary",
             &"never",
         ]);
-        if let Err(e) = assert_rejected_at(
-            "checkpoint/other-model (predict)",
-            &r,
-            "weights.safetensors",
-            false,
-        ) {
+        if let Err(e) = assert_rejected_at("checkpoint/other-model (predict)", &r, "weights.safetensors", false) {
             failures.push(e);
         }
         no_output("checkpoint/other-model", &out, &mut failures);
@@ -566,10 +452,7 @@ fn checkpoint_and_predict_cases() {
             &"ksgn",
         ]);
         if r.code == Some(0) || r.code == Some(101) || r.stderr.contains("panicked at") {
-            failures.push(format!(
-                "predict --model ksgn on an SGPN run not refused cleanly\n{}",
-                r.describe()
-            ));
+            failures.push(format!("predict --model ksgn on an SGPN run not refused cleanly\n{}", r.describe()));
         }
     }
     // PLY cases through predict --scan (a PLY read outside prep)
@@ -596,19 +479,13 @@ fn checkpoint_and_predict_cases() {
             &"--dot-binary",
             &"never",
         ]);
-        if let Err(e) =
-            assert_rejected(&format!("ply/{case} (predict)"), &r, &format!("{case}.ply"))
-        {
+        if let Err(e) = assert_rejected(&format!("ply/{case} (predict)"), &r, &format!("{case}.ply")) {
             failures.push(e);
         }
         no_output(&format!("ply/{case} (predict)"), &out, &mut failures);
     }
     // resource caps through predict: a scan over a cap is refused, naming the flag
-    for (flag, cap) in [
-        ("--max-vertices", "10"),
-        ("--max-objects", "1"),
-        ("--max-edges", "1"),
-    ] {
+    for (flag, cap) in [("--max-vertices", "10"), ("--max-objects", "1"), ("--max-edges", "1")] {
         let out = t.path().join(format!("out-cap{flag}"));
         let r = ksgn(&[
             &"predict",
@@ -626,19 +503,12 @@ fn checkpoint_and_predict_cases() {
         ]);
         // the vertex cap has a position (the header line); the others concern the whole scan
         let vertices = flag == "--max-vertices";
-        let names = if vertices {
-            "labels.instances.annotated.v2.ply"
-        } else {
-            "labels.instances.annotated.v2"
-        };
+        let names = if vertices { "labels.instances.annotated.v2.ply" } else { "labels.instances.annotated.v2" };
         if let Err(e) = assert_rejected_at(&format!("predict {flag} {cap}"), &r, names, vertices) {
             failures.push(e);
         }
         if !r.stderr.contains(flag) {
-            failures.push(format!(
-                "predict {flag} {cap}: the message does not name {flag}\n{}",
-                r.describe()
-            ));
+            failures.push(format!("predict {flag} {cap}: the message does not name {flag}\n{}", r.describe()));
         }
         no_output(&format!("predict {flag}"), &out, &mut failures);
     }
@@ -659,18 +529,13 @@ fn resource_cap_cases() {
         let data = t.path().join("data");
         one_scan_dataset(&data, None, None, None);
         let cache = t.path().join("cache");
-        let r = ksgn(&[
-            &"prep", &"--data", &data, &"--cache", &cache, &"--quiet", &flag, &cap,
-        ]);
+        let r = ksgn(&[&"prep", &"--data", &data, &"--cache", &cache, &"--quiet", &flag, &cap]);
         let case = format!("prep {flag} {cap}");
         if let Err(e) = assert_rejected_at(&case, &r, names, flag == "--max-vertices") {
             failures.push(e);
         }
         if !r.stderr.contains(flag) {
-            failures.push(format!(
-                "{case}: the message does not name {flag}\n{}",
-                r.describe()
-            ));
+            failures.push(format!("{case}: the message does not name {flag}\n{}", r.describe()));
         }
         no_output(&case, &cache, &mut failures);
     }
@@ -708,27 +573,14 @@ fn wordnet_loader_cases() {
     let mut failures = Vec::new();
     for case in ["hypernym-cycle", "no-lemma", "word-count-huge"] {
         let out = std::process::Command::new(std::env::current_exe().unwrap())
-            .args([
-                "--exact",
-                "wordnet_loader_cases",
-                "--nocapture",
-                "--test-threads=1",
-            ])
+            .args(["--exact", "wordnet_loader_cases", "--nocapture", "--test-threads=1"])
             .env("KSGN_WORDNET_CASE", case)
             .output()
             .unwrap();
         if !out.status.success() {
             let err = String::from_utf8_lossy(&out.stderr);
-            let tail: Vec<&str> = err
-                .lines()
-                .filter(|l| !l.trim().is_empty())
-                .take(4)
-                .collect();
-            failures.push(format!(
-                "wordnet/{case}: child {} — {}",
-                out.status,
-                tail.join(" | ")
-            ));
+            let tail: Vec<&str> = err.lines().filter(|l| !l.trim().is_empty()).take(4).collect();
+            failures.push(format!("wordnet/{case}: child {} — {}", out.status, tail.join(" | ")));
         }
     }
     finish(failures);

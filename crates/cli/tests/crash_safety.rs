@@ -15,31 +15,19 @@ use std::time::{Duration, Instant};
 fn metrics(run: &Path) -> (Vec<String>, Vec<Vec<String>>) {
     let text = std::fs::read_to_string(run.join("metrics.csv")).unwrap_or_default();
     let mut lines = text.lines();
-    let header: Vec<String> = lines
-        .next()
-        .unwrap_or("")
-        .split(',')
-        .map(str::to_string)
-        .collect();
+    let header: Vec<String> = lines.next().unwrap_or("").split(',').map(str::to_string).collect();
     let wall = header.iter().position(|h| h == "wall_s");
     let strip = |v: Vec<String>| {
-        v.into_iter()
-            .enumerate()
-            .filter(|(i, _)| Some(*i) != wall)
-            .map(|(_, x)| x)
-            .collect::<Vec<_>>()
+        v.into_iter().enumerate().filter(|(i, _)| Some(*i) != wall).map(|(_, x)| x).collect::<Vec<_>>()
     };
-    let rows = lines
-        .map(|l| strip(l.split(',').map(str::to_string).collect()))
-        .collect();
+    let rows = lines.map(|l| strip(l.split(',').map(str::to_string).collect())).collect();
     (strip(header), rows)
 }
 
 /// `last_metrics` of the final checkpoint (what `ksgn train` reports at the end).
 fn final_state(run: &Path) -> serde_json::Value {
     let ptr: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(run.join("checkpoints/last.json")).unwrap())
-            .unwrap();
+        serde_json::from_str(&std::fs::read_to_string(run.join("checkpoints/last.json")).unwrap()).unwrap();
     let dir = run.join("checkpoints").join(ptr["dir"].as_str().unwrap());
     let mut s: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("state.json")).unwrap()).unwrap();
@@ -52,10 +40,7 @@ fn spawn(args: &[&dyn AsRef<std::ffi::OsStr>]) -> Child {
     for a in args {
         c.arg(a.as_ref());
     }
-    c.stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("spawn ksgn")
+    c.stdout(Stdio::null()).stderr(Stdio::piped()).spawn().expect("spawn ksgn")
 }
 
 /// Polls `cond` every millisecond until it holds (then SIGKILLs the child: `Child::kill` is
@@ -64,10 +49,7 @@ fn kill_when(child: &mut Child, timeout: Duration, mut cond: impl FnMut() -> boo
     let start = Instant::now();
     loop {
         if let Some(status) = child.try_wait().unwrap() {
-            assert!(
-                status.success(),
-                "ksgn exited with {status} before the kill point"
-            );
+            assert!(status.success(), "ksgn exited with {status} before the kill point");
             return false;
         }
         if cond() {
@@ -75,18 +57,13 @@ fn kill_when(child: &mut Child, timeout: Duration, mut cond: impl FnMut() -> boo
             child.wait().unwrap();
             return true;
         }
-        assert!(
-            start.elapsed() < timeout,
-            "kill point not reached within {timeout:?}"
-        );
+        assert!(start.elapsed() < timeout, "kill point not reached within {timeout:?}");
         std::thread::sleep(Duration::from_millis(1));
     }
 }
 
 fn data_rows(run: &Path) -> usize {
-    std::fs::read_to_string(run.join("metrics.csv"))
-        .map(|t| t.lines().count().saturating_sub(1))
-        .unwrap_or(0)
+    std::fs::read_to_string(run.join("metrics.csv")).map(|t| t.lines().count().saturating_sub(1)).unwrap_or(0)
 }
 
 /// A checkpoint directory under construction (`checkpoints/.<name>.tmp`).
@@ -114,11 +91,7 @@ fn train_killed_and_resumed_matches_uninterrupted_run() {
     tiny_config(&cfg_ref, &data, &reference, ITERATIONS, INTERVAL);
     ksgn_ok(&[&"train", &"--config", &cfg_ref, &"--quiet"]);
     let (ref_header, ref_rows) = metrics(&reference);
-    assert_eq!(
-        ref_rows.len() as u64,
-        ITERATIONS / INTERVAL,
-        "one metrics row per validation"
-    );
+    assert_eq!(ref_rows.len() as u64, ITERATIONS / INTERVAL, "one metrics row per validation");
     let ref_state = final_state(&reference);
 
     // Kill points: after 1 and 3 validations (between checkpoints, i.e. mid-epoch), and at the
@@ -127,72 +100,41 @@ fn train_killed_and_resumed_matches_uninterrupted_run() {
     let cfg = t.path().join("interrupted.toml");
     tiny_config(&cfg, &data, &run, ITERATIONS, INTERVAL);
     let mut kills = Vec::new();
-    let points: [(&str, usize); 4] = [
-        ("mid-epoch", 1),
-        ("checkpoint", 0),
-        ("mid-epoch", 3),
-        ("checkpoint", 0),
-    ];
+    let points: [(&str, usize); 4] = [("mid-epoch", 1), ("checkpoint", 0), ("mid-epoch", 3), ("checkpoint", 0)];
     for (k, (what, rows)) in points.iter().enumerate() {
         let resume = k > 0;
-        let mut args: Vec<&dyn AsRef<std::ffi::OsStr>> =
-            vec![&"train", &"--config", &cfg, &"--quiet"];
+        let mut args: Vec<&dyn AsRef<std::ffi::OsStr>> = vec![&"train", &"--config", &cfg, &"--quiet"];
         if resume {
             args.push(&"--resume");
         }
         let mut child = spawn(&args);
         let before = data_rows(&run);
         let killed = match *what {
-            "mid-epoch" => kill_when(&mut child, Duration::from_secs(120), || {
-                data_rows(&run) >= *rows && data_rows(&run) > before
-            }),
-            _ => kill_when(&mut child, Duration::from_secs(120), || {
-                checkpoint_in_progress(&run)
-            }),
+            "mid-epoch" => {
+                kill_when(&mut child, Duration::from_secs(120), || data_rows(&run) >= *rows && data_rows(&run) > before)
+            }
+            _ => kill_when(&mut child, Duration::from_secs(120), || checkpoint_in_progress(&run)),
         };
         kills.push((what.to_string(), killed, data_rows(&run)));
     }
     // resume to the end (possibly several times if the run was not killed at all)
     let r = ksgn(&[&"train", &"--config", &cfg, &"--quiet", &"--resume"]);
-    assert_eq!(
-        r.code,
-        Some(0),
-        "resume failed after kills {kills:?}:\n{}",
-        r.describe()
-    );
+    assert_eq!(r.code, Some(0), "resume failed after kills {kills:?}:\n{}", r.describe());
     eprintln!("kills (point, happened, metrics rows at kill): {kills:?}");
-    assert!(
-        kills.iter().filter(|k| k.1).count() >= 2,
-        "fewer than two kills happened: {kills:?}"
-    );
+    assert!(kills.iter().filter(|k| k.1).count() >= 2, "fewer than two kills happened: {kills:?}");
 
     let (header, rows) = metrics(&run);
     assert_eq!(header, ref_header);
     let iters: Vec<&String> = rows.iter().map(|r| &r[0]).collect();
     let ref_iters: Vec<&String> = ref_rows.iter().map(|r| &r[0]).collect();
-    assert_eq!(
-        iters, ref_iters,
-        "metrics.csv rows lost or duplicated (iterations)"
-    );
-    assert_eq!(
-        rows, ref_rows,
-        "resumed metrics differ from the uninterrupted run"
-    );
-    assert_eq!(
-        final_state(&run),
-        ref_state,
-        "final checkpoint state differs"
-    );
+    assert_eq!(iters, ref_iters, "metrics.csv rows lost or duplicated (iterations)");
+    assert_eq!(rows, ref_rows, "resumed metrics differ from the uninterrupted run");
+    assert_eq!(final_state(&run), ref_state, "final checkpoint state differs");
 }
 
 fn cache_dirs(cache: &Path) -> Vec<PathBuf> {
     std::fs::read_dir(cache)
-        .map(|rd| {
-            rd.flatten()
-                .map(|e| e.path())
-                .filter(|p| p.is_dir())
-                .collect()
-        })
+        .map(|rd| rd.flatten().map(|e| e.path()).filter(|p| p.is_dir()).collect())
         .unwrap_or_default()
 }
 
@@ -204,25 +146,15 @@ fn assert_no_half_cache(cache: &Path) {
             continue; // a temporary build folder, never read
         }
         let files = files_under(&d);
-        assert!(
-            d.join("manifest.json").exists(),
-            "published cache folder {name} without a manifest: {files:?}"
-        );
+        assert!(d.join("manifest.json").exists(), "published cache folder {name} without a manifest: {files:?}");
     }
 }
 
 /// The bytes of every file of the (single) published cache folder, by relative path.
 fn cache_contents(cache: &Path) -> Vec<(PathBuf, Vec<u8>)> {
-    let dirs: Vec<PathBuf> = cache_dirs(cache)
-        .into_iter()
-        .filter(|d| !d.file_name().unwrap().to_string_lossy().starts_with('.'))
-        .collect();
-    assert_eq!(
-        dirs.len(),
-        1,
-        "expected one published cache folder in {}: {dirs:?}",
-        cache.display()
-    );
+    let dirs: Vec<PathBuf> =
+        cache_dirs(cache).into_iter().filter(|d| !d.file_name().unwrap().to_string_lossy().starts_with('.')).collect();
+    assert_eq!(dirs.len(), 1, "expected one published cache folder in {}: {dirs:?}", cache.display());
     files_under(&dirs[0])
         .into_iter()
         .filter(|f| f.file_name().unwrap() != "manifest.json") // holds the build time
@@ -239,16 +171,7 @@ fn prep_killed_mid_cache_is_rebuilt_not_half_used() {
     let data = t.path().join("data");
     synth_dataset(&data, 8, 5);
     let clean = t.path().join("clean-cache");
-    ksgn_ok(&[
-        &"prep",
-        &"--data",
-        &data,
-        &"--cache",
-        &clean,
-        &"--quiet",
-        &"--threads",
-        &"1",
-    ]);
+    ksgn_ok(&[&"prep", &"--data", &data, &"--cache", &clean, &"--quiet", &"--threads", &"1"]);
     let expected = cache_contents(&clean);
 
     // Kill points with a fixed seed: a delay after the temporary cache folder appears.
@@ -256,25 +179,12 @@ fn prep_killed_mid_cache_is_rebuilt_not_half_used() {
     let mut state: u64 = 0x9e37_79b9_7f4a_7c15;
     let mut killed = 0;
     for _ in 0..3 {
-        state = state
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
+        state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
         let delay = Duration::from_micros((state >> 33) % 20_000);
-        let mut child = spawn(&[
-            &"prep",
-            &"--data",
-            &data,
-            &"--cache",
-            &cache,
-            &"--quiet",
-            &"--threads",
-            &"1",
-        ]);
+        let mut child = spawn(&[&"prep", &"--data", &data, &"--cache", &cache, &"--quiet", &"--threads", &"1"]);
         let mut seen: Option<Instant> = None;
         let hit = kill_when(&mut child, Duration::from_secs(120), || {
-            let tmp = cache_dirs(&cache)
-                .iter()
-                .any(|d| d.file_name().unwrap().to_string_lossy().starts_with(".tmp"));
+            let tmp = cache_dirs(&cache).iter().any(|d| d.file_name().unwrap().to_string_lossy().starts_with(".tmp"));
             if tmp && seen.is_none() {
                 seen = Some(Instant::now());
             }
@@ -288,22 +198,9 @@ fn prep_killed_mid_cache_is_rebuilt_not_half_used() {
         }
     }
     eprintln!("prep killed {killed} of 3 times while writing its cache");
-    ksgn_ok(&[
-        &"prep",
-        &"--data",
-        &data,
-        &"--cache",
-        &cache,
-        &"--quiet",
-        &"--threads",
-        &"1",
-    ]);
+    ksgn_ok(&[&"prep", &"--data", &data, &"--cache", &cache, &"--quiet", &"--threads", &"1"]);
     assert_no_half_cache(&cache);
-    assert_eq!(
-        cache_contents(&cache),
-        expected,
-        "rebuilt cache differs from a clean build"
-    );
+    assert_eq!(cache_contents(&cache), expected, "rebuilt cache differs from a clean build");
 }
 
 /// Run directories of a study (`<out>/runs/<setting>/<run>`), sorted.
@@ -312,23 +209,14 @@ fn study_runs(out: &Path) -> Vec<PathBuf> {
         .into_iter()
         .flatten()
         .flatten()
-        .flat_map(|s| {
-            std::fs::read_dir(s.path())
-                .into_iter()
-                .flatten()
-                .flatten()
-                .map(|r| r.path())
-        })
+        .flat_map(|s| std::fs::read_dir(s.path()).into_iter().flatten().flatten().map(|r| r.path()))
         .collect();
     runs.sort();
     runs
 }
 
 fn evaluated_runs(out: &Path) -> usize {
-    study_runs(out)
-        .iter()
-        .filter(|r| r.join("eval-test/metrics.json").exists())
-        .count()
+    study_runs(out).iter().filter(|r| r.join("eval-test/metrics.json").exists()).count()
 }
 
 /// The run directories that a live `ksgn train` child of the study in `out` trains into (from
@@ -340,10 +228,7 @@ fn live_trainers(out: &Path) -> Vec<PathBuf> {
         .flatten()
         .filter_map(|e| {
             let cmd = std::fs::read(e.path().join("cmdline")).ok()?;
-            let args: Vec<String> = cmd
-                .split(|&b| b == 0)
-                .map(|a| String::from_utf8_lossy(a).into_owned())
-                .collect();
+            let args: Vec<String> = cmd.split(|&b| b == 0).map(|a| String::from_utf8_lossy(a).into_owned()).collect();
             let config = Path::new(args.iter().skip_while(|a| *a != "--config").nth(1)?);
             (args.get(1).is_some_and(|a| a == "train") && config.starts_with(out))
                 .then(|| config.parent().unwrap().to_path_buf())
@@ -363,11 +248,7 @@ fn trainer_at_first_validation(out: &Path) -> bool {
 fn assert_no_orphan_trainer(out: &Path) {
     let start = Instant::now();
     while !live_trainers(out).is_empty() {
-        assert!(
-            start.elapsed() < Duration::from_millis(200),
-            "orphaned trainers: {:?}",
-            live_trainers(out)
-        );
+        assert!(start.elapsed() < Duration::from_millis(200), "orphaned trainers: {:?}", live_trainers(out));
         std::thread::sleep(Duration::from_millis(5));
     }
 }
@@ -406,48 +287,27 @@ fn reproduce_killed_between_and_during_runs_matches_uninterrupted_study() {
         let done_before = evaluated_runs(&out);
         // "between runs": one run has just been evaluated while the other job is training.
         let killed = kill_when(&mut child, Duration::from_secs(300), || {
-            trainer_at_first_validation(&out)
-                && (what == "during a run" || evaluated_runs(&out) > done_before)
+            trainer_at_first_validation(&out) && (what == "during a run" || evaluated_runs(&out) > done_before)
         });
         assert_no_orphan_trainer(&out);
         kills.push((what, killed, evaluated_runs(&out)));
     }
     eprintln!("kills (point, happened, runs evaluated at kill): {kills:?}");
-    assert!(
-        kills.iter().all(|k| k.1),
-        "a kill point was not reached: {kills:?}"
-    );
-    assert!(
-        kills[1].2 < 8,
-        "the second kill came after every run was evaluated: {kills:?}"
-    );
+    assert!(kills.iter().all(|k| k.1), "a kill point was not reached: {kills:?}");
+    assert!(kills[1].2 < 8, "the second kill came after every run was evaluated: {kills:?}");
     ksgn_ok(&reproduce_args(&data, &out));
 
     let runs = study_runs(&out);
     assert_eq!(runs.len(), ref_runs.len());
     for (run, ref_run) in runs.iter().zip(&ref_runs) {
         assert_eq!(run.file_name(), ref_run.file_name());
-        assert_eq!(
-            metrics(run),
-            metrics(ref_run),
-            "{}: metrics.csv rows lost, duplicated or different",
-            run.display()
-        );
+        assert_eq!(metrics(run), metrics(ref_run), "{}: metrics.csv rows lost, duplicated or different", run.display());
         let eval = |r: &Path| std::fs::read_to_string(r.join("eval-test/metrics.json")).unwrap();
-        assert_eq!(
-            eval(run),
-            eval(ref_run),
-            "{}: test metrics differ",
-            run.display()
-        );
+        assert_eq!(eval(run), eval(ref_run), "{}: test metrics differ", run.display());
     }
     for f in ["table2.csv", "table2.md", "error_analysis.md"] {
         let read = |d: &Path| std::fs::read_to_string(d.join(f)).unwrap();
-        assert_eq!(
-            read(&out),
-            read(&reference),
-            "{f} differs from the uninterrupted study"
-        );
+        assert_eq!(read(&out), read(&reference), "{f} differs from the uninterrupted study");
     }
 }
 
@@ -462,9 +322,5 @@ fn second_trainer_on_a_run_directory_is_refused() {
     tiny_config(&cfg, &t.path().join("no-data"), &run, 4, 4);
     let r = ksgn(&[&"train", &"--config", &cfg, &"--quiet"]);
     assert_ne!(r.code, Some(0), "{}", r.describe());
-    assert!(
-        r.stderr.contains("in use by another ksgn process") && r.stderr.contains("run"),
-        "{}",
-        r.describe()
-    );
+    assert!(r.stderr.contains("in use by another ksgn process") && r.stderr.contains("run"), "{}", r.describe());
 }

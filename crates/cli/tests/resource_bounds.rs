@@ -33,9 +33,7 @@ fn stress_scene_goes_through_prep_and_predict_and_caps_refuse_it() {
     assert_eq!(r.code, Some(0), "{}", r.describe());
     let r = prep("cache-capped", "5309");
     assert!(
-        r.code == Some(2)
-            && r.stderr
-                .contains("5310 directed candidate edges exceed the cap of 5309"),
+        r.code == Some(2) && r.stderr.contains("5310 directed candidate edges exceed the cap of 5309"),
         "{}",
         r.describe()
     );
@@ -65,19 +63,10 @@ fn stress_scene_goes_through_prep_and_predict_and_caps_refuse_it() {
     };
     let r = predict("pred", EDGES);
     assert_eq!(r.code, Some(0), "{}", r.describe());
-    let graph: serde_json::Value = serde_json::from_str(
-        &std::fs::read_to_string(t.path().join("pred/scene_graph.json")).unwrap(),
-    )
-    .unwrap();
+    let graph: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(t.path().join("pred/scene_graph.json")).unwrap()).unwrap();
     assert_eq!(graph["objects"].as_array().unwrap().len(), 300);
     let r = predict("pred-capped", "5309");
-    assert!(
-        r.code == Some(2) && r.stderr.contains("5310 directed candidate edges"),
-        "{}",
-        r.describe()
-    );
-    assert!(
-        files_under(&t.path().join("pred-capped")).is_empty(),
-        "a refused prediction wrote files"
-    );
+    assert!(r.code == Some(2) && r.stderr.contains("5310 directed candidate edges"), "{}", r.describe());
+    assert!(files_under(&t.path().join("pred-capped")).is_empty(), "a refused prediction wrote files");
 }

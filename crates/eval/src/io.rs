@@ -15,10 +15,7 @@ pub(crate) fn parent_dir(path: &Path) -> &Path {
 
 /// Writes `bytes` to `path` atomically.
 pub(crate) fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    let io_err = |source| EvalError::Io {
-        path: path.to_path_buf(),
-        source,
-    };
+    let io_err = |source| EvalError::Io { path: path.to_path_buf(), source };
     let mut tmp = tempfile::NamedTempFile::new_in(parent_dir(path)).map_err(io_err)?;
     tmp.write_all(bytes).map_err(io_err)?;
     tmp.as_file().sync_all().map_err(io_err)?;

@@ -21,8 +21,7 @@ mod serde_nan;
 pub use metrics::{evaluate, ClassRecall, Confusion, Counts, EvalConfig, Metrics, ScenePrediction};
 pub use plot::{convergence_plot, CurvePoint};
 pub use tables::{
-    ablation_markdown, paper_reference_rows, table2_csv, table2_latex, table2_markdown,
-    ReferenceRow, RunResult,
+    ablation_markdown, paper_reference_rows, table2_csv, table2_latex, table2_markdown, ReferenceRow, RunResult,
 };
 
 use std::path::PathBuf;
@@ -37,15 +36,9 @@ pub enum EvalError {
     #[error("scan {scan_id}: {msg}")]
     LabelSetMismatch { scan_id: String, msg: String },
     #[error("{path}: {source}")]
-    Io {
-        path: PathBuf,
-        source: std::io::Error,
-    },
+    Io { path: PathBuf, source: std::io::Error },
     #[error("{path}: {source}")]
-    Json {
-        path: PathBuf,
-        source: serde_json::Error,
-    },
+    Json { path: PathBuf, source: serde_json::Error },
     #[error("{path}: {source}")]
     Csv { path: PathBuf, source: csv::Error },
     #[error("{path}: plotting failed: {msg}")]

@@ -78,12 +78,7 @@ pub struct EvalConfig {
 
 impl Default for EvalConfig {
     fn default() -> Self {
-        EvalConfig {
-            threshold: 0.5,
-            triplet_top_k: 100,
-            none_threshold: 0.5,
-            top_confusions: 5,
-        }
+        EvalConfig { threshold: 0.5, triplet_top_k: 100, none_threshold: 0.5, top_confusions: 5 }
     }
 }
 
@@ -202,11 +197,7 @@ struct RankHits {
 
 impl RankHits {
     fn new(ks: &[usize]) -> Self {
-        RankHits {
-            ks: ks.to_vec(),
-            hits: vec![0; ks.len()],
-            total: 0,
-        }
+        RankHits { ks: ks.to_vec(), hits: vec![0; ks.len()], total: 0 }
     }
     fn add(&mut self, rank: usize) {
         self.total += 1;
@@ -253,13 +244,7 @@ fn sorted_desc(row: &[f32]) -> Vec<f32> {
 /// `pass` must be monotone (true for large scores). Rounded multiplication is monotone, so
 /// for fixed `(a, r)` the passing `b` form a prefix found by binary search, and once a prefix is
 /// empty every smaller `q[r]` (and, at `r = 0`, every smaller `ps[a]`) gives none either.
-fn count_scores(
-    ps: &[f32],
-    po: &[f32],
-    q: &[f32],
-    cap: usize,
-    pass: impl Fn(f32) -> bool,
-) -> usize {
+fn count_scores(ps: &[f32], po: &[f32], q: &[f32], cap: usize, pass: impl Fn(f32) -> bool) -> usize {
     let mut total = 0usize;
     for &pa in ps {
         let mut any_for_a = false;
@@ -287,10 +272,7 @@ fn rank_strict(row: &[f32], value: f32) -> usize {
 }
 
 fn bad(scene: &ScenePrediction, msg: impl Into<String>) -> EvalError {
-    EvalError::BadScene {
-        scan_id: scene.scan_id.clone(),
-        msg: msg.into(),
-    }
+    EvalError::BadScene { scan_id: scene.scan_id.clone(), msg: msg.into() }
 }
 
 /// Ground-truth predicate sets of one scene, keyed by directed pair (self-pairs excluded).
@@ -301,10 +283,7 @@ type EdgeIndex = HashMap<(u32, u32), usize>;
 /// Checks every length, index and probability of a scene; returns the ground-truth pairs and
 /// the candidate-edge index of each pair.
 fn validate(scene: &ScenePrediction, labels: &LabelSet) -> Result<(GtPairs, EdgeIndex, u64)> {
-    let mismatch = |msg: String| EvalError::LabelSetMismatch {
-        scan_id: scene.scan_id.clone(),
-        msg,
-    };
+    let mismatch = |msg: String| EvalError::LabelSetMismatch { scan_id: scene.scan_id.clone(), msg };
     if scene.n_classes != labels.n_classes() {
         return Err(mismatch(format!(
             "n_classes = {} but the {} label set has {} classes",
@@ -335,63 +314,35 @@ fn validate(scene: &ScenePrediction, labels: &LabelSet) -> Result<(GtPairs, Edge
         if got != want {
             return Err(bad(
                 scene,
-                format!(
-                    "{name} has {got} values, expected {want} (N = {n}, E = {e}, C = {c}, R = {r})"
-                ),
+                format!("{name} has {got} values, expected {want} (N = {n}, E = {e}, C = {c}, R = {r})"),
             ));
         }
     }
     for (i, &l) in scene.object_labels.iter().enumerate() {
         if l < 0 || l as usize >= c {
-            return Err(bad(
-                scene,
-                format!("object {i}: label {l} is outside 0..{c}"),
-            ));
+            return Err(bad(scene, format!("object {i}: label {l} is outside 0..{c}")));
         }
     }
     if let Some(i) = scene.object_probs.iter().position(|p| !p.is_finite()) {
-        return Err(bad(
-            scene,
-            format!(
-                "object {}: class {}: probability is not finite",
-                i / c,
-                i % c
-            ),
-        ));
+        return Err(bad(scene, format!("object {}: class {}: probability is not finite", i / c, i % c)));
     }
     if let Some(i) = scene.predicate_probs.iter().position(|p| !p.is_finite()) {
-        return Err(bad(
-            scene,
-            format!(
-                "edge {}: predicate {}: probability is not finite",
-                i / r,
-                i % r
-            ),
-        ));
+        return Err(bad(scene, format!("edge {}: predicate {}: probability is not finite", i / r, i % r)));
     }
     let mut edge_of = HashMap::with_capacity(e);
     for (k, &[s, o]) in scene.edges.iter().enumerate() {
         if s as usize >= n || o as usize >= n || s == o {
-            return Err(bad(
-                scene,
-                format!("edge {k}: ({s}, {o}) is out of range or a self-loop (N = {n})"),
-            ));
+            return Err(bad(scene, format!("edge {k}: ({s}, {o}) is out of range or a self-loop (N = {n})")));
         }
         if let Some(prev) = edge_of.insert((s, o), k) {
-            return Err(bad(
-                scene,
-                format!("edge {k}: ({s}, {o}) duplicates edge {prev}"),
-            ));
+            return Err(bad(scene, format!("edge {k}: ({s}, {o}) duplicates edge {prev}")));
         }
     }
     let mut pairs = GtPairs::new();
     let mut self_pairs = 0u64;
     for (k, &[s, o, p]) in scene.gt_triplets.iter().enumerate() {
         if s as usize >= n || o as usize >= n || p as usize >= r {
-            return Err(bad(
-                scene,
-                format!("gt_triplets[{k}]: ({s}, {o}, {p}) is out of range (N = {n}, R = {r})"),
-            ));
+            return Err(bad(scene, format!("gt_triplets[{k}]: ({s}, {o}, {p}) is out of range (N = {n}, R = {r})")));
         }
         if s == o {
             self_pairs += 1;
@@ -407,9 +358,8 @@ fn validate(scene: &ScenePrediction, labels: &LabelSet) -> Result<(GtPairs, Edge
     // both come from the same annotation, and a disagreement would make RE and the 3DSSG
     // numbers describe different ground truths.
     for (k, &[s, o]) in scene.edges.iter().enumerate() {
-        let from_targets: Vec<u32> = (0..r as u32)
-            .filter(|&j| scene.predicate_targets[k * r + j as usize] >= 0.5)
-            .collect();
+        let from_targets: Vec<u32> =
+            (0..r as u32).filter(|&j| scene.predicate_targets[k * r + j as usize] >= 0.5).collect();
         let from_triplets = pairs.get(&(s, o)).map(|v| v.as_slice()).unwrap_or(&[]);
         if from_targets != from_triplets {
             return Err(bad(
@@ -449,11 +399,7 @@ struct Acc {
 ///
 /// Errors when a scene's arrays are inconsistent (lengths, indices, non-finite probabilities,
 /// targets that disagree with `gt_triplets`) or do not match `labels`.
-pub fn evaluate(
-    scenes: &[ScenePrediction],
-    labels: &LabelSet,
-    cfg: &EvalConfig,
-) -> Result<Metrics> {
+pub fn evaluate(scenes: &[ScenePrediction], labels: &LabelSet, cfg: &EvalConfig) -> Result<Metrics> {
     let (c, r) = (labels.n_classes(), labels.n_predicates());
     let k = cfg.triplet_top_k.max(1);
     let mut acc = Acc {
@@ -528,16 +474,13 @@ fn accumulate_scene(
             continue;
         };
         let q = pred_row(e);
-        let predicted_set: Vec<u32> = (0..r as u32)
-            .filter(|&j| q[j as usize] >= cfg.threshold)
-            .collect();
+        let predicted_set: Vec<u32> = (0..r as u32).filter(|&j| q[j as usize] >= cfg.threshold).collect();
         for &g in set {
             if q[g as usize] >= cfg.threshold {
                 acc.pred_hits[g as usize] += 1;
             }
         }
-        let classes_ok =
-            predicted[s as usize] == gt(s as usize) && predicted[o as usize] == gt(o as usize);
+        let classes_ok = predicted[s as usize] == gt(s as usize) && predicted[o as usize] == gt(o as usize);
         if classes_ok && predicted_set == *set {
             acc.re_hits += 1;
         }
@@ -595,33 +538,18 @@ fn accumulate_scene(
 }
 
 fn finish(acc: Acc, labels: &LabelSet, cfg: &EvalConfig) -> Metrics {
-    let per_class =
-        |support: &[u64], hits: &[u64], name: &dyn Fn(usize) -> String| -> Vec<ClassRecall> {
-            support
-                .iter()
-                .zip(hits)
-                .enumerate()
-                .map(|(i, (&s, &h))| ClassRecall {
-                    index: i,
-                    name: name(i),
-                    support: s,
-                    hits: h,
-                    recall: ratio(h, s),
-                })
-                .collect()
-        };
-    let per_class_objects = per_class(&acc.obj_support, &acc.obj_hits, &|i| {
-        labels.classes[i].clone()
-    });
-    let per_class_predicates = per_class(&acc.pred_support, &acc.pred_hits, &|i| {
-        labels.predicate_name(i).to_string()
-    });
-    let mean_recall = |v: &[ClassRecall]| {
-        let defined: Vec<f64> = v
+    let per_class = |support: &[u64], hits: &[u64], name: &dyn Fn(usize) -> String| -> Vec<ClassRecall> {
+        support
             .iter()
-            .filter(|c| c.support > 0)
-            .map(|c| c.recall)
-            .collect();
+            .zip(hits)
+            .enumerate()
+            .map(|(i, (&s, &h))| ClassRecall { index: i, name: name(i), support: s, hits: h, recall: ratio(h, s) })
+            .collect()
+    };
+    let per_class_objects = per_class(&acc.obj_support, &acc.obj_hits, &|i| labels.classes[i].clone());
+    let per_class_predicates = per_class(&acc.pred_support, &acc.pred_hits, &|i| labels.predicate_name(i).to_string());
+    let mean_recall = |v: &[ClassRecall]| {
+        let defined: Vec<f64> = v.iter().filter(|c| c.support > 0).map(|c| c.recall).collect();
         if defined.is_empty() {
             f64::NAN
         } else {
@@ -629,11 +557,8 @@ fn finish(acc: Acc, labels: &LabelSet, cfg: &EvalConfig) -> Metrics {
         }
     };
 
-    let mut object_confusions: Vec<(usize, usize, u64)> = acc
-        .obj_confusion
-        .iter()
-        .map(|(&(g, p), &n)| (g, p, n))
-        .collect();
+    let mut object_confusions: Vec<(usize, usize, u64)> =
+        acc.obj_confusion.iter().map(|(&(g, p), &n)| (g, p, n)).collect();
     // BTreeMap iteration is already in (gt, predicted) order; a stable sort by count keeps it.
     object_confusions.sort_by_key(|c| std::cmp::Reverse(c.2));
     let object_confusions = object_confusions
@@ -646,13 +571,9 @@ fn finish(acc: Acc, labels: &LabelSet, cfg: &EvalConfig) -> Metrics {
             fraction: ratio(n, acc.obj_support[g]),
         })
         .collect();
-    let pred_name =
-        |p: Option<usize>| p.map_or("none".to_string(), |p| labels.predicate_name(p).to_string());
-    let mut predicate_confusions: Vec<(Option<usize>, Option<usize>, u64)> = acc
-        .pred_confusion
-        .iter()
-        .map(|(&(g, p), &n)| (g, p, n))
-        .collect();
+    let pred_name = |p: Option<usize>| p.map_or("none".to_string(), |p| labels.predicate_name(p).to_string());
+    let mut predicate_confusions: Vec<(Option<usize>, Option<usize>, u64)> =
+        acc.pred_confusion.iter().map(|(&(g, p), &n)| (g, p, n)).collect();
     predicate_confusions.sort_by_key(|c| std::cmp::Reverse(c.2));
     let predicate_confusions = predicate_confusions
         .into_iter()
@@ -661,10 +582,7 @@ fn finish(acc: Acc, labels: &LabelSet, cfg: &EvalConfig) -> Metrics {
             gt: pred_name(g),
             predicted: pred_name(p),
             count: n,
-            fraction: ratio(
-                n,
-                g.map_or(acc.counts.none_edges, |g| acc.pred_support_candidates[g]),
-            ),
+            fraction: ratio(n, g.map_or(acc.counts.none_edges, |g| acc.pred_support_candidates[g])),
         })
         .collect();
 
@@ -736,49 +654,32 @@ impl Metrics {
             ("count_gt_pairs", c.gt_pairs as f64),
             ("count_gt_pairs_missing", c.gt_pairs_missing as f64),
             ("count_gt_triplets", c.gt_triplets as f64),
-            (
-                "count_gt_triplets_on_candidates",
-                c.gt_triplets_on_candidates as f64,
-            ),
-            (
-                "count_self_pair_triplets_ignored",
-                c.self_pair_triplets_ignored as f64,
-            ),
+            ("count_gt_triplets_on_candidates", c.gt_triplets_on_candidates as f64),
+            ("count_self_pair_triplets_ignored", c.self_pair_triplets_ignored as f64),
         ]
     }
 
     /// Writes every field as pretty JSON (atomically).
     pub fn write_json(&self, path: impl AsRef<Path>) -> Result<()> {
         let path = path.as_ref();
-        let text = serde_json::to_string_pretty(self).map_err(|source| EvalError::Json {
-            path: path.to_path_buf(),
-            source,
-        })?;
+        let text = serde_json::to_string_pretty(self)
+            .map_err(|source| EvalError::Json { path: path.to_path_buf(), source })?;
         write_atomic(path, format!("{text}\n").as_bytes())
     }
 
     /// Reads a file written by [`Self::write_json`].
     pub fn read_json(path: impl AsRef<Path>) -> Result<Metrics> {
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|source| EvalError::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
-        serde_json::from_str(&text).map_err(|source| EvalError::Json {
-            path: path.to_path_buf(),
-            source,
-        })
+        let text =
+            std::fs::read_to_string(path).map_err(|source| EvalError::Io { path: path.to_path_buf(), source })?;
+        serde_json::from_str(&text).map_err(|source| EvalError::Json { path: path.to_path_buf(), source })
     }
 
     /// Writes `metric,value` rows of [`Self::scalars`] (undefined values as an empty field).
     pub fn write_csv(&self, path: impl AsRef<Path>) -> Result<()> {
         let path = path.as_ref();
         let mut rows = vec![["metric".to_string(), "value".to_string()]];
-        rows.extend(
-            self.scalars()
-                .into_iter()
-                .map(|(k, v)| [k.to_string(), fmt_value(v)]),
-        );
+        rows.extend(self.scalars().into_iter().map(|(k, v)| [k.to_string(), fmt_value(v)]));
         write_csv_rows(path, &rows)
     }
 
@@ -786,12 +687,8 @@ impl Metrics {
     /// `predicate`.
     pub fn write_per_class_csv(&self, path: impl AsRef<Path>) -> Result<()> {
         let path = path.as_ref();
-        let mut rows =
-            vec![["kind", "index", "name", "support", "hits", "recall"].map(String::from)];
-        for (kind, list) in [
-            ("object", &self.per_class_objects),
-            ("predicate", &self.per_class_predicates),
-        ] {
+        let mut rows = vec![["kind", "index", "name", "support", "hits", "recall"].map(String::from)];
+        for (kind, list) in [("object", &self.per_class_objects), ("predicate", &self.per_class_predicates)] {
             for cr in list {
                 rows.push([
                     kind.to_string(),
@@ -816,10 +713,7 @@ fn fmt_value(v: f64) -> String {
 }
 
 fn write_csv_rows<const W: usize>(path: &Path, rows: &[[String; W]]) -> Result<()> {
-    let csv_err = |source| EvalError::Csv {
-        path: path.to_path_buf(),
-        source,
-    };
+    let csv_err = |source| EvalError::Csv { path: path.to_path_buf(), source };
     let mut w = csv::Writer::from_writer(Vec::new());
     for row in rows {
         w.write_record(row).map_err(csv_err)?;

@@ -56,16 +56,8 @@ fn colour(i: usize) -> RGBColor {
 
 /// Axis ranges over the finite points (a unit range when there are none or all are equal).
 fn ranges(curves: &[(String, Vec<CurvePoint>)]) -> (std::ops::Range<f64>, std::ops::Range<f64>) {
-    let pts = curves
-        .iter()
-        .flat_map(|(_, c)| c.iter())
-        .filter(|p| p.value.is_finite());
-    let (mut x0, mut x1, mut y0, mut y1) = (
-        f64::INFINITY,
-        f64::NEG_INFINITY,
-        f64::INFINITY,
-        f64::NEG_INFINITY,
-    );
+    let pts = curves.iter().flat_map(|(_, c)| c.iter()).filter(|p| p.value.is_finite());
+    let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
     for p in pts {
         x0 = x0.min(p.iteration as f64);
         x1 = x1.max(p.iteration as f64);
@@ -78,20 +70,13 @@ fn ranges(curves: &[(String, Vec<CurvePoint>)]) -> (std::ops::Range<f64>, std::o
     if x1 <= x0 {
         x1 = x0 + 1.0;
     }
-    let pad = if y1 > y0 {
-        0.05 * (y1 - y0)
-    } else {
-        0.5f64.max(0.05 * y0.abs())
-    };
+    let pad = if y1 > y0 { 0.05 * (y1 - y0) } else { 0.5f64.max(0.05 * y0.abs()) };
     (x0..x1, (y0 - pad)..(y1 + pad))
 }
 
 /// Legend away from where the curves end: rising curves (validation RE) end high, so the legend
 /// goes to the lower right; falling ones (loss) end low, so it goes to the upper right.
-fn legend_position(
-    curves: &[(String, Vec<CurvePoint>)],
-    yr: &std::ops::Range<f64>,
-) -> SeriesLabelPosition {
+fn legend_position(curves: &[(String, Vec<CurvePoint>)], yr: &std::ops::Range<f64>) -> SeriesLabelPosition {
     let ends: Vec<f64> = curves
         .iter()
         .filter_map(|(_, c)| c.iter().rev().find(|p| p.value.is_finite()))
@@ -137,10 +122,7 @@ where
         .map_err(e)?;
     for (i, (label, points)) in curves.iter().enumerate() {
         let c = colour(i);
-        let series = points
-            .iter()
-            .filter(|p| p.value.is_finite())
-            .map(|p| (p.iteration as f64, p.value));
+        let series = points.iter().filter(|p| p.value.is_finite()).map(|p| (p.iteration as f64, p.value));
         chart
             .draw_series(LineSeries::new(series, c.stroke_width(2)))
             .map_err(e)?
@@ -170,47 +152,21 @@ pub fn convergence_plot(
     out_png: &Path,
     out_svg: &Path,
 ) -> Result<()> {
-    register_font().map_err(|msg| EvalError::Plot {
-        path: out_png.to_path_buf(),
-        msg,
-    })?;
+    register_font().map_err(|msg| EvalError::Plot { path: out_png.to_path_buf(), msg })?;
 
     // PNG: the bitmap backend encodes by file extension, so the temporary file keeps `.png`.
-    let png_err = |msg: String| EvalError::Plot {
-        path: out_png.to_path_buf(),
-        msg,
-    };
+    let png_err = |msg: String| EvalError::Plot { path: out_png.to_path_buf(), msg };
     let tmp = tempfile::Builder::new()
         .prefix(".plot-")
         .suffix(".png")
         .tempfile_in(parent_dir(out_png))
-        .map_err(|source| EvalError::Io {
-            path: out_png.to_path_buf(),
-            source,
-        })?;
-    draw(
-        BitMapBackend::new(tmp.path(), SIZE).into_drawing_area(),
-        curves,
-        title,
-        y_label,
-    )
-    .map_err(png_err)?;
-    tmp.persist(out_png).map_err(|e| EvalError::Io {
-        path: out_png.to_path_buf(),
-        source: e.error,
-    })?;
+        .map_err(|source| EvalError::Io { path: out_png.to_path_buf(), source })?;
+    draw(BitMapBackend::new(tmp.path(), SIZE).into_drawing_area(), curves, title, y_label).map_err(png_err)?;
+    tmp.persist(out_png).map_err(|e| EvalError::Io { path: out_png.to_path_buf(), source: e.error })?;
 
     let mut svg = String::new();
-    draw(
-        SVGBackend::with_string(&mut svg, SIZE).into_drawing_area(),
-        curves,
-        title,
-        y_label,
-    )
-    .map_err(|msg| EvalError::Plot {
-        path: out_svg.to_path_buf(),
-        msg,
-    })?;
+    draw(SVGBackend::with_string(&mut svg, SIZE).into_drawing_area(), curves, title, y_label)
+        .map_err(|msg| EvalError::Plot { path: out_svg.to_path_buf(), msg })?;
     crate::io::write_atomic(out_svg, svg.as_bytes())
 }
 
@@ -219,32 +175,14 @@ mod tests {
     use super::*;
 
     fn curves() -> Vec<(String, Vec<CurvePoint>)> {
-        let curve = |f: fn(f64) -> f64| {
-            (0..50)
-                .map(|i| CurvePoint {
-                    iteration: i * 100,
-                    value: f(i as f64),
-                })
-                .collect()
-        };
+        let curve =
+            |f: fn(f64) -> f64| (0..50).map(|i| CurvePoint { iteration: i * 100, value: f(i as f64) }).collect();
         vec![
             ("SGPN".to_string(), curve(|x| 1.0 - (-x / 10.0).exp())),
-            (
-                "KSGN (external KG)".to_string(),
-                curve(|x| 1.0 - (-x / 5.0).exp()),
-            ),
+            ("KSGN (external KG)".to_string(), curve(|x| 1.0 - (-x / 5.0).exp())),
             (
                 "with NaN".to_string(),
-                vec![
-                    CurvePoint {
-                        iteration: 0,
-                        value: f64::NAN,
-                    },
-                    CurvePoint {
-                        iteration: 10,
-                        value: 0.5,
-                    },
-                ],
+                vec![CurvePoint { iteration: 0, value: f64::NAN }, CurvePoint { iteration: 10, value: 0.5 }],
             ),
         ]
     }
@@ -261,11 +199,7 @@ mod tests {
                 continue;
             }
             if let Some(name) = tag.strip_prefix('/') {
-                assert_eq!(
-                    stack.pop().as_deref(),
-                    Some(name.trim()),
-                    "mismatched </{name}>"
-                );
+                assert_eq!(stack.pop().as_deref(), Some(name.trim()), "mismatched </{name}>");
             } else if !tag.ends_with('/') {
                 stack.push(tag.split_whitespace().next().unwrap().to_string());
             }
@@ -287,20 +221,12 @@ mod tests {
         let text = std::fs::read_to_string(&svg).unwrap();
         assert!(text.trim_start().starts_with("<svg") || text.trim_start().starts_with("<?xml"));
         check_xml(&text);
-        for needle in [
-            "Validation RE",
-            "SGPN",
-            "KSGN (external KG)",
-            "iteration",
-            "<polyline",
-        ] {
+        for needle in ["Validation RE", "SGPN", "KSGN (external KG)", "iteration", "<polyline"] {
             assert!(text.contains(needle), "{needle} missing from the SVG");
         }
         // no temporary file left behind
-        let names: Vec<String> = std::fs::read_dir(dir.path())
-            .unwrap()
-            .map(|e| e.unwrap().file_name().into_string().unwrap())
-            .collect();
+        let names: Vec<String> =
+            std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name().into_string().unwrap()).collect();
         assert_eq!(names.len(), 2, "{names:?}");
         // text is rasterised: a different title gives a different PNG
         convergence_plot(&curves(), "Training loss", "RE", &png, &svg).unwrap();
@@ -312,13 +238,7 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let (png, svg) = (dir.path().join("a.png"), dir.path().join("a.svg"));
         convergence_plot(&[], "nothing", "loss", &png, &svg).unwrap();
-        let one = vec![(
-            "one".to_string(),
-            vec![CurvePoint {
-                iteration: 5,
-                value: 2.0,
-            }],
-        )];
+        let one = vec![("one".to_string(), vec![CurvePoint { iteration: 5, value: 2.0 }])];
         convergence_plot(&one, "one point", "loss", &png, &svg).unwrap();
         check_xml(&std::fs::read_to_string(&svg).unwrap());
         let err = convergence_plot(&one, "t", "y", &dir.path().join("no/x.png"), &svg).unwrap_err();

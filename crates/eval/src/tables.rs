@@ -85,11 +85,7 @@ fn metric_values(m: &Metrics) -> [f64; 4] {
 /// Settings of the columns: the paper's two, then any other setting present, in enum order.
 fn table_settings(results: &[RunResult], always: &[Setting]) -> Vec<Setting> {
     let mut s: Vec<Setting> = always.to_vec();
-    let mut extra: Vec<Setting> = results
-        .iter()
-        .map(|r| r.setting)
-        .filter(|x| !s.contains(x))
-        .collect();
+    let mut extra: Vec<Setting> = results.iter().map(|r| r.setting).filter(|x| !s.contains(x)).collect();
     extra.sort();
     extra.dedup();
     s.extend(extra);
@@ -117,27 +113,18 @@ fn our_rows(results: &[RunResult], settings: &[Setting]) -> Vec<Row> {
                     .collect();
                 seeds.push(runs.len());
                 cells.push(std::array::from_fn(|j| {
-                    let vals: Vec<f64> = runs
-                        .iter()
-                        .map(|v| v[j])
-                        .filter(|v| v.is_finite())
-                        .collect();
+                    let vals: Vec<f64> = runs.iter().map(|v| v[j]).filter(|v| v.is_finite()).collect();
                     if vals.is_empty() {
                         return None;
                     }
                     let n = vals.len() as f64;
                     let mean = vals.iter().sum::<f64>() / n;
-                    let std = (vals.len() > 1).then(|| {
-                        (vals.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt()
-                    });
+                    let std = (vals.len() > 1)
+                        .then(|| (vals.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt());
                     Some(Cell { mean, std })
                 }));
             }
-            Row {
-                model: model.to_string(),
-                cells,
-                seeds,
-            }
+            Row { model: model.to_string(), cells, seeds }
         })
         .collect()
 }
@@ -155,21 +142,12 @@ fn reference_rows(reference: &[ReferenceRow], settings: &[Setting]) -> Vec<Row> 
             let cells = settings
                 .iter()
                 .map(|&setting| {
-                    let row = reference
-                        .iter()
-                        .find(|r| r.model == model && r.setting == setting);
+                    let row = reference.iter().find(|r| r.model == model && r.setting == setting);
                     let vals = row.map_or([None; 4], |r| [r.re, r.re_single, r.obj1, r.obj5]);
-                    vals.map(|v| {
-                        v.filter(|x| x.is_finite())
-                            .map(|mean| Cell { mean, std: None })
-                    })
+                    vals.map(|v| v.filter(|x| x.is_finite()).map(|mean| Cell { mean, std: None }))
                 })
                 .collect();
-            Row {
-                model: model.to_string(),
-                cells,
-                seeds: vec![0; settings.len()],
-            }
+            Row { model: model.to_string(), cells, seeds: vec![0; settings.len()] }
         })
         .collect()
 }
@@ -184,11 +162,7 @@ fn best_of(rows: &[Row], n_settings: usize) -> Vec<[Option<String>; 4]> {
     (0..n_settings)
         .map(|s| {
             std::array::from_fn(|j| {
-                let vals: Vec<f64> = rows
-                    .iter()
-                    .filter_map(|r| r.cells[s][j])
-                    .map(|c| c.mean)
-                    .collect();
+                let vals: Vec<f64> = rows.iter().filter_map(|r| r.cells[s][j]).map(|c| c.mean).collect();
                 if vals.len() < 2 {
                     return None;
                 }
@@ -230,20 +204,11 @@ fn seeds_text(seeds: &[usize]) -> String {
     match present.as_slice() {
         [] => "0".to_string(),
         [first, rest @ ..] if rest.iter().all(|n| n == first) => first.to_string(),
-        _ => seeds
-            .iter()
-            .map(|n| n.to_string())
-            .collect::<Vec<_>>()
-            .join("/"),
+        _ => seeds.iter().map(|n| n.to_string()).collect::<Vec<_>>().join("/"),
     }
 }
 
-fn markdown(
-    results: &[RunResult],
-    reference: &[ReferenceRow],
-    header_note: &str,
-    settings: &[Setting],
-) -> String {
+fn markdown(results: &[RunResult], reference: &[ReferenceRow], header_note: &str, settings: &[Setting]) -> String {
     let ours = our_rows(results, settings);
     let refs = reference_rows(reference, settings);
     let best = best_of(&ours, settings.len());
@@ -256,31 +221,17 @@ fn markdown(
     }
     let mut head = vec!["Model".to_string(), "Seeds".to_string()];
     for s in settings {
-        head.extend(
-            METRIC_NAMES
-                .iter()
-                .map(|m| format!("{} {m}", s.name().to_uppercase())),
-        );
+        head.extend(METRIC_NAMES.iter().map(|m| format!("{} {m}", s.name().to_uppercase())));
     }
     out.push_str(&format!("| {} |\n", head.join(" | ")));
-    let align: Vec<&str> = std::iter::once(":---")
-        .chain(std::iter::repeat_n("---:", head.len() - 1))
-        .collect();
+    let align: Vec<&str> = std::iter::once(":---").chain(std::iter::repeat_n("---:", head.len() - 1)).collect();
     out.push_str(&format!("|{}|\n", align.join("|")));
     let mut any_na = false;
     let bold = |t: &str| format!("**{t}**");
     for (rows, reference) in [(&ours, false), (&refs, true)] {
         for row in rows {
-            let label = if reference {
-                format!("*Paper:* {}", row.model)
-            } else {
-                row.model.clone()
-            };
-            let seeds = if reference {
-                "–".to_string()
-            } else {
-                seeds_text(&row.seeds)
-            };
+            let label = if reference { format!("*Paper:* {}", row.model) } else { row.model.clone() };
+            let seeds = if reference { "–".to_string() } else { seeds_text(&row.seeds) };
             let mut cells = vec![label, seeds];
             for (s, group) in row.cells.iter().enumerate() {
                 for (j, &c) in group.iter().enumerate() {
@@ -307,11 +258,7 @@ fn markdown(
 
 /// Table II as Markdown: `header_note` (e.g. "numbers come from synthetic scans") as a quote
 /// above the table, our rows, then the paper's rows marked `*Paper:*`, then the legend.
-pub fn table2_markdown(
-    results: &[RunResult],
-    reference: &[ReferenceRow],
-    header_note: &str,
-) -> String {
+pub fn table2_markdown(results: &[RunResult], reference: &[ReferenceRow], header_note: &str) -> String {
     let settings = table_settings(results, &[Setting::O160R26, Setting::O27R7]);
     markdown(results, reference, header_note, &settings)
 }
@@ -343,11 +290,7 @@ fn latex_escape(s: &str) -> String {
 /// Table II as a LaTeX `tabular` (booktabs): a `\multicolumn` group per setting, best of our
 /// rows in `\textbf`, the paper's rows under their own `\midrule`. `header_note` becomes `%`
 /// comment lines above the table.
-pub fn table2_latex(
-    results: &[RunResult],
-    reference: &[ReferenceRow],
-    header_note: &str,
-) -> String {
+pub fn table2_latex(results: &[RunResult], reference: &[ReferenceRow], header_note: &str) -> String {
     let settings = table_settings(results, &[Setting::O160R26, Setting::O27R7]);
     let ours = our_rows(results, &settings);
     let refs = reference_rows(reference, &settings);
@@ -358,18 +301,12 @@ pub fn table2_latex(
         out.push_str(&format!("% {line}\n"));
     }
     out.push_str("% requires \\usepackage{booktabs}\n");
-    out.push_str(&format!(
-        "\\begin{{tabular}}{{lc{}}}\n\\toprule\n",
-        " cccc".repeat(settings.len())
-    ));
-    let groups: Vec<String> = settings
-        .iter()
-        .map(|s| format!("\\multicolumn{{4}}{{c}}{{{}}}", s.name().to_uppercase()))
-        .collect();
+    out.push_str(&format!("\\begin{{tabular}}{{lc{}}}\n\\toprule\n", " cccc".repeat(settings.len())));
+    let groups: Vec<String> =
+        settings.iter().map(|s| format!("\\multicolumn{{4}}{{c}}{{{}}}", s.name().to_uppercase())).collect();
     out.push_str(&format!(" & & {} \\\\\n", groups.join(" & ")));
-    let rules: Vec<String> = (0..settings.len())
-        .map(|i| format!("\\cmidrule(lr){{{}-{}}}", 3 + 4 * i, 6 + 4 * i))
-        .collect();
+    let rules: Vec<String> =
+        (0..settings.len()).map(|i| format!("\\cmidrule(lr){{{}-{}}}", 3 + 4 * i, 6 + 4 * i)).collect();
     out.push_str(&format!("{}\n", rules.join(" ")));
     let mut head = vec!["Model".to_string(), "Seeds".to_string()];
     for _ in &settings {
@@ -385,11 +322,7 @@ pub fn table2_latex(
             ));
         }
         for row in rows {
-            let seeds = if reference {
-                "--".to_string()
-            } else {
-                seeds_text(&row.seeds)
-            };
+            let seeds = if reference { "--".to_string() } else { seeds_text(&row.seeds) };
             let mut cells = vec![latex_escape(&row.model), seeds];
             for (s, group) in row.cells.iter().enumerate() {
                 for (j, &c) in group.iter().enumerate() {
@@ -444,11 +377,7 @@ pub fn table2_csv(results: &[RunResult], reference: &[ReferenceRow]) -> String {
                     row.model.clone(),
                     source.to_string(),
                     setting.name().to_string(),
-                    if source == "ours" {
-                        row.seeds[s].to_string()
-                    } else {
-                        String::new()
-                    },
+                    if source == "ours" { row.seeds[s].to_string() } else { String::new() },
                 ];
                 for c in row.cells[s] {
                     rec.push(num(c.map(|c| c.mean)));

@@ -2,10 +2,7 @@
 //! `cargo run --release -p ksgn-kg-build --example bench [conceptnet_lines vg_images]`.
 fn main() {
     let mut cfg = ksgn_kg_build::bench::BenchConfig::default();
-    let args: Vec<usize> = std::env::args()
-        .skip(1)
-        .filter_map(|a| a.parse().ok())
-        .collect();
+    let args: Vec<usize> = std::env::args().skip(1).filter_map(|a| a.parse().ok()).collect();
     if let [c, v, ..] = args[..] {
         cfg.conceptnet_lines = c;
         cfg.vg_images = v;

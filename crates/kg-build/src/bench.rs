@@ -22,11 +22,7 @@ pub struct BenchConfig {
 impl Default for BenchConfig {
     fn default() -> Self {
         // ≈ 300 MB ConceptNet text (≈ 1/25 of the real dump), ≈ 250 MB VG (≈ 1/3 of v1.4).
-        Self {
-            conceptnet_lines: 1_000_000,
-            vg_images: 30_000,
-            seed: 7,
-        }
+        Self { conceptnet_lines: 1_000_000, vg_images: 30_000, seed: 7 }
     }
 }
 
@@ -71,22 +67,12 @@ const WORDS: [&str; 24] = [
     "plant",
     "box",
 ];
-const RELS: [&str; 6] = [
-    "RelatedTo",
-    "IsA",
-    "PartOf",
-    "UsedFor",
-    "CapableOf",
-    "AtLocation",
-];
+const RELS: [&str; 6] = ["RelatedTo", "IsA", "PartOf", "UsedFor", "CapableOf", "AtLocation"];
 
 /// Writes `lines` ConceptNet 5.7 assertion lines (the real column layout and JSON key order).
 pub fn write_conceptnet(path: &Path, lines: usize, seed: u64) -> Result<u64> {
     let f = std::fs::File::create(path).map_err(|e| KgError::io(path, e))?;
-    let mut gz = flate2::write::GzEncoder::new(
-        BufWriter::with_capacity(1 << 20, f),
-        flate2::Compression::new(6),
-    );
+    let mut gz = flate2::write::GzEncoder::new(BufWriter::with_capacity(1 << 20, f), flate2::Compression::new(6));
     let mut rng = Rng(seed);
     let mut raw = 0u64;
     for _ in 0..lines {
@@ -97,12 +83,9 @@ pub fn write_conceptnet(path: &Path, lines: usize, seed: u64) -> Result<u64> {
             rng.next() % 10000
         );
         raw += line.len() as u64;
-        gz.write_all(line.as_bytes())
-            .map_err(|e| KgError::io(path, e))?;
+        gz.write_all(line.as_bytes()).map_err(|e| KgError::io(path, e))?;
     }
-    gz.finish()
-        .and_then(|mut w| w.flush())
-        .map_err(|e| KgError::io(path, e))?;
+    gz.finish().and_then(|mut w| w.flush()).map_err(|e| KgError::io(path, e))?;
     Ok(raw)
 }
 
@@ -111,32 +94,16 @@ pub fn write_vg(path: &Path, images: usize, seed: u64) -> Result<u64> {
     let f = std::fs::File::create(path).map_err(|e| KgError::io(path, e))?;
     let mut w = BufWriter::with_capacity(1 << 20, f);
     let mut rng = Rng(seed);
-    let preds = [
-        "ON",
-        "has",
-        "wearing",
-        "near",
-        "in front of",
-        "behind",
-        "under",
-        "sitting on",
-    ];
+    let preds = ["ON", "has", "wearing", "near", "in front of", "behind", "under", "sitting on"];
     let mut out = String::from("[");
     let mut bytes = 0u64;
     let mut id = 1u64;
     for i in 0..images {
-        out.push_str(if i == 0 {
-            "{\"relationships\": ["
-        } else {
-            ", {\"relationships\": ["
-        });
+        out.push_str(if i == 0 { "{\"relationships\": [" } else { ", {\"relationships\": [" });
         for k in 0..20 {
             let (s, o, p) = (rng.pick(&WORDS), rng.pick(&WORDS), rng.pick(&preds));
-            let merged = if rng.next() % 3 == 0 {
-                format!("\"merged_object_ids\": [{}], ", id + 7)
-            } else {
-                String::new()
-            };
+            let merged =
+                if rng.next() % 3 == 0 { format!("\"merged_object_ids\": [{}], ", id + 7) } else { String::new() };
             let _ = write!(
                 out,
                 "{}{{\"predicate\": \"{p}\", \"object\": {{\"h\": {}, \"object_id\": {}, {merged}\"synsets\": [\"{o}.n.01\"], \"w\": 722, \"y\": 308, \"x\": 78, \"names\": [\"{o}\"]}}, \"relationship_id\": {}, \"synsets\": [\"along.r.01\"], \"subject\": {{\"name\": \"{s}\", \"h\": 192, \"synsets\": [\"{s}.n.01\"], \"object_id\": {}, \"w\": 274, \"y\": 338, \"x\": 119}}}}",
@@ -151,28 +118,20 @@ pub fn write_vg(path: &Path, images: usize, seed: u64) -> Result<u64> {
         let _ = write!(out, "], \"image_id\": {}}}", i + 1);
         if out.len() > 1 << 20 {
             bytes += out.len() as u64;
-            w.write_all(out.as_bytes())
-                .map_err(|e| KgError::io(path, e))?;
+            w.write_all(out.as_bytes()).map_err(|e| KgError::io(path, e))?;
             out.clear();
         }
     }
     out.push(']');
     bytes += out.len() as u64;
-    w.write_all(out.as_bytes())
-        .and_then(|_| w.flush())
-        .map_err(|e| KgError::io(path, e))?;
+    w.write_all(out.as_bytes()).and_then(|_| w.flush()).map_err(|e| KgError::io(path, e))?;
     Ok(bytes)
 }
 
 /// `VmHWM` (peak resident set) of this process in kB, if /proc is available.
 pub fn vm_hwm_kb() -> Option<u64> {
     let s = std::fs::read_to_string("/proc/self/status").ok()?;
-    s.lines()
-        .find(|l| l.starts_with("VmHWM:"))?
-        .split_whitespace()
-        .nth(1)?
-        .parse()
-        .ok()
+    s.lines().find(|l| l.starts_with("VmHWM:"))?.split_whitespace().nth(1)?.parse().ok()
 }
 
 /// Resets the peak-RSS counter (`/proc/self/clear_refs` = 5), so VmHWM measures what follows.
@@ -196,22 +155,15 @@ pub fn run(cfg: &BenchConfig) -> Result<String> {
     let dir = tempfile::tempdir().map_err(|e| KgError::io(Path::new("/tmp"), e))?;
     let cn = dir.path().join("conceptnet-assertions-bench.csv.gz");
     let raw = write_conceptnet(&cn, cfg.conceptnet_lines, cfg.seed)?;
-    let gz_bytes = std::fs::metadata(&cn)
-        .map_err(|e| KgError::io(&cn, e))?
-        .len();
+    let gz_bytes = std::fs::metadata(&cn).map_err(|e| KgError::io(&cn, e))?.len();
     // Baseline: zcat of the same file (the decompression bound), output discarded.
     let t = Instant::now();
-    let zcat = std::process::Command::new("sh")
-        .arg("-c")
-        .arg(format!("zcat '{}' > /dev/null", cn.display()))
-        .status();
+    let zcat = std::process::Command::new("sh").arg("-c").arg(format!("zcat '{}' > /dev/null", cn.display())).status();
     let zcat_s = t.elapsed().as_secs_f64();
     let zcat_ok = matches!(zcat, Ok(s) if s.success());
     let t = Instant::now();
     let mut related = 0usize;
-    let stats = crate::conceptnet::for_each_assertion(&cn, |a| {
-        related += (a.rel == "/r/RelatedTo") as usize
-    })?;
+    let stats = crate::conceptnet::for_each_assertion(&cn, |a| related += (a.rel == "/r/RelatedTo") as usize)?;
     let parse_s = t.elapsed().as_secs_f64();
     drop(std::fs::remove_file(&cn));
 
@@ -221,8 +173,7 @@ pub fn run(cfg: &BenchConfig) -> Result<String> {
     let hwm_before = vm_hwm_kb();
     let t = Instant::now();
     let mut rels = 0usize;
-    let images =
-        crate::vg::for_each_relationship_image(&vgp, |_, img| rels += img.relationships.len())?;
+    let images = crate::vg::for_each_relationship_image(&vgp, |_, img| rels += img.relationships.len())?;
     let vg_s = t.elapsed().as_secs_f64();
     let hwm_after = vm_hwm_kb();
 
@@ -240,10 +191,7 @@ pub fn run(cfg: &BenchConfig) -> Result<String> {
         std::thread::available_parallelism().map_or(1, |n| n.get()),
         cfg.seed
     );
-    let _ = writeln!(
-        md,
-        "| measurement | input | time (s) | throughput | ratio |\n|---|---|---|---|---|"
-    );
+    let _ = writeln!(md, "| measurement | input | time (s) | throughput | ratio |\n|---|---|---|---|---|");
     if zcat_ok {
         let _ = writeln!(md, "| `zcat` (baseline, decompression only) | {} lines, {:.0} MB text / {:.0} MB gz | {zcat_s:.2} | {:.0} MB/s | 1.00 |", cfg.conceptnet_lines, mb(raw), mb(gz_bytes), mb(raw) / zcat_s);
     }
@@ -257,23 +205,12 @@ pub fn run(cfg: &BenchConfig) -> Result<String> {
     let _ = writeln!(md, "| VG relationships.json stream | {images} images, {rels} relationships, {:.0} MB | {vg_s:.2} | {:.0} MB/s | – |", mb(vg_bytes), mb(vg_bytes) / vg_s);
     match &built {
         Ok((kg, m, _)) => {
-            let src: Vec<String> = m
-                .sources
-                .iter()
-                .map(|s| format!("{} ({})", s.source, s.kind))
-                .collect();
-            let _ = writeln!(
-                md,
-                "| default `build_external` O160R26 | {} | {build_s:.2} | – | – |",
-                src.join(", ")
-            );
+            let src: Vec<String> = m.sources.iter().map(|s| format!("{} ({})", s.source, s.kind)).collect();
+            let _ = writeln!(md, "| default `build_external` O160R26 | {} | {build_s:.2} | – | – |", src.join(", "));
             let _ = kg;
         }
         Err(e) => {
-            let _ = writeln!(
-                md,
-                "| default `build_external` O160R26 | failed: {e} | – | – | – |"
-            );
+            let _ = writeln!(md, "| default `build_external` O160R26 | failed: {e} | – | – | – |");
         }
     }
     let _ = writeln!(

@@ -75,21 +75,14 @@ pub fn for_each_assertion(path: &Path, f: impl FnMut(&Assertion)) -> Result<Pars
                     stats.lines, stats.dirty
                 ),
             ),
-            None => KgError::Format {
-                file: path.to_path_buf(),
-                msg: "no assertion: the dump is empty".into(),
-            },
+            None => KgError::Format { file: path.to_path_buf(), msg: "no assertion: the dump is empty".into() },
         });
     }
     Ok(stats)
 }
 
 /// Streams the assertions of `r` into `f` (`path` names the source in errors).
-pub fn read_assertions<R: BufRead>(
-    mut r: R,
-    path: &Path,
-    mut f: impl FnMut(&Assertion),
-) -> Result<ParseStats> {
+pub fn read_assertions<R: BufRead>(mut r: R, path: &Path, mut f: impl FnMut(&Assertion)) -> Result<ParseStats> {
     let mut stats = ParseStats::default();
     let mut buf = Vec::with_capacity(4096);
     loop {
@@ -133,27 +126,16 @@ fn split_line(line: &[u8]) -> std::result::Result<Assertion<'_>, String> {
     match (uri, rel, start, end, info, extra) {
         (Some(uri), Some(rel), Some(start), Some(end), Some(info), None) => {
             if !uri.starts_with("/a/") || !rel.starts_with("/r/") {
-                return Err(format!(
-                    "columns 1–2 are not an assertion and a relation URI ('{}')",
-                    truncate(text)
-                ));
+                return Err(format!("columns 1–2 are not an assertion and a relation URI ('{}')", truncate(text)));
             }
             if !info.starts_with('{') {
                 return Err("column 5 is not a JSON object".into());
             }
-            Ok(Assertion {
-                uri,
-                rel,
-                start,
-                end,
-                info,
-            })
+            Ok(Assertion { uri, rel, start, end, info })
         }
-        _ => Err(format!(
-            "expected 5 tab-separated columns, found {} ('{}')",
-            text.split('\t').count(),
-            truncate(text)
-        )),
+        _ => {
+            Err(format!("expected 5 tab-separated columns, found {} ('{}')", text.split('\t').count(), truncate(text)))
+        }
     }
 }
 
@@ -182,11 +164,7 @@ pub fn parse_edge_table(text: &str, file: &Path) -> Result<Vec<(String, String, 
         }
         let f: Vec<&str> = line.split('\t').collect();
         if f.len() != 3 || !f[0].starts_with("/r/") {
-            return Err(KgError::parse(
-                file,
-                i + 1,
-                format!("expected `rel<TAB>start<TAB>end`, got '{line}'"),
-            ));
+            return Err(KgError::parse(file, i + 1, format!("expected `rel<TAB>start<TAB>end`, got '{line}'")));
         }
         out.push((f[0].to_string(), f[1].to_string(), f[2].to_string()));
     }
@@ -210,18 +188,13 @@ pub(crate) mod tests {
     #[test]
     fn real_line_parses_and_dirty_lines_are_counted() {
         let related = "/a/[/r/RelatedTo/,/c/en/example/n/,/c/en/behaviour/]\t/r/RelatedTo\t/c/en/example/n\t/c/en/behaviour\t{\"weight\": 0.5}";
-        let text =
-            format!("{REAL_LINE}\nbroken line without tabs\n{related}\n/a/x\t/r/X\tonly four\n");
+        let text = format!("{REAL_LINE}\nbroken line without tabs\n{related}\n/a/x\t/r/X\tonly four\n");
         let dir = tempfile::tempdir().unwrap();
         let p = dir.path().join("cn.csv.gz");
         std::fs::write(&p, gz(&text)).unwrap();
         let mut seen = Vec::new();
         let stats = for_each_assertion(&p, |a| {
-            seen.push((
-                a.rel.to_string(),
-                english_term(a.start).unwrap().to_string(),
-                a.weight(),
-            ))
+            seen.push((a.rel.to_string(), english_term(a.start).unwrap().to_string(), a.weight()))
         })
         .unwrap();
         assert_eq!(stats.lines, 4);
@@ -229,14 +202,8 @@ pub(crate) mod tests {
         assert_eq!(stats.dirty, 2);
         assert_eq!(stats.first_dirty[0].0, 2);
         assert_eq!(stats.first_dirty[1].0, 4);
-        assert_eq!(
-            seen[0],
-            ("/r/CapableOf".into(), "context".into(), Some(1.0))
-        );
-        assert_eq!(
-            seen[1],
-            ("/r/RelatedTo".into(), "example".into(), Some(0.5))
-        );
+        assert_eq!(seen[0], ("/r/CapableOf".into(), "context".into(), Some(1.0)));
+        assert_eq!(seen[1], ("/r/RelatedTo".into(), "example".into(), Some(0.5)));
         // plain text works too
         let q = dir.path().join("cn.csv");
         std::fs::write(&q, &text).unwrap();
@@ -249,15 +216,9 @@ pub(crate) mod tests {
         let p = dir.path().join("dirty.csv");
         std::fs::write(&p, "a\tb\tc\nd\te\tf\n").unwrap();
         let err = for_each_assertion(&p, |_| {}).unwrap_err().to_string();
-        assert!(
-            err.contains("dirty.csv:1:") && err.contains("no usable assertion"),
-            "{err}"
-        );
+        assert!(err.contains("dirty.csv:1:") && err.contains("no usable assertion"), "{err}");
         std::fs::write(&p, "").unwrap();
-        assert!(for_each_assertion(&p, |_| {})
-            .unwrap_err()
-            .to_string()
-            .contains("dirty.csv"));
+        assert!(for_each_assertion(&p, |_| {}).unwrap_err().to_string().contains("dirty.csv"));
     }
 
     #[test]
@@ -269,19 +230,13 @@ pub(crate) mod tests {
         std::fs::write(&p, &bytes[..bytes.len() * 2 / 3]).unwrap();
         let err = for_each_assertion(&p, |_| {}).unwrap_err();
         assert!(matches!(err, KgError::Gzip { .. }), "{err}");
-        assert!(
-            err.to_string().contains("cut.csv.gz") && err.to_string().contains("truncated"),
-            "{err}"
-        );
+        assert!(err.to_string().contains("cut.csv.gz") && err.to_string().contains("truncated"), "{err}");
     }
 
     #[test]
     fn terms_of_uris() {
         assert_eq!(english_term("/c/en/chair/n"), Some("chair"));
-        assert_eq!(
-            english_term("/c/en/marie_curie/n/wn/person"),
-            Some("marie_curie")
-        );
+        assert_eq!(english_term("/c/en/marie_curie/n/wn/person"), Some("marie_curie"));
         assert_eq!(english_term("/c/fr/chaise"), None);
         assert_eq!(english_term("http://dbpedia.org/x"), None);
     }

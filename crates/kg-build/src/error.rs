@@ -6,33 +6,16 @@ use std::path::{Path, PathBuf};
 #[derive(Debug, thiserror::Error)]
 pub enum KgError {
     #[error("{}: {source}", path.display())]
-    Io {
-        path: PathBuf,
-        source: std::io::Error,
-    },
+    Io { path: PathBuf, source: std::io::Error },
     /// A line of a text dump that cannot be read (GloVe, WordNet, TSV tables).
     #[error("{}:{line}: {msg}", file.display())]
-    Parse {
-        file: PathBuf,
-        line: usize,
-        msg: String,
-    },
+    Parse { file: PathBuf, line: usize, msg: String },
     /// A gzip stream that ends early or is corrupt; `line` = lines read before the failure.
     #[error("{}: corrupt or truncated gzip stream after line {line}: {msg}", file.display())]
-    Gzip {
-        file: PathBuf,
-        line: usize,
-        msg: String,
-    },
+    Gzip { file: PathBuf, line: usize, msg: String },
     /// A JSON record of a Visual Genome or 3DSSG file that does not parse.
     #[error("{}:{line}:{column}: JSON record {record} (0-based array element): {msg}", file.display())]
-    Json {
-        file: PathBuf,
-        record: usize,
-        line: usize,
-        column: usize,
-        msg: String,
-    },
+    Json { file: PathBuf, record: usize, line: usize, column: usize, msg: String },
     /// A WordNet file with Windows line endings: synset offsets no longer point at their lines.
     #[error("{}:{line}: CRLF line ending; WordNet synset offsets are byte offsets and break with CRLF files (convert with `sed -i 's/\\r$//'`)", file.display())]
     Crlf { file: PathBuf, line: usize },
@@ -48,17 +31,10 @@ pub enum KgError {
 
 impl KgError {
     pub(crate) fn io(path: &Path, source: std::io::Error) -> Self {
-        KgError::Io {
-            path: path.to_path_buf(),
-            source,
-        }
+        KgError::Io { path: path.to_path_buf(), source }
     }
     pub(crate) fn parse(file: &Path, line: usize, msg: impl Into<String>) -> Self {
-        KgError::Parse {
-            file: file.to_path_buf(),
-            line,
-            msg: msg.into(),
-        }
+        KgError::Parse { file: file.to_path_buf(), line, msg: msg.into() }
     }
 }
 

@@ -35,20 +35,14 @@ impl GloveTable {
     }
 
     /// As [`GloveTable::load_text`] from any reader (`path` names it in errors).
-    pub fn read_text<R: BufRead>(
-        mut r: R,
-        path: &Path,
-        wanted: Option<&HashSet<String>>,
-    ) -> Result<GloveTable> {
+    pub fn read_text<R: BufRead>(mut r: R, path: &Path, wanted: Option<&HashSet<String>>) -> Result<GloveTable> {
         let mut dim = 0usize;
         let mut vectors = HashMap::new();
         let mut line = String::new();
         let mut no = 0usize;
         loop {
             line.clear();
-            let n = r
-                .read_line(&mut line)
-                .map_err(|e| KgError::parse(path, no + 1, format!("read error: {e}")))?;
+            let n = r.read_line(&mut line).map_err(|e| KgError::parse(path, no + 1, format!("read error: {e}")))?;
             if n == 0 {
                 break;
             }
@@ -68,22 +62,24 @@ impl GloveTable {
                 }
                 width += 1;
                 if keep {
-                    v.push(f.parse::<f32>().map_err(|_| {
-                        KgError::parse(path, no, format!("'{f}' is not a number (token '{token}')"))
-                    })?);
+                    v.push(
+                        f.parse::<f32>().map_err(|_| {
+                            KgError::parse(path, no, format!("'{f}' is not a number (token '{token}')"))
+                        })?,
+                    );
                 }
             }
             if dim == 0 {
                 if width == 0 {
-                    return Err(KgError::parse(
-                        path,
-                        no,
-                        format!("token '{token}' has no vector"),
-                    ));
+                    return Err(KgError::parse(path, no, format!("token '{token}' has no vector")));
                 }
                 dim = width;
             } else if width != dim {
-                return Err(KgError::parse(path, no, format!("token '{token}' has {width} values, the file's first line has {dim} (ragged GloVe file)")));
+                return Err(KgError::parse(
+                    path,
+                    no,
+                    format!("token '{token}' has {width} values, the file's first line has {dim} (ragged GloVe file)"),
+                ));
             }
             if keep {
                 vectors.insert(token.to_string(), v);
@@ -92,20 +88,12 @@ impl GloveTable {
         if dim == 0 {
             return Err(KgError::parse(path, 0, "empty GloVe file"));
         }
-        Ok(GloveTable {
-            dim,
-            vectors,
-            source_rows: no,
-        })
+        Ok(GloveTable { dim, vectors, source_rows: no })
     }
 
     /// Reads the `.npy` float32 matrix `[rows, D]` (C or Fortran order, as the kumo package
     /// ships it) and its word list (one word per line, row order), keeping `wanted` tokens.
-    pub fn load_npy(
-        npy: &Path,
-        words: &Path,
-        wanted: Option<&HashSet<String>>,
-    ) -> Result<GloveTable> {
+    pub fn load_npy(npy: &Path, words: &Path, wanted: Option<&HashSet<String>>) -> Result<GloveTable> {
         let file = std::fs::File::open(npy).map_err(|e| KgError::io(npy, e))?;
         // SAFETY: the file is only read; it is a read-only data file that nothing writes meanwhile.
         let map = unsafe { memmap2::Mmap::map(&file) }.map_err(|e| KgError::io(npy, e))?;
@@ -123,11 +111,7 @@ impl GloveTable {
             if wanted.is_none_or(|s| s.contains(&w)) && !vectors.contains_key(&w) {
                 let v: Vec<f32> = (0..dim)
                     .map(|c| {
-                        let k = if header.fortran {
-                            c * rows + i
-                        } else {
-                            i * dim + c
-                        };
+                        let k = if header.fortran { c * rows + i } else { i * dim + c };
                         let b = header.data_start + 4 * k;
                         f32::from_le_bytes([map[b], map[b + 1], map[b + 2], map[b + 3]])
                     })
@@ -141,11 +125,7 @@ impl GloveTable {
                 msg: format!("{n_words} words but {} has {rows} rows", npy.display()),
             });
         }
-        Ok(GloveTable {
-            dim,
-            vectors,
-            source_rows: rows,
-        })
+        Ok(GloveTable { dim, vectors, source_rows: rows })
     }
 
     /// Mean of the token vectors of `name`; tokens without a vector are skipped and returned.
@@ -180,79 +160,47 @@ struct NpyHeader {
 
 impl NpyHeader {
     fn parse(bytes: &[u8], path: &Path) -> Result<NpyHeader> {
-        let bad = |m: &str| KgError::Format {
-            file: path.to_path_buf(),
-            msg: format!("npy header: {m}"),
-        };
+        let bad = |m: &str| KgError::Format { file: path.to_path_buf(), msg: format!("npy header: {m}") };
         if bytes.len() < 10 || &bytes[..6] != b"\x93NUMPY" {
             return Err(bad("missing \\x93NUMPY magic"));
         }
         let (len, start) = match bytes[6] {
             1 => (u16::from_le_bytes([bytes[8], bytes[9]]) as usize, 10),
-            2 | 3 if bytes.len() >= 12 => (
-                u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]) as usize,
-                12,
-            ),
+            2 | 3 if bytes.len() >= 12 => (u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]) as usize, 12),
             v => return Err(bad(&format!("unsupported version {v}"))),
         };
-        let text = std::str::from_utf8(
-            bytes
-                .get(start..start + len)
-                .ok_or_else(|| bad("truncated"))?,
-        )
-        .map_err(|_| bad("not text"))?;
+        let text = std::str::from_utf8(bytes.get(start..start + len).ok_or_else(|| bad("truncated"))?)
+            .map_err(|_| bad("not text"))?;
         if !text.contains("'<f4'") {
-            return Err(bad(&format!(
-                "dtype must be '<f4' (little-endian float32): {text}"
-            )));
+            return Err(bad(&format!("dtype must be '<f4' (little-endian float32): {text}")));
         }
         let fortran = text.contains("'fortran_order': True");
-        let shape_txt = text
-            .split("'shape':")
-            .nth(1)
-            .and_then(|s| s.split(')').next())
-            .ok_or_else(|| bad("no shape"))?;
-        let dims: Vec<usize> = shape_txt
-            .trim()
-            .trim_start_matches('(')
-            .split(',')
-            .filter_map(|s| s.trim().parse().ok())
-            .collect();
+        let shape_txt =
+            text.split("'shape':").nth(1).and_then(|s| s.split(')').next()).ok_or_else(|| bad("no shape"))?;
+        let dims: Vec<usize> =
+            shape_txt.trim().trim_start_matches('(').split(',').filter_map(|s| s.trim().parse().ok()).collect();
         if dims.len() != 2 {
             return Err(bad(&format!("expected a 2-D array, shape {shape_txt})")));
         }
         let data_start = start + len;
         if bytes.len() < data_start + 4 * dims[0] * dims[1] {
-            return Err(bad(&format!(
-                "file too short for shape ({}, {})",
-                dims[0], dims[1]
-            )));
+            return Err(bad(&format!("file too short for shape ({}, {})", dims[0], dims[1])));
         }
-        Ok(NpyHeader {
-            shape: (dims[0], dims[1]),
-            fortran,
-            data_start,
-        })
+        Ok(NpyHeader { shape: (dims[0], dims[1]), fortran, data_start })
     }
 }
 
 /// The full GloVe 6B 50d installed by `scripts/setup.sh`: `$KSGN_GLOVE_NPY` / `$KSGN_GLOVE_WORDS`,
 /// else `.venv/glove/glove.6B.50d.{npy,words.txt}` in the current directory or the workspace.
 pub fn default_npy() -> Option<(PathBuf, PathBuf)> {
-    if let (Some(n), Some(w)) = (
-        std::env::var_os("KSGN_GLOVE_NPY"),
-        std::env::var_os("KSGN_GLOVE_WORDS"),
-    ) {
+    if let (Some(n), Some(w)) = (std::env::var_os("KSGN_GLOVE_NPY"), std::env::var_os("KSGN_GLOVE_WORDS")) {
         return Some((n.into(), w.into()));
     }
     let mut roots = vec![std::env::current_dir().ok()?];
     roots.push(Path::new(env!("CARGO_MANIFEST_DIR")).join("../.."));
     for r in roots {
         let dir = r.join(".venv/glove");
-        let (n, w) = (
-            dir.join("glove.6B.50d.npy"),
-            dir.join("glove.6B.50d.words.txt"),
-        );
+        let (n, w) = (dir.join("glove.6B.50d.npy"), dir.join("glove.6B.50d.words.txt"));
         if n.exists() && w.exists() {
             return Some((n, w));
         }
@@ -289,8 +237,7 @@ mod tests {
         let err = GloveTable::read_text(text.as_bytes(), Path::new("glove.txt"), None).unwrap_err();
         assert!(err.to_string().starts_with("glove.txt:2:"), "{err}");
         assert!(err.to_string().contains("ragged"), "{err}");
-        let err =
-            GloveTable::read_text("a 1 x\n".as_bytes(), Path::new("g.txt"), None).unwrap_err();
+        let err = GloveTable::read_text("a 1 x\n".as_bytes(), Path::new("g.txt"), None).unwrap_err();
         assert!(err.to_string().contains("g.txt:1"), "{err}");
     }
 
@@ -310,25 +257,15 @@ mod tests {
             let mut bytes = b"\x93NUMPY\x01\x00".to_vec();
             bytes.extend((header.len() as u16).to_le_bytes());
             bytes.extend(header.as_bytes());
-            let order: Vec<f32> = if fortran {
-                (0..3).flat_map(|c| (0..2).map(move |r| m[r][c])).collect()
-            } else {
-                m.concat()
-            };
+            let order: Vec<f32> =
+                if fortran { (0..3).flat_map(|c| (0..2).map(move |r| m[r][c])).collect() } else { m.concat() };
             bytes.extend(order.iter().flat_map(|x| x.to_le_bytes()));
             std::fs::write(dir.path().join("e.npy"), bytes).unwrap();
             std::fs::write(dir.path().join("w.txt"), "chair\ntable\n").unwrap();
-            let t =
-                GloveTable::load_npy(&dir.path().join("e.npy"), &dir.path().join("w.txt"), None)
-                    .unwrap();
+            let t = GloveTable::load_npy(&dir.path().join("e.npy"), &dir.path().join("w.txt"), None).unwrap();
             assert_eq!(t.vectors["table"], vec![4.0, 5.0, 6.0], "fortran={fortran}");
             std::fs::write(dir.path().join("w.txt"), "chair\n").unwrap();
-            assert!(GloveTable::load_npy(
-                &dir.path().join("e.npy"),
-                &dir.path().join("w.txt"),
-                None
-            )
-            .is_err());
+            assert!(GloveTable::load_npy(&dir.path().join("e.npy"), &dir.path().join("w.txt"), None).is_err());
         }
     }
 

@@ -19,12 +19,7 @@ pub struct Matrix3 {
 
 impl Matrix3 {
     pub fn zeros(k: usize, rows: usize, cols: usize) -> Self {
-        Self {
-            k,
-            rows,
-            cols,
-            data: vec![0.0; k * rows * cols],
-        }
+        Self { k, rows, cols, data: vec![0.0; k * rows * cols] }
     }
     pub fn get(&self, t: usize, r: usize, c: usize) -> f32 {
         self.data[(t * self.rows + r) * self.cols + c]

@@ -20,10 +20,7 @@ pub const FORMAT: &str = "ksgn-kg/1";
 
 /// Writes `bytes` to `path` atomically (temp file in the same directory, then rename).
 pub(crate) fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    let dir = path
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
+    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
     std::fs::create_dir_all(dir).map_err(|e| KgError::io(dir, e))?;
     let mut tmp = tempfile::NamedTempFile::new_in(dir).map_err(|e| KgError::io(dir, e))?;
     tmp.write_all(bytes).map_err(|e| KgError::io(path, e))?;
@@ -61,18 +58,10 @@ impl KnowledgeGraph {
         let want = [(c, c), (c, p), (p, c), (p, p)];
         for ((name, m, types), (r, cc)) in self.blocks().into_iter().zip(want) {
             if (m.rows, m.cols) != (r, cc) || m.data.len() != m.k * r * cc {
-                return bad(format!(
-                    "{name}: shape {:?} (data {}), expected [K, {r}, {cc}]",
-                    m.shape(),
-                    m.data.len()
-                ));
+                return bad(format!("{name}: shape {:?} (data {}), expected [K, {r}, {cc}]", m.shape(), m.data.len()));
             }
             if types.len() != m.k {
-                return bad(format!(
-                    "{name}: {} edge types for {} stacked matrices",
-                    types.len(),
-                    m.k
-                ));
+                return bad(format!("{name}: {} edge types for {} stacked matrices", types.len(), m.k));
             }
             if let Some(x) = m.data.iter().find(|x| !(0.0..=1.0).contains(*x)) {
                 return bad(format!("{name}: weight {x} outside [0, 1]"));
@@ -85,12 +74,7 @@ impl KnowledgeGraph {
                 self.pred_embedding.len()
             ));
         }
-        if self
-            .obj_embedding
-            .iter()
-            .chain(&self.pred_embedding)
-            .any(|x| !x.is_finite())
-        {
+        if self.obj_embedding.iter().chain(&self.pred_embedding).any(|x| !x.is_finite()) {
             return bad("embeddings: non-finite value".into());
         }
         Ok(())
@@ -100,10 +84,7 @@ impl KnowledgeGraph {
     /// types as `from`, the same node features.
     pub fn internal(setting: Setting, from: &KnowledgeGraph) -> Result<KnowledgeGraph> {
         if from.setting != setting {
-            return Err(KgError::Invalid(format!(
-                "internal graph for {setting} from a {} graph",
-                from.setting
-            )));
+            return Err(KgError::Invalid(format!("internal graph for {setting} from a {} graph", from.setting)));
         }
         let zero = |m: &Matrix3| Matrix3::zeros(m.k, m.rows, m.cols);
         Ok(KnowledgeGraph {
@@ -165,10 +146,7 @@ impl KnowledgeGraph {
                     name.to_string(),
                     m.shape().to_vec(),
                     m.data.as_slice(),
-                    format!(
-                        "row = sender, column = receiver; types: {}",
-                        names.join(", ")
-                    ),
+                    format!("row = sender, column = receiver; types: {}", names.join(", ")),
                 )
             })
             .collect();
@@ -197,14 +175,7 @@ impl KnowledgeGraph {
             let n = m.rows * m.cols;
             nonzeros.insert(
                 name.to_string(),
-                (0..m.k)
-                    .map(|t| {
-                        m.data[t * n..(t + 1) * n]
-                            .iter()
-                            .filter(|x| **x != 0.0)
-                            .count()
-                    })
-                    .collect(),
+                (0..m.k).map(|t| m.data[t * n..(t + 1) * n].iter().filter(|x| **x != 0.0).count()).collect(),
             );
         }
         KgManifest {
@@ -215,11 +186,7 @@ impl KnowledgeGraph {
             n_predicate_nodes: self.n_pred_nodes(),
             embedding_dim: self.embedding_dim,
             class_names: l.classes.clone(),
-            predicate_names: l
-                .kg_predicate_names()
-                .into_iter()
-                .map(str::to_string)
-                .collect(),
+            predicate_names: l.kg_predicate_names().into_iter().map(str::to_string).collect(),
             tensors: self
                 .tensor_list()
                 .into_iter()
@@ -235,90 +202,52 @@ impl KnowledgeGraph {
     pub fn save(&self, path: &Path) -> Result<()> {
         self.validate()?;
         let list = self.tensor_list();
-        let bytes: Vec<(String, Vec<usize>, Vec<u8>)> = list
-            .iter()
-            .map(|(n, s, d, _)| (n.clone(), s.clone(), f32_bytes(d)))
-            .collect();
+        let bytes: Vec<(String, Vec<usize>, Vec<u8>)> =
+            list.iter().map(|(n, s, d, _)| (n.clone(), s.clone(), f32_bytes(d))).collect();
         let views: Vec<(String, TensorView)> = bytes
             .iter()
             .map(|(n, s, b)| TensorView::new(Dtype::F32, s.clone(), b).map(|v| (n.clone(), v)))
             .collect::<std::result::Result<_, _>>()
-            .map_err(|e| KgError::Format {
-                file: path.to_path_buf(),
-                msg: e.to_string(),
-            })?;
+            .map_err(|e| KgError::Format { file: path.to_path_buf(), msg: e.to_string() })?;
         let l = self.setting.labels();
-        let types: BTreeMap<&str, &[EdgeType]> =
-            self.blocks().into_iter().map(|(n, _, t)| (n, t)).collect();
+        let types: BTreeMap<&str, &[EdgeType]> = self.blocks().into_iter().map(|(n, _, t)| (n, t)).collect();
         let meta: HashMap<String, String> = [
             ("format".to_string(), FORMAT.to_string()),
             ("setting".into(), self.setting.name().into()),
-            (
-                "variant".into(),
-                serde_json::to_value(self.variant)
-                    .unwrap()
-                    .as_str()
-                    .unwrap_or_default()
-                    .to_string(),
-            ),
-            (
-                "class_names".into(),
-                serde_json::to_string(&l.classes).unwrap(),
-            ),
-            (
-                "predicate_names".into(),
-                serde_json::to_string(&l.kg_predicate_names()).unwrap(),
-            ),
+            ("variant".into(), serde_json::to_value(self.variant).unwrap().as_str().unwrap_or_default().to_string()),
+            ("class_names".into(), serde_json::to_string(&l.classes).unwrap()),
+            ("predicate_names".into(), serde_json::to_string(&l.kg_predicate_names()).unwrap()),
             ("edge_types".into(), serde_json::to_string(&types).unwrap()),
         ]
         .into_iter()
         .collect();
-        let data = safetensors::serialize(views, &Some(meta)).map_err(|e| KgError::Format {
-            file: path.to_path_buf(),
-            msg: e.to_string(),
-        })?;
+        let data = safetensors::serialize(views, &Some(meta))
+            .map_err(|e| KgError::Format { file: path.to_path_buf(), msg: e.to_string() })?;
         write_atomic(path, &data)
     }
 
     /// Loads a file written by [`KnowledgeGraph::save`], checking format, names and shapes.
     pub fn load(path: &Path) -> Result<KnowledgeGraph> {
         let bytes = std::fs::read(path).map_err(|e| KgError::io(path, e))?;
-        let bad = |m: String| KgError::Format {
-            file: path.to_path_buf(),
-            msg: m,
-        };
+        let bad = |m: String| KgError::Format { file: path.to_path_buf(), msg: m };
         let (_, header) = SafeTensors::read_metadata(&bytes).map_err(|e| bad(e.to_string()))?;
-        let meta = header
-            .metadata()
-            .clone()
-            .ok_or_else(|| bad("no metadata".into()))?;
-        let get = |k: &str| {
-            meta.get(k)
-                .cloned()
-                .ok_or_else(|| bad(format!("metadata key '{k}' missing")))
-        };
+        let meta = header.metadata().clone().ok_or_else(|| bad("no metadata".into()))?;
+        let get = |k: &str| meta.get(k).cloned().ok_or_else(|| bad(format!("metadata key '{k}' missing")));
         if get("format")? != FORMAT {
             return Err(bad(format!("format '{}' is not {FORMAT}", get("format")?)));
         }
-        let setting: Setting = get("setting")?
-            .parse()
-            .map_err(|e: ksgn_vocab::VocabError| bad(e.to_string()))?;
-        let variant: KgVariant = serde_json::from_value(serde_json::Value::String(get("variant")?))
-            .map_err(|e| bad(e.to_string()))?;
-        let classes: Vec<String> =
-            serde_json::from_str(&get("class_names")?).map_err(|e| bad(e.to_string()))?;
+        let setting: Setting = get("setting")?.parse().map_err(|e: ksgn_vocab::VocabError| bad(e.to_string()))?;
+        let variant: KgVariant =
+            serde_json::from_value(serde_json::Value::String(get("variant")?)).map_err(|e| bad(e.to_string()))?;
+        let classes: Vec<String> = serde_json::from_str(&get("class_names")?).map_err(|e| bad(e.to_string()))?;
         if classes != setting.labels().classes {
-            return Err(bad(format!(
-                "class names differ from the {setting} label set"
-            )));
+            return Err(bad(format!("class names differ from the {setting} label set")));
         }
         let mut types: BTreeMap<String, Vec<EdgeType>> =
             serde_json::from_str(&get("edge_types")?).map_err(|e| bad(e.to_string()))?;
         let st = SafeTensors::deserialize(&bytes).map_err(|e| bad(e.to_string()))?;
         let tensor = |name: &str, rank: usize| -> Result<(Vec<usize>, Vec<f32>)> {
-            let t = st
-                .tensor(name)
-                .map_err(|e| bad(format!("tensor '{name}': {e}")))?;
+            let t = st.tensor(name).map_err(|e| bad(format!("tensor '{name}': {e}")))?;
             if t.dtype() != Dtype::F32 || t.shape().len() != rank {
                 return Err(bad(format!(
                     "tensor '{name}' is {:?} {:?}, expected F32 of rank {rank}",
@@ -328,28 +257,16 @@ impl KnowledgeGraph {
             }
             Ok((
                 t.shape().to_vec(),
-                t.data()
-                    .chunks_exact(4)
-                    .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
-                    .collect(),
+                t.data().chunks_exact(4).map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect(),
             ))
         };
         let m3 = |name: &str| -> Result<Matrix3> {
             let (s, data) = tensor(name, 3)?;
-            Ok(Matrix3 {
-                k: s[0],
-                rows: s[1],
-                cols: s[2],
-                data,
-            })
+            Ok(Matrix3 { k: s[0], rows: s[1], cols: s[2], data })
         };
         let (es, obj_embedding) = tensor("obj_embedding", 2)?;
         let (_, pred_embedding) = tensor("pred_embedding", 2)?;
-        let mut take = |n: &str| {
-            types
-                .remove(n)
-                .ok_or_else(|| bad(format!("edge types of '{n}' missing")))
-        };
+        let mut take = |n: &str| types.remove(n).ok_or_else(|| bad(format!("edge types of '{n}' missing")));
         let kg = KnowledgeGraph {
             setting,
             variant,
@@ -375,10 +292,7 @@ impl KnowledgeGraph {
         let mut out = Vec::new();
         for (name, shape, data, _) in self.tensor_list() {
             let dims: Vec<String> = shape.iter().map(|d| d.to_string()).collect();
-            let mut header = format!(
-                "{{'descr': '<f4', 'fortran_order': False, 'shape': ({},), }}",
-                dims.join(", ")
-            );
+            let mut header = format!("{{'descr': '<f4', 'fortran_order': False, 'shape': ({},), }}", dims.join(", "));
             while (10 + header.len() + 1) % 64 != 0 {
                 header.push(' ');
             }
@@ -392,8 +306,8 @@ impl KnowledgeGraph {
             out.push(p);
         }
         let p = dir.join("kg_meta.json");
-        let meta = serde_json::to_vec_pretty(&self.manifest(Vec::new()))
-            .map_err(|e| KgError::Invalid(e.to_string()))?;
+        let meta =
+            serde_json::to_vec_pretty(&self.manifest(Vec::new())).map_err(|e| KgError::Invalid(e.to_string()))?;
         write_atomic(&p, &meta)?;
         out.push(p);
         Ok(out)

@@ -20,10 +20,7 @@ pub mod stats;
 pub mod vg;
 pub mod wordnet;
 
-pub use build::{
-    build_external, build_stats, build_stats_with, CoverageReport, KgManifest, KgSources,
-    SourceRecord,
-};
+pub use build::{build_external, build_stats, build_stats_with, CoverageReport, KgManifest, KgSources, SourceRecord};
 pub use error::KgError;
 pub use graph::{EdgeSource, EdgeType, KgVariant, KnowledgeGraph, Matrix3};
 pub use report::write_report;

@@ -77,13 +77,7 @@ pub fn parse_class_map(text: &str, file: &str) -> Result<Vec<ClassMapping>> {
                 "head" => VgMatch::Head,
                 "synonym" => VgMatch::Synonym,
                 "none" => VgMatch::None,
-                m => {
-                    return Err(KgError::parse(
-                        Path::new(file),
-                        line,
-                        format!("unknown vg_match '{m}'"),
-                    ))
-                }
+                m => return Err(KgError::parse(Path::new(file), line, format!("unknown vg_match '{m}'"))),
             };
             Ok(ClassMapping {
                 name: f[0].to_string(),
@@ -102,11 +96,7 @@ pub fn parse_predicate_map(text: &str, file: &str) -> Result<Vec<PredicateMappin
         .map(|(_, f)| PredicateMapping {
             name: f[0].to_string(),
             wordnet: f[1].to_string(),
-            vg50: f[2]
-                .split(',')
-                .filter(|s| *s != "-")
-                .map(str::to_string)
-                .collect(),
+            vg50: f[2].split(',').filter(|s| *s != "-").map(str::to_string).collect(),
         })
         .collect())
 }
@@ -114,17 +104,14 @@ pub fn parse_predicate_map(text: &str, file: &str) -> Result<Vec<PredicateMappin
 /// The embedded class table.
 pub fn class_table() -> &'static [ClassMapping] {
     static T: OnceLock<Vec<ClassMapping>> = OnceLock::new();
-    T.get_or_init(|| {
-        parse_class_map(CLASS_MAP_TSV, "class_map.tsv").expect("embedded class map parses (tested)")
-    })
+    T.get_or_init(|| parse_class_map(CLASS_MAP_TSV, "class_map.tsv").expect("embedded class map parses (tested)"))
 }
 
 /// The embedded predicate table.
 pub fn predicate_table() -> &'static [PredicateMapping] {
     static T: OnceLock<Vec<PredicateMapping>> = OnceLock::new();
     T.get_or_init(|| {
-        parse_predicate_map(PREDICATE_MAP_TSV, "predicate_map.tsv")
-            .expect("embedded predicate map parses (tested)")
+        parse_predicate_map(PREDICATE_MAP_TSV, "predicate_map.tsv").expect("embedded predicate map parses (tested)")
     })
 }
 
@@ -143,11 +130,8 @@ pub fn classes_of(setting: ksgn_vocab::Setting) -> Result<Vec<&'static ClassMapp
         .classes
         .iter()
         .map(|c| {
-            class_mapping(c).ok_or_else(|| {
-                KgError::Invalid(format!(
-                    "class '{c}' of {setting} is not in data/class_map.tsv"
-                ))
-            })
+            class_mapping(c)
+                .ok_or_else(|| KgError::Invalid(format!("class '{c}' of {setting} is not in data/class_map.tsv")))
         })
         .collect()
 }
@@ -167,42 +151,25 @@ mod tests {
         }
         assert_eq!(class_mapping("table").unwrap().wordnet, "table.n.02");
         assert_eq!(class_mapping("books").unwrap().vg_match, VgMatch::Plural);
-        assert!(parse_class_map("h\nx\ty\n", "bad.tsv")
-            .unwrap_err()
-            .to_string()
-            .contains("bad.tsv:2"));
+        assert!(parse_class_map("h\nx\ty\n", "bad.tsv").unwrap_err().to_string().contains("bad.tsv:2"));
     }
 
     #[test]
     fn every_synset_exists_in_wordnet() {
         let dir = crate::wordnet::default_dir();
         if !dir.join("data.noun").exists() {
-            eprintln!(
-                "SKIPPED every_synset_exists_in_wordnet: {} is absent",
-                dir.display()
-            );
+            eprintln!("SKIPPED every_synset_exists_in_wordnet: {} is absent", dir.display());
             return;
         }
         let wn = crate::wordnet::WordNet::load(&dir).unwrap();
         for c in class_table() {
-            let s = wn
-                .synset(&c.wordnet)
-                .unwrap_or_else(|| panic!("{}: {}", c.name, c.wordnet));
+            let s = wn.synset(&c.wordnet).unwrap_or_else(|| panic!("{}: {}", c.name, c.wordnet));
             assert_eq!(wn.pos(s), crate::wordnet::Pos::Noun, "{}", c.name);
         }
         for p in predicate_table() {
-            let s = wn
-                .synset(&p.wordnet)
-                .unwrap_or_else(|| panic!("{}: {}", p.name, p.wordnet));
+            let s = wn.synset(&p.wordnet).unwrap_or_else(|| panic!("{}: {}", p.name, p.wordnet));
             // Noun or verb senses only: adverbs/adjectives have no hypernyms (reference §10.4).
-            assert!(
-                matches!(
-                    wn.pos(s),
-                    crate::wordnet::Pos::Noun | crate::wordnet::Pos::Verb
-                ),
-                "{}",
-                p.name
-            );
+            assert!(matches!(wn.pos(s), crate::wordnet::Pos::Noun | crate::wordnet::Pos::Verb), "{}", p.name);
         }
     }
 }

@@ -11,11 +11,7 @@ use std::path::{Path, PathBuf};
 /// Fraction of non-zero entries of type `t`.
 pub fn density(m: &Matrix3, t: usize) -> f64 {
     let n = m.rows * m.cols;
-    m.data[t * n..(t + 1) * n]
-        .iter()
-        .filter(|x| **x != 0.0)
-        .count() as f64
-        / n.max(1) as f64
+    m.data[t * n..(t + 1) * n].iter().filter(|x| **x != 0.0).count() as f64 / n.max(1) as f64
 }
 
 /// Whether type `t` is symmetric (square blocks only).
@@ -29,10 +25,7 @@ fn heatmap(m: &Matrix3, t: usize, path: &Path) -> Result<()> {
     let tmp = path.with_extension("tmp.png");
     {
         let root = BitMapBackend::new(&tmp, (w, h)).into_drawing_area();
-        let err = |e: String| KgError::Format {
-            file: path.to_path_buf(),
-            msg: format!("heatmap: {e}"),
-        };
+        let err = |e: String| KgError::Format { file: path.to_path_buf(), msg: format!("heatmap: {e}") };
         root.fill(&WHITE).map_err(|e| err(e.to_string()))?;
         for r in 0..m.rows {
             for c in 0..m.cols {
@@ -40,17 +33,11 @@ fn heatmap(m: &Matrix3, t: usize, path: &Path) -> Result<()> {
                 if v > 0.0 {
                     // White → dark blue; sqrt so that small statistical weights stay visible.
                     let s = v.clamp(0.0, 1.0).sqrt() as f64;
-                    let col = RGBColor(
-                        (255.0 * (1.0 - s)) as u8,
-                        (255.0 * (1.0 - 0.8 * s)) as u8,
-                        (255.0 - 100.0 * s) as u8,
-                    );
+                    let col =
+                        RGBColor((255.0 * (1.0 - s)) as u8, (255.0 * (1.0 - 0.8 * s)) as u8, (255.0 - 100.0 * s) as u8);
                     let (x, y) = (c as i32 * cell as i32, r as i32 * cell as i32);
-                    root.draw(&Rectangle::new(
-                        [(x, y), (x + cell as i32, y + cell as i32)],
-                        col.filled(),
-                    ))
-                    .map_err(|e| err(e.to_string()))?;
+                    root.draw(&Rectangle::new([(x, y), (x + cell as i32, y + cell as i32)], col.filled()))
+                        .map_err(|e| err(e.to_string()))?;
                 }
             }
         }
@@ -68,14 +55,7 @@ pub fn write_report(
     out_dir: &Path,
 ) -> Result<Vec<PathBuf>> {
     std::fs::create_dir_all(out_dir).map_err(|e| KgError::io(out_dir, e))?;
-    let stem = format!(
-        "{}_{}",
-        kg.setting.name(),
-        serde_json::to_value(kg.variant)
-            .unwrap()
-            .as_str()
-            .unwrap_or("kg")
-    );
+    let stem = format!("{}_{}", kg.setting.name(), serde_json::to_value(kg.variant).unwrap().as_str().unwrap_or("kg"));
     let l = kg.setting.labels();
     let classes = &l.classes;
     let preds = l.kg_predicate_names();
@@ -89,7 +69,8 @@ pub fn write_report(
         kg.n_pred_nodes(),
         kg.embedding_dim
     );
-    let _ = writeln!(md, "## Sources\n\n| source | kind | version | bytes | sha256 | note |\n|---|---|---|---|---|---|");
+    let _ =
+        writeln!(md, "## Sources\n\n| source | kind | version | bytes | sha256 | note |\n|---|---|---|---|---|---|");
     for s in &manifest.sources {
         let _ = writeln!(
             md,
@@ -111,8 +92,7 @@ pub fn write_report(
             let max = vals.iter().copied().fold(0.0f32, f32::max);
             let png = out_dir.join(format!("heatmap_{stem}_{name}_{t}_{}.png", ty.name));
             heatmap(m, t, &png)?;
-            let _ =
-                writeln!(
+            let _ = writeln!(
                 md,
                 "| {name} | {t} | {} | {:?} | {}×{} | {nnz} | {:.4} | {max:.3} | {} | ![]({}) |",
                 ty.name,
@@ -120,21 +100,27 @@ pub fn write_report(
                 m.rows,
                 m.cols,
                 density(m, t),
-                if m.rows == m.cols { if is_symmetric(m, t) { "yes" } else { "no" } } else { "–" },
+                if m.rows == m.cols {
+                    if is_symmetric(m, t) {
+                        "yes"
+                    } else {
+                        "no"
+                    }
+                } else {
+                    "–"
+                },
                 png.file_name().unwrap().to_string_lossy()
             );
             written.push(png);
         }
     }
-    let _ = writeln!(md, "\n## Strongest edges per class (top 3 outgoing per type, object→object and object→predicate)\n");
+    let _ =
+        writeln!(md, "\n## Strongest edges per class (top 3 outgoing per type, object→object and object→predicate)\n");
     for (i, c) in classes.iter().enumerate() {
         let mut parts = Vec::new();
         for (name, m, types) in kg.blocks().into_iter().take(2) {
             for (t, ty) in types.iter().enumerate() {
-                let mut e: Vec<(usize, f32)> = (0..m.cols)
-                    .map(|j| (j, m.get(t, i, j)))
-                    .filter(|x| x.1 > 0.0)
-                    .collect();
+                let mut e: Vec<(usize, f32)> = (0..m.cols).map(|j| (j, m.get(t, i, j))).filter(|x| x.1 > 0.0).collect();
                 e.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
                 if e.is_empty() {
                     continue;
@@ -142,29 +128,12 @@ pub fn write_report(
                 let names: Vec<String> = e
                     .iter()
                     .take(3)
-                    .map(|&(j, w)| {
-                        format!(
-                            "{} {w:.2}",
-                            if name == "obj_obj" {
-                                classes[j].as_str()
-                            } else {
-                                preds[j]
-                            }
-                        )
-                    })
+                    .map(|&(j, w)| format!("{} {w:.2}", if name == "obj_obj" { classes[j].as_str() } else { preds[j] }))
                     .collect();
                 parts.push(format!("{}: {}", ty.name, names.join(", ")));
             }
         }
-        let _ = writeln!(
-            md,
-            "- **{c}**: {}",
-            if parts.is_empty() {
-                "no edges".to_string()
-            } else {
-                parts.join("; ")
-            }
-        );
+        let _ = writeln!(md, "- **{c}**: {}", if parts.is_empty() { "no edges".to_string() } else { parts.join("; ") });
     }
     let _ = writeln!(md, "\n## Coverage and unmapped names\n");
     if !coverage.classes.is_empty() {
@@ -177,7 +146,14 @@ pub fn write_report(
             coverage.classes.len(),
             no_vg.join(", ")
         );
-        let _ = writeln!(md, "- ConceptNet RelatedTo pairs: {}; classes without a ConceptNet edge ({}; WordNet fallback, {} pairs): {}.", coverage.conceptnet_related_to_edges, no_cn.len(), coverage.wordnet_fallback_edges, no_cn.join(", "));
+        let _ = writeln!(
+            md,
+            "- ConceptNet RelatedTo pairs: {}; classes without a ConceptNet edge ({}; WordNet fallback, {} pairs): {}.",
+            coverage.conceptnet_related_to_edges,
+            no_cn.len(),
+            coverage.wordnet_fallback_edges,
+            no_cn.join(", ")
+        );
         let miss: Vec<String> = coverage
             .classes
             .iter()
@@ -187,23 +163,11 @@ pub fn write_report(
         let _ = writeln!(
             md,
             "- GloVe tokens missing: {}.",
-            if miss.is_empty() {
-                "none".to_string()
-            } else {
-                miss.join(", ")
-            }
+            if miss.is_empty() { "none".to_string() } else { miss.join(", ") }
         );
-        let no_vgp: Vec<&str> = coverage
-            .predicates
-            .iter()
-            .filter(|p| p.vg50.is_empty())
-            .map(|p| p.name.as_str())
-            .collect();
-        let _ = writeln!(
-            md,
-            "- Predicates without a VG50 counterpart: {}.",
-            no_vgp.join(", ")
-        );
+        let no_vgp: Vec<&str> =
+            coverage.predicates.iter().filter(|p| p.vg50.is_empty()).map(|p| p.name.as_str()).collect();
+        let _ = writeln!(md, "- Predicates without a VG50 counterpart: {}.", no_vgp.join(", "));
         let _ = writeln!(md, "\n| class | WordNet | VG150 | match | VG count | ConceptNet | WN fallback |\n|---|---|---|---|---|---|---|");
         for c in &coverage.classes {
             let _ = writeln!(
@@ -225,11 +189,7 @@ pub fn write_report(
                 "| {} | {} | {} |",
                 p.name,
                 p.wordnet,
-                if p.vg50.is_empty() {
-                    "–".into()
-                } else {
-                    p.vg50.join(", ")
-                }
+                if p.vg50.is_empty() { "–".into() } else { p.vg50.join(", ") }
             );
         }
     }
@@ -239,28 +199,11 @@ pub fn write_report(
             "\n- VG dump: {} images, {} relationships, {} mapped.",
             coverage.vg_images, coverage.vg_relationships, coverage.vg_relationships_mapped
         );
-        let top: Vec<String> = coverage
-            .unmapped_vg_names
-            .iter()
-            .take(30)
-            .map(|(n, k)| format!("{n} ({k})"))
-            .collect();
-        let _ = writeln!(
-            md,
-            "- Most frequent unmapped VG object names: {}.",
-            top.join(", ")
-        );
-        let top: Vec<String> = coverage
-            .unmapped_vg_predicates
-            .iter()
-            .take(30)
-            .map(|(n, k)| format!("{n} ({k})"))
-            .collect();
-        let _ = writeln!(
-            md,
-            "- Most frequent unmapped VG predicates: {}.",
-            top.join(", ")
-        );
+        let top: Vec<String> = coverage.unmapped_vg_names.iter().take(30).map(|(n, k)| format!("{n} ({k})")).collect();
+        let _ = writeln!(md, "- Most frequent unmapped VG object names: {}.", top.join(", "));
+        let top: Vec<String> =
+            coverage.unmapped_vg_predicates.iter().take(30).map(|(n, k)| format!("{n} ({k})")).collect();
+        let _ = writeln!(md, "- Most frequent unmapped VG predicates: {}.", top.join(", "));
     }
     if let Some(s) = &coverage.conceptnet {
         let _ = writeln!(
@@ -276,8 +219,7 @@ pub fn write_report(
     write_atomic(&md_path, md.as_bytes())?;
     written.push(md_path);
     let mut json = serde_json::to_value(manifest).map_err(|e| KgError::Invalid(e.to_string()))?;
-    json["coverage"] =
-        serde_json::to_value(coverage).map_err(|e| KgError::Invalid(e.to_string()))?;
+    json["coverage"] = serde_json::to_value(coverage).map_err(|e| KgError::Invalid(e.to_string()))?;
     let man_path = out_dir.join(format!("manifest_{stem}.json"));
     write_atomic(&man_path, &serde_json::to_vec_pretty(&json).unwrap())?;
     written.push(man_path);

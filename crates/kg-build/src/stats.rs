@@ -101,11 +101,7 @@ impl TripletCounts {
         for (t, d) in [&self.d_s, &self.d_o].into_iter().enumerate() {
             for e in 0..c {
                 // Without instance counts fall back to the class's triplet count.
-                let n = if self.instances[e] > 0.0 {
-                    self.instances[e]
-                } else {
-                    (1..p).map(|q| d[e * p + q]).sum()
-                };
+                let n = if self.instances[e] > 0.0 { self.instances[e] } else { (1..p).map(|q| d[e * p + q]).sum() };
                 if n > 0.0 {
                     for q in 1..p {
                         m.set(t, q, e, ((d[e * p + q] / n) as f32).min(1.0));
@@ -134,12 +130,7 @@ impl TripletCounts {
             for s in 0..c {
                 for o in 0..c {
                     if s != o {
-                        m.set(
-                            0,
-                            s,
-                            o,
-                            ((self.c_so[s * c + o] + self.c_so[o * c + s]) / max) as f32,
-                        );
+                        m.set(0, s, o, ((self.c_so[s * c + o] + self.c_so[o * c + s]) / max) as f32);
                     }
                 }
             }
@@ -152,10 +143,7 @@ impl TripletCounts {
     pub fn predicate_cooccurrence(&self) -> Matrix3 {
         let p = self.n_pred_nodes;
         let mut m = Matrix3::zeros(1, p, p);
-        let max = (0..p * p)
-            .filter(|i| i / p != i % p)
-            .map(|i| self.pred_pair[i])
-            .fold(0.0, f64::max);
+        let max = (0..p * p).filter(|i| i / p != i % p).map(|i| self.pred_pair[i]).fold(0.0, f64::max);
         if max > 0.0 {
             for a in 1..p {
                 for b in 1..p {
@@ -174,10 +162,8 @@ impl TripletCounts {
 pub fn top_k_per_column(m: &mut Matrix3, k: usize) {
     for t in 0..m.k {
         for col in 0..m.cols {
-            let mut rows: Vec<(usize, f32)> = (0..m.rows)
-                .map(|r| (r, m.get(t, r, col)))
-                .filter(|x| x.1 > 0.0)
-                .collect();
+            let mut rows: Vec<(usize, f32)> =
+                (0..m.rows).map(|r| (r, m.get(t, r, col))).filter(|x| x.1 > 0.0).collect();
             if rows.len() <= k {
                 continue;
             }
@@ -221,10 +207,7 @@ mod tests {
         t.instances[6] = 3.0;
         let po = t.pred_obj();
         assert_eq!(po.get(0, 1, 6), 1.0, "6/3 clamps to 1");
-        assert!(
-            (po.get(0, 1, 5) - 1.0).abs() < 1e-6,
-            "no instance count: class triplet count"
-        );
+        assert!((po.get(0, 1, 5) - 1.0).abs() < 1e-6, "no instance count: class triplet count");
         let co = t.cooccurrence();
         assert_eq!(co.get(0, 6, 0), 1.0);
         assert_eq!(co.get(0, 0, 6), 1.0);

@@ -26,12 +26,7 @@ pub struct VgObject {
 impl VgObject {
     /// All names (v1.2 `name` and/or v1.4 `names`), lower-cased and trimmed.
     pub fn all_names(&self) -> Vec<String> {
-        self.name
-            .iter()
-            .chain(self.names.iter())
-            .map(|n| n.trim().to_lowercase())
-            .filter(|n| !n.is_empty())
-            .collect()
+        self.name.iter().chain(self.names.iter()).map(|n| n.trim().to_lowercase()).filter(|n| !n.is_empty()).collect()
     }
 }
 
@@ -50,11 +45,7 @@ pub struct VgRelationship {
 impl VgRelationship {
     /// Lower-cased predicate with whitespace collapsed.
     pub fn predicate_norm(&self) -> String {
-        self.predicate
-            .split_whitespace()
-            .collect::<Vec<_>>()
-            .join(" ")
-            .to_lowercase()
+        self.predicate.split_whitespace().collect::<Vec<_>>().join(" ").to_lowercase()
     }
 }
 
@@ -104,18 +95,10 @@ impl<'de, T: DeserializeOwned, F: FnMut(usize, T)> Visitor<'de> for ArraySeed<'_
 
 /// Streams the elements of a top-level JSON array from `r` into `f(index, element)`; returns the
 /// number of elements. A malformed record is an error with file, line, column and record index.
-pub fn read_array<T: DeserializeOwned, R: Read>(
-    r: R,
-    path: &Path,
-    f: impl FnMut(usize, T),
-) -> Result<usize> {
+pub fn read_array<T: DeserializeOwned, R: Read>(r: R, path: &Path, f: impl FnMut(usize, T)) -> Result<usize> {
     let count = Cell::new(0usize);
     let mut de = serde_json::Deserializer::from_reader(BufReader::with_capacity(1 << 20, r));
-    let seed = ArraySeed {
-        f,
-        count: &count,
-        _t: PhantomData,
-    };
+    let seed = ArraySeed { f, count: &count, _t: PhantomData };
     let res = seed.deserialize(&mut de).and_then(|_| de.end());
     res.map_err(|e| KgError::Json {
         file: path.to_path_buf(),
@@ -128,10 +111,7 @@ pub fn read_array<T: DeserializeOwned, R: Read>(
 }
 
 /// Streams `relationships.json` image by image.
-pub fn for_each_relationship_image(
-    path: &Path,
-    f: impl FnMut(usize, VgImageRelationships),
-) -> Result<usize> {
+pub fn for_each_relationship_image(path: &Path, f: impl FnMut(usize, VgImageRelationships)) -> Result<usize> {
     let file = std::fs::File::open(path).map_err(|e| KgError::io(path, e))?;
     read_array(file, path, f)
 }
@@ -155,14 +135,13 @@ pub(crate) mod tests {
 
     #[test]
     fn real_records_v12_and_v14() {
-        let text = format!("[{{\"relationships\": [{V14}], \"image_id\": 1}},\n {{\"relationships\": [{V12}], \"image_id\": 1}}]");
+        let text = format!(
+            "[{{\"relationships\": [{V14}], \"image_id\": 1}},\n {{\"relationships\": [{V12}], \"image_id\": 1}}]"
+        );
         let mut got = Vec::new();
-        let n = read_array::<VgImageRelationships, _>(
-            text.as_bytes(),
-            Path::new("rel.json"),
-            |i, img| got.push((i, img)),
-        )
-        .unwrap();
+        let n =
+            read_array::<VgImageRelationships, _>(text.as_bytes(), Path::new("rel.json"), |i, img| got.push((i, img)))
+                .unwrap();
         assert_eq!(n, 2);
         let r14 = &got[0].1.relationships[0];
         assert_eq!(r14.predicate_norm(), "on");
@@ -173,10 +152,7 @@ pub(crate) mod tests {
         assert_eq!(r12.object.all_names(), vec!["street"]);
         assert_eq!(r12.object.object_id, 5046);
         let mut objs = Vec::new();
-        read_array::<VgImageObjects, _>(OBJECTS.as_bytes(), Path::new("objects.json"), |_, o| {
-            objs.push(o)
-        })
-        .unwrap();
+        read_array::<VgImageObjects, _>(OBJECTS.as_bytes(), Path::new("objects.json"), |_, o| objs.push(o)).unwrap();
         assert_eq!(objs[0].objects[0].all_names(), vec!["trees"]);
         assert_eq!(objs[0].objects[0].synsets, vec!["tree.n.01"]);
     }
@@ -184,26 +160,17 @@ pub(crate) mod tests {
     #[test]
     fn malformed_record_names_file_line_and_record() {
         let bad = V14.replace("\"object_id\": 5045", "\"object_id\": \"x\"");
-        let text = format!("[{{\"relationships\": [{V12}], \"image_id\": 1}},\n{{\"relationships\": [{bad}], \"image_id\": 2}}]");
-        let err = read_array::<VgImageRelationships, _>(
-            text.as_bytes(),
-            Path::new("rel.json"),
-            |_, _| {},
-        )
-        .unwrap_err();
+        let text = format!(
+            "[{{\"relationships\": [{V12}], \"image_id\": 1}},\n{{\"relationships\": [{bad}], \"image_id\": 2}}]"
+        );
+        let err = read_array::<VgImageRelationships, _>(text.as_bytes(), Path::new("rel.json"), |_, _| {}).unwrap_err();
         match &err {
             KgError::Json { record, line, .. } => assert_eq!((*record, *line), (1, 2)),
             e => panic!("unexpected {e}"),
         }
         assert!(err.to_string().starts_with("rel.json:2:"), "{err}");
         let cut = &OBJECTS[..OBJECTS.len() - 5];
-        assert!(
-            read_array::<VgImageObjects, _>(cut.as_bytes(), Path::new("o.json"), |_, _| {})
-                .is_err()
-        );
-        assert!(
-            read_array::<VgImageObjects, _>("{}".as_bytes(), Path::new("o.json"), |_, _| {})
-                .is_err()
-        );
+        assert!(read_array::<VgImageObjects, _>(cut.as_bytes(), Path::new("o.json"), |_, _| {}).is_err());
+        assert!(read_array::<VgImageObjects, _>("{}".as_bytes(), Path::new("o.json"), |_, _| {}).is_err());
     }
 }

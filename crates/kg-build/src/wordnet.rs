@@ -100,10 +100,7 @@ fn read_lines(path: &Path) -> Result<Vec<u8>> {
 }
 
 /// Iterates `(line number 1-based, byte offset, line without '\n')`, failing on a CRLF line.
-fn lines_checked<'a>(
-    path: &'a Path,
-    bytes: &'a [u8],
-) -> impl Iterator<Item = Result<(usize, usize, &'a str)>> + 'a {
+fn lines_checked<'a>(path: &'a Path, bytes: &'a [u8]) -> impl Iterator<Item = Result<(usize, usize, &'a str)>> + 'a {
     let mut pos = 0usize;
     let mut no = 0usize;
     std::iter::from_fn(move || {
@@ -111,18 +108,12 @@ fn lines_checked<'a>(
             return None;
         }
         let start = pos;
-        let end = bytes[start..]
-            .iter()
-            .position(|&b| b == b'\n')
-            .map_or(bytes.len(), |i| start + i);
+        let end = bytes[start..].iter().position(|&b| b == b'\n').map_or(bytes.len(), |i| start + i);
         pos = end + 1;
         no += 1;
         let raw = &bytes[start..end];
         if raw.last() == Some(&b'\r') {
-            return Some(Err(KgError::Crlf {
-                file: path.to_path_buf(),
-                line: no,
-            }));
+            return Some(Err(KgError::Crlf { file: path.to_path_buf(), line: no }));
         }
         Some(match std::str::from_utf8(raw) {
             Ok(s) => Ok((no, start, s)),
@@ -185,23 +176,17 @@ impl WordNet {
                 if f.len() < 4 {
                     return Err(bad("index line has fewer than 4 fields"));
                 }
-                let synset_cnt: usize = f[2]
-                    .parse()
-                    .map_err(|_| bad("synset_cnt is not a number"))?;
+                let synset_cnt: usize = f[2].parse().map_err(|_| bad("synset_cnt is not a number"))?;
                 if f.len() < synset_cnt {
                     return Err(bad("index line shorter than its synset_cnt"));
                 }
                 let mut ids = Vec::with_capacity(synset_cnt);
                 for off in &f[f.len() - synset_cnt..] {
-                    let off: u32 = off
-                        .parse()
-                        .map_err(|_| bad(&format!("synset offset '{off}' is not a number")))?;
-                    let id = *wn.by_offset.get(&(pos, off)).ok_or_else(|| {
-                        bad(&format!(
-                            "synset offset {off:08} not found in data.{}",
-                            pos.file_stem()
-                        ))
-                    })?;
+                    let off: u32 = off.parse().map_err(|_| bad(&format!("synset offset '{off}' is not a number")))?;
+                    let id = *wn
+                        .by_offset
+                        .get(&(pos, off))
+                        .ok_or_else(|| bad(&format!("synset offset {off:08} not found in data.{}", pos.file_stem())))?;
                     ids.push(id);
                 }
                 wn.index.insert((pos, f[0].to_string()), ids);
@@ -213,19 +198,14 @@ impl WordNet {
                     let (_, _, line) = item?;
                     let mut it = line.split(' ').filter(|s| !s.is_empty());
                     if let Some(form) = it.next() {
-                        wn.exceptions
-                            .entry((pos, form.to_string()))
-                            .or_default()
-                            .extend(it.map(str::to_string));
+                        wn.exceptions.entry((pos, form.to_string())).or_default().extend(it.map(str::to_string));
                     }
                 }
             }
         }
         for (id, (hyp, parts)) in pending.into_iter().enumerate() {
             let resolve = |v: Vec<(Pos, u32)>| -> Vec<SynsetId> {
-                v.into_iter()
-                    .filter_map(|(p, o)| wn.by_offset.get(&(p.file_pos(), o)).copied())
-                    .collect()
+                v.into_iter().filter_map(|(p, o)| wn.by_offset.get(&(p.file_pos(), o)).copied()).collect()
             };
             let h = resolve(hyp);
             let p = resolve(parts);
@@ -238,10 +218,7 @@ impl WordNet {
             return Err(KgError::parse(
                 file,
                 *line,
-                format!(
-                    "hypernym cycle: synset {:08} is its own ancestor",
-                    wn.synsets[s as usize].offset
-                ),
+                format!("hypernym cycle: synset {:08} is its own ancestor", wn.synsets[s as usize].offset),
             ));
         }
         Ok(wn)
@@ -348,16 +325,9 @@ impl WordNet {
                 ("men", "man"),
                 ("ies", "y"),
             ],
-            Pos::Verb => &[
-                ("s", ""),
-                ("ies", "y"),
-                ("es", "e"),
-                ("es", ""),
-                ("ed", "e"),
-                ("ed", ""),
-                ("ing", "e"),
-                ("ing", ""),
-            ],
+            Pos::Verb => {
+                &[("s", ""), ("ies", "y"), ("es", "e"), ("es", ""), ("ed", "e"), ("ed", ""), ("ing", "e"), ("ing", "")]
+            }
             Pos::Adj | Pos::Satellite => &[("er", ""), ("est", ""), ("er", "e"), ("est", "e")],
             Pos::Adv => &[],
         };
@@ -406,19 +376,11 @@ impl WordNet {
 
     /// Longest hypernym chain to a root (a root has 0).
     pub fn max_depth(&self, s: SynsetId) -> usize {
-        self.hypernyms(s)
-            .iter()
-            .map(|&h| self.max_depth(h) + 1)
-            .max()
-            .unwrap_or(0)
+        self.hypernyms(s).iter().map(|&h| self.max_depth(h) + 1).max().unwrap_or(0)
     }
     /// Shortest hypernym chain to a root.
     pub fn min_depth(&self, s: SynsetId) -> usize {
-        self.hypernyms(s)
-            .iter()
-            .map(|&h| self.min_depth(h) + 1)
-            .min()
-            .unwrap_or(0)
+        self.hypernyms(s).iter().map(|&h| self.min_depth(h) + 1).min().unwrap_or(0)
     }
     fn node_min_depth(&self, n: Node) -> usize {
         match n {
@@ -476,9 +438,7 @@ impl WordNet {
         }
         let d1 = self.shortest_hypernym_paths(a, simulate_root);
         let d2 = self.shortest_hypernym_paths(b, simulate_root);
-        d1.iter()
-            .filter_map(|(k, x)| d2.get(k).map(|y| x + y))
-            .min()
+        d1.iter().filter_map(|(k, x)| d2.get(k).map(|y| x + y)).min()
     }
 
     /// Wu-Palmer similarity as NLTK 3.10.4 computes it (`simulate_root=True`): a virtual root is
@@ -489,27 +449,16 @@ impl WordNet {
     pub fn wup_similarity(&self, a: SynsetId, b: SynsetId) -> Option<f64> {
         let need_root = self.pos(a) != Pos::Noun || self.pos(b) != Pos::Noun;
         let anc_b = self.ancestors(b);
-        let mut common: Vec<Node> = self
-            .ancestors(a)
-            .into_iter()
-            .filter(|x| anc_b.contains(x))
-            .map(Node::Syn)
-            .collect();
+        let mut common: Vec<Node> =
+            self.ancestors(a).into_iter().filter(|x| anc_b.contains(x)).map(Node::Syn).collect();
         if need_root {
             common.push(Node::Root);
         }
         let best = common.iter().map(|&n| self.node_min_depth(n)).max()?;
-        let mut lcs: Vec<(String, Node)> = common
-            .into_iter()
-            .filter(|&n| self.node_min_depth(n) == best)
-            .map(|n| (self.node_name(n), n))
-            .collect();
+        let mut lcs: Vec<(String, Node)> =
+            common.into_iter().filter(|&n| self.node_min_depth(n) == best).map(|n| (self.node_name(n), n)).collect();
         lcs.sort_by(|x, y| x.0.cmp(&y.0));
-        let subsumer = if lcs.iter().any(|(_, n)| *n == Node::Syn(a)) {
-            Node::Syn(a)
-        } else {
-            lcs[0].1
-        };
+        let subsumer = if lcs.iter().any(|(_, n)| *n == Node::Syn(a)) { Node::Syn(a) } else { lcs[0].1 };
         let depth = self.node_max_depth(subsumer) + 1;
         let len1 = self.shortest_path_distance(Node::Syn(a), subsumer, need_root)? + depth;
         let len2 = self.shortest_path_distance(Node::Syn(b), subsumer, need_root)? + depth;
@@ -527,50 +476,32 @@ fn parse_data_line(path: &Path, no: usize, byte: usize, line: &str) -> Result<Da
     };
     let f: Vec<&str> = body.split(' ').filter(|s| !s.is_empty()).collect();
     if f.len() < 6 {
-        return Err(bad(format!(
-            "data line has {} fields, expected at least 6",
-            f.len()
-        )));
+        return Err(bad(format!("data line has {} fields, expected at least 6", f.len())));
     }
-    let offset: u32 = f[0]
-        .parse()
-        .map_err(|_| bad(format!("synset offset '{}' is not a number", f[0])))?;
+    let offset: u32 = f[0].parse().map_err(|_| bad(format!("synset offset '{}' is not a number", f[0])))?;
     if offset as usize != byte {
         return Err(bad(format!(
             "synset offset {offset:08} differs from the line's byte offset {byte} (file modified or re-encoded?)"
         )));
     }
-    let pos = f[2]
-        .chars()
-        .next()
-        .and_then(Pos::from_char)
-        .ok_or_else(|| bad(format!("bad ss_type '{}'", f[2])))?;
-    let w_cnt =
-        usize::from_str_radix(f[3], 16).map_err(|_| bad(format!("w_cnt '{}' is not hex", f[3])))?;
+    let pos = f[2].chars().next().and_then(Pos::from_char).ok_or_else(|| bad(format!("bad ss_type '{}'", f[2])))?;
+    let w_cnt = usize::from_str_radix(f[3], 16).map_err(|_| bad(format!("w_cnt '{}' is not hex", f[3])))?;
     if w_cnt == 0 {
         return Err(bad("w_cnt is 0: a synset needs at least one lemma".into()));
     }
     // Each word takes two fields (lemma, lex_id); check before reserving anything.
     if w_cnt > (f.len() - 4) / 2 {
-        return Err(bad(format!(
-            "w_cnt {w_cnt} words, but the line has only {} fields",
-            f.len()
-        )));
+        return Err(bad(format!("w_cnt {w_cnt} words, but the line has only {} fields", f.len())));
     }
     let mut i = 4;
     let mut words = Vec::with_capacity(w_cnt);
     for _ in 0..w_cnt {
-        let w = f
-            .get(i)
-            .ok_or_else(|| bad("line ends inside its word list".into()))?;
+        let w = f.get(i).ok_or_else(|| bad("line ends inside its word list".into()))?;
         let w = w.split('(').next().unwrap_or(w); // adjective markers "(a)", "(p)", "(ip)"
         words.push(w.to_lowercase());
         i += 2;
     }
-    let p_cnt: usize = f
-        .get(i)
-        .and_then(|s| s.parse().ok())
-        .ok_or_else(|| bad("missing pointer count".into()))?;
+    let p_cnt: usize = f.get(i).and_then(|s| s.parse().ok()).ok_or_else(|| bad("missing pointer count".into()))?;
     i += 1;
     let mut hyp = Vec::new();
     let mut parts = Vec::new();
@@ -579,14 +510,9 @@ fn parse_data_line(path: &Path, no: usize, byte: usize, line: &str) -> Result<Da
             return Err(bad("line ends inside its pointer list".into()));
         }
         let (sym, off, ppos) = (f[i], f[i + 1], f[i + 2]);
-        let off: u32 = off
-            .parse()
-            .map_err(|_| bad(format!("pointer offset '{off}' is not a number")))?;
-        let ppos = ppos
-            .chars()
-            .next()
-            .and_then(Pos::from_char)
-            .ok_or_else(|| bad(format!("bad pointer pos '{ppos}'")))?;
+        let off: u32 = off.parse().map_err(|_| bad(format!("pointer offset '{off}' is not a number")))?;
+        let ppos =
+            ppos.chars().next().and_then(Pos::from_char).ok_or_else(|| bad(format!("bad pointer pos '{ppos}'")))?;
         match sym {
             "@" | "@i" => hyp.push((ppos, off)),
             "%p" | "%m" | "%s" | "#p" | "#m" | "#s" => parts.push((ppos, off)),
@@ -594,25 +520,12 @@ fn parse_data_line(path: &Path, no: usize, byte: usize, line: &str) -> Result<Da
         }
         i += 4;
     }
-    Ok((
-        SynsetRec {
-            pos,
-            offset,
-            words,
-            hypernyms: Vec::new(),
-            parts: Vec::new(),
-            gloss,
-        },
-        hyp,
-        parts,
-    ))
+    Ok((SynsetRec { pos, offset, words, hypernyms: Vec::new(), parts: Vec::new(), gloss }, hyp, parts))
 }
 
 /// The default WordNet directory: `$KSGN_WORDNET`, else `/usr/share/wordnet` (Debian wordnet-base).
 pub fn default_dir() -> PathBuf {
-    std::env::var_os("KSGN_WORDNET")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from("/usr/share/wordnet"))
+    std::env::var_os("KSGN_WORDNET").map(PathBuf::from).unwrap_or_else(|| PathBuf::from("/usr/share/wordnet"))
 }
 
 #[cfg(test)]
@@ -622,10 +535,7 @@ mod tests {
     fn installed() -> Option<WordNet> {
         let dir = default_dir();
         if !dir.join("data.noun").exists() {
-            eprintln!(
-                "SKIPPED WordNet test: {} is absent (install Debian wordnet-base)",
-                dir.display()
-            );
+            eprintln!("SKIPPED WordNet test: {} is absent (install Debian wordnet-base)", dir.display());
             return None;
         }
         Some(WordNet::load(&dir).expect("installed WordNet loads"))
@@ -668,10 +578,7 @@ mod tests {
         // "shoes" is itself a lemma (as in NLTK's _morphy, the form comes first).
         assert_eq!(wn.morphy("shoes", Pos::Noun), vec!["shoes", "shoe"]);
         assert!(wn.morphy("men", Pos::Noun).contains(&"man".to_string()));
-        assert_eq!(
-            wn.name(wn.synsets("trousers", Pos::Noun)[0]),
-            "trouser.n.01"
-        );
+        assert_eq!(wn.name(wn.synsets("trousers", Pos::Noun)[0]), "trouser.n.01");
     }
 
     /// A miniature database in the real format (lines copied from WN 3.0, offsets recomputed).
@@ -683,7 +590,9 @@ mod tests {
         let root = format!("{root_off:08} 03 n 01 entity 0 000 | that which is perceived{nl}");
         data.push_str(&root);
         let seat_off = data.len();
-        data.push_str(&format!("{seat_off:08} 06 n 01 seat 0 001 @ {root_off:08} n 0000 | furniture that is designed for sitting on{nl}"));
+        data.push_str(&format!(
+            "{seat_off:08} 06 n 01 seat 0 001 @ {root_off:08} n 0000 | furniture that is designed for sitting on{nl}"
+        ));
         let chair_off = data.len();
         data.push_str(&format!(
             "{chair_off:08} 06 n 01 chair 0 001 @ {seat_off:08} n 0000 | a seat for one person{nl}"
@@ -729,16 +638,9 @@ mod tests {
         // entity (line 2) gets a hypernym: chair → seat → entity → chair.
         let data = std::fs::read_to_string(dir.path().join("data.noun")).unwrap();
         let chair_off = data.lines().nth(3).unwrap()[..8].to_string();
-        patch_data(
-            dir.path(),
-            "0 000 | that which is perceived",
-            &format!("0 001 @ {chair_off} n 0000 | abcde"),
-        );
+        patch_data(dir.path(), "0 000 | that which is perceived", &format!("0 001 @ {chair_off} n 0000 | abcde"));
         let err = WordNet::load(dir.path()).unwrap_err().to_string();
-        assert!(
-            err.contains("data.noun:") && err.contains("hypernym cycle"),
-            "{err}"
-        );
+        assert!(err.contains("data.noun:") && err.contains("hypernym cycle"), "{err}");
     }
 
     #[test]
@@ -766,14 +668,9 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         write_db(dir.path(), false);
         let p = dir.path().join("data.noun");
-        let text = std::fs::read_to_string(&p)
-            .unwrap()
-            .replacen("  1 This", "   1 This", 1);
+        let text = std::fs::read_to_string(&p).unwrap().replacen("  1 This", "   1 This", 1);
         std::fs::write(&p, text).unwrap();
         let err = WordNet::load(dir.path()).unwrap_err();
-        assert!(
-            err.to_string().contains("data.noun:2") && err.to_string().contains("byte offset"),
-            "{err}"
-        );
+        assert!(err.to_string().contains("data.noun:2") && err.to_string().contains("byte offset"), "{err}");
     }
 }

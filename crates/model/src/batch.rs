@@ -27,15 +27,10 @@ pub struct SceneBatch {
 impl SceneBatch {
     pub fn from_sample(s: &SceneSample, device: Device) -> SceneBatch {
         let (n, e) = (s.n_objects() as i64, s.n_edges() as i64);
-        let (c, p, pu) = (
-            s.channels as i64,
-            s.points_per_object as i64,
-            s.points_per_union as i64,
-        );
+        let (c, p, pu) = (s.channels as i64, s.points_per_object as i64, s.points_per_union as i64);
         let d = CONTEXT_DIM as i64;
         let f = |v: &[f32], shape: &[i64]| Tensor::from_slice(v).reshape(shape).to_device(device);
-        let (subj, obj): (Vec<i64>, Vec<i64>) =
-            s.edges.iter().map(|[a, b]| (*a as i64, *b as i64)).unzip();
+        let (subj, obj): (Vec<i64>, Vec<i64>) = s.edges.iter().map(|[a, b]| (*a as i64, *b as i64)).unzip();
         let edge_index = Tensor::stack(&[Tensor::from_slice(&subj), Tensor::from_slice(&obj)], 0)
             .to_kind(Kind::Int64)
             .reshape([2, e])
@@ -64,9 +59,7 @@ impl SceneBatch {
     /// edge index lies in `0..N`; the models assume a checked batch.
     pub fn check(&self, point_channels: i64) -> Result<(), crate::ModelError> {
         let bad = |what: &str, got: Vec<i64>, want: String| -> Result<(), crate::ModelError> {
-            Err(crate::ModelError::Batch(format!(
-                "{what} has shape {got:?}, expected {want}"
-            )))
+            Err(crate::ModelError::Batch(format!("{what} has shape {got:?}, expected {want}")))
         };
         let op = self.object_points.size();
         if op.len() != 3 || op[1] != point_channels {
@@ -81,11 +74,7 @@ impl SceneBatch {
         let d = CONTEXT_DIM as i64;
         let up = self.union_points.size();
         if up.len() != 3 || up[0] != e || up[1] != point_channels + 1 {
-            return bad(
-                "union_points",
-                up,
-                format!("[{e}, {}, Pu]", point_channels + 1),
-            );
+            return bad("union_points", up, format!("[{e}, {}, Pu]", point_channels + 1));
         }
         for (what, t, rows) in [
             ("object_context", &self.object_context, n),
@@ -104,10 +93,7 @@ impl SceneBatch {
             return bad("predicate_targets", pt, format!("[{e}, R]"));
         }
         if e > 0 {
-            let (lo, hi) = (
-                self.edge_index.min().int64_value(&[]),
-                self.edge_index.max().int64_value(&[]),
-            );
+            let (lo, hi) = (self.edge_index.min().int64_value(&[]), self.edge_index.max().int64_value(&[]));
             if lo < 0 || hi >= n {
                 return Err(crate::ModelError::Batch(format!(
                     "edge_index has node index {} outside 0..{n}",

@@ -7,9 +7,7 @@
 //! PyTorch reference timings of `reference-timings.md` come from a different run and are only
 //! shown as context.
 
-use crate::{
-    build_model, ksgn, parameter_count, ModelConfig, ModelKind, SceneBatch, SceneGraphModel,
-};
+use crate::{build_model, ksgn, parameter_count, ModelConfig, ModelKind, SceneBatch, SceneGraphModel};
 use ksgn_kg_build::graph::{EdgeSource, EdgeType, Matrix3};
 use ksgn_kg_build::{KgVariant, KnowledgeGraph};
 use std::fmt::Write as _;
@@ -28,27 +26,9 @@ pub struct SceneSize {
 
 /// The three sizes of reference-timings.md: a 3DSSG training sub-graph, a scan, a large scan.
 pub const SIZES: [SceneSize; 3] = [
-    SceneSize {
-        name: "a",
-        objects: 9,
-        edges: 72,
-        points: 128,
-        union_points: 256,
-    },
-    SceneSize {
-        name: "b",
-        objects: 30,
-        edges: 300,
-        points: 256,
-        union_points: 512,
-    },
-    SceneSize {
-        name: "c",
-        objects: 80,
-        edges: 1500,
-        points: 256,
-        union_points: 512,
-    },
+    SceneSize { name: "a", objects: 9, edges: 72, points: 128, union_points: 256 },
+    SceneSize { name: "b", objects: 30, edges: 300, points: 256, union_points: 512 },
+    SceneSize { name: "c", objects: 80, edges: 1500, points: 256, union_points: 512 },
 ];
 
 #[derive(Debug, Clone)]
@@ -83,13 +63,7 @@ impl Default for BenchOptions {
 }
 
 /// A random scene with the given size (subject ≠ object), seeded by `tch::manual_seed`.
-pub fn random_scene(
-    size: &SceneSize,
-    point_channels: i64,
-    n_classes: i64,
-    n_predicates: i64,
-    seed: i64,
-) -> SceneBatch {
+pub fn random_scene(size: &SceneSize, point_channels: i64, n_classes: i64, n_predicates: i64, seed: i64) -> SceneBatch {
     tch::manual_seed(seed);
     let opts = (Kind::Float, Device::Cpu);
     let (n, e) = (size.objects, size.edges);
@@ -107,9 +81,7 @@ pub fn random_scene(
         union_context: Tensor::rand([e, 11], opts) + 0.1,
         edge_descriptor: Tensor::randn([e, 11], opts),
         object_labels: Tensor::randint(n_classes, [n], (Kind::Int64, Device::Cpu)),
-        predicate_targets: Tensor::rand([e, n_predicates], opts)
-            .ge(0.9)
-            .to_kind(Kind::Float),
+        predicate_targets: Tensor::rand([e, n_predicates], opts).ge(0.9).to_kind(Kind::Float),
     }
 }
 
@@ -120,25 +92,13 @@ pub fn random_kg(n_classes: i64, n_predicates: i64, seed: i64) -> KnowledgeGraph
     let (c, r1, d) = (n_classes as usize, n_predicates as usize + 1, 300);
     let m = |k: usize, rows: usize, cols: usize| {
         let len = (k * rows * cols) as i64;
-        let v = Tensor::rand([len], (Kind::Float, Device::Cpu))
-            * Tensor::rand([len], (Kind::Float, Device::Cpu)).lt(0.05);
-        Matrix3 {
-            k,
-            rows,
-            cols,
-            data: Vec::<f32>::try_from(v).unwrap_or_default(),
-        }
+        let v =
+            Tensor::rand([len], (Kind::Float, Device::Cpu)) * Tensor::rand([len], (Kind::Float, Device::Cpu)).lt(0.05);
+        Matrix3 { k, rows, cols, data: Vec::<f32>::try_from(v).unwrap_or_default() }
     };
-    let et = |name: &str, source| EdgeType {
-        name: name.into(),
-        source,
-    };
+    let et = |name: &str, source| EdgeType { name: name.into(), source };
     let emb = |rows: usize| {
-        Vec::<f32>::try_from(Tensor::randn(
-            [(rows * d) as i64],
-            (Kind::Float, Device::Cpu),
-        ))
-        .unwrap_or_default()
+        Vec::<f32>::try_from(Tensor::randn([(rows * d) as i64], (Kind::Float, Device::Cpu))).unwrap_or_default()
     };
     KnowledgeGraph {
         setting: ksgn_vocab::Setting::O160R26,
@@ -154,10 +114,7 @@ pub fn random_kg(n_classes: i64, n_predicates: i64, seed: i64) -> KnowledgeGraph
         ],
         obj_pred_types: vec![et("vg_subject_of", EdgeSource::VisualGenome)],
         pred_obj_types: vec![et("vg_predicate_object", EdgeSource::VisualGenome)],
-        pred_pred_types: vec![
-            et("category", EdgeSource::Manual),
-            et("wordnet_wup", EdgeSource::WordNet),
-        ],
+        pred_pred_types: vec![et("category", EdgeSource::Manual), et("wordnet_wup", EdgeSource::WordNet)],
         obj_embedding: emb(c),
         pred_embedding: emb(r1),
         embedding_dim: d,
@@ -166,18 +123,11 @@ pub fn random_kg(n_classes: i64, n_predicates: i64, seed: i64) -> KnowledgeGraph
 
 /// Median seconds of `f` after one warm-up call: at least `min_runs` runs, then more until
 /// `budget_s` has passed or `max_runs` is reached. Returns (median, runs).
-fn median_time(
-    min_runs: usize,
-    max_runs: usize,
-    budget_s: f64,
-    mut f: impl FnMut(),
-) -> (f64, usize) {
+fn median_time(min_runs: usize, max_runs: usize, budget_s: f64, mut f: impl FnMut()) -> (f64, usize) {
     f();
     let start = Instant::now();
     let mut times = Vec::new();
-    while times.len() < min_runs
-        || (times.len() < max_runs && start.elapsed().as_secs_f64() < budget_s)
-    {
+    while times.len() < min_runs || (times.len() < max_runs && start.elapsed().as_secs_f64() < budget_s) {
         let t = Instant::now();
         f();
         times.push(t.elapsed().as_secs_f64());
@@ -189,24 +139,19 @@ fn median_time(
 fn training_loss(m: &dyn SceneGraphModel, b: &SceneBatch) -> Tensor {
     let out = m.forward_t(b, true);
     out.object_logits.cross_entropy_for_logits(&b.object_labels)
-        + out
-            .predicate_logits
-            .binary_cross_entropy_with_logits::<Tensor>(
-                &b.predicate_targets,
-                None,
-                None,
-                tch::Reduction::Mean,
-            )
+        + out.predicate_logits.binary_cross_entropy_with_logits::<Tensor>(
+            &b.predicate_targets,
+            None,
+            None,
+            tch::Reduction::Mean,
+        )
 }
 
 /// The CPU model name from /proc/cpuinfo, its clock (MHz) and whether it has AVX-512.
 fn cpu_info() -> (String, f64, bool) {
     let info = std::fs::read_to_string("/proc/cpuinfo").unwrap_or_default();
     let field = |key: &str| {
-        info.lines()
-            .find(|l| l.starts_with(key))
-            .and_then(|l| l.split(':').nth(1))
-            .map(|s| s.trim().to_string())
+        info.lines().find(|l| l.starts_with(key)).and_then(|l| l.split(':').nth(1)).map(|s| s.trim().to_string())
     };
     let model = field("model name").unwrap_or_else(|| "unknown".into());
     let mhz = field("cpu MHz").and_then(|s| s.parse().ok()).unwrap_or(0.0);
@@ -249,32 +194,18 @@ struct Built {
 fn build(cfg: &ModelConfig, o: &BenchOptions, kg: &KnowledgeGraph) -> Built {
     tch::manual_seed(o.seed);
     let vs = nn::VarStore::new(Device::Cpu);
-    let model = build_model(
-        &vs.root(),
-        cfg,
-        o.n_classes,
-        o.n_predicates,
-        o.point_channels,
-        Some(kg),
-    )
-    .expect("bench model builds");
+    let model = build_model(&vs.root(), cfg, o.n_classes, o.n_predicates, o.point_channels, Some(kg))
+        .expect("bench model builds");
     let opt = nn::Adam::default().build(&vs, 1e-4).expect("Adam");
     let params = parameter_count(&vs);
-    Built {
-        _vs: vs,
-        model,
-        opt,
-        params,
-    }
+    Built { _vs: vs, model, opt, params }
 }
 
 /// Runs the whole benchmark (about 2–3 minutes on 2 cores) and returns its Markdown section.
 pub fn run(o: &BenchOptions) -> String {
     let old_threads = tch::get_num_threads();
     let (cpu, mhz, avx512) = cpu_info();
-    let nproc = std::thread::available_parallelism()
-        .map(|n| n.get())
-        .unwrap_or(1);
+    let nproc = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
     let kg = random_kg(o.n_classes, o.n_predicates, o.seed);
     let mut md = String::new();
     let _ = writeln!(md, "## Models: SGPN, SGFN, KSGN (`ksgn-model`)\n");
@@ -313,10 +244,7 @@ pub fn run(o: &BenchOptions) -> String {
     }
 
     // PointNet encoders alone (SGPN/KSGN widths: C → 64 → 128 → 256), matmul vs conv1d.
-    let _ = writeln!(
-        md,
-        "\n### PointNet encoders (inference, no grad; widths C→64→128→256)\n"
-    );
+    let _ = writeln!(md, "\n### PointNet encoders (inference, no grad; widths C→64→128→256)\n");
     let _ = writeln!(md, "FLOPs = 2 · rows · Σ(d_in · d_out) of the three matmuls (bias/ReLU/max not counted). Baseline in this run: the same layers as `conv1d(k=1)`, the PyTorch reference's formulation.\n");
     let _ = writeln!(md, "| size | encoder | GFLOP | threads | matmul ms | GFLOP/s | % of measured peak | % of theoretical | conv1d ms | conv1d / matmul |");
     let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|---|");
@@ -325,40 +253,21 @@ pub fn run(o: &BenchOptions) -> String {
         let b = random_scene(size, o.point_channels, o.n_classes, o.n_predicates, o.seed);
         tch::manual_seed(o.seed);
         let vs = nn::VarStore::new(Device::Cpu);
-        let ModelConfig::Sgpn(c) = &sgpn_cfg else {
-            unreachable!()
-        };
-        let sgpn =
-            crate::sgpn::Sgpn::new(&vs.root(), c, o.n_classes, o.n_predicates, o.point_channels);
+        let ModelConfig::Sgpn(c) = &sgpn_cfg else { unreachable!() };
+        let sgpn = crate::sgpn::Sgpn::new(&vs.root(), c, o.n_classes, o.n_predicates, o.point_channels);
         let [enc_obj, enc_union] = sgpn.encoders();
         for (name, enc, input, rows, pts) in [
-            (
-                "object",
-                enc_obj,
-                &b.object_points,
-                size.objects,
-                size.points,
-            ),
-            (
-                "union",
-                enc_union,
-                &b.union_points,
-                size.edges,
-                size.union_points,
-            ),
+            ("object", enc_obj, &b.object_points, size.objects, size.points),
+            ("union", enc_union, &b.union_points, size.edges, size.union_points),
         ] {
             let gflop = enc.flops(rows, pts) as f64 / 1e9;
             for (&t, &(_, peak)) in o.threads.iter().zip(&peaks) {
                 tch::set_num_threads(t);
                 let (mm, _) = tch::no_grad(|| {
-                    median_time(o.min_runs, o.max_runs, o.seconds_per_cell / 2.0, || {
-                        drop(enc.forward(input))
-                    })
+                    median_time(o.min_runs, o.max_runs, o.seconds_per_cell / 2.0, || drop(enc.forward(input)))
                 });
                 let (cv, _) = tch::no_grad(|| {
-                    median_time(o.min_runs, o.max_runs, o.seconds_per_cell / 2.0, || {
-                        drop(enc.forward_conv1d(input))
-                    })
+                    median_time(o.min_runs, o.max_runs, o.seconds_per_cell / 2.0, || drop(enc.forward_conv1d(input)))
                 });
                 let rate = gflop / mm;
                 let _ = writeln!(
@@ -384,31 +293,18 @@ pub fn run(o: &BenchOptions) -> String {
         let cfg = ModelConfig::reference(kind);
         let mut built = build(&cfg, o, &kg);
         for size in &SIZES {
-            let b = random_scene(
-                size,
-                o.point_channels,
-                o.n_classes,
-                o.n_predicates,
-                o.seed + 1,
-            );
-            let min_runs = if size.name == "c" {
-                o.min_runs_large
-            } else {
-                o.min_runs
-            };
+            let b = random_scene(size, o.point_channels, o.n_classes, o.n_predicates, o.seed + 1);
+            let min_runs = if size.name == "c" { o.min_runs_large } else { o.min_runs };
             for (ti, &t) in o.threads.iter().enumerate() {
                 tch::set_num_threads(t);
                 let (inf, n_inf) = tch::no_grad(|| {
-                    median_time(min_runs, o.max_runs, o.seconds_per_cell, || {
-                        drop(built.model.forward_t(&b, false))
-                    })
+                    median_time(min_runs, o.max_runs, o.seconds_per_cell, || drop(built.model.forward_t(&b, false)))
                 });
                 let Built { model, opt, .. } = &mut built;
-                let (train, n_train) =
-                    median_time(min_runs, o.max_runs, o.seconds_per_cell, || {
-                        let loss = training_loss(model.as_ref(), &b);
-                        opt.backward_step(&loss);
-                    });
+                let (train, n_train) = median_time(min_runs, o.max_runs, o.seconds_per_cell, || {
+                    let loss = training_loss(model.as_ref(), &b);
+                    opt.backward_step(&loss);
+                });
                 let (ref_train, ref_inf) = match pytorch_reference(kind, size.name) {
                     Some(r) => (r[ti.min(1)], r[2 + ti.min(1)]),
                     None => (f64::NAN, f64::NAN),
@@ -446,19 +342,10 @@ pub fn run(o: &BenchOptions) -> String {
 
     // Quick configs at size a (what training experiments on 2 cores use).
     let _ = writeln!(md, "\n### `ModelConfig::quick` at size a (train step)\n");
-    let _ = writeln!(
-        md,
-        "| model | params | threads | train step ms | 1500 steps (s) |"
-    );
+    let _ = writeln!(md, "| model | params | threads | train step ms | 1500 steps (s) |");
     let _ = writeln!(md, "|---|---|---|---|---|");
     let size = &SIZES[0];
-    let b = random_scene(
-        size,
-        o.point_channels,
-        o.n_classes,
-        o.n_predicates,
-        o.seed + 2,
-    );
+    let b = random_scene(size, o.point_channels, o.n_classes, o.n_predicates, o.seed + 2);
     for kind in ModelKind::ALL {
         let mut built = build(&ModelConfig::quick(kind), o, &kg);
         for &t in &o.threads {

@@ -73,10 +73,7 @@ impl Default for Config {
 impl Config {
     pub(crate) fn check(&self) -> Result<(), String> {
         if self.hidden <= 0 || self.hidden % 4 != 0 {
-            return Err(format!(
-                "ksgn: hidden {} must be a positive multiple of 4",
-                self.hidden
-            ));
+            return Err(format!("ksgn: hidden {} must be a positive multiple of 4", self.hidden));
         }
         if self.top_k <= 0 {
             return Err(format!("ksgn: top_k {} must be positive", self.top_k));
@@ -100,9 +97,7 @@ impl KgBlock {
 
     /// GB-Net §4: `Â_k[:, j] = A_k[:, j] / max(Σ_i A_k[i, j], 1)`.
     fn normalise(a: &Tensor) -> Tensor {
-        a / a
-            .sum_dim_intlist([1i64].as_slice(), true, Kind::Float)
-            .clamp_min(1.0)
+        a / a.sum_dim_intlist([1i64].as_slice(), true, Kind::Float).clamp_min(1.0)
     }
 
     /// `m_src [N_src, h]` → `[N_dst, K·h]`: per type the weighted sum `Â_kᵀ m_src`, concatenated.
@@ -111,18 +106,9 @@ impl KgBlock {
         if k == 0 {
             return None;
         }
-        let a = if self.learnable {
-            Self::normalise(&self.adjacency)
-        } else {
-            self.adjacency.shallow_clone()
-        };
+        let a = if self.learnable { Self::normalise(&self.adjacency) } else { self.adjacency.shallow_clone() };
         let n_dst = a.size()[2];
-        Some(
-            a.transpose(1, 2)
-                .matmul(m_src)
-                .permute([1i64, 0, 2])
-                .reshape([n_dst, -1]),
-        )
+        Some(a.transpose(1, 2).matmul(m_src).permute([1i64, 0, 2]).reshape([n_dst, -1]))
     }
 }
 
@@ -230,9 +216,7 @@ fn top_k_rows(q: &Tensor, k: i64) -> Tensor {
 
 /// `B̂[:, c] = B[:, c] / max(Σ_i B[i, c], 1)`.
 fn column_normalise(b: &Tensor) -> Tensor {
-    b / b
-        .sum_dim_intlist([0i64].as_slice(), true, Kind::Float)
-        .clamp_min(1.0)
+    b / b.sum_dim_intlist([0i64].as_slice(), true, Kind::Float).clamp_min(1.0)
 }
 
 /// Checks one adjacency block against its expected `[*, rows, cols]` and type list, and
@@ -246,29 +230,15 @@ fn kept_types(
     drop: &[EdgeSource],
 ) -> Result<Vec<usize>, ModelError> {
     if m.rows != rows || m.cols != cols {
-        return Err(ModelError::KgShape {
-            block,
-            got: m.shape(),
-            expected: [m.k, rows, cols],
-        });
+        return Err(ModelError::KgShape { block, got: m.shape(), expected: [m.k, rows, cols] });
     }
     if m.data.len() != m.k * m.rows * m.cols {
-        return Err(ModelError::KgData {
-            block,
-            len: m.data.len(),
-            expected: m.k * m.rows * m.cols,
-        });
+        return Err(ModelError::KgData { block, len: m.data.len(), expected: m.k * m.rows * m.cols });
     }
     if types.len() != m.k {
-        return Err(ModelError::KgTypes {
-            block,
-            types: types.len(),
-            k: m.k,
-        });
+        return Err(ModelError::KgTypes { block, types: types.len(), k: m.k });
     }
-    Ok((0..m.k)
-        .filter(|&t| !drop.contains(&types[t].source))
-        .collect())
+    Ok((0..m.k).filter(|&t| !drop.contains(&types[t].source)).collect())
 }
 
 impl Ksgn {
@@ -295,70 +265,28 @@ impl Ksgn {
             (true, None) => return Err(ModelError::MissingKnowledgeGraph { mode: cfg.kg_mode }),
             (true, Some(kg)) => Some(kg),
         };
-        let object_encoder = PointNet::new(
-            &(p / "object_encoder"),
-            point_channels,
-            &cfg.point_widths,
-            cfg.point_dim,
-        );
-        let union_encoder = PointNet::new(
-            &(p / "union_encoder"),
-            point_channels + 1,
-            &cfg.point_widths,
-            cfg.point_dim,
-        );
-        let se_proj = nn::linear(
-            p / "se_proj",
-            cfg.point_dim + CONTEXT_DIM,
-            h,
-            Default::default(),
-        );
-        let sp_proj = nn::linear(
-            p / "sp_proj",
-            cfg.point_dim + CONTEXT_DIM,
-            h,
-            Default::default(),
-        );
+        let object_encoder = PointNet::new(&(p / "object_encoder"), point_channels, &cfg.point_widths, cfg.point_dim);
+        let union_encoder = PointNet::new(&(p / "union_encoder"), point_channels + 1, &cfg.point_widths, cfg.point_dim);
+        let se_proj = nn::linear(p / "se_proj", cfg.point_dim + CONTEXT_DIM, h, Default::default());
+        let sp_proj = nn::linear(p / "sp_proj", cfg.point_dim + CONTEXT_DIM, h, Default::default());
         let send_dims = [h, h / 2, h4];
         let send = if cfg.shared_send_mlp || !uses_kg {
             vec![Mlp::new(&(p / "send"), &send_dims, true, true)]
         } else {
-            ["ce", "cp", "se", "sp"]
-                .iter()
-                .map(|t| Mlp::new(&(p / "send" / *t), &send_dims, true, true))
-                .collect()
+            ["ce", "cp", "se", "sp"].iter().map(|t| Mlp::new(&(p / "send" / *t), &send_dims, true, true)).collect()
         };
         // SE: from SP as subject, from SP as object (+ CE bridge); SP: from subject, object (+ CP bridge).
         let n_scene = if uses_kg { 3 } else { 2 };
-        let se_receive = Mlp::new(
-            &(p / "se_receive"),
-            &[n_scene * h4, n_scene * h4, h],
-            true,
-            true,
-        );
-        let sp_receive = Mlp::new(
-            &(p / "sp_receive"),
-            &[n_scene * h4, n_scene * h4, h],
-            true,
-            true,
-        );
+        let se_receive = Mlp::new(&(p / "se_receive"), &[n_scene * h4, n_scene * h4, h], true, true);
+        let sp_receive = Mlp::new(&(p / "sp_receive"), &[n_scene * h4, n_scene * h4, h], true, true);
         let se_gru = Gru::new(&(p / "se_gru"), h);
         let sp_gru = Gru::new(&(p / "sp_gru"), h);
         let (mut object_classifier, mut predicate_classifier, mut commonsense) = (None, None, None);
         match kg {
             None => {
-                object_classifier = Some(Mlp::new(
-                    &(p / "object_classifier"),
-                    &[h, h, n_classes],
-                    false,
-                    true,
-                ));
-                predicate_classifier = Some(Mlp::new(
-                    &(p / "predicate_classifier"),
-                    &[h, h, n_predicates],
-                    false,
-                    true,
-                ));
+                object_classifier = Some(Mlp::new(&(p / "object_classifier"), &[h, h, n_classes], false, true));
+                predicate_classifier =
+                    Some(Mlp::new(&(p / "predicate_classifier"), &[h, h, n_predicates], false, true));
             }
             Some(kg) => {
                 let (c, r1) = (n_classes as usize, n_predicates as usize + 1);
@@ -370,18 +298,9 @@ impl Ksgn {
                 }
                 let drop = &cfg.drop_sources;
                 let keep_oo = kept_types("obj_obj", &kg.obj_obj, &kg.obj_obj_types, c, c, drop)?;
-                let keep_op =
-                    kept_types("obj_pred", &kg.obj_pred, &kg.obj_pred_types, c, r1, drop)?;
-                let keep_po =
-                    kept_types("pred_obj", &kg.pred_obj, &kg.pred_obj_types, r1, c, drop)?;
-                let keep_pp = kept_types(
-                    "pred_pred",
-                    &kg.pred_pred,
-                    &kg.pred_pred_types,
-                    r1,
-                    r1,
-                    drop,
-                )?;
+                let keep_op = kept_types("obj_pred", &kg.obj_pred, &kg.obj_pred_types, c, r1, drop)?;
+                let keep_po = kept_types("pred_obj", &kg.pred_obj, &kg.pred_obj_types, r1, c, drop)?;
+                let keep_pp = kept_types("pred_pred", &kg.pred_pred, &kg.pred_pred_types, r1, r1, drop)?;
                 let d = kg.embedding_dim;
                 if d == 0 || kg.obj_embedding.len() != c * d {
                     return Err(ModelError::KgEmbedding {
@@ -397,11 +316,8 @@ impl Ksgn {
                         expected: r1 * d,
                     });
                 }
-                let emb = |v: &[f32], rows: usize| {
-                    Tensor::from_slice(v)
-                        .reshape([rows as i64, d as i64])
-                        .to_device(device)
-                };
+                let emb =
+                    |v: &[f32], rows: usize| Tensor::from_slice(v).reshape([rows as i64, d as i64]).to_device(device);
                 let n_ce = (keep_oo.len() + keep_po.len() + 1) as i64;
                 let n_cp = (keep_op.len() + keep_pp.len() + 1) as i64;
                 let mk = || Commonsense {
@@ -410,34 +326,12 @@ impl Ksgn {
                     obj_proj: nn::linear(p / "ce_proj", d as i64, h, Default::default()),
                     pred_proj: nn::linear(p / "cp_proj", d as i64, h, Default::default()),
                     // Placeholders, filled below once every other parameter exists.
-                    obj_obj: KgBlock {
-                        adjacency: Tensor::zeros([0i64], (Kind::Float, device)),
-                        learnable: false,
-                    },
-                    obj_pred: KgBlock {
-                        adjacency: Tensor::zeros([0i64], (Kind::Float, device)),
-                        learnable: false,
-                    },
-                    pred_obj: KgBlock {
-                        adjacency: Tensor::zeros([0i64], (Kind::Float, device)),
-                        learnable: false,
-                    },
-                    pred_pred: KgBlock {
-                        adjacency: Tensor::zeros([0i64], (Kind::Float, device)),
-                        learnable: false,
-                    },
-                    ce_receive: Mlp::new(
-                        &(p / "ce_receive"),
-                        &[n_ce * h4, n_ce * h4, h],
-                        true,
-                        true,
-                    ),
-                    cp_receive: Mlp::new(
-                        &(p / "cp_receive"),
-                        &[n_cp * h4, n_cp * h4, h],
-                        true,
-                        true,
-                    ),
+                    obj_obj: KgBlock { adjacency: Tensor::zeros([0i64], (Kind::Float, device)), learnable: false },
+                    obj_pred: KgBlock { adjacency: Tensor::zeros([0i64], (Kind::Float, device)), learnable: false },
+                    pred_obj: KgBlock { adjacency: Tensor::zeros([0i64], (Kind::Float, device)), learnable: false },
+                    pred_pred: KgBlock { adjacency: Tensor::zeros([0i64], (Kind::Float, device)), learnable: false },
+                    ce_receive: Mlp::new(&(p / "ce_receive"), &[n_ce * h4, n_ce * h4, h], true, true),
+                    cp_receive: Mlp::new(&(p / "cp_receive"), &[n_cp * h4, n_cp * h4, h], true, true),
                     ce_gru: Gru::new(&(p / "ce_gru"), h),
                     cp_gru: Gru::new(&(p / "cp_gru"), h),
                     ce_out: Mlp::new(&(p / "ce_out"), &[h, h, h], false, true),
@@ -450,21 +344,13 @@ impl Ksgn {
                 let block = |name: &str, m: &Matrix3, keep: &[usize]| -> KgBlock {
                     let shape = [keep.len() as i64, m.rows as i64, m.cols as i64];
                     if cfg.kg_mode == KgMode::Internal {
-                        KgBlock {
-                            adjacency: kp.zeros(name, &shape),
-                            learnable: true,
-                        }
+                        KgBlock { adjacency: kp.zeros(name, &shape), learnable: true }
                     } else {
                         let per = m.rows * m.cols;
-                        let data: Vec<f32> = keep
-                            .iter()
-                            .flat_map(|&t| m.data[t * per..(t + 1) * per].iter().copied())
-                            .collect();
+                        let data: Vec<f32> =
+                            keep.iter().flat_map(|&t| m.data[t * per..(t + 1) * per].iter().copied()).collect();
                         let a = Tensor::from_slice(&data).reshape(shape).to_device(device);
-                        KgBlock {
-                            adjacency: KgBlock::normalise(&a),
-                            learnable: false,
-                        }
+                        KgBlock { adjacency: KgBlock::normalise(&a), learnable: false }
                     }
                 };
                 cs.obj_obj = block("obj_obj", &kg.obj_obj, &keep_oo);
@@ -507,26 +393,15 @@ impl Ksgn {
     }
 
     /// The current `(object [N, C], predicate [E, R+1] or [E, R])` logits of the node states.
-    fn readout(
-        &self,
-        x_se: &Tensor,
-        x_sp: &Tensor,
-        cs: Option<(&Commonsense, &Tensor, &Tensor)>,
-    ) -> (Tensor, Tensor) {
+    fn readout(&self, x_se: &Tensor, x_sp: &Tensor, cs: Option<(&Commonsense, &Tensor, &Tensor)>) -> (Tensor, Tensor) {
         match cs {
             Some((c, x_ce, x_cp)) => (
                 c.se_out.forward(x_se).matmul(&c.ce_out.forward(x_ce).tr()),
                 c.sp_out.forward(x_sp).matmul(&c.cp_out.forward(x_cp).tr()),
             ),
             None => (
-                self.object_classifier
-                    .as_ref()
-                    .expect("none mode has classifiers")
-                    .forward(x_se),
-                self.predicate_classifier
-                    .as_ref()
-                    .expect("none mode has classifiers")
-                    .forward(x_sp),
+                self.object_classifier.as_ref().expect("none mode has classifiers").forward(x_se),
+                self.predicate_classifier.as_ref().expect("none mode has classifiers").forward(x_sp),
             ),
         }
     }
@@ -537,20 +412,10 @@ impl Ksgn {
         let subj = batch.edge_index.get(0);
         let obj = batch.edge_index.get(1);
         let (n, e) = (batch.n_objects(), batch.n_edges());
-        let se_in = Tensor::cat(
-            &[
-                self.object_encoder.forward(&batch.object_points),
-                batch.object_context.shallow_clone(),
-            ],
-            1,
-        );
-        let sp_in = Tensor::cat(
-            &[
-                self.union_encoder.forward(&batch.union_points),
-                batch.union_context.shallow_clone(),
-            ],
-            1,
-        );
+        let se_in =
+            Tensor::cat(&[self.object_encoder.forward(&batch.object_points), batch.object_context.shallow_clone()], 1);
+        let sp_in =
+            Tensor::cat(&[self.union_encoder.forward(&batch.union_points), batch.union_context.shallow_clone()], 1);
         let mut x_se = se_in.apply(&self.se_proj).dropout(self.dropout, train);
         let mut x_sp = sp_in.apply(&self.sp_proj).dropout(self.dropout, train);
         let ones = Tensor::ones([e, 1], (Kind::Float, x_se.device()));
@@ -559,10 +424,7 @@ impl Ksgn {
         let deg_o = scatter_add(&ones, &obj, n).clamp_min(1.0);
         let cs = self.commonsense.as_ref();
         let (mut x_ce, mut x_cp) = match cs {
-            Some(c) => (
-                c.obj_embedding.apply(&c.obj_proj),
-                c.pred_embedding.apply(&c.pred_proj),
-            ),
+            Some(c) => (c.obj_embedding.apply(&c.obj_proj), c.pred_embedding.apply(&c.pred_proj)),
             None => (
                 Tensor::zeros([0i64], (Kind::Float, x_se.device())),
                 Tensor::zeros([0i64], (Kind::Float, x_se.device())),
@@ -570,17 +432,11 @@ impl Ksgn {
         };
         let (mut l_e, _) = self.readout(&x_se, &x_sp, cs.map(|c| (c, &x_ce, &x_cp)));
         let mut b_p: Option<Tensor> = None;
-        let mut out = KsgnSteps {
-            object_logits: Vec::new(),
-            predicate_logits: Vec::new(),
-        };
+        let mut out = KsgnSteps { object_logits: Vec::new(), predicate_logits: Vec::new() };
         for _ in 0..self.steps {
             let m_se = self.send_mlp(SE).forward(&x_se);
             let m_sp = self.send_mlp(SP).forward(&x_sp);
-            let mut se_parts = vec![
-                scatter_add(&m_sp, &subj, n) / &deg_s,
-                scatter_add(&m_sp, &obj, n) / &deg_o,
-            ];
+            let mut se_parts = vec![scatter_add(&m_sp, &subj, n) / &deg_s, scatter_add(&m_sp, &obj, n) / &deg_o];
             let mut sp_parts = vec![m_se.index_select(0, &subj), m_se.index_select(0, &obj)];
             if let Some(c) = cs {
                 let m_ce = self.send_mlp(CE).forward(&x_ce);
@@ -588,16 +444,10 @@ impl Ksgn {
                 let b_e = top_k_rows(&l_e.softmax(1, Kind::Float), self.top_k); // [N, C]
                 se_parts.push(b_e.matmul(&m_ce));
                 let mut ce_parts: Vec<Tensor> =
-                    [c.obj_obj.messages(&m_ce), c.pred_obj.messages(&m_cp)]
-                        .into_iter()
-                        .flatten()
-                        .collect();
+                    [c.obj_obj.messages(&m_ce), c.pred_obj.messages(&m_cp)].into_iter().flatten().collect();
                 ce_parts.push(column_normalise(&b_e).tr().matmul(&m_se));
                 let mut cp_parts: Vec<Tensor> =
-                    [c.obj_pred.messages(&m_ce), c.pred_pred.messages(&m_cp)]
-                        .into_iter()
-                        .flatten()
-                        .collect();
+                    [c.obj_pred.messages(&m_ce), c.pred_pred.messages(&m_cp)].into_iter().flatten().collect();
                 match &b_p {
                     Some(b) => {
                         sp_parts.push(b.matmul(&m_cp));
@@ -605,10 +455,7 @@ impl Ksgn {
                     }
                     None => {
                         // No predicate bridge before the first predicate scores (GB-Net).
-                        sp_parts.push(Tensor::zeros(
-                            [e, m_cp.size()[1]],
-                            (Kind::Float, m_cp.device()),
-                        ));
+                        sp_parts.push(Tensor::zeros([e, m_cp.size()[1]], (Kind::Float, m_cp.device())));
                         cp_parts.push(m_cp.zeros_like());
                     }
                 }
@@ -626,10 +473,7 @@ impl Ksgn {
                 let fg = lp.narrow(1, 1, lp.size()[1] - 1);
                 // Bridge: softmax over the foreground predicates, zero `none` column, top-k.
                 let q = top_k_rows(&fg.softmax(1, Kind::Float), self.top_k);
-                b_p = Some(Tensor::cat(
-                    &[Tensor::zeros([e, 1], (Kind::Float, q.device())), q],
-                    1,
-                ));
+                b_p = Some(Tensor::cat(&[Tensor::zeros([e, 1], (Kind::Float, q.device())), q], 1));
                 fg
             } else {
                 lp
@@ -640,11 +484,7 @@ impl Ksgn {
         }
         if out.object_logits.is_empty() {
             let (le, lp) = self.readout(&x_se, &x_sp, cs.map(|c| (c, &x_ce, &x_cp)));
-            let fg = if cs.is_some() {
-                lp.narrow(1, 1, lp.size()[1] - 1)
-            } else {
-                lp
-            };
+            let fg = if cs.is_some() { lp.narrow(1, 1, lp.size()[1] - 1) } else { lp };
             out.object_logits.push(le);
             out.predicate_logits.push(fg);
         }
@@ -710,12 +550,7 @@ mod tests {
             KgMode::None => None,
         }
     }
-    const MODES: [KgMode; 4] = [
-        KgMode::External,
-        KgMode::Internal,
-        KgMode::Stats,
-        KgMode::None,
-    ];
+    const MODES: [KgMode; 4] = [KgMode::External, KgMode::Internal, KgMode::Stats, KgMode::None];
 
     #[test]
     fn shapes() {
@@ -734,19 +569,12 @@ mod tests {
         for mode in MODES {
             check_all_parameters_get_gradients(&cfg(mode), kg_for(mode).as_ref());
         }
-        let per_type = ModelConfig::Ksgn(Config {
-            shared_send_mlp: false,
-            ..config(KgMode::External)
-        });
+        let per_type = ModelConfig::Ksgn(Config { shared_send_mlp: false, ..config(KgMode::External) });
         check_all_parameters_get_gradients(&per_type, kg_for(KgMode::External).as_ref());
     }
     #[test]
     fn learns_a_tiny_scene() {
-        check_learns_tiny_scene(
-            &cfg(KgMode::External),
-            kg_for(KgMode::External).as_ref(),
-            400,
-        );
+        check_learns_tiny_scene(&cfg(KgMode::External), kg_for(KgMode::External).as_ref(), 400);
         check_learns_tiny_scene(&cfg(KgMode::None), None, 400);
     }
     #[test]
@@ -776,28 +604,16 @@ mod tests {
             .collect();
         let (_vs1, ext) = make(&cfg(KgMode::External), kg_for(KgMode::External).as_ref(), 5);
         let (vs2, _) = make(
-            &ModelConfig::Ksgn(Config {
-                kg_mode: KgMode::Stats,
-                ..config(KgMode::Stats)
-            }),
+            &ModelConfig::Ksgn(Config { kg_mode: KgMode::Stats, ..config(KgMode::Stats) }),
             kg_for(KgMode::Stats).as_ref(),
             5,
         );
-        assert_eq!(
-            crate::parameter_count(&_vs1),
-            crate::parameter_count(&vs2),
-            "external/stats should share weights"
-        );
+        assert_eq!(crate::parameter_count(&_vs1), crate::parameter_count(&vs2), "external/stats should share weights");
         drop(ext);
         for i in 0..4 {
             for j in i + 1..4 {
                 let d = (&outs[i] - &outs[j]).abs().max().double_value(&[]);
-                assert!(
-                    d > 1e-5,
-                    "{:?} and {:?} gave the same outputs (max diff {d})",
-                    MODES[i],
-                    MODES[j]
-                );
+                assert!(d > 1e-5, "{:?} and {:?} gave the same outputs (max diff {d})", MODES[i], MODES[j]);
             }
         }
     }
@@ -810,46 +626,22 @@ mod tests {
         let kg = kg_for(KgMode::Internal).unwrap();
         tch::manual_seed(3);
         let vs = nn::VarStore::new(Device::Cpu);
-        let m = super::Ksgn::new(
-            &vs.root(),
-            &config(KgMode::Internal),
-            N_CLASSES,
-            N_PRED,
-            C,
-            Some(&kg),
-        )
-        .unwrap();
+        let m = super::Ksgn::new(&vs.root(), &config(KgMode::Internal), N_CLASSES, N_PRED, C, Some(&kg)).unwrap();
         let adj = m.learnable_adjacencies();
         assert_eq!(adj.len(), 4);
-        assert!(adj
-            .iter()
-            .all(|a| a.abs().sum(tch::Kind::Float).double_value(&[]) == 0.0));
+        assert!(adj.iter().all(|a| a.abs().sum(tch::Kind::Float).double_value(&[]) == 0.0));
         let adj_numel: i64 = adj.iter().map(|a| a.numel() as i64).sum();
         let vs_ext = nn::VarStore::new(Device::Cpu);
-        let ext = super::Ksgn::new(
-            &vs_ext.root(),
-            &config(KgMode::External),
-            N_CLASSES,
-            N_PRED,
-            C,
-            Some(&kg),
-        )
-        .unwrap();
+        let ext = super::Ksgn::new(&vs_ext.root(), &config(KgMode::External), N_CLASSES, N_PRED, C, Some(&kg)).unwrap();
         assert!(ext.learnable_adjacencies().is_empty());
-        assert_eq!(
-            crate::parameter_count(&vs),
-            crate::parameter_count(&vs_ext) + adj_numel
-        );
+        assert_eq!(crate::parameter_count(&vs), crate::parameter_count(&vs_ext) + adj_numel);
         let mut opt = nn::Adam::default().build(&vs, 1e-2).unwrap();
         let b = random_batch(5, 14, 16, 16, 22);
         for _ in 0..3 {
             opt.backward_step(&loss(&m, &b, true));
         }
         for a in m.learnable_adjacencies() {
-            assert!(
-                a.abs().sum(tch::Kind::Float).double_value(&[]) > 0.0,
-                "an internal adjacency did not change"
-            );
+            assert!(a.abs().sum(tch::Kind::Float).double_value(&[]) > 0.0, "an internal adjacency did not change");
         }
     }
 
@@ -861,22 +653,15 @@ mod tests {
         let kg = kg_for(KgMode::External).unwrap();
         let b = random_batch(5, 10, 16, 16, 23);
         let count = |drop: Vec<EdgeSource>| {
-            let c = ModelConfig::Ksgn(Config {
-                drop_sources: drop,
-                ..config(KgMode::External)
-            });
+            let c = ModelConfig::Ksgn(Config { drop_sources: drop, ..config(KgMode::External) });
             let (vs, m) = make(&c, Some(&kg), 6);
             let out = tch::no_grad(|| m.forward_t(&b, false));
             (crate::parameter_count(&vs), out.object_logits)
         };
         let (p_all, o_all) = count(vec![]);
         let (p_cn, o_cn) = count(vec![EdgeSource::ConceptNet]);
-        let (p_none, o_none) = count(vec![
-            EdgeSource::VisualGenome,
-            EdgeSource::ConceptNet,
-            EdgeSource::WordNet,
-            EdgeSource::Manual,
-        ]);
+        let (p_none, o_none) =
+            count(vec![EdgeSource::VisualGenome, EdgeSource::ConceptNet, EdgeSource::WordNet, EdgeSource::Manual]);
         assert!(p_all > p_cn && p_cn > p_none);
         assert!((&o_all - &o_cn).abs().max().double_value(&[]) > 1e-6);
         assert_eq!(o_none.size(), [5, N_CLASSES]);
@@ -886,38 +671,22 @@ mod tests {
     fn bad_knowledge_graphs_are_errors() {
         let _rng = rng_lock();
         let vs = nn::VarStore::new(Device::Cpu);
-        let build =
-            |c: &Config, kg| super::Ksgn::new(&vs.root(), c, N_CLASSES, N_PRED, C, kg).map(|_| ());
-        assert!(matches!(
-            build(&config(KgMode::External), None),
-            Err(ModelError::MissingKnowledgeGraph { .. })
-        ));
+        let build = |c: &Config, kg| super::Ksgn::new(&vs.root(), c, N_CLASSES, N_PRED, C, kg).map(|_| ());
+        assert!(matches!(build(&config(KgMode::External), None), Err(ModelError::MissingKnowledgeGraph { .. })));
         let stats = kg_for(KgMode::Stats).unwrap();
-        assert!(matches!(
-            build(&config(KgMode::External), Some(&stats)),
-            Err(ModelError::KgVariant { .. })
-        ));
+        assert!(matches!(build(&config(KgMode::External), Some(&stats)), Err(ModelError::KgVariant { .. })));
         let mut wrong = kg_for(KgMode::External).unwrap();
         wrong.obj_pred.cols += 1;
         assert!(matches!(
             build(&config(KgMode::External), Some(&wrong)),
-            Err(ModelError::KgShape {
-                block: "obj_pred",
-                ..
-            })
+            Err(ModelError::KgShape { block: "obj_pred", .. })
         ));
         let mut wrong = kg_for(KgMode::External).unwrap();
         wrong.pred_pred_types.pop();
-        assert!(matches!(
-            build(&config(KgMode::External), Some(&wrong)),
-            Err(ModelError::KgTypes { .. })
-        ));
+        assert!(matches!(build(&config(KgMode::External), Some(&wrong)), Err(ModelError::KgTypes { .. })));
         let mut wrong = kg_for(KgMode::External).unwrap();
         wrong.obj_embedding.pop();
-        assert!(matches!(
-            build(&config(KgMode::Internal), Some(&wrong)),
-            Err(ModelError::KgEmbedding { .. })
-        ));
+        assert!(matches!(build(&config(KgMode::Internal), Some(&wrong)), Err(ModelError::KgEmbedding { .. })));
     }
 
     /// Per-step logits: T entries, the last equals `forward_t`.
@@ -940,10 +709,7 @@ mod tests {
         let q = Tensor::from_slice(&[0.1f32, 0.5, 0.2, 0.2, 0.7, 0.1, 0.1, 0.1]).reshape([2i64, 4]);
         let b = super::top_k_rows(&q, 2);
         assert_eq!(b.gt(0.0).sum(tch::Kind::Int64).int64_value(&[]), 4);
-        assert!(
-            (b.get(0).get(1).double_value(&[]) - 0.5).abs() < 1e-7
-                && b.get(0).get(0).double_value(&[]) == 0.0
-        );
+        assert!((b.get(0).get(1).double_value(&[]) - 0.5).abs() < 1e-7 && b.get(0).get(0).double_value(&[]) == 0.0);
     }
 
     #[test]
@@ -951,26 +717,17 @@ mod tests {
         for kind in crate::ModelKind::ALL {
             for c in [ModelConfig::reference(kind), ModelConfig::quick(kind)] {
                 let s = serde_json::to_string(&c).unwrap();
-                assert!(
-                    s.contains(&format!("\"model\":\"{}\"", kind.name().to_lowercase())),
-                    "{s}"
-                );
+                assert!(s.contains(&format!("\"model\":\"{}\"", kind.name().to_lowercase())), "{s}");
                 let back: ModelConfig = serde_json::from_str(&s).unwrap();
                 assert_eq!(back, c);
                 assert_eq!(back.kind(), kind);
             }
         }
-        let partial: ModelConfig = serde_json::from_str(
-            r#"{"model":"ksgn","hidden":64,"kg_mode":"internal","drop_sources":["concept_net"]}"#,
-        )
-        .unwrap();
-        let ModelConfig::Ksgn(k) = partial else {
-            panic!()
-        };
-        assert_eq!(
-            (k.hidden, k.steps, k.top_k, k.kg_mode, k.shared_send_mlp),
-            (64, 3, 5, KgMode::Internal, true)
-        );
+        let partial: ModelConfig =
+            serde_json::from_str(r#"{"model":"ksgn","hidden":64,"kg_mode":"internal","drop_sources":["concept_net"]}"#)
+                .unwrap();
+        let ModelConfig::Ksgn(k) = partial else { panic!() };
+        assert_eq!((k.hidden, k.steps, k.top_k, k.kg_mode, k.shared_send_mlp), (64, 3, 5, KgMode::Internal, true));
         assert_eq!(k.drop_sources, vec![EdgeSource::ConceptNet]);
     }
 }

@@ -39,13 +39,7 @@ impl Mlp {
         let layers = dims
             .windows(2)
             .enumerate()
-            .map(|(i, w)| {
-                if xavier {
-                    xavier_linear(p / i, w[0], w[1])
-                } else {
-                    default_linear(p / i, w[0], w[1])
-                }
-            })
+            .map(|(i, w)| if xavier { xavier_linear(p / i, w[0], w[1]) } else { default_linear(p / i, w[0], w[1]) })
             .collect();
         Mlp { layers, relu_last }
     }
@@ -64,10 +58,7 @@ impl Mlp {
 
     /// Multiply-add FLOPs of one row through the stack (2 per weight).
     pub fn flops_per_row(&self) -> i64 {
-        self.layers
-            .iter()
-            .map(|l| 2 * l.ws.size()[0] * l.ws.size()[1])
-            .sum()
+        self.layers.iter().map(|l| 2 * l.ws.size()[0] * l.ws.size()[1]).sum()
     }
 }
 
@@ -90,10 +81,7 @@ impl PointNet {
         let mut dims = vec![c_in];
         dims.extend_from_slice(widths);
         dims.push(d_out);
-        PointNet {
-            mlp: Mlp::new(&(p / "mlp"), &dims, true, true),
-            d_out,
-        }
+        PointNet { mlp: Mlp::new(&(p / "mlp"), &dims, true, true), d_out }
     }
 
     /// `[N, C, P]` → `[N, D_out]`. N = 0 gives `[0, D_out]`. Large inputs run in chunks of at
@@ -108,10 +96,7 @@ impl PointNet {
         let encode = |x: &Tensor| {
             let m = x.size()[0];
             let rows = x.transpose(1, 2).reshape([m * p, c]);
-            self.mlp
-                .forward(&rows)
-                .reshape([m, p, self.d_out])
-                .amax(1i64, false)
+            self.mlp.forward(&rows).reshape([m, p, self.d_out]).amax(1i64, false)
         };
         if n <= sets_per_chunk {
             return encode(points);
@@ -131,9 +116,7 @@ impl PointNet {
         let mut x = points.shallow_clone();
         for l in &self.mlp.layers {
             let w = l.ws.unsqueeze(-1);
-            x = x
-                .conv1d(&w, l.bs.as_ref(), [1i64], [0i64], [1i64], 1)
-                .relu();
+            x = x.conv1d(&w, l.bs.as_ref(), [1i64], [0i64], [1i64], 1).relu();
         }
         x.amax(2i64, false)
     }
@@ -162,12 +145,7 @@ impl ClassifierHead {
 
     /// `[M, D]` → `[M, n_out]` logits.
     pub fn forward_t(&self, x: &Tensor, train: bool) -> Tensor {
-        x.apply(&self.l0)
-            .relu()
-            .apply(&self.l1)
-            .dropout(self.dropout, train)
-            .relu()
-            .apply(&self.l2)
+        x.apply(&self.l0).relu().apply(&self.l1).dropout(self.dropout, train).relu().apply(&self.l2)
     }
 }
 

@@ -125,29 +125,13 @@ pub enum ModelError {
     #[error("ksgn: knowledge-graph mode {mode:?} cannot use a graph of variant {variant:?}")]
     KgVariant { mode: KgMode, variant: KgVariant },
     #[error("ksgn: knowledge-graph block {block} has shape {got:?}, expected {expected:?} for this setting")]
-    KgShape {
-        block: &'static str,
-        got: [usize; 3],
-        expected: [usize; 3],
-    },
+    KgShape { block: &'static str, got: [usize; 3], expected: [usize; 3] },
     #[error("ksgn: knowledge-graph block {block} holds {len} values, its shape needs {expected}")]
-    KgData {
-        block: &'static str,
-        len: usize,
-        expected: usize,
-    },
+    KgData { block: &'static str, len: usize, expected: usize },
     #[error("ksgn: knowledge-graph block {block} lists {types} edge types for {k} matrices")]
-    KgTypes {
-        block: &'static str,
-        types: usize,
-        k: usize,
-    },
+    KgTypes { block: &'static str, types: usize, k: usize },
     #[error("ksgn: knowledge-graph {which} holds {len} values, expected {expected}")]
-    KgEmbedding {
-        which: &'static str,
-        len: usize,
-        expected: usize,
-    },
+    KgEmbedding { which: &'static str, len: usize, expected: usize },
 }
 
 /// Builds the configured model with its parameters under `path` (on `path`'s device).
@@ -168,41 +152,19 @@ pub fn build_model(
         )));
     }
     Ok(match cfg {
-        ModelConfig::Sgpn(c) => Box::new(sgpn::Sgpn::new(
-            path,
-            c,
-            n_classes,
-            n_predicates,
-            point_channels,
-        )),
+        ModelConfig::Sgpn(c) => Box::new(sgpn::Sgpn::new(path, c, n_classes, n_predicates, point_channels)),
         ModelConfig::Sgfn(c) => {
             c.check().map_err(ModelError::Config)?;
-            Box::new(sgfn::Sgfn::new(
-                path,
-                c,
-                n_classes,
-                n_predicates,
-                point_channels,
-            ))
+            Box::new(sgfn::Sgfn::new(path, c, n_classes, n_predicates, point_channels))
         }
-        ModelConfig::Ksgn(c) => Box::new(ksgn::Ksgn::new(
-            path,
-            c,
-            n_classes,
-            n_predicates,
-            point_channels,
-            kg,
-        )?),
+        ModelConfig::Ksgn(c) => Box::new(ksgn::Ksgn::new(path, c, n_classes, n_predicates, point_channels, kg)?),
     })
 }
 
 /// Number of trainable scalars in `vs` (fixed KG adjacencies and GloVe features are buffers and
 /// do not count; `internal` adjacencies do).
 pub fn parameter_count(vs: &tch::nn::VarStore) -> i64 {
-    vs.trainable_variables()
-        .iter()
-        .map(|t| t.numel() as i64)
-        .sum()
+    vs.trainable_variables().iter().map(|t| t.numel() as i64).sum()
 }
 
 #[cfg(test)]
@@ -220,25 +182,21 @@ mod tests {
         tch::manual_seed(0);
         let vs = nn::VarStore::new(Device::Cpu);
         let p = vs.root();
-        let net = nn::seq()
-            .add(nn::linear(&p / "l1", 4, 16, Default::default()))
-            .add_fn(|x| x.relu())
-            .add(nn::linear(&p / "l2", 16, 3, Default::default()));
+        let net = nn::seq().add(nn::linear(&p / "l1", 4, 16, Default::default())).add_fn(|x| x.relu()).add(nn::linear(
+            &p / "l2",
+            16,
+            3,
+            Default::default(),
+        ));
         let x = Tensor::randn([64, 4], (Kind::Float, Device::Cpu));
         let y = x.argmax(1, false).clamp(0, 2);
         let mut opt = nn::Adam::default().build(&vs, 1e-2).unwrap();
-        let loss0 = net
-            .forward(&x)
-            .cross_entropy_for_logits(&y)
-            .double_value(&[]);
+        let loss0 = net.forward(&x).cross_entropy_for_logits(&y).double_value(&[]);
         for _ in 0..50 {
             let loss = net.forward(&x).cross_entropy_for_logits(&y);
             opt.backward_step(&loss);
         }
-        let loss1 = net
-            .forward(&x)
-            .cross_entropy_for_logits(&y)
-            .double_value(&[]);
+        let loss1 = net.forward(&x).cross_entropy_for_logits(&y).double_value(&[]);
         assert!(loss1 < 0.5 * loss0, "loss {loss0} -> {loss1}");
     }
 }

@@ -65,10 +65,7 @@ impl Config {
             ));
         }
         if self.node_dim <= 8 {
-            return Err(format!(
-                "sgfn: node_dim {} must exceed the 8 context features",
-                self.node_dim
-            ));
+            return Err(format!("sgfn: node_dim {} must exceed the 8 context features", self.node_dim));
         }
         Ok(())
     }
@@ -92,12 +89,7 @@ impl Fan {
     fn new(p: &nn::Path, dn: i64, de: i64, da: i64, heads: i64, atten_dropout: f64) -> Self {
         let dqk = (dn + de) / heads;
         Fan {
-            edge_update: Mlp::new(
-                &(p / "edge_update"),
-                &[2 * dn + de, dn + de, de],
-                false,
-                false,
-            ),
+            edge_update: Mlp::new(&(p / "edge_update"), &[2 * dn + de, dn + de, de], false, false),
             query: nn::linear(p / "query", dn, dn, Default::default()),
             key: nn::linear(p / "key", de, de, Default::default()),
             value: nn::linear(p / "value", dn, da, Default::default()),
@@ -110,14 +102,7 @@ impl Fan {
     }
 
     /// `x [N, dn]`, `f [E, de]`; messages aggregate at the subject (flow `target_to_source`).
-    fn forward_t(
-        &self,
-        x: &Tensor,
-        f: &Tensor,
-        subj: &Tensor,
-        obj: &Tensor,
-        train: bool,
-    ) -> (Tensor, Tensor) {
+    fn forward_t(&self, x: &Tensor, f: &Tensor, subj: &Tensor, obj: &Tensor, train: bool) -> (Tensor, Tensor) {
         let (n, e, h) = (x.size()[0], f.size()[0], self.heads);
         // Explicit sizes: a view with -1 is undefined on a scene without edges.
         let (dn, de, da) = (x.size()[1], f.size()[1], self.value.ws.size()[0]);
@@ -129,15 +114,8 @@ impl Fan {
         let v = xj.apply(&self.value);
         // Strided heads: channel c·H + h belongs to head h; the attention MLP is shared by heads.
         let qk = Tensor::cat(&[q, k], 1).transpose(1, 2); // [E, H, (dn+de)/H]
-        let logits = qk
-            .apply(&self.att0)
-            .relu()
-            .dropout(self.atten_dropout, train)
-            .apply(&self.att1);
-        let prob = logits
-            .softmax(-1, logits.kind())
-            .transpose(1, 2)
-            .reshape([e, da]); // [E, da]
+        let logits = qk.apply(&self.att0).relu().dropout(self.atten_dropout, train).apply(&self.att1);
+        let prob = logits.softmax(-1, logits.kind()).transpose(1, 2).reshape([e, da]); // [E, da]
         let msg = prob * v;
         let agg = scatter_max(&msg, subj, n);
         let x_new = self.node_update.forward(&Tensor::cat(&[x, &agg], 1));
@@ -159,38 +137,18 @@ pub struct Sgfn {
 impl Sgfn {
     /// Parameters under `p`: `object_encoder`, `edge_encoder`, `gnn/<i>/…`, `object_head`,
     /// `predicate_head`. Call [`Config`] validation through `crate::build_model`.
-    pub fn new(
-        p: &nn::Path,
-        cfg: &Config,
-        n_classes: i64,
-        n_predicates: i64,
-        point_channels: i64,
-    ) -> Self {
+    pub fn new(p: &nn::Path, cfg: &Config, n_classes: i64, n_predicates: i64, point_channels: i64) -> Self {
         let (dn, de) = (cfg.node_dim, cfg.edge_dim);
         let mut edge_dims = vec![crate::CONTEXT_DIM];
         edge_dims.extend_from_slice(&cfg.edge_widths);
         edge_dims.push(de);
         let gp = p / "gnn";
         Sgfn {
-            object_encoder: PointNet::new(
-                &(p / "object_encoder"),
-                point_channels,
-                &cfg.point_widths,
-                dn - 8,
-            ),
+            object_encoder: PointNet::new(&(p / "object_encoder"), point_channels, &cfg.point_widths, dn - 8),
             // PointNetfeat on the descriptor as a single point = an MLP with ReLU after each layer.
             edge_encoder: Mlp::new(&(p / "edge_encoder"), &edge_dims, true, true),
             gnn: (0..cfg.gnn_layers)
-                .map(|i| {
-                    Fan::new(
-                        &(&gp / i),
-                        dn,
-                        de,
-                        cfg.atten_dim,
-                        cfg.heads,
-                        cfg.atten_dropout,
-                    )
-                })
+                .map(|i| Fan::new(&(&gp / i), dn, de, cfg.atten_dim, cfg.heads, cfg.atten_dropout))
                 .collect(),
             object_head: ClassifierHead::new(
                 &(p / "object_head"),
@@ -236,10 +194,7 @@ impl SceneGraphModel for Sgfn {
         for (i, layer) in self.gnn.iter().enumerate() {
             let (x2, f2) = layer.forward_t(&x, &f, &subj, &obj, train);
             (x, f) = if i < last || self.gnn.len() == 1 {
-                (
-                    x2.relu().dropout(self.gnn_dropout, train),
-                    f2.relu().dropout(self.gnn_dropout, train),
-                )
+                (x2.relu().dropout(self.gnn_dropout, train), f2.relu().dropout(self.gnn_dropout, train))
             } else {
                 (x2, f2)
             };
@@ -303,15 +258,7 @@ mod tests {
     fn reference_parameter_count() {
         let _rng = rng_lock();
         let vs = tch::nn::VarStore::new(tch::Device::Cpu);
-        crate::build_model(
-            &vs.root(),
-            &ModelConfig::reference(crate::ModelKind::Sgfn),
-            160,
-            26,
-            3,
-            None,
-        )
-        .unwrap();
+        crate::build_model(&vs.root(), &ModelConfig::reference(crate::ModelKind::Sgfn), 160, 26, 3, None).unwrap();
         assert_eq!(crate::parameter_count(&vs), 2_938_674);
     }
 
@@ -320,9 +267,7 @@ mod tests {
         // build_model may create layers (drawing from libtorch's global generator) before it
         // rejects the config, which would disturb a concurrently running seeded test.
         let _rng = rng_lock();
-        let ModelConfig::Sgfn(mut c) = cfg() else {
-            unreachable!()
-        };
+        let ModelConfig::Sgfn(mut c) = cfg() else { unreachable!() };
         c.heads = 5;
         let vs = tch::nn::VarStore::new(tch::Device::Cpu);
         let r = crate::build_model(&vs.root(), &ModelConfig::Sgfn(c), 5, 4, 3, None);
@@ -332,12 +277,10 @@ mod tests {
     /// Max aggregation at the subject with zero fill for nodes without outgoing edges.
     #[test]
     fn scatter_max_zero_fills() {
-        let src =
-            tch::Tensor::from_slice(&[1.0f32, -2.0, 3.0, -4.0, -5.0, -6.0]).reshape([3i64, 2]);
+        let src = tch::Tensor::from_slice(&[1.0f32, -2.0, 3.0, -4.0, -5.0, -6.0]).reshape([3i64, 2]);
         let idx = tch::Tensor::from_slice(&[0i64, 0, 2]);
         let out = crate::layers::scatter_max(&src, &idx, 4);
-        let want = tch::Tensor::from_slice(&[3.0f32, -2.0, 0.0, 0.0, -5.0, -6.0, 0.0, 0.0])
-            .reshape([4i64, 2]);
+        let want = tch::Tensor::from_slice(&[3.0f32, -2.0, 0.0, 0.0, -5.0, -6.0, 0.0, 0.0]).reshape([4i64, 2]);
         assert!(out.equal(&want), "{out}");
     }
 }

@@ -94,31 +94,13 @@ pub struct Sgpn {
 impl Sgpn {
     /// Parameters under `p`: `object_encoder`, `union_encoder`, `gcn/<i>/{nn1,nn2}`,
     /// `object_head`, `predicate_head`. `point_channels` = C of `object_points`.
-    pub fn new(
-        p: &nn::Path,
-        cfg: &Config,
-        n_classes: i64,
-        n_predicates: i64,
-        point_channels: i64,
-    ) -> Self {
+    pub fn new(p: &nn::Path, cfg: &Config, n_classes: i64, n_predicates: i64, point_channels: i64) -> Self {
         let (dn, de) = (cfg.object_dim, cfg.edge_dim);
         let gp = p / "gcn";
         Sgpn {
-            object_encoder: PointNet::new(
-                &(p / "object_encoder"),
-                point_channels,
-                &cfg.point_widths,
-                dn,
-            ),
-            union_encoder: PointNet::new(
-                &(p / "union_encoder"),
-                point_channels + 1,
-                &cfg.point_widths,
-                de,
-            ),
-            gcn: (0..cfg.gcn_layers)
-                .map(|i| TripletGcn::new(&(&gp / i), dn, de, cfg.gcn_hidden))
-                .collect(),
+            object_encoder: PointNet::new(&(p / "object_encoder"), point_channels, &cfg.point_widths, dn),
+            union_encoder: PointNet::new(&(p / "union_encoder"), point_channels + 1, &cfg.point_widths, de),
+            gcn: (0..cfg.gcn_layers).map(|i| TripletGcn::new(&(&gp / i), dn, de, cfg.gcn_hidden)).collect(),
             object_head: ClassifierHead::new(
                 &(p / "object_head"),
                 dn,
@@ -151,11 +133,7 @@ impl SceneGraphModel for Sgpn {
         let last = self.gcn.len().saturating_sub(1);
         for (i, layer) in self.gcn.iter().enumerate() {
             let (x2, f2) = layer.forward(&x, &f, &subj, &obj);
-            (x, f) = if i < last {
-                (x2.relu(), f2.relu())
-            } else {
-                (x2, f2)
-            };
+            (x, f) = if i < last { (x2.relu(), f2.relu()) } else { (x2, f2) };
         }
         SceneOutput {
             object_logits: self.object_head.forward_t(&x, train),
@@ -212,15 +190,7 @@ mod tests {
     fn reference_parameter_count() {
         let _rng = rng_lock();
         let vs = tch::nn::VarStore::new(tch::Device::Cpu);
-        crate::build_model(
-            &vs.root(),
-            &ModelConfig::reference(crate::ModelKind::Sgpn),
-            160,
-            26,
-            3,
-            None,
-        )
-        .unwrap();
+        crate::build_model(&vs.root(), &ModelConfig::reference(crate::ModelKind::Sgpn), 160, 26, 3, None).unwrap();
         assert_eq!(crate::parameter_count(&vs), 3_545_594);
     }
 }

@@ -74,29 +74,13 @@ impl LocalRng {
         (0..len).map(|_| self.next()).collect()
     }
     fn matrix(&mut self, k: usize, rows: usize, cols: usize, density: f32) -> Matrix3 {
-        let data = (0..k * rows * cols)
-            .map(|_| {
-                if self.next() < density {
-                    self.next()
-                } else {
-                    0.0
-                }
-            })
-            .collect();
-        Matrix3 {
-            k,
-            rows,
-            cols,
-            data,
-        }
+        let data = (0..k * rows * cols).map(|_| if self.next() < density { self.next() } else { 0.0 }).collect();
+        Matrix3 { k, rows, cols, data }
     }
 }
 
 fn et(name: &str, source: EdgeSource) -> EdgeType {
-    EdgeType {
-        name: name.into(),
-        source,
-    }
+    EdgeType { name: name.into(), source }
 }
 
 /// A small random knowledge graph for `N_CLASSES` / `N_PRED` (seeded).
@@ -119,10 +103,7 @@ pub fn test_kg(variant: KgVariant, seed: i64) -> KnowledgeGraph {
         ],
         obj_pred_types: vec![et("vg_subject_of", EdgeSource::VisualGenome)],
         pred_obj_types: vec![et("vg_predicate_object", EdgeSource::VisualGenome)],
-        pred_pred_types: vec![
-            et("category", EdgeSource::Manual),
-            et("wordnet_wup", EdgeSource::WordNet),
-        ],
+        pred_pred_types: vec![et("category", EdgeSource::Manual), et("wordnet_wup", EdgeSource::WordNet)],
         obj_embedding: rng.vec(c * d),
         pred_embedding,
         embedding_dim: d,
@@ -130,11 +111,7 @@ pub fn test_kg(variant: KgVariant, seed: i64) -> KnowledgeGraph {
 }
 
 /// A fresh VarStore and model from `cfg` with `tch::manual_seed(seed)`.
-pub fn make(
-    cfg: &ModelConfig,
-    kg: Option<&KnowledgeGraph>,
-    seed: i64,
-) -> (nn::VarStore, Box<dyn SceneGraphModel>) {
+pub fn make(cfg: &ModelConfig, kg: Option<&KnowledgeGraph>, seed: i64) -> (nn::VarStore, Box<dyn SceneGraphModel>) {
     tch::manual_seed(seed);
     let vs = nn::VarStore::new(Device::Cpu);
     let m = build_model(&vs.root(), cfg, N_CLASSES, N_PRED, C, kg).expect("model builds");
@@ -147,14 +124,12 @@ pub fn loss(m: &dyn SceneGraphModel, b: &SceneBatch, train: bool) -> Tensor {
     if b.n_edges() == 0 {
         return lo;
     }
-    lo + out
-        .predicate_logits
-        .binary_cross_entropy_with_logits::<Tensor>(
-            &b.predicate_targets,
-            None,
-            None,
-            tch::Reduction::Mean,
-        )
+    lo + out.predicate_logits.binary_cross_entropy_with_logits::<Tensor>(
+        &b.predicate_targets,
+        None,
+        None,
+        tch::Reduction::Mean,
+    )
 }
 
 /// Output shapes on scenes of several sizes, including one object and no edges; the batch
@@ -162,31 +137,15 @@ pub fn loss(m: &dyn SceneGraphModel, b: &SceneBatch, train: bool) -> Tensor {
 pub fn check_shapes(cfg: &ModelConfig, kg: Option<&KnowledgeGraph>) {
     let _rng = rng_lock();
     let (_vs, m) = make(cfg, kg, 1);
-    for (n, e, p, pu) in [
-        (1, 0, 16, 16),
-        (2, 2, 8, 12),
-        (6, 20, 16, 16),
-        (11, 40, 4, 8),
-    ] {
+    for (n, e, p, pu) in [(1, 0, 16, 16), (2, 2, 8, 12), (6, 20, 16, 16), (11, 40, 4, 8)] {
         let b = random_batch(n, e, p, pu, 7 + n);
         b.check(C).unwrap();
         for train in [false, true] {
             let out = tch::no_grad(|| m.forward_t(&b, train));
-            assert_eq!(
-                out.object_logits.size(),
-                [n, N_CLASSES],
-                "objects n={n} e={e}"
-            );
-            assert_eq!(
-                out.predicate_logits.size(),
-                [e, N_PRED],
-                "predicates n={n} e={e}"
-            );
+            assert_eq!(out.object_logits.size(), [n, N_CLASSES], "objects n={n} e={e}");
+            assert_eq!(out.predicate_logits.size(), [e, N_PRED], "predicates n={n} e={e}");
             assert!(truthy(&out.object_logits.isfinite().all()), "finite n={n}");
-            assert!(
-                e == 0 || truthy(&out.predicate_logits.isfinite().all()),
-                "finite n={n}"
-            );
+            assert!(e == 0 || truthy(&out.predicate_logits.isfinite().all()), "finite n={n}");
         }
     }
 }
@@ -200,27 +159,12 @@ pub fn check_permutation_equivariance(cfg: &ModelConfig, kg: Option<&KnowledgeGr
     let eperm = Tensor::randperm(24, (Kind::Int64, Device::Cpu));
     let pb = permute(&b, &perm, &eperm);
     let (o, po) = tch::no_grad(|| (m.forward_t(&b, false), m.forward_t(&pb, false)));
-    let d_obj = (o.object_logits.index_select(0, &perm) - &po.object_logits)
-        .abs()
-        .max()
-        .double_value(&[]);
-    let d_pred = (o.predicate_logits.index_select(0, &eperm) - &po.predicate_logits)
-        .abs()
-        .max()
-        .double_value(&[]);
+    let d_obj = (o.object_logits.index_select(0, &perm) - &po.object_logits).abs().max().double_value(&[]);
+    let d_pred = (o.predicate_logits.index_select(0, &eperm) - &po.predicate_logits).abs().max().double_value(&[]);
     let scale = o.object_logits.abs().max().double_value(&[]).max(1.0);
-    assert!(
-        d_obj < 1e-4 * scale && d_pred < 1e-4 * scale,
-        "object diff {d_obj}, predicate diff {d_pred}"
-    );
+    assert!(d_obj < 1e-4 * scale && d_pred < 1e-4 * scale, "object diff {d_obj}, predicate diff {d_pred}");
     // A non-trivial check: the permutation really moved outputs around.
-    assert!(
-        (o.object_logits - &po.object_logits)
-            .abs()
-            .max()
-            .double_value(&[])
-            > 1e-3
-    );
+    assert!((o.object_logits - &po.object_logits).abs().max().double_value(&[]) > 1e-3);
 }
 
 /// One backward pass gives every trainable parameter a non-zero gradient.
@@ -237,10 +181,7 @@ pub fn check_all_parameters_get_gradients(cfg: &ModelConfig, kg: Option<&Knowled
         }
         let g = v.grad();
         assert!(g.defined(), "{name}: no gradient");
-        assert!(
-            g.abs().sum(Kind::Float).double_value(&[]) > 0.0,
-            "{name}: zero gradient"
-        );
+        assert!(g.abs().sum(Kind::Float).double_value(&[]) > 0.0, "{name}: zero gradient");
     }
 }
 
@@ -250,9 +191,7 @@ pub fn check_learns_tiny_scene(cfg: &ModelConfig, kg: Option<&KnowledgeGraph>, m
     let _rng = rng_lock();
     let (vs, m) = make(cfg, kg, 4);
     let mut b = random_batch(4, 0, 16, 16, 5);
-    let pairs: Vec<(i64, i64)> = (0..4)
-        .flat_map(|s| (0..4).filter(move |&o| o != s).map(move |o| (s, o)))
-        .collect();
+    let pairs: Vec<(i64, i64)> = (0..4).flat_map(|s| (0..4).filter(move |&o| o != s).map(move |o| (s, o))).collect();
     let (s, o): (Vec<i64>, Vec<i64>) = pairs.into_iter().unzip();
     let e = s.len() as i64;
     let full = random_batch(4, e, 16, 16, 6);
@@ -265,17 +204,8 @@ pub fn check_learns_tiny_scene(cfg: &ModelConfig, kg: Option<&KnowledgeGraph>, m
     let mut opt = nn::Adam::default().build(&vs, 3e-3).unwrap();
     let accurate = |m: &dyn SceneGraphModel| {
         let out = tch::no_grad(|| m.forward_t(&b, false));
-        let obj_ok = out
-            .object_logits
-            .argmax(1, false)
-            .eq_tensor(&b.object_labels)
-            .all();
-        let pred_ok = out
-            .predicate_logits
-            .gt(0.0)
-            .to_kind(Kind::Float)
-            .eq_tensor(&b.predicate_targets)
-            .all();
+        let obj_ok = out.object_logits.argmax(1, false).eq_tensor(&b.object_labels).all();
+        let pred_ok = out.predicate_logits.gt(0.0).to_kind(Kind::Float).eq_tensor(&b.predicate_targets).all();
         truthy(&obj_ok) && truthy(&pred_ok)
     };
     for step in 0..max_steps {
@@ -286,12 +216,7 @@ pub fn check_learns_tiny_scene(cfg: &ModelConfig, kg: Option<&KnowledgeGraph>, m
         opt.backward_step(&loss(m.as_ref(), &b, true));
     }
     let out = tch::no_grad(|| m.forward_t(&b, false));
-    let obj_wrong = out
-        .object_logits
-        .argmax(1, false)
-        .ne_tensor(&b.object_labels)
-        .sum(Kind::Int64)
-        .int64_value(&[]);
+    let obj_wrong = out.object_logits.argmax(1, false).ne_tensor(&b.object_labels).sum(Kind::Int64).int64_value(&[]);
     let pred_wrong = out
         .predicate_logits
         .gt(0.0)
@@ -300,7 +225,10 @@ pub fn check_learns_tiny_scene(cfg: &ModelConfig, kg: Option<&KnowledgeGraph>, m
         .sum(Kind::Int64)
         .int64_value(&[]);
     let l = tch::no_grad(|| loss(m.as_ref(), &b, false)).double_value(&[]);
-    assert!(accurate(m.as_ref()), "not learned in {max_steps} steps: {obj_wrong} objects, {pred_wrong} predicate entries wrong, loss {l}");
+    assert!(
+        accurate(m.as_ref()),
+        "not learned in {max_steps} steps: {obj_wrong} objects, {pred_wrong} predicate entries wrong, loss {l}"
+    );
 }
 
 /// Same seed → the same weights and the same outputs; another seed → other weights.
@@ -319,10 +247,7 @@ pub fn check_seed_determinism(cfg: &ModelConfig, kg: Option<&KnowledgeGraph>) {
     assert!(any_differs, "another seed gave identical weights");
     let b = random_batch(5, 12, 16, 16, 8);
     let (o1, o2) = tch::no_grad(|| (m1.forward_t(&b, false), m2.forward_t(&b, false)));
-    assert!(
-        o1.object_logits.equal(&o2.object_logits)
-            && o1.predicate_logits.equal(&o2.predicate_logits)
-    );
+    assert!(o1.object_logits.equal(&o2.object_logits) && o1.predicate_logits.equal(&o2.predicate_logits));
 }
 
 /// Eval mode is deterministic; train mode (dropout) changes the outputs.
@@ -330,20 +255,10 @@ pub fn check_dropout_only_in_training(cfg: &ModelConfig, kg: Option<&KnowledgeGr
     let _rng = rng_lock();
     let (_vs, m) = make(cfg, kg, 13);
     let b = random_batch(5, 12, 16, 16, 9);
-    let (e1, e2, t1) = tch::no_grad(|| {
-        (
-            m.forward_t(&b, false),
-            m.forward_t(&b, false),
-            m.forward_t(&b, true),
-        )
-    });
+    let (e1, e2, t1) = tch::no_grad(|| (m.forward_t(&b, false), m.forward_t(&b, false), m.forward_t(&b, true)));
+    assert!(e1.object_logits.equal(&e2.object_logits) && e1.predicate_logits.equal(&e2.predicate_logits));
     assert!(
-        e1.object_logits.equal(&e2.object_logits)
-            && e1.predicate_logits.equal(&e2.predicate_logits)
-    );
-    assert!(
-        !e1.predicate_logits
-            .allclose(&t1.predicate_logits, 1e-6, 1e-6, false),
+        !e1.predicate_logits.allclose(&t1.predicate_logits, 1e-6, 1e-6, false),
         "dropout had no effect in training"
     );
 }

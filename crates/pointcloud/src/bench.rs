@@ -24,13 +24,7 @@ pub struct BenchOptions {
 
 impl Default for BenchOptions {
     fn default() -> Self {
-        BenchOptions {
-            data_root: None,
-            scans: 12,
-            vertices: 80_000,
-            reps: 5,
-            seed: 7,
-        }
+        BenchOptions { data_root: None, scans: 12, vertices: 80_000, reps: 5, seed: 7 }
     }
 }
 
@@ -58,10 +52,7 @@ fn cpu_model() -> String {
 }
 
 fn io_err(p: &Path) -> impl FnOnce(std::io::Error) -> PrepError + '_ {
-    move |source| PrepError::Io {
-        path: p.to_path_buf(),
-        source,
-    }
+    move |source| PrepError::Io { path: p.to_path_buf(), source }
 }
 
 /// Runs the measurements and returns a Markdown section.
@@ -74,9 +65,7 @@ pub fn run(opts: &BenchOptions) -> Result<String, PrepError> {
 
 fn run_in(opts: &BenchOptions, work: &Path) -> Result<String, PrepError> {
     let mut md = String::new();
-    let nproc = std::thread::available_parallelism()
-        .map(|n| n.get())
-        .unwrap_or(1);
+    let nproc = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
     md.push_str("## Point clouds: PLY parsing and preprocessing (`ksgn-pointcloud`)\n\n");
     md.push_str(&format!(
         "Machine: {} (`nproc` = {nproc}); seed {}; best of {} repetitions for parsing.\n\n",
@@ -86,24 +75,18 @@ fn run_in(opts: &BenchOptions, work: &Path) -> Result<String, PrepError> {
     ));
 
     // PLY parsing of one generated scan in each format.
-    md.push_str(&format!(
-        "### PLY parse throughput ({} vertices, 1 thread)\n\n",
-        opts.vertices
-    ));
-    md.push_str("| format | file MB | fs::read MB/s | parse (read + parse) MB/s | parse / read time |\n|---|---|---|---|---|\n");
+    md.push_str(&format!("### PLY parse throughput ({} vertices, 1 thread)\n\n", opts.vertices));
+    md.push_str(
+        "| format | file MB | fs::read MB/s | parse (read + parse) MB/s | parse / read time |\n|---|---|---|---|---|\n",
+    );
     let scan = room_scan("bench-scan", opts.vertices, opts.seed);
-    for (format, name) in [
-        (PlyFormat::Ascii, "ascii"),
-        (PlyFormat::BinaryLittleEndian, "binary_little_endian"),
-    ] {
+    for (format, name) in [(PlyFormat::Ascii, "ascii"), (PlyFormat::BinaryLittleEndian, "binary_little_endian")] {
         let root = work.join(name);
         write_scan(&root, &scan, opts.vertices / 20, format, opts.seed).map_err(io_err(&root))?;
         let path = root.join(&scan.scan_id).join(PLY_FILE);
         let mb = std::fs::metadata(&path).map_err(io_err(&path))?.len() as f64 / 1e6;
         let (t_read, _) = best_of(opts.reps, || std::fs::read(&path).map(|b| b.len()));
-        let (t_parse, cloud) = best_of(opts.reps, || {
-            read_labeled_ply(&path, &PlyReadOptions::default())
-        });
+        let (t_parse, cloud) = best_of(opts.reps, || read_labeled_ply(&path, &PlyReadOptions::default()));
         let n = cloud?.len();
         md.push_str(&format!(
             "| {name} ({n} vertices) | {mb:.2} | {:.0} | {:.0} | {:.1}× |\n",
@@ -118,28 +101,16 @@ fn run_in(opts: &BenchOptions, work: &Path) -> Result<String, PrepError> {
         Some(r) => (r.clone(), format!("dataset `{}`", r.display())),
         None => {
             let r = work.join("dataset");
-            write_dataset(&r, opts.scans, opts.vertices, PlyFormat::Ascii, opts.seed)
-                .map_err(io_err(&r))?;
-            (
-                r,
-                format!(
-                    "generated dataset: {} ascii scans of {} vertices",
-                    opts.scans, opts.vertices
-                ),
-            )
+            write_dataset(&r, opts.scans, opts.vertices, PlyFormat::Ascii, opts.seed).map_err(io_err(&r))?;
+            (r, format!("generated dataset: {} ascii scans of {} vertices", opts.scans, opts.vertices))
         }
     };
-    let cfg = PrepConfig {
-        seed: opts.seed,
-        ..PrepConfig::default()
-    };
+    let cfg = PrepConfig { seed: opts.seed, ..PrepConfig::default() };
     md.push_str(&format!(
         "\n### Preprocessing throughput (uncached `prepare`, {what}; setting {}, P = {}, Pu = {}, edge rule {:?})\n\n",
         cfg.setting, cfg.points_per_object, cfg.points_per_union, cfg.edge_rule
     ));
-    md.push_str(
-        "| threads | scans | seconds | scans/s | speed-up vs 1 thread |\n|---|---|---|---|---|\n",
-    );
+    md.push_str("| threads | scans | seconds | scans/s | speed-up vs 1 thread |\n|---|---|---|---|---|\n");
     let mut base = None;
     let mut summary_line = String::new();
     for threads in [1usize, 2] {
@@ -155,9 +126,7 @@ fn run_in(opts: &BenchOptions, work: &Path) -> Result<String, PrepError> {
         let rate = used as f64 / secs;
         let speedup = base.map(|b: f64| rate / b).unwrap_or(1.0);
         base.get_or_insert(rate);
-        md.push_str(&format!(
-            "| {threads} | {used} | {secs:.2} | {rate:.2} | {speedup:.2}× |\n"
-        ));
+        md.push_str(&format!("| {threads} | {used} | {secs:.2} | {rate:.2} | {speedup:.2}× |\n"));
         if threads == 1 {
             let t = Instant::now();
             let again = prepare(&root, &cfg, &cache, false)?;

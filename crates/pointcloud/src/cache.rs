@@ -16,9 +16,7 @@
 use crate::prep::{sample_scan, PrepConfig, PrepError, ScanSkips};
 use crate::readers::{read_relationships, read_scenes, read_split_file, splits_from_scenes};
 use indicatif::{ProgressBar, ProgressStyle};
-use ksgn_vocab::formats::{
-    ScanRelationships, Split, PLY_FILE, RELATIONSHIPS_FILE, SCENES_FILE, SEMSEG_FILE,
-};
+use ksgn_vocab::formats::{ScanRelationships, Split, PLY_FILE, RELATIONSHIPS_FILE, SCENES_FILE, SEMSEG_FILE};
 use ksgn_vocab::{SceneSample, Setting};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -73,17 +71,10 @@ impl fmt::Display for PrepSummary {
         writeln!(
             f,
             "prep {setting}: {}{:.1} s",
-            if self.from_cache {
-                "reused cache, built in "
-            } else {
-                ""
-            },
+            if self.from_cache { "reused cache, built in " } else { "" },
             self.seconds
         )?;
-        writeln!(
-            f,
-            "  split       listed  used  objects   edges  positive  triplets"
-        )?;
+        writeln!(f, "  split       listed  used  objects   edges  positive  triplets")?;
         for (name, s) in &self.splits {
             writeln!(
                 f,
@@ -126,10 +117,7 @@ struct Manifest {
 }
 
 fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> PrepError + '_ {
-    move |source| PrepError::Io {
-        path: path.to_path_buf(),
-        source,
-    }
+    move |source| PrepError::Io { path: path.to_path_buf(), source }
 }
 
 fn split_file(dir: &Path, split: Split) -> PathBuf {
@@ -140,11 +128,7 @@ impl PreparedDataset {
     /// Opens a complete cache folder (one with `manifest.json`).
     pub fn open(dir: &Path) -> Result<Self, PrepError> {
         let (m, _) = read_manifest(dir)?;
-        Ok(PreparedDataset {
-            dir: dir.to_path_buf(),
-            config: m.config,
-            summary: m.summary,
-        })
+        Ok(PreparedDataset { dir: dir.to_path_buf(), config: m.config, summary: m.summary })
     }
 
     /// All samples of one split, in scan-id order.
@@ -161,10 +145,7 @@ fn read_manifest(dir: &Path) -> Result<(Manifest, PathBuf), PrepError> {
     if m.format_version != FORMAT_VERSION {
         return Err(PrepError::Cache {
             path,
-            msg: format!(
-                "format version {} (expected {FORMAT_VERSION})",
-                m.format_version
-            ),
+            msg: format!("format version {} (expected {FORMAT_VERSION})", m.format_version),
         });
     }
     Ok((m, path))
@@ -194,12 +175,7 @@ pub fn encode_samples(samples: &[SceneSample]) -> Vec<u8> {
     for s in samples {
         put_u64(&mut b, s.scan_id.len());
         b.extend_from_slice(s.scan_id.as_bytes());
-        for v in [
-            s.channels,
-            s.points_per_object,
-            s.points_per_union,
-            s.n_predicates,
-        ] {
+        for v in [s.channels, s.points_per_object, s.points_per_union, s.n_predicates] {
             put_u64(&mut b, v);
         }
         put_vec!(&mut b, s.object_ids);
@@ -226,17 +202,11 @@ struct Reader<'a> {
 
 impl Reader<'_> {
     fn err(&self, msg: impl fmt::Display) -> PrepError {
-        PrepError::Cache {
-            path: self.path.to_path_buf(),
-            msg: format!("byte offset {}: {msg}", self.pos),
-        }
+        PrepError::Cache { path: self.path.to_path_buf(), msg: format!("byte offset {}: {msg}", self.pos) }
     }
     fn take(&mut self, n: usize) -> Result<&[u8], PrepError> {
         if self.b.len() - self.pos < n {
-            return Err(self.err(format!(
-                "truncated: {n} bytes needed, {} left",
-                self.b.len() - self.pos
-            )));
+            return Err(self.err(format!("truncated: {n} bytes needed, {} left", self.b.len() - self.pos)));
         }
         let s = &self.b[self.pos..self.pos + n];
         self.pos += n;
@@ -252,44 +222,27 @@ macro_rules! get_vec {
     ($r:expr, $t:ty) => {{
         let n = $r.u64()?;
         let size = std::mem::size_of::<$t>();
-        let bytes = $r.take(
-            n.checked_mul(size)
-                .ok_or_else(|| $r.err("count too large"))?,
-        )?;
-        bytes
-            .chunks_exact(size)
-            .map(|c| <$t>::from_le_bytes(c.try_into().unwrap()))
-            .collect::<Vec<$t>>()
+        let bytes = $r.take(n.checked_mul(size).ok_or_else(|| $r.err("count too large"))?)?;
+        bytes.chunks_exact(size).map(|c| <$t>::from_le_bytes(c.try_into().unwrap())).collect::<Vec<$t>>()
     }};
 }
 
 /// Decodes a `.samples` buffer; `path` names it in errors. Every sample's shapes are checked.
 pub fn decode_samples(bytes: &[u8], path: &Path) -> Result<Vec<SceneSample>, PrepError> {
-    let mut r = Reader {
-        b: bytes,
-        pos: 0,
-        path,
-    };
+    let mut r = Reader { b: bytes, pos: 0, path };
     if r.take(8)? != MAGIC {
-        return Err(PrepError::Cache {
-            path: path.to_path_buf(),
-            msg: "not a ksgn samples file (bad magic)".into(),
-        });
+        return Err(PrepError::Cache { path: path.to_path_buf(), msg: "not a ksgn samples file (bad magic)".into() });
     }
     let version = u32::from_le_bytes(r.take(4)?.try_into().unwrap());
     if version != FORMAT_VERSION {
-        return Err(r.err(format!(
-            "format version {version} (expected {FORMAT_VERSION})"
-        )));
+        return Err(r.err(format!("format version {version} (expected {FORMAT_VERSION})")));
     }
     let count = r.u64()?;
     let mut out = Vec::with_capacity(count.min(1 << 16));
     for _ in 0..count {
         let n = r.u64()?;
-        let scan_id =
-            String::from_utf8(r.take(n)?.to_vec()).map_err(|_| r.err("scan id is not UTF-8"))?;
-        let (channels, points_per_object, points_per_union, n_predicates) =
-            (r.u64()?, r.u64()?, r.u64()?, r.u64()?);
+        let scan_id = String::from_utf8(r.take(n)?.to_vec()).map_err(|_| r.err("scan id is not UTF-8"))?;
+        let (channels, points_per_object, points_per_union, n_predicates) = (r.u64()?, r.u64()?, r.u64()?, r.u64()?);
         let object_ids = get_vec!(r, u32);
         let object_points = get_vec!(r, f32);
         let object_context = get_vec!(r, f32);
@@ -301,9 +254,7 @@ pub fn decode_samples(bytes: &[u8], path: &Path) -> Result<Vec<SceneSample>, Pre
         let predicate_targets = get_vec!(r, f32);
         let t_flat = get_vec!(r, u32);
         if edges_flat.len() % 2 != 0 || t_flat.len() % 3 != 0 {
-            return Err(r.err(format!(
-                "scan {scan_id}: edge or triplet array of odd length"
-            )));
+            return Err(r.err(format!("scan {scan_id}: edge or triplet array of odd length")));
         }
         let s = SceneSample {
             scan_id,
@@ -335,9 +286,7 @@ pub fn decode_samples(bytes: &[u8], path: &Path) -> Result<Vec<SceneSample>, Pre
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), PrepError> {
     let tmp = path.with_extension(format!("tmp{}", std::process::id()));
     let mut f = std::fs::File::create(&tmp).map_err(io_err(&tmp))?;
-    f.write_all(bytes)
-        .and_then(|_| f.sync_all())
-        .map_err(io_err(&tmp))?;
+    f.write_all(bytes).and_then(|_| f.sync_all()).map_err(io_err(&tmp))?;
     drop(f);
     std::fs::rename(&tmp, path).map_err(io_err(path))
 }
@@ -347,11 +296,8 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), PrepError> {
 /// Scans of the dataset with their split: the split files if any exists, else `3RScan.json`.
 pub fn list_scans(root: &Path) -> Result<Vec<(Split, String)>, PrepError> {
     let mut out = Vec::new();
-    let split_files: Vec<(Split, PathBuf)> = Split::ALL
-        .iter()
-        .map(|&s| (s, root.join(s.scans_file())))
-        .filter(|(_, p)| p.exists())
-        .collect();
+    let split_files: Vec<(Split, PathBuf)> =
+        Split::ALL.iter().map(|&s| (s, root.join(s.scans_file()))).filter(|(_, p)| p.exists()).collect();
     if !split_files.is_empty() {
         let mut seen = std::collections::HashSet::new();
         for (split, p) in split_files {
@@ -368,10 +314,7 @@ pub fn list_scans(root: &Path) -> Result<Vec<(Split, String)>, PrepError> {
     } else {
         return Err(PrepError::Dataset {
             root: root.to_path_buf(),
-            msg: format!(
-                "no split files ({}, …) and no {SCENES_FILE}",
-                Split::Train.scans_file()
-            ),
+            msg: format!("no split files ({}, …) and no {SCENES_FILE}", Split::Train.scans_file()),
         });
     }
     out.sort();
@@ -384,11 +327,7 @@ fn load_relationships(root: &Path) -> Result<HashMap<String, ScanRelationships>,
     let files: Vec<PathBuf> = if full.exists() {
         vec![full]
     } else {
-        SUBSET_FILES
-            .iter()
-            .map(|f| root.join(f))
-            .filter(|p| p.exists())
-            .collect()
+        SUBSET_FILES.iter().map(|f| root.join(f)).filter(|p| p.exists()).collect()
     };
     if files.is_empty() {
         return Err(PrepError::Dataset {
@@ -402,14 +341,7 @@ fn load_relationships(root: &Path) -> Result<HashMap<String, ScanRelationships>,
             match out.get_mut(&entry.scan) {
                 Some(e) => e.relationships.extend(entry.relationships),
                 None => {
-                    out.insert(
-                        entry.scan.clone(),
-                        ScanRelationships {
-                            split: None,
-                            objects: None,
-                            ..entry
-                        },
-                    );
+                    out.insert(entry.scan.clone(), ScanRelationships { split: None, objects: None, ..entry });
                 }
             }
         }
@@ -418,19 +350,11 @@ fn load_relationships(root: &Path) -> Result<HashMap<String, ScanRelationships>,
 }
 
 fn file_fingerprint(h: &mut Sha256, path: &Path) {
-    h.update(
-        path.file_name()
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_default()
-            .as_bytes(),
-    );
+    h.update(path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default().as_bytes());
     match std::fs::metadata(path) {
         Ok(m) => {
             h.update(m.len().to_le_bytes());
-            let t = m
-                .modified()
-                .ok()
-                .and_then(|t| t.duration_since(std::time::UNIX_EPOCH).ok());
+            let t = m.modified().ok().and_then(|t| t.duration_since(std::time::UNIX_EPOCH).ok());
             h.update(t.map(|d| d.as_nanos()).unwrap_or(0).to_le_bytes());
         }
         Err(_) => h.update(b"absent"),
@@ -481,10 +405,7 @@ fn process_scan(
         return fail("missing PLY", dir.join(PLY_FILE).display().to_string());
     }
     if !dir.join(SEMSEG_FILE).exists() {
-        return fail(
-            "missing semseg.v2.json",
-            dir.join(SEMSEG_FILE).display().to_string(),
-        );
+        return fail("missing semseg.v2.json", dir.join(SEMSEG_FILE).display().to_string());
     }
     match sample_scan(&dir, rels.get(id), cfg) {
         Ok((s, _)) if s.n_objects() < 2 => fail(
@@ -523,20 +444,12 @@ pub fn prepare(
         if m.key == key && m.config == *cfg {
             let mut summary = m.summary;
             summary.from_cache = true;
-            return Ok(PreparedDataset {
-                dir,
-                config: m.config,
-                summary,
-            });
+            return Ok(PreparedDataset { dir, config: m.config, summary });
         }
     }
     let rels = load_relationships(data_root)?;
 
-    let bar = if progress {
-        ProgressBar::new(scans.len() as u64)
-    } else {
-        ProgressBar::hidden()
-    };
+    let bar = if progress { ProgressBar::new(scans.len() as u64) } else { ProgressBar::hidden() };
     bar.set_style(
         ProgressStyle::with_template("prep {bar:40} {pos}/{len} scans {elapsed_precise} eta {eta}")
             .expect("valid progress template"),
@@ -551,12 +464,8 @@ pub fn prepare(
         .collect();
     bar.finish_and_clear();
 
-    let mut summary = PrepSummary {
-        setting: Some(cfg.setting),
-        ..Default::default()
-    };
-    let mut per_split: BTreeMap<Split, Vec<SceneSample>> =
-        Split::ALL.iter().map(|&s| (s, Vec::new())).collect();
+    let mut summary = PrepSummary { setting: Some(cfg.setting), ..Default::default() };
+    let mut per_split: BTreeMap<Split, Vec<SceneSample>> = Split::ALL.iter().map(|&s| (s, Vec::new())).collect();
     for (split, r) in results {
         let ss = summary.splits.entry(split.name().to_string()).or_default();
         ss.scans_listed += 1;
@@ -573,16 +482,10 @@ pub fn prepare(
                 ss.gt_triplets += sample.gt_triplets.len();
                 ss.object_points += sample.n_objects() * sample.points_per_object;
                 summary.skips.add(&skips);
-                per_split
-                    .get_mut(&split)
-                    .expect("all splits present")
-                    .push(sample);
+                per_split.get_mut(&split).expect("all splits present").push(sample);
             }
             Err(f) => {
-                *summary
-                    .scans_skipped
-                    .entry(f.reason.to_string())
-                    .or_default() += 1;
+                *summary.scans_skipped.entry(f.reason.to_string()).or_default() += 1;
                 if summary.skip_examples.len() < MAX_EXAMPLES {
                     summary.skip_examples.push(f.message);
                 }
@@ -593,11 +496,7 @@ pub fn prepare(
     // An empty cache is not a result: with no usable scan, fail before anything is written.
     if summary.splits.values().all(|s| s.scans_used == 0) {
         let listed: usize = summary.splits.values().map(|s| s.scans_listed).sum();
-        let first = summary
-            .skip_examples
-            .first()
-            .map(String::as_str)
-            .unwrap_or("no scan listed");
+        let first = summary.skip_examples.first().map(String::as_str).unwrap_or("no scan listed");
         return Err(PrepError::Dataset {
             root: data_root.to_path_buf(),
             msg: format!("no usable scan ({listed} listed); first skip: {first}"),
@@ -614,23 +513,14 @@ pub fn prepare(
     for (split, samples) in &per_split {
         write_atomic(&split_file(&tmp, *split), &encode_samples(samples))?;
     }
-    let manifest = Manifest {
-        format_version: FORMAT_VERSION,
-        key,
-        config: cfg.clone(),
-        summary: summary.clone(),
-    };
+    let manifest = Manifest { format_version: FORMAT_VERSION, key, config: cfg.clone(), summary: summary.clone() };
     let json = serde_json::to_vec_pretty(&manifest).expect("manifest serialises");
     write_atomic(&tmp.join(MANIFEST), &json)?;
     if dir.exists() {
         std::fs::remove_dir_all(&dir).map_err(io_err(&dir))?;
     }
     std::fs::rename(&tmp, &dir).map_err(io_err(&dir))?;
-    Ok(PreparedDataset {
-        dir,
-        config: cfg.clone(),
-        summary,
-    })
+    Ok(PreparedDataset { dir, config: cfg.clone(), summary })
 }
 
 /// [`prepare`] on a dedicated rayon pool of `threads` threads (`None` = the global pool).

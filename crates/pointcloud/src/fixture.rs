@@ -4,8 +4,8 @@
 
 use crate::ply::{write_labeled_ply, LabeledVertex, PlyFormat};
 use ksgn_vocab::formats::{
-    RelationshipTuple, RelationshipsFile, ScanRelationships, SegGroup, SemSeg, Split, PLY_FILE,
-    RELATIONSHIPS_FILE, SEMSEG_FILE,
+    RelationshipTuple, RelationshipsFile, ScanRelationships, SegGroup, SemSeg, Split, PLY_FILE, RELATIONSHIPS_FILE,
+    SEMSEG_FILE,
 };
 use ksgn_vocab::{mapping_table, predicate_name};
 use rand::{Rng, SeedableRng};
@@ -26,13 +26,7 @@ pub struct BoxObject {
 
 impl BoxObject {
     pub fn new(object_id: u16, label: &str, min: [f32; 3], max: [f32; 3], points: usize) -> Self {
-        BoxObject {
-            object_id,
-            label: label.to_string(),
-            min,
-            max,
-            points,
-        }
+        BoxObject { object_id, label: label.to_string(), min, max, points }
     }
 }
 
@@ -46,12 +40,7 @@ pub struct FixtureScan {
 
 /// A 3DSSG tuple with the predicate name of its id.
 pub fn tuple(s: u32, o: u32, predicate_id: u8) -> RelationshipTuple {
-    RelationshipTuple(
-        s,
-        o,
-        predicate_id,
-        predicate_name(predicate_id).unwrap_or("?").to_string(),
-    )
+    RelationshipTuple(s, o, predicate_id, predicate_name(predicate_id).unwrap_or("?").to_string())
 }
 
 /// Uniform points on the surface of a box (faces weighted by area).
@@ -76,11 +65,7 @@ pub fn box_surface(rng: &mut impl Rng, min: [f32; 3], max: [f32; 3], n: usize) -
                     t -= 2.0 * ar;
                     axis = a;
                 }
-                p[axis] = if rng.gen::<bool>() {
-                    min[axis]
-                } else {
-                    max[axis]
-                };
+                p[axis] = if rng.gen::<bool>() { min[axis] } else { max[axis] };
             }
             p
         })
@@ -108,16 +93,8 @@ pub fn scan_vertices(objects: &[BoxObject], unlabelled: usize, seed: u64) -> Vec
         }
     }
     for _ in 0..unlabelled {
-        let position = [
-            rng.gen_range(0.0..6.0f32),
-            rng.gen_range(0.0..5.0f32),
-            rng.gen_range(0.0..2.5f32),
-        ];
-        out.push(LabeledVertex {
-            position,
-            color: [128, 128, 128],
-            ..Default::default()
-        });
+        let position = [rng.gen_range(0.0..6.0f32), rng.gen_range(0.0..5.0f32), rng.gen_range(0.0..2.5f32)];
+        out.push(LabeledVertex { position, color: [128, 128, 128], ..Default::default() });
     }
     out
 }
@@ -140,20 +117,13 @@ pub fn semseg_of(scan_id: &str, objects: &[BoxObject]) -> SemSeg {
 }
 
 /// Writes `<root>/<scan_id>/` (PLY in `format` and semseg.v2.json).
-pub fn write_scan(
-    root: &Path,
-    scan: &FixtureScan,
-    unlabelled: usize,
-    format: PlyFormat,
-    seed: u64,
-) -> io::Result<()> {
+pub fn write_scan(root: &Path, scan: &FixtureScan, unlabelled: usize, format: PlyFormat, seed: u64) -> io::Result<()> {
     let dir = root.join(&scan.scan_id);
     std::fs::create_dir_all(&dir)?;
     let vertices = scan_vertices(&scan.objects, unlabelled, seed);
     let f = io::BufWriter::new(std::fs::File::create(dir.join(PLY_FILE))?);
     write_labeled_ply(f, &vertices, format)?;
-    let semseg =
-        serde_json::to_vec(&semseg_of(&scan.scan_id, &scan.objects)).map_err(io::Error::other)?;
+    let semseg = serde_json::to_vec(&semseg_of(&scan.scan_id, &scan.objects)).map_err(io::Error::other)?;
     std::fs::write(dir.join(SEMSEG_FILE), semseg)
 }
 
@@ -194,9 +164,7 @@ pub fn room_scan(scan_id: &str, vertices: usize, seed: u64) -> FixtureScan {
         objects.push(BoxObject::new(id, label, min, max, share(0.035)));
         rels.push(tuple(id as u32, 1, 15)); // standing on floor
         for &(other, omin, omax) in &placed {
-            let gap = (0..2)
-                .map(|a| (omin[a] - max[a]).max(min[a] - omax[a]))
-                .fold(f32::MIN, f32::max);
+            let gap = (0..2).map(|a| (omin[a] - max[a]).max(min[a] - omax[a])).fold(f32::MIN, f32::max);
             if gap < 0.5 {
                 rels.push(tuple(id as u32, other as u32, 6)); // close by
                 rels.push(tuple(other as u32, id as u32, 6));
@@ -228,20 +196,10 @@ pub fn room_scan(scan_id: &str, vertices: usize, seed: u64) -> FixtureScan {
     rels.push(tuple(id as u32, placed[1].0 as u32, 15)); // standing on table
     rels.push(tuple(id as u32, placed[1].0 as u32, 1)); // and supported by table (multi-label pair)
     id += 1;
-    objects.push(BoxObject::new(
-        id,
-        "picture",
-        [2.0, 0.05, 1.2],
-        [2.8, 0.08, 1.8],
-        share(0.01),
-    ));
+    objects.push(BoxObject::new(id, "picture", [2.0, 0.05, 1.2], [2.8, 0.08, 1.8], share(0.01)));
     rels.push(tuple(id as u32, 2, 17)); // hanging on wall
     rels.push(tuple(id as u32, 2, 14)); // attached to wall (multi-label pair)
-    FixtureScan {
-        scan_id: scan_id.to_string(),
-        objects,
-        relationships: rels,
-    }
+    FixtureScan { scan_id: scan_id.to_string(), objects, relationships: rels }
 }
 
 /// Writes a dataset root: `scans` room scans (split 60/20/20 by index into the split files),
@@ -259,11 +217,7 @@ pub fn write_dataset(
     let mut split_lists: [Vec<String>; 3] = Default::default();
     for i in 0..scans {
         let id = format!("fixture-{seed:04}-{i:04}");
-        let scan = room_scan(
-            &id,
-            vertices,
-            seed.wrapping_mul(1000).wrapping_add(i as u64),
-        );
+        let scan = room_scan(&id, vertices, seed.wrapping_mul(1000).wrapping_add(i as u64));
         write_scan(root, &scan, vertices / 20, format, seed ^ (i as u64) << 8)?;
         rels.push(ScanRelationships {
             scan: id.clone(),
@@ -282,10 +236,7 @@ pub fn write_dataset(
     let json = serde_json::to_vec(&RelationshipsFile { scans: rels }).map_err(io::Error::other)?;
     std::fs::write(root.join(RELATIONSHIPS_FILE), json)?;
     for (k, split) in Split::ALL.iter().enumerate() {
-        std::fs::write(
-            root.join(split.scans_file()),
-            split_lists[k].join("\n") + "\n",
-        )?;
+        std::fs::write(root.join(split.scans_file()), split_lists[k].join("\n") + "\n")?;
     }
     Ok(ids)
 }
@@ -302,28 +253,12 @@ pub fn line_of_cubes(scan_id: &str, vertices: usize, objects: usize) -> FixtureS
     let objects: Vec<BoxObject> = (0..objects)
         .map(|k| {
             let x = k as f32 * PITCH;
-            let n = if k + 1 == objects {
-                vertices - per * k
-            } else {
-                per
-            };
-            BoxObject::new(
-                k as u16 + 1,
-                labels[k % labels.len()],
-                [x, 0.0, 0.0],
-                [x + SIDE, SIDE, SIDE],
-                n,
-            )
+            let n = if k + 1 == objects { vertices - per * k } else { per };
+            BoxObject::new(k as u16 + 1, labels[k % labels.len()], [x, 0.0, 0.0], [x + SIDE, SIDE, SIDE], n)
         })
         .collect();
-    let relationships = (1..objects.len() as u32)
-        .map(|k| tuple(k + 1, k, 1))
-        .collect();
-    FixtureScan {
-        scan_id: scan_id.to_string(),
-        objects,
-        relationships,
-    }
+    let relationships = (1..objects.len() as u32).map(|k| tuple(k + 1, k, 1)).collect();
+    FixtureScan { scan_id: scan_id.to_string(), objects, relationships }
 }
 
 /// Writes a one-scan dataset root (`train_scans.txt`, `relationships.json`, binary PLY) of `scan`.
@@ -337,12 +272,6 @@ pub fn write_one_scan_dataset(root: &Path, scan: &FixtureScan, seed: u64) -> io:
             relationships: scan.relationships.clone(),
         }],
     };
-    std::fs::write(
-        root.join(RELATIONSHIPS_FILE),
-        serde_json::to_vec(&rels).map_err(io::Error::other)?,
-    )?;
-    std::fs::write(
-        root.join(Split::Train.scans_file()),
-        format!("{}\n", scan.scan_id),
-    )
+    std::fs::write(root.join(RELATIONSHIPS_FILE), serde_json::to_vec(&rels).map_err(io::Error::other)?)?;
+    std::fs::write(root.join(Split::Train.scans_file()), format!("{}\n", scan.scan_id))
 }

@@ -36,11 +36,7 @@ pub fn context_vector(points: impl Iterator<Item = [f32; 3]> + Clone) -> [f32; C
     let size = [hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]];
     for a in 0..3 {
         d[a] = mean[a] as f32;
-        d[3 + a] = if n > 1 {
-            (ss[a] / (n - 1) as f64).sqrt() as f32
-        } else {
-            0.0
-        };
+        d[3 + a] = if n > 1 { (ss[a] / (n - 1) as f64).sqrt() as f32 } else { 0.0 };
         d[6 + a] = size[a] as f32;
     }
     d[9] = (size[0] * size[1] * size[2]) as f32;
@@ -75,10 +71,7 @@ pub struct Aabb {
 
 impl Aabb {
     pub fn of(points: impl Iterator<Item = [f32; 3]>) -> Aabb {
-        let mut b = Aabb {
-            min: [f32::INFINITY; 3],
-            max: [f32::NEG_INFINITY; 3],
-        };
+        let mut b = Aabb { min: [f32::INFINITY; 3], max: [f32::NEG_INFINITY; 3] };
         for p in points {
             for a in 0..3 {
                 b.min[a] = b.min[a].min(p[a]);
@@ -89,10 +82,7 @@ impl Aabb {
     }
 
     pub fn union(&self, o: &Aabb) -> Aabb {
-        Aabb {
-            min: [0, 1, 2].map(|a| self.min[a].min(o.min[a])),
-            max: [0, 1, 2].map(|a| self.max[a].max(o.max[a])),
-        }
+        Aabb { min: [0, 1, 2].map(|a| self.min[a].min(o.min[a])), max: [0, 1, 2].map(|a| self.max[a].max(o.max[a])) }
     }
 
     /// Inclusive containment (an object's own extreme points are inside its box).
@@ -103,9 +93,7 @@ impl Aabb {
 
     /// Largest per-axis gap between two boxes (≤ 0 when they overlap on every axis).
     pub fn gap(&self, o: &Aabb) -> f32 {
-        (0..3)
-            .map(|a| (o.min[a] - self.max[a]).max(self.min[a] - o.max[a]))
-            .fold(f32::NEG_INFINITY, f32::max)
+        (0..3).map(|a| (o.min[a] - self.max[a]).max(self.min[a] - o.max[a])).fold(f32::NEG_INFINITY, f32::max)
     }
 
     /// 3DSSG neighbour test (§2.4): both boxes grown by `margin` on every side overlap on all axes,
@@ -145,9 +133,7 @@ impl PointGrid {
                     for dz in -1..=1 {
                         if let Some(ps) = self.cells.get(&[k[0] + dx, k[1] + dy, k[2] + dz]) {
                             for p in ps {
-                                let d2 = (p[0] - q[0]).powi(2)
-                                    + (p[1] - q[1]).powi(2)
-                                    + (p[2] - q[2]).powi(2);
+                                let d2 = (p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2);
                                 if d2 < r2 {
                                     return true;
                                 }
@@ -168,12 +154,7 @@ mod tests {
     /// Hand-computed: the 4 points (0,0,0), (2,0,0), (0,1,0), (0,0,4).
     #[test]
     fn context_vector_hand_computed() {
-        let pts = [
-            [0.0, 0.0, 0.0],
-            [2.0, 0.0, 0.0],
-            [0.0, 1.0, 0.0],
-            [0.0, 0.0, 4.0f32],
-        ];
+        let pts = [[0.0, 0.0, 0.0], [2.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 4.0f32]];
         let d = context_vector(pts.iter().copied());
         // mean = (0.5, 0.25, 1.0)
         // x: deviations -0.5, 1.5, -0.5, -0.5 → ss = 0.25+2.25+0.25+0.25 = 3 → var = 1 → std 1
@@ -182,17 +163,9 @@ mod tests {
         // size (2, 1, 4), volume 8, length 4
         let want = [0.5, 0.25, 1.0, 1.0, 0.5, 2.0, 2.0, 1.0, 4.0, 8.0, 4.0];
         for k in 0..11 {
-            assert!(
-                (d[k] - want[k]).abs() < 1e-6,
-                "index {k}: {} vs {}",
-                d[k],
-                want[k]
-            );
+            assert!((d[k] - want[k]).abs() < 1e-6, "index {k}: {} vs {}", d[k], want[k]);
         }
-        assert_eq!(
-            context_vector([[1.0, 2.0, 3.0f32]].into_iter())[3..],
-            [0.0; 8]
-        );
+        assert_eq!(context_vector([[1.0, 2.0, 3.0f32]].into_iter())[3..], [0.0; 8]);
     }
 
     #[test]
@@ -200,19 +173,7 @@ mod tests {
         let s = [1.0, 2.0, 3.0, 0.5, 0.5, 0.5, 2.0, 2.0, 2.0, 8.0, 2.0];
         let o = [0.0, 0.0, 0.0, 0.25, 0.5, 1.0, 1.0, 2.0, 4.0, 8.0, 4.0];
         let e = edge_descriptor(&s, &o);
-        let want = [
-            1.0,
-            2.0,
-            3.0,
-            0.25,
-            0.0,
-            -0.5,
-            2f32.ln(),
-            0.0,
-            0.5f32.ln(),
-            0.0,
-            0.5f32.ln(),
-        ];
+        let want = [1.0, 2.0, 3.0, 0.25, 0.0, -0.5, 2f32.ln(), 0.0, 0.5f32.ln(), 0.0, 0.5f32.ln()];
         for k in 0..11 {
             assert!((e[k] - want[k]).abs() < 1e-6, "{k}");
         }
@@ -222,14 +183,8 @@ mod tests {
 
     #[test]
     fn boxes_and_grid() {
-        let a = Aabb {
-            min: [0.0; 3],
-            max: [1.0; 3],
-        };
-        let b = Aabb {
-            min: [1.9, 0.0, 0.0],
-            max: [2.5, 1.0, 1.0],
-        };
+        let a = Aabb { min: [0.0; 3], max: [1.0; 3] };
+        let b = Aabb { min: [1.9, 0.0, 0.0], max: [2.5, 1.0, 1.0] };
         assert!((a.gap(&b) - 0.9).abs() < 1e-6);
         assert!(a.grown_overlap(&b, 0.5));
         assert!(!a.grown_overlap(&b, 0.4));

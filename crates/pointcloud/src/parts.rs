@@ -48,18 +48,12 @@ impl Cloud<'_> {
             }
         };
         let p = self.position(v);
-        (
-            p.map(ordered),
-            self.colors.map_or([0; 3], |c| c[v as usize]),
-            self.instances[v as usize],
-        )
+        (p.map(ordered), self.colors.map_or([0; 3], |c| c[v as usize]), self.instances[v as usize])
     }
 
     /// Writes channels 3..6 (rgb in [−1, 1]) of point `j` of a `[_, k]` channel-major block.
     fn write_rgb(&self, v: u32, out: &mut [f32], k: usize, j: usize) {
-        let c = self
-            .colors
-            .expect("rgb channels only with colours (checked by the caller)")[v as usize];
+        let c = self.colors.expect("rgb channels only with colours (checked by the caller)")[v as usize];
         for a in 0..3 {
             out[(3 + a) * k + j] = c[a] as f32 / 255.0 * 2.0 - 1.0;
         }
@@ -78,9 +72,7 @@ pub struct CanonicalCloud<'a> {
 
 impl<'a> CanonicalCloud<'a> {
     pub fn new(cloud: Cloud<'a>) -> CanonicalCloud<'a> {
-        let mut keyed: Vec<_> = (0..cloud.positions.len() as u32)
-            .map(|v| (cloud.key(v), v))
-            .collect();
+        let mut keyed: Vec<_> = (0..cloud.positions.len() as u32).map(|v| (cloud.key(v), v)).collect();
         keyed.sort_unstable_by_key(|&(k, _)| k);
         let order: Vec<u32> = keyed.into_iter().map(|(_, v)| v).collect();
         let xs = order.iter().map(|&v| cloud.position(v)[0]).collect();
@@ -91,10 +83,7 @@ impl<'a> CanonicalCloud<'a> {
     pub fn groups(&self) -> BTreeMap<u32, Vec<u32>> {
         let mut groups: BTreeMap<u32, Vec<u32>> = BTreeMap::new();
         for &v in &self.order {
-            groups
-                .entry(self.cloud.instances[v as usize])
-                .or_default()
-                .push(v);
+            groups.entry(self.cloud.instances[v as usize]).or_default().push(v);
         }
         groups
     }
@@ -104,11 +93,7 @@ impl<'a> CanonicalCloud<'a> {
         // IEEE comparisons against a fixed bound are monotone along the total order of `xs`.
         let lo = self.xs.partition_point(|&x| x < b.min[0]);
         let hi = self.xs.partition_point(|&x| x <= b.max[0]);
-        self.order[lo..hi]
-            .iter()
-            .copied()
-            .filter(|&v| b.contains(self.cloud.position(v)))
-            .collect()
+        self.order[lo..hi].iter().copied().filter(|&v| b.contains(self.cloud.position(v))).collect()
     }
 }
 
@@ -146,10 +131,7 @@ pub struct ObjectGeometry {
 
 impl ObjectGeometry {
     pub fn aabb(&self) -> Aabb {
-        Aabb {
-            min: self.min,
-            max: self.max,
-        }
+        Aabb { min: self.min, max: self.max }
     }
 }
 
@@ -190,10 +172,7 @@ pub fn object_part(cloud: &Cloud, id: u32, vertices: &[u32], cfg: &PrepConfig) -
     let centroid = sum.map(|s| (s / n as f64) as f32);
     let mut rng = ChaCha8Rng::seed_from_u64(mix_seed(&[cfg.seed, 1, id as u64]));
     let p = cfg.points_per_object;
-    let chosen: Vec<u32> = sample_indices(&mut rng, n, p)
-        .into_iter()
-        .map(|j| vertices[j])
-        .collect();
+    let chosen: Vec<u32> = sample_indices(&mut rng, n, p).into_iter().map(|j| vertices[j]).collect();
     let context = context_vector(chosen.iter().map(|&v| cloud.position(v)));
     let mean = [context[0], context[1], context[2]];
     let radius = chosen
@@ -214,30 +193,14 @@ pub fn object_part(cloud: &Cloud, id: u32, vertices: &[u32], cfg: &PrepConfig) -
             cloud.write_rgb(v, &mut points, p, j);
         }
     }
-    ObjectPart {
-        geometry: ObjectGeometry {
-            id,
-            n_points: n,
-            centroid,
-            min: lo,
-            max: hi,
-        },
-        points,
-        context,
-    }
+    ObjectPart { geometry: ObjectGeometry { id, n_points: n, centroid, min: lo, max: hi }, points, context }
 }
 
 /// Edge (s, o): `inside` must hold every scan vertex inside [`Aabb::union`] of the two objects'
 /// boxes (inclusive, no padding, as the reference's [M]) in canonical order
 /// ([`CanonicalCloud::inside`]); Pu of them are drawn with replacement (reference §2.9).
 /// `inside` always holds the objects' own vertices, so it is never empty.
-pub fn edge_part(
-    cloud: &Cloud,
-    s: &ObjectGeometry,
-    o: &ObjectGeometry,
-    inside: &[u32],
-    cfg: &PrepConfig,
-) -> EdgePart {
+pub fn edge_part(cloud: &Cloud, s: &ObjectGeometry, o: &ObjectGeometry, inside: &[u32], cfg: &PrepConfig) -> EdgePart {
     let mask = |v: u32| match cloud.instances[v as usize] {
         id if id == s.id => 1u8,
         id if id == o.id => 2,
@@ -264,10 +227,7 @@ pub fn edge_part(
         }
         union_points[c * pu + j] = m as f32;
     }
-    EdgePart {
-        union_points,
-        union_context,
-    }
+    EdgePart { union_points, union_context }
 }
 
 /// The candidate-edge test between objects of one scan, with each object's neighbour grid built
@@ -284,13 +244,7 @@ pub struct PairTest<'a> {
 impl<'a> PairTest<'a> {
     pub fn new(rule: EdgeRule, cloud: Cloud<'a>, objects: Vec<(Aabb, &'a [u32])>) -> PairTest<'a> {
         let n = objects.len();
-        PairTest {
-            rule,
-            cloud,
-            objects,
-            grids: (0..n).map(|_| None).collect(),
-            points: (0..n).map(|_| None).collect(),
-        }
+        PairTest { rule, cloud, objects, grids: (0..n).map(|_| None).collect(), points: (0..n).map(|_| None).collect() }
     }
 
     /// Whether objects `a` and `b` (indices into the list given to [`PairTest::new`]) are a
@@ -304,22 +258,12 @@ impl<'a> PairTest<'a> {
                 if ba.gap(&bb) >= max_m {
                     return false;
                 }
-                let (small, big) = if self.objects[a].1.len() <= self.objects[b].1.len() {
-                    (a, b)
-                } else {
-                    (b, a)
-                };
+                let (small, big) = if self.objects[a].1.len() <= self.objects[b].1.len() { (a, b) } else { (b, a) };
                 let (cloud, objects) = (&self.cloud, &self.objects);
-                let grid = self.grids[big].get_or_insert_with(|| {
-                    PointGrid::new(objects[big].1.iter().map(|&v| cloud.position(v)), max_m)
-                });
-                let q = self.points[small].get_or_insert_with(|| {
-                    objects[small]
-                        .1
-                        .iter()
-                        .map(|&v| cloud.position(v))
-                        .collect()
-                });
+                let grid = self.grids[big]
+                    .get_or_insert_with(|| PointGrid::new(objects[big].1.iter().map(|&v| cloud.position(v)), max_m));
+                let q = self.points[small]
+                    .get_or_insert_with(|| objects[small].1.iter().map(|&v| cloud.position(v)).collect());
                 grid.any_closer_than_cell(q)
             }
         }
@@ -347,23 +291,11 @@ pub fn assemble(
         channels: cfg.channels(),
         points_per_object: cfg.points_per_object,
         points_per_union: cfg.points_per_union,
-        object_points: objects
-            .iter()
-            .flat_map(|p| p.borrow().points.iter().copied())
-            .collect(),
+        object_points: objects.iter().flat_map(|p| p.borrow().points.iter().copied()).collect(),
         object_context: objects.iter().flat_map(|p| p.borrow().context).collect(),
-        union_points: edge_parts
-            .iter()
-            .flat_map(|e| e.borrow().union_points.iter().copied())
-            .collect(),
-        union_context: edge_parts
-            .iter()
-            .flat_map(|e| e.borrow().union_context)
-            .collect(),
-        edge_descriptor: edges
-            .iter()
-            .flat_map(|&[s, o]| edge_descriptor(context(s), context(o)))
-            .collect(),
+        union_points: edge_parts.iter().flat_map(|e| e.borrow().union_points.iter().copied()).collect(),
+        union_context: edge_parts.iter().flat_map(|e| e.borrow().union_context).collect(),
+        edge_descriptor: edges.iter().flat_map(|&[s, o]| edge_descriptor(context(s), context(o))).collect(),
         edges,
         object_labels,
         predicate_targets,

@@ -72,11 +72,7 @@ pub struct ResourceLimits {
 
 impl Default for ResourceLimits {
     fn default() -> Self {
-        ResourceLimits {
-            max_vertices: 20_000_000,
-            max_objects: 2_000,
-            max_edges: 50_000,
-        }
+        ResourceLimits { max_vertices: 20_000_000, max_objects: 2_000, max_edges: 50_000 }
     }
 }
 
@@ -88,31 +84,13 @@ impl ResourceLimits {
 
     /// Refuses `n` directed candidate edges over the cap.
     pub fn check_edges(&self, scan: &str, n: usize) -> Result<(), PrepError> {
-        over_cap(
-            scan,
-            "directed candidate edges",
-            n,
-            self.max_edges,
-            "--max-edges",
-        )
+        over_cap(scan, "directed candidate edges", n, self.max_edges, "--max-edges")
     }
 }
 
-fn over_cap(
-    scan: &str,
-    what: &'static str,
-    count: usize,
-    cap: usize,
-    flag: &'static str,
-) -> Result<(), PrepError> {
+fn over_cap(scan: &str, what: &'static str, count: usize, cap: usize, flag: &'static str) -> Result<(), PrepError> {
     match count > cap {
-        true => Err(PrepError::Limit {
-            scan: scan.to_string(),
-            what,
-            count,
-            cap,
-            flag,
-        }),
+        true => Err(PrepError::Limit { scan: scan.to_string(), what, count, cap, flag }),
         false => Ok(()),
     }
 }
@@ -207,10 +185,7 @@ pub enum PrepError {
     #[error(transparent)]
     Read(#[from] ReadError),
     #[error("{}: {source}", path.display())]
-    Io {
-        path: PathBuf,
-        source: std::io::Error,
-    },
+    Io { path: PathBuf, source: std::io::Error },
     #[error("scan {scan}: {msg}")]
     Input { scan: String, msg: String },
     #[error("dataset {}: {msg}", root.display())]
@@ -219,14 +194,10 @@ pub enum PrepError {
     Cache { path: PathBuf, msg: String },
     #[error("invalid preprocessing config: {0}")]
     Config(String),
-    #[error("scan {scan}: {count} {what} exceed the cap of {cap} (raise it with {flag} if the machine has the memory)")]
-    Limit {
-        scan: String,
-        what: &'static str,
-        count: usize,
-        cap: usize,
-        flag: &'static str,
-    },
+    #[error(
+        "scan {scan}: {count} {what} exceed the cap of {cap} (raise it with {flag} if the machine has the memory)"
+    )]
+    Limit { scan: String, what: &'static str, count: usize, cap: usize, flag: &'static str },
 }
 
 /// Counted skips and notes of one scan (documented, never silent); added up in the summary.
@@ -268,45 +239,18 @@ impl ScanSkips {
         [
             ("non-finite vertices dropped", self.nonfinite_vertices),
             ("vertices over the per-scan cap", self.vertices_over_cap),
-            (
-                "objects without a semseg entry",
-                self.objects_without_semseg,
-            ),
-            (
-                "objects with a label outside the setting",
-                self.objects_unmapped_label,
-            ),
+            ("objects without a semseg entry", self.objects_without_semseg),
+            ("objects with a label outside the setting", self.objects_unmapped_label),
             ("objects with too few points", self.objects_too_few_points),
-            (
-                "semseg objects without points",
-                self.semseg_objects_without_points,
-            ),
-            (
-                "relationships whose id disagrees with the name",
-                self.relationships_name_mismatch,
-            ),
-            (
-                "relationships with a predicate outside the setting",
-                self.relationships_not_in_setting,
-            ),
-            (
-                "relationships from an object to itself",
-                self.relationships_self,
-            ),
-            (
-                "relationships naming a missing object",
-                self.relationships_dangling,
-            ),
+            ("semseg objects without points", self.semseg_objects_without_points),
+            ("relationships whose id disagrees with the name", self.relationships_name_mismatch),
+            ("relationships with a predicate outside the setting", self.relationships_not_in_setting),
+            ("relationships from an object to itself", self.relationships_self),
+            ("relationships naming a missing object", self.relationships_dangling),
             ("duplicate relationships", self.relationships_duplicate),
-            (
-                "ground-truth triplets on non-candidate pairs",
-                self.triplets_not_candidate,
-            ),
+            ("ground-truth triplets on non-candidate pairs", self.triplets_not_candidate),
             ("edges over the per-scan cap", self.edges_over_cap),
-            (
-                "scans without a relationships entry",
-                self.scans_without_relationships,
-            ),
+            ("scans without a relationships entry", self.scans_without_relationships),
         ]
     }
 
@@ -341,10 +285,7 @@ impl fmt::Display for ScanSkips {
 
 /// Seed of one scan's generator: independent of scan order and thread scheduling.
 pub fn scan_seed(seed: u64, scan_id: &str) -> u64 {
-    let h = Sha256::new()
-        .chain_update(seed.to_le_bytes())
-        .chain_update(scan_id.as_bytes())
-        .finalize();
+    let h = Sha256::new().chain_update(seed.to_le_bytes()).chain_update(scan_id.as_bytes()).finalize();
     u64::from_le_bytes(h[..8].try_into().unwrap())
 }
 
@@ -399,16 +340,10 @@ pub fn subset_predicate_counts(
             .objects
             .iter()
             .flatten()
-            .filter_map(|(id, label)| {
-                Some((id.trim().parse::<u32>().ok()?, ls.class_of_label(label)?))
-            })
+            .filter_map(|(id, label)| Some((id.trim().parse::<u32>().ok()?, ls.class_of_label(label)?)))
             .collect();
         // Node index = the object id itself here: only membership matters for counting.
-        let (triplets, s) = filter_relationships(
-            &entry.relationships,
-            |id| kept.get(&id).map(|_| id as usize),
-            ls,
-        );
+        let (triplets, s) = filter_relationships(&entry.relationships, |id| kept.get(&id).map(|_| id as usize), ls);
         for t in triplets {
             counts[t[2] as usize] += 1;
         }
@@ -433,35 +368,20 @@ pub fn sample_from_points(
     cfg: &PrepConfig,
 ) -> Result<(SceneSample, ScanSkips), PrepError> {
     cfg.validate()?;
-    let input_err = |msg: String| PrepError::Input {
-        scan: scan_id.to_string(),
-        msg,
-    };
+    let input_err = |msg: String| PrepError::Input { scan: scan_id.to_string(), msg };
     if instance.len() != points.len() {
-        return Err(input_err(format!(
-            "{} instance ids for {} points",
-            instance.len(),
-            points.len()
-        )));
+        return Err(input_err(format!("{} instance ids for {} points", instance.len(), points.len())));
     }
     if let Some(c) = colors {
         if c.len() != points.len() {
-            return Err(input_err(format!(
-                "{} colours for {} points",
-                c.len(),
-                points.len()
-            )));
+            return Err(input_err(format!("{} colours for {} points", c.len(), points.len())));
         }
     }
     if cfg.use_rgb && colors.is_none() {
-        return Err(input_err(
-            "use_rgb is set but the scan has no red/green/blue".to_string(),
-        ));
+        return Err(input_err("use_rgb is set but the scan has no red/green/blue".to_string()));
     }
     if let Some(bad) = points.iter().position(|p| !p.iter().all(|c| c.is_finite())) {
-        return Err(input_err(format!(
-            "point {bad} has a non-finite coordinate"
-        )));
+        return Err(input_err(format!("point {bad} has a non-finite coordinate")));
     }
     let ls = cfg.setting.labels();
     let mut rng = ChaCha8Rng::seed_from_u64(scan_seed(cfg.seed, scan_id));
@@ -480,27 +400,16 @@ pub fn sample_from_points(
                     Cow::Owned(keep.iter().map(|&i| instance[i]).collect()),
                 )
             }
-            _ => (
-                Cow::Borrowed(points),
-                colors.map(Cow::Borrowed),
-                Cow::Borrowed(instance),
-            ),
+            _ => (Cow::Borrowed(points), colors.map(Cow::Borrowed), Cow::Borrowed(instance)),
         };
 
     // 2. nodes
-    let canonical = CanonicalCloud::new(Cloud {
-        positions: &points,
-        colors: colors.as_deref(),
-        instances: &instance,
-    });
+    let canonical = CanonicalCloud::new(Cloud { positions: &points, colors: colors.as_deref(), instances: &instance });
     let cloud = canonical.cloud;
     let mut by_instance = canonical.groups();
     by_instance.remove(&0);
     if let Some(l) = labels {
-        skips.semseg_objects_without_points = l
-            .keys()
-            .filter(|id| **id != 0 && !by_instance.contains_key(id))
-            .count();
+        skips.semseg_objects_without_points = l.keys().filter(|id| **id != 0 && !by_instance.contains_key(id)).count();
     }
     let mut nodes: Vec<(u32, i64, Vec<u32>)> = Vec::new();
     for (id, verts) in by_instance {
@@ -530,30 +439,19 @@ pub fn sample_from_points(
     let node_of: HashMap<u32, usize> = nodes.iter().enumerate().map(|(i, nd)| (nd.0, i)).collect();
 
     // 3. per-object sampling
-    let parts: Vec<_> = nodes
-        .iter()
-        .map(|(id, _, verts)| object_part(&cloud, *id, verts, cfg))
-        .collect();
+    let parts: Vec<_> = nodes.iter().map(|(id, _, verts)| object_part(&cloud, *id, verts, cfg)).collect();
 
     // ground truth on nodes
-    let (gt_triplets, rel_skips) =
-        filter_relationships(relationships, |id| node_of.get(&id).copied(), ls);
+    let (gt_triplets, rel_skips) = filter_relationships(relationships, |id| node_of.get(&id).copied(), ls);
     skips.add(&rel_skips);
-    let gt_pairs: HashSet<(u32, u32)> = gt_triplets
-        .iter()
-        .map(|t| (t[0].min(t[1]), t[0].max(t[1])))
-        .collect();
+    let gt_pairs: HashSet<(u32, u32)> = gt_triplets.iter().map(|t| (t[0].min(t[1]), t[0].max(t[1]))).collect();
 
     // 4. candidate pairs
     let n = nodes.len();
     let mut test = PairTest::new(
         cfg.edge_rule,
         cloud,
-        parts
-            .iter()
-            .zip(&nodes)
-            .map(|(p, nd)| (p.geometry.aabb(), nd.2.as_slice()))
-            .collect(),
+        parts.iter().zip(&nodes).map(|(p, nd)| (p.geometry.aabb(), nd.2.as_slice())).collect(),
     );
     let mut pairs: Vec<(u32, u32)> = Vec::new();
     for i in 0..n {
@@ -567,8 +465,7 @@ pub fn sample_from_points(
     if let Some(max) = cfg.max_edges_per_scan {
         let max_pairs = max / 2;
         if pairs.len() > max_pairs {
-            let (mut keep, mut rest): (Vec<_>, Vec<_>) =
-                pairs.iter().partition(|pr| gt_pairs.contains(pr));
+            let (mut keep, mut rest): (Vec<_>, Vec<_>) = pairs.iter().partition(|pr| gt_pairs.contains(pr));
             if keep.len() > max_pairs {
                 let idx = rand::seq::index::sample(&mut rng, keep.len(), max_pairs).into_vec();
                 keep = idx.into_iter().map(|i| keep[i]).collect();
@@ -596,18 +493,11 @@ pub fn sample_from_points(
         by_edge.insert([i, j], edge_part(&cloud, gi, gj, &inside, cfg));
         by_edge.insert([j, i], edge_part(&cloud, gj, gi, &inside, cfg));
     }
-    let edge_parts: Vec<EdgePart> = edges
-        .iter()
-        .map(|e| by_edge.remove(e).expect("a part per edge"))
-        .collect();
+    let edge_parts: Vec<EdgePart> = edges.iter().map(|e| by_edge.remove(e).expect("a part per edge")).collect();
 
     // 6. targets
     let r = ls.n_predicates();
-    let edge_index: HashMap<(u32, u32), usize> = edges
-        .iter()
-        .enumerate()
-        .map(|(k, e)| ((e[0], e[1]), k))
-        .collect();
+    let edge_index: HashMap<(u32, u32), usize> = edges.iter().enumerate().map(|(k, e)| ((e[0], e[1]), k)).collect();
     let mut predicate_targets = vec![0f32; edges.len() * r];
     for t in &gt_triplets {
         match edge_index.get(&(t[0], t[1])) {
@@ -616,18 +506,8 @@ pub fn sample_from_points(
         }
     }
     let labels = nodes.iter().map(|nd| nd.1).collect();
-    let sample = assemble(
-        scan_id,
-        cfg,
-        &parts,
-        edges,
-        &edge_parts,
-        labels,
-        predicate_targets,
-        r,
-        gt_triplets,
-    )
-    .map_err(input_err)?;
+    let sample = assemble(scan_id, cfg, &parts, edges, &edge_parts, labels, predicate_targets, r, gt_triplets)
+        .map_err(input_err)?;
     Ok((sample, skips))
 }
 
@@ -639,10 +519,7 @@ pub fn sample_scan(
     scan_relationships: Option<&ScanRelationships>,
     cfg: &PrepConfig,
 ) -> Result<(SceneSample, ScanSkips), PrepError> {
-    let scan_id = scan_dir
-        .file_name()
-        .map(|s| s.to_string_lossy().into_owned())
-        .unwrap_or_default();
+    let scan_id = scan_dir.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
     let ply = scan_dir.join(PLY_FILE);
     let cloud = read_labeled_ply(
         &ply,
@@ -665,18 +542,11 @@ pub fn sample_scan(
     let semseg_path = scan_dir.join(SEMSEG_FILE);
     let labels: Option<HashMap<u32, String>> = if semseg_path.exists() {
         let s = read_semseg(&semseg_path)?;
-        Some(
-            s.seg_groups
-                .into_iter()
-                .map(|g| (g.object_id, g.label))
-                .collect(),
-        )
+        Some(s.seg_groups.into_iter().map(|g| (g.object_id, g.label)).collect())
     } else {
         None
     };
-    let rels = scan_relationships
-        .map(|r| r.relationships.as_slice())
-        .unwrap_or(&[]);
+    let rels = scan_relationships.map(|r| r.relationships.as_slice()).unwrap_or(&[]);
     let (sample, mut skips) = sample_from_points(
         &scan_id,
         &cloud.positions,

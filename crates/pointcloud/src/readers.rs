@@ -9,40 +9,19 @@ use std::path::{Path, PathBuf};
 #[derive(Debug, thiserror::Error)]
 pub enum ReadError {
     #[error("{}: {source}", file.display())]
-    Io {
-        file: PathBuf,
-        source: std::io::Error,
-    },
+    Io { file: PathBuf, source: std::io::Error },
     #[error("{}:{line}:{column}: {msg}", file.display())]
-    Json {
-        file: PathBuf,
-        line: usize,
-        column: usize,
-        msg: String,
-    },
+    Json { file: PathBuf, line: usize, column: usize, msg: String },
     #[error("{}:{line}: {msg}", file.display())]
-    Text {
-        file: PathBuf,
-        line: usize,
-        msg: String,
-    },
+    Text { file: PathBuf, line: usize, msg: String },
     /// An id that must be unique (an objectId in semseg.v2.json, an object id within a scan of
     /// objects.json) appears twice; `record` is the 0-based index of the repeat in its list.
     #[error("{}: scan {scan}: {what} {id} appears twice (record {first} and record {record})", file.display())]
-    DuplicateId {
-        file: PathBuf,
-        scan: String,
-        what: &'static str,
-        id: String,
-        first: usize,
-        record: usize,
-    },
+    DuplicateId { file: PathBuf, scan: String, what: &'static str, id: String, first: usize, record: usize },
 }
 
 /// The first repeated id of `ids` as `(id, first index, repeat index)`.
-fn first_duplicate<T: std::hash::Hash + Eq + Clone>(
-    ids: impl IntoIterator<Item = T>,
-) -> Option<(T, usize, usize)> {
+fn first_duplicate<T: std::hash::Hash + Eq + Clone>(ids: impl IntoIterator<Item = T>) -> Option<(T, usize, usize)> {
     let mut seen = std::collections::HashMap::new();
     for (i, id) in ids.into_iter().enumerate() {
         if let Some(&first) = seen.get(&id) {
@@ -55,10 +34,7 @@ fn first_duplicate<T: std::hash::Hash + Eq + Clone>(
 
 /// Reads any JSON file into `T`, wrapping serde errors with the file and line/column.
 pub fn read_json<T: DeserializeOwned>(path: &Path) -> Result<T, ReadError> {
-    let bytes = std::fs::read(path).map_err(|source| ReadError::Io {
-        file: path.to_path_buf(),
-        source,
-    })?;
+    let bytes = std::fs::read(path).map_err(|source| ReadError::Io { file: path.to_path_buf(), source })?;
     parse_json(&bytes, path)
 }
 
@@ -92,8 +68,7 @@ pub fn read_semseg(path: &Path) -> Result<SemSeg, ReadError> {
 pub fn read_objects(path: &Path) -> Result<ObjectsFile, ReadError> {
     let f: ObjectsFile = read_json(path)?;
     for scan in &f.scans {
-        if let Some((id, first, record)) = first_duplicate(scan.objects.iter().map(|o| o.id.trim()))
-        {
+        if let Some((id, first, record)) = first_duplicate(scan.objects.iter().map(|o| o.id.trim())) {
             return Err(ReadError::DuplicateId {
                 file: path.to_path_buf(),
                 scan: scan.scan.clone(),
@@ -119,10 +94,7 @@ pub fn read_scenes(path: &Path) -> Result<ScenesFile, ReadError> {
 
 /// A split file (`train_scans.txt`, …): one scan id per line; blank lines and `#` comments ignored.
 pub fn read_split_file(path: &Path) -> Result<Vec<String>, ReadError> {
-    let text = std::fs::read_to_string(path).map_err(|source| ReadError::Io {
-        file: path.to_path_buf(),
-        source,
-    })?;
+    let text = std::fs::read_to_string(path).map_err(|source| ReadError::Io { file: path.to_path_buf(), source })?;
     let mut ids = Vec::new();
     for (i, line) in text.lines().enumerate() {
         let l = line.trim();
@@ -168,11 +140,8 @@ mod tests {
     fn json_errors_name_file_line_and_column() {
         let dir = tempfile::tempdir().unwrap();
         let p = dir.path().join("semseg.v2.json");
-        std::fs::write(
-            &p,
-            "{\"scan_id\": \"a\",\n \"segGroups\": [ {\"id\": 1, \"objectId\": 1, \"label\": 5} ]}",
-        )
-        .unwrap();
+        std::fs::write(&p, "{\"scan_id\": \"a\",\n \"segGroups\": [ {\"id\": 1, \"objectId\": 1, \"label\": 5} ]}")
+            .unwrap();
         let e = read_semseg(&p).unwrap_err().to_string();
         assert!(e.contains("semseg.v2.json:2:"), "{e}");
         std::fs::write(&p, "{\"scan_id\": \"a\", \"segGroups\": [").unwrap();
@@ -180,39 +149,30 @@ mod tests {
         assert!(e.contains("semseg.v2.json:1:"), "{e}");
         std::fs::write(&p, r#"{"scan_id": "a", "segGroups": [{"id": 1, "objectId": 3, "label": "x"}, {"id": 2, "objectId": 3, "label": "y"}]}"#).unwrap();
         let e = read_semseg(&p).unwrap_err().to_string();
-        assert!(
-            e.contains("semseg.v2.json") && e.contains("objectId 3") && e.contains("record 1"),
-            "{e}"
-        );
+        assert!(e.contains("semseg.v2.json") && e.contains("objectId 3") && e.contains("record 1"), "{e}");
         let o = dir.path().join("objects.json");
         std::fs::write(&o, r#"{"scans": [{"scan": "s", "objects": [{"id": "1", "global_id": "1", "label": "a"}, {"id": "2", "global_id": "2", "label": "b"}]},
             {"scan": "t", "objects": [{"id": "4", "global_id": "1", "label": "a"}, {"id": "4", "global_id": "2", "label": "b"}]}]}"#).unwrap();
         let e = read_objects(&o).unwrap_err().to_string();
-        assert!(
-            e.contains("objects.json") && e.contains("scan t") && e.contains("object id 4"),
-            "{e}"
-        );
+        assert!(e.contains("objects.json") && e.contains("scan t") && e.contains("object id 4"), "{e}");
         let missing = dir.path().join("nope.json");
-        assert!(read_objects(&missing)
-            .unwrap_err()
-            .to_string()
-            .contains("nope.json"));
+        assert!(read_objects(&missing).unwrap_err().to_string().contains("nope.json"));
     }
 
     #[test]
     fn objects_and_full_relationships_files() {
         let dir = tempfile::tempdir().unwrap();
         let p = dir.path().join("objects.json");
-        std::fs::write(&p, r##"{"scans": [{"scan": "s", "objects": [{"id": "1", "global_id": "6", "label": "floor",
-            "ply_color": "#aec7e8", "attributes": {"color": ["grey"]}, "affordances": ["walking on"]}]}]}"##).unwrap();
+        std::fs::write(
+            &p,
+            r##"{"scans": [{"scan": "s", "objects": [{"id": "1", "global_id": "6", "label": "floor",
+            "ply_color": "#aec7e8", "attributes": {"color": ["grey"]}, "affordances": ["walking on"]}]}]}"##,
+        )
+        .unwrap();
         let o = read_objects(&p).unwrap();
         assert_eq!(o.scans[0].objects[0].label, "floor");
         let r = dir.path().join("relationships.json");
-        std::fs::write(
-            &r,
-            r#"{"scans": [{"scan": "s", "relationships": [[2, 1, 1, "supported by"]]}]}"#,
-        )
-        .unwrap();
+        std::fs::write(&r, r#"{"scans": [{"scan": "s", "relationships": [[2, 1, 1, "supported by"]]}]}"#).unwrap();
         let f = read_relationships(&r).unwrap();
         assert_eq!(f.scans[0].relationships[0].predicate_id(), 1);
         assert!(f.scans[0].split.is_none());
@@ -237,9 +197,6 @@ mod tests {
         std::fs::write(&t, "a\n\n# c\n b \n").unwrap();
         assert_eq!(read_split_file(&t).unwrap(), ["a", "b"]);
         std::fs::write(&t, "a\nb c\n").unwrap();
-        assert!(read_split_file(&t)
-            .unwrap_err()
-            .to_string()
-            .contains("train_scans.txt:2"));
+        assert!(read_split_file(&t).unwrap_err().to_string().contains("train_scans.txt:2"));
     }
 }

@@ -31,23 +31,13 @@ pub struct SubgraphConfig {
 
 impl Default for SubgraphConfig {
     fn default() -> Self {
-        SubgraphConfig {
-            seeds: 4,
-            hops: 2,
-            max_nodes: 9,
-            max_edges: 512,
-            drop_edge: 0.5,
-        }
+        SubgraphConfig { seeds: 4, hops: 2, max_nodes: 9, max_edges: 512, drop_edge: 0.5 }
     }
 }
 
 /// Samples a sub-graph of `sample`; every array of the result is consistent with its new nodes
 /// and edges (ground-truth triplets are restricted to the kept nodes, candidate or not).
-pub fn sample_subgraph(
-    sample: &SceneSample,
-    cfg: &SubgraphConfig,
-    rng: &mut impl Rng,
-) -> SceneSample {
+pub fn sample_subgraph(sample: &SceneSample, cfg: &SubgraphConfig, rng: &mut impl Rng) -> SceneSample {
     let n = sample.n_objects();
     if n == 0 {
         return sample.clone();
@@ -57,9 +47,7 @@ pub fn sample_subgraph(
         adj[s as usize].push(o);
         adj[o as usize].push(s);
     }
-    let mut reached: BTreeSet<u32> = (0..cfg.seeds.max(1))
-        .map(|_| rng.gen_range(0..n as u32))
-        .collect();
+    let mut reached: BTreeSet<u32> = (0..cfg.seeds.max(1)).map(|_| rng.gen_range(0..n as u32)).collect();
     let mut frontier: Vec<u32> = reached.iter().copied().collect();
     for _ in 0..cfg.hops {
         let mut next = Vec::new();
@@ -78,11 +66,7 @@ pub fn sample_subgraph(
         nodes.truncate(cfg.max_nodes.max(1));
         nodes.sort_unstable();
     }
-    let new_index: HashMap<u32, u32> = nodes
-        .iter()
-        .enumerate()
-        .map(|(i, &v)| (v, i as u32))
-        .collect();
+    let new_index: HashMap<u32, u32> = nodes.iter().enumerate().map(|(i, &v)| (v, i as u32)).collect();
     let mut edge_ids: Vec<usize> = sample
         .edges
         .iter()
@@ -106,22 +90,10 @@ pub fn sample_subgraph(
 }
 
 /// Builds the sample of the given old node indices and old edge indices.
-fn select(
-    s: &SceneSample,
-    nodes: &[u32],
-    edge_ids: &[usize],
-    new_index: &HashMap<u32, u32>,
-) -> SceneSample {
-    let (c, p, pu, r, d) = (
-        s.channels,
-        s.points_per_object,
-        s.points_per_union,
-        s.n_predicates,
-        CONTEXT_DIM,
-    );
+fn select(s: &SceneSample, nodes: &[u32], edge_ids: &[usize], new_index: &HashMap<u32, u32>) -> SceneSample {
+    let (c, p, pu, r, d) = (s.channels, s.points_per_object, s.points_per_union, s.n_predicates, CONTEXT_DIM);
     let rows = |v: &[f32], width: usize, idx: &mut dyn Iterator<Item = usize>| -> Vec<f32> {
-        idx.flat_map(|i| v[i * width..(i + 1) * width].iter().copied())
-            .collect()
+        idx.flat_map(|i| v[i * width..(i + 1) * width].iter().copied()).collect()
     };
     let node_iter = || nodes.iter().map(|&v| v as usize);
     let edge_iter = || edge_ids.iter().copied();
@@ -133,9 +105,7 @@ fn select(
         points_per_union: pu,
         object_points: rows(&s.object_points, c * p, &mut node_iter()),
         object_context: rows(&s.object_context, d, &mut node_iter()),
-        edges: edge_iter()
-            .map(|k| s.edges[k].map(|v| new_index[&v]))
-            .collect(),
+        edges: edge_iter().map(|k| s.edges[k].map(|v| new_index[&v])).collect(),
         union_points: rows(&s.union_points, (c + 1) * pu, &mut edge_iter()),
         union_context: rows(&s.union_context, d, &mut edge_iter()),
         edge_descriptor: rows(&s.edge_descriptor, d, &mut edge_iter()),

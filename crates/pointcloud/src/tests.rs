@@ -2,10 +2,7 @@
 
 use crate::cache::{decode_samples, encode_samples};
 use crate::fixture::{box_surface, room_scan, tuple, write_dataset, write_scan, BoxObject};
-use crate::ply::{
-    parse_labeled_ply, read_labeled_ply, write_labeled_ply, LabeledVertex, PlyFormat,
-    PlyReadOptions,
-};
+use crate::ply::{parse_labeled_ply, read_labeled_ply, write_labeled_ply, LabeledVertex, PlyFormat, PlyReadOptions};
 use crate::prep::*;
 use crate::subgraph::{sample_subgraph, SubgraphConfig};
 use ksgn_vocab::formats::{RelationshipTuple, Split, PLY_FILE};
@@ -22,11 +19,7 @@ fn parse(text: &[u8]) -> Result<crate::ply::LabeledCloud, crate::ply::PlyError> 
 fn vertices() -> Vec<LabeledVertex> {
     (0..50)
         .map(|i| LabeledVertex {
-            position: [
-                i as f32 * 0.1 - 2.0,
-                (i as f32).sin(),
-                1.0 / (i as f32 + 1.0),
-            ],
+            position: [i as f32 * 0.1 - 2.0, (i as f32).sin(), 1.0 / (i as f32 + 1.0)],
             color: [i as u8, 255 - i as u8, 7],
             object_id: (i % 4) as u16,
             global_id: 300 + i as u16,
@@ -40,11 +33,7 @@ fn vertices() -> Vec<LabeledVertex> {
 #[test]
 fn ply_roundtrip_all_formats() {
     let v = vertices();
-    for f in [
-        PlyFormat::Ascii,
-        PlyFormat::BinaryLittleEndian,
-        PlyFormat::BinaryBigEndian,
-    ] {
+    for f in [PlyFormat::Ascii, PlyFormat::BinaryLittleEndian, PlyFormat::BinaryBigEndian] {
         let mut buf = Vec::new();
         write_labeled_ply(&mut buf, &v, f).unwrap();
         let c = parse(&buf).unwrap();
@@ -74,10 +63,7 @@ fn ply_hand_written_ascii_any_order_extra_props_and_faces() {
         7 -0 +4 65535 -3 1 4 5 6 7 8\n\
         3 0 1 2\n3 2 1 0\n";
     let c = parse(text.as_bytes()).unwrap();
-    assert_eq!(
-        c.positions,
-        vec![[1.5, -2.25, 3.5], [0.0, 0.125, -0.01], [-3.0, 5.0, 4.0]]
-    );
+    assert_eq!(c.positions, vec![[1.5, -2.25, 3.5], [0.0, 0.125, -0.01], [-3.0, 5.0, 4.0]]);
     assert_eq!(c.instance, vec![7, 0, 65535]);
     assert_eq!(c.colors.unwrap(), vec![[10, 20, 30], [0, 0, 0], [6, 7, 8]]);
     assert_eq!(c.nyu40.unwrap(), vec![5, 6, 7]);
@@ -107,10 +93,7 @@ fn ply_binary_big_endian_other_types_and_label_fallback() {
     assert!(c.colors.is_none());
     // truncated binary: error with a byte offset
     let e = parse(&b[..b.len() - 3]).unwrap_err().to_string();
-    assert!(
-        e.contains("scan/test.ply") && e.contains("byte offset") && e.contains("truncated"),
-        "{e}"
-    );
+    assert!(e.contains("scan/test.ply") && e.contains("byte offset") && e.contains("truncated"), "{e}");
 }
 
 #[test]
@@ -123,61 +106,34 @@ fn ply_bad_inputs_name_file_and_position() {
         (head(3) + body, "line 11"),         // header count too large
         (head(1) + body, "line 10"),         // header count too small
         (head(usize::MAX) + body, "line 3"), // absurd count: header line, no allocation
-        (
-            head(usize::MAX).replace("ascii", "binary_little_endian") + "0123456789abcdef",
-            "line 3",
-        ),
-        (head(2) + "0 0 0 1\n1 x 1 2\n", "line 10"), // non-numeric
+        (head(usize::MAX).replace("ascii", "binary_little_endian") + "0123456789abcdef", "line 3"),
+        (head(2) + "0 0 0 1\n1 x 1 2\n", "line 10"),   // non-numeric
         (head(2) + "0 0 0 1\n1 1 1 300\n", "line 10"), // out of range for uchar
-        (head(2) + "0 0 0 1\n1 1 1\n", "line 10"),   // too few values
-        (
-            head(2).replace("uchar objectId", "uchar8 objectId") + body,
-            "line 7",
-        ), // unknown type
+        (head(2) + "0 0 0 1\n1 1 1\n", "line 10"),     // too few values
+        (head(2).replace("uchar objectId", "uchar8 objectId") + body, "line 7"), // unknown type
         (head(2).replace("property float y\n", "") + body, "'y'"), // missing y
-        (
-            head(2).replace("objectId", "foo") + body,
-            "instance property",
-        ), // no instance property
+        (head(2).replace("objectId", "foo") + body, "instance property"), // no instance property
         ("plx\n".to_string(), "line 1"),
         (head(2).replace("end_header\n", ""), "end_header"),
         (head(2).replace("ascii", "utf8"), "line 2"),
     ];
     for (text, want) in cases {
         let e = parse(text.as_bytes()).unwrap_err().to_string();
-        assert!(
-            e.contains("scan/test.ply") && e.contains(want),
-            "expected '{want}' in: {e}\n{text}"
-        );
+        assert!(e.contains("scan/test.ply") && e.contains(want), "expected '{want}' in: {e}\n{text}");
     }
     // NaN / Inf coordinates: counted skip
     let c = parse((head(3) + "0 0 0 1\nnan 1 1 2\n2 inf 2 3\n").as_bytes()).unwrap();
     assert_eq!(c.len(), 1);
     assert_eq!(c.nonfinite_skipped, 2);
     // io error names the file
-    let e = read_labeled_ply(Path::new("/nonexistent/x.ply"), &PlyReadOptions::default())
-        .unwrap_err()
-        .to_string();
+    let e = read_labeled_ply(Path::new("/nonexistent/x.ply"), &PlyReadOptions::default()).unwrap_err().to_string();
     assert!(e.contains("/nonexistent/x.ply"), "{e}");
     // the vertex cap: refused on the header's element line, at the cap accepted
-    let capped = |max| PlyReadOptions {
-        max_vertices: Some(max),
-        ..Default::default()
-    };
+    let capped = |max| PlyReadOptions { max_vertices: Some(max), ..Default::default() };
     let two = head(2) + body;
-    let e = parse_labeled_ply(two.as_bytes(), Path::new("scan/test.ply"), &capped(1))
-        .unwrap_err()
-        .to_string();
-    assert!(
-        e.contains("scan/test.ply") && e.contains("line 3") && e.contains("--max-vertices"),
-        "{e}"
-    );
-    assert_eq!(
-        parse_labeled_ply(two.as_bytes(), Path::new("scan/test.ply"), &capped(2))
-            .unwrap()
-            .len(),
-        2
-    );
+    let e = parse_labeled_ply(two.as_bytes(), Path::new("scan/test.ply"), &capped(1)).unwrap_err().to_string();
+    assert!(e.contains("scan/test.ply") && e.contains("line 3") && e.contains("--max-vertices"), "{e}");
+    assert_eq!(parse_labeled_ply(two.as_bytes(), Path::new("scan/test.ply"), &capped(2)).unwrap().len(), 2);
 }
 
 fn labels(pairs: &[(u32, &str)]) -> HashMap<u32, String> {
@@ -199,10 +155,7 @@ fn cloud(objects: &[BoxObject], seed: u64) -> (Vec<[f32; 3]>, Vec<[u8; 3]>, Vec<
 }
 
 fn edge_set(s: &SceneSample) -> Vec<[u32; 2]> {
-    s.edges
-        .iter()
-        .map(|e| [s.object_ids[e[0] as usize], s.object_ids[e[1] as usize]])
-        .collect()
+    s.edges.iter().map(|e| [s.object_ids[e[0] as usize], s.object_ids[e[1] as usize]]).collect()
 }
 
 #[test]
@@ -218,31 +171,13 @@ fn both_edge_rules_on_a_hand_made_layout() {
     let (p, _, i) = cloud(&objects, 1);
     let l = labels(&[(1, "chair"), (2, "table"), (3, "bed"), (4, "lamp")]);
     let run = |rule| {
-        let cfg = PrepConfig {
-            edge_rule: rule,
-            points_per_object: 16,
-            points_per_union: 16,
-            ..Default::default()
-        };
-        edge_set(
-            &sample_from_points("layout", &p, None, &i, Some(&l), &[], &cfg)
-                .unwrap()
-                .0,
-        )
+        let cfg = PrepConfig { edge_rule: rule, points_per_object: 16, points_per_union: 16, ..Default::default() };
+        edge_set(&sample_from_points("layout", &p, None, &i, Some(&l), &[], &cfg).unwrap().0)
     };
     assert_eq!(run(EdgeRule::Distance { max_m: 0.5 }), vec![[1, 2], [2, 1]]);
-    assert_eq!(
-        run(EdgeRule::BBoxOverlap { margin_m: 0.5 }),
-        vec![[1, 2], [1, 4], [2, 1], [2, 3], [3, 2], [4, 1]]
-    );
-    assert_eq!(
-        run(EdgeRule::Distance { max_m: 1.0 }),
-        vec![[1, 2], [1, 4], [2, 1], [2, 3], [3, 2], [4, 1]]
-    );
-    assert_eq!(
-        run(EdgeRule::BBoxOverlap { margin_m: 0.1 }),
-        Vec::<[u32; 2]>::new()
-    );
+    assert_eq!(run(EdgeRule::BBoxOverlap { margin_m: 0.5 }), vec![[1, 2], [1, 4], [2, 1], [2, 3], [3, 2], [4, 1]]);
+    assert_eq!(run(EdgeRule::Distance { max_m: 1.0 }), vec![[1, 2], [1, 4], [2, 1], [2, 3], [3, 2], [4, 1]]);
+    assert_eq!(run(EdgeRule::BBoxOverlap { margin_m: 0.1 }), Vec::<[u32; 2]>::new());
 }
 
 #[test]
@@ -256,14 +191,7 @@ fn union_masks_targets_and_skips() {
         BoxObject::new(6, "plant", [8.0, 0.0, 0.0], [8.5, 0.5, 1.0], 100), // no semseg entry
     ];
     let (p, col, i) = cloud(&objects, 2);
-    let l = labels(&[
-        (1, "table"),
-        (2, "chair"),
-        (3, "xbox"),
-        (4, "lamp"),
-        (5, "cup"),
-        (7, "wall"),
-    ]);
+    let l = labels(&[(1, "table"), (2, "chair"), (3, "xbox"), (4, "lamp"), (5, "cup"), (7, "wall")]);
     let rels = vec![
         tuple(4, 1, 15),                                // lamp standing on table
         tuple(4, 1, 1),                                 // lamp supported by table (multi-label)
@@ -274,22 +202,13 @@ fn union_masks_targets_and_skips() {
         tuple(1, 1, 1),                                 // self
         RelationshipTuple(2, 1, 15, "lying on".into()), // id/name disagree
     ];
-    let cfg = PrepConfig {
-        use_rgb: true,
-        points_per_object: 32,
-        points_per_union: 64,
-        ..Default::default()
-    };
-    let (s, skips) =
-        sample_from_points("masks", &p, Some(&col), &i, Some(&l), &rels, &cfg).unwrap();
+    let cfg = PrepConfig { use_rgb: true, points_per_object: 32, points_per_union: 64, ..Default::default() };
+    let (s, skips) = sample_from_points("masks", &p, Some(&col), &i, Some(&l), &rels, &cfg).unwrap();
     s.check_shapes().unwrap();
     assert_eq!(s.object_ids, vec![1, 2, 4]);
     let o160 = Setting::O160R26.labels();
     let cls = |n: &str| o160.class_of_label(n).unwrap() as i64;
-    assert_eq!(
-        s.object_labels,
-        vec![cls("table"), cls("chair"), cls("lamp")]
-    );
+    assert_eq!(s.object_labels, vec![cls("table"), cls("chair"), cls("lamp")]);
     assert_eq!(s.channels, 6);
     assert_eq!(edge_set(&s), vec![[1, 2], [1, 4], [2, 1], [4, 1]]);
     assert_eq!(skips.objects_unmapped_label, 1);
@@ -304,23 +223,11 @@ fn union_masks_targets_and_skips() {
     // multi-hot targets: edge (lamp → table) has standing on + supported by
     let r = s.n_predicates;
     let k = s.edges.iter().position(|e| *e == [2, 0]).unwrap();
-    let on: Vec<usize> = (0..r)
-        .filter(|&j| s.predicate_targets[k * r + j] == 1.0)
-        .collect();
-    assert_eq!(
-        on,
-        vec![
-            o160.predicate_index(1).unwrap(),
-            o160.predicate_index(15).unwrap()
-        ]
-    );
+    let on: Vec<usize> = (0..r).filter(|&j| s.predicate_targets[k * r + j] == 1.0).collect();
+    assert_eq!(on, vec![o160.predicate_index(1).unwrap(), o160.predicate_index(15).unwrap()]);
     let k_rev = s.edges.iter().position(|e| *e == [0, 2]).unwrap();
-    assert!(s.predicate_targets[k_rev * r..(k_rev + 1) * r]
-        .iter()
-        .all(|&v| v == 0.0));
-    assert!(s
-        .gt_triplets
-        .contains(&[1, 2, o160.predicate_index(2).unwrap() as u32]));
+    assert!(s.predicate_targets[k_rev * r..(k_rev + 1) * r].iter().all(|&v| v == 0.0));
+    assert!(s.gt_triplets.contains(&[1, 2, o160.predicate_index(2).unwrap() as u32]));
     // union masks of edge (chair → table): mask channel 6; subject points inside the chair box
     let (pu, cu) = (s.points_per_union, s.channels + 1);
     let k = s.edges.iter().position(|e| *e == [1, 0]).unwrap();
@@ -338,8 +245,7 @@ fn union_masks_targets_and_skips() {
             _ => panic!("mask {m}"),
         };
         counts[m as usize] += 1;
-        let inside =
-            |o: &BoxObject| (0..3).all(|a| q[a] >= o.min[a] - 1e-4 && q[a] <= o.max[a] + 1e-4);
+        let inside = |o: &BoxObject| (0..3).all(|a| q[a] >= o.min[a] - 1e-4 && q[a] <= o.max[a] + 1e-4);
         assert!(owners.into_iter().any(inside), "mask {m} point {q:?}");
         let red = u[3 * pu + j];
         assert!((-1.0..=1.0).contains(&red));
@@ -354,9 +260,8 @@ fn union_masks_targets_and_skips() {
     let (c, pp) = (s.channels, s.points_per_object);
     for n in 0..s.n_objects() {
         let o = &s.object_points[n * c * pp..(n + 1) * c * pp];
-        let max_norm = (0..pp)
-            .map(|j| (o[j].powi(2) + o[pp + j].powi(2) + o[2 * pp + j].powi(2)).sqrt())
-            .fold(0.0, f32::max);
+        let max_norm =
+            (0..pp).map(|j| (o[j].powi(2) + o[pp + j].powi(2) + o[2 * pp + j].powi(2)).sqrt()).fold(0.0, f32::max);
         assert!((max_norm - 1.0).abs() < 1e-5);
     }
     // edge descriptor = subject − object of the contexts
@@ -367,12 +272,8 @@ fn union_masks_targets_and_skips() {
     assert!((s.edge_descriptor[9] - (ds[9] / dob[9]).ln()).abs() < 1e-4);
 
     // O27R7: only support predicates survive, labels are RIO27 ids − 1
-    let cfg27 = PrepConfig {
-        setting: Setting::O27R7,
-        ..cfg.clone()
-    };
-    let (s27, sk27) =
-        sample_from_points("masks", &p, Some(&col), &i, Some(&l), &rels, &cfg27).unwrap();
+    let cfg27 = PrepConfig { setting: Setting::O27R7, ..cfg.clone() };
+    let (s27, sk27) = sample_from_points("masks", &p, Some(&col), &i, Some(&l), &rels, &cfg27).unwrap();
     assert_eq!(s27.n_predicates, 7);
     assert_eq!(sk27.relationships_not_in_setting, 3); // close by (twice), left
     assert_eq!(s27.gt_triplets.len(), 2);
@@ -381,26 +282,12 @@ fn union_masks_targets_and_skips() {
     assert_eq!(sp.object_ids, vec![1, 2, 3, 4, 6]);
     assert!(sp.object_labels.iter().all(|&c| c == -1));
     // bad inputs are errors, not panics
-    assert!(sample_from_points(
-        "bad",
-        &p,
-        None,
-        &i[1..],
-        Some(&l),
-        &[],
-        &PrepConfig::default()
-    )
-    .is_err());
+    assert!(sample_from_points("bad", &p, None, &i[1..], Some(&l), &[], &PrepConfig::default()).is_err());
     assert!(sample_from_points("bad", &p, None, &i, Some(&l), &[], &cfg).is_err()); // rgb missing
     let mut pn = p.clone();
     pn[3][1] = f32::NAN;
-    assert!(
-        sample_from_points("bad", &pn, None, &i, Some(&l), &[], &PrepConfig::default()).is_err()
-    );
-    let bad_cfg = PrepConfig {
-        edge_rule: EdgeRule::Distance { max_m: 0.0 },
-        ..Default::default()
-    };
+    assert!(sample_from_points("bad", &pn, None, &i, Some(&l), &[], &PrepConfig::default()).is_err());
+    let bad_cfg = PrepConfig { edge_rule: EdgeRule::Distance { max_m: 0.0 }, ..Default::default() };
     assert!(sample_from_points("bad", &p, None, &i, Some(&l), &[], &bad_cfg).is_err());
 }
 
@@ -408,18 +295,9 @@ fn union_masks_targets_and_skips() {
 fn ascii_and_binary_scans_give_identical_samples() {
     let dir = tempfile::tempdir().unwrap();
     let scan = room_scan("scan-a", 6000, 3);
-    let cfg = PrepConfig {
-        seed: 11,
-        ..Default::default()
-    };
+    let cfg = PrepConfig { seed: 11, ..Default::default() };
     let mut samples = vec![];
-    for (k, f) in [
-        PlyFormat::Ascii,
-        PlyFormat::BinaryLittleEndian,
-        PlyFormat::BinaryBigEndian,
-    ]
-    .into_iter()
-    .enumerate()
+    for (k, f) in [PlyFormat::Ascii, PlyFormat::BinaryLittleEndian, PlyFormat::BinaryBigEndian].into_iter().enumerate()
     {
         let root = dir.path().join(k.to_string());
         write_scan(&root, &scan, 300, f, 5).unwrap();
@@ -440,9 +318,7 @@ fn ascii_and_binary_scans_give_identical_samples() {
     let root = dir.path().join("0");
     let again = sample_scan(&root.join("scan-a"), None, &cfg).unwrap().0;
     assert_eq!(again.object_points, samples[0].object_points);
-    let other = sample_scan(&root.join("scan-a"), None, &PrepConfig { seed: 12, ..cfg })
-        .unwrap()
-        .0;
+    let other = sample_scan(&root.join("scan-a"), None, &PrepConfig { seed: 12, ..cfg }).unwrap().0;
     assert_ne!(other.object_points, samples[0].object_points);
 }
 
@@ -461,35 +337,21 @@ fn prepare_caches_rebuilds_and_counts_bad_scans() {
     std::fs::write(root.join("train_scans.txt"), train).unwrap();
 
     let cache = dir.path().join("cache");
-    let cfg = PrepConfig {
-        points_per_object: 32,
-        points_per_union: 32,
-        ..Default::default()
-    };
+    let cfg = PrepConfig { points_per_object: 32, points_per_union: 32, ..Default::default() };
     let ds = prepare(&root, &cfg, &cache, false).unwrap();
     assert!(!ds.summary.from_cache);
     assert_eq!(ds.summary.scans_skipped["unreadable PLY"], 1);
     assert_eq!(ds.summary.scans_skipped["missing scan folder"], 1);
-    assert!(ds
-        .summary
-        .skip_examples
-        .iter()
-        .any(|m| m.contains(PLY_FILE) && m.contains("byte offset")));
+    assert!(ds.summary.skip_examples.iter().any(|m| m.contains(PLY_FILE) && m.contains("byte offset")));
     let text = ds.summary.to_string();
-    assert!(
-        text.contains("unreadable PLY: 1") && text.contains("train"),
-        "{text}"
-    );
+    assert!(text.contains("unreadable PLY: 1") && text.contains("train"), "{text}");
     let train = ds.load_split(Split::Train).unwrap();
     assert_eq!(train.len(), ds.summary.splits["train"].scans_used);
     assert_eq!(train.len(), 3); // ids 0, 2 (1 is corrupt) + …
                                 // the cached sample equals a direct sample of the same scan
     let rels = crate::readers::read_relationships(&root.join("relationships.json")).unwrap();
     let r0 = rels.scans.iter().find(|r| r.scan == ids[0]).unwrap();
-    assert_eq!(
-        train[0],
-        sample_scan(&root.join(&ids[0]), Some(r0), &cfg).unwrap().0
-    );
+    assert_eq!(train[0], sample_scan(&root.join(&ids[0]), Some(r0), &cfg).unwrap().0);
     // second run: from cache, same content
     let again = prepare(&root, &cfg, &cache, false).unwrap();
     assert!(again.summary.from_cache);
@@ -498,10 +360,7 @@ fn prepare_caches_rebuilds_and_counts_bad_scans() {
     let reopened = PreparedDataset::open(&ds.dir).unwrap();
     assert_eq!(reopened.config, cfg);
     // changed settings → a new cache
-    let cfg2 = PrepConfig {
-        edge_rule: EdgeRule::BBoxOverlap { margin_m: 0.5 },
-        ..cfg.clone()
-    };
+    let cfg2 = PrepConfig { edge_rule: EdgeRule::BBoxOverlap { margin_m: 0.5 }, ..cfg.clone() };
     let ds2 = prepare(&root, &cfg2, &cache, false).unwrap();
     assert!(!ds2.summary.from_cache);
     assert_ne!(ds2.dir, ds.dir);
@@ -521,9 +380,7 @@ fn prepare_caches_rebuilds_and_counts_bad_scans() {
     assert!(PreparedDataset::open(dir.path()).is_err());
     let enc = encode_samples(&train);
     assert_eq!(decode_samples(&enc, Path::new("x.samples")).unwrap(), train);
-    let e = decode_samples(&enc[..enc.len() - 3], Path::new("x.samples"))
-        .unwrap_err()
-        .to_string();
+    let e = decode_samples(&enc[..enc.len() - 3], Path::new("x.samples")).unwrap_err().to_string();
     assert!(e.contains("x.samples") && e.contains("byte offset"), "{e}");
 }
 
@@ -535,14 +392,10 @@ fn prepare_without_split_files_uses_3rscan_json() {
     for s in Split::ALL {
         std::fs::remove_file(root.join(s.scans_file())).unwrap();
     }
-    let e = prepare(&root, &PrepConfig::default(), &dir.path().join("c"), false)
-        .unwrap_err()
-        .to_string();
+    let e = prepare(&root, &PrepConfig::default(), &dir.path().join("c"), false).unwrap_err().to_string();
     assert!(e.contains("3RScan.json"), "{e}");
-    let scenes = format!(
-        r#"[{{"reference": "{}", "type": "validation", "scans": [{{"reference": "{}"}}]}}]"#,
-        ids[0], ids[1]
-    );
+    let scenes =
+        format!(r#"[{{"reference": "{}", "type": "validation", "scans": [{{"reference": "{}"}}]}}]"#, ids[0], ids[1]);
     std::fs::write(root.join("3RScan.json"), scenes).unwrap();
     let ds = prepare(&root, &PrepConfig::default(), &dir.path().join("c"), false).unwrap();
     assert_eq!(ds.summary.splits["validation"].scans_used, 2);
@@ -567,11 +420,7 @@ fn subgraph_sampling_keeps_fields_consistent() {
         ..Default::default()
     };
     let (full, _) = sample_scan(&dir.path().join("sub"), Some(&rels), &cfg).unwrap();
-    let sc = SubgraphConfig {
-        max_nodes: 6,
-        max_edges: 10,
-        ..Default::default()
-    };
+    let sc = SubgraphConfig { max_nodes: 6, max_edges: 10, ..Default::default() };
     let mut rng = ChaCha8Rng::seed_from_u64(4);
     for _ in 0..20 {
         let s = sample_subgraph(&full, &sc, &mut rng);
@@ -583,19 +432,11 @@ fn subgraph_sampling_keeps_fields_consistent() {
             let fk = full
                 .edges
                 .iter()
-                .position(|f| {
-                    full.object_ids[f[0] as usize] == so && full.object_ids[f[1] as usize] == oo
-                })
+                .position(|f| full.object_ids[f[0] as usize] == so && full.object_ids[f[1] as usize] == oo)
                 .unwrap();
-            assert_eq!(
-                s.union_context[k * 11..(k + 1) * 11],
-                full.union_context[fk * 11..(fk + 1) * 11]
-            );
+            assert_eq!(s.union_context[k * 11..(k + 1) * 11], full.union_context[fk * 11..(fk + 1) * 11]);
             let r = s.n_predicates;
-            assert_eq!(
-                s.predicate_targets[k * r..(k + 1) * r],
-                full.predicate_targets[fk * r..(fk + 1) * r]
-            );
+            assert_eq!(s.predicate_targets[k * r..(k + 1) * r], full.predicate_targets[fk * r..(fk + 1) * r]);
         }
         for t in &s.gt_triplets {
             let (so, oo) = (s.object_ids[t[0] as usize], s.object_ids[t[1] as usize]);
@@ -609,13 +450,7 @@ fn subgraph_sampling_keeps_fields_consistent() {
     assert_eq!(a, b);
     let all = sample_subgraph(
         &full,
-        &SubgraphConfig {
-            seeds: 50,
-            hops: 10,
-            max_nodes: 100,
-            max_edges: 10_000,
-            drop_edge: 0.0,
-        },
+        &SubgraphConfig { seeds: 50, hops: 10, max_nodes: 100, max_edges: 10_000, drop_edge: 0.0 },
         &mut rng,
     );
     assert_eq!(all.n_objects(), full.n_objects());
@@ -626,21 +461,14 @@ fn subgraph_sampling_keeps_fields_consistent() {
 /// against an independent computation over the raw JSON.
 #[test]
 fn real_3dssg_predicate_counts_per_setting() {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../../shared/data/3dssg/relationships_train.json");
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/3dssg/relationships_train.json");
     if !path.exists() {
-        eprintln!(
-            "SKIPPED real_3dssg_predicate_counts_per_setting: {} absent",
-            path.display()
-        );
+        eprintln!("SKIPPED real_3dssg_predicate_counts_per_setting: {} absent", path.display());
         return;
     }
     let file = crate::readers::read_relationships(&path).unwrap();
     let raw: serde_json::Value = serde_json::from_slice(&std::fs::read(&path).unwrap()).unwrap();
-    let names: Vec<&str> = ksgn_vocab::RELATIONSHIPS_TXT
-        .lines()
-        .map(str::trim)
-        .collect();
+    let names: Vec<&str> = ksgn_vocab::RELATIONSHIPS_TXT.lines().map(str::trim).collect();
     for setting in Setting::ALL {
         let ls = setting.labels();
         let (counts, _) = subset_predicate_counts(&file, setting);
@@ -653,15 +481,9 @@ fn real_3dssg_predicate_counts_per_setting() {
                     serde_json::Value::String(s) => s.clone(),
                     v => v.to_string(),
                 };
-                objects
-                    .get(&key)
-                    .and_then(|l| ls.class_of_label(l.as_str().unwrap()))
-                    .is_some()
+                objects.get(&key).and_then(|l| ls.class_of_label(l.as_str().unwrap())).is_some()
             };
-            let num = |v: &serde_json::Value| {
-                v.as_u64()
-                    .unwrap_or_else(|| v.as_str().unwrap().parse().unwrap())
-            };
+            let num = |v: &serde_json::Value| v.as_u64().unwrap_or_else(|| v.as_str().unwrap().parse().unwrap());
             let mut seen = std::collections::HashSet::new();
             for t in entry["relationships"].as_array().unwrap() {
                 let t = t.as_array().unwrap();
@@ -681,16 +503,8 @@ fn real_3dssg_predicate_counts_per_setting() {
         let total: usize = counts.iter().sum();
         assert!(total > 1000, "{setting}: {total}");
         for (k, &pid) in ls.predicate_ids.iter().enumerate() {
-            assert_eq!(
-                counts[k],
-                want.get(&(pid as u64)).copied().unwrap_or(0),
-                "{setting} {}",
-                ls.predicate_name(k)
-            );
+            assert_eq!(counts[k], want.get(&(pid as u64)).copied().unwrap_or(0), "{setting} {}", ls.predicate_name(k));
         }
-        eprintln!(
-            "{setting}: {total} tuples kept; {:?}",
-            ls.predicate_ids.iter().zip(&counts).collect::<Vec<_>>()
-        );
+        eprintln!("{setting}: {total} tuples kept; {:?}", ls.predicate_ids.iter().zip(&counts).collect::<Vec<_>>());
     }
 }

@@ -61,10 +61,7 @@ fn machine() -> (String, usize) {
                 .map(|s| s.trim().to_string())
         })
         .unwrap_or_else(|| "unknown CPU".into());
-    (
-        cpu,
-        std::thread::available_parallelism().map_or(1, |n| n.get()),
-    )
+    (cpu, std::thread::available_parallelism().map_or(1, |n| n.get()))
 }
 
 fn percentile(sorted: &[f64], q: f64) -> f64 {
@@ -82,10 +79,8 @@ fn synth_scan(n_objects: usize, vertices: usize, seed: u64) -> Result<SyntheticS
         max_objects: n_objects,
         ..SynthConfig::preset("default").expect("preset exists")
     };
-    generate_scan(&SceneStatistics::embedded(), 0, seed, &cfg).map_err(|e| PredictError::Other {
-        what: format!("synthetic scan of {n_objects} objects"),
-        msg: e.to_string(),
-    })
+    generate_scan(&SceneStatistics::embedded(), 0, seed, &cfg)
+        .map_err(|e| PredictError::Other { what: format!("synthetic scan of {n_objects} objects"), msg: e.to_string() })
 }
 
 fn points_of(scan: &SyntheticScan, idx: Option<&[usize]>) -> ScanPoints {
@@ -101,10 +96,7 @@ fn points_of(scan: &SyntheticScan, idx: Option<&[usize]>) -> ScanPoints {
         scan_id: scan.scan_id.clone(),
         positions: idx.iter().map(|&i| scan.vertices[i].position).collect(),
         colors: None,
-        instances: idx
-            .iter()
-            .map(|&i| scan.vertices[i].object_id as u32)
-            .collect(),
+        instances: idx.iter().map(|&i| scan.vertices[i].object_id as u32).collect(),
     }
 }
 
@@ -118,22 +110,15 @@ pub fn random_model(
     tch::manual_seed(seed as i64);
     let l = setting.labels();
     let (c, r) = (l.n_classes() as i64, l.n_predicates() as i64);
-    let cfg = if reference {
-        ModelConfig::reference(kind)
-    } else {
-        ModelConfig::quick(kind)
-    };
+    let cfg = if reference { ModelConfig::reference(kind) } else { ModelConfig::quick(kind) };
     let kg = matches!(kind, ModelKind::Ksgn).then(|| {
         let mut kg = ksgn_model::bench::random_kg(c, r, seed as i64);
         kg.setting = setting;
         kg
     });
     let vs = tch::nn::VarStore::new(tch::Device::Cpu);
-    let m =
-        build_model(&vs.root(), &cfg, c, r, 3, kg.as_ref()).map_err(|e| PredictError::Other {
-            what: format!("building {kind:?}"),
-            msg: e.to_string(),
-        })?;
+    let m = build_model(&vs.root(), &cfg, c, r, 3, kg.as_ref())
+        .map_err(|e| PredictError::Other { what: format!("building {kind:?}"), msg: e.to_string() })?;
     Ok((vs, m))
 }
 
@@ -153,11 +138,7 @@ pub struct LatencyRow {
     pub p99_s: f64,
 }
 
-fn time_model(
-    model: &dyn SceneGraphModel,
-    prepared: &Prepared,
-    repeats: usize,
-) -> Result<(f64, f64)> {
+fn time_model(model: &dyn SceneGraphModel, prepared: &Prepared, repeats: usize) -> Result<(f64, f64)> {
     let labels = Setting::O160R26.labels();
     let cfg = PredictConfig::default();
     predict_prepared(model, prepared, labels, &cfg)?; // warm-up
@@ -178,9 +159,7 @@ pub fn run(opts: &BenchOptions) -> Result<String> {
     let prep = PrepConfig::default();
     let mut rows: Vec<LatencyRow> = Vec::new();
     let bar = indicatif::ProgressBar::new((opts.sizes.len() * 3 * opts.threads.len()) as u64);
-    bar.set_style(
-        indicatif::ProgressStyle::with_template("{bar:30} {pos}/{len} {msg}").expect("template"),
-    );
+    bar.set_style(indicatif::ProgressStyle::with_template("{bar:30} {pos}/{len} {msg}").expect("template"));
     for &n in &opts.sizes {
         let scan = synth_scan(n, (n * opts.vertices_per_object).max(20_000), opts.seed)?;
         let points = points_of(&scan, None);
@@ -217,8 +196,7 @@ pub fn run(opts: &BenchOptions) -> Result<String> {
     for &th in &opts.threads {
         tch::set_num_threads(th as i32);
         for (reference, name) in [(false, "quick"), (true, "reference")] {
-            let (_vs, model) =
-                random_model(ModelKind::Ksgn, reference, Setting::O160R26, opts.seed)?;
+            let (_vs, model) = random_model(ModelKind::Ksgn, reference, Setting::O160R26, opts.seed)?;
             let mut t = Vec::new();
             let mut edges = 0;
             for rep in 0..=opts.repeats.min(10) {
@@ -238,10 +216,7 @@ pub fn run(opts: &BenchOptions) -> Result<String> {
     // Online frame rate on a sweep of the 30-object scan: with part reuse vs from scratch.
     tch::set_num_threads(*opts.threads.last().unwrap_or(&1) as i32);
     let sweep = camera_sweep(&scan30, opts.sweep_frames);
-    let frames: Vec<ScanPoints> = sweep
-        .iter()
-        .map(|idx| points_of(&scan30, Some(idx)))
-        .collect();
+    let frames: Vec<ScanPoints> = sweep.iter().map(|idx| points_of(&scan30, Some(idx))).collect();
     let (_vs, ksgn) = random_model(ModelKind::Ksgn, false, Setting::O160R26, opts.seed)?;
     let cfg = PredictConfig::default();
     let mut online = OnlinePredictor::new(ksgn.as_ref(), labels, &prep, &cfg);
@@ -273,11 +248,7 @@ pub fn run(opts: &BenchOptions) -> Result<String> {
             Ok(text) => format!(
                 "Plot: `{}` ({}).",
                 path.display(),
-                if text {
-                    "with labels"
-                } else {
-                    "no fonts found: drawn without text"
-                }
+                if text { "with labels" } else { "no fonts found: drawn without text" }
             ),
             Err(e) => format!("Plot not written: {e}."),
         },
@@ -296,9 +267,8 @@ pub fn run(opts: &BenchOptions) -> Result<String> {
     ));
     s.push_str("| model | threads | objects | candidate edges | points | prep ms | p50 ms | p99 ms | p50 vs 1 thread |\n|---|---|---|---|---|---|---|---|---|\n");
     for r in &rows {
-        let base = rows.iter().find(|b| {
-            b.model == r.model && b.n_objects == r.n_objects && b.threads == opts.threads[0]
-        });
+        let base =
+            rows.iter().find(|b| b.model == r.model && b.n_objects == r.n_objects && b.threads == opts.threads[0]);
         s.push_str(&format!(
             "| {} | {} | {} | {} | {} | {:.1} | {:.2} | {:.2} | {:.2}× |\n",
             r.model,
@@ -318,11 +288,7 @@ pub fn run(opts: &BenchOptions) -> Result<String> {
         opts.repeats.min(10)
     ));
     for (name, th, e, p50, p99) in &one_shot {
-        s.push_str(&format!(
-            "| {name} | {th} | {e} | {:.1} | {:.1} |\n",
-            p50 * 1e3,
-            p99 * 1e3
-        ));
+        s.push_str(&format!("| {name} | {th} | {e} | {:.1} | {:.1} |\n", p50 * 1e3, p99 * 1e3));
     }
     s.push_str(&format!(
         "\n**Online mode** (KSGN quick, {} threads, {} frames of a camera sweep through the 30-object room, frames in memory): \
@@ -340,88 +306,50 @@ pub fn run(opts: &BenchOptions) -> Result<String> {
 /// Draws p50 latency against objects per scene (one line per model, 1 thread). Returns whether
 /// text could be drawn (plotters needs a system font; without one the plot has no labels).
 pub fn plot(rows: &[LatencyRow], path: &std::path::Path) -> Result<bool> {
-    let err = |e: String| PredictError::Other {
-        what: format!("plot {}", path.display()),
-        msg: e,
-    };
+    let err = |e: String| PredictError::Other { what: format!("plot {}", path.display()), msg: e };
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).map_err(crate::error::io_err(dir))?;
     }
     let tmp = path.with_extension("tmp.png");
-    let with_text = draw(rows, &tmp, true)
-        .or_else(|_| draw(rows, &tmp, false).map(|_| false))
-        .map_err(err)?;
+    let with_text = draw(rows, &tmp, true).or_else(|_| draw(rows, &tmp, false).map(|_| false)).map_err(err)?;
     std::fs::rename(&tmp, path).map_err(crate::error::io_err(path))?;
     Ok(with_text)
 }
 
-fn draw(
-    rows: &[LatencyRow],
-    path: &std::path::Path,
-    text: bool,
-) -> std::result::Result<bool, String> {
+fn draw(rows: &[LatencyRow], path: &std::path::Path, text: bool) -> std::result::Result<bool, String> {
     use plotters::prelude::*;
     let e = |x: &dyn std::fmt::Display| x.to_string();
     let th = rows.iter().map(|r| r.threads).min().unwrap_or(1);
     let sel: Vec<&LatencyRow> = rows.iter().filter(|r| r.threads == th).collect();
     let max_x = sel.iter().map(|r| r.n_objects).max().unwrap_or(1) as f64;
-    let max_y = sel
-        .iter()
-        .map(|r| r.p50_s * 1e3)
-        .fold(0.0, f64::max)
-        .max(1e-3)
-        * 1.1;
+    let max_y = sel.iter().map(|r| r.p50_s * 1e3).fold(0.0, f64::max).max(1e-3) * 1.1;
     let root = BitMapBackend::new(path, (800, 500)).into_drawing_area();
     root.fill(&WHITE).map_err(|x| e(&x))?;
     let mut b = ChartBuilder::on(&root);
-    b.margin(20)
-        .x_label_area_size(if text { 40 } else { 10 })
-        .y_label_area_size(if text { 60 } else { 10 });
+    b.margin(20).x_label_area_size(if text { 40 } else { 10 }).y_label_area_size(if text { 60 } else { 10 });
     if text {
-        b.caption(
-            format!("p50 inference latency vs objects per scene ({th} thread)"),
-            ("sans-serif", 20),
-        );
+        b.caption(format!("p50 inference latency vs objects per scene ({th} thread)"), ("sans-serif", 20));
     }
-    let mut chart = b
-        .build_cartesian_2d(0.0..max_x * 1.05, 0.0..max_y)
-        .map_err(|x| e(&x))?;
+    let mut chart = b.build_cartesian_2d(0.0..max_x * 1.05, 0.0..max_y).map_err(|x| e(&x))?;
     let mut mesh = chart.configure_mesh();
     if text {
         mesh.x_desc("objects").y_desc("ms");
     } else {
-        mesh.disable_x_mesh()
-            .disable_y_mesh()
-            .x_labels(0)
-            .y_labels(0);
+        mesh.disable_x_mesh().disable_y_mesh().x_labels(0).y_labels(0);
     }
     mesh.draw().map_err(|x| e(&x))?;
     let colors = [RED, BLUE, GREEN];
     for (k, model) in ["SGPN", "SGFN", "KSGN"].iter().enumerate() {
-        let pts: Vec<(f64, f64)> = sel
-            .iter()
-            .filter(|r| r.model == *model)
-            .map(|r| (r.n_objects as f64, r.p50_s * 1e3))
-            .collect();
-        let series = chart
-            .draw_series(LineSeries::new(pts.clone(), colors[k].stroke_width(2)))
-            .map_err(|x| e(&x))?;
+        let pts: Vec<(f64, f64)> =
+            sel.iter().filter(|r| r.model == *model).map(|r| (r.n_objects as f64, r.p50_s * 1e3)).collect();
+        let series = chart.draw_series(LineSeries::new(pts.clone(), colors[k].stroke_width(2))).map_err(|x| e(&x))?;
         if text {
-            series
-                .label(*model)
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colors[k]));
+            series.label(*model).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colors[k]));
         }
-        chart
-            .draw_series(pts.iter().map(|&p| Circle::new(p, 3, colors[k].filled())))
-            .map_err(|x| e(&x))?;
+        chart.draw_series(pts.iter().map(|&p| Circle::new(p, 3, colors[k].filled()))).map_err(|x| e(&x))?;
     }
     if text {
-        chart
-            .configure_series_labels()
-            .border_style(BLACK)
-            .background_style(WHITE)
-            .draw()
-            .map_err(|x| e(&x))?;
+        chart.configure_series_labels().border_style(BLACK).background_style(WHITE).draw().map_err(|x| e(&x))?;
     }
     root.present().map_err(|x| e(&x))?;
     Ok(text)

@@ -55,15 +55,10 @@ fn resolve_kg(run_dir: &Path, path: &Path) -> PathBuf {
 
 /// Loads the best checkpoint of a run (the last one when the run never validated).
 pub fn load_run(run_dir: &Path, expect: &Expect) -> Result<LoadedModel> {
-    let bad = |msg: String| PredictError::Checkpoint {
-        path: run_dir.to_path_buf(),
-        msg,
-    };
+    let bad = |msg: String| PredictError::Checkpoint { path: run_dir.to_path_buf(), msg };
     let config_path = run_dir.join(CONFIG_FILE);
     if !config_path.is_file() {
-        return Err(bad(format!(
-            "no {CONFIG_FILE}: not a training run directory"
-        )));
+        return Err(bad(format!("no {CONFIG_FILE}: not a training run directory")));
     }
     let config = TrainConfig::load(&config_path).map_err(|e| bad(e.to_string()))?;
     let kind = config.model.kind();
@@ -91,19 +86,14 @@ pub fn load_run(run_dir: &Path, expect: &Expect) -> Result<LoadedModel> {
     let kg = match &config.model {
         ModelConfig::Ksgn(c) if c.kg_mode != KgMode::None => {
             let path = config.knowledge_graph.as_ref().ok_or_else(|| {
-                bad(format!(
-                    "{CONFIG_FILE} has no knowledge_graph, which KSGN with kg_mode {:?} needs",
-                    c.kg_mode
-                ))
+                bad(format!("{CONFIG_FILE} has no knowledge_graph, which KSGN with kg_mode {:?} needs", c.kg_mode))
             })?;
             let path = resolve_kg(run_dir, path);
             if !path.is_file() {
                 return Err(PredictError::MissingKnowledgeGraph { path });
             }
-            let kg = KnowledgeGraph::load(&path).map_err(|e| PredictError::Checkpoint {
-                path: path.clone(),
-                msg: e.to_string(),
-            })?;
+            let kg = KnowledgeGraph::load(&path)
+                .map_err(|e| PredictError::Checkpoint { path: path.clone(), msg: e.to_string() })?;
             if kg.setting != config.setting {
                 return Err(PredictError::CheckpointMismatch {
                     path,
@@ -130,19 +120,7 @@ pub fn load_run(run_dir: &Path, expect: &Expect) -> Result<LoadedModel> {
     .map_err(|e| bad(e.to_string()))?;
     vs.load(&weights).map_err(|e| PredictError::Checkpoint {
         path: weights.clone(),
-        msg: format!(
-            "weights do not fit a {} model of setting {} ({e})",
-            model_name(kind),
-            config.setting
-        ),
+        msg: format!("weights do not fit a {} model of setting {} ({e})", model_name(kind), config.setting),
     })?;
-    Ok(LoadedModel {
-        model,
-        vs,
-        setting: config.setting,
-        kind,
-        weights,
-        prep,
-        config,
-    })
+    Ok(LoadedModel { model, vs, setting: config.setting, kind, weights, prep, config })
 }

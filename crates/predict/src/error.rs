@@ -5,10 +5,7 @@ use std::path::PathBuf;
 #[derive(Debug, thiserror::Error)]
 pub enum PredictError {
     #[error("{path}: {source}")]
-    Io {
-        path: PathBuf,
-        source: std::io::Error,
-    },
+    Io { path: PathBuf, source: std::io::Error },
     /// A scan PLY the workspace reader (`ksgn_pointcloud::ply`) rejected; the message names the
     /// file, position and, for a missing instance property, the property.
     #[error("{0}")]
@@ -17,55 +14,27 @@ pub enum PredictError {
     #[error(transparent)]
     Prep(#[from] ksgn_pointcloud::prep::PrepError),
     #[error("{path}: byte {offset}: {msg}")]
-    Ply {
-        path: PathBuf,
-        offset: u64,
-        msg: String,
-    },
+    Ply { path: PathBuf, offset: u64, msg: String },
     #[error("{path}: line {line}: {msg}")]
-    PlyLine {
-        path: PathBuf,
-        line: usize,
-        msg: String,
-    },
+    PlyLine { path: PathBuf, line: usize, msg: String },
     #[error("{path}: the vertex element has no instance property '{property}' (properties: {available}); pass the name of the per-vertex instance id with --instance-property")]
-    MissingInstanceProperty {
-        path: PathBuf,
-        property: String,
-        available: String,
-    },
+    MissingInstanceProperty { path: PathBuf, property: String, available: String },
     #[error("{path}: the vertex element has no property '{property}'")]
     MissingProperty { path: PathBuf, property: String },
     #[error("{scan}: object {object_id} has {n_points} points, at least {min_points} are needed")]
-    TooFewPoints {
-        scan: String,
-        object_id: u32,
-        n_points: usize,
-        min_points: usize,
-    },
+    TooFewPoints { scan: String, object_id: u32, n_points: usize, min_points: usize },
     #[error("{scan}: no object left after dropping instance 0 and objects with too few points")]
     NoObjects { scan: String },
     #[error("{path}: not a scan folder (no {ply}) and not a .ply file")]
     NotAScan { path: PathBuf, ply: &'static str },
     #[error("{path}: checkpoint is for {found}, but {expected} was requested")]
-    CheckpointMismatch {
-        path: PathBuf,
-        expected: String,
-        found: String,
-    },
+    CheckpointMismatch { path: PathBuf, expected: String, found: String },
     #[error("{path}: bad checkpoint: {msg}")]
     Checkpoint { path: PathBuf, msg: String },
-    #[error(
-        "knowledge-graph file {path} is missing (the checkpoint's config names it; KSGN needs it)"
-    )]
+    #[error("knowledge-graph file {path} is missing (the checkpoint's config names it; KSGN needs it)")]
     MissingKnowledgeGraph { path: PathBuf },
     #[error("{scan}: model output has shape {got:?}, expected {expected:?} ({what})")]
-    OutputShape {
-        scan: String,
-        what: &'static str,
-        got: Vec<i64>,
-        expected: Vec<i64>,
-    },
+    OutputShape { scan: String, what: &'static str, got: Vec<i64>, expected: Vec<i64> },
     #[error("{scan}: bad scene sample: {msg}")]
     Sample { scan: String, msg: String },
     #[error("{dir}: no frame files (frame-*.ply) found")]

@@ -2,9 +2,7 @@
 //! predicate per candidate edge, triplets kept at score ≥ threshold.
 
 use crate::error::{PredictError, Result};
-use crate::graph::{
-    Aabb, ClassScore, GraphMetadata, GraphObject, GraphRelationship, SceneGraph, SCHEMA_VERSION,
-};
+use crate::graph::{Aabb, ClassScore, GraphMetadata, GraphObject, GraphRelationship, SceneGraph, SCHEMA_VERSION};
 use crate::prep::{ObjectGeometry, Prepared};
 use ksgn_model::{SceneBatch, SceneGraphModel};
 use ksgn_vocab::{LabelSet, SceneSample};
@@ -46,11 +44,7 @@ pub struct SceneProbabilities {
 }
 
 /// Runs the model (inference mode, no gradients) and returns its probabilities.
-pub fn run_model(
-    model: &dyn SceneGraphModel,
-    sample: &SceneSample,
-    labels: &LabelSet,
-) -> Result<SceneProbabilities> {
+pub fn run_model(model: &dyn SceneGraphModel, sample: &SceneSample, labels: &LabelSet) -> Result<SceneProbabilities> {
     let batch = SceneBatch::from_sample(sample, Device::Cpu);
     let out = tch::no_grad(|| model.forward_t(&batch, false));
     let (n, e) = (sample.n_objects() as i64, sample.n_edges() as i64);
@@ -62,18 +56,10 @@ pub fn run_model(
         expected,
     };
     if out.object_logits.size() != [n, c] {
-        return Err(shape_err(
-            "object logits",
-            out.object_logits.size(),
-            vec![n, c],
-        ));
+        return Err(shape_err("object logits", out.object_logits.size(), vec![n, c]));
     }
     if out.predicate_logits.size() != [e, r] {
-        return Err(shape_err(
-            "predicate logits",
-            out.predicate_logits.size(),
-            vec![e, r],
-        ));
+        return Err(shape_err("predicate logits", out.predicate_logits.size(), vec![e, r]));
     }
     let to_vec = |t: tch::Tensor| -> Vec<f32> {
         let t = t.to_kind(Kind::Float).contiguous().view([-1]);
@@ -129,10 +115,7 @@ pub fn graph_from_probabilities(
             order.sort_by(|&a, &b| p[b].total_cmp(&p[a]).then(a.cmp(&b)));
             let top5: Vec<ClassScore> = order[..k]
                 .iter()
-                .map(|&j| ClassScore {
-                    class: labels.classes[j].clone(),
-                    probability: p[j],
-                })
+                .map(|&j| ClassScore { class: labels.classes[j].clone(), probability: p[j] })
                 .collect();
             let g = geometry[i];
             GraphObject {
@@ -142,10 +125,7 @@ pub fn graph_from_probabilities(
                 probability: p[order[0]],
                 top5,
                 centroid: g.centroid,
-                aabb: Aabb {
-                    min: g.min,
-                    max: g.max,
-                },
+                aabb: Aabb { min: g.min, max: g.max },
                 n_points: g.n_points,
             }
         })
@@ -199,13 +179,7 @@ pub fn predict_scene(
 ) -> Result<SceneGraph> {
     check_sample(sample, labels)?;
     let probs = run_model(model, sample, labels)?;
-    Ok(graph_from_probabilities(
-        sample,
-        &geometry_from_sample(sample),
-        &probs,
-        labels,
-        cfg,
-    ))
+    Ok(graph_from_probabilities(sample, &geometry_from_sample(sample), &probs, labels, cfg))
 }
 
 /// Predicts the scene graph of a prepared scan (exact centroids, boxes and point counts).
@@ -217,20 +191,11 @@ pub fn predict_prepared(
 ) -> Result<SceneGraph> {
     check_sample(&prepared.sample, labels)?;
     let probs = run_model(model, &prepared.sample, labels)?;
-    Ok(graph_from_probabilities(
-        &prepared.sample,
-        &prepared.geometry,
-        &probs,
-        labels,
-        cfg,
-    ))
+    Ok(graph_from_probabilities(&prepared.sample, &prepared.geometry, &probs, labels, cfg))
 }
 
 fn check_sample(sample: &SceneSample, labels: &LabelSet) -> Result<()> {
-    let err = |msg: String| PredictError::Sample {
-        scan: sample.scan_id.clone(),
-        msg,
-    };
+    let err = |msg: String| PredictError::Sample { scan: sample.scan_id.clone(), msg };
     sample.check_shapes().map_err(err)?;
     if sample.n_predicates != labels.n_predicates() {
         return Err(err(format!(
@@ -241,9 +206,7 @@ fn check_sample(sample: &SceneSample, labels: &LabelSet) -> Result<()> {
         )));
     }
     if sample.n_objects() == 0 {
-        return Err(PredictError::NoObjects {
-            scan: sample.scan_id.clone(),
-        });
+        return Err(PredictError::NoObjects { scan: sample.scan_id.clone() });
     }
     Ok(())
 }

@@ -15,28 +15,16 @@ pub fn scan_ply_path(scan: &Path) -> Result<PathBuf> {
         if p.is_file() {
             return Ok(p);
         }
-    } else if scan.is_file()
-        && scan
-            .extension()
-            .is_some_and(|e| e.eq_ignore_ascii_case("ply"))
-    {
+    } else if scan.is_file() && scan.extension().is_some_and(|e| e.eq_ignore_ascii_case("ply")) {
         return Ok(scan.to_path_buf());
     }
-    Err(PredictError::NotAScan {
-        path: scan.to_path_buf(),
-        ply: PLY_FILE,
-    })
+    Err(PredictError::NotAScan { path: scan.to_path_buf(), ply: PLY_FILE })
 }
 
 /// Scan id of a scan argument: the folder name, or the PLY's file stem.
 pub fn scan_id_of(scan: &Path) -> String {
-    let name = if scan.is_dir() {
-        scan.file_name()
-    } else {
-        scan.file_stem()
-    };
-    name.map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "scan".into())
+    let name = if scan.is_dir() { scan.file_name() } else { scan.file_stem() };
+    name.map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "scan".into())
 }
 
 /// Reads a scan folder or bare PLY with the instance property and vertex cap of `cfg`.
@@ -50,9 +38,7 @@ pub fn read_scan(scan: &Path, cfg: &PrepConfig) -> Result<ScanPoints> {
             line: cloud.vertex_line,
             msg: match cloud.nonfinite_skipped {
                 0 => "the vertex element is empty: no object to predict on".to_string(),
-                n => format!(
-                    "all {n} vertices have a NaN / infinite coordinate: no object to predict on"
-                ),
+                n => format!("all {n} vertices have a NaN / infinite coordinate: no object to predict on"),
             },
         });
     }

@@ -26,16 +26,12 @@ pub fn list_frames(dir: &Path) -> Result<Vec<PathBuf>> {
         .map_err(io_err(dir))?
         .filter_map(|e| e.ok().map(|e| e.path()))
         .filter(|p| {
-            p.file_name()
-                .and_then(|n| n.to_str())
-                .is_some_and(|n| n.starts_with("frame-") && n.ends_with(".ply"))
+            p.file_name().and_then(|n| n.to_str()).is_some_and(|n| n.starts_with("frame-") && n.ends_with(".ply"))
         })
         .collect();
     frames.sort();
     if frames.is_empty() {
-        return Err(PredictError::NoFrames {
-            dir: dir.to_path_buf(),
-        });
+        return Err(PredictError::NoFrames { dir: dir.to_path_buf() });
     }
     Ok(frames)
 }
@@ -70,25 +66,13 @@ impl<'m> OnlinePredictor<'m> {
         cfg: &PredictConfig,
     ) -> Self {
         let prep = prep.clone();
-        OnlinePredictor {
-            model,
-            labels,
-            prep,
-            cfg: cfg.clone(),
-            cache: PrepCache::default(),
-        }
+        OnlinePredictor { model, labels, prep, cfg: cfg.clone(), cache: PrepCache::default() }
     }
 
     /// Updates the graph with the points seen so far.
     pub fn update(&mut self, scan: &ScanPoints) -> Result<FrameUpdate> {
         let t0 = Instant::now();
-        let prepared = match prepare(
-            scan,
-            &self.prep,
-            TooFewPoints::Skip,
-            self.labels,
-            Some(&mut self.cache),
-        ) {
+        let prepared = match prepare(scan, &self.prep, TooFewPoints::Skip, self.labels, Some(&mut self.cache)) {
             Ok(p) => p,
             // Nothing seen yet that is large enough: an empty graph, not an error.
             Err(PredictError::NoObjects { .. }) => {
@@ -104,12 +88,7 @@ impl<'m> OnlinePredictor<'m> {
         let prep_s = t0.elapsed().as_secs_f64();
         let t1 = Instant::now();
         let graph = predict_prepared(self.model, &prepared, self.labels, &self.cfg)?;
-        Ok(FrameUpdate {
-            graph,
-            stats: prepared.stats,
-            prep_s,
-            model_s: t1.elapsed().as_secs_f64(),
-        })
+        Ok(FrameUpdate { graph, stats: prepared.stats, prep_s, model_s: t1.elapsed().as_secs_f64() })
     }
 }
 
@@ -165,16 +144,11 @@ impl OnlineRun {
 
     /// One line per frame plus a summary, for the terminal.
     pub fn report(&self) -> String {
-        let mut s = String::from(
-            "frame\tobjects\tedges\ttriplets\treused_objects\treused_edges\tlatency_ms\n",
-        );
+        let mut s = String::from("frame\tobjects\tedges\ttriplets\treused_objects\treused_edges\tlatency_ms\n");
         for t in &self.timings {
             s.push_str(&format!(
                 "{}\t{}\t{}\t{}\t{}/{}\t{}/{}\t{:.1}\n",
-                t.frame
-                    .file_name()
-                    .map(|n| n.to_string_lossy())
-                    .unwrap_or_default(),
+                t.frame.file_name().map(|n| n.to_string_lossy()).unwrap_or_default(),
                 t.n_objects,
                 t.n_edges,
                 t.n_relationships,
@@ -185,11 +159,7 @@ impl OnlineRun {
                 t.latency_s * 1e3
             ));
         }
-        s.push_str(&format!(
-            "{} frames, {:.1} frames per second\n",
-            self.timings.len(),
-            self.frames_per_second()
-        ));
+        s.push_str(&format!("{} frames, {:.1} frames per second\n", self.timings.len(), self.frames_per_second()));
         s
     }
 }
@@ -228,12 +198,6 @@ pub fn run_online(
         });
         last = Some((update.graph, scan));
     }
-    let (last_graph, last_scan) = last.ok_or_else(|| PredictError::NoFrames {
-        dir: PathBuf::new(),
-    })?;
-    Ok(OnlineRun {
-        timings,
-        last_graph,
-        last_scan,
-    })
+    let (last_graph, last_scan) = last.ok_or_else(|| PredictError::NoFrames { dir: PathBuf::new() })?;
+    Ok(OnlineRun { timings, last_graph, last_scan })
 }

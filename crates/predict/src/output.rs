@@ -37,11 +37,7 @@ pub fn write_outputs(
     let triplets = out_dir.join(TRIPLETS_FILE);
     write_atomic(&triplets, graph.triplet_lines().as_bytes())?;
     let svg_renderer = write_dot_and_svg(graph, out_dir, GRAPH_STEM, dot_binary)?;
-    let class_of: std::collections::HashMap<u32, usize> = graph
-        .objects
-        .iter()
-        .map(|o| (o.id, o.class_index))
-        .collect();
+    let class_of: std::collections::HashMap<u32, usize> = graph.objects.iter().map(|o| (o.id, o.class_index)).collect();
     let colored_ply = out_dir.join(COLORED_PLY_FILE);
     let cloud = crate::ply_io::SegmentedCloud {
         positions: scan.positions.clone(),

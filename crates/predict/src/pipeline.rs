@@ -37,10 +37,7 @@ pub fn parse_model_kind(s: &str) -> Result<ModelKind> {
         "sgpn" => Ok(ModelKind::Sgpn),
         "sgfn" => Ok(ModelKind::Sgfn),
         "ksgn" => Ok(ModelKind::Ksgn),
-        _ => Err(PredictError::Other {
-            what: "--model".into(),
-            msg: format!("'{s}': expected sgpn, sgfn or ksgn"),
-        }),
+        _ => Err(PredictError::Other { what: "--model".into(), msg: format!("'{s}': expected sgpn, sgfn or ksgn") }),
     }
 }
 
@@ -65,29 +62,17 @@ pub fn run_request(req: &PredictRequest, mut print: impl FnMut(&str)) -> Result<
     prep.limits = req.limits;
     if let Some(frames_dir) = &req.frames {
         let frames = list_frames(frames_dir)?;
-        let scan_id = req
-            .scan
-            .as_deref()
-            .map(scan_id_of)
-            .unwrap_or_else(|| scan_id_of(frames_dir));
-        let run = run_online(
-            loaded.model.as_ref(),
-            &frames,
-            &scan_id,
-            labels,
-            &prep,
-            &cfg,
-            |i, u| {
-                print(&format!(
-                    "# frame {i}: {} objects ({} reused), {} edges ({} reused), {} triplets\n",
-                    u.graph.objects.len(),
-                    u.stats.objects_reused,
-                    u.stats.edges_total,
-                    u.stats.edges_reused,
-                    u.graph.relationships.len()
-                ))
-            },
-        )?;
+        let scan_id = req.scan.as_deref().map(scan_id_of).unwrap_or_else(|| scan_id_of(frames_dir));
+        let run = run_online(loaded.model.as_ref(), &frames, &scan_id, labels, &prep, &cfg, |i, u| {
+            print(&format!(
+                "# frame {i}: {} objects ({} reused), {} edges ({} reused), {} triplets\n",
+                u.graph.objects.len(),
+                u.stats.objects_reused,
+                u.stats.edges_total,
+                u.stats.edges_reused,
+                u.graph.relationships.len()
+            ))
+        })?;
         print(&run.last_graph.triplet_lines());
         let files = write_outputs(&run.last_graph, &run.last_scan, &req.out, req.dot_binary)?;
         write_atomic(&req.out.join(ONLINE_TIMINGS_FILE), run.report().as_bytes())?;
@@ -107,13 +92,10 @@ pub fn run_request(req: &PredictRequest, mut print: impl FnMut(&str)) -> Result<
     })?;
     let scan = read_scan(scan_path, &prep)?;
     // The scan id is the file stem; name the file the user gave instead.
-    let prepared =
-        prepare(&scan, &prep, TooFewPoints::Error, labels, None).map_err(|e| match e {
-            PredictError::NoObjects { .. } => PredictError::NoObjects {
-                scan: scan_path.display().to_string(),
-            },
-            e => e,
-        })?;
+    let prepared = prepare(&scan, &prep, TooFewPoints::Error, labels, None).map_err(|e| match e {
+        PredictError::NoObjects { .. } => PredictError::NoObjects { scan: scan_path.display().to_string() },
+        e => e,
+    })?;
     let graph = predict_prepared(loaded.model.as_ref(), &prepared, labels, &cfg)?;
     print(&graph.triplet_lines());
     let files = write_outputs(&graph, &scan, &req.out, req.dot_binary)?;

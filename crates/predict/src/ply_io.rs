@@ -61,11 +61,7 @@ impl Scalar {
         macro_rules! num {
             ($t:ty, $n:expr) => {{
                 let a: [u8; $n] = b[..$n].try_into().unwrap();
-                (if le {
-                    <$t>::from_le_bytes(a)
-                } else {
-                    <$t>::from_be_bytes(a)
-                }) as f64
+                (if le { <$t>::from_le_bytes(a) } else { <$t>::from_be_bytes(a) }) as f64
             }};
         }
         match self {
@@ -111,21 +107,10 @@ pub fn read_segmented_ply(path: &Path, instance_property: Option<&str>) -> Resul
 
 #[cfg(test)]
 /// [`read_segmented_ply`] on bytes in memory (`path` only names the source in errors).
-pub fn parse_segmented_ply(
-    bytes: &[u8],
-    path: &Path,
-    instance_property: Option<&str>,
-) -> Result<SegmentedCloud> {
-    let ply_err = |offset: usize, msg: String| PredictError::Ply {
-        path: path.to_path_buf(),
-        offset: offset as u64,
-        msg,
-    };
-    let line_err = |line: usize, msg: String| PredictError::PlyLine {
-        path: path.to_path_buf(),
-        line,
-        msg,
-    };
+pub fn parse_segmented_ply(bytes: &[u8], path: &Path, instance_property: Option<&str>) -> Result<SegmentedCloud> {
+    let ply_err =
+        |offset: usize, msg: String| PredictError::Ply { path: path.to_path_buf(), offset: offset as u64, msg };
+    let line_err = |line: usize, msg: String| PredictError::PlyLine { path: path.to_path_buf(), line, msg };
     // Header.
     let end = find(bytes, b"end_header").ok_or_else(|| ply_err(0, "no end_header line".into()))?;
     let mut body = end + b"end_header".len();
@@ -133,14 +118,10 @@ pub fn parse_segmented_ply(
         body += 1;
     }
     body = (body + 1).min(bytes.len()); // past '\n' (a header may end the file)
-    let header =
-        std::str::from_utf8(&bytes[..end]).map_err(|_| ply_err(0, "header is not UTF-8".into()))?;
+    let header = std::str::from_utf8(&bytes[..end]).map_err(|_| ply_err(0, "header is not UTF-8".into()))?;
     let mut lines = header.lines();
     if lines.next().map(str::trim) != Some("ply") {
-        return Err(line_err(
-            1,
-            "not a PLY file (first line is not 'ply')".into(),
-        ));
+        return Err(line_err(1, "not a PLY file (first line is not 'ply')".into()));
     }
     let mut format = None;
     let mut elements: Vec<Element> = Vec::new();
@@ -151,93 +132,44 @@ pub fn parse_segmented_ply(
             [] | ["comment", ..] | ["obj_info", ..] => {}
             ["format", f, _] => format = Some(f.to_string()),
             ["element", name, n] => {
-                let count = n
-                    .parse()
-                    .map_err(|_| line_err(lineno, format!("bad element count '{n}'")))?;
-                elements.push(Element {
-                    name: name.to_string(),
-                    count,
-                    properties: vec![],
-                });
+                let count = n.parse().map_err(|_| line_err(lineno, format!("bad element count '{n}'")))?;
+                elements.push(Element { name: name.to_string(), count, properties: vec![] });
             }
             ["property", "list", ct, ty, name] => {
                 let (Some(ct), Some(ty)) = (Scalar::parse(ct), Scalar::parse(ty)) else {
-                    return Err(line_err(
-                        lineno,
-                        format!("unknown list property types in '{line}'"),
-                    ));
+                    return Err(line_err(lineno, format!("unknown list property types in '{line}'")));
                 };
-                let el = elements
-                    .last_mut()
-                    .ok_or_else(|| line_err(lineno, "property before any element".into()))?;
-                el.properties.push(Property {
-                    name: name.to_string(),
-                    list: Some(ct),
-                    ty,
-                });
+                let el = elements.last_mut().ok_or_else(|| line_err(lineno, "property before any element".into()))?;
+                el.properties.push(Property { name: name.to_string(), list: Some(ct), ty });
             }
             ["property", ty, name] => {
-                let ty = Scalar::parse(ty)
-                    .ok_or_else(|| line_err(lineno, format!("unknown property type '{ty}'")))?;
-                let el = elements
-                    .last_mut()
-                    .ok_or_else(|| line_err(lineno, "property before any element".into()))?;
-                el.properties.push(Property {
-                    name: name.to_string(),
-                    list: None,
-                    ty,
-                });
+                let ty = Scalar::parse(ty).ok_or_else(|| line_err(lineno, format!("unknown property type '{ty}'")))?;
+                let el = elements.last_mut().ok_or_else(|| line_err(lineno, "property before any element".into()))?;
+                el.properties.push(Property { name: name.to_string(), list: None, ty });
             }
-            _ => {
-                return Err(line_err(
-                    lineno,
-                    format!("unrecognised header line '{line}'"),
-                ))
-            }
+            _ => return Err(line_err(lineno, format!("unrecognised header line '{line}'"))),
         }
     }
     let ascii = match format.as_deref() {
         Some("ascii") => None,
         Some("binary_little_endian") => Some(true),
         Some("binary_big_endian") => Some(false),
-        other => {
-            return Err(ply_err(
-                0,
-                format!("unsupported or missing format {other:?}"),
-            ))
-        }
+        other => return Err(ply_err(0, format!("unsupported or missing format {other:?}"))),
     };
-    let vi = elements
-        .iter()
-        .position(|e| e.name == "vertex")
-        .ok_or_else(|| ply_err(0, "no vertex element".into()))?;
+    let vi = elements.iter().position(|e| e.name == "vertex").ok_or_else(|| ply_err(0, "no vertex element".into()))?;
     let vertex = &elements[vi];
-    let find_prop = |name: &str| {
-        vertex
-            .properties
-            .iter()
-            .position(|p| p.name == name && p.list.is_none())
-    };
+    let find_prop = |name: &str| vertex.properties.iter().position(|p| p.name == name && p.list.is_none());
     let mut xyz = [0usize; 3];
     for (k, name) in ["x", "y", "z"].iter().enumerate() {
-        xyz[k] = find_prop(name).ok_or_else(|| PredictError::MissingProperty {
-            path: path.to_path_buf(),
-            property: name.to_string(),
-        })?;
+        xyz[k] = find_prop(name)
+            .ok_or_else(|| PredictError::MissingProperty { path: path.to_path_buf(), property: name.to_string() })?;
     }
     let inst = match instance_property {
         None => None,
-        Some(name) => Some(find_prop(name).ok_or_else(|| {
-            PredictError::MissingInstanceProperty {
-                path: path.to_path_buf(),
-                property: name.to_string(),
-                available: vertex
-                    .properties
-                    .iter()
-                    .map(|p| p.name.as_str())
-                    .collect::<Vec<_>>()
-                    .join(", "),
-            }
+        Some(name) => Some(find_prop(name).ok_or_else(|| PredictError::MissingInstanceProperty {
+            path: path.to_path_buf(),
+            property: name.to_string(),
+            available: vertex.properties.iter().map(|p| p.name.as_str()).collect::<Vec<_>>().join(", "),
         })?),
     };
     let rgb = match (find_prop("red"), find_prop("green"), find_prop("blue")) {
@@ -258,27 +190,19 @@ pub fn parse_segmented_ply(
         if let (Some(c), Some(rgb)) = (cloud.colors.as_mut(), rgb) {
             c.push(rgb.map(|k| values[k].clamp(0.0, 255.0) as u8));
         }
-        cloud
-            .instances
-            .push(inst.map_or(0, |k| values[k].max(0.0) as u32));
+        cloud.instances.push(inst.map_or(0, |k| values[k].max(0.0) as u32));
     };
     match ascii {
         None => {
-            let text = std::str::from_utf8(&bytes[body..])
-                .map_err(|_| ply_err(body, "ascii body is not UTF-8".into()))?;
+            let text =
+                std::str::from_utf8(&bytes[body..]).map_err(|_| ply_err(body, "ascii body is not UTF-8".into()))?;
             let header_lines = header.lines().count() + 1;
-            let mut body_lines = text
-                .lines()
-                .enumerate()
-                .filter(|(_, l)| !l.trim().is_empty());
+            let mut body_lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty());
             for el in &elements[..=vi] {
                 for _ in 0..el.count {
-                    let (i, line) = body_lines.next().ok_or_else(|| {
-                        ply_err(
-                            bytes.len(),
-                            format!("file ends inside element '{}'", el.name),
-                        )
-                    })?;
+                    let (i, line) = body_lines
+                        .next()
+                        .ok_or_else(|| ply_err(bytes.len(), format!("file ends inside element '{}'", el.name)))?;
                     if el.name != "vertex" {
                         continue;
                     }
@@ -290,12 +214,9 @@ pub fn parse_segmented_ply(
                         ));
                     }
                     for (k, v) in values.iter_mut().enumerate() {
-                        *v = toks[k].parse().map_err(|_| {
-                            line_err(
-                                header_lines + i + 1,
-                                format!("'{}' is not a number", toks[k]),
-                            )
-                        })?;
+                        *v = toks[k]
+                            .parse()
+                            .map_err(|_| line_err(header_lines + i + 1, format!("'{}' is not a number", toks[k])))?;
                     }
                     push(&values, &mut cloud);
                 }
@@ -344,11 +265,7 @@ fn find(hay: &[u8], needle: &[u8]) -> Option<usize> {
 /// levels), distinct for every class of the 160-class setting. Unpredicted points are grey.
 pub fn class_color(c: usize) -> [u8; 3] {
     let h = (c as f64 * 0.618_033_988_749_895).fract();
-    let (s, v) = if (c / 40) % 2 == 0 {
-        (0.75, 0.95)
-    } else {
-        (0.55, 0.7)
-    };
+    let (s, v) = if (c / 40) % 2 == 0 { (0.75, 0.95) } else { (0.55, 0.7) };
     hsv_to_rgb(h, s - 0.1 * ((c / 80) as f64), v)
 }
 
@@ -379,10 +296,7 @@ pub fn colored_ply_text(positions: &[[f32; 3]], colors: &[[u8; 3]]) -> String {
         positions.len()
     );
     for (p, c) in positions.iter().zip(colors) {
-        s.push_str(&format!(
-            "{} {} {} {} {} {}\n",
-            p[0], p[1], p[2], c[0], c[1], c[2]
-        ));
+        s.push_str(&format!("{} {} {} {} {} {}\n", p[0], p[1], p[2], c[0], c[1], c[2]));
     }
     s
 }
@@ -396,11 +310,7 @@ pub fn write_colored_ply(
     let colors: Vec<[u8; 3]> = cloud
         .instances
         .iter()
-        .map(|i| {
-            class_of_instance
-                .get(i)
-                .map_or(UNPREDICTED_COLOR, |&c| class_color(c))
-        })
+        .map(|i| class_of_instance.get(i).map_or(UNPREDICTED_COLOR, |&c| class_color(c)))
         .collect();
     write_atomic(path, colored_ply_text(&cloud.positions, &colors).as_bytes())
 }
@@ -410,18 +320,13 @@ mod tests {
     use super::*;
 
     fn binary_ply(le: bool) -> Vec<u8> {
-        let fmt = if le {
-            "binary_little_endian"
-        } else {
-            "binary_big_endian"
-        };
+        let fmt = if le { "binary_little_endian" } else { "binary_big_endian" };
         let mut b = format!(
             "ply\nformat {fmt} 1.0\nelement face 1\nproperty list uchar int vertex_indices\nelement vertex 2\n\
              property float x\nproperty float y\nproperty float z\nproperty ushort segId\nend_header\n"
         )
         .into_bytes();
-        let w32 =
-            |b: &mut Vec<u8>, v: i32| b.extend(if le { v.to_le_bytes() } else { v.to_be_bytes() });
+        let w32 = |b: &mut Vec<u8>, v: i32| b.extend(if le { v.to_le_bytes() } else { v.to_be_bytes() });
         b.push(3);
         for v in [0, 1, 1] {
             w32(&mut b, v);
@@ -430,11 +335,7 @@ mod tests {
             for c in p {
                 b.extend(if le { c.to_le_bytes() } else { c.to_be_bytes() });
             }
-            b.extend(if le {
-                id.to_le_bytes()
-            } else {
-                id.to_be_bytes()
-            });
+            b.extend(if le { id.to_le_bytes() } else { id.to_be_bytes() });
         }
         b
     }
@@ -442,8 +343,7 @@ mod tests {
     #[test]
     fn reads_binary_both_endians_skipping_a_face_element() {
         for le in [true, false] {
-            let c =
-                parse_segmented_ply(&binary_ply(le), Path::new("t.ply"), Some("segId")).unwrap();
+            let c = parse_segmented_ply(&binary_ply(le), Path::new("t.ply"), Some("segId")).unwrap();
             assert_eq!(c.positions, vec![[1.0, 2.0, 3.0], [-1.0, 0.5, 0.0]]);
             assert_eq!(c.instances, vec![7, 9]);
             assert!(c.colors.is_none());
@@ -452,26 +352,15 @@ mod tests {
 
     #[test]
     fn missing_instance_property_and_truncation_are_named() {
-        let e = parse_segmented_ply(&binary_ply(true), Path::new("t.ply"), Some("objectId"))
-            .unwrap_err();
+        let e = parse_segmented_ply(&binary_ply(true), Path::new("t.ply"), Some("objectId")).unwrap_err();
         let msg = e.to_string();
-        assert!(
-            matches!(e, PredictError::MissingInstanceProperty { .. }),
-            "{msg}"
-        );
-        assert!(
-            msg.contains("objectId") && msg.contains("segId") && msg.contains("t.ply"),
-            "{msg}"
-        );
+        assert!(matches!(e, PredictError::MissingInstanceProperty { .. }), "{msg}");
+        assert!(msg.contains("objectId") && msg.contains("segId") && msg.contains("t.ply"), "{msg}");
         let b = binary_ply(true);
-        let e =
-            parse_segmented_ply(&b[..b.len() - 3], Path::new("t.ply"), Some("segId")).unwrap_err();
+        let e = parse_segmented_ply(&b[..b.len() - 3], Path::new("t.ply"), Some("segId")).unwrap_err();
         assert!(matches!(e, PredictError::Ply { .. }), "{e}");
         let e = parse_segmented_ply(b"ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\nproperty float z\nproperty int objectId\nend_header\n1 2 zz 3\n", Path::new("a.ply"), Some("objectId")).unwrap_err();
-        assert!(
-            e.to_string().contains("line 9") && e.to_string().contains("zz"),
-            "{e}"
-        );
+        assert!(e.to_string().contains("line 9") && e.to_string().contains("zz"), "{e}");
         // An absurd vertex count reserves nothing it cannot hold and is an error, not an abort.
         let huge = b"ply\nformat ascii 1.0\nelement vertex 18446744073709551615\nproperty float x\nproperty float y\nproperty float z\nend_header";
         let e = parse_segmented_ply(huge, Path::new("h.ply"), None).unwrap_err();

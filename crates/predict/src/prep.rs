@@ -13,9 +13,7 @@
 
 use crate::error::{PredictError, Result};
 use ksgn_pointcloud::geometry::Aabb;
-use ksgn_pointcloud::parts::{
-    assemble, edge_part, mix_seed, object_part, CanonicalCloud, Cloud, PairTest,
-};
+use ksgn_pointcloud::parts::{assemble, edge_part, mix_seed, object_part, CanonicalCloud, Cloud, PairTest};
 pub use ksgn_pointcloud::parts::{EdgePart, ObjectGeometry, ObjectPart};
 pub use ksgn_pointcloud::prep::{EdgeRule, PrepConfig};
 use ksgn_vocab::{LabelSet, SceneSample};
@@ -46,11 +44,7 @@ pub struct ScanPoints {
 
 impl ScanPoints {
     pub fn cloud(&self) -> Cloud<'_> {
-        Cloud {
-            positions: &self.positions,
-            colors: self.colors.as_deref(),
-            instances: &self.instances,
-        }
+        Cloud { positions: &self.positions, colors: self.colors.as_deref(), instances: &self.instances }
     }
 }
 
@@ -118,32 +112,21 @@ pub fn prepare(
     labels: &LabelSet,
     cache: Option<&mut PrepCache>,
 ) -> Result<Prepared> {
-    let sample_err = |msg: String| PredictError::Sample {
-        scan: scan.scan_id.clone(),
-        msg,
-    };
+    let sample_err = |msg: String| PredictError::Sample { scan: scan.scan_id.clone(), msg };
     let m = scan.positions.len();
     if scan.instances.len() != m || scan.colors.as_ref().is_some_and(|c| c.len() != m) {
-        return Err(sample_err(format!(
-            "{m} positions but {} instance ids / colours",
-            scan.instances.len()
-        )));
+        return Err(sample_err(format!("{m} positions but {} instance ids / colours", scan.instances.len())));
     }
     cfg.validate().map_err(|e| sample_err(e.to_string()))?;
     if cfg.use_rgb && scan.colors.is_none() {
-        return Err(sample_err(
-            "the model uses rgb (6 point channels) but the scan has no red/green/blue".into(),
-        ));
+        return Err(sample_err("the model uses rgb (6 point channels) but the scan has no red/green/blue".into()));
     }
     let cloud = scan.cloud();
     let mut local = PrepCache::default();
     let cache = cache.unwrap_or(&mut local);
     let shape = (cfg.channels(), cfg.points_per_object, cfg.points_per_union);
     if cache.shape != Some(shape) {
-        *cache = PrepCache {
-            shape: Some(shape),
-            ..Default::default()
-        };
+        *cache = PrepCache { shape: Some(shape), ..Default::default() };
     }
     // The canonical order costs a sort of the whole frame: only made when a part is not cached.
     let canonical = std::cell::OnceCell::new();
@@ -155,10 +138,7 @@ pub fn prepare(
     for (i, &id) in scan.instances.iter().enumerate() {
         groups.entry(id).or_default().push(i as u32);
     }
-    let hashes: HashMap<u32, ObjHash> = groups
-        .iter()
-        .map(|(&id, idx)| (id, hash_points(idx, scan)))
-        .collect();
+    let hashes: HashMap<u32, ObjHash> = groups.iter().map(|(&id, idx)| (id, hash_points(idx, scan))).collect();
     let mut stats = ReuseStats::default();
     let mut parts: Vec<Arc<ObjectPart>> = Vec::new();
     let mut new_objects = HashMap::new();
@@ -192,9 +172,7 @@ pub fn prepare(
     }
     stats.objects_total = parts.len();
     if parts.is_empty() {
-        return Err(PredictError::NoObjects {
-            scan: scan.scan_id.clone(),
-        });
+        return Err(PredictError::NoObjects { scan: scan.scan_id.clone() });
     }
     cfg.limits.check_objects(&scan.scan_id, parts.len())?;
     let n = parts.len();
@@ -202,10 +180,7 @@ pub fn prepare(
     let mut test = PairTest::new(
         cfg.edge_rule,
         cloud,
-        parts
-            .iter()
-            .map(|p| (p.geometry.aabb(), groups[&p.geometry.id].as_slice()))
-            .collect(),
+        parts.iter().map(|p| (p.geometry.aabb(), groups[&p.geometry.id].as_slice())).collect(),
     );
     let mut pair_ok = vec![false; n * n];
     let mut new_pairs = HashMap::new();
@@ -223,22 +198,12 @@ pub fn prepare(
         }
     }
     drop(test);
-    let edges: Vec<[u32; 2]> = (0..n * n)
-        .filter(|&k| pair_ok[k])
-        .map(|k| [(k / n) as u32, (k % n) as u32])
-        .collect();
+    let edges: Vec<[u32; 2]> = (0..n * n).filter(|&k| pair_ok[k]).map(|k| [(k / n) as u32, (k % n) as u32]).collect();
     cfg.limits.check_edges(&scan.scan_id, edges.len())?;
     // Boxes of every group (unlabelled points and skipped objects too: they are scene points of
     // the unions).
-    let group_boxes: Vec<(u32, Aabb)> = groups
-        .iter()
-        .map(|(&id, idx)| {
-            (
-                id,
-                Aabb::of(idx.iter().map(|&i| scan.positions[i as usize])),
-            )
-        })
-        .collect();
+    let group_boxes: Vec<(u32, Aabb)> =
+        groups.iter().map(|(&id, idx)| (id, Aabb::of(idx.iter().map(|&i| scan.positions[i as usize])))).collect();
     let mut edge_parts = Vec::with_capacity(edges.len());
     let mut new_edges = HashMap::new();
     for &[a, b] in &edges {
@@ -271,21 +236,7 @@ pub fn prepare(
     cache.pairs = new_pairs;
     let r = labels.n_predicates();
     let targets = vec![0.0; edges.len() * r];
-    let sample = assemble(
-        &scan.scan_id,
-        cfg,
-        &parts,
-        edges,
-        &edge_parts,
-        vec![-1; n],
-        targets,
-        r,
-        Vec::new(),
-    )
-    .map_err(sample_err)?;
-    Ok(Prepared {
-        geometry: parts.iter().map(|p| p.geometry).collect(),
-        sample,
-        stats,
-    })
+    let sample = assemble(&scan.scan_id, cfg, &parts, edges, &edge_parts, vec![-1; n], targets, r, Vec::new())
+        .map_err(sample_err)?;
+    Ok(Prepared { geometry: parts.iter().map(|p| p.geometry).collect(), sample, stats })
 }

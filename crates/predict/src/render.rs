@@ -41,9 +41,7 @@ fn hex(c: [u8; 3]) -> String {
 
 /// Escapes a string for a double-quoted DOT id.
 pub fn dot_escape(s: &str) -> String {
-    s.replace('\\', "\\\\")
-        .replace('"', "\\\"")
-        .replace('\n', "\\n")
+    s.replace('\\', "\\\\").replace('"', "\\\"").replace('\n', "\\n")
 }
 
 /// Escapes text for XML content and attribute values.
@@ -101,12 +99,7 @@ pub fn to_svg(g: &SceneGraph) -> String {
             (c + radius * a.cos(), c + radius * a.sin())
         })
         .collect();
-    let index: std::collections::HashMap<u32, usize> = g
-        .objects
-        .iter()
-        .enumerate()
-        .map(|(i, o)| (o.id, i))
-        .collect();
+    let index: std::collections::HashMap<u32, usize> = g.objects.iter().enumerate().map(|(i, o)| (o.id, i)).collect();
     let mut s = format!(
         "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{size:.0}\" height=\"{size:.0}\" viewBox=\"0 0 {size:.0} {size:.0}\" font-family=\"Helvetica, Arial, sans-serif\">\n\
          <title>{}</title>\n<defs><marker id=\"arrow\" viewBox=\"0 0 10 10\" refX=\"10\" refY=\"5\" markerWidth=\"7\" markerHeight=\"7\" orient=\"auto-start-reverse\"><path d=\"M 0 0 L 10 5 L 0 10 z\" fill=\"#444\"/></marker></defs>\n\
@@ -154,31 +147,18 @@ pub fn to_svg(g: &SceneGraph) -> String {
 
 /// Is an executable named `dot` on PATH?
 pub fn dot_on_path() -> bool {
-    std::env::var_os("PATH")
-        .is_some_and(|paths| std::env::split_paths(&paths).any(|d| d.join("dot").is_file()))
+    std::env::var_os("PATH").is_some_and(|paths| std::env::split_paths(&paths).any(|d| d.join("dot").is_file()))
 }
 
 /// Writes `<stem>.dot` and `<stem>.svg` into `dir`; returns the renderer used for the SVG.
-pub fn write_dot_and_svg(
-    g: &SceneGraph,
-    dir: &Path,
-    stem: &str,
-    dot_binary: DotBinary,
-) -> Result<SvgRenderer> {
+pub fn write_dot_and_svg(g: &SceneGraph, dir: &Path, stem: &str, dot_binary: DotBinary) -> Result<SvgRenderer> {
     let dot_path = dir.join(format!("{stem}.dot"));
     let svg_path = dir.join(format!("{stem}.svg"));
     write_atomic(&dot_path, to_dot(g).as_bytes())?;
     if dot_binary == DotBinary::Auto && dot_on_path() {
-        let out = std::process::Command::new("dot")
-            .arg("-Tsvg")
-            .arg(&dot_path)
-            .output()
-            .map_err(io_err(&dot_path))?;
+        let out = std::process::Command::new("dot").arg("-Tsvg").arg(&dot_path).output().map_err(io_err(&dot_path))?;
         if !out.status.success() {
-            return Err(PredictError::Dot {
-                path: dot_path,
-                msg: String::from_utf8_lossy(&out.stderr).into_owned(),
-            });
+            return Err(PredictError::Dot { path: dot_path, msg: String::from_utf8_lossy(&out.stderr).into_owned() });
         }
         write_atomic(&svg_path, &out.stdout)?;
         return Ok(SvgRenderer::Graphviz);
@@ -199,16 +179,12 @@ pub fn check_xml(text: &str) -> std::result::Result<Vec<String>, String> {
         let mut rest = t;
         while let Some(p) = rest.find('&') {
             let tail = &rest[p + 1..];
-            let end = tail
-                .find(';')
-                .ok_or(format!("byte {at}: unterminated entity"))?;
+            let end = tail.find(';').ok_or(format!("byte {at}: unterminated entity"))?;
             let ent = &tail[..end];
             let ok = matches!(ent, "amp" | "lt" | "gt" | "quot" | "apos")
-                || ent.strip_prefix('#').is_some_and(|n| {
-                    n.trim_start_matches('x')
-                        .chars()
-                        .all(|c| c.is_ascii_hexdigit())
-                });
+                || ent
+                    .strip_prefix('#')
+                    .is_some_and(|n| n.trim_start_matches('x').chars().all(|c| c.is_ascii_hexdigit()));
             if !ok {
                 return Err(format!("byte {at}: unknown entity &{ent};"));
             }
@@ -228,15 +204,9 @@ pub fn check_xml(text: &str) -> std::result::Result<Vec<String>, String> {
         }
         let rest = &text[i..];
         if rest.starts_with("<?") {
-            i += rest
-                .find("?>")
-                .ok_or(format!("byte {i}: unterminated <?"))?
-                + 2;
+            i += rest.find("?>").ok_or(format!("byte {i}: unterminated <?"))? + 2;
         } else if rest.starts_with("<!--") {
-            i += rest
-                .find("-->")
-                .ok_or(format!("byte {i}: unterminated comment"))?
-                + 3;
+            i += rest.find("-->").ok_or(format!("byte {i}: unterminated comment"))? + 3;
         } else if rest.starts_with("<!") {
             i += rest.find('>').ok_or(format!("byte {i}: unterminated <!"))? + 1;
         } else {
@@ -268,11 +238,7 @@ pub fn check_xml(text: &str) -> std::result::Result<Vec<String>, String> {
                 let self_closing = inner.ends_with('/');
                 let body = inner.trim_end_matches('/');
                 let name: String = body.chars().take_while(|c| !c.is_whitespace()).collect();
-                if name.is_empty()
-                    || !name
-                        .chars()
-                        .all(|c| c.is_alphanumeric() || "-_:.".contains(c))
-                {
+                if name.is_empty() || !name.chars().all(|c| c.is_alphanumeric() || "-_:.".contains(c)) {
                     return Err(format!("byte {i}: bad element name '{name}'"));
                 }
                 check_attributes(&body[name.len()..], i)?;
@@ -295,9 +261,7 @@ pub fn check_xml(text: &str) -> std::result::Result<Vec<String>, String> {
 fn check_attributes(s: &str, at: usize) -> std::result::Result<(), String> {
     let mut rest = s.trim();
     while !rest.is_empty() {
-        let eq = rest
-            .find('=')
-            .ok_or(format!("byte {at}: attribute without value in '{rest}'"))?;
+        let eq = rest.find('=').ok_or(format!("byte {at}: attribute without value in '{rest}'"))?;
         let name = rest[..eq].trim();
         if name.is_empty() || name.contains(char::is_whitespace) {
             return Err(format!("byte {at}: bad attribute name '{name}'"));
@@ -308,9 +272,7 @@ fn check_attributes(s: &str, at: usize) -> std::result::Result<(), String> {
             .next()
             .filter(|c| *c == '"' || *c == '\'')
             .ok_or(format!("byte {at}: unquoted attribute {name}"))?;
-        let end = v[1..]
-            .find(q)
-            .ok_or(format!("byte {at}: unterminated attribute {name}"))?;
+        let end = v[1..].find(q).ok_or(format!("byte {at}: unterminated attribute {name}"))?;
         if v[1..1 + end].contains('<') {
             return Err(format!("byte {at}: '<' in attribute {name}"));
         }
@@ -322,15 +284,8 @@ fn check_attributes(s: &str, at: usize) -> std::result::Result<(), String> {
 /// One statement of our DOT subset parsed back.
 #[derive(Debug, Clone, PartialEq)]
 pub enum DotStatement {
-    Node {
-        id: String,
-        label: String,
-    },
-    Edge {
-        from: String,
-        to: String,
-        label: String,
-    },
+    Node { id: String, label: String },
+    Edge { from: String, to: String, label: String },
 }
 
 /// Parses the DOT that [`to_dot`] writes (a `digraph` with node and edge statements whose
@@ -356,32 +311,19 @@ pub fn parse_dot(text: &str) -> std::result::Result<Vec<DotStatement>, String> {
             closed = true;
             continue;
         }
-        let body = l
-            .strip_suffix(';')
-            .ok_or(format!("line {no}: statement without ';'"))?;
+        let body = l.strip_suffix(';').ok_or(format!("line {no}: statement without ';'"))?;
         let (head, attrs) = match body.find('[') {
             Some(p) => (body[..p].trim(), body[p..].trim()),
             None => (body.trim(), ""),
         };
         let attrs = parse_dot_attrs(attrs).map_err(|e| format!("line {no}: {e}"))?;
-        let label = attrs
-            .iter()
-            .find(|(k, _)| k == "label")
-            .map(|(_, v)| v.clone())
-            .unwrap_or_default();
+        let label = attrs.iter().find(|(k, _)| k == "label").map(|(_, v)| v.clone()).unwrap_or_default();
         if let Some((a, b)) = head.split_once("->") {
-            out.push(DotStatement::Edge {
-                from: a.trim().into(),
-                to: b.trim().into(),
-                label,
-            });
+            out.push(DotStatement::Edge { from: a.trim().into(), to: b.trim().into(), label });
         } else if head.contains('=') || matches!(head, "node" | "edge" | "graph") {
             continue; // graph attribute / defaults
         } else if head.chars().all(|c| c.is_alphanumeric() || c == '_') && !head.is_empty() {
-            out.push(DotStatement::Node {
-                id: head.into(),
-                label,
-            });
+            out.push(DotStatement::Node { id: head.into(), label });
         } else {
             return Err(format!("line {no}: unrecognised statement '{l}'"));
         }
@@ -396,10 +338,7 @@ fn parse_dot_attrs(s: &str) -> std::result::Result<Vec<(String, String)>, String
     if s.is_empty() {
         return Ok(vec![]);
     }
-    let inner = s
-        .strip_prefix('[')
-        .and_then(|s| s.strip_suffix(']'))
-        .ok_or("unbalanced [ ]")?;
+    let inner = s.strip_prefix('[').and_then(|s| s.strip_suffix(']')).ok_or("unbalanced [ ]")?;
     let mut out = Vec::new();
     let mut chars = inner.chars().peekable();
     loop {
@@ -410,9 +349,7 @@ fn parse_dot_attrs(s: &str) -> std::result::Result<Vec<(String, String)>, String
             break;
         }
         let key: String = std::iter::from_fn(|| chars.next_if(|c| *c != '=')).collect();
-        chars
-            .next()
-            .ok_or(format!("attribute '{key}' has no value"))?;
+        chars.next().ok_or(format!("attribute '{key}' has no value"))?;
         let mut value = String::new();
         if chars.peek() == Some(&'"') {
             chars.next();
@@ -427,8 +364,7 @@ fn parse_dot_attrs(s: &str) -> std::result::Result<Vec<(String, String)>, String
                 }
             }
         } else {
-            value =
-                std::iter::from_fn(|| chars.next_if(|c| *c != ',' && !c.is_whitespace())).collect();
+            value = std::iter::from_fn(|| chars.next_if(|c| *c != ',' && !c.is_whitespace())).collect();
         }
         out.push((key.trim().to_string(), value));
     }

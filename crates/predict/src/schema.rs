@@ -25,8 +25,7 @@ pub fn validate(value: &Value, schema: &Value) -> Result<(), Vec<String>> {
 
 /// Validates a value against the embedded scene-graph schema.
 pub fn validate_scene_graph(value: &Value) -> Result<(), Vec<String>> {
-    let schema: Value =
-        serde_json::from_str(SCENE_GRAPH_SCHEMA).expect("embedded schema is JSON (tested)");
+    let schema: Value = serde_json::from_str(SCENE_GRAPH_SCHEMA).expect("embedded schema is JSON (tested)");
     validate(value, &schema)
 }
 
@@ -72,11 +71,7 @@ fn check(v: &Value, s: &Value, root: &Value, at: &str, errors: &mut Vec<String>)
                     _ => vec![],
                 };
                 if !types.iter().any(|t| type_matches(v, t)) {
-                    errors.push(format!(
-                        "{at}: expected type {}, got {}",
-                        types.join(" or "),
-                        type_name(v)
-                    ));
+                    errors.push(format!("{at}: expected type {}, got {}", types.join(" or "), type_name(v)));
                 }
             }
             "const" => {
@@ -91,12 +86,7 @@ fn check(v: &Value, s: &Value, root: &Value, at: &str, errors: &mut Vec<String>)
             }
             "required" => {
                 if let Some(o) = v.as_object() {
-                    for name in kw
-                        .as_array()
-                        .into_iter()
-                        .flatten()
-                        .filter_map(|n| n.as_str())
-                    {
+                    for name in kw.as_array().into_iter().flatten().filter_map(|n| n.as_str()) {
                         if !o.contains_key(name) {
                             errors.push(format!("{at}: missing required property '{name}'"));
                         }
@@ -117,10 +107,7 @@ fn check(v: &Value, s: &Value, root: &Value, at: &str, errors: &mut Vec<String>)
                     let known = s.get("properties").and_then(|p| p.as_object());
                     match kw {
                         Value::Bool(false) => {
-                            for name in o
-                                .keys()
-                                .filter(|n| !known.is_some_and(|k| k.contains_key(*n)))
-                            {
+                            for name in o.keys().filter(|n| !known.is_some_and(|k| k.contains_key(*n))) {
                                 errors.push(format!("{at}: property '{name}' is not allowed"));
                             }
                         }
@@ -138,11 +125,7 @@ fn check(v: &Value, s: &Value, root: &Value, at: &str, errors: &mut Vec<String>)
             }
             "minItems" | "maxItems" => {
                 if let (Some(a), Some(n)) = (v.as_array(), kw.as_u64()) {
-                    let ok = if key == "minItems" {
-                        a.len() as u64 >= n
-                    } else {
-                        a.len() as u64 <= n
-                    };
+                    let ok = if key == "minItems" { a.len() as u64 >= n } else { a.len() as u64 <= n };
                     if !ok {
                         errors.push(format!("{at}: {} items violates {key} {n}", a.len()));
                     }
@@ -173,14 +156,8 @@ mod tests {
         // Validating null against each definition reports type errors only, never an
         // unsupported keyword.
         for (name, def) in s["$defs"].as_object().unwrap() {
-            if let Err(e) = validate(
-                &Value::Null,
-                &json!({"$defs": s["$defs"], "$ref": format!("#/$defs/{name}")}),
-            ) {
-                assert!(
-                    e.iter().all(|m| !m.contains("unsupported")),
-                    "{name}: {e:?}"
-                );
+            if let Err(e) = validate(&Value::Null, &json!({"$defs": s["$defs"], "$ref": format!("#/$defs/{name}")})) {
+                assert!(e.iter().all(|m| !m.contains("unsupported")), "{name}: {e:?}");
             }
             let _ = def;
         }
@@ -212,8 +189,6 @@ mod tests {
         for v in bad {
             assert!(validate(&v, &schema).is_err(), "{v} should fail");
         }
-        assert!(
-            validate(&json!(1), &json!({"pattern": "x"})).unwrap_err()[0].contains("unsupported")
-        );
+        assert!(validate(&json!(1), &json!({"pattern": "x"})).unwrap_err()[0].contains("unsupported"));
     }
 }

@@ -28,18 +28,11 @@ pub(crate) fn small_synth_scan(index: usize, vertices: usize, objects: usize) ->
 }
 
 pub(crate) fn tiny_prep() -> PrepConfig {
-    PrepConfig {
-        points_per_object: 32,
-        points_per_union: 64,
-        ..PrepConfig::default()
-    }
+    PrepConfig { points_per_object: 32, points_per_union: 64, ..PrepConfig::default() }
 }
 
 /// A randomly initialised quick-config model (seeded).
-pub(crate) fn tiny_model(
-    kind: ModelKind,
-    setting: Setting,
-) -> (tch::nn::VarStore, Box<dyn SceneGraphModel>) {
+pub(crate) fn tiny_model(kind: ModelKind, setting: Setting) -> (tch::nn::VarStore, Box<dyn SceneGraphModel>) {
     tch::manual_seed(3);
     let vs = tch::nn::VarStore::new(tch::Device::Cpu);
     let mut cfg = ModelConfig::quick(kind);
@@ -47,15 +40,7 @@ pub(crate) fn tiny_model(
         c.kg_mode = KgMode::None;
     }
     let l = setting.labels();
-    let m = build_model(
-        &vs.root(),
-        &cfg,
-        l.n_classes() as i64,
-        l.n_predicates() as i64,
-        3,
-        None,
-    )
-    .unwrap();
+    let m = build_model(&vs.root(), &cfg, l.n_classes() as i64, l.n_predicates() as i64, 3, None).unwrap();
     (vs, m)
 }
 
@@ -76,73 +61,43 @@ fn prediction_json_validates_against_schema_and_uses_only_the_settings_vocabular
         let labels = setting.labels();
         let (_vs, model) = tiny_model(ModelKind::Sgfn, setting);
         let prepared = prepare(&points, &tiny_prep(), TooFewPoints::Error, labels, None).unwrap();
-        assert!(
-            prepared.sample.n_edges() > 0,
-            "the synthetic room has neighbouring objects"
-        );
+        assert!(prepared.sample.n_edges() > 0, "the synthetic room has neighbouring objects");
         // Threshold at the median score, so that some triplets pass and some do not.
         let probs = run_model(model.as_ref(), &prepared.sample, labels).unwrap();
         let mut sorted = probs.predicates.clone();
         sorted.sort_by(f32::total_cmp);
         let threshold = sorted[sorted.len() / 2];
-        let cfg = PredictConfig {
-            model_name: "sgfn".into(),
-            predicate_threshold: threshold,
-            ..Default::default()
-        };
+        let cfg = PredictConfig { model_name: "sgfn".into(), predicate_threshold: threshold, ..Default::default() };
         let graph = predict_prepared(model.as_ref(), &prepared, labels, &cfg).unwrap();
         // Schema.
         let json: serde_json::Value = serde_json::from_str(&graph.to_json_pretty()).unwrap();
         validate_scene_graph(&json).unwrap_or_else(|e| panic!("{setting}: {e:#?}"));
         let mut broken = json.clone();
-        broken["objects"][0]
-            .as_object_mut()
-            .unwrap()
-            .remove("centroid");
+        broken["objects"][0].as_object_mut().unwrap().remove("centroid");
         assert!(validate_scene_graph(&broken).is_err());
         // Vocabulary and threshold.
         let n_above = probs.predicates.iter().filter(|&&p| p >= threshold).count();
         assert_eq!(graph.relationships.len(), n_above);
-        assert!(
-            n_above > 0 && n_above < probs.predicates.len(),
-            "{setting}: {n_above} of {}",
-            probs.predicates.len()
-        );
+        assert!(n_above > 0 && n_above < probs.predicates.len(), "{setting}: {n_above} of {}", probs.predicates.len());
         for o in &graph.objects {
             assert_eq!(labels.classes[o.class_index], o.class);
             assert!(o.top5.iter().all(|c| labels.classes.contains(&c.class)));
             assert_eq!(o.top5.len(), 5);
-            assert!(o
-                .top5
-                .windows(2)
-                .all(|w| w[0].probability >= w[1].probability));
+            assert!(o.top5.windows(2).all(|w| w[0].probability >= w[1].probability));
         }
         for r in &graph.relationships {
-            let k = labels
-                .predicate_index(r.predicate_id)
-                .expect("predicate of the setting");
+            let k = labels.predicate_index(r.predicate_id).expect("predicate of the setting");
             assert_eq!(labels.predicate_name(k), r.predicate);
             assert!(r.score >= threshold);
-            assert!(
-                graph.object(r.subject).is_some()
-                    && graph.object(r.object).is_some()
-                    && r.subject != r.object
-            );
+            assert!(graph.object(r.subject).is_some() && graph.object(r.object).is_some() && r.subject != r.object);
         }
         // Geometry is that of the raw points.
         let o = &graph.objects[0];
-        let pts: Vec<[f32; 3]> = (0..points.positions.len())
-            .filter(|&i| points.instances[i] == o.id)
-            .map(|i| points.positions[i])
-            .collect();
+        let pts: Vec<[f32; 3]> =
+            (0..points.positions.len()).filter(|&i| points.instances[i] == o.id).map(|i| points.positions[i]).collect();
         assert_eq!(o.n_points, pts.len());
-        assert!((0..3).all(|k| pts
-            .iter()
-            .all(|p| p[k] >= o.aabb.min[k] && p[k] <= o.aabb.max[k])));
-        assert_eq!(
-            graph.triplet_lines().lines().count(),
-            graph.relationships.len()
-        );
+        assert!((0..3).all(|k| pts.iter().all(|p| p[k] >= o.aabb.min[k] && p[k] <= o.aabb.max[k])));
+        assert_eq!(graph.triplet_lines().lines().count(), graph.relationships.len());
     }
 }
 
@@ -157,27 +112,19 @@ fn dot_svg_and_ply_outputs_parse_back() {
     let labels = Setting::O27R7.labels();
     let (_vs, model) = tiny_model(ModelKind::Sgpn, Setting::O27R7);
     let prepared = prepare(&points, &tiny_prep(), TooFewPoints::Error, labels, None).unwrap();
-    let cfg = PredictConfig {
-        predicate_threshold: 0.4,
-        ..Default::default()
-    };
+    let cfg = PredictConfig { predicate_threshold: 0.4, ..Default::default() };
     let graph = predict_prepared(model.as_ref(), &prepared, labels, &cfg).unwrap();
     let out = tmp.path().join("out");
     let files = write_outputs(&graph, &points, &out, DotBinary::Never).unwrap();
     assert_eq!(files.svg_renderer, SvgRenderer::BuiltIn);
     // DOT: one node per object, one edge per relationship with its predicate in the label.
     let dot = parse_dot(&std::fs::read_to_string(&files.dot).unwrap()).unwrap();
-    let nodes: Vec<_> = dot
-        .iter()
-        .filter(|s| matches!(s, DotStatement::Node { .. }))
-        .collect();
+    let nodes: Vec<_> = dot.iter().filter(|s| matches!(s, DotStatement::Node { .. })).collect();
     assert_eq!(nodes.len(), graph.objects.len());
     let edges: Vec<(String, String, String)> = dot
         .iter()
         .filter_map(|s| match s {
-            DotStatement::Edge { from, to, label } => {
-                Some((from.clone(), to.clone(), label.clone()))
-            }
+            DotStatement::Edge { from, to, label } => Some((from.clone(), to.clone(), label.clone())),
             _ => None,
         })
         .collect();
@@ -185,10 +132,7 @@ fn dot_svg_and_ply_outputs_parse_back() {
     for (e, r) in edges.iter().zip(&graph.relationships) {
         assert_eq!(
             (e.0.as_str(), e.1.as_str()),
-            (
-                format!("o{}", r.subject).as_str(),
-                format!("o{}", r.object).as_str()
-            )
+            (format!("o{}", r.subject).as_str(), format!("o{}", r.object).as_str())
         );
         assert!(e.2.starts_with(&r.predicate));
     }
@@ -196,14 +140,8 @@ fn dot_svg_and_ply_outputs_parse_back() {
     // SVG: well-formed XML with one circle per object and one path per relationship.
     let svg = std::fs::read_to_string(&files.svg).unwrap();
     let elements = check_xml(&svg).unwrap();
-    assert_eq!(
-        elements.iter().filter(|e| *e == "circle").count(),
-        graph.objects.len()
-    );
-    assert_eq!(
-        elements.iter().filter(|e| *e == "path").count(),
-        graph.relationships.len() + 1
-    ); // + arrow head
+    assert_eq!(elements.iter().filter(|e| *e == "circle").count(), graph.objects.len());
+    assert_eq!(elements.iter().filter(|e| *e == "path").count(), graph.relationships.len() + 1); // + arrow head
     assert!(svg.contains("scan &lt;&quot;a&quot; &amp; &apos;b&apos;&gt;"));
     assert!(check_xml("<svg><g></svg>").is_err() && check_xml("<svg a=\"<\"/>").is_err());
     // PLY: every point, coloured by its object's predicted class.
@@ -215,8 +153,7 @@ fn dot_svg_and_ply_outputs_parse_back() {
         assert_eq!(colors[i], class_color(o.class_index));
     }
     // JSON round trip.
-    let json: crate::SceneGraph =
-        serde_json::from_str(&std::fs::read_to_string(&files.json).unwrap()).unwrap();
+    let json: crate::SceneGraph = serde_json::from_str(&std::fs::read_to_string(&files.json).unwrap()).unwrap();
     assert_eq!(json, graph);
     // Graphviz, when installed, must produce well-formed SVG too.
     if crate::render::dot_on_path() {
@@ -224,9 +161,7 @@ fn dot_svg_and_ply_outputs_parse_back() {
         assert_eq!(f.svg_renderer, SvgRenderer::Graphviz);
         check_xml(&std::fs::read_to_string(&f.svg).unwrap()).unwrap();
     } else {
-        eprintln!(
-            "SKIPPED graphviz part of dot_svg_and_ply_outputs_parse_back: `dot` is not on PATH"
-        );
+        eprintln!("SKIPPED graphviz part of dot_svg_and_ply_outputs_parse_back: `dot` is not on PATH");
     }
 }
 
@@ -241,20 +176,8 @@ fn online_sweep_ends_with_the_one_shot_graph_and_reuses_unchanged_objects() {
     let labels = Setting::O27R7.labels();
     let (_vs, model) = tiny_model(ModelKind::Ksgn, Setting::O27R7);
     let prep = tiny_prep();
-    let cfg = PredictConfig {
-        predicate_threshold: 0.3,
-        ..Default::default()
-    };
-    let run = run_online(
-        model.as_ref(),
-        &frames,
-        &scan.scan_id,
-        labels,
-        &prep,
-        &cfg,
-        |_, _| {},
-    )
-    .unwrap();
+    let cfg = PredictConfig { predicate_threshold: 0.3, ..Default::default() };
+    let run = run_online(model.as_ref(), &frames, &scan.scan_id, labels, &prep, &cfg, |_, _| {}).unwrap();
     let full = read_scan(&dir, &tiny_prep()).unwrap();
     let one_shot = predict_prepared(
         model.as_ref(),
@@ -268,10 +191,7 @@ fn online_sweep_ends_with_the_one_shot_graph_and_reuses_unchanged_objects() {
     // The sweep grows, so some frame must have reused objects whose points did not change.
     let reused: usize = run.timings.iter().map(|t| t.stats.objects_reused).sum();
     assert!(reused > 0, "{}", run.report());
-    assert!(run
-        .timings
-        .windows(2)
-        .all(|w| w[0].n_objects <= w[1].n_objects));
+    assert!(run.timings.windows(2).all(|w| w[0].n_objects <= w[1].n_objects));
     assert!(run.frames_per_second() > 0.0);
 }
 
@@ -287,23 +207,9 @@ fn cached_parts_equal_fresh_parts_and_point_order_does_not_matter() {
     let labels = Setting::O27R7.labels();
     let prep = tiny_prep();
     let mut cache = PrepCache::default();
-    let first = prepare(
-        &points,
-        &prep,
-        TooFewPoints::Error,
-        labels,
-        Some(&mut cache),
-    )
-    .unwrap();
+    let first = prepare(&points, &prep, TooFewPoints::Error, labels, Some(&mut cache)).unwrap();
     assert_eq!(first.stats.objects_reused, 0);
-    let again = prepare(
-        &points,
-        &prep,
-        TooFewPoints::Error,
-        labels,
-        Some(&mut cache),
-    )
-    .unwrap();
+    let again = prepare(&points, &prep, TooFewPoints::Error, labels, Some(&mut cache)).unwrap();
     assert_eq!(again.stats.objects_reused, again.stats.objects_total);
     assert_eq!(again.stats.edges_reused, again.stats.edges_total);
     assert_eq!(again.sample, first.sample);
@@ -311,12 +217,7 @@ fn cached_parts_equal_fresh_parts_and_point_order_does_not_matter() {
     let mut rev = points.clone();
     rev.positions.reverse();
     rev.instances.reverse();
-    assert_eq!(
-        prepare(&rev, &prep, TooFewPoints::Error, labels, None)
-            .unwrap()
-            .sample,
-        first.sample
-    );
+    assert_eq!(prepare(&rev, &prep, TooFewPoints::Error, labels, None).unwrap().sample, first.sample);
     // Moving one object changes only that object's part and the edges around it.
     let moved_id = first.sample.object_ids[0];
     let mut moved = points.clone();
@@ -345,19 +246,8 @@ fn scan_points(scan: &SyntheticScan) -> ScanPoints {
 #[test]
 fn one_shot_prediction_sees_the_sample_of_the_training_preprocessing() {
     let points = scan_points(&small_synth_scan(4, 3000, 8));
-    let prep = PrepConfig {
-        setting: Setting::O27R7,
-        ..tiny_prep()
-    };
-    let ours = prepare(
-        &points,
-        &prep,
-        TooFewPoints::Skip,
-        prep.setting.labels(),
-        None,
-    )
-    .unwrap()
-    .sample;
+    let prep = PrepConfig { setting: Setting::O27R7, ..tiny_prep() };
+    let ours = prepare(&points, &prep, TooFewPoints::Skip, prep.setting.labels(), None).unwrap().sample;
     let (training, _) = ksgn_pointcloud::prep::sample_from_points(
         &points.scan_id,
         &points.positions,
@@ -376,31 +266,17 @@ fn one_shot_prediction_sees_the_sample_of_the_training_preprocessing() {
 fn scans_over_the_resource_caps_are_refused_with_the_count() {
     let points = scan_points(&small_synth_scan(5, 3000, 6));
     let labels = Setting::O27R7.labels();
-    let ok = prepare(&points, &tiny_prep(), TooFewPoints::Error, labels, None)
-        .unwrap()
-        .sample;
+    let ok = prepare(&points, &tiny_prep(), TooFewPoints::Error, labels, None).unwrap().sample;
     let (n, e) = (ok.n_objects(), ok.n_edges());
     let capped = |max_objects, max_edges| PrepConfig {
-        limits: ksgn_pointcloud::prep::ResourceLimits {
-            max_objects,
-            max_edges,
-            ..Default::default()
-        },
+        limits: ksgn_pointcloud::prep::ResourceLimits { max_objects, max_edges, ..Default::default() },
         ..tiny_prep()
     };
     let at_caps = prepare(&points, &capped(n, e), TooFewPoints::Error, labels, None).unwrap();
     assert_eq!(at_caps.sample, ok);
-    for (cfg, flag, count) in [
-        (capped(n - 1, e), "--max-objects", n),
-        (capped(n, e - 1), "--max-edges", e),
-    ] {
-        let msg = prepare(&points, &cfg, TooFewPoints::Error, labels, None)
-            .unwrap_err()
-            .to_string();
-        assert!(
-            msg.contains(&points.scan_id) && msg.contains(flag) && msg.contains(&count.to_string()),
-            "{msg}"
-        );
+    for (cfg, flag, count) in [(capped(n - 1, e), "--max-objects", n), (capped(n, e - 1), "--max-edges", e)] {
+        let msg = prepare(&points, &cfg, TooFewPoints::Error, labels, None).unwrap_err().to_string();
+        assert!(msg.contains(&points.scan_id) && msg.contains(flag) && msg.contains(&count.to_string()), "{msg}");
     }
 }
 
@@ -413,49 +289,23 @@ fn bad_input_gives_errors_that_name_what_is_wrong() {
     let e = read_scan(&ply, &tiny_prep()).unwrap_err().to_string();
     assert!(e.contains("bare.ply") && e.contains("objectId"), "{e}");
     // ... the same file with the property named works.
-    let s = read_scan(
-        &ply,
-        &PrepConfig {
-            instance_property: "segment".into(),
-            ..tiny_prep()
-        },
-    )
-    .unwrap();
+    let s = read_scan(&ply, &PrepConfig { instance_property: "segment".into(), ..tiny_prep() }).unwrap();
     assert_eq!(s.instances, vec![1, 1]);
     assert_eq!(s.scan_id, "bare");
     // An instance with too few points.
     let labels = Setting::O27R7.labels();
     let e = prepare(&s, &tiny_prep(), TooFewPoints::Error, labels, None).unwrap_err();
-    assert!(
-        matches!(
-            e,
-            PredictError::TooFewPoints {
-                object_id: 1,
-                n_points: 2,
-                ..
-            }
-        ),
-        "{e}"
-    );
+    assert!(matches!(e, PredictError::TooFewPoints { object_id: 1, n_points: 2, .. }), "{e}");
     assert!(e.to_string().contains("object 1 has 2 points"), "{e}");
     // A scan without vertices: the file and its vertex count line.
     let empty = tmp.path().join("empty.ply");
     std::fs::write(&empty, "ply\nformat ascii 1.0\nelement vertex 0\nproperty float x\nproperty float y\nproperty float z\nproperty int objectId\nend_header\n").unwrap();
     let e = read_scan(&empty, &tiny_prep()).unwrap_err().to_string();
-    assert!(
-        e.contains(&empty.display().to_string()) && e.contains("line 3"),
-        "{e}"
-    );
+    assert!(e.contains(&empty.display().to_string()) && e.contains("line 3"), "{e}");
     // Not a scan.
-    assert!(matches!(
-        read_scan(tmp.path(), &tiny_prep()).unwrap_err(),
-        PredictError::NotAScan { .. }
-    ));
+    assert!(matches!(read_scan(tmp.path(), &tiny_prep()).unwrap_err(), PredictError::NotAScan { .. }));
     // No frames.
-    assert!(matches!(
-        list_frames(tmp.path()).unwrap_err(),
-        PredictError::NoFrames { .. }
-    ));
+    assert!(matches!(list_frames(tmp.path()).unwrap_err(), PredictError::NoFrames { .. }));
 }
 
 /// Writes a training run directory with a random model's weights.
@@ -491,14 +341,7 @@ fn write_run(
         stopped_early: false,
         last_metrics: vec![],
     };
-    ksgn_train::checkpoint::save(
-        dir,
-        ksgn_train::checkpoint::CheckpointKind::Last,
-        &vs,
-        None,
-        &state,
-    )
-    .unwrap();
+    ksgn_train::checkpoint::save(dir, ksgn_train::checkpoint::CheckpointKind::Last, &vs, None, &state).unwrap();
     (vs, m)
 }
 
@@ -507,18 +350,8 @@ fn checkpoint_loads_and_rejects_another_setting_model_or_a_missing_knowledge_gra
     let tmp = tempfile::tempdir().unwrap();
     let run = tmp.path().join("run-sgfn");
     let (_vs, saved) = write_run(&run, ModelKind::Sgfn, Setting::O27R7, None);
-    let loaded = load_run(
-        &run,
-        &Expect {
-            setting: Some(Setting::O27R7),
-            model: Some(ModelKind::Sgfn),
-        },
-    )
-    .unwrap();
-    assert_eq!(
-        (loaded.setting, loaded.kind),
-        (Setting::O27R7, ModelKind::Sgfn)
-    );
+    let loaded = load_run(&run, &Expect { setting: Some(Setting::O27R7), model: Some(ModelKind::Sgfn) }).unwrap();
+    assert_eq!((loaded.setting, loaded.kind), (Setting::O27R7, ModelKind::Sgfn));
     assert_eq!(loaded.prep.points_per_object, 32);
     // The loaded weights are the saved ones: same predictions as the saving model.
     let scan = small_synth_scan(4, 3000, 5);
@@ -530,60 +363,25 @@ fn checkpoint_loads_and_rejects_another_setting_model_or_a_missing_knowledge_gra
     let b = run_model(saved.as_ref(), &prepared.sample, labels).unwrap();
     assert_eq!(a, b);
     // Another setting or model than asked for.
-    let e = load_run(
-        &run,
-        &Expect {
-            setting: Some(Setting::O160R26),
-            model: None,
-        },
-    )
-    .err()
-    .unwrap();
-    assert!(
-        matches!(e, PredictError::CheckpointMismatch { .. }) && e.to_string().contains("o160r26"),
-        "{e}"
-    );
-    let e = load_run(
-        &run,
-        &Expect {
-            setting: None,
-            model: Some(ModelKind::Ksgn),
-        },
-    )
-    .err()
-    .unwrap();
-    assert!(
-        e.to_string().contains("model ksgn") && e.to_string().contains("model sgfn"),
-        "{e}"
-    );
+    let e = load_run(&run, &Expect { setting: Some(Setting::O160R26), model: None }).err().unwrap();
+    assert!(matches!(e, PredictError::CheckpointMismatch { .. }) && e.to_string().contains("o160r26"), "{e}");
+    let e = load_run(&run, &Expect { setting: None, model: Some(ModelKind::Ksgn) }).err().unwrap();
+    assert!(e.to_string().contains("model ksgn") && e.to_string().contains("model sgfn"), "{e}");
     // Weights of another model under this config.
     let other = tmp.path().join("run-sgpn");
     write_run(&other, ModelKind::Sgpn, Setting::O27R7, None);
     std::fs::copy(other.join("config.toml"), tmp.path().join("sgpn.toml")).unwrap();
     std::fs::copy(run.join("config.toml"), other.join("config.toml")).unwrap();
     let e = load_run(&other, &Expect::default()).err().unwrap();
-    assert!(
-        matches!(e, PredictError::Checkpoint { .. })
-            && e.to_string().contains("weights.safetensors"),
-        "{e}"
-    );
+    assert!(matches!(e, PredictError::Checkpoint { .. }) && e.to_string().contains("weights.safetensors"), "{e}");
     // KSGN whose knowledge-graph file is missing.
     let ksgn = tmp.path().join("run-ksgn");
-    write_run(
-        &ksgn,
-        ModelKind::Ksgn,
-        Setting::O27R7,
-        Some(&tmp.path().join("no-such-kg.json")),
-    );
+    write_run(&ksgn, ModelKind::Ksgn, Setting::O27R7, Some(&tmp.path().join("no-such-kg.json")));
     let e = load_run(&ksgn, &Expect::default()).err().unwrap();
     assert!(
-        matches!(e, PredictError::MissingKnowledgeGraph { .. })
-            && e.to_string().contains("no-such-kg.json"),
+        matches!(e, PredictError::MissingKnowledgeGraph { .. }) && e.to_string().contains("no-such-kg.json"),
         "{e}"
     );
     // Not a run directory.
-    assert!(matches!(
-        load_run(tmp.path(), &Expect::default()).err().unwrap(),
-        PredictError::Checkpoint { .. }
-    ));
+    assert!(matches!(load_run(tmp.path(), &Expect::default()).err().unwrap(), PredictError::Checkpoint { .. }));
 }

@@ -35,10 +35,8 @@ pub fn run(timed_scans: usize, seed: u64) -> Result<String, crate::SynthError> {
     let m = stats_match(&stats, &layouts);
     // Full scans (points) in parallel, then PLY encoding.
     let t = Instant::now();
-    let scans: Vec<_> = (0..timed_scans)
-        .into_par_iter()
-        .map(|i| generate_scan(&stats, i, seed, &cfg))
-        .collect::<Result<_, _>>()?;
+    let scans: Vec<_> =
+        (0..timed_scans).into_par_iter().map(|i| generate_scan(&stats, i, seed, &cfg)).collect::<Result<_, _>>()?;
     let gen_s = t.elapsed().as_secs_f64();
     let points: usize = scans.iter().map(|s| s.vertices.len()).sum();
     let t = Instant::now();
@@ -46,12 +44,8 @@ pub fn run(timed_scans: usize, seed: u64) -> Result<String, crate::SynthError> {
         .par_iter()
         .map(|s| {
             let mut b = Vec::new();
-            ksgn_pointcloud::ply::write_labeled_ply(
-                &mut b,
-                &s.vertices,
-                ksgn_pointcloud::ply::PlyFormat::Ascii,
-            )
-            .unwrap();
+            ksgn_pointcloud::ply::write_labeled_ply(&mut b, &s.vertices, ksgn_pointcloud::ply::PlyFormat::Ascii)
+                .unwrap();
             b.len()
         })
         .sum();
@@ -106,14 +100,8 @@ pub fn run(timed_scans: usize, seed: u64) -> Result<String, crate::SynthError> {
     ));
     s.push_str("Statistics match of the default dataset against the real 3DSSG statistics (committed file):\n\n");
     s.push_str("| measure | generated | source |\n|---|---|---|\n");
-    s.push_str(&format!(
-        "| class-frequency Pearson r (160 classes) | {:.3} | 1 |\n",
-        m.class_frequency_r
-    ));
-    s.push_str(&format!(
-        "| predicate-frequency Pearson r (26 predicates) | {:.3} | 1 |\n",
-        m.predicate_frequency_r
-    ));
+    s.push_str(&format!("| class-frequency Pearson r (160 classes) | {:.3} | 1 |\n", m.class_frequency_r));
+    s.push_str(&format!("| predicate-frequency Pearson r (26 predicates) | {:.3} | 1 |\n", m.predicate_frequency_r));
     s.push_str(&format!(
         "| mean objects per scan | {:.1} | {:.1} |\n",
         m.mean_objects_generated, m.mean_objects_source

@@ -35,35 +35,15 @@ use std::path::{Path, PathBuf};
 #[derive(Debug, thiserror::Error)]
 pub enum SynthError {
     #[error("{path}: {source}")]
-    Io {
-        path: String,
-        source: std::io::Error,
-    },
+    Io { path: String, source: std::io::Error },
     #[error("{file}:{line}:{column}: malformed JSON: {msg}")]
-    Json {
-        file: String,
-        line: usize,
-        column: usize,
-        msg: String,
-    },
+    Json { file: String, line: usize, column: usize, msg: String },
     #[error("{file}: {entry}: {msg}")]
-    Statistics {
-        file: String,
-        entry: String,
-        msg: String,
-    },
+    Statistics { file: String, entry: String, msg: String },
     #[error("{file}: {entry}: {msg}")]
-    Blueprint {
-        file: String,
-        entry: String,
-        msg: String,
-    },
+    Blueprint { file: String, entry: String, msg: String },
     #[error("{file}:{line}: {msg}")]
-    ShapeTable {
-        file: String,
-        line: usize,
-        msg: String,
-    },
+    ShapeTable { file: String, line: usize, msg: String },
     #[error("invalid configuration: {0}")]
     Config(String),
 }
@@ -107,30 +87,15 @@ impl SynthConfig {
         };
         match name {
             "default" => Ok(base),
-            "small" => Ok(SynthConfig {
-                scans: 24,
-                target_vertices: 20_000,
-                ..base
-            }),
-            "full" => Ok(SynthConfig {
-                scans: 1335,
-                max_objects: 80,
-                ..base
-            }),
-            _ => Err(SynthError::Config(format!(
-                "unknown preset '{name}' (expected small, default or full)"
-            ))),
+            "small" => Ok(SynthConfig { scans: 24, target_vertices: 20_000, ..base }),
+            "full" => Ok(SynthConfig { scans: 1335, max_objects: 80, ..base }),
+            _ => Err(SynthError::Config(format!("unknown preset '{name}' (expected small, default or full)"))),
         }
     }
 
     fn check(&self) -> Result<(), SynthError> {
         let s: f32 = self.split_fractions.iter().sum();
-        if self
-            .split_fractions
-            .iter()
-            .any(|f| !(0.0..=1.0).contains(f))
-            || (s - 1.0).abs() > 1e-3
-        {
+        if self.split_fractions.iter().any(|f| !(0.0..=1.0).contains(f)) || (s - 1.0).abs() > 1e-3 {
             return Err(SynthError::Config(format!(
                 "split fractions {:?} must be in [0, 1] and sum to 1",
                 self.split_fractions
@@ -143,10 +108,7 @@ impl SynthConfig {
             )));
         }
         if self.target_vertices < 1000 {
-            return Err(SynthError::Config(format!(
-                "target_vertices {} is below 1000",
-                self.target_vertices
-            )));
+            return Err(SynthError::Config(format!("target_vertices {} is below 1000", self.target_vertices)));
         }
         if self.sweep_frames == Some(0) {
             return Err(SynthError::Config("sweep_frames must be at least 1".into()));
@@ -231,14 +193,7 @@ fn uuid_like(seed: u64) -> String {
     let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x1d);
     let a: u128 = rng.gen();
     let h = format!("{a:032x}");
-    format!(
-        "{}-{}-{}-{}-{}",
-        &h[0..8],
-        &h[8..12],
-        &h[12..16],
-        &h[16..20],
-        &h[20..32]
-    )
+    format!("{}-{}-{}-{}-{}", &h[0..8], &h[8..12], &h[12..16], &h[16..20], &h[20..32])
 }
 
 /// Blueprint scans: `(scan id, objects, tuples)` with sub-graphs merged.
@@ -246,13 +201,8 @@ pub(crate) type Blueprint = (String, BTreeMap<u32, String>, Vec<(u32, u32, u8)>)
 
 pub(crate) fn load_blueprints(path: &Path) -> Result<Vec<Blueprint>, SynthError> {
     let file = stats::read_relationships(path)?;
-    let mut scans: BTreeMap<
-        String,
-        (
-            BTreeMap<u32, String>,
-            std::collections::BTreeSet<(u32, u32, u8)>,
-        ),
-    > = BTreeMap::new();
+    let mut scans: BTreeMap<String, (BTreeMap<u32, String>, std::collections::BTreeSet<(u32, u32, u8)>)> =
+        BTreeMap::new();
     let mut order: Vec<String> = Vec::new();
     for (i, s) in file.scans.iter().enumerate() {
         let entry = format!("scans[{i}] (scan {})", s.scan);
@@ -311,29 +261,14 @@ pub(crate) fn layout_scan(
     let s = scan_seed(seed, index);
     let mut rng = ChaCha8Rng::seed_from_u64(s);
     let (scan_id, plan) = match blueprint {
-        Some((file, (id, objects, tuples))) => (
-            id.clone(),
-            scene::plan_from_blueprint(file, id, objects, tuples)?,
-        ),
-        None => (
-            uuid_like(s),
-            sampler.plan(&mut rng, cfg.min_objects, cfg.max_objects),
-        ),
+        Some((file, (id, objects, tuples))) => (id.clone(), scene::plan_from_blueprint(file, id, objects, tuples)?),
+        None => (uuid_like(s), sampler.plan(&mut rng, cfg.min_objects, cfg.max_objects)),
     };
-    let n_free = plan
-        .iter()
-        .filter(|p| !matches!(p.label.as_str(), "floor" | "wall" | "ceiling"))
-        .count();
+    let n_free = plan.iter().filter(|p| !matches!(p.label.as_str(), "floor" | "wall" | "ceiling")).count();
     let room = scene::room_size(&mut rng, n_free);
     let objects = scene::place(&mut rng, &plan, room);
-    let mut support: Vec<(u32, u32, u8)> = objects
-        .iter()
-        .filter_map(|o| {
-            o.support
-                .filter(|s| s.2)
-                .map(|(p, pred, _)| (o.id, p, pred))
-        })
-        .collect();
+    let mut support: Vec<(u32, u32, u8)> =
+        objects.iter().filter_map(|o| o.support.filter(|s| s.2).map(|(p, pred, _)| (o.id, p, pred))).collect();
     match blueprint {
         None => support.extend(scene::structural_tuples(&mut rng, stats, &objects)),
         Some((_, (_, _, tuples))) => {
@@ -353,25 +288,13 @@ pub(crate) fn layout_scan(
         }
     }
     let relationships = relationships_of(&objects, &support);
-    Ok(SyntheticScan {
-        scan_id,
-        split,
-        room,
-        objects,
-        relationships,
-        vertices: Vec::new(),
-    })
+    Ok(SyntheticScan { scan_id, split, room, objects, relationships, vertices: Vec::new() })
 }
 
 /// All tuples of a scan: the given support tuples plus the rule-derived geometric tuples.
-pub fn relationships_of(
-    objects: &[SynthObject],
-    support: &[(u32, u32, u8)],
-) -> Vec<RelationshipTuple> {
-    let linked: std::collections::HashSet<(u32, u32)> = support
-        .iter()
-        .flat_map(|&(a, b, _)| [(a, b), (b, a)])
-        .collect();
+pub fn relationships_of(objects: &[SynthObject], support: &[(u32, u32, u8)]) -> Vec<RelationshipTuple> {
+    let linked: std::collections::HashSet<(u32, u32)> =
+        support.iter().flat_map(|&(a, b, _)| [(a, b), (b, a)]).collect();
     let mut t: Vec<(u32, u32, u8)> = support.to_vec();
     let ro: Vec<_> = objects.iter().map(|o| o.rule_object()).collect();
     for a in &ro {
@@ -384,14 +307,7 @@ pub fn relationships_of(
     t.sort();
     t.dedup();
     t.into_iter()
-        .map(|(a, b, p)| {
-            RelationshipTuple(
-                a,
-                b,
-                p,
-                ksgn_vocab::predicate_name(p).unwrap_or("none").to_string(),
-            )
-        })
+        .map(|(a, b, p)| RelationshipTuple(a, b, p, ksgn_vocab::predicate_name(p).unwrap_or("none").to_string()))
         .collect()
 }
 
@@ -406,19 +322,10 @@ pub fn generate_scan(
     cfg.check()?;
     let sampler = scene::Sampler::new(stats);
     let blue = cfg.blueprints.as_deref().map(load_blueprints).transpose()?;
-    let n = blue
-        .as_ref()
-        .map_or(cfg.scans, |b| b.len().min(cfg.scans))
-        .max(scan_index + 1);
+    let n = blue.as_ref().map_or(cfg.scans, |b| b.len().min(cfg.scans)).max(scan_index + 1);
     let split = assign_splits(n, cfg.split_fractions, seed)[scan_index];
-    let file = cfg
-        .blueprints
-        .as_ref()
-        .map(|p| p.display().to_string())
-        .unwrap_or_default();
-    let bp = blue
-        .as_ref()
-        .map(|b| (file.as_str(), &b[scan_index % b.len()]));
+    let file = cfg.blueprints.as_ref().map(|p| p.display().to_string()).unwrap_or_default();
+    let bp = blue.as_ref().map(|b| (file.as_str(), &b[scan_index % b.len()]));
     let mut scan = layout_scan(stats, &sampler, bp, scan_index, seed, cfg, split)?;
     add_points(&mut scan, seed, scan_index, cfg);
     Ok(scan)
@@ -487,10 +394,8 @@ pub fn generate(
     use rayon::prelude::*;
     cfg.check()?;
     let t0 = std::time::Instant::now();
-    std::fs::create_dir_all(out_root).map_err(|e| SynthError::Io {
-        path: out_root.display().to_string(),
-        source: e,
-    })?;
+    std::fs::create_dir_all(out_root)
+        .map_err(|e| SynthError::Io { path: out_root.display().to_string(), source: e })?;
     let blue = cfg.blueprints.as_deref().map(load_blueprints).transpose()?;
     let n = blue.as_ref().map_or(cfg.scans, |b| b.len().min(cfg.scans));
     if n == 0 {
@@ -498,11 +403,7 @@ pub fn generate(
     }
     let splits = assign_splits(n, cfg.split_fractions, cfg.seed);
     let sampler = scene::Sampler::new(stats);
-    let file = cfg
-        .blueprints
-        .as_ref()
-        .map(|p| p.display().to_string())
-        .unwrap_or_default();
+    let file = cfg.blueprints.as_ref().map(|p| p.display().to_string()).unwrap_or_default();
     let bar = indicatif::ProgressBar::new(n as u64);
     if progress {
         bar.set_style(

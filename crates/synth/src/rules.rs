@@ -55,15 +55,7 @@ impl RuleObject {
 
 /// Euclidean gap between two boxes (0 when they touch or overlap).
 pub fn gap(a: &RuleObject, b: &RuleObject) -> f64 {
-    (0..3)
-        .map(|k| {
-            (b.min[k] - a.max[k])
-                .max(a.min[k] - b.max[k])
-                .max(0.0)
-                .powi(2)
-        })
-        .sum::<f64>()
-        .sqrt()
+    (0..3).map(|k| (b.min[k] - a.max[k]).max(a.min[k] - b.max[k]).max(0.0).powi(2)).sum::<f64>().sqrt()
 }
 
 /// Overlap lengths of two boxes per axis (negative = separated).
@@ -166,9 +158,7 @@ pub fn support_holds(predicate: u8, child: &RuleObject, parent: &RuleObject) -> 
         return false;
     };
     let o = overlap(child, parent);
-    let kind = if matches!(parent.shape, ShapeKind::Wall | ShapeKind::Ceiling)
-        && kind != SupportKind::BuildIn
-    {
+    let kind = if matches!(parent.shape, ShapeKind::Wall | ShapeKind::Ceiling) && kind != SupportKind::BuildIn {
         SupportKind::Contact
     } else {
         kind
@@ -180,10 +170,9 @@ pub fn support_holds(predicate: u8, child: &RuleObject, parent: &RuleObject) -> 
                 && child.min[2] >= parent.min[2] - CONTACT_TOL
                 && child.min[2] <= parent.max[2] + CONTACT_TOL
         }
-        SupportKind::Inside => (0..3).all(|k| {
-            child.min[k] >= parent.min[k] - CONTACT_TOL
-                && child.max[k] <= parent.max[k] + CONTACT_TOL
-        }),
+        SupportKind::Inside => {
+            (0..3).all(|k| child.min[k] >= parent.min[k] - CONTACT_TOL && child.max[k] <= parent.max[k] + CONTACT_TOL)
+        }
         SupportKind::Contact => gap(child, parent) <= CONTACT_TOL,
         SupportKind::BuildIn => o.iter().all(|&v| v > 0.0),
     }

@@ -20,11 +20,7 @@ fn gauss(rng: &mut ChaCha8Rng) -> f64 {
 }
 
 /// Point and outward normal on a part (for room surfaces only the face along `inner`).
-fn surface_point(
-    rng: &mut ChaCha8Rng,
-    p: &Primitive,
-    inner: Option<[f64; 3]>,
-) -> ([f64; 3], [f64; 3]) {
+fn surface_point(rng: &mut ChaCha8Rng, p: &Primitive, inner: Option<[f64; 3]>) -> ([f64; 3], [f64; 3]) {
     match *p {
         Primitive::Cuboid { min, max } => {
             let e = [max[0] - min[0], max[1] - min[1], max[2] - min[2]];
@@ -61,24 +57,13 @@ fn surface_point(
                 let (s, co) = a.sin_cos();
                 let n = [co / r[0], s / r[1], 0.0];
                 let l = (n[0] * n[0] + n[1] * n[1]).sqrt();
-                (
-                    [
-                        c[0] + r[0] * co,
-                        c[1] + r[1] * s,
-                        rng.gen_range(z[0]..=z[1]),
-                    ],
-                    [n[0] / l, n[1] / l, 0.0],
-                )
+                ([c[0] + r[0] * co, c[1] + r[1] * s, rng.gen_range(z[0]..=z[1])], [n[0] / l, n[1] / l, 0.0])
             } else {
                 let top = t < side + cap;
                 let a = rng.gen::<f64>() * std::f64::consts::TAU;
                 let rr = rng.gen::<f64>().sqrt();
                 (
-                    [
-                        c[0] + rr * r[0] * a.cos(),
-                        c[1] + rr * r[1] * a.sin(),
-                        if top { z[1] } else { z[0] },
-                    ],
+                    [c[0] + rr * r[0] * a.cos(), c[1] + rr * r[1] * a.sin(), if top { z[1] } else { z[0] }],
                     [0.0, 0.0, if top { 1.0 } else { -1.0 }],
                 )
             }
@@ -90,10 +75,7 @@ fn surface_point(
             let mut n = [u[0] / r[0], u[1] / r[1], u[2] / r[2]];
             let nl = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
             n = n.map(|v| v / nl);
-            (
-                [c[0] + r[0] * u[0], c[1] + r[1] * u[1], c[2] + r[2] * u[2]],
-                n,
-            )
+            ([c[0] + r[0] * u[0], c[1] + r[1] * u[1], c[2] + r[2] * u[2]], n)
         }
     }
 }
@@ -103,11 +85,7 @@ fn part_area(p: &Primitive, inner: Option<[f64; 3]>) -> f64 {
         (Primitive::Cuboid { min, max }, Some(n)) => {
             let a = (0..3).find(|&k| n[k] != 0.0).unwrap_or(2);
             let e = [max[0] - min[0], max[1] - min[1], max[2] - min[2]];
-            e.iter()
-                .enumerate()
-                .filter(|&(k, _)| k != a)
-                .map(|(_, v)| v)
-                .product()
+            e.iter().enumerate().filter(|&(k, _)| k != a).map(|(_, v)| v).product()
         }
         _ => p.area(),
     }
@@ -117,26 +95,12 @@ fn part_area(p: &Primitive, inner: Option<[f64; 3]>) -> f64 {
 pub fn label_ids(label: &str) -> (u16, u8, u8, u8) {
     ksgn_vocab::mapping_table()
         .by_label(label)
-        .map_or((0, 0, 0, 0), |r| {
-            (r.global_id, r.nyu40_id, r.eigen13_id, r.rio27_id)
-        })
+        .map_or((0, 0, 0, 0), |r| (r.global_id, r.nyu40_id, r.eigen13_id, r.rio27_id))
 }
 
 /// Samples about `target` vertices over all objects; vertices are grouped by object in object order.
-pub fn sample_points(
-    rng: &mut ChaCha8Rng,
-    objects: &[SynthObject],
-    target: usize,
-) -> Vec<LabeledVertex> {
-    let total: f64 = objects
-        .iter()
-        .map(|o| {
-            o.parts
-                .iter()
-                .map(|p| part_area(p, o.inner_normal))
-                .sum::<f64>()
-        })
-        .sum();
+pub fn sample_points(rng: &mut ChaCha8Rng, objects: &[SynthObject], target: usize) -> Vec<LabeledVertex> {
+    let total: f64 = objects.iter().map(|o| o.parts.iter().map(|p| part_area(p, o.inner_normal)).sum::<f64>()).sum();
     // About a fifth of the sampled points are hidden or fall into holes.
     let density = target as f64 / (0.8 * total.max(1e-6));
     let light = [0.3f64, -0.4, 0.87];
@@ -149,20 +113,13 @@ pub fn sample_points(
             .filter(|b| (0..3).all(|k| b.min[k] <= o.max[k] + 0.01 && o.min[k] <= b.max[k] + 0.01))
             .collect();
         let scale = o.size.iter().cloned().fold(0.0, f64::max);
-        let n_holes = if o.shape.is_structural() {
-            rng.gen_range(2..6)
-        } else {
-            rng.gen_range(0..3)
-        };
+        let n_holes = if o.shape.is_structural() { rng.gen_range(2..6) } else { rng.gen_range(0..3) };
         let holes: Vec<([f64; 3], f64)> = (0..n_holes)
             .map(|_| {
                 let part = &o.parts[rng.gen_range(0..o.parts.len())];
                 let (c, _) = surface_point(rng, part, o.inner_normal);
-                let r = if o.shape.is_structural() {
-                    rng.gen_range(0.1..0.5)
-                } else {
-                    rng.gen_range(0.05..0.2) * scale
-                };
+                let r =
+                    if o.shape.is_structural() { rng.gen_range(0.1..0.5) } else { rng.gen_range(0.05..0.2) * scale };
                 (c, r)
             })
             .collect();
@@ -177,34 +134,21 @@ pub fn sample_points(
                 for _ in 0..n {
                     let (p, nrm) = surface_point(rng, part, o.inner_normal);
                     if filtered {
-                        if o.parts
-                            .iter()
-                            .enumerate()
-                            .any(|(j, q)| j != pi && q.contains(p, -0.002))
-                        {
+                        if o.parts.iter().enumerate().any(|(j, q)| j != pi && q.contains(p, -0.002)) {
                             continue;
                         }
-                        if near
-                            .iter()
-                            .any(|b| b.parts.iter().any(|q| q.contains(p, 0.004)))
-                        {
+                        if near.iter().any(|b| b.parts.iter().any(|q| q.contains(p, 0.004))) {
                             continue;
                         }
                         if attempt == 0
-                            && holes.iter().any(|(c, r)| {
-                                (0..3).map(|k| (p[k] - c[k]).powi(2)).sum::<f64>() < r * r
-                            })
+                            && holes.iter().any(|(c, r)| (0..3).map(|k| (p[k] - c[k]).powi(2)).sum::<f64>() < r * r)
                         {
                             continue;
                         }
                     }
                     let pos = [0, 1, 2].map(|k| p[k] + NOISE_SIGMA * gauss(rng));
-                    let shade = 0.65
-                        + 0.35
-                            * (nrm[0] * light[0] + nrm[1] * light[1] + nrm[2] * light[2]).max(0.0);
-                    let color = o.color.map(|c| {
-                        (c as f64 * shade + rng.gen_range(-6.0..6.0)).clamp(0.0, 255.0) as u8
-                    });
+                    let shade = 0.65 + 0.35 * (nrm[0] * light[0] + nrm[1] * light[1] + nrm[2] * light[2]).max(0.0);
+                    let color = o.color.map(|c| (c as f64 * shade + rng.gen_range(-6.0..6.0)).clamp(0.0, 255.0) as u8);
                     out.push(LabeledVertex {
                         // Rounded to 0.1 mm: far below the noise, and keeps ascii files compact.
                         position: pos.map(|v| ((v * 1e4).round() / 1e4) as f32),
@@ -217,13 +161,7 @@ pub fn sample_points(
                     });
                 }
             }
-            if out.len() - start
-                >= MIN_POINTS.min(if o.shape.is_structural() {
-                    1
-                } else {
-                    MIN_POINTS
-                })
-            {
+            if out.len() - start >= MIN_POINTS.min(if o.shape.is_structural() { 1 } else { MIN_POINTS }) {
                 break;
             }
             // Too few visible points (a small or mostly hidden object): sample denser.

@@ -3,9 +3,7 @@
 //! support tuple holds geometrically.
 
 use crate::rules::{self, support_kind, RuleObject, SupportKind};
-use crate::shapes::{
-    self, primitives, rotate_xy, rotated_extent, shape_table, Primitive, ShapeKind,
-};
+use crate::shapes::{self, primitives, rotate_xy, rotated_extent, shape_table, Primitive, ShapeKind};
 use crate::stats::SceneStatistics;
 use crate::SynthError;
 use rand::Rng;
@@ -93,61 +91,33 @@ pub(crate) struct Sampler<'a> {
 impl<'a> Sampler<'a> {
     pub fn new(stats: &'a SceneStatistics) -> Self {
         let n = stats.classes.len();
-        let index = stats
-            .classes
-            .iter()
-            .enumerate()
-            .map(|(i, c)| (c.label.as_str(), i))
-            .collect();
+        let index = stats.classes.iter().enumerate().map(|(i, c)| (c.label.as_str(), i)).collect();
         let mut cond = vec![0.0; n * n];
         for &[a, b, k] in &stats.cooccurrence {
             let (a, b) = (a as usize, b as usize);
             cond[a * n + b] = k as f64 / stats.classes[a].n_scans.max(1) as f64;
             cond[b * n + a] = k as f64 / stats.classes[b].n_scans.max(1) as f64;
         }
-        Self {
-            stats,
-            index,
-            cond,
-            n_classes: n,
-        }
+        Self { stats, index, cond, n_classes: n }
     }
 
     fn class_count(&self, label: &str) -> (f64, f64) {
-        self.index.get(label).map_or((0.0, 0.0), |&i| {
-            (
-                self.stats.classes[i].n_objects as f64,
-                self.stats.classes[i].n_scans as f64,
-            )
-        })
+        self.index
+            .get(label)
+            .map_or((0.0, 0.0), |&i| (self.stats.classes[i].n_objects as f64, self.stats.classes[i].n_scans as f64))
     }
 
     /// Plans one scan: object count from the histogram, room surfaces, then classes weighted by
     /// frequency × co-occurrence with the classes already chosen, each with a support option.
-    pub fn plan(
-        &self,
-        rng: &mut ChaCha8Rng,
-        min_objects: usize,
-        max_objects: usize,
-    ) -> Vec<Planned> {
-        let hist: Vec<f64> = self
-            .stats
-            .objects_per_scan
-            .iter()
-            .map(|h| h[1] as f64)
-            .collect();
-        let n_target = pick(rng, &hist)
-            .map_or(20, |i| self.stats.objects_per_scan[i][0] as usize)
-            .clamp(min_objects, max_objects);
+    pub fn plan(&self, rng: &mut ChaCha8Rng, min_objects: usize, max_objects: usize) -> Vec<Planned> {
+        let hist: Vec<f64> = self.stats.objects_per_scan.iter().map(|h| h[1] as f64).collect();
+        let n_target =
+            pick(rng, &hist).map_or(20, |i| self.stats.objects_per_scan[i][0] as usize).clamp(min_objects, max_objects);
         let n_scans = self.stats.n_scans.max(1) as f64;
         let mut plan: Vec<Planned> = Vec::new();
         let push = |plan: &mut Vec<Planned>, label: &str, support| {
             let id = plan.len() as u32 + 1;
-            plan.push(Planned {
-                id,
-                label: label.to_string(),
-                support,
-            });
+            plan.push(Planned { id, label: label.to_string(), support });
         };
         let (_, floor_scans) = self.class_count("floor");
         if rng.gen::<f64>() < floor_scans / n_scans {
@@ -178,10 +148,7 @@ impl<'a> Sampler<'a> {
                     let lift = if chosen.is_empty() {
                         1.0
                     } else {
-                        let p: f64 = chosen
-                            .iter()
-                            .map(|&o| self.cond[o * self.n_classes + c])
-                            .sum::<f64>()
+                        let p: f64 = chosen.iter().map(|&o| self.cond[o * self.n_classes + c]).sum::<f64>()
                             / chosen.len() as f64;
                         (p / (cs.n_scans as f64 / n_scans).max(1e-6)).min(5.0)
                     };
@@ -207,11 +174,7 @@ impl<'a> Sampler<'a> {
     ) -> usize {
         let cs = &self.stats.classes[c];
         let mut options: Vec<(Option<(u8, &str)>, f64)> = vec![(None, cs.n_unsupported as f64)];
-        options.extend(
-            cs.supports
-                .iter()
-                .map(|o| (Some((o.predicate, o.parent.as_str())), o.count as f64)),
-        );
+        options.extend(cs.supports.iter().map(|o| (Some((o.predicate, o.parent.as_str())), o.count as f64)));
         let mut support = None;
         for _ in 0..4 {
             let w: Vec<f64> = options.iter().map(|o| o.1).collect();
@@ -219,13 +182,8 @@ impl<'a> Sampler<'a> {
             let Some((pred, parent)) = options[k].0 else {
                 break;
             };
-            let existing: Vec<usize> = (0..plan.len())
-                .filter(|&i| plan[i].label == parent)
-                .collect();
-            let parent_shape = shape_table()
-                .get(parent)
-                .map(|s| s.shape)
-                .unwrap_or(ShapeKind::Box);
+            let existing: Vec<usize> = (0..plan.len()).filter(|&i| plan[i].label == parent).collect();
+            let parent_shape = shape_table().get(parent).map(|s| s.shape).unwrap_or(ShapeKind::Box);
             // Inside-type predicates need a container; otherwise the object rests on the parent.
             let pred = match (support_kind(pred), parent_shape.is_container()) {
                 (Some(SupportKind::Inside), false) => {
@@ -251,11 +209,7 @@ impl<'a> Sampler<'a> {
             options[k].1 = 0.0;
         }
         let id = plan.len() as u32 + 1;
-        plan.push(Planned {
-            id,
-            label: cs.label.clone(),
-            support,
-        });
+        plan.push(Planned { id, label: cs.label.clone(), support });
         plan.len() - 1
     }
 }
@@ -292,12 +246,7 @@ pub(crate) fn plan_from_blueprint(
     // Depth-first order: parents first; a cycle edge is dropped.
     let mut order: Vec<u32> = Vec::new();
     let mut state: HashMap<u32, u8> = HashMap::new();
-    fn visit(
-        id: u32,
-        parent: &mut HashMap<u32, (u32, u8)>,
-        state: &mut HashMap<u32, u8>,
-        order: &mut Vec<u32>,
-    ) {
+    fn visit(id: u32, parent: &mut HashMap<u32, (u32, u8)>, state: &mut HashMap<u32, u8>, order: &mut Vec<u32>) {
         match state.get(&id) {
             Some(_) => return,
             None => {
@@ -325,10 +274,7 @@ pub(crate) fn plan_from_blueprint(
         .iter()
         .map(|&id| {
             let support = parent.get(&id).map(|&(p, pred)| {
-                let pshape = shape_table()
-                    .get(&objects[&p])
-                    .map(|s| s.shape)
-                    .unwrap_or(ShapeKind::Box);
+                let pshape = shape_table().get(&objects[&p]).map(|s| s.shape).unwrap_or(ShapeKind::Box);
                 let pred = match (support_kind(pred), pshape.is_container()) {
                     (Some(SupportKind::Inside), false) => {
                         if pred == 25 {
@@ -341,11 +287,7 @@ pub(crate) fn plan_from_blueprint(
                 };
                 (pos[&p], pred, true)
             });
-            Planned {
-                id,
-                label: objects[&id].clone(),
-                support,
-            }
+            Planned { id, label: objects[&id].clone(), support }
         })
         .collect())
 }
@@ -366,17 +308,8 @@ fn jitter_color(rng: &mut ChaCha8Rng, c: [u8; 3]) -> [u8; 3] {
     c.map(|v| (v as i32 + d + rng.gen_range(-8..=8)).clamp(0, 255) as u8)
 }
 
-fn make_object(
-    id: u32,
-    label: &str,
-    size: [f64; 3],
-    quarter: u8,
-    base: [f64; 3],
-    color: [u8; 3],
-) -> SynthObject {
-    let row = shape_table()
-        .get(label)
-        .expect("labels are checked against the shape table");
+fn make_object(id: u32, label: &str, size: [f64; 3], quarter: u8, base: [f64; 3], color: [u8; 3]) -> SynthObject {
+    let row = shape_table().get(label).expect("labels are checked against the shape table");
     let parts = primitives(row.shape, size, base, quarter);
     let mut min = [f64::INFINITY; 3];
     let mut max = [f64::NEG_INFINITY; 3];
@@ -411,9 +344,7 @@ pub(crate) fn place(rng: &mut ChaCha8Rng, plan: &[Planned], room: [f64; 3]) -> V
     let mut objects: Vec<SynthObject> = Vec::new();
     let table = shape_table();
     // Walls: sides south (y=0), east (x=w), north (y=d), west (x=0); k walls split the sides.
-    let wall_idx: Vec<usize> = (0..plan.len())
-        .filter(|&i| plan[i].label == "wall")
-        .collect();
+    let wall_idx: Vec<usize> = (0..plan.len()).filter(|&i| plan[i].label == "wall").collect();
     let k = wall_idx.len();
     let mut per_side = [0usize; 4];
     for j in 0..k {
@@ -453,14 +384,7 @@ pub(crate) fn place(rng: &mut ChaCha8Rng, plan: &[Planned], room: [f64; 3]) -> V
             _ => continue,
         };
         let color = jitter_color(rng, table.get(label).unwrap().color);
-        let mut o = make_object(
-            p.id,
-            label,
-            [w, d, FLOOR_T],
-            0,
-            [0.5 * w, 0.5 * d, z0],
-            color,
-        );
+        let mut o = make_object(p.id, label, [w, d, FLOOR_T], 0, [0.5 * w, 0.5 * d, z0], color);
         o.inner_normal = Some(normal);
         placed[i] = Some(objects.len());
         objects.push(o);
@@ -484,37 +408,18 @@ pub(crate) fn place(rng: &mut ChaCha8Rng, plan: &[Planned], room: [f64; 3]) -> V
             }
         };
         let color = jitter_color(rng, row.color);
-        let parent = p
-            .support
-            .and_then(|(pi, pred, emit)| placed[pi].map(|oi| (oi, pred, emit)));
+        let parent = p.support.and_then(|(pi, pred, emit)| placed[pi].map(|oi| (oi, pred, emit)));
         let mut done = None;
         if let Some((oi, pred, emit)) = parent {
-            done = try_place(
-                rng,
-                &objects,
-                p.id,
-                &p.label,
-                size,
-                color,
-                Some((oi, pred)),
-                room,
-            )
-            .map(|o| (o, Some((objects[oi].id, pred, emit))));
+            done = try_place(rng, &objects, p.id, &p.label, size, color, Some((oi, pred)), room)
+                .map(|o| (o, Some((objects[oi].id, pred, emit))));
         }
         if done.is_none() {
             // Fallback: on the floor (emitted only if the plan had an emitted support and a floor exists).
             let emit = parent.is_some_and(|(_, _, e)| e) && floor.is_some();
             let sup = floor.map(|f| (f, 15u8));
-            done = try_place(rng, &objects, p.id, &p.label, size, color, sup, room).map(|o| {
-                (
-                    o,
-                    if emit {
-                        floor.map(|f| (objects[f].id, 15, true))
-                    } else {
-                        None
-                    },
-                )
-            });
+            done = try_place(rng, &objects, p.id, &p.label, size, color, sup, room)
+                .map(|o| (o, if emit { floor.map(|f| (objects[f].id, 15, true)) } else { None }));
         }
         if let Some((mut o, sup)) = done {
             o.support = sup;
@@ -562,29 +467,16 @@ fn try_place(
                         };
                         let e = rotated_extent(size, q);
                         let along = if n[1] != 0.0 { 0 } else { 1 };
-                        let (lo, hi) = (
-                            par.min[along] + 0.5 * e[along],
-                            par.max[along] - 0.5 * e[along],
-                        );
+                        let (lo, hi) = (par.min[along] + 0.5 * e[along], par.max[along] - 0.5 * e[along]);
                         if lo > hi {
                             return None;
                         }
                         let t = rng.gen_range(lo..=hi);
-                        let inset = if kind == SupportKind::BuildIn {
-                            0.5 * WALL_T.min(e[1 - along])
-                        } else {
-                            0.0
-                        };
-                        let face = if n[0] + n[1] > 0.0 {
-                            par.max[1 - along]
-                        } else {
-                            par.min[1 - along]
-                        };
+                        let inset = if kind == SupportKind::BuildIn { 0.5 * WALL_T.min(e[1 - along]) } else { 0.0 };
+                        let face = if n[0] + n[1] > 0.0 { par.max[1 - along] } else { par.min[1 - along] };
                         let c = face + (n[0] + n[1]) * (0.5 * e[1 - along] - inset);
                         let z = match row.wall_z {
-                            Some(z) if pred != 19 => {
-                                (z + rng.gen_range(-0.1..0.1)).clamp(0.0, (h - size[2]).max(0.0))
-                            }
+                            Some(z) if pred != 19 => (z + rng.gen_range(-0.1..0.1)).clamp(0.0, (h - size[2]).max(0.0)),
                             _ => 0.0,
                         };
                         base = if along == 0 { [t, c, z] } else { [c, t, z] };
@@ -628,11 +520,7 @@ fn try_place(
                         {
                             // A panel inside a panel (door belonging to its doorframe): nested, touching.
                             q = par.quarter;
-                            base = [
-                                0.5 * (par.min[0] + par.max[0]),
-                                0.5 * (par.min[1] + par.max[1]),
-                                par.min[2],
-                            ];
+                            base = [0.5 * (par.min[0] + par.max[0]), 0.5 * (par.min[1] + par.max[1]), par.min[2]];
                             contained.push(par.id);
                         } else {
                             let (fx, fy, fz) = shapes::top_surface(par.shape);
@@ -642,15 +530,9 @@ fn try_place(
                                 if e[0] > w || e[1] > d {
                                     continue;
                                 }
-                                (
-                                    rng.gen_range(0.5 * e[0]..=w - 0.5 * e[0]),
-                                    rng.gen_range(0.5 * e[1]..=d - 0.5 * e[1]),
-                                )
+                                (rng.gen_range(0.5 * e[0]..=w - 0.5 * e[0]), rng.gen_range(0.5 * e[1]..=d - 0.5 * e[1]))
                             } else {
-                                (
-                                    rng.gen_range(smin[0]..=smax[0]),
-                                    rng.gen_range(smin[1]..=smax[1]),
-                                )
+                                (rng.gen_range(smin[0]..=smax[0]), rng.gen_range(smin[1]..=smax[1]))
                             };
                             let sink = if kind == SupportKind::BuildIn {
                                 if par.shape == ShapeKind::Floor {
@@ -675,17 +557,11 @@ fn try_place(
                 if e[0] > w || e[1] > d {
                     continue;
                 }
-                base = [
-                    rng.gen_range(0.5 * e[0]..=w - 0.5 * e[0]),
-                    rng.gen_range(0.5 * e[1]..=d - 0.5 * e[1]),
-                    0.0,
-                ];
+                base = [rng.gen_range(0.5 * e[0]..=w - 0.5 * e[0]), rng.gen_range(0.5 * e[1]..=d - 0.5 * e[1]), 0.0];
             }
         }
         // Free floor objects are pushed against a wall half of the time (back to the wall).
-        if matches!(support, Some((pi, 15)) if objects[pi].shape == ShapeKind::Floor)
-            && rng.gen::<f64>() < 0.5
-        {
+        if matches!(support, Some((pi, 15)) if objects[pi].shape == ShapeKind::Floor) && rng.gen::<f64>() < 0.5 {
             let side: u8 = rng.gen_range(0..4);
             q = [2, 3, 0, 1][side as usize];
             let e = rotated_extent(size, q);
@@ -726,30 +602,13 @@ fn try_place(
 }
 
 /// World box of a local fraction box of an object.
-fn local_box_world(
-    o: &SynthObject,
-    fx: [f64; 2],
-    fy: [f64; 2],
-    fz: [f64; 2],
-) -> ([f64; 3], [f64; 3]) {
-    let base = [
-        0.5 * (o.min[0] + o.max[0]),
-        0.5 * (o.min[1] + o.max[1]),
-        o.min[2],
-    ];
+fn local_box_world(o: &SynthObject, fx: [f64; 2], fy: [f64; 2], fz: [f64; 2]) -> ([f64; 3], [f64; 3]) {
+    let base = [0.5 * (o.min[0] + o.max[0]), 0.5 * (o.min[1] + o.max[1]), o.min[2]];
     let (ax, ay) = rotate_xy(o.quarter, fx[0] * o.size[0], fy[0] * o.size[1]);
     let (bx, by) = rotate_xy(o.quarter, fx[1] * o.size[0], fy[1] * o.size[1]);
     (
-        [
-            base[0] + ax.min(bx),
-            base[1] + ay.min(by),
-            base[2] + fz[0] * o.size[2],
-        ],
-        [
-            base[0] + ax.max(bx),
-            base[1] + ay.max(by),
-            base[2] + fz[1] * o.size[2],
-        ],
+        [base[0] + ax.min(bx), base[1] + ay.min(by), base[2] + fz[0] * o.size[2]],
+        [base[0] + ax.max(bx), base[1] + ay.max(by), base[2] + fz[1] * o.size[2]],
     )
 }
 
@@ -791,8 +650,7 @@ pub(crate) fn structural_tuples(
         };
         let mut w: Vec<f64> = vec![cs.n_unsupported as f64];
         w.extend(cs.supports.iter().map(|s| {
-            let ok =
-                support_kind(s.predicate) == Some(SupportKind::Contact) && structural(&s.parent);
+            let ok = support_kind(s.predicate) == Some(SupportKind::Contact) && structural(&s.parent);
             if ok {
                 s.count as f64
             } else {
@@ -808,17 +666,11 @@ pub(crate) fn structural_tuples(
         let touching: Vec<&SynthObject> = objects
             .iter()
             .filter(|p| {
-                p.id != o.id
-                    && p.label == opt.parent
-                    && rules::support_holds(opt.predicate, &ro, &p.rule_object())
+                p.id != o.id && p.label == opt.parent && rules::support_holds(opt.predicate, &ro, &p.rule_object())
             })
             .collect();
         if !touching.is_empty() {
-            out.push((
-                o.id,
-                touching[rng.gen_range(0..touching.len())].id,
-                opt.predicate,
-            ));
+            out.push((o.id, touching[rng.gen_range(0..touching.len())].id, opt.predicate));
         }
     }
     out

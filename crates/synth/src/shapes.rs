@@ -61,18 +61,12 @@ impl ShapeKind {
 
     /// Rotationally symmetric about the vertical axis (the rule of `same symmetry as`).
     pub fn is_rotationally_symmetric(self) -> bool {
-        matches!(
-            self,
-            ShapeKind::Cylinder | ShapeKind::Stool | ShapeKind::Lamp | ShapeKind::Plant
-        )
+        matches!(self, ShapeKind::Cylinder | ShapeKind::Stool | ShapeKind::Lamp | ShapeKind::Plant)
     }
 
     /// The room's own surfaces.
     pub fn is_structural(self) -> bool {
-        matches!(
-            self,
-            ShapeKind::Floor | ShapeKind::Wall | ShapeKind::Ceiling
-        )
+        matches!(self, ShapeKind::Floor | ShapeKind::Wall | ShapeKind::Ceiling)
     }
 
     /// Shapes that can hold objects inside (standing in, lying in, inside, hanging in).
@@ -108,50 +102,34 @@ impl ShapeTable {
             if line.starts_with('#') || line.trim().is_empty() {
                 continue;
             }
-            let err = |msg: String| SynthError::ShapeTable {
-                file: file.display().to_string(),
-                line: i + 1,
-                msg,
-            };
+            let err = |msg: String| SynthError::ShapeTable { file: file.display().to_string(), line: i + 1, msg };
             let f: Vec<&str> = line.split('\t').map(str::trim).collect();
             if f.len() != 7 {
-                return Err(err(format!(
-                    "expected 7 tab-separated fields, found {}",
-                    f.len()
-                )));
+                return Err(err(format!("expected 7 tab-separated fields, found {}", f.len())));
             }
             let label = f[0].to_string();
             if ksgn_vocab::class160_index(&label).is_none() {
-                return Err(err(format!(
-                    "unknown class name '{label}' (not one of the 160 3DSSG classes)"
-                )));
+                return Err(err(format!("unknown class name '{label}' (not one of the 160 3DSSG classes)")));
             }
-            let shape = ShapeKind::parse(f[1])
-                .ok_or_else(|| err(format!("unknown shape '{}' for '{label}'", f[1])))?;
+            let shape = ShapeKind::parse(f[1]).ok_or_else(|| err(format!("unknown shape '{}' for '{label}'", f[1])))?;
             let mut size = [0.0; 3];
             for k in 0..3 {
-                let v: f64 = f[2 + k].parse().map_err(|_| {
-                    err(format!(
-                        "size field {} ('{}') of '{label}' is not a number",
-                        k + 1,
-                        f[2 + k]
-                    ))
-                })?;
+                let v: f64 = f[2 + k]
+                    .parse()
+                    .map_err(|_| err(format!("size field {} ('{}') of '{label}' is not a number", k + 1, f[2 + k])))?;
                 if !(v.is_finite() && v > 0.0 && v <= 10.0) {
-                    return Err(err(format!(
-                        "impossible size {v} m for '{label}' (must be in (0, 10])"
-                    )));
+                    return Err(err(format!("impossible size {v} m for '{label}' (must be in (0, 10])")));
                 }
                 size[k] = v;
             }
             let wall_z = match f[5] {
                 "-" => None,
                 s => {
-                    let v: f64 = s
-                        .parse()
-                        .map_err(|_| err(format!("wall_z '{s}' of '{label}' is not a number")))?;
+                    let v: f64 = s.parse().map_err(|_| err(format!("wall_z '{s}' of '{label}' is not a number")))?;
                     if !(v.is_finite() && v >= 0.0 && v + size[2] <= 3.2) {
-                        return Err(err(format!("impossible wall height {v} m for '{label}' (bottom + height must fit a 3.2 m room)")));
+                        return Err(err(format!(
+                            "impossible wall height {v} m for '{label}' (bottom + height must fit a 3.2 m room)"
+                        )));
                     }
                     Some(v)
                 }
@@ -165,19 +143,9 @@ impl ShapeTable {
                 color[k] = u8::from_str_radix(&hex[2 * k..2 * k + 2], 16)
                     .map_err(|_| err(format!("colour '{}' is not #rrggbb", f[6])))?;
             }
-            rows.push(ClassShape {
-                label,
-                shape,
-                size,
-                wall_z,
-                color,
-            });
+            rows.push(ClassShape { label, shape, size, wall_z, color });
         }
-        let by_label: HashMap<String, usize> = rows
-            .iter()
-            .enumerate()
-            .map(|(i, r)| (r.label.clone(), i))
-            .collect();
+        let by_label: HashMap<String, usize> = rows.iter().enumerate().map(|(i, r)| (r.label.clone(), i)).collect();
         if by_label.len() != rows.len() {
             return Err(SynthError::ShapeTable {
                 file: file.display().to_string(),
@@ -201,11 +169,8 @@ impl ShapeTable {
 pub fn shape_table() -> &'static ShapeTable {
     static T: OnceLock<ShapeTable> = OnceLock::new();
     T.get_or_init(|| {
-        ShapeTable::parse(
-            CLASS_SHAPES_TSV,
-            Path::new("crates/synth/data/class_shapes.tsv"),
-        )
-        .expect("committed shape table parses")
+        ShapeTable::parse(CLASS_SHAPES_TSV, Path::new("crates/synth/data/class_shapes.tsv"))
+            .expect("committed shape table parses")
     })
 }
 
@@ -215,11 +180,7 @@ pub enum Primitive {
     /// `[min, max]`.
     Cuboid { min: [f64; 3], max: [f64; 3] },
     /// Vertical elliptic cylinder: centre (x, y), radii (rx, ry), z range.
-    Cylinder {
-        c: [f64; 2],
-        r: [f64; 2],
-        z: [f64; 2],
-    },
+    Cylinder { c: [f64; 2], r: [f64; 2], z: [f64; 2] },
     /// Ellipsoid: centre and radii.
     Ellipsoid { c: [f64; 3], r: [f64; 3] },
 }
@@ -229,23 +190,17 @@ impl Primitive {
     pub fn bounds(&self) -> ([f64; 3], [f64; 3]) {
         match *self {
             Primitive::Cuboid { min, max } => (min, max),
-            Primitive::Cylinder { c, r, z } => (
-                [c[0] - r[0], c[1] - r[1], z[0]],
-                [c[0] + r[0], c[1] + r[1], z[1]],
-            ),
-            Primitive::Ellipsoid { c, r } => (
-                [c[0] - r[0], c[1] - r[1], c[2] - r[2]],
-                [c[0] + r[0], c[1] + r[1], c[2] + r[2]],
-            ),
+            Primitive::Cylinder { c, r, z } => ([c[0] - r[0], c[1] - r[1], z[0]], [c[0] + r[0], c[1] + r[1], z[1]]),
+            Primitive::Ellipsoid { c, r } => {
+                ([c[0] - r[0], c[1] - r[1], c[2] - r[2]], [c[0] + r[0], c[1] + r[1], c[2] + r[2]])
+            }
         }
     }
 
     /// Whether `p` lies inside the solid grown by `eps` (metres).
     pub fn contains(&self, p: [f64; 3], eps: f64) -> bool {
         match *self {
-            Primitive::Cuboid { min, max } => {
-                (0..3).all(|k| p[k] >= min[k] - eps && p[k] <= max[k] + eps)
-            }
+            Primitive::Cuboid { min, max } => (0..3).all(|k| p[k] >= min[k] - eps && p[k] <= max[k] + eps),
             Primitive::Cylinder { c, r, z } => {
                 if p[2] < z[0] - eps || p[2] > z[1] + eps {
                     return false;
@@ -254,12 +209,7 @@ impl Primitive {
                 let dy = (p[1] - c[1]) / (r[1] + eps);
                 dx * dx + dy * dy <= 1.0
             }
-            Primitive::Ellipsoid { c, r } => {
-                (0..3)
-                    .map(|k| ((p[k] - c[k]) / (r[k] + eps)).powi(2))
-                    .sum::<f64>()
-                    <= 1.0
-            }
+            Primitive::Ellipsoid { c, r } => (0..3).map(|k| ((p[k] - c[k]) / (r[k] + eps)).powi(2)).sum::<f64>() <= 1.0,
         }
     }
 
@@ -272,8 +222,8 @@ impl Primitive {
             }
             Primitive::Cylinder { r, z, .. } => {
                 let h = z[1] - z[0];
-                let perim = std::f64::consts::PI
-                    * (3.0 * (r[0] + r[1]) - ((3.0 * r[0] + r[1]) * (r[0] + 3.0 * r[1])).sqrt());
+                let perim =
+                    std::f64::consts::PI * (3.0 * (r[0] + r[1]) - ((3.0 * r[0] + r[1]) * (r[0] + 3.0 * r[1])).sqrt());
                 perim * h + 2.0 * std::f64::consts::PI * r[0] * r[1]
             }
             Primitive::Ellipsoid { r, .. } => {
@@ -306,38 +256,16 @@ pub fn rotated_extent(size: [f64; 3], quarter: u8) -> [f64; 3] {
 
 /// A local box `[x0, x1] × [y0, y1] × [z0, z1]` given as fractions of the size (x, y in [−0.5, 0.5],
 /// z in [0, 1]) placed at `base` (bottom centre) with rotation `quarter`.
-fn frac_box(
-    base: [f64; 3],
-    size: [f64; 3],
-    q: u8,
-    x: [f64; 2],
-    y: [f64; 2],
-    z: [f64; 2],
-) -> Primitive {
+fn frac_box(base: [f64; 3], size: [f64; 3], q: u8, x: [f64; 2], y: [f64; 2], z: [f64; 2]) -> Primitive {
     let (ax, ay) = rotate_xy(q, x[0] * size[0], y[0] * size[1]);
     let (bx, by) = rotate_xy(q, x[1] * size[0], y[1] * size[1]);
     Primitive::Cuboid {
-        min: [
-            base[0] + ax.min(bx),
-            base[1] + ay.min(by),
-            base[2] + z[0] * size[2],
-        ],
-        max: [
-            base[0] + ax.max(bx),
-            base[1] + ay.max(by),
-            base[2] + z[1] * size[2],
-        ],
+        min: [base[0] + ax.min(bx), base[1] + ay.min(by), base[2] + z[0] * size[2]],
+        max: [base[0] + ax.max(bx), base[1] + ay.max(by), base[2] + z[1] * size[2]],
     }
 }
 
-fn frac_cyl(
-    base: [f64; 3],
-    size: [f64; 3],
-    q: u8,
-    c: [f64; 2],
-    r: [f64; 2],
-    z: [f64; 2],
-) -> Primitive {
+fn frac_cyl(base: [f64; 3], size: [f64; 3], q: u8, c: [f64; 2], r: [f64; 2], z: [f64; 2]) -> Primitive {
     let (cx, cy) = rotate_xy(q, c[0] * size[0], c[1] * size[1]);
     let ext = rotated_extent([r[0] * size[0], r[1] * size[1], 0.0], q);
     Primitive::Cylinder {
@@ -384,10 +312,7 @@ pub fn primitives(shape: ShapeKind, size: [f64; 3], base: [f64; 3], q: u8) -> Ve
             b([-0.5, -0.38], [-0.5, 0.3], [0.5, 0.7]),
             b([0.38, 0.5], [-0.5, 0.3], [0.5, 0.7]),
         ],
-        Bed => vec![
-            b(full, full, [0.0, 0.55]),
-            b(full, [0.45, 0.5], [0.55, 1.0]),
-        ],
+        Bed => vec![b(full, full, [0.0, 0.55]), b(full, [0.45, 0.5], [0.55, 1.0])],
         Shelf => {
             let t = (0.02 / size[0]).min(0.1);
             let mut v = vec![
@@ -429,10 +354,9 @@ pub fn primitives(shape: ShapeKind, size: [f64; 3], base: [f64; 3], q: u8) -> Ve
                 b([-0.5 + tx, 0.5 - tx], [0.5 - ty, 0.5], [0.0, 1.0]),
             ]
         }
-        Toilet => vec![
-            frac_cyl(base, size, q, [0.0, -0.15], [0.5, 0.35], [0.0, 0.55]),
-            b(full, [0.3, 0.5], [0.0, 1.0]),
-        ],
+        Toilet => {
+            vec![frac_cyl(base, size, q, [0.0, -0.15], [0.5, 0.35], [0.0, 0.55]), b(full, [0.3, 0.5], [0.0, 1.0])]
+        }
         Stool => {
             let mut v = legs(0.92);
             v.push(frac_cyl(base, size, q, [0.0, 0.0], [0.5, 0.5], [0.92, 1.0]));
@@ -467,23 +391,13 @@ pub fn interiors(shape: ShapeKind, size: [f64; 3]) -> Vec<([f64; 2], [f64; 2], [
             let t = (0.02 / size[0]).min(0.1) + 0.005;
             let bt = (0.02 / size[2]).min(0.05);
             (0..3)
-                .map(|i| {
-                    (
-                        [-0.5 + t, 0.5 - t],
-                        [-0.5, 0.45],
-                        [SHELF_BOARDS[i] + bt, SHELF_BOARDS[i + 1] - 0.005],
-                    )
-                })
+                .map(|i| ([-0.5 + t, 0.5 - t], [-0.5, 0.45], [SHELF_BOARDS[i] + bt, SHELF_BOARDS[i + 1] - 0.005]))
                 .collect()
         }
         Basin => {
             let tx = (0.03 / size[0]).min(0.15) + 0.005;
             let ty = (0.03 / size[1]).min(0.15) + 0.005;
-            vec![(
-                [-0.5 + tx, 0.5 - tx],
-                [-0.5 + ty, 0.5 - ty],
-                [BASIN_BOTTOM, 1.0],
-            )]
+            vec![([-0.5 + tx, 0.5 - tx], [-0.5 + ty, 0.5 - ty], [BASIN_BOTTOM, 1.0])]
         }
         Box => vec![([-0.45, 0.45], [-0.45, 0.45], [0.05, 0.95])],
         _ => Vec::new(),

@@ -20,8 +20,7 @@ use std::path::Path;
 /// construction, never from geometric rules): supported by, inside, attached to, standing on,
 /// lying on, hanging on, connected to, leaning against, part of, belonging to, build in,
 /// standing in, cover, lying in, hanging in.
-pub const SUPPORT_LIKE_PREDICATES: [u8; 15] =
-    [1, 7, 14, 15, 16, 17, 18, 19, 20, 21, 22, 23, 24, 25, 26];
+pub const SUPPORT_LIKE_PREDICATES: [u8; 15] = [1, 7, 14, 15, 16, 17, 18, 19, 20, 21, 22, 23, 24, 25, 26];
 
 /// Version of the statistics file layout.
 pub const STATS_VERSION: u32 = 1;
@@ -81,11 +80,7 @@ pub struct SceneStatistics {
 const COMMITTED: &str = include_str!("../data/scene_statistics.json");
 
 fn stats_err(file: &Path, entry: impl Into<String>, msg: impl Into<String>) -> SynthError {
-    SynthError::Statistics {
-        file: file.display().to_string(),
-        entry: entry.into(),
-        msg: msg.into(),
-    }
+    SynthError::Statistics { file: file.display().to_string(), entry: entry.into(), msg: msg.into() }
 }
 
 /// Fits the statistics to a 3DSSG `relationships*.json` with per-sub-graph `objects` maps
@@ -94,35 +89,22 @@ fn stats_err(file: &Path, entry: impl Into<String>, msg: impl Into<String>) -> S
 pub fn fit_statistics(relationships_json: &Path) -> Result<SceneStatistics, SynthError> {
     let file = read_relationships(relationships_json)?;
     // scan -> (object id -> label, tuples)
-    let mut scans: BTreeMap<String, (BTreeMap<u32, String>, BTreeSet<(u32, u32, u8)>)> =
-        BTreeMap::new();
+    let mut scans: BTreeMap<String, (BTreeMap<u32, String>, BTreeSet<(u32, u32, u8)>)> = BTreeMap::new();
     for (i, s) in file.scans.iter().enumerate() {
         let entry = format!("scans[{i}] (scan {}, split {:?})", s.scan, s.split);
         let objects = s.objects.as_ref().ok_or_else(|| {
-            stats_err(
-                relationships_json,
-                &entry,
-                "has no \"objects\" map (need the 3DSSG_subset format with labels)",
-            )
+            stats_err(relationships_json, &entry, "has no \"objects\" map (need the 3DSSG_subset format with labels)")
         })?;
         let e = scans.entry(s.scan.clone()).or_default();
         for (id, label) in objects {
-            let id: u32 = id.parse().map_err(|_| {
-                stats_err(
-                    relationships_json,
-                    &entry,
-                    format!("object id '{id}' is not a number"),
-                )
-            })?;
+            let id: u32 = id
+                .parse()
+                .map_err(|_| stats_err(relationships_json, &entry, format!("object id '{id}' is not a number")))?;
             e.0.insert(id, label.clone());
         }
         for t in &s.relationships {
             if t.2 == 0 || t.2 as usize >= ksgn_vocab::N_PREDICATE_IDS {
-                return Err(stats_err(
-                    relationships_json,
-                    &entry,
-                    format!("predicate id {} out of range 1..=26", t.2),
-                ));
+                return Err(stats_err(relationships_json, &entry, format!("predicate id {} out of range 1..=26", t.2)));
             }
             e.1.insert((t.0, t.1, t.2));
         }
@@ -131,8 +113,7 @@ pub fn fit_statistics(relationships_json: &Path) -> Result<SceneStatistics, Synt
         return Err(stats_err(relationships_json, "scans", "no scans"));
     }
     let mut hist: BTreeMap<u32, u32> = BTreeMap::new();
-    let mut per_class: BTreeMap<String, (u32, u32, u32, BTreeMap<(u8, String), u32>)> =
-        BTreeMap::new();
+    let mut per_class: BTreeMap<String, (u32, u32, u32, BTreeMap<(u8, String), u32>)> = BTreeMap::new();
     let mut cooc: HashMap<(String, String), u32> = HashMap::new();
     let mut pred_counts = vec![0u32; ksgn_vocab::N_PREDICATE_IDS];
     let mut patterns: BTreeMap<Vec<u8>, u32> = BTreeMap::new();
@@ -176,9 +157,7 @@ pub fn fit_statistics(relationships_json: &Path) -> Result<SceneStatistics, Synt
         let present: Vec<&String> = present.into_iter().collect();
         for a in 0..present.len() {
             for b in a + 1..present.len() {
-                *cooc
-                    .entry((present[a].clone(), present[b].clone()))
-                    .or_default() += 1;
+                *cooc.entry((present[a].clone(), present[b].clone())).or_default() += 1;
             }
         }
     }
@@ -187,51 +166,31 @@ pub fn fit_statistics(relationships_json: &Path) -> Result<SceneStatistics, Synt
         .map(|(label, (n_objects, n_scans, n_unsupported, sup))| {
             let mut supports: Vec<SupportOption> = sup
                 .into_iter()
-                .map(|((predicate, parent), count)| SupportOption {
-                    predicate,
-                    parent,
-                    count,
-                })
+                .map(|((predicate, parent), count)| SupportOption { predicate, parent, count })
                 .collect();
             supports.sort_by(|a, b| {
-                b.count
-                    .cmp(&a.count)
-                    .then(a.parent.cmp(&b.parent))
-                    .then(a.predicate.cmp(&b.predicate))
+                b.count.cmp(&a.count).then(a.parent.cmp(&b.parent)).then(a.predicate.cmp(&b.predicate))
             });
-            ClassStatistics {
-                label,
-                n_objects,
-                n_scans,
-                n_unsupported,
-                supports,
-            }
+            ClassStatistics { label, n_objects, n_scans, n_unsupported, supports }
         })
         .collect();
-    let index: HashMap<&str, u32> = classes
-        .iter()
-        .enumerate()
-        .map(|(i, c)| (c.label.as_str(), i as u32))
-        .collect();
+    let index: HashMap<&str, u32> = classes.iter().enumerate().map(|(i, c)| (c.label.as_str(), i as u32)).collect();
     let mut cooccurrence: Vec<[u32; 3]> = cooc
         .into_iter()
         .filter(|&(_, n)| n >= 2)
         .map(|((a, b), n)| [index[a.as_str()], index[b.as_str()], n])
         .collect();
     cooccurrence.sort();
-    let mut predicate_patterns: Vec<PredicatePattern> = patterns
-        .into_iter()
-        .map(|(predicates, count)| PredicatePattern { predicates, count })
-        .collect();
+    let mut predicate_patterns: Vec<PredicatePattern> =
+        patterns.into_iter().map(|(predicates, count)| PredicatePattern { predicates, count }).collect();
     predicate_patterns.sort_by(|a, b| b.count.cmp(&a.count).then(a.predicates.cmp(&b.predicates)));
     predicate_patterns.truncate(40);
-    let name = relationships_json
-        .file_name()
-        .map(|f| f.to_string_lossy().into_owned())
-        .unwrap_or_default();
+    let name = relationships_json.file_name().map(|f| f.to_string_lossy().into_owned()).unwrap_or_default();
     let stats = SceneStatistics {
         version: STATS_VERSION,
-        source: format!("fitted by `ksgn synth-stats` to 3DSSG {name} (3RScan/3DSSG terms of use: non-commercial research)"),
+        source: format!(
+            "fitted by `ksgn synth-stats` to 3DSSG {name} (3RScan/3DSSG terms of use: non-commercial research)"
+        ),
         n_scans: scans.len() as u32,
         n_subgraphs: file.scans.len() as u32,
         n_objects,
@@ -248,10 +207,8 @@ pub fn fit_statistics(relationships_json: &Path) -> Result<SceneStatistics, Synt
 
 /// Reads a `relationships*.json` with an error naming the file (and line/column for JSON errors).
 pub fn read_relationships(path: &Path) -> Result<RelationshipsFile, SynthError> {
-    let text = std::fs::read_to_string(path).map_err(|e| SynthError::Io {
-        path: path.display().to_string(),
-        source: e,
-    })?;
+    let text =
+        std::fs::read_to_string(path).map_err(|e| SynthError::Io { path: path.display().to_string(), source: e })?;
     serde_json::from_str(&text).map_err(|e| SynthError::Json {
         file: path.display().to_string(),
         line: e.line(),
@@ -263,10 +220,8 @@ pub fn read_relationships(path: &Path) -> Result<RelationshipsFile, SynthError> 
 impl SceneStatistics {
     /// Loads and validates a statistics file.
     pub fn load(path: &Path) -> Result<Self, SynthError> {
-        let text = std::fs::read_to_string(path).map_err(|e| SynthError::Io {
-            path: path.display().to_string(),
-            source: e,
-        })?;
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| SynthError::Io { path: path.display().to_string(), source: e })?;
         Self::parse(&text, path)
     }
 
@@ -295,36 +250,12 @@ impl SceneStatistics {
         field(&mut out, "n_subgraphs", js(&self.n_subgraphs), false);
         field(&mut out, "n_objects", js(&self.n_objects), false);
         field(&mut out, "n_tuples", js(&self.n_tuples), false);
-        field(
-            &mut out,
-            "objects_per_scan",
-            js(&self.objects_per_scan),
-            false,
-        );
-        let classes: Vec<String> = self
-            .classes
-            .iter()
-            .map(|c| serde_json::to_string(c).unwrap())
-            .collect();
-        field(
-            &mut out,
-            "classes",
-            format!("[\n{}\n]", classes.join(",\n")),
-            false,
-        );
+        field(&mut out, "objects_per_scan", js(&self.objects_per_scan), false);
+        let classes: Vec<String> = self.classes.iter().map(|c| serde_json::to_string(c).unwrap()).collect();
+        field(&mut out, "classes", format!("[\n{}\n]", classes.join(",\n")), false);
         field(&mut out, "cooccurrence", js(&self.cooccurrence), false);
-        field(
-            &mut out,
-            "predicate_counts",
-            js(&self.predicate_counts),
-            false,
-        );
-        field(
-            &mut out,
-            "predicate_patterns",
-            js(&self.predicate_patterns),
-            true,
-        );
+        field(&mut out, "predicate_counts", js(&self.predicate_counts), false);
+        field(&mut out, "predicate_patterns", js(&self.predicate_patterns), true);
         out.push_str("}\n");
         crate::write::write_atomic(path, out.as_bytes())
     }
@@ -332,11 +263,8 @@ impl SceneStatistics {
     /// The statistics committed in `crates/synth/data/scene_statistics.json`, fitted to the real
     /// 3DSSG `relationships_train.json` (3,852 sub-graphs of 1,178 scans).
     pub fn embedded() -> Self {
-        Self::parse(
-            COMMITTED,
-            Path::new("crates/synth/data/scene_statistics.json"),
-        )
-        .expect("the committed statistics file is valid (checked by tests)")
+        Self::parse(COMMITTED, Path::new("crates/synth/data/scene_statistics.json"))
+            .expect("the committed statistics file is valid (checked by tests)")
     }
 
     /// Checks every entry: known labels (3DSSG classes with a shape row), predicate ids in
@@ -344,10 +272,7 @@ impl SceneStatistics {
     pub fn validate(&self, path: &Path) -> Result<(), SynthError> {
         let err = |entry: String, msg: String| stats_err(path, entry, msg);
         if self.version != STATS_VERSION {
-            return Err(err(
-                "version".into(),
-                format!("{} (expected {STATS_VERSION})", self.version),
-            ));
+            return Err(err("version".into(), format!("{} (expected {STATS_VERSION})", self.version)));
         }
         if self.objects_per_scan.is_empty() || self.objects_per_scan.iter().all(|h| h[1] == 0) {
             return Err(err("objects_per_scan".into(), "empty histogram".into()));
@@ -362,26 +287,14 @@ impl SceneStatistics {
         for (i, c) in self.classes.iter().enumerate() {
             let entry = format!("classes[{i}] ('{}')", c.label);
             if table.get(&c.label).is_none() {
-                return Err(err(
-                    entry,
-                    "unknown class name (not one of the 160 3DSSG classes)".into(),
-                ));
+                return Err(err(entry, "unknown class name (not one of the 160 3DSSG classes)".into()));
             }
             if c.n_scans > c.n_objects || c.n_unsupported > c.n_objects {
-                return Err(err(
-                    entry,
-                    "inconsistent counts (n_scans/n_unsupported > n_objects)".into(),
-                ));
+                return Err(err(entry, "inconsistent counts (n_scans/n_unsupported > n_objects)".into()));
             }
             for s in &c.supports {
                 if !SUPPORT_LIKE_PREDICATES.contains(&s.predicate) {
-                    return Err(err(
-                        entry,
-                        format!(
-                            "support predicate id {} is not a support predicate",
-                            s.predicate
-                        ),
-                    ));
+                    return Err(err(entry, format!("support predicate id {} is not a support predicate", s.predicate)));
                 }
                 if table.get(&s.parent).is_none() {
                     return Err(err(entry, format!("unknown parent class '{}'", s.parent)));
@@ -390,10 +303,7 @@ impl SceneStatistics {
         }
         for (i, c) in self.cooccurrence.iter().enumerate() {
             if c[0] as usize >= self.classes.len() || c[1] as usize >= self.classes.len() {
-                return Err(err(
-                    format!("cooccurrence[{i}]"),
-                    "class index out of range".into(),
-                ));
+                return Err(err(format!("cooccurrence[{i}]"), "class index out of range".into()));
             }
         }
         Ok(())
@@ -401,12 +311,8 @@ impl SceneStatistics {
 
     /// Mean objects per scan of the source.
     pub fn mean_objects_per_scan(&self) -> f64 {
-        let (n, s) = self
-            .objects_per_scan
-            .iter()
-            .fold((0u64, 0u64), |(n, s), h| {
-                (n + h[1] as u64, s + (h[0] * h[1]) as u64)
-            });
+        let (n, s) =
+            self.objects_per_scan.iter().fold((0u64, 0u64), |(n, s), h| (n + h[1] as u64, s + (h[0] * h[1]) as u64));
         s as f64 / n.max(1) as f64
     }
 
@@ -435,29 +341,18 @@ impl SceneStatistics {
         );
         s.push_str("tuples per predicate:");
         for (id, n) in self.predicate_counts.iter().enumerate().skip(1) {
-            s.push_str(&format!(
-                " {}={n}",
-                ksgn_vocab::predicate_name(id as u8).unwrap_or("?")
-            ));
+            s.push_str(&format!(" {}={n}", ksgn_vocab::predicate_name(id as u8).unwrap_or("?")));
         }
         s.push('\n');
-        let mut top: Vec<(&str, &SupportOption)> = self
-            .classes
-            .iter()
-            .flat_map(|c| c.supports.iter().map(move |o| (c.label.as_str(), o)))
-            .collect();
+        let mut top: Vec<(&str, &SupportOption)> =
+            self.classes.iter().flat_map(|c| c.supports.iter().map(move |o| (c.label.as_str(), o))).collect();
         top.sort_by(|a, b| b.1.count.cmp(&a.1.count));
         s.push_str("most frequent support: ");
         let t: Vec<String> = top
             .iter()
             .take(8)
             .map(|(c, o)| {
-                format!(
-                    "{c} {} {} ({})",
-                    ksgn_vocab::predicate_name(o.predicate).unwrap_or("?"),
-                    o.parent,
-                    o.count
-                )
+                format!("{c} {} {} ({})", ksgn_vocab::predicate_name(o.predicate).unwrap_or("?"), o.parent, o.count)
             })
             .collect();
         s.push_str(&t.join("; "));

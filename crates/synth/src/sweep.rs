@@ -16,44 +16,29 @@ pub const SWEEP_RANGE: f64 = 2.5;
 /// Camera position of frame `t` of `frames`.
 pub fn camera_position(room: [f64; 3], t: usize, frames: usize) -> [f64; 3] {
     let a = std::f64::consts::TAU * t as f64 / frames.max(1) as f64;
-    [
-        0.5 * room[0] + 0.3 * room[0] * a.cos(),
-        0.5 * room[1] + 0.3 * room[1] * a.sin(),
-        1.5,
-    ]
+    [0.5 * room[0] + 0.3 * room[0] * a.cos(), 0.5 * room[1] + 0.3 * room[1] * a.sin(), 1.5]
 }
 
 /// `frames` sorted vertex-index sets, each containing the previous; the last is all vertices.
 pub fn camera_sweep(scan: &SyntheticScan, frames: usize) -> Vec<Vec<usize>> {
     let frames = frames.max(1);
-    let cams: Vec<[f64; 3]> = (0..frames)
-        .map(|t| camera_position(scan.room, t, frames))
-        .collect();
+    let cams: Vec<[f64; 3]> = (0..frames).map(|t| camera_position(scan.room, t, frames)).collect();
     let first: Vec<usize> = scan
         .vertices
         .iter()
         .map(|v| {
             let p = v.position.map(|c| c as f64);
             cams.iter()
-                .position(|c| {
-                    (0..3).map(|k| (p[k] - c[k]).powi(2)).sum::<f64>() <= SWEEP_RANGE * SWEEP_RANGE
-                })
+                .position(|c| (0..3).map(|k| (p[k] - c[k]).powi(2)).sum::<f64>() <= SWEEP_RANGE * SWEEP_RANGE)
                 .unwrap_or(frames - 1)
         })
         .collect();
-    (0..frames)
-        .map(|t| (0..first.len()).filter(|&i| first[i] <= t).collect())
-        .collect()
+    (0..frames).map(|t| (0..first.len()).filter(|&i| first[i] <= t).collect()).collect()
 }
 
 /// Writes `<root>/<scan_id>/sweep/frame-000NNN.ply` (NNN = frame index), each a labelled PLY of
 /// the points seen so far.
-pub fn write_sweep(
-    root: &Path,
-    scan: &SyntheticScan,
-    frames: usize,
-    format: PlyFormat,
-) -> Result<(), SynthError> {
+pub fn write_sweep(root: &Path, scan: &SyntheticScan, frames: usize, format: PlyFormat) -> Result<(), SynthError> {
     let dir = root.join(&scan.scan_id).join("sweep");
     for (t, idx) in camera_sweep(scan, frames).iter().enumerate() {
         let verts: Vec<LabeledVertex> = idx.iter().map(|&i| scan.vertices[i]).collect();

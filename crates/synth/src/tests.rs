@@ -9,27 +9,17 @@ use ksgn_vocab::formats::*;
 use std::collections::{BTreeMap, BTreeSet, HashMap};
 
 fn tiny_cfg(scans: usize, seed: u64) -> SynthConfig {
-    SynthConfig {
-        scans,
-        seed,
-        target_vertices: 4000,
-        ..SynthConfig::preset("small").unwrap()
-    }
+    SynthConfig { scans, seed, target_vertices: 4000, ..SynthConfig::preset("small").unwrap() }
 }
 
 #[test]
 fn shape_table_covers_exactly_the_160_classes_and_the_mapping() {
     let t = shape_table();
     let labels: Vec<&str> = t.rows().iter().map(|r| r.label.as_str()).collect();
-    let classes: Vec<&str> = ksgn_vocab::classes160()
-        .iter()
-        .map(|s| s.as_str())
-        .collect();
+    let classes: Vec<&str> = ksgn_vocab::classes160().iter().map(|s| s.as_str()).collect();
     assert_eq!(labels, classes);
     for l in classes {
-        let row = ksgn_vocab::mapping_table()
-            .by_label(l)
-            .unwrap_or_else(|| panic!("{l} not in mapping table"));
+        let row = ksgn_vocab::mapping_table().by_label(l).unwrap_or_else(|| panic!("{l} not in mapping table"));
         assert!(row.global_id > 0);
     }
 }
@@ -39,13 +29,10 @@ fn embedded_statistics_are_valid_and_equal_a_refit_of_the_shared_file() {
     let s = SceneStatistics::embedded();
     assert_eq!(s.classes.len(), 160);
     assert_eq!(s.predicate_counts.len(), 27);
-    let src = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../../shared/data/3dssg/relationships_train.json");
+    let src =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/3dssg/relationships_train.json");
     if !src.exists() {
-        eprintln!(
-            "SKIPPED embedded_statistics_equal_refit: {} absent",
-            src.display()
-        );
+        eprintln!("SKIPPED embedded_statistics_equal_refit: {} absent", src.display());
         return;
     }
     assert_eq!(fit_statistics(&src).unwrap(), s);
@@ -75,18 +62,8 @@ fn fit_merges_subgraphs_per_scan() {
     assert_eq!(s.n_tuples, 7);
     assert_eq!(s.predicate_counts[15], 4);
     let chair = s.classes.iter().find(|c| c.label == "chair").unwrap();
-    assert_eq!(
-        (chair.n_objects, chair.n_scans, chair.n_unsupported),
-        (2, 1, 1)
-    );
-    assert_eq!(
-        chair.supports,
-        vec![stats::SupportOption {
-            predicate: 15,
-            parent: "floor".into(),
-            count: 1
-        }]
-    );
+    assert_eq!((chair.n_objects, chair.n_scans, chair.n_unsupported), (2, 1, 1));
+    assert_eq!(chair.supports, vec![stats::SupportOption { predicate: 15, parent: "floor".into(), count: 1 }]);
     assert_eq!(s.objects_per_scan, vec![[3, 1], [6, 1]]);
     let back = dir.path().join("stats.json");
     s.save(&back).unwrap();
@@ -96,9 +73,7 @@ fn fit_merges_subgraphs_per_scan() {
 #[test]
 fn bad_inputs_name_file_and_entry() {
     let dir = tempfile::tempdir().unwrap();
-    let missing = SceneStatistics::load(&dir.path().join("nope.json"))
-        .unwrap_err()
-        .to_string();
+    let missing = SceneStatistics::load(&dir.path().join("nope.json")).unwrap_err().to_string();
     assert!(missing.contains("nope.json"), "{missing}");
     let p = write_json(dir.path(), "bad.json", "{\"version\": 1,\n \"source\": }");
     let e = SceneStatistics::load(&p).unwrap_err().to_string();
@@ -108,53 +83,28 @@ fn bad_inputs_name_file_and_entry() {
     let p = dir.path().join("unknown.json");
     std::fs::write(&p, serde_json::to_string(&s).unwrap()).unwrap();
     let e = SceneStatistics::load(&p).unwrap_err().to_string();
-    assert!(
-        e.contains("unknown.json") && e.contains("classes[3]") && e.contains("spaceship"),
-        "{e}"
-    );
+    assert!(e.contains("unknown.json") && e.contains("classes[3]") && e.contains("spaceship"), "{e}");
     // blueprints: unknown class, no objects map
     let bp = write_json(
         dir.path(),
         "bp.json",
         r#"{"scans":[{"scan":"x","objects":{"1":"floor","7":"dragon"},"relationships":[]}]}"#,
     );
-    let cfg = SynthConfig {
-        blueprints: Some(bp),
-        ..tiny_cfg(1, 0)
-    };
+    let cfg = SynthConfig { blueprints: Some(bp), ..tiny_cfg(1, 0) };
     let e = generate_scan(&s_ok(), 0, 0, &cfg).unwrap_err().to_string();
-    assert!(
-        e.contains("bp.json") && e.contains("object 7") && e.contains("dragon"),
-        "{e}"
-    );
-    let bp = write_json(
-        dir.path(),
-        "bp2.json",
-        r#"{"scans":[{"scan":"x","relationships":[]}]}"#,
-    );
-    let cfg = SynthConfig {
-        blueprints: Some(bp),
-        ..tiny_cfg(1, 0)
-    };
+    assert!(e.contains("bp.json") && e.contains("object 7") && e.contains("dragon"), "{e}");
+    let bp = write_json(dir.path(), "bp2.json", r#"{"scans":[{"scan":"x","relationships":[]}]}"#);
+    let cfg = SynthConfig { blueprints: Some(bp), ..tiny_cfg(1, 0) };
     let e = generate_scan(&s_ok(), 0, 0, &cfg).unwrap_err().to_string();
     assert!(e.contains("bp2.json") && e.contains("scans[0]"), "{e}");
     // shape table: impossible size, unknown class
-    let e = shapes::ShapeTable::parse(
-        "chair\tchair\t0.5\t-1\t0.9\t-\t#000000\n",
-        std::path::Path::new("t.tsv"),
-    )
-    .unwrap_err()
-    .to_string();
-    assert!(
-        e.starts_with("t.tsv:1:") && e.contains("impossible size"),
-        "{e}"
-    );
-    let e = shapes::ShapeTable::parse(
-        "# c\nunicorn\tbox\t1\t1\t1\t-\t#000000\n",
-        std::path::Path::new("t.tsv"),
-    )
-    .unwrap_err()
-    .to_string();
+    let e = shapes::ShapeTable::parse("chair\tchair\t0.5\t-1\t0.9\t-\t#000000\n", std::path::Path::new("t.tsv"))
+        .unwrap_err()
+        .to_string();
+    assert!(e.starts_with("t.tsv:1:") && e.contains("impossible size"), "{e}");
+    let e = shapes::ShapeTable::parse("# c\nunicorn\tbox\t1\t1\t1\t-\t#000000\n", std::path::Path::new("t.tsv"))
+        .unwrap_err()
+        .to_string();
     assert!(e.starts_with("t.tsv:2:") && e.contains("unicorn"), "{e}");
     assert!(SynthConfig::preset("huge").is_err());
 }
@@ -168,13 +118,7 @@ fn expected_geometric(
     objs: &BTreeMap<u32, (String, [f64; 3], [f64; 3], [f64; 3])>,
     support_pairs: &BTreeSet<(u32, u32)>,
 ) -> BTreeSet<(u32, u32, u8)> {
-    let sym = |l: &str| {
-        shape_table()
-            .get(l)
-            .unwrap()
-            .shape
-            .is_rotationally_symmetric()
-    };
+    let sym = |l: &str| shape_table().get(l).unwrap().shape.is_rotationally_symmetric();
     let mut out = BTreeSet::new();
     for (&a, (la, ca, ea, sa)) in objs {
         for (&b, (lb, cb, eb, sb)) in objs {
@@ -187,14 +131,8 @@ fn expected_geometric(
             {
                 continue;
             }
-            let g: f64 = (0..3)
-                .map(|k| {
-                    ((cb[k] - ca[k]).abs() - 0.5 * (ea[k] + eb[k]))
-                        .max(0.0)
-                        .powi(2)
-                })
-                .sum::<f64>()
-                .sqrt();
+            let g: f64 =
+                (0..3).map(|k| ((cb[k] - ca[k]).abs() - 0.5 * (ea[k] + eb[k])).max(0.0).powi(2)).sum::<f64>().sqrt();
             if g > 0.5 + 1e-9 {
                 continue;
             }
@@ -266,10 +204,7 @@ fn dataset_formats_roundtrip_and_tuples_hold() {
     let preds = std::fs::read_to_string(root.join(PREDICATES_FILE)).unwrap();
     assert_eq!(
         preds.lines().collect::<Vec<_>>(),
-        ksgn_vocab::predicates()
-            .iter()
-            .map(|s| s.as_str())
-            .collect::<Vec<_>>()
+        ksgn_vocab::predicates().iter().map(|s| s.as_str()).collect::<Vec<_>>()
     );
     let mut split_ids = BTreeSet::new();
     for sp in Split::ALL {
@@ -287,10 +222,7 @@ fn dataset_formats_roundtrip_and_tuples_hold() {
         // header and property types
         let bytes = std::fs::read(dir.join(PLY_FILE)).unwrap();
         let text = String::from_utf8_lossy(&bytes[..600.min(bytes.len())]).to_string();
-        assert!(
-            text.starts_with("ply\nformat ascii 1.0\nelement vertex "),
-            "{text}"
-        );
+        assert!(text.starts_with("ply\nformat ascii 1.0\nelement vertex "), "{text}");
         for prop in [
             "float x",
             "float y",
@@ -304,42 +236,23 @@ fn dataset_formats_roundtrip_and_tuples_hold() {
             "uchar Eigen13",
             "uchar RIO27",
         ] {
-            assert!(
-                text.contains(&format!("property {prop}\n")),
-                "missing {prop}"
-            );
+            assert!(text.contains(&format!("property {prop}\n")), "missing {prop}");
         }
         let cloud = read_labeled_ply(&dir.join(PLY_FILE), &PlyReadOptions::default()).unwrap();
         total_points += cloud.len();
         let semseg = readers::read_semseg(&dir.join(SEMSEG_FILE)).unwrap();
         assert_eq!(semseg.scan_id, sr.scan);
-        let seg: HashMap<u32, &SegGroup> =
-            semseg.seg_groups.iter().map(|g| (g.object_id, g)).collect();
+        let seg: HashMap<u32, &SegGroup> = semseg.seg_groups.iter().map(|g| (g.object_id, g)).collect();
         let in_ply: BTreeSet<u32> = cloud.instance.iter().copied().collect();
-        assert_eq!(
-            in_ply,
-            seg.keys().copied().collect::<BTreeSet<u32>>(),
-            "PLY objectIds vs semseg in {}",
-            sr.scan
-        );
+        assert_eq!(in_ply, seg.keys().copied().collect::<BTreeSet<u32>>(), "PLY objectIds vs semseg in {}", sr.scan);
         let gid = cloud.global_id.as_ref().unwrap();
-        let (nyu, eig, rio) = (
-            cloud.nyu40.as_ref().unwrap(),
-            cloud.eigen13.as_ref().unwrap(),
-            cloud.rio27.as_ref().unwrap(),
-        );
+        let (nyu, eig, rio) =
+            (cloud.nyu40.as_ref().unwrap(), cloud.eigen13.as_ref().unwrap(), cloud.rio27.as_ref().unwrap());
         for i in 0..cloud.len() {
-            let row = ksgn_vocab::mapping_table()
-                .by_label(&seg[&cloud.instance[i]].label)
-                .unwrap();
+            let row = ksgn_vocab::mapping_table().by_label(&seg[&cloud.instance[i]].label).unwrap();
             assert_eq!(
                 (gid[i], nyu[i], eig[i], rio[i]),
-                (
-                    row.global_id as u32,
-                    row.nyu40_id,
-                    row.eigen13_id,
-                    row.rio27_id
-                )
+                (row.global_id as u32, row.nyu40_id, row.eigen13_id, row.rio27_id)
             );
             assert!(nyu[i] <= 40 && eig[i] <= 13 && rio[i] <= 27);
         }
@@ -358,55 +271,34 @@ fn dataset_formats_roundtrip_and_tuples_hold() {
             .map(|g| {
                 let obb = g.obb.as_ref().unwrap();
                 let ax = &obb.normalized_axes;
-                let ext = [0, 1, 2].map(|k| {
-                    (0..3)
-                        .map(|r| (ax[3 * r + k] * obb.axes_lengths[r]).abs())
-                        .sum::<f64>()
-                });
-                (
-                    g.object_id,
-                    (g.label.clone(), obb.centroid, ext, obb.axes_lengths),
-                )
+                let ext = [0, 1, 2].map(|k| (0..3).map(|r| (ax[3 * r + k] * obb.axes_lengths[r]).abs()).sum::<f64>());
+                (g.object_id, (g.label.clone(), obb.centroid, ext, obb.axes_lengths))
             })
             .collect();
         let mut support_pairs = BTreeSet::new();
         let mut got_geo = BTreeSet::new();
         for t in &sr.relationships {
-            assert!(
-                geo.contains_key(&t.0) && geo.contains_key(&t.1),
-                "tuple names unknown object: {t:?}"
-            );
+            assert!(geo.contains_key(&t.0) && geo.contains_key(&t.1), "tuple names unknown object: {t:?}");
             assert_eq!(Some(t.3.as_str()), ksgn_vocab::predicate_name(t.2));
             if let Some(kind) = support_kind(t.2) {
                 support_pairs.insert((t.0, t.1));
                 let (c, p) = (&geo[&t.0], &geo[&t.1]);
-                let lo =
-                    |o: &(String, [f64; 3], [f64; 3], [f64; 3]), k: usize| o.1[k] - 0.5 * o.2[k];
-                let hi =
-                    |o: &(String, [f64; 3], [f64; 3], [f64; 3]), k: usize| o.1[k] + 0.5 * o.2[k];
+                let lo = |o: &(String, [f64; 3], [f64; 3], [f64; 3]), k: usize| o.1[k] - 0.5 * o.2[k];
+                let hi = |o: &(String, [f64; 3], [f64; 3], [f64; 3]), k: usize| o.1[k] + 0.5 * o.2[k];
                 let ov = |k: usize| hi(c, k).min(hi(p, k)) - lo(c, k).max(lo(p, k));
-                let gap: f64 = (0..3)
-                    .map(|k| (-ov(k)).max(0.0).powi(2))
-                    .sum::<f64>()
-                    .sqrt();
+                let gap: f64 = (0..3).map(|k| (-ov(k)).max(0.0).powi(2)).sum::<f64>().sqrt();
                 let room_surface = matches!(p.0.as_str(), "wall" | "ceiling");
                 let ok = match (kind, room_surface) {
                     (SupportKind::BuildIn, _) => (0..3).all(|k| ov(k) > 0.0),
                     (_, true) | (SupportKind::Contact, _) => gap <= 0.011,
                     (SupportKind::On, _) => {
-                        ov(0) > 0.0
-                            && ov(1) > 0.0
-                            && lo(c, 2) >= lo(p, 2) - 0.011
-                            && lo(c, 2) <= hi(p, 2) + 0.011
+                        ov(0) > 0.0 && ov(1) > 0.0 && lo(c, 2) >= lo(p, 2) - 0.011 && lo(c, 2) <= hi(p, 2) + 0.011
                     }
                     (SupportKind::Inside, _) => {
                         (0..3).all(|k| lo(c, k) >= lo(p, k) - 0.011 && hi(c, k) <= hi(p, k) + 0.011)
                     }
                 };
-                assert!(
-                    ok,
-                    "support tuple {t:?} does not hold: child {c:?} parent {p:?}"
-                );
+                assert!(ok, "support tuple {t:?} does not hold: child {c:?} parent {p:?}");
             } else {
                 got_geo.insert((t.0, t.1, t.2));
             }
@@ -422,15 +314,8 @@ fn dataset_formats_roundtrip_and_tuples_hold() {
     }
     assert_eq!(total_points, rep.points);
     // Some support and geometric tuples exist at all.
-    let all: Vec<u8> = rels
-        .scans
-        .iter()
-        .flat_map(|s| s.relationships.iter().map(|t| t.2))
-        .collect();
-    assert!(
-        all.contains(&15) && all.contains(&2) && all.contains(&6),
-        "{all:?}"
-    );
+    let all: Vec<u8> = rels.scans.iter().flat_map(|s| s.relationships.iter().map(|t| t.2)).collect();
+    assert!(all.contains(&15) && all.contains(&2) && all.contains(&6), "{all:?}");
 }
 
 #[test]
@@ -449,10 +334,7 @@ fn deterministic_resumable_and_binary() {
                 if p.is_dir() {
                     stack.push(p);
                 } else {
-                    m.insert(
-                        p.strip_prefix(root).unwrap().display().to_string(),
-                        std::fs::read(&p).unwrap(),
-                    );
+                    m.insert(p.strip_prefix(root).unwrap().display().to_string(), std::fs::read(&p).unwrap());
                 }
             }
         }
@@ -467,37 +349,20 @@ fn deterministic_resumable_and_binary() {
     assert_eq!(files(a.path()), fa);
     // A different seed changes the data; binary output reads back to the same vertices.
     let c = tempfile::tempdir().unwrap();
-    let cfg_bin = SynthConfig {
-        ply_format: PlyFormat::BinaryLittleEndian,
-        ..cfg.clone()
-    };
+    let cfg_bin = SynthConfig { ply_format: PlyFormat::BinaryLittleEndian, ..cfg.clone() };
     generate(c.path(), &stats, &cfg_bin, false).unwrap();
     let scan = generate_scan(&stats, 0, 11, &cfg).unwrap();
-    let cloud = read_labeled_ply(
-        &c.path().join(&scan.scan_id).join(PLY_FILE),
-        &PlyReadOptions::default(),
-    )
-    .unwrap();
+    let cloud = read_labeled_ply(&c.path().join(&scan.scan_id).join(PLY_FILE), &PlyReadOptions::default()).unwrap();
     assert_eq!(cloud.format, PlyFormat::BinaryLittleEndian);
     assert_eq!(cloud.len(), scan.vertices.len());
-    assert!(cloud
-        .positions
-        .iter()
-        .zip(&scan.vertices)
-        .all(|(p, v)| *p == v.position));
-    assert_ne!(
-        generate_scan(&stats, 0, 12, &cfg).unwrap().vertices,
-        scan.vertices
-    );
+    assert!(cloud.positions.iter().zip(&scan.vertices).all(|(p, v)| *p == v.position));
+    assert_ne!(generate_scan(&stats, 0, 12, &cfg).unwrap().vertices, scan.vertices);
 }
 
 #[test]
 fn objects_do_not_interpenetrate_and_points_are_realistic() {
     let stats = s_ok();
-    let cfg = SynthConfig {
-        target_vertices: 20_000,
-        ..tiny_cfg(4, 3)
-    };
+    let cfg = SynthConfig { target_vertices: 20_000, ..tiny_cfg(4, 3) };
     for i in 0..4 {
         let s = generate_scan(&stats, i, 3, &cfg).unwrap();
         assert!(s.objects.len() >= 5, "{} objects", s.objects.len());
@@ -511,17 +376,9 @@ fn objects_do_not_interpenetrate_and_points_are_realistic() {
                 for pa in &a.parts {
                     for pb in &b.parts {
                         let ((amin, amax), (bmin, bmax)) = (pa.bounds(), pb.bounds());
-                        let pen = (0..3)
-                            .map(|k| amax[k].min(bmax[k]) - amin[k].max(bmin[k]))
-                            .fold(f64::INFINITY, f64::min);
-                        assert!(
-                            pen <= 0.0021,
-                            "{} {} and {} {} interpenetrate by {pen}",
-                            a.label,
-                            a.id,
-                            b.label,
-                            b.id
-                        );
+                        let pen =
+                            (0..3).map(|k| amax[k].min(bmax[k]) - amin[k].max(bmin[k])).fold(f64::INFINITY, f64::min);
+                        assert!(pen <= 0.0021, "{} {} and {} {} interpenetrate by {pen}", a.label, a.id, b.label, b.id);
                     }
                 }
             }
@@ -529,23 +386,15 @@ fn objects_do_not_interpenetrate_and_points_are_realistic() {
         // Points lie near their object's box; every object has points; small objects are sparse.
         let mut count: HashMap<u32, usize> = HashMap::new();
         for v in &s.vertices {
-            let o = s
-                .objects
-                .iter()
-                .find(|o| o.id == v.object_id as u32)
-                .unwrap();
-            assert!((0..3).all(|k| (v.position[k] as f64) >= o.min[k] - 0.03
-                && (v.position[k] as f64) <= o.max[k] + 0.03));
+            let o = s.objects.iter().find(|o| o.id == v.object_id as u32).unwrap();
+            assert!(
+                (0..3).all(|k| (v.position[k] as f64) >= o.min[k] - 0.03 && (v.position[k] as f64) <= o.max[k] + 0.03)
+            );
             *count.entry(o.id).or_default() += 1;
         }
         assert_eq!(count.len(), s.objects.len());
         let floor = s.objects.iter().find(|o| o.label == "floor");
-        let small = s
-            .objects
-            .iter()
-            .filter(|o| o.size.iter().product::<f64>() < 0.01)
-            .map(|o| count[&o.id])
-            .max();
+        let small = s.objects.iter().filter(|o| o.size.iter().product::<f64>() < 0.01).map(|o| count[&o.id]).max();
         if let (Some(f), Some(sm)) = (floor, small) {
             assert!(count[&f.id] > 10 * sm);
         }
@@ -556,10 +405,7 @@ fn objects_do_not_interpenetrate_and_points_are_realistic() {
 fn blueprint_keeps_the_real_graph() {
     let dir = tempfile::tempdir().unwrap();
     let p = write_json(dir.path(), "bp.json", TINY);
-    let cfg = SynthConfig {
-        blueprints: Some(p),
-        ..tiny_cfg(10, 1)
-    };
+    let cfg = SynthConfig { blueprints: Some(p), ..tiny_cfg(10, 1) };
     let rep = generate(dir.path().join("out").as_path(), &s_ok(), &cfg, false).unwrap();
     assert_eq!(rep.scans, 2);
     let s = generate_scan(&s_ok(), 0, 1, &cfg).unwrap();
@@ -567,20 +413,10 @@ fn blueprint_keeps_the_real_graph() {
     let labels: BTreeMap<u32, &str> = s.objects.iter().map(|o| (o.id, o.label.as_str())).collect();
     assert_eq!(
         labels,
-        BTreeMap::from([
-            (1, "floor"),
-            (2, "wall"),
-            (3, "chair"),
-            (4, "chair"),
-            (5, "table"),
-            (6, "lamp")
-        ])
+        BTreeMap::from([(1, "floor"), (2, "wall"), (3, "chair"), (4, "chair"), (5, "table"), (6, "lamp")])
     );
     let t: BTreeSet<(u32, u32, u8)> = s.relationships.iter().map(|t| (t.0, t.1, t.2)).collect();
-    assert!(
-        t.contains(&(6, 5, 15)) && t.contains(&(3, 1, 15)) && t.contains(&(2, 1, 14)),
-        "{t:?}"
-    );
+    assert!(t.contains(&(6, 5, 15)) && t.contains(&(3, 1, 15)) && t.contains(&(2, 1, 14)), "{t:?}");
 }
 
 #[test]
@@ -593,20 +429,16 @@ fn sweep_grows_to_all_vertices() {
     for w in f.windows(2) {
         let a: BTreeSet<_> = w[0].iter().collect();
         assert!(
-            w[1].len() >= w[0].len()
-                && w[0].iter().all(|i| w[1].binary_search(i).is_ok())
-                && a.len() == w[0].len()
+            w[1].len() >= w[0].len() && w[0].iter().all(|i| w[1].binary_search(i).is_ok()) && a.len() == w[0].len()
         );
     }
     assert!(f[0].len() < s.vertices.len() && !f[0].is_empty());
     assert_eq!(f[5], (0..s.vertices.len()).collect::<Vec<_>>());
     let dir = tempfile::tempdir().unwrap();
     write_sweep(dir.path(), &s, 3, PlyFormat::Ascii).unwrap();
-    let last = read_labeled_ply(
-        &dir.path().join(&s.scan_id).join("sweep/frame-000002.ply"),
-        &PlyReadOptions::default(),
-    )
-    .unwrap();
+    let last =
+        read_labeled_ply(&dir.path().join(&s.scan_id).join("sweep/frame-000002.ply"), &PlyReadOptions::default())
+            .unwrap();
     assert_eq!(last.len(), s.vertices.len());
 }
 
@@ -614,9 +446,6 @@ fn sweep_grows_to_all_vertices() {
 fn splits_follow_the_fractions() {
     let s = assign_splits(160, [0.795, 0.088, 0.117], 0);
     let c = |x| s.iter().filter(|&&v| v == x).count();
-    assert_eq!(
-        (c(Split::Train), c(Split::Validation), c(Split::Test)),
-        (127, 14, 19)
-    );
+    assert_eq!((c(Split::Train), c(Split::Validation), c(Split::Test)), (127, 14, 19));
     assert_ne!(assign_splits(160, [0.795, 0.088, 0.117], 1), s);
 }

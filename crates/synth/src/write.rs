@@ -16,10 +16,7 @@ use std::io::Write;
 use std::path::Path;
 
 fn io_err(path: &Path, e: std::io::Error) -> SynthError {
-    SynthError::Io {
-        path: path.display().to_string(),
-        source: e,
-    }
+    SynthError::Io { path: path.display().to_string(), source: e }
 }
 
 /// Writes `bytes` to `path` via a temporary sibling and a rename.
@@ -32,21 +29,13 @@ pub fn write_atomic_with(
     path: &Path,
     f: impl FnOnce(&mut std::io::BufWriter<std::fs::File>) -> std::io::Result<()>,
 ) -> Result<(), SynthError> {
-    let dir = path
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
+    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
     std::fs::create_dir_all(dir).map_err(|e| io_err(dir, e))?;
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
     let tmp = dir.join(format!(".{name}.tmp{}", std::process::id()));
     let file = std::fs::File::create(&tmp).map_err(|e| io_err(&tmp, e))?;
     let mut w = std::io::BufWriter::with_capacity(1 << 20, file);
-    f(&mut w)
-        .and_then(|_| w.flush())
-        .map_err(|e| io_err(&tmp, e))?;
+    f(&mut w).and_then(|_| w.flush()).map_err(|e| io_err(&tmp, e))?;
     drop(w);
     std::fs::rename(&tmp, path).map_err(|e| io_err(path, e))
 }
@@ -79,10 +68,7 @@ pub fn semseg_of(scan: &SyntheticScan) -> SemSeg {
             }
         })
         .collect();
-    SemSeg {
-        scan_id: scan.scan_id.clone(),
-        seg_groups,
-    }
+    SemSeg { scan_id: scan.scan_id.clone(), seg_groups }
 }
 
 /// Whether a scan folder already holds a complete scan (the semseg is written last).
@@ -105,9 +91,7 @@ pub fn ply_vertex_count(dir: &Path) -> Option<usize> {
 
 /// Writes the PLY, then the semseg, of one scan.
 pub fn write_scan(dir: &Path, scan: &SyntheticScan, format: PlyFormat) -> Result<(), SynthError> {
-    write_atomic_with(&dir.join(PLY_FILE), |w| {
-        write_labeled_ply(w, &scan.vertices, format)
-    })?;
+    write_atomic_with(&dir.join(PLY_FILE), |w| write_labeled_ply(w, &scan.vertices, format))?;
     write_atomic(&dir.join(SEMSEG_FILE), &json(&semseg_of(scan)))
 }
 
@@ -147,12 +131,7 @@ pub fn write_dataset_files(root: &Path, scans: &[SyntheticScan]) -> Result<(), S
             .map(|s| ScanRelationships {
                 scan: s.scan_id.clone(),
                 split: None,
-                objects: Some(
-                    s.objects
-                        .iter()
-                        .map(|o| (o.id.to_string(), o.label.clone()))
-                        .collect(),
-                ),
+                objects: Some(s.objects.iter().map(|o| (o.id.to_string(), o.label.clone())).collect()),
                 relationships: s.relationships.clone(),
             })
             .collect(),
@@ -160,11 +139,7 @@ pub fn write_dataset_files(root: &Path, scans: &[SyntheticScan]) -> Result<(), S
     write_atomic(&root.join(RELATIONSHIPS_FILE), &json(&rels))?;
     let scenes: ScenesFile = scans
         .iter()
-        .map(|s| SceneEntry {
-            reference: s.scan_id.clone(),
-            split: s.split.name().to_string(),
-            scans: Vec::new(),
-        })
+        .map(|s| SceneEntry { reference: s.scan_id.clone(), split: s.split.name().to_string(), scans: Vec::new() })
         .collect();
     write_atomic(&root.join(SCENES_FILE), &json(&scenes))?;
     let mut classes = ksgn_vocab::classes160().join("\n");
@@ -174,11 +149,7 @@ pub fn write_dataset_files(root: &Path, scans: &[SyntheticScan]) -> Result<(), S
     preds.push('\n');
     write_atomic(&root.join(PREDICATES_FILE), preds.as_bytes())?;
     for split in Split::ALL {
-        let mut ids: String = scans
-            .iter()
-            .filter(|s| s.split == split)
-            .map(|s| format!("{}\n", s.scan_id))
-            .collect();
+        let mut ids: String = scans.iter().filter(|s| s.split == split).map(|s| format!("{}\n", s.scan_id)).collect();
         if ids.is_empty() {
             ids = String::new();
         }

@@ -22,30 +22,11 @@ pub struct Adam {
 
 impl Adam {
     pub fn new(vs: &VarStore, lr: f64) -> Adam {
-        let mut params: Vec<(String, Tensor)> = vs
-            .variables()
-            .into_iter()
-            .filter(|(_, t)| t.requires_grad())
-            .collect();
+        let mut params: Vec<(String, Tensor)> = vs.variables().into_iter().filter(|(_, t)| t.requires_grad()).collect();
         params.sort_by(|a, b| a.0.cmp(&b.0));
-        let m = params
-            .iter()
-            .map(|(_, p)| p.zeros_like().detach())
-            .collect();
-        let v = params
-            .iter()
-            .map(|(_, p)| p.zeros_like().detach())
-            .collect();
-        Adam {
-            lr,
-            beta1: 0.9,
-            beta2: 0.999,
-            eps: 1e-8,
-            step: 0,
-            params,
-            m,
-            v,
-        }
+        let m = params.iter().map(|(_, p)| p.zeros_like().detach()).collect();
+        let v = params.iter().map(|(_, p)| p.zeros_like().detach()).collect();
+        Adam { lr, beta1: 0.9, beta2: 0.999, eps: 1e-8, step: 0, params, m, v }
     }
 
     pub fn n_parameters(&self) -> usize {
@@ -70,11 +51,7 @@ impl Adam {
         let bc2 = 1.0 - self.beta2.powi(t);
         let (b1, b2, lr, eps) = (self.beta1, self.beta2, self.lr, self.eps);
         tch::no_grad(|| {
-            for ((_, p), (m, v)) in self
-                .params
-                .iter_mut()
-                .zip(self.m.iter_mut().zip(self.v.iter_mut()))
-            {
+            for ((_, p), (m, v)) in self.params.iter_mut().zip(self.m.iter_mut().zip(self.v.iter_mut())) {
                 let g = p.grad();
                 let g = if g.defined() { g } else { p.zeros_like() };
                 let _ = m.g_mul_scalar_(b1);
@@ -95,46 +72,31 @@ impl Adam {
             named.push((format!("m.{name}"), m));
             named.push((format!("v.{name}"), v));
         }
-        Tensor::write_safetensors(&named, path).map_err(|e| {
-            TrainError::torch(format!("writing optimizer state {}", path.display()), e)
-        })
+        Tensor::write_safetensors(&named, path)
+            .map_err(|e| TrainError::torch(format!("writing optimizer state {}", path.display()), e))
     }
 
     /// Restores the moments written by [`Adam::save`] and the step count.
     pub fn load(&mut self, path: &Path, step: u64) -> Result<()> {
-        let tensors = Tensor::read_safetensors(path).map_err(|e| {
-            TrainError::torch(format!("reading optimizer state {}", path.display()), e)
-        })?;
+        let tensors = Tensor::read_safetensors(path)
+            .map_err(|e| TrainError::torch(format!("reading optimizer state {}", path.display()), e))?;
         let map: std::collections::HashMap<String, Tensor> = tensors.into_iter().collect();
         if map.len() != 2 * self.params.len() {
             return Err(TrainError::Format {
                 path: path.into(),
-                msg: format!(
-                    "{} tensors, expected {} (2 per trainable variable)",
-                    map.len(),
-                    2 * self.params.len()
-                ),
+                msg: format!("{} tensors, expected {} (2 per trainable variable)", map.len(), 2 * self.params.len()),
             });
         }
-        for ((name, p), (m, v)) in self
-            .params
-            .iter()
-            .zip(self.m.iter_mut().zip(self.v.iter_mut()))
-        {
+        for ((name, p), (m, v)) in self.params.iter().zip(self.m.iter_mut().zip(self.v.iter_mut())) {
             for (prefix, dst) in [("m", &mut *m), ("v", &mut *v)] {
                 let key = format!("{prefix}.{name}");
-                let src = map.get(&key).ok_or_else(|| TrainError::Format {
-                    path: path.into(),
-                    msg: format!("missing tensor '{key}'"),
-                })?;
+                let src = map
+                    .get(&key)
+                    .ok_or_else(|| TrainError::Format { path: path.into(), msg: format!("missing tensor '{key}'") })?;
                 if src.size() != p.size() {
                     return Err(TrainError::Format {
                         path: path.into(),
-                        msg: format!(
-                            "'{key}' has shape {:?}, the variable {:?}",
-                            src.size(),
-                            p.size()
-                        ),
+                        msg: format!("'{key}' has shape {:?}, the variable {:?}", src.size(), p.size()),
                     });
                 }
                 tch::no_grad(|| dst.copy_(src));
@@ -186,10 +148,7 @@ mod tests {
             let mut opt = Adam::new(&vs, 0.05);
             for i in 0..20 {
                 if Some(i) == split {
-                    let (wp, op) = (
-                        dir.path().join("w.safetensors"),
-                        dir.path().join("o.safetensors"),
-                    );
+                    let (wp, op) = (dir.path().join("w.safetensors"), dir.path().join("o.safetensors"));
                     vs.save(&wp).unwrap();
                     opt.save(&op).unwrap();
                     let step = opt.step;

@@ -69,11 +69,8 @@ pub fn current(run_dir: &Path, kind: CheckpointKind) -> Result<Option<PathBuf>> 
     if !pointer.exists() {
         return Ok(None);
     }
-    let p: Pointer =
-        serde_json::from_str(&read_to_string(&pointer)?).map_err(|e| TrainError::Format {
-            path: pointer.clone(),
-            msg: e.to_string(),
-        })?;
+    let p: Pointer = serde_json::from_str(&read_to_string(&pointer)?)
+        .map_err(|e| TrainError::Format { path: pointer.clone(), msg: e.to_string() })?;
     let dir = checkpoints_dir(run_dir).join(p.dir);
     if !dir.join(STATE_FILE).exists() {
         return Err(TrainError::Format {
@@ -86,10 +83,7 @@ pub fn current(run_dir: &Path, kind: CheckpointKind) -> Result<Option<PathBuf>> 
 
 pub fn read_state(dir: &Path) -> Result<TrainState> {
     let path = dir.join(STATE_FILE);
-    serde_json::from_str(&read_to_string(&path)?).map_err(|e| TrainError::Format {
-        path,
-        msg: e.to_string(),
-    })
+    serde_json::from_str(&read_to_string(&path)?).map_err(|e| TrainError::Format { path, msg: e.to_string() })
 }
 
 /// Writes a checkpoint and makes it current; older checkpoints of the same kind are deleted.
@@ -103,16 +97,12 @@ pub fn save(
     let root = checkpoints_dir(run_dir);
     create_dir_all(&root)?;
     // unique name: a rerun after a resume may checkpoint the same iteration again
-    let nonce = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map(|d| d.as_nanos())
-        .unwrap_or(0);
+    let nonce = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_nanos()).unwrap_or(0);
     let name = format!("{}-{:09}-{nonce}", kind.name(), state.iteration);
     let tmp = root.join(format!(".{name}.tmp"));
     create_dir_all(&tmp)?;
     let weights = tmp.join(WEIGHTS_FILE);
-    vs.save(&weights)
-        .map_err(|e| TrainError::torch(format!("writing {}", weights.display()), e))?;
+    vs.save(&weights).map_err(|e| TrainError::torch(format!("writing {}", weights.display()), e))?;
     if let Some(adam) = adam {
         adam.save(&tmp.join(OPTIMIZER_FILE))?;
     }
@@ -120,21 +110,14 @@ pub fn save(
     write_atomic(&tmp.join(STATE_FILE), json.as_bytes())?;
     let dir = root.join(&name);
     std::fs::rename(&tmp, &dir).map_err(|e| TrainError::io(&dir, e))?;
-    let pointer =
-        serde_json::to_string(&Pointer { dir: name.clone() }).expect("pointer serialises");
-    write_atomic(
-        &root.join(format!("{}.json", kind.name())),
-        pointer.as_bytes(),
-    )?;
+    let pointer = serde_json::to_string(&Pointer { dir: name.clone() }).expect("pointer serialises");
+    write_atomic(&root.join(format!("{}.json", kind.name())), pointer.as_bytes())?;
     // housekeeping only: a failure here leaves extra directories, never a broken checkpoint
     if let Ok(entries) = std::fs::read_dir(&root) {
         for entry in entries.flatten() {
             let n = entry.file_name().to_string_lossy().into_owned();
             let stale_tmp = n.starts_with('.') && n.ends_with(".tmp");
-            if n != name
-                && (n.starts_with(&format!("{}-", kind.name())) || stale_tmp)
-                && entry.path().is_dir()
-            {
+            if n != name && (n.starts_with(&format!("{}-", kind.name())) || stale_tmp) && entry.path().is_dir() {
                 let _ = std::fs::remove_dir_all(entry.path());
             }
         }

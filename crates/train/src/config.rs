@@ -31,12 +31,7 @@ pub struct OptimConfig {
 
 impl Default for OptimConfig {
     fn default() -> Self {
-        OptimConfig {
-            iterations: 100_000,
-            learning_rate: 1e-3,
-            lambda_obj: 0.5,
-            class_weighting: ClassWeighting::None,
-        }
+        OptimConfig { iterations: 100_000, learning_rate: 1e-3, lambda_obj: 0.5, class_weighting: ClassWeighting::None }
     }
 }
 
@@ -56,11 +51,7 @@ pub struct ValidationConfig {
 
 impl Default for ValidationConfig {
     fn default() -> Self {
-        ValidationConfig {
-            interval: 5_000,
-            best_metric: "re".into(),
-            patience: None,
-        }
+        ValidationConfig { interval: 5_000, best_metric: "re".into(), patience: None }
     }
 }
 
@@ -75,10 +66,7 @@ pub struct SubgraphOptions {
 
 impl Default for SubgraphOptions {
     fn default() -> Self {
-        SubgraphOptions {
-            enabled: true,
-            sampler: Default::default(),
-        }
+        SubgraphOptions { enabled: true, sampler: Default::default() }
     }
 }
 
@@ -212,33 +200,16 @@ impl TrainConfig {
         let (optim, validation, prep) = match preset {
             Preset::Paper => (
                 OptimConfig {
-                    iterations: if kind == ModelKind::Ksgn {
-                        100_000
-                    } else {
-                        300_000
-                    },
+                    iterations: if kind == ModelKind::Ksgn { 100_000 } else { 300_000 },
                     ..OptimConfig::default()
                 },
-                ValidationConfig {
-                    interval: 5_000,
-                    ..ValidationConfig::default()
-                },
+                ValidationConfig { interval: 5_000, ..ValidationConfig::default() },
                 PrepOptions::default(),
             ),
             Preset::Quick => (
-                OptimConfig {
-                    iterations: quick_iterations(kind),
-                    ..OptimConfig::default()
-                },
-                ValidationConfig {
-                    interval: 500,
-                    ..ValidationConfig::default()
-                },
-                PrepOptions {
-                    points_per_object: 128,
-                    points_per_union: 256,
-                    ..PrepOptions::default()
-                },
+                OptimConfig { iterations: quick_iterations(kind), ..OptimConfig::default() },
+                ValidationConfig { interval: 500, ..ValidationConfig::default() },
+                PrepOptions { points_per_object: 128, points_per_union: 256, ..PrepOptions::default() },
             ),
         };
         TrainConfig {
@@ -265,10 +236,7 @@ impl TrainConfig {
     /// (whose tagged structs default missing keys): every key of the input must survive a
     /// parse + serialise round trip.
     pub fn from_toml(text: &str, origin: &std::path::Path) -> crate::Result<TrainConfig> {
-        let err = |msg: String| crate::TrainError::Config {
-            path: origin.into(),
-            msg,
-        };
+        let err = |msg: String| crate::TrainError::Config { path: origin.into(), msg };
         let cfg: TrainConfig = toml::from_str(text).map_err(|e| err(e.to_string()))?;
         let input: toml::Value = toml::from_str(text).map_err(|e| err(e.to_string()))?;
         let back = toml::Value::try_from(&cfg).map_err(|e| err(e.to_string()))?;
@@ -293,11 +261,7 @@ fn first_unknown_key(input: &toml::Value, known: &toml::Value, prefix: &str) -> 
         return None;
     };
     for (k, v) in a {
-        let path = if prefix.is_empty() {
-            k.clone()
-        } else {
-            format!("{prefix}.{k}")
-        };
+        let path = if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
         match b.get(k) {
             None => return Some(path),
             Some(w) => {
@@ -326,16 +290,12 @@ mod tests {
                 assert_eq!(TrainConfig::from_toml(&text, p).unwrap(), cfg, "{text}");
             }
         }
-        let text =
-            TrainConfig::preset(Preset::Quick, ModelKind::Ksgn, None, Setting::O160R26).to_toml();
+        let text = TrainConfig::preset(Preset::Quick, ModelKind::Ksgn, None, Setting::O160R26).to_toml();
         let top = text.replacen("seed = 1", "seed = 1\nsede = 2", 1);
         let e = TrainConfig::from_toml(&top, p).unwrap_err().to_string();
         assert!(e.contains("sede"), "{e}");
         let inner = text.replacen("[optim]", "[optim]\nlearning_rat = 0.1", 1);
-        assert!(TrainConfig::from_toml(&inner, p)
-            .unwrap_err()
-            .to_string()
-            .contains("learning_rat"));
+        assert!(TrainConfig::from_toml(&inner, p).unwrap_err().to_string().contains("learning_rat"));
         let model = text.replacen("[model]", "[model]\nhiden = 12", 1);
         let e = TrainConfig::from_toml(&model, p).unwrap_err().to_string();
         assert!(e.contains("model.hiden"), "{e}");
@@ -347,9 +307,6 @@ mod tests {
         let s = TrainConfig::preset(Preset::Paper, ModelKind::Sgpn, None, Setting::O160R26);
         assert_eq!((k.optim.iterations, s.optim.iterations), (100_000, 300_000));
         assert_eq!((k.optim.learning_rate, k.optim.lambda_obj), (1e-3, 0.5));
-        assert_eq!(
-            k.prep.edge_rule,
-            ksgn_pointcloud::prep::EdgeRule::Distance { max_m: 0.5 }
-        );
+        assert_eq!(k.prep.edge_rule, ksgn_pointcloud::prep::EdgeRule::Distance { max_m: 0.5 });
     }
 }

@@ -33,11 +33,7 @@ pub type SceneSampler<'a> = dyn Fn(&SceneSample, &mut ChaCha8Rng) -> SceneSample
 /// Computes named validation metrics (in a fixed order) of a model on whole scans. Called in
 /// eval mode under `no_grad`.
 pub trait Validator {
-    fn validate(
-        &self,
-        model: &dyn SceneGraphModel,
-        scans: &[SceneSample],
-    ) -> Result<Vec<(String, f64)>>;
+    fn validate(&self, model: &dyn SceneGraphModel, scans: &[SceneSample]) -> Result<Vec<(String, f64)>>;
 }
 
 /// Controls besides the configuration.
@@ -63,9 +59,7 @@ pub struct LoopOutcome {
 
 /// splitmix64 of `(seed, stream, index)`: independent seeds per purpose and iteration.
 pub fn derive_seed(seed: u64, stream: u64, index: u64) -> u64 {
-    let mut z = seed
-        ^ stream.wrapping_mul(0x9E37_79B9_7F4A_7C15)
-        ^ index.wrapping_mul(0xD1B5_4A32_D192_ED03);
+    let mut z = seed ^ stream.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ index.wrapping_mul(0xD1B5_4A32_D192_ED03);
     z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
     z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
     z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
@@ -78,20 +72,11 @@ const STREAM_TORCH: u64 = 3;
 const STREAM_INIT: u64 = 4;
 
 /// The training scan index of iteration `it` (epoch-wise shuffles).
-pub fn scene_index(
-    seed: u64,
-    n_train: usize,
-    it: u64,
-    cache: &mut Option<(u64, Vec<usize>)>,
-) -> usize {
+pub fn scene_index(seed: u64, n_train: usize, it: u64, cache: &mut Option<(u64, Vec<usize>)>) -> usize {
     let epoch = it / n_train as u64;
     if cache.as_ref().map(|c| c.0) != Some(epoch) {
         let mut order: Vec<usize> = (0..n_train).collect();
-        order.shuffle(&mut ChaCha8Rng::seed_from_u64(derive_seed(
-            seed,
-            STREAM_ORDER,
-            epoch,
-        )));
+        order.shuffle(&mut ChaCha8Rng::seed_from_u64(derive_seed(seed, STREAM_ORDER, epoch)));
         *cache = Some((epoch, order));
     }
     cache.as_ref().unwrap().1[(it % n_train as u64) as usize]
@@ -109,10 +94,7 @@ pub fn object_class_weights(train: &[SceneSample], n_classes: usize) -> Vec<f32>
         }
     }
     let n_min = counts.iter().copied().min().unwrap_or(0) as f32;
-    counts
-        .iter()
-        .map(|&n| (n_min + 1.0) / (n as f32 + 1.0))
-        .collect()
+    counts.iter().map(|&n| (n_min + 1.0) / (n as f32 + 1.0)).collect()
 }
 
 /// The references' per-scene predicate weights (SGFN `DYNAMIC`): `w_r = 1 / (ln(n_r + 1) + 1)`
@@ -133,11 +115,7 @@ pub fn scene_losses(
 ) -> (Tensor, Tensor, Tensor) {
     let l_obj = out.object_logits.cross_entropy_loss::<&Tensor>(
         &batch.object_labels,
-        if weighting == ClassWeighting::Reference {
-            object_weights
-        } else {
-            None
-        },
+        if weighting == ClassWeighting::Reference { object_weights } else { None },
         Reduction::Mean,
         -100,
         0.0,
@@ -147,13 +125,12 @@ pub fn scene_losses(
     } else {
         let w = (weighting == ClassWeighting::Reference)
             .then(|| dynamic_predicate_weights(&batch.predicate_targets).unsqueeze(0));
-        out.predicate_logits
-            .binary_cross_entropy_with_logits::<Tensor>(
-                &batch.predicate_targets,
-                w,
-                None,
-                Reduction::Mean,
-            )
+        out.predicate_logits.binary_cross_entropy_with_logits::<Tensor>(
+            &batch.predicate_targets,
+            w,
+            None,
+            Reduction::Mean,
+        )
     };
     let total = &l_obj * lambda_obj + &l_pred;
     (total, l_obj, l_pred)
@@ -201,7 +178,11 @@ pub fn train_loop(
         Some(dir) => {
             return Err(TrainError::stage(
                 "train",
-                format!("{} already holds a checkpoint ({}); pass --resume to continue it or choose another --out", run_dir.display(), dir.display()),
+                format!(
+                    "{} already holds a checkpoint ({}); pass --resume to continue it or choose another --out",
+                    run_dir.display(),
+                    dir.display()
+                ),
             ))
         }
         None => TrainState {
@@ -219,30 +200,18 @@ pub fn train_loop(
     };
     let mut log = MetricsLog::open(&run_dir.join("metrics.csv"), state.metrics_rows)?;
     if state.finished || state.iteration >= optim.iterations {
-        return Ok(LoopOutcome {
-            state,
-            interrupted: false,
-        });
+        return Ok(LoopOutcome { state, interrupted: false });
     }
 
     let object_weights = (optim.class_weighting == ClassWeighting::Reference)
         .then(|| Tensor::from_slice(&object_class_weights(train, n_classes)));
-    let bar = if hooks.progress {
-        ProgressBar::new(optim.iterations)
-    } else {
-        ProgressBar::hidden()
-    };
+    let bar = if hooks.progress { ProgressBar::new(optim.iterations) } else { ProgressBar::hidden() };
     bar.set_style(
         ProgressStyle::with_template("{prefix} [{bar:30}] {pos}/{len} {msg} ETA {eta}")
             .expect("static template")
             .progress_chars("=> "),
     );
-    bar.set_prefix(
-        run_dir
-            .file_name()
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_default(),
-    );
+    bar.set_prefix(run_dir.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default());
     bar.set_position(state.iteration);
 
     let interval = validation.interval.max(1);
@@ -261,28 +230,16 @@ pub fn train_loop(
             None => Cow::Borrowed(scan),
         };
         if sample.n_objects() > 0 {
-            sample.check_shapes().map_err(|msg| TrainError::BadSample {
-                scan_id: sample.scan_id.clone(),
-                msg,
-            })?;
+            sample.check_shapes().map_err(|msg| TrainError::BadSample { scan_id: sample.scan_id.clone(), msg })?;
             tch::manual_seed(derive_seed(seed, STREAM_TORCH, it) as i64);
             let batch = SceneBatch::from_sample(&sample, Device::Cpu);
             let out = model.forward_t(&batch, true);
-            let (total, l_obj, l_pred) = scene_losses(
-                &out,
-                &batch,
-                optim.lambda_obj,
-                optim.class_weighting,
-                object_weights.as_ref(),
-            );
+            let (total, l_obj, l_pred) =
+                scene_losses(&out, &batch, optim.lambda_obj, optim.class_weighting, object_weights.as_ref());
             let loss = total.double_value(&[]);
             if !loss.is_finite() {
                 bar.abandon();
-                return Err(TrainError::NonFiniteLoss {
-                    iteration: it + 1,
-                    scan_id: sample.scan_id.clone(),
-                    loss,
-                });
+                return Err(TrainError::NonFiniteLoss { iteration: it + 1, scan_id: sample.scan_id.clone(), loss });
             }
             adam.zero_grad();
             total.backward();
@@ -299,10 +256,7 @@ pub fn train_loop(
         bar.inc(1);
         if hooks.stop_after == Some(state.iteration) {
             bar.abandon();
-            return Ok(LoopOutcome {
-                state,
-                interrupted: true,
-            });
+            return Ok(LoopOutcome { state, interrupted: true });
         }
 
         let last = state.iteration == optim.iterations;
@@ -320,17 +274,12 @@ pub fn train_loop(
             })?;
             sums = [0.0; 3];
             n_since_row = 0;
-            let value = metrics
-                .iter()
-                .find(|(k, _)| *k == validation.best_metric)
-                .map(|(_, v)| *v)
-                .ok_or_else(|| TrainError::UnknownMetric {
-                    name: validation.best_metric.clone(),
-                    available: metrics
-                        .iter()
-                        .map(|(k, _)| k.as_str())
-                        .collect::<Vec<_>>()
-                        .join(", "),
+            let value =
+                metrics.iter().find(|(k, _)| *k == validation.best_metric).map(|(_, v)| *v).ok_or_else(|| {
+                    TrainError::UnknownMetric {
+                        name: validation.best_metric.clone(),
+                        available: metrics.iter().map(|(k, _)| k.as_str()).collect::<Vec<_>>().join(", "),
+                    }
                 })?;
             let better = match state.best_value {
                 None => true,
@@ -358,20 +307,14 @@ pub fn train_loop(
                 checkpoint::save(run_dir, CheckpointKind::Best, &vs, None, &state)?;
             }
             checkpoint::save(run_dir, CheckpointKind::Last, &vs, Some(&adam), &state)?;
-            bar.set_message(format!(
-                "loss {:.4} val {} {:.4}",
-                train_loss[0], validation.best_metric, value
-            ));
+            bar.set_message(format!("loss {:.4} val {} {:.4}", train_loss[0], validation.best_metric, value));
             if state.stopped_early {
                 break;
             }
         }
     }
     bar.finish_and_clear();
-    Ok(LoopOutcome {
-        state,
-        interrupted: false,
-    })
+    Ok(LoopOutcome { state, interrupted: false })
 }
 
 #[cfg(test)]
@@ -387,30 +330,19 @@ mod tests {
     /// Object accuracy and exact-set edge accuracy, enough to compare runs.
     struct SimpleValidator;
     impl Validator for SimpleValidator {
-        fn validate(
-            &self,
-            model: &dyn SceneGraphModel,
-            scans: &[SceneSample],
-        ) -> Result<Vec<(String, f64)>> {
-            let (mut obj_ok, mut n_obj, mut edge_ok, mut n_edge, mut loss) =
-                (0i64, 0i64, 0i64, 0i64, 0f64);
+        fn validate(&self, model: &dyn SceneGraphModel, scans: &[SceneSample]) -> Result<Vec<(String, f64)>> {
+            let (mut obj_ok, mut n_obj, mut edge_ok, mut n_edge, mut loss) = (0i64, 0i64, 0i64, 0i64, 0f64);
             for s in scans {
                 let b = SceneBatch::from_sample(s, Device::Cpu);
                 let out = model.forward_t(&b, false);
-                obj_ok += out
-                    .object_logits
-                    .argmax(1, false)
-                    .eq_tensor(&b.object_labels)
-                    .sum(Kind::Int64)
-                    .int64_value(&[]);
+                obj_ok +=
+                    out.object_logits.argmax(1, false).eq_tensor(&b.object_labels).sum(Kind::Int64).int64_value(&[]);
                 n_obj += s.n_objects() as i64;
                 let pred = out.predicate_logits.sigmoid().ge(0.5).to_kind(Kind::Float);
                 let same = pred.eq_tensor(&b.predicate_targets).all_dim(1, false);
                 edge_ok += same.sum(Kind::Int64).int64_value(&[]);
                 n_edge += s.n_edges() as i64;
-                loss += scene_losses(&out, &b, 0.5, ClassWeighting::None, None)
-                    .0
-                    .double_value(&[]);
+                loss += scene_losses(&out, &b, 0.5, ClassWeighting::None, None).0.double_value(&[]);
             }
             Ok(vec![
                 ("obj_acc".into(), obj_ok as f64 / n_obj as f64),
@@ -421,12 +353,8 @@ mod tests {
     }
 
     fn data() -> (Vec<SceneSample>, Vec<SceneSample>) {
-        let train = (0..6)
-            .map(|i| random_scene(&format!("train-{i}"), 3 + i % 3, C, R, i as u64))
-            .collect();
-        let val = (0..2)
-            .map(|i| random_scene(&format!("val-{i}"), 4, C, R, 100 + i as u64))
-            .collect();
+        let train = (0..6).map(|i| random_scene(&format!("train-{i}"), 3 + i % 3, C, R, i as u64)).collect();
+        let val = (0..2).map(|i| random_scene(&format!("val-{i}"), 4, C, R, 100 + i as u64)).collect();
         (train, val)
     }
 
@@ -443,27 +371,17 @@ mod tests {
         let mut sub = crate::testing::random_scene(&s.scan_id, keep.len(), C, R, 0);
         for (new, &old) in keep.iter().enumerate() {
             sub.object_labels[new] = s.object_labels[old];
-            sub.object_context[new * 11..(new + 1) * 11]
-                .copy_from_slice(&s.object_context[old * 11..(old + 1) * 11]);
+            sub.object_context[new * 11..(new + 1) * 11].copy_from_slice(&s.object_context[old * 11..(old + 1) * 11]);
         }
         sub
     }
 
     fn optim(iterations: u64) -> OptimConfig {
-        OptimConfig {
-            iterations,
-            learning_rate: 0.01,
-            lambda_obj: 0.5,
-            class_weighting: ClassWeighting::Reference,
-        }
+        OptimConfig { iterations, learning_rate: 0.01, lambda_obj: 0.5, class_weighting: ClassWeighting::Reference }
     }
 
     fn validation() -> ValidationConfig {
-        ValidationConfig {
-            interval: 10,
-            best_metric: "re".into(),
-            patience: None,
-        }
+        ValidationConfig { interval: 10, best_metric: "re".into(), patience: None }
     }
 
     fn strip_wall(path: &Path) -> Vec<Vec<f64>> {
@@ -505,31 +423,14 @@ mod tests {
         assert_eq!(full.state.iteration, 45);
         assert_eq!(full.state.metrics_rows, 5, "rows at 10, 20, 30, 40, 45");
 
-        let hooks = LoopHooks {
-            stop_after: Some(27),
-            ..Default::default()
-        };
-        let cut = train_loop(
-            &b,
-            &optim(45),
-            &validation(),
-            7,
-            &train,
-            &val,
-            C,
-            &*f,
-            Some(sampler),
-            &SimpleValidator,
-            &hooks,
-        )
-        .unwrap();
+        let hooks = LoopHooks { stop_after: Some(27), ..Default::default() };
+        let cut =
+            train_loop(&b, &optim(45), &validation(), 7, &train, &val, C, &*f, Some(sampler), &SimpleValidator, &hooks)
+                .unwrap();
         assert!(cut.interrupted);
         {
             use std::io::Write;
-            let mut m = std::fs::OpenOptions::new()
-                .append(true)
-                .open(b.join("metrics.csv"))
-                .unwrap();
+            let mut m = std::fs::OpenOptions::new().append(true).open(b.join("metrics.csv")).unwrap();
             m.write_all(b"30,5.0,1,1,1,0,0,0,9.9\n").unwrap();
         }
         let no_resume = train_loop(
@@ -545,10 +446,7 @@ mod tests {
             &SimpleValidator,
             &LoopHooks::default(),
         );
-        assert!(
-            no_resume.is_err(),
-            "an existing run is not overwritten without --resume"
-        );
+        assert!(no_resume.is_err(), "an existing run is not overwritten without --resume");
         let resumed = train_loop(
             &b,
             &optim(45),
@@ -560,32 +458,20 @@ mod tests {
             &*f,
             Some(sampler),
             &SimpleValidator,
-            &LoopHooks {
-                resume: true,
-                ..Default::default()
-            },
+            &LoopHooks { resume: true, ..Default::default() },
         )
         .unwrap();
         assert_eq!(resumed.state.last_metrics, full.state.last_metrics);
         assert_eq!(resumed.state.best_value, full.state.best_value);
         assert_eq!(resumed.state.best_iteration, full.state.best_iteration);
         assert_eq!(resumed.state.adam_step, full.state.adam_step);
-        assert_eq!(
-            strip_wall(&b.join("metrics.csv")),
-            strip_wall(&a.join("metrics.csv"))
-        );
+        assert_eq!(strip_wall(&b.join("metrics.csv")), strip_wall(&a.join("metrics.csv")));
         let wa = Tensor::read_safetensors(
-            checkpoint::current(&a, CheckpointKind::Best)
-                .unwrap()
-                .unwrap()
-                .join("weights.safetensors"),
+            checkpoint::current(&a, CheckpointKind::Best).unwrap().unwrap().join("weights.safetensors"),
         )
         .unwrap();
         let wb: std::collections::HashMap<_, _> = Tensor::read_safetensors(
-            checkpoint::current(&b, CheckpointKind::Best)
-                .unwrap()
-                .unwrap()
-                .join("weights.safetensors"),
+            checkpoint::current(&b, CheckpointKind::Best).unwrap().unwrap().join("weights.safetensors"),
         )
         .unwrap()
         .into_iter()
@@ -605,20 +491,11 @@ mod tests {
             &*f,
             Some(sampler),
             &SimpleValidator,
-            &LoopHooks {
-                resume: true,
-                ..Default::default()
-            },
+            &LoopHooks { resume: true, ..Default::default() },
         )
         .unwrap();
         assert_eq!(again.state, resumed.state);
-        assert_eq!(
-            crate::metrics_log::read_metrics_csv(&b.join("metrics.csv"))
-                .unwrap()
-                .1
-                .len(),
-            5
-        );
+        assert_eq!(crate::metrics_log::read_metrics_csv(&b.join("metrics.csv")).unwrap().1.len(), 5);
     }
 
     /// A different seed gives a different run (the seed reaches every random choice).
@@ -646,8 +523,7 @@ mod tests {
         };
         let (x, y) = (run("x", 1), run("y", 2));
         assert_ne!(x.state.last_metrics, y.state.last_metrics);
-        let (_, rows) =
-            crate::metrics_log::read_metrics_csv(&dir.path().join("x/metrics.csv")).unwrap();
+        let (_, rows) = crate::metrics_log::read_metrics_csv(&dir.path().join("x/metrics.csv")).unwrap();
         assert_eq!(rows.len(), 12);
         assert!(
             rows.last().unwrap()[2] < rows[0][2],
@@ -662,10 +538,7 @@ mod tests {
         let _guard = torch_lock();
         let (mut train, val) = data();
         train[3].object_context[0] = f32::NAN;
-        let bad_at = (0..6u64)
-            .find(|&it| scene_index(5, train.len(), it, &mut None) == 3)
-            .unwrap()
-            + 1;
+        let bad_at = (0..6u64).find(|&it| scene_index(5, train.len(), it, &mut None) == 3).unwrap() + 1;
         let f = factory();
         let dir = tempfile::tempdir().unwrap();
         let err = train_loop(
@@ -683,18 +556,13 @@ mod tests {
         )
         .unwrap_err();
         match &err {
-            TrainError::NonFiniteLoss {
-                iteration, scan_id, ..
-            } => {
+            TrainError::NonFiniteLoss { iteration, scan_id, .. } => {
                 assert_eq!((*iteration, scan_id.as_str()), (bad_at, "train-3"));
             }
             other => panic!("unexpected error {other}"),
         }
         let msg = err.to_string();
-        assert!(
-            msg.contains(&format!("iteration {bad_at}")) && msg.contains("train-3"),
-            "{msg}"
-        );
+        assert!(msg.contains(&format!("iteration {bad_at}")) && msg.contains("train-3"), "{msg}");
     }
 
     #[test]
@@ -703,15 +571,8 @@ mod tests {
         let (train, val) = data();
         let f = factory();
         let dir = tempfile::tempdir().unwrap();
-        let v = ValidationConfig {
-            interval: 2,
-            best_metric: "val_loss".into(),
-            patience: Some(1),
-        };
-        let o = OptimConfig {
-            learning_rate: 0.5,
-            ..optim(400)
-        };
+        let v = ValidationConfig { interval: 2, best_metric: "val_loss".into(), patience: Some(1) };
+        let o = OptimConfig { learning_rate: 0.5, ..optim(400) };
         let out = train_loop(
             &dir.path().join("es"),
             &o,
@@ -726,15 +587,8 @@ mod tests {
             &LoopHooks::default(),
         )
         .unwrap();
-        assert!(
-            out.state.stopped_early && out.state.finished && out.state.iteration < 400,
-            "{:?}",
-            out.state
-        );
-        let bad = ValidationConfig {
-            best_metric: "no_such".into(),
-            ..validation()
-        };
+        assert!(out.state.stopped_early && out.state.finished && out.state.iteration < 400, "{:?}", out.state);
+        let bad = ValidationConfig { best_metric: "no_such".into(), ..validation() };
         let err = train_loop(
             &dir.path().join("um"),
             &optim(10),

@@ -7,10 +7,7 @@ use std::path::{Path, PathBuf};
 
 /// A sibling temp path of `path` (same directory, so the rename is atomic).
 pub fn tmp_path(path: &Path) -> PathBuf {
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
     path.with_file_name(format!(".{name}.tmp{}", std::process::id()))
 }
 
@@ -21,9 +18,7 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     }
     let tmp = tmp_path(path);
     let mut f = std::fs::File::create(&tmp).map_err(|e| TrainError::io(&tmp, e))?;
-    f.write_all(bytes)
-        .and_then(|_| f.sync_all())
-        .map_err(|e| TrainError::io(&tmp, e))?;
+    f.write_all(bytes).and_then(|_| f.sync_all()).map_err(|e| TrainError::io(&tmp, e))?;
     drop(f);
     std::fs::rename(&tmp, path).map_err(|e| TrainError::io(path, e))
 }
@@ -64,10 +59,7 @@ pub fn lock_run_dir(run_dir: &Path) -> Result<std::fs::File> {
         Ok(()) => Ok(f),
         Err(std::fs::TryLockError::WouldBlock) => Err(TrainError::Format {
             path: run_dir.to_path_buf(),
-            msg: format!(
-                "the run directory is in use by another ksgn process (it holds {})",
-                path.display()
-            ),
+            msg: format!("the run directory is in use by another ksgn process (it holds {})", path.display()),
         }),
         Err(std::fs::TryLockError::Error(e)) => Err(TrainError::io(&path, e)),
     }

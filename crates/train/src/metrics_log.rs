@@ -7,13 +7,7 @@ use std::io::{BufRead, BufReader, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 
 /// The columns before the validation metrics.
-pub const LEADING_COLUMNS: [&str; 5] = [
-    "iteration",
-    "epoch",
-    "train_loss",
-    "train_loss_obj",
-    "train_loss_pred",
-];
+pub const LEADING_COLUMNS: [&str; 5] = ["iteration", "epoch", "train_loss", "train_loss_obj", "train_loss_pred"];
 /// The last column.
 pub const WALL_COLUMN: &str = "wall_s";
 
@@ -60,12 +54,7 @@ impl MetricsLog {
                 }
                 line_no += 1;
                 if line_no == 1 {
-                    header = Some(
-                        line.trim_end()
-                            .split(',')
-                            .map(str::to_string)
-                            .collect::<Vec<_>>(),
-                    );
+                    header = Some(line.trim_end().split(',').map(str::to_string).collect::<Vec<_>>());
                 } else if rows < keep_rows {
                     rows += 1;
                 } else {
@@ -77,30 +66,17 @@ impl MetricsLog {
             if rows < keep_rows {
                 return Err(TrainError::Format {
                     path: path.into(),
-                    msg: format!(
-                        "has {rows} complete rows but the checkpoint recorded {keep_rows}"
-                    ),
+                    msg: format!("has {rows} complete rows but the checkpoint recorded {keep_rows}"),
                 });
             }
         }
-        let mut file = OpenOptions::new()
-            .create(true)
-            .read(true)
-            .write(true)
-            .truncate(false)
-            .open(path)
-            .map_err(io)?;
+        let mut file = OpenOptions::new().create(true).read(true).write(true).truncate(false).open(path).map_err(io)?;
         file.set_len(keep_bytes).map_err(io)?;
         file.seek(SeekFrom::End(0)).map_err(io)?;
         if keep_bytes == 0 {
             header = None;
         }
-        Ok(MetricsLog {
-            path: path.into(),
-            file,
-            rows,
-            header,
-        })
+        Ok(MetricsLog { path: path.into(), file, rows, header })
     }
 
     /// Number of data rows in the file.
@@ -160,19 +136,11 @@ pub fn read_metrics_csv(path: &Path) -> Result<(Vec<String>, Vec<Vec<f64>>)> {
             .split(',')
             .map(|f| f.parse::<f64>())
             .collect::<std::result::Result<Vec<_>, _>>()
-            .map_err(|e| TrainError::Format {
-                path: path.into(),
-                msg: format!("line {}: {e}", i + 2),
-            })?;
+            .map_err(|e| TrainError::Format { path: path.into(), msg: format!("line {}: {e}", i + 2) })?;
         if row.len() != header.len() {
             return Err(TrainError::Format {
                 path: path.into(),
-                msg: format!(
-                    "line {}: {} fields, header has {}",
-                    i + 2,
-                    row.len(),
-                    header.len()
-                ),
+                msg: format!("line {}: {} fields, header has {}", i + 2, row.len(), header.len()),
             });
         }
         rows.push(row);
@@ -204,37 +172,17 @@ mod tests {
         }
         drop(log);
         // a torn line from a kill mid-write
-        std::fs::OpenOptions::new()
-            .append(true)
-            .open(&p)
-            .unwrap()
-            .write_all(b"4,1.0,0.3")
-            .unwrap();
+        std::fs::OpenOptions::new().append(true).open(&p).unwrap().write_all(b"4,1.0,0.3").unwrap();
         let mut log = MetricsLog::open(&p, 2).unwrap();
         assert_eq!(log.rows(), 2);
         log.append(&row(5)).unwrap();
         let (h, rows) = read_metrics_csv(&p).unwrap();
         assert_eq!(
             h,
-            [
-                "iteration",
-                "epoch",
-                "train_loss",
-                "train_loss_obj",
-                "train_loss_pred",
-                "re",
-                "obj_at_1",
-                "wall_s"
-            ]
+            ["iteration", "epoch", "train_loss", "train_loss_obj", "train_loss_pred", "re", "obj_at_1", "wall_s"]
         );
-        assert_eq!(
-            rows.iter().map(|r| r[0] as u64).collect::<Vec<_>>(),
-            [1, 2, 5]
-        );
-        assert!(
-            MetricsLog::open(&p, 4).is_err(),
-            "more rows claimed than present"
-        );
+        assert_eq!(rows.iter().map(|r| r[0] as u64).collect::<Vec<_>>(), [1, 2, 5]);
+        assert!(MetricsLog::open(&p, 4).is_err(), "more rows claimed than present");
         let mut bad = row(6);
         bad.metrics.pop();
         let mut log = MetricsLog::open(&p, 3).unwrap();

@@ -8,29 +8,17 @@ use ksgn_vocab::{LabelSet, SceneSample};
 use tch::{Device, Kind, Tensor};
 
 fn to_vec(t: &Tensor) -> Vec<f32> {
-    Vec::<f32>::try_from(t.to_kind(Kind::Float).contiguous().view(-1))
-        .expect("float tensor converts")
+    Vec::<f32>::try_from(t.to_kind(Kind::Float).contiguous().view(-1)).expect("float tensor converts")
 }
 
 /// Runs the model in eval mode on one whole scan: softmax object probabilities `[N, C]` and
 /// sigmoid predicate probabilities `[E, R]`, with the scan's ground truth.
-pub fn predict_scene(
-    model: &dyn SceneGraphModel,
-    scan: &SceneSample,
-    n_classes: usize,
-) -> Result<ScenePrediction> {
-    scan.check_shapes().map_err(|msg| TrainError::BadSample {
-        scan_id: scan.scan_id.clone(),
-        msg,
-    })?;
+pub fn predict_scene(model: &dyn SceneGraphModel, scan: &SceneSample, n_classes: usize) -> Result<ScenePrediction> {
+    scan.check_shapes().map_err(|msg| TrainError::BadSample { scan_id: scan.scan_id.clone(), msg })?;
     let batch = SceneBatch::from_sample(scan, Device::Cpu);
     let out = tch::no_grad(|| model.forward_t(&batch, false));
     let object_probs = to_vec(&out.object_logits.softmax(-1, Kind::Float));
-    let predicate_probs = if scan.n_edges() == 0 {
-        Vec::new()
-    } else {
-        to_vec(&out.predicate_logits.sigmoid())
-    };
+    let predicate_probs = if scan.n_edges() == 0 { Vec::new() } else { to_vec(&out.predicate_logits.sigmoid()) };
     Ok(ScenePrediction {
         scan_id: scan.scan_id.clone(),
         n_classes,
@@ -66,16 +54,8 @@ pub struct EvalValidator<'a> {
 }
 
 impl Validator for EvalValidator<'_> {
-    fn validate(
-        &self,
-        model: &dyn SceneGraphModel,
-        scans: &[SceneSample],
-    ) -> Result<Vec<(String, f64)>> {
+    fn validate(&self, model: &dyn SceneGraphModel, scans: &[SceneSample]) -> Result<Vec<(String, f64)>> {
         let m = evaluate_scans(model, scans, self.labels, &self.config)?;
-        Ok(m.scalars()
-            .into_iter()
-            .filter(|(k, _)| !k.starts_with("count_"))
-            .map(|(k, v)| (k.to_string(), v))
-            .collect())
+        Ok(m.scalars().into_iter().filter(|(k, _)| !k.starts_with("count_")).map(|(k, v)| (k.to_string(), v)).collect())
     }
 }

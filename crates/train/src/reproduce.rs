@@ -74,65 +74,23 @@ pub fn study_runs(ablate: bool) -> Vec<StudyRun> {
     let mut runs = vec![
         run("sgpn", "SGPN", ModelKind::Sgpn, None, false),
         run("sgfn", "SGFN", ModelKind::Sgfn, None, false),
-        run(
-            "ksgn-internal",
-            "KSGN (internal KG)",
-            ModelKind::Ksgn,
-            Some(KgMode::Internal),
-            false,
-        ),
-        run(
-            "ksgn-external",
-            "KSGN (external KG)",
-            ModelKind::Ksgn,
-            Some(KgMode::External),
-            false,
-        ),
+        run("ksgn-internal", "KSGN (internal KG)", ModelKind::Ksgn, Some(KgMode::Internal), false),
+        run("ksgn-external", "KSGN (external KG)", ModelKind::Ksgn, Some(KgMode::External), false),
     ];
     if ablate {
-        runs.push(run(
-            "ksgn-kg-none",
-            "KSGN (no KG)",
-            ModelKind::Ksgn,
-            Some(KgMode::None),
-            true,
-        ));
-        runs.push(run(
-            "ksgn-kg-stats",
-            "KSGN (statistics KG)",
-            ModelKind::Ksgn,
-            Some(KgMode::Stats),
-            true,
-        ));
+        runs.push(run("ksgn-kg-none", "KSGN (no KG)", ModelKind::Ksgn, Some(KgMode::None), true));
+        runs.push(run("ksgn-kg-stats", "KSGN (statistics KG)", ModelKind::Ksgn, Some(KgMode::Stats), true));
         for (name, label, src) in [
-            (
-                "ksgn-no-vg",
-                "KSGN (external, without VG)",
-                EdgeSource::VisualGenome,
-            ),
-            (
-                "ksgn-no-conceptnet",
-                "KSGN (external, without ConceptNet)",
-                EdgeSource::ConceptNet,
-            ),
-            (
-                "ksgn-no-wordnet",
-                "KSGN (external, without WordNet)",
-                EdgeSource::WordNet,
-            ),
+            ("ksgn-no-vg", "KSGN (external, without VG)", EdgeSource::VisualGenome),
+            ("ksgn-no-conceptnet", "KSGN (external, without ConceptNet)", EdgeSource::ConceptNet),
+            ("ksgn-no-wordnet", "KSGN (external, without WordNet)", EdgeSource::WordNet),
         ] {
             let mut r = run(name, label, ModelKind::Ksgn, Some(KgMode::External), true);
             r.drop_sources = vec![src];
             runs.push(r);
         }
         for (name, t) in [("ksgn-t1", 1usize), ("ksgn-t2", 2), ("ksgn-t3", 3)] {
-            let mut r = run(
-                name,
-                &format!("KSGN (external, T = {t})"),
-                ModelKind::Ksgn,
-                Some(KgMode::External),
-                true,
-            );
+            let mut r = run(name, &format!("KSGN (external, T = {t})"), ModelKind::Ksgn, Some(KgMode::External), true);
             r.steps = Some(t);
             runs.push(r);
         }
@@ -149,31 +107,18 @@ struct StageTimes {
 
 impl StageTimes {
     fn load(path: &Path) -> StageTimes {
-        std::fs::read_to_string(path)
-            .ok()
-            .and_then(|t| serde_json::from_str(&t).ok())
-            .unwrap_or_default()
+        std::fs::read_to_string(path).ok().and_then(|t| serde_json::from_str(&t).ok()).unwrap_or_default()
     }
     fn add(&mut self, stage: &str, secs: f64, path: &Path) -> Result<()> {
         if !self.stages.contains_key(stage) {
             self.order.push(stage.to_string());
         }
         *self.stages.entry(stage.to_string()).or_default() += secs;
-        write_atomic(
-            path,
-            serde_json::to_string_pretty(self)
-                .expect("serialises")
-                .as_bytes(),
-        )
+        write_atomic(path, serde_json::to_string_pretty(self).expect("serialises").as_bytes())
     }
 }
 
-fn timed<T>(
-    times: &mut StageTimes,
-    path: &Path,
-    stage: &str,
-    f: impl FnOnce() -> Result<T>,
-) -> Result<T> {
+fn timed<T>(times: &mut StageTimes, path: &Path, stage: &str, f: impl FnOnce() -> Result<T>) -> Result<T> {
     let t = Instant::now();
     let r = f()?;
     times.add(stage, t.elapsed().as_secs_f64(), path)?;
@@ -191,12 +136,7 @@ fn machine() -> (String, usize) {
                 .map(|s| s.trim().to_string())
         })
         .unwrap_or_else(|| "unknown CPU".into());
-    (
-        cpu,
-        std::thread::available_parallelism()
-            .map(|n| n.get())
-            .unwrap_or(1),
-    )
+    (cpu, std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1))
 }
 
 /// The config of one study run.
@@ -243,19 +183,13 @@ pub fn reproduce(opts: &ReproduceOptions) -> Result<String> {
         None => (PathBuf::from(SYNTH_DEFAULT_DIR), true),
     };
     if synthetic {
-        timed(
-            &mut times,
-            &times_path,
-            "dataset (synthetic default)",
-            || {
-                let cfg = ksgn_synth::SynthConfig::preset("default")
-                    .map_err(|e| TrainError::stage("dataset", e))?;
-                let stats = ksgn_synth::stats::SceneStatistics::embedded();
-                ksgn_synth::generate(&data_root, &stats, &cfg, opts.progress)
-                    .map_err(|e| TrainError::stage("dataset", e))?;
-                Ok(())
-            },
-        )?;
+        timed(&mut times, &times_path, "dataset (synthetic default)", || {
+            let cfg = ksgn_synth::SynthConfig::preset("default").map_err(|e| TrainError::stage("dataset", e))?;
+            let stats = ksgn_synth::stats::SceneStatistics::embedded();
+            ksgn_synth::generate(&data_root, &stats, &cfg, opts.progress)
+                .map_err(|e| TrainError::stage("dataset", e))?;
+            Ok(())
+        })?;
     }
 
     // 2. prep, both settings
@@ -278,46 +212,28 @@ pub fn reproduce(opts: &ReproduceOptions) -> Result<String> {
     // 3. knowledge graphs
     let kg_dir = opts.out.join("kg");
     create_dir_all(&kg_dir)?;
-    let kg_path =
-        |setting: Setting, variant: &str| kg_dir.join(format!("{setting}-{variant}.safetensors"));
+    let kg_path = |setting: Setting, variant: &str| kg_dir.join(format!("{setting}-{variant}.safetensors"));
     for setting in SETTINGS {
-        timed(
-            &mut times,
-            &times_path,
-            &format!("knowledge graphs {setting}"),
-            || {
-                let kg_err = |e: ksgn_kg_build::KgError| {
-                    TrainError::stage(format!("knowledge graph {setting}"), e)
-                };
-                let ext_path = kg_path(setting, "external");
-                if !ext_path.exists() {
-                    let sources = KgSources {
-                        progress: opts.progress,
-                        ..Default::default()
-                    };
-                    let (kg, _manifest, _coverage) =
-                        ksgn_kg_build::build_external(setting, &sources).map_err(kg_err)?;
-                    kg.save(&ext_path).map_err(kg_err)?;
-                }
-                let int_path = kg_path(setting, "internal");
-                if !int_path.exists() {
-                    let ext = KnowledgeGraph::load(&ext_path).map_err(kg_err)?;
-                    KnowledgeGraph::internal(setting, &ext)
-                        .map_err(kg_err)?
-                        .save(&int_path)
-                        .map_err(kg_err)?;
-                }
-                let stats_path = kg_path(setting, "stats");
-                let rel = data_root.join(ksgn_vocab::formats::RELATIONSHIPS_FILE);
-                if opts.ablate && !stats_path.exists() && rel.exists() {
-                    ksgn_kg_build::build_stats(setting, &rel)
-                        .map_err(kg_err)?
-                        .save(&stats_path)
-                        .map_err(kg_err)?;
-                }
-                Ok(())
-            },
-        )?;
+        timed(&mut times, &times_path, &format!("knowledge graphs {setting}"), || {
+            let kg_err = |e: ksgn_kg_build::KgError| TrainError::stage(format!("knowledge graph {setting}"), e);
+            let ext_path = kg_path(setting, "external");
+            if !ext_path.exists() {
+                let sources = KgSources { progress: opts.progress, ..Default::default() };
+                let (kg, _manifest, _coverage) = ksgn_kg_build::build_external(setting, &sources).map_err(kg_err)?;
+                kg.save(&ext_path).map_err(kg_err)?;
+            }
+            let int_path = kg_path(setting, "internal");
+            if !int_path.exists() {
+                let ext = KnowledgeGraph::load(&ext_path).map_err(kg_err)?;
+                KnowledgeGraph::internal(setting, &ext).map_err(kg_err)?.save(&int_path).map_err(kg_err)?;
+            }
+            let stats_path = kg_path(setting, "stats");
+            let rel = data_root.join(ksgn_vocab::formats::RELATIONSHIPS_FILE);
+            if opts.ablate && !stats_path.exists() && rel.exists() {
+                ksgn_kg_build::build_stats(setting, &rel).map_err(kg_err)?.save(&stats_path).map_err(kg_err)?;
+            }
+            Ok(())
+        })?;
     }
 
     // 4-5. runs and their test evaluation: `jobs` at a time, each in its own `ksgn` process when
@@ -328,11 +244,7 @@ pub fn reproduce(opts: &ReproduceOptions) -> Result<String> {
     for setting in SETTINGS {
         for run in &runs {
             for seed in 1..=opts.seeds.max(1) {
-                let run_dir = opts
-                    .out
-                    .join("runs")
-                    .join(setting.name())
-                    .join(format!("{}-seed{seed}", run.name));
+                let run_dir = opts.out.join("runs").join(setting.name()).join(format!("{}-seed{seed}", run.name));
                 let kg = match run.kg {
                     Some(KgMode::External) => Some(kg_path(setting, "external")),
                     Some(KgMode::Internal) => Some(kg_path(setting, "internal")),
@@ -341,11 +253,7 @@ pub fn reproduce(opts: &ReproduceOptions) -> Result<String> {
                 };
                 if let Some(k) = &kg {
                     if !k.exists() {
-                        eprintln!(
-                            "[reproduce] skipping {}: {} is absent",
-                            run_dir.display(),
-                            k.display()
-                        );
+                        eprintln!("[reproduce] skipping {}: {} is absent", run_dir.display(), k.display());
                         continue;
                     }
                 }
@@ -379,12 +287,7 @@ pub fn reproduce(opts: &ReproduceOptions) -> Result<String> {
     for (run, setting, seed, cfg) in &jobs {
         let metrics = Metrics::read_json(cfg.out.join("eval-test").join("metrics.json"))
             .map_err(|e| TrainError::stage("reading metrics", e))?;
-        let result = RunResult {
-            model: run.label.clone(),
-            setting: *setting,
-            seed: *seed,
-            metrics,
-        };
+        let result = RunResult { model: run.label.clone(), setting: *setting, seed: *seed, metrics };
         results.push((run.clone(), result, cfg.out.clone()));
     }
 
@@ -394,9 +297,7 @@ pub fn reproduce(opts: &ReproduceOptions) -> Result<String> {
     } else {
         "Study on the dataset given with --data."
     };
-    timed(&mut times, &times_path, "tables, plots, report", || {
-        write_reports(&opts.out, &results, note, opts.ablate)
-    })?;
+    timed(&mut times, &times_path, "tables, plots, report", || write_reports(&opts.out, &results, note, opts.ablate))?;
     let total = started.elapsed().as_secs_f64();
     let readme = results_readme(opts, &data_root, synthetic, note, &times, total);
     write_atomic(&opts.out.join("README.md"), readme.as_bytes())?;
@@ -423,12 +324,7 @@ fn run_job(
     if eval_dir.join("metrics.json").exists() {
         return Ok(());
     }
-    let record = |stage: String, secs: f64| {
-        times
-            .lock()
-            .expect("not poisoned")
-            .add(&stage, secs, times_path)
-    };
+    let record = |stage: String, secs: f64| times.lock().expect("not poisoned").add(&stage, secs, times_path);
     let t = Instant::now();
     match &opts.worker {
         Some(exe) => {
@@ -442,40 +338,22 @@ fn run_job(
                 .arg(&requested)
                 .stdout(std::process::Stdio::null());
             die_with_parent(&mut command);
-            let status = command
-                .status()
-                .map_err(|e| TrainError::stage(format!("starting {}", exe.display()), e))?;
+            let status = command.status().map_err(|e| TrainError::stage(format!("starting {}", exe.display()), e))?;
             if !status.success() {
                 return Err(TrainError::stage(
                     format!("train {setting} {} seed {seed}", run.name),
-                    format!(
-                        "`{} train --config {}` failed ({status})",
-                        exe.display(),
-                        requested.display()
-                    ),
+                    format!("`{} train --config {}` failed ({status})", exe.display(), requested.display()),
                 ));
             }
         }
         None => {
-            train(
-                cfg,
-                &RunOptions {
-                    resume: true,
-                    progress: opts.progress,
-                },
-            )?;
+            train(cfg, &RunOptions { resume: true, progress: opts.progress })?;
         }
     }
-    record(
-        format!("train {setting} {} seed {seed}", run.name),
-        t.elapsed().as_secs_f64(),
-    )?;
+    record(format!("train {setting} {} seed {seed}", run.name), t.elapsed().as_secs_f64())?;
     let t = Instant::now();
     evaluate_checkpoint(run_dir, Split::Test, &eval_dir)?;
-    record(
-        format!("eval {setting} {} seed {seed}", run.name),
-        t.elapsed().as_secs_f64(),
-    )?;
+    record(format!("eval {setting} {} seed {seed}", run.name), t.elapsed().as_secs_f64())?;
     eprintln!("[reproduce] finished {}", run_dir.display());
     Ok(())
 }
@@ -508,46 +386,22 @@ fn die_with_parent(_command: &mut std::process::Command) {}
 
 /// Table II (md, tex, csv), the ablation table, convergence plots and the error analysis of
 /// finished runs `(run, test result, run dir)`.
-pub fn write_reports(
-    out: &Path,
-    results: &[(StudyRun, RunResult, PathBuf)],
-    note: &str,
-    ablate: bool,
-) -> Result<()> {
-    let main: Vec<RunResult> = results
-        .iter()
-        .filter(|(r, _, _)| !r.ablation)
-        .map(|(_, x, _)| x.clone())
-        .collect();
+pub fn write_reports(out: &Path, results: &[(StudyRun, RunResult, PathBuf)], note: &str, ablate: bool) -> Result<()> {
+    let main: Vec<RunResult> = results.iter().filter(|(r, _, _)| !r.ablation).map(|(_, x, _)| x.clone()).collect();
     let refs = ksgn_eval::paper_reference_rows();
-    write_atomic(
-        &out.join("table2.md"),
-        ksgn_eval::table2_markdown(&main, &refs, note).as_bytes(),
-    )?;
-    write_atomic(
-        &out.join("table2.tex"),
-        ksgn_eval::table2_latex(&main, &refs, note).as_bytes(),
-    )?;
-    write_atomic(
-        &out.join("table2.csv"),
-        ksgn_eval::table2_csv(&main, &refs).as_bytes(),
-    )?;
+    write_atomic(&out.join("table2.md"), ksgn_eval::table2_markdown(&main, &refs, note).as_bytes())?;
+    write_atomic(&out.join("table2.tex"), ksgn_eval::table2_latex(&main, &refs, note).as_bytes())?;
+    write_atomic(&out.join("table2.csv"), ksgn_eval::table2_csv(&main, &refs).as_bytes())?;
     if ablate {
         let abl: Vec<RunResult> = results
             .iter()
             .filter(|(r, _, _)| r.ablation || r.kind == ModelKind::Ksgn)
             .map(|(_, x, _)| x.clone())
             .collect();
-        write_atomic(
-            &out.join("ablation.md"),
-            ksgn_eval::ablation_markdown(&abl).as_bytes(),
-        )?;
+        write_atomic(&out.join("ablation.md"), ksgn_eval::ablation_markdown(&abl).as_bytes())?;
     }
     write_plots(out, results)?;
-    write_atomic(
-        &out.join("error_analysis.md"),
-        error_analysis(results).as_bytes(),
-    )
+    write_atomic(&out.join("error_analysis.md"), error_analysis(results).as_bytes())
 }
 
 /// Validation RE and training loss against iteration, one curve per Table II model, per setting.
@@ -557,24 +411,14 @@ fn write_plots(out: &Path, results: &[(StudyRun, RunResult, PathBuf)]) -> Result
     for setting in SETTINGS {
         let mut re_curves = Vec::new();
         let mut loss_curves = Vec::new();
-        for (run, res, dir) in results
-            .iter()
-            .filter(|(r, x, _)| !r.ablation && x.setting == setting && x.seed == 1)
-        {
+        for (run, res, dir) in results.iter().filter(|(r, x, _)| !r.ablation && x.setting == setting && x.seed == 1) {
             let (header, rows) = read_metrics_csv(&dir.join("metrics.csv"))?;
             let col = |name: &str| header.iter().position(|h| h == name);
-            let (Some(it), Some(re), Some(loss)) = (col("iteration"), col("re"), col("train_loss"))
-            else {
+            let (Some(it), Some(re), Some(loss)) = (col("iteration"), col("re"), col("train_loss")) else {
                 continue;
             };
-            let curve = |c: usize| {
-                rows.iter()
-                    .map(|r| CurvePoint {
-                        iteration: r[it] as u64,
-                        value: r[c],
-                    })
-                    .collect::<Vec<_>>()
-            };
+            let curve =
+                |c: usize| rows.iter().map(|r| CurvePoint { iteration: r[it] as u64, value: r[c] }).collect::<Vec<_>>();
             re_curves.push((run.label.clone(), curve(re)));
             loss_curves.push((res.model.clone(), curve(loss)));
         }
@@ -606,25 +450,14 @@ fn write_plots(out: &Path, results: &[(StudyRun, RunResult, PathBuf)]) -> Result
 /// The top object and predicate confusions of every Table II run (seed 1), as the paper's error analysis.
 fn error_analysis(results: &[(StudyRun, RunResult, PathBuf)]) -> String {
     let mut s = String::from("# Error analysis (test split, top confusions)\n\n");
-    for (run, res, _) in results
-        .iter()
-        .filter(|(r, x, _)| !r.ablation && x.seed == 1)
-    {
+    for (run, res, _) in results.iter().filter(|(r, x, _)| !r.ablation && x.seed == 1) {
         let _ = writeln!(s, "## {} — {}\n", run.label, res.setting);
-        for (title, list) in [
-            ("objects", &res.metrics.object_confusions),
-            ("predicates", &res.metrics.predicate_confusions),
-        ] {
-            let _ = writeln!(
-                s,
-                "| {title}: ground truth | predicted | count | fraction |\n|---|---|---:|---:|"
-            );
+        for (title, list) in
+            [("objects", &res.metrics.object_confusions), ("predicates", &res.metrics.predicate_confusions)]
+        {
+            let _ = writeln!(s, "| {title}: ground truth | predicted | count | fraction |\n|---|---|---:|---:|");
             for c in list {
-                let _ = writeln!(
-                    s,
-                    "| {} | {} | {} | {:.3} |",
-                    c.gt, c.predicted, c.count, c.fraction
-                );
+                let _ = writeln!(s, "| {} | {} | {} | {:.3} |", c.gt, c.predicted, c.count, c.fraction);
             }
             s.push('\n');
         }
@@ -642,27 +475,15 @@ fn results_readme(
 ) -> String {
     let (cpu, nproc) = machine();
     let mut s = String::new();
-    let _ = writeln!(
-        s,
-        "# Reproduction results ({} preset)\n",
-        opts.preset.name()
-    );
+    let _ = writeln!(s, "# Reproduction results ({} preset)\n", opts.preset.name());
     let _ = writeln!(s, "> **{note}**\n");
     let _ = writeln!(s, "- Command: `{}`", opts.command);
-    let _ = writeln!(
-        s,
-        "- Seeds: 1..={} (run seed; prep seed 0)",
-        opts.seeds.max(1)
-    );
+    let _ = writeln!(s, "- Seeds: 1..={} (run seed; prep seed 0)", opts.seeds.max(1));
     let _ = writeln!(
         s,
         "- Dataset: `{}`{}",
         data_root.display(),
-        if synthetic {
-            " (embedded synthetic default, generated by `ksgn-synth`)"
-        } else {
-            ""
-        }
+        if synthetic { " (embedded synthetic default, generated by `ksgn-synth`)" } else { "" }
     );
     let _ = writeln!(
         s,
@@ -700,16 +521,9 @@ mod tests {
         for setting in SETTINGS {
             let labels = setting.labels();
             let (c, r) = (labels.n_classes(), labels.n_predicates());
-            let train: Vec<_> = (0..4)
-                .map(|i| random_scene(&format!("t{i}"), 4, c, r, i))
-                .collect();
-            let test: Vec<_> = (0..2)
-                .map(|i| random_scene(&format!("s{i}"), 5, c, r, 50 + i))
-                .collect();
-            for run in study_runs(true)
-                .into_iter()
-                .filter(|r| !r.ablation || r.name == "ksgn-t1")
-            {
+            let train: Vec<_> = (0..4).map(|i| random_scene(&format!("t{i}"), 4, c, r, i)).collect();
+            let test: Vec<_> = (0..2).map(|i| random_scene(&format!("s{i}"), 5, c, r, 50 + i)).collect();
+            for run in study_runs(true).into_iter().filter(|r| !r.ablation || r.name == "ksgn-t1") {
                 let run_dir = dir.path().join(setting.name()).join(run.name);
                 let factory: Box<ModelFactory> = Box::new(move |p: &tch::nn::Path| {
                     Ok(Box::new(TinyModel::new(p, c, r)) as Box<dyn ksgn_model::SceneGraphModel>)
@@ -720,39 +534,14 @@ mod tests {
                     lambda_obj: 0.5,
                     class_weighting: ClassWeighting::None,
                 };
-                let v = ValidationConfig {
-                    interval: 3,
-                    best_metric: "re".into(),
-                    patience: None,
-                };
-                let validator = EvalValidator {
-                    labels,
-                    config: Default::default(),
-                };
-                train_loop(
-                    &run_dir,
-                    &o,
-                    &v,
-                    1,
-                    &train,
-                    &test,
-                    c,
-                    &*factory,
-                    None,
-                    &validator,
-                    &LoopHooks::default(),
-                )
-                .unwrap();
+                let v = ValidationConfig { interval: 3, best_metric: "re".into(), patience: None };
+                let validator = EvalValidator { labels, config: Default::default() };
+                train_loop(&run_dir, &o, &v, 1, &train, &test, c, &*factory, None, &validator, &LoopHooks::default())
+                    .unwrap();
                 let vs = tch::nn::VarStore::new(tch::Device::Cpu);
                 let model = factory(&vs.root()).unwrap();
-                let metrics =
-                    evaluate_scans(model.as_ref(), &test, labels, &Default::default()).unwrap();
-                let res = RunResult {
-                    model: run.label.clone(),
-                    setting,
-                    seed: 1,
-                    metrics,
-                };
+                let metrics = evaluate_scans(model.as_ref(), &test, labels, &Default::default()).unwrap();
+                let res = RunResult { model: run.label.clone(), setting, seed: 1, metrics };
                 results.push((run, res, run_dir));
             }
         }
@@ -763,16 +552,10 @@ mod tests {
         }
         assert!(md.contains("SYNTHETIC test note"));
         assert!(!md.contains("T = 1"), "ablation runs stay out of Table II");
-        assert!(std::fs::read_to_string(dir.path().join("ablation.md"))
-            .unwrap()
-            .contains("T = 1"));
-        for f in [
-            "table2.tex",
-            "table2.csv",
-            "error_analysis.md",
-            "plots/o160r26-val-re.png",
-            "plots/o27r7-train-loss.svg",
-        ] {
+        assert!(std::fs::read_to_string(dir.path().join("ablation.md")).unwrap().contains("T = 1"));
+        for f in
+            ["table2.tex", "table2.csv", "error_analysis.md", "plots/o160r26-val-re.png", "plots/o27r7-train-loss.svg"]
+        {
             assert!(dir.path().join(f).exists(), "{f}");
         }
         let ea = std::fs::read_to_string(dir.path().join("error_analysis.md")).unwrap();

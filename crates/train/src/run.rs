@@ -37,17 +37,9 @@ impl RunSummary {
             "{}: {} iterations{}, best validation {} at iteration {} ({} parameters, {:.0} s)",
             self.run_dir.display(),
             s.iteration,
-            if s.stopped_early {
-                " (stopped early)"
-            } else {
-                ""
-            },
-            s.best_value
-                .map(|v| format!("{v:.4}"))
-                .unwrap_or_else(|| "-".into()),
-            s.best_iteration
-                .map(|i| i.to_string())
-                .unwrap_or_else(|| "-".into()),
+            if s.stopped_early { " (stopped early)" } else { "" },
+            s.best_value.map(|v| format!("{v:.4}")).unwrap_or_else(|| "-".into()),
+            s.best_iteration.map(|i| i.to_string()).unwrap_or_else(|| "-".into()),
             self.parameters,
             s.wall_s
         )
@@ -58,32 +50,22 @@ impl RunSummary {
 /// dataset root, prepared into `<data>/.ksgn-cache` (reused while nothing changes).
 pub fn open_dataset(cfg: &TrainConfig, progress: bool) -> Result<PreparedDataset> {
     if cfg.data.join("manifest.json").exists() {
-        let ds =
-            PreparedDataset::open(&cfg.data).map_err(|e| TrainError::stage("prep cache", e))?;
+        let ds = PreparedDataset::open(&cfg.data).map_err(|e| TrainError::stage("prep cache", e))?;
         if ds.config.setting != cfg.setting {
             return Err(TrainError::Config {
                 path: cfg.data.clone(),
-                msg: format!(
-                    "the prep cache is for {}, the run is {}",
-                    ds.config.setting, cfg.setting
-                ),
+                msg: format!("the prep cache is for {}, the run is {}", ds.config.setting, cfg.setting),
             });
         }
         return Ok(ds);
     }
     let cache = cfg.data.join(".ksgn-cache");
-    ksgn_pointcloud::prep::prepare(
-        &cfg.data,
-        &cfg.prep.prep_config(cfg.setting),
-        &cache,
-        progress,
-    )
-    .map_err(|e| TrainError::stage("prep", e))
+    ksgn_pointcloud::prep::prepare(&cfg.data, &cfg.prep.prep_config(cfg.setting), &cache, progress)
+        .map_err(|e| TrainError::stage("prep", e))
 }
 
 fn load_split(ds: &PreparedDataset, split: Split) -> Result<Vec<SceneSample>> {
-    ds.load_split(split)
-        .map_err(|e| TrainError::stage(format!("loading the {} split", split.name()), e))
+    ds.load_split(split).map_err(|e| TrainError::stage(format!("loading the {} split", split.name()), e))
 }
 
 /// The knowledge graph the model config needs, if any.
@@ -94,29 +76,17 @@ pub fn load_knowledge_graph(cfg: &TrainConfig) -> Result<Option<KnowledgeGraph>>
     }
     let path = cfg.knowledge_graph.as_ref().ok_or_else(|| TrainError::Config {
         path: cfg.out.join("config.toml"),
-        msg: "KSGN needs `knowledge_graph = <file>` (built by `ksgn kg` or `ksgn reproduce`) unless kg_mode is none".into(),
+        msg: "KSGN needs `knowledge_graph = <file>` (built by `ksgn kg` or `ksgn reproduce`) unless kg_mode is none"
+            .into(),
     })?;
-    KnowledgeGraph::load(path)
-        .map(Some)
-        .map_err(|e| TrainError::stage(format!("loading {}", path.display()), e))
+    KnowledgeGraph::load(path).map(Some).map_err(|e| TrainError::stage(format!("loading {}", path.display()), e))
 }
 
-fn model_factory<'a>(
-    cfg: &'a TrainConfig,
-    kg: Option<&'a KnowledgeGraph>,
-    channels: usize,
-) -> Box<ModelFactory<'a>> {
+fn model_factory<'a>(cfg: &'a TrainConfig, kg: Option<&'a KnowledgeGraph>, channels: usize) -> Box<ModelFactory<'a>> {
     let labels = cfg.setting.labels();
     Box::new(move |p: &nn::Path| {
-        build_model(
-            p,
-            &cfg.model,
-            labels.n_classes() as i64,
-            labels.n_predicates() as i64,
-            channels as i64,
-            kg,
-        )
-        .map_err(|e| TrainError::Model(e.to_string()))
+        build_model(p, &cfg.model, labels.n_classes() as i64, labels.n_predicates() as i64, channels as i64, kg)
+            .map_err(|e| TrainError::Model(e.to_string()))
     })
 }
 
@@ -147,24 +117,12 @@ pub fn train(cfg: &TrainConfig, opts: &RunOptions) -> Result<RunSummary> {
     let kg = load_knowledge_graph(cfg)?;
     let factory = model_factory(cfg, kg.as_ref(), ds.config.channels());
     let sub = cfg.subgraph.sampler.clone();
-    let sampler_fn = move |s: &SceneSample, rng: &mut ChaCha8Rng| {
-        ksgn_pointcloud::subgraph::sample_subgraph(s, &sub, rng)
-    };
-    let sampler: Option<&SceneSampler> = if cfg.subgraph.enabled {
-        Some(&sampler_fn)
-    } else {
-        None
-    };
+    let sampler_fn =
+        move |s: &SceneSample, rng: &mut ChaCha8Rng| ksgn_pointcloud::subgraph::sample_subgraph(s, &sub, rng);
+    let sampler: Option<&SceneSampler> = if cfg.subgraph.enabled { Some(&sampler_fn) } else { None };
     let labels = cfg.setting.labels();
-    let validator = EvalValidator {
-        labels,
-        config: EvalConfig::default(),
-    };
-    let hooks = LoopHooks {
-        resume: opts.resume,
-        stop_after: None,
-        progress: opts.progress,
-    };
+    let validator = EvalValidator { labels, config: EvalConfig::default() };
+    let hooks = LoopHooks { resume: opts.resume, stop_after: None, progress: opts.progress };
     let out = engine::train_loop(
         &cfg.out,
         &cfg.optim,
@@ -180,35 +138,24 @@ pub fn train(cfg: &TrainConfig, opts: &RunOptions) -> Result<RunSummary> {
     )?;
     let vs = nn::VarStore::new(tch::Device::Cpu);
     let _m = factory(&vs.root())?;
-    Ok(RunSummary {
-        run_dir: cfg.out.clone(),
-        state: out.state,
-        parameters: ksgn_model::parameter_count(&vs),
-    })
+    Ok(RunSummary { run_dir: cfg.out.clone(), state: out.state, parameters: ksgn_model::parameter_count(&vs) })
 }
 
 /// Loads a run's best checkpoint into a fresh model of its saved config.
 pub fn load_best_model(
     run_dir: &Path,
-) -> Result<(
-    TrainConfig,
-    Box<dyn SceneGraphModel>,
-    nn::VarStore,
-    PreparedDataset,
-)> {
+) -> Result<(TrainConfig, Box<dyn SceneGraphModel>, nn::VarStore, PreparedDataset)> {
     let cfg = TrainConfig::load(&run_dir.join("config.toml"))?;
-    let dir =
-        checkpoint::current(run_dir, CheckpointKind::Best)?.ok_or_else(|| TrainError::Format {
-            path: run_dir.to_path_buf(),
-            msg: "no best checkpoint (has the run validated at least once?)".into(),
-        })?;
+    let dir = checkpoint::current(run_dir, CheckpointKind::Best)?.ok_or_else(|| TrainError::Format {
+        path: run_dir.to_path_buf(),
+        msg: "no best checkpoint (has the run validated at least once?)".into(),
+    })?;
     let ds = open_dataset(&cfg, false)?;
     let kg = load_knowledge_graph(&cfg)?;
     let mut vs = nn::VarStore::new(tch::Device::Cpu);
     let model = model_factory(&cfg, kg.as_ref(), ds.config.channels())(&vs.root())?;
     let w = dir.join(checkpoint::WEIGHTS_FILE);
-    vs.load(&w)
-        .map_err(|e| TrainError::torch(format!("loading {}", w.display()), e))?;
+    vs.load(&w).map_err(|e| TrainError::torch(format!("loading {}", w.display()), e))?;
     Ok((cfg, model, vs, ds))
 }
 
@@ -218,17 +165,11 @@ pub fn evaluate_checkpoint(run_dir: &Path, split: Split, out: &Path) -> Result<M
     let (cfg, model, _vs, ds) = load_best_model(run_dir)?;
     tch::set_num_threads(cfg.threads.max(1) as i32);
     let scans = load_split(&ds, split)?;
-    let m = evaluate_scans(
-        model.as_ref(),
-        &scans,
-        cfg.setting.labels(),
-        &EvalConfig::default(),
-    )?;
+    let m = evaluate_scans(model.as_ref(), &scans, cfg.setting.labels(), &EvalConfig::default())?;
     crate::fsutil::create_dir_all(out)?;
     let wrap = |e: ksgn_eval::EvalError| TrainError::stage("writing metrics", e);
     m.write_csv(out.join("metrics.csv")).map_err(wrap)?;
-    m.write_per_class_csv(out.join("per_class.csv"))
-        .map_err(wrap)?;
+    m.write_per_class_csv(out.join("per_class.csv")).map_err(wrap)?;
     // Last: `ksgn reproduce` takes metrics.json as the mark of a finished evaluation.
     m.write_json(out.join("metrics.json")).map_err(wrap)?;
     Ok(m)

@@ -12,18 +12,10 @@ use tch::Tensor;
 /// A random scan of `n_objects` objects, fully connected directed candidate edges, labels in
 /// `0..n_classes`, multi-hot targets over `n_predicates`, with signal: each object's context
 /// encodes its class and each edge's union context encodes its targets, so a model can learn.
-pub fn random_scene(
-    scan_id: &str,
-    n_objects: usize,
-    n_classes: usize,
-    n_predicates: usize,
-    seed: u64,
-) -> SceneSample {
+pub fn random_scene(scan_id: &str, n_objects: usize, n_classes: usize, n_predicates: usize, seed: u64) -> SceneSample {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let (c, p, pu, d) = (3usize, 8usize, 8usize, CONTEXT_DIM);
-    let object_labels: Vec<i64> = (0..n_objects)
-        .map(|_| rng.gen_range(0..n_classes) as i64)
-        .collect();
+    let object_labels: Vec<i64> = (0..n_objects).map(|_| rng.gen_range(0..n_classes) as i64).collect();
     let mut object_context = Vec::with_capacity(n_objects * d);
     for &l in &object_labels {
         for k in 0..d {
@@ -32,11 +24,7 @@ pub fn random_scene(
         }
     }
     let edges: Vec<[u32; 2]> = (0..n_objects as u32)
-        .flat_map(|s| {
-            (0..n_objects as u32)
-                .filter(move |&o| o != s)
-                .map(move |o| [s, o])
-        })
+        .flat_map(|s| (0..n_objects as u32).filter(move |&o| o != s).map(move |o| [s, o]))
         .collect();
     let e = edges.len();
     let mut predicate_targets = vec![0f32; e * n_predicates];
@@ -54,8 +42,7 @@ pub fn random_scene(
             union_context.push(if on { 2.0 } else { 0.0 } + rng.gen_range(-0.3f32..0.3));
         }
     }
-    let mut uniform =
-        |len: usize| -> Vec<f32> { (0..len).map(|_| rng.gen_range(-1.0f32..1.0)).collect() };
+    let mut uniform = |len: usize| -> Vec<f32> { (0..len).map(|_| rng.gen_range(-1.0f32..1.0)).collect() };
     SceneSample {
         scan_id: scan_id.to_string(),
         object_ids: (1..=n_objects as u32).collect(),
@@ -89,31 +76,19 @@ impl TinyModel {
         TinyModel {
             obj_embed: nn::linear(p / "obj_embed", d, h, Default::default()),
             obj_head: nn::linear(p / "obj_head", h, n_classes as i64, Default::default()),
-            edge_head: nn::linear(
-                p / "edge_head",
-                d + 2 * h,
-                n_predicates as i64,
-                Default::default(),
-            ),
+            edge_head: nn::linear(p / "edge_head", d + 2 * h, n_predicates as i64, Default::default()),
         }
     }
 }
 
 impl SceneGraphModel for TinyModel {
     fn forward_t(&self, batch: &SceneBatch, train: bool) -> SceneOutput {
-        let h = self
-            .obj_embed
-            .forward(&batch.object_context)
-            .relu()
-            .dropout(0.2, train);
+        let h = self.obj_embed.forward(&batch.object_context).relu().dropout(0.2, train);
         let object_logits = self.obj_head.forward(&h);
         let subj = h.index_select(0, &batch.edge_index.get(0));
         let obj = h.index_select(0, &batch.edge_index.get(1));
         let edge_in = Tensor::cat(&[&batch.union_context, &subj, &obj], 1);
-        SceneOutput {
-            object_logits,
-            predicate_logits: self.edge_head.forward(&edge_in),
-        }
+        SceneOutput { object_logits, predicate_logits: self.edge_head.forward(&edge_in) }
     }
 }
 

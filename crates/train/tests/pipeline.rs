@@ -15,13 +15,7 @@ fn synthetic_dataset_trains_and_evaluates() {
     synth.scans = 12;
     synth.target_vertices = 5_000;
     let t = std::time::Instant::now();
-    ksgn_synth::generate(
-        &root,
-        &ksgn_synth::SceneStatistics::embedded(),
-        &synth,
-        false,
-    )
-    .unwrap();
+    ksgn_synth::generate(&root, &ksgn_synth::SceneStatistics::embedded(), &synth, false).unwrap();
     eprintln!("synth: {:.1} s", t.elapsed().as_secs_f64());
 
     let mut cfg = TrainConfig::preset(Preset::Quick, ModelKind::Sgfn, None, Setting::O27R7);
@@ -34,28 +28,14 @@ fn synthetic_dataset_trains_and_evaluates() {
     cfg.validation.interval = 8;
     let t = std::time::Instant::now();
     let summary = train(&cfg, &RunOptions::default()).unwrap();
-    eprintln!(
-        "train: {:.1} s, {}",
-        t.elapsed().as_secs_f64(),
-        summary.describe()
-    );
+    eprintln!("train: {:.1} s, {}", t.elapsed().as_secs_f64(), summary.describe());
     assert!(summary.state.finished);
     assert_eq!(summary.state.metrics_rows, 3);
     assert!(summary.parameters > 0);
     // the saved config is the resolved one
-    assert_eq!(
-        TrainConfig::load(&cfg.out.join("config.toml")).unwrap(),
-        cfg
-    );
+    assert_eq!(TrainConfig::load(&cfg.out.join("config.toml")).unwrap(), cfg);
     // a finished run is not retrained
-    let again = train(
-        &cfg,
-        &RunOptions {
-            resume: true,
-            progress: false,
-        },
-    )
-    .unwrap();
+    let again = train(&cfg, &RunOptions { resume: true, progress: false }).unwrap();
     assert_eq!(again.state, summary.state);
 
     let m = evaluate_checkpoint(&cfg.out, Split::Test, &cfg.out.join("eval-test")).unwrap();
@@ -66,12 +46,7 @@ fn synthetic_dataset_trains_and_evaluates() {
     }
 
     // KSGN without a knowledge graph file is a clear config error
-    let mut k = TrainConfig::preset(
-        Preset::Quick,
-        ModelKind::Ksgn,
-        Some(KgMode::External),
-        Setting::O27R7,
-    );
+    let mut k = TrainConfig::preset(Preset::Quick, ModelKind::Ksgn, Some(KgMode::External), Setting::O27R7);
     k.data = root;
     k.out = dir.path().join("ksgn");
     let e = train(&k, &RunOptions::default()).unwrap_err().to_string();

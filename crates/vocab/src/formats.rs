@@ -100,10 +100,9 @@ impl NumOrString {
     fn get<E: serde::de::Error>(self, what: &str) -> Result<u64, E> {
         match self {
             NumOrString::Num(n) => Ok(n),
-            NumOrString::Str(s) => s
-                .trim()
-                .parse()
-                .map_err(|_| E::custom(format!("{what} '{s}' is not a non-negative integer"))),
+            NumOrString::Str(s) => {
+                s.trim().parse().map_err(|_| E::custom(format!("{what} '{s}' is not a non-negative integer")))
+            }
         }
     }
 }
@@ -111,14 +110,12 @@ impl NumOrString {
 impl<'de> Deserialize<'de> for RelationshipTuple {
     fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
         use serde::de::Error;
-        let (s, o, p, name): (NumOrString, NumOrString, NumOrString, String) =
-            Deserialize::deserialize(d)?;
-        let s = u32::try_from(s.get::<D::Error>("subject id")?)
-            .map_err(|_| D::Error::custom("subject id too large"))?;
-        let o = u32::try_from(o.get::<D::Error>("object id")?)
-            .map_err(|_| D::Error::custom("object id too large"))?;
-        let p = u8::try_from(p.get::<D::Error>("predicate id")?)
-            .map_err(|_| D::Error::custom("predicate id too large"))?;
+        let (s, o, p, name): (NumOrString, NumOrString, NumOrString, String) = Deserialize::deserialize(d)?;
+        let s =
+            u32::try_from(s.get::<D::Error>("subject id")?).map_err(|_| D::Error::custom("subject id too large"))?;
+        let o = u32::try_from(o.get::<D::Error>("object id")?).map_err(|_| D::Error::custom("object id too large"))?;
+        let p =
+            u8::try_from(p.get::<D::Error>("predicate id")?).map_err(|_| D::Error::custom("predicate id too large"))?;
         Ok(RelationshipTuple(s, o, p, name))
     }
 }
@@ -211,8 +208,7 @@ mod tests {
         let r = &f.scans[0].relationships;
         assert_eq!(r[0], RelationshipTuple(6, 1, 15, "standing on".into()));
         assert_eq!(r[1].predicate_id(), 6);
-        let back: RelationshipsFile =
-            serde_json::from_str(&serde_json::to_string(&f).unwrap()).unwrap();
+        let back: RelationshipsFile = serde_json::from_str(&serde_json::to_string(&f).unwrap()).unwrap();
         assert_eq!(back, f);
         assert!(serde_json::from_str::<RelationshipsFile>(
             r#"{"scans":[{"scan":"a","relationships":[[1,"x",2,"left"]]}]}"#

@@ -142,14 +142,10 @@ impl LabelSet {
         let table = mapping_table();
         let (classes, predicate_ids): (Vec<String>, Vec<u8>) = match setting {
             Setting::O160R26 => (classes160().to_vec(), (1..=26).collect()),
-            Setting::O27R7 => (
-                RIO27_CLASSES.iter().map(|s| s.to_string()).collect(),
-                SUPPORT_PREDICATE_IDS.to_vec(),
-            ),
-            Setting::ScanNet20 => (
-                SCANNET20_CLASSES.iter().map(|s| s.to_string()).collect(),
-                SUPPORT_PREDICATE_IDS.to_vec(),
-            ),
+            Setting::O27R7 => (RIO27_CLASSES.iter().map(|s| s.to_string()).collect(), SUPPORT_PREDICATE_IDS.to_vec()),
+            Setting::ScanNet20 => {
+                (SCANNET20_CLASSES.iter().map(|s| s.to_string()).collect(), SUPPORT_PREDICATE_IDS.to_vec())
+            }
         };
         let mut label_to_class = HashMap::new();
         for row in table.rows() {
@@ -162,12 +158,7 @@ impl LabelSet {
                 label_to_class.insert(row.label.clone(), c);
             }
         }
-        LabelSet {
-            setting,
-            classes,
-            predicate_ids,
-            label_to_class,
-        }
+        LabelSet { setting, classes, predicate_ids, label_to_class }
     }
 
     pub fn n_classes(&self) -> usize {
@@ -196,9 +187,7 @@ impl LabelSet {
 
     /// Predicate names of the knowledge-graph predicate nodes: `none`, then the outputs.
     pub fn kg_predicate_names(&self) -> Vec<&'static str> {
-        std::iter::once("none")
-            .chain((0..self.n_predicates()).map(|k| self.predicate_name(k)))
-            .collect()
+        std::iter::once("none").chain((0..self.n_predicates()).map(|k| self.predicate_name(k))).collect()
     }
 }
 
@@ -220,12 +209,7 @@ mod tests {
     fn rio27_names_match_mapping_table() {
         for row in mapping_table().rows() {
             if row.rio27_id > 0 {
-                assert_eq!(
-                    RIO27_CLASSES[row.rio27_id as usize - 1],
-                    row.rio27,
-                    "{}",
-                    row.label
-                );
+                assert_eq!(RIO27_CLASSES[row.rio27_id as usize - 1], row.rio27, "{}", row.label);
             }
         }
     }

@@ -46,20 +46,13 @@ pub const SUPPORT_PREDICATE_IDS: [u8; 7] = [1, 14, 15, 17, 18, 20, 22];
 #[derive(Debug, thiserror::Error)]
 pub enum VocabError {
     #[error("{file}:{line}: {msg}")]
-    Parse {
-        file: String,
-        line: usize,
-        msg: String,
-    },
+    Parse { file: String, line: usize, msg: String },
     #[error("unknown setting '{0}' (expected o160r26, o27r7 or scannet20)")]
     UnknownSetting(String),
 }
 
 fn lines(text: &str) -> Vec<String> {
-    text.lines()
-        .map(|l| l.trim().to_string())
-        .filter(|l| !l.is_empty())
-        .collect()
+    text.lines().map(|l| l.trim().to_string()).filter(|l| !l.is_empty()).collect()
 }
 
 /// The 160 3DSSG classes; index = position.
@@ -110,21 +103,10 @@ mod tests {
         assert_eq!(predicate_id("standing on"), Some(15));
         assert_eq!(predicate_id("attached to"), Some(14));
         assert_eq!(predicate_name(26), Some("hanging in"));
-        let names: Vec<&str> = SUPPORT_PREDICATE_IDS
-            .iter()
-            .map(|&i| predicate_name(i).unwrap())
-            .collect();
+        let names: Vec<&str> = SUPPORT_PREDICATE_IDS.iter().map(|&i| predicate_name(i).unwrap()).collect();
         assert_eq!(
             names,
-            [
-                "supported by",
-                "attached to",
-                "standing on",
-                "hanging on",
-                "connected to",
-                "part of",
-                "build in"
-            ]
+            ["supported by", "attached to", "standing on", "hanging on", "connected to", "part of", "build in"]
         );
         // sorted, so binary search is valid
         let mut sorted = classes160().to_vec();
@@ -140,18 +122,12 @@ mod tests {
     fn embedded_tables_equal_shared_sources() {
         let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data");
         if !root.exists() {
-            eprintln!(
-                "SKIPPED embedded_tables_equal_shared_sources: {} is absent",
-                root.display()
-            );
+            eprintln!("SKIPPED embedded_tables_equal_shared_sources: {} is absent", root.display());
             return;
         }
         let read = |p: &str| std::fs::read_to_string(root.join(p)).unwrap();
         assert_eq!(lines(&read("3dssg/classes160.txt")), classes160());
         assert_eq!(lines(&read("3dssg/relationships27.txt")), predicates());
-        assert_eq!(
-            read("3rscan/3RScan.v2_Semantic_Classes_Mapping.csv"),
-            MAPPING_CSV
-        );
+        assert_eq!(read("3rscan/3RScan.v2_Semantic_Classes_Mapping.csv"), MAPPING_CSV);
     }
 }

@@ -45,28 +45,19 @@ impl MappingTable {
             if f.first().map_or(true, |s| s.parse::<u32>().is_err()) {
                 continue;
             }
-            let err = |msg: String| VocabError::Parse {
-                file: file.to_string(),
-                line: i + 1,
-                msg,
-            };
+            let err = |msg: String| VocabError::Parse { file: file.to_string(), line: i + 1, msg };
             if f.len() != 14 {
-                return Err(err(format!(
-                    "expected 14 comma-separated fields, found {}",
-                    f.len()
-                )));
+                return Err(err(format!("expected 14 comma-separated fields, found {}", f.len())));
             }
             let num = |k: usize| -> Result<u32, VocabError> {
-                f[k].parse::<u32>()
-                    .map_err(|_| err(format!("field {} ('{}') is not a number", k + 1, f[k])))
+                f[k].parse::<u32>().map_err(|_| err(format!("field {} ('{}') is not a number", k + 1, f[k])))
             };
             let small = |k: usize| -> Result<u8, VocabError> {
                 let v = num(k)?;
                 u8::try_from(v).map_err(|_| err(format!("field {} ({v}) out of range", k + 1)))
             };
             rows.push(LabelRow {
-                global_id: u16::try_from(num(0)?)
-                    .map_err(|_| err("global id out of range".into()))?,
+                global_id: u16::try_from(num(0)?).map_err(|_| err("global id out of range".into()))?,
                 label: f[1].to_string(),
                 nyu40_id: small(2)?,
                 nyu40: f[3].to_string(),
@@ -82,21 +73,9 @@ impl MappingTable {
                 n_val: num(13)?,
             });
         }
-        let by_label = rows
-            .iter()
-            .enumerate()
-            .map(|(i, r)| (r.label.clone(), i))
-            .collect();
-        let by_global_id = rows
-            .iter()
-            .enumerate()
-            .map(|(i, r)| (r.global_id, i))
-            .collect();
-        Ok(Self {
-            rows,
-            by_label,
-            by_global_id,
-        })
+        let by_label = rows.iter().enumerate().map(|(i, r)| (r.label.clone(), i)).collect();
+        let by_global_id = rows.iter().enumerate().map(|(i, r)| (r.global_id, i)).collect();
+        Ok(Self { rows, by_label, by_global_id })
     }
 
     pub fn rows(&self) -> &[LabelRow] {
@@ -124,25 +103,17 @@ mod tests {
         assert_eq!(t.rows().len(), 528);
         let a = t.by_label("armchair").unwrap();
         assert_eq!((a.global_id, a.nyu40_id, a.nyu40.as_str()), (4, 5, "chair"));
-        assert_eq!(
-            (a.eigen13_id, a.rio27_id, a.rio27.as_str(), a.rio7_id),
-            (4, 5, "chair", 1)
-        );
+        assert_eq!((a.eigen13_id, a.rio27_id, a.rio27.as_str(), a.rio7_id), (4, 5, "chair", 1));
         assert_eq!((a.n_sum, a.n_train, a.n_test, a.n_val), (375, 332, 38, 43));
         let x = t.by_global_id(528).unwrap();
-        assert_eq!(
-            (x.label.as_str(), x.rio27_id, x.rio27.as_str()),
-            ("xbox", 0, "-")
-        );
+        assert_eq!((x.label.as_str(), x.rio27_id, x.rio27.as_str()), ("xbox", 0, "-"));
         assert_eq!(t.by_label("wood box").unwrap().rio27, "box");
     }
 
     #[test]
     fn bad_row_names_line() {
         let text = "Global ID,Label\n1,chair,5,chair,4,Chair,5,chair,1,seating,1,1,0,0\n2,bad,x,chair,4,Chair,5,chair,1,seating,1,1,0,0\n";
-        let e = super::MappingTable::parse(text, "m.csv")
-            .unwrap_err()
-            .to_string();
+        let e = super::MappingTable::parse(text, "m.csv").unwrap_err().to_string();
         assert!(e.starts_with("m.csv:3:"), "{e}");
     }
 }

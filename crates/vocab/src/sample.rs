@@ -54,25 +54,12 @@ impl SceneSample {
 
     /// Checks that every array has the length its shape implies.
     pub fn check_shapes(&self) -> Result<(), String> {
-        let (n, e, c, r) = (
-            self.n_objects(),
-            self.n_edges(),
-            self.channels,
-            self.n_predicates,
-        );
+        let (n, e, c, r) = (self.n_objects(), self.n_edges(), self.channels, self.n_predicates);
         let d = crate::CONTEXT_DIM;
         let want = [
-            (
-                "object_points",
-                self.object_points.len(),
-                n * c * self.points_per_object,
-            ),
+            ("object_points", self.object_points.len(), n * c * self.points_per_object),
             ("object_context", self.object_context.len(), n * d),
-            (
-                "union_points",
-                self.union_points.len(),
-                e * (c + 1) * self.points_per_union,
-            ),
+            ("union_points", self.union_points.len(), e * (c + 1) * self.points_per_union),
             ("union_context", self.union_context.len(), e * d),
             ("edge_descriptor", self.edge_descriptor.len(), e * d),
             ("object_labels", self.object_labels.len(), n),
@@ -80,31 +67,16 @@ impl SceneSample {
         ];
         for (name, got, expected) in want {
             if got != expected {
-                return Err(format!(
-                    "{}: {name} has {got} values, expected {expected}",
-                    self.scan_id
-                ));
+                return Err(format!("{}: {name} has {got} values, expected {expected}", self.scan_id));
             }
         }
-        if let Some(bad) = self
-            .edges
-            .iter()
-            .find(|[s, o]| *s as usize >= n || *o as usize >= n || s == o)
-        {
-            return Err(format!(
-                "{}: edge {bad:?} is out of range or a self-loop (N = {n})",
-                self.scan_id
-            ));
+        if let Some(bad) = self.edges.iter().find(|[s, o]| *s as usize >= n || *o as usize >= n || s == o) {
+            return Err(format!("{}: edge {bad:?} is out of range or a self-loop (N = {n})", self.scan_id));
         }
-        if let Some(bad) = self
-            .gt_triplets
-            .iter()
-            .find(|t| t[0] as usize >= n || t[1] as usize >= n || t[2] as usize >= r)
+        if let Some(bad) =
+            self.gt_triplets.iter().find(|t| t[0] as usize >= n || t[1] as usize >= n || t[2] as usize >= r)
         {
-            return Err(format!(
-                "{}: ground-truth triplet {bad:?} is out of range",
-                self.scan_id
-            ));
+            return Err(format!("{}: ground-truth triplet {bad:?} is out of range", self.scan_id));
         }
         Ok(())
     }

@@ -8,9 +8,7 @@ pub const KSGN: &str = env!("CARGO_BIN_EXE_ksgn");
 
 /// `tests/bad-inputs/<rel>` at the repository root.
 pub fn corpus(rel: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../tests/bad-inputs")
-        .join(rel)
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/bad-inputs").join(rel)
 }
 
 pub struct Run {
@@ -21,10 +19,7 @@ pub struct Run {
 
 impl Run {
     pub fn describe(&self) -> String {
-        format!(
-            "exit {:?}\n--- stdout\n{}\n--- stderr\n{}",
-            self.code, self.stdout, self.stderr
-        )
+        format!("exit {:?}\n--- stdout\n{}\n--- stderr\n{}", self.code, self.stdout, self.stderr)
     }
 }
 
@@ -34,11 +29,7 @@ pub fn ksgn(args: &[&dyn AsRef<std::ffi::OsStr>]) -> Run {
         c.arg(a.as_ref());
     }
     c.env("RUST_BACKTRACE", "0");
-    let Output {
-        status,
-        stdout,
-        stderr,
-    } = c.output().expect("spawn ksgn");
+    let Output { status, stdout, stderr } = c.output().expect("spawn ksgn");
     Run {
         code: status.code(),
         stdout: String::from_utf8_lossy(&stdout).into_owned(),
@@ -53,9 +44,7 @@ pub fn ksgn_ok(args: &[&dyn AsRef<std::ffi::OsStr>]) -> Run {
         r.code,
         Some(0),
         "ksgn {:?} failed:\n{}",
-        args.iter()
-            .map(|a| a.as_ref().to_owned())
-            .collect::<Vec<_>>(),
+        args.iter().map(|a| a.as_ref().to_owned()).collect::<Vec<_>>(),
         r.describe()
     );
     r
@@ -66,16 +55,7 @@ pub fn ksgn_ok(args: &[&dyn AsRef<std::ffi::OsStr>]) -> Run {
 pub fn has_position(s: &str) -> bool {
     let b = s.as_bytes();
     let digit_after = |i: usize| b.get(i).is_some_and(|c| c.is_ascii_digit());
-    for pat in [
-        "line ",
-        "byte offset ",
-        "offset ",
-        "record ",
-        "object ",
-        "objectId ",
-        "id ",
-        "lines ",
-    ] {
+    for pat in ["line ", "byte offset ", "offset ", "record ", "object ", "objectId ", "id ", "lines "] {
         let mut from = 0;
         while let Some(i) = s[from..].find(pat) {
             if digit_after(from + i + pat.len()) {
@@ -85,8 +65,7 @@ pub fn has_position(s: &str) -> bool {
         }
     }
     // `name.ext:12` (json line:column, text line)
-    (0..b.len())
-        .any(|i| b[i] == b':' && i > 0 && b[i - 1].is_ascii_alphanumeric() && digit_after(i + 1))
+    (0..b.len()).any(|i| b[i] == b':' && i > 0 && b[i - 1].is_ascii_alphanumeric() && digit_after(i + 1))
 }
 
 /// Every file under `dir` (recursively), relative; empty if `dir` does not exist.
@@ -118,28 +97,18 @@ pub fn good_ply() -> String {
     );
     for (z, id) in [(0.0, 1), (0.3, 2)] {
         for i in 0..12 {
-            s.push_str(&format!(
-                "{} {} {z} {id}\n",
-                0.1 * (i % 4) as f32,
-                0.1 * (i / 4) as f32
-            ));
+            s.push_str(&format!("{} {} {z} {id}\n", 0.1 * (i % 4) as f32, 0.1 * (i / 4) as f32));
         }
     }
     s
 }
 
 pub const GOOD_SEMSEG: &str = r#"{"scan_id": "scan0", "segGroups": [{"id": 0, "objectId": 1, "label": "floor", "segments": []}, {"id": 1, "objectId": 2, "label": "chair", "segments": []}]}"#;
-pub const GOOD_RELATIONSHIPS: &str =
-    r#"{"scans": [{"scan": "scan0", "relationships": [[2, 1, 1, "supported by"]]}]}"#;
+pub const GOOD_RELATIONSHIPS: &str = r#"{"scans": [{"scan": "scan0", "relationships": [[2, 1, 1, "supported by"]]}]}"#;
 
 /// A one-scan dataset root (`train_scans.txt` lists `scan0`); `ply`, `semseg` and
 /// `relationships` replace the good files when given.
-pub fn one_scan_dataset(
-    root: &Path,
-    ply: Option<&Path>,
-    semseg: Option<&Path>,
-    relationships: Option<&Path>,
-) {
+pub fn one_scan_dataset(root: &Path, ply: Option<&Path>, semseg: Option<&Path>, relationships: Option<&Path>) {
     let scan = root.join("scan0");
     std::fs::create_dir_all(&scan).unwrap();
     std::fs::write(root.join("train_scans.txt"), "scan0\n").unwrap();
@@ -149,17 +118,9 @@ pub fn one_scan_dataset(
         }
         None => std::fs::write(&dst, good).unwrap(),
     };
-    put(
-        scan.join("labels.instances.annotated.v2.ply"),
-        ply,
-        &good_ply(),
-    );
+    put(scan.join("labels.instances.annotated.v2.ply"), ply, &good_ply());
     put(scan.join("semseg.v2.json"), semseg, GOOD_SEMSEG);
-    put(
-        root.join("relationships.json"),
-        relationships,
-        GOOD_RELATIONSHIPS,
-    );
+    put(root.join("relationships.json"), relationships, GOOD_RELATIONSHIPS);
 }
 
 /// Asserts the outcome of a rejected bad input: non-zero exit that is not a panic (101), no
@@ -170,12 +131,7 @@ pub fn assert_rejected(case: &str, r: &Run, file_name: &str) -> Result<(), Strin
 
 /// As [`assert_rejected`]; `need_position` is false for whole-file problems (a missing file, a
 /// pointer to a missing folder, weights of another model) where no position exists.
-pub fn assert_rejected_at(
-    case: &str,
-    r: &Run,
-    file_name: &str,
-    need_position: bool,
-) -> Result<(), String> {
+pub fn assert_rejected_at(case: &str, r: &Run, file_name: &str, need_position: bool) -> Result<(), String> {
     let mut why = Vec::new();
     if r.code == Some(0) {
         why.push("exit code 0 (accepted)".to_string());

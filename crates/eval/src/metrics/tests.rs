@@ -34,10 +34,7 @@ fn scene(classes: &[usize], edges: &[(u32, u32, Vec<f32>)], gt: &[[u32; 3]]) -> 
     let object_probs = classes.iter().flat_map(|&c| obj_row(&[(c, 1.0)])).collect();
     let mut targets = vec![0.0; edges.len() * R];
     for (e, (s, o, _)) in edges.iter().enumerate() {
-        for t in gt
-            .iter()
-            .filter(|t| t[0] == *s && t[1] == *o && t[0] != t[1])
-        {
+        for t in gt.iter().filter(|t| t[0] == *s && t[1] == *o && t[0] != t[1]) {
             targets[e * R + t[2] as usize] = 1.0;
         }
     }
@@ -70,15 +67,7 @@ fn object_top_k_with_ties_uses_strictly_larger_rule() {
     // object 3: true class has probability 0, every other class 1/26 → rank 27.
     let mut s = scene(&[5, 0, 1, 2], &[], &[]);
     let mut probs = obj_row(&[(3, 0.4), (5, 0.4), (7, 0.2)]);
-    probs.extend(obj_row(&[
-        (1, 0.15),
-        (2, 0.15),
-        (3, 0.15),
-        (4, 0.15),
-        (5, 0.15),
-        (6, 0.15),
-        (0, 0.1),
-    ]));
+    probs.extend(obj_row(&[(1, 0.15), (2, 0.15), (3, 0.15), (4, 0.15), (5, 0.15), (6, 0.15), (0, 0.1)]));
     probs.extend(obj_row(&[(0, 0.6), (1, 0.4)]));
     probs.extend((0..C).map(|c| if c == 2 { 0.0 } else { 1.0 / 26.0 }));
     s.object_probs = probs;
@@ -92,11 +81,7 @@ fn object_top_k_with_ties_uses_strictly_larger_rule() {
     assert_eq!(m.per_class_objects[5].support, 1);
     assert_eq!(m.counts.objects, 4);
     // Confusions: 5→3, 0→1, 1→0, 2→0 (all once); sorted by count then (gt, predicted).
-    let conf: Vec<(&str, &str)> = m
-        .object_confusions
-        .iter()
-        .map(|c| (c.gt.as_str(), c.predicted.as_str()))
-        .collect();
+    let conf: Vec<(&str, &str)> = m.object_confusions.iter().map(|c| (c.gt.as_str(), c.predicted.as_str())).collect();
     let names = &labels().classes;
     assert_eq!(conf[0], (names[0].as_str(), names[1].as_str()));
     assert_eq!(conf.len(), 4);
@@ -128,15 +113,8 @@ fn re_exact_versus_single_with_multi_label_sets_and_missing_edges() {
     assert_eq!(m.counts.candidate_edges, 4);
     assert_eq!(m.counts.none_edges, 1);
     // Per-predicate recall (threshold): 0 hit, 2 hit, 1 hit, 4 missing edge, 3 below threshold.
-    let rec: Vec<(u64, u64)> = m
-        .per_class_predicates
-        .iter()
-        .map(|c| (c.support, c.hits))
-        .collect();
-    assert_eq!(
-        rec,
-        vec![(1, 1), (1, 1), (1, 1), (1, 0), (1, 0), (0, 0), (0, 0)]
-    );
+    let rec: Vec<(u64, u64)> = m.per_class_predicates.iter().map(|c| (c.support, c.hits)).collect();
+    assert_eq!(rec, vec![(1, 1), (1, 1), (1, 1), (1, 0), (1, 0), (0, 0), (0, 0)]);
     assert!(close(m.mean_recall_predicates, 3.0 / 5.0));
     assert!(m.per_class_predicates[5].recall.is_nan());
     assert_eq!(m.per_class_predicates[0].name, "supported by");
@@ -145,10 +123,7 @@ fn re_exact_versus_single_with_multi_label_sets_and_missing_edges() {
 #[test]
 fn re_needs_both_object_classes_right() {
     let gt = [[0, 1, 2], [1, 0, 5]];
-    let edges = vec![
-        (0, 1, pred_row(0.0, &[(2, 0.9)])),
-        (1, 0, pred_row(0.0, &[(5, 0.9)])),
-    ];
+    let edges = vec![(0, 1, pred_row(0.0, &[(2, 0.9)])), (1, 0, pred_row(0.0, &[(5, 0.9)]))];
     let mut s = scene(&[3, 8, 0], &edges, &gt);
     // Object 1 (true class 8) is predicted as class 9: both pairs involve it.
     s.object_probs[C + 8] = 0.3;
@@ -190,11 +165,8 @@ fn predicate_ranks_with_and_without_none_edges() {
     assert_eq!(m.triplet_r50_no_none, 1.0);
     // Predicate confusions: edge (0,1) top-1 is predicate 1 ∉ GT → (0→1) and (2→1);
     // edge (1,0) top-1 is 1 (lowest index of the tie) ∉ {4} → (4→1); edge (1,2): none→6.
-    let conf: Vec<(String, String, u64)> = m
-        .predicate_confusions
-        .iter()
-        .map(|c| (c.gt.clone(), c.predicted.clone(), c.count))
-        .collect();
+    let conf: Vec<(String, String, u64)> =
+        m.predicate_confusions.iter().map(|c| (c.gt.clone(), c.predicted.clone(), c.count)).collect();
     let n = |k: usize| labels().predicate_name(k).to_string();
     assert_eq!(conf.len(), 4);
     assert!(conf.contains(&(n(0), n(1), 1)));
@@ -228,18 +200,11 @@ fn triplet_ranks_are_capped_at_top_k() {
 #[test]
 fn none_edge_triplet_rule_counts_scores_at_or_above_threshold() {
     // One-hot objects and q with 3 values ≥ 0.5 → 3 triplet scores ≥ 0.5 → rank 4.
-    let s1 = scene(
-        &[0, 1],
-        &[(0, 1, pred_row(0.1, &[(0, 0.5), (1, 0.9), (2, 0.7)]))],
-        &[],
-    );
+    let s1 = scene(&[0, 1], &[(0, 1, pred_row(0.1, &[(0, 0.5), (1, 0.9), (2, 0.7)]))], &[]);
     // Flat objects (1/27 each): every score < 0.5 → rank 1 whatever q is (the issue-#35 pitfall).
     let mut s2 = scene(&[0, 1], &[(0, 1, pred_row(0.99, &[]))], &[]);
     s2.object_probs = vec![1.0 / C as f32; 2 * C];
-    let cfg = EvalConfig {
-        triplet_top_k: 3,
-        ..EvalConfig::default()
-    };
+    let cfg = EvalConfig { triplet_top_k: 3, ..EvalConfig::default() };
     let m = evaluate(&[s1.clone(), s2.clone()], labels(), &cfg).unwrap();
     // With k = 3 the first scene's none edge has all top-3 ≥ 0.5 → rank k+1 = 4 (still ≤ 50).
     assert_eq!(m.counts.none_edges, 2);
@@ -268,16 +233,11 @@ fn brute_triplet_ranks(s: &ScenePrediction, k: usize, thr: f32) -> Vec<usize> {
         }
         t.sort_by(|x, y| y.total_cmp(x));
         t.truncate(k);
-        let gts: Vec<usize> = (0..R)
-            .filter(|&r| s.predicate_targets[e * R + r] >= 0.5)
-            .collect();
+        let gts: Vec<usize> = (0..R).filter(|&r| s.predicate_targets[e * R + r] >= 0.5).collect();
         if gts.is_empty() {
             ranks.push(t.iter().position(|&v| v < thr).map_or(k + 1, |p| p + 1));
         } else {
-            let (gs, go) = (
-                s.object_labels[a as usize] as usize,
-                s.object_labels[b as usize] as usize,
-            );
+            let (gs, go) = (s.object_labels[a as usize] as usize, s.object_labels[b as usize] as usize);
             for g in gts {
                 let v = (ps[gs] * po[go]) * q[g];
                 ranks.push(t.iter().position(|&x| x == v).map_or(k + 1, |p| p + 1));
@@ -310,11 +270,7 @@ fn random_scene(rng: &mut Rng, n: usize, quantised: bool) -> ScenePrediction {
         }
         let sum: f32 = row.iter().sum();
         row.iter_mut().for_each(|x| *x /= sum);
-        classes.push(if rng.next() < 0.5 {
-            argmax(&row)
-        } else {
-            (rng.next() * C as f32) as usize % C
-        });
+        classes.push(if rng.next() < 0.5 { argmax(&row) } else { (rng.next() * C as f32) as usize % C });
         probs.extend(row);
     }
     let mut edges = Vec::new();
@@ -347,32 +303,17 @@ fn triplet_ranks_match_brute_force_sorting() {
     for (round, quantised) in [(0, false), (1, true), (2, false), (3, true)] {
         let s = random_scene(&mut rng, 5, quantised);
         for k in [100usize, 7] {
-            let cfg = EvalConfig {
-                triplet_top_k: k,
-                ..EvalConfig::default()
-            };
+            let cfg = EvalConfig { triplet_top_k: k, ..EvalConfig::default() };
             let m = evaluate(std::slice::from_ref(&s), labels(), &cfg).unwrap();
             let ranks = brute_triplet_ranks(&s, k, 0.5);
-            let r_at =
-                |kk: usize| ranks.iter().filter(|&&x| x <= kk).count() as f64 / ranks.len() as f64;
-            assert!(
-                close(m.triplet_r50, r_at(50)),
-                "round {round} k {k}: {} vs {}",
-                m.triplet_r50,
-                r_at(50)
-            );
+            let r_at = |kk: usize| ranks.iter().filter(|&&x| x <= kk).count() as f64 / ranks.len() as f64;
+            assert!(close(m.triplet_r50, r_at(50)), "round {round} k {k}: {} vs {}", m.triplet_r50, r_at(50));
             assert!(close(m.triplet_r100, r_at(100)), "round {round} k {k}");
-            assert_eq!(
-                m.counts.none_edges + m.counts.gt_triplets_on_candidates,
-                ranks.len() as u64
-            );
+            assert_eq!(m.counts.none_edges + m.counts.gt_triplets_on_candidates, ranks.len() as u64);
         }
         // the data must exercise both sides of the cut, or the comparison says little
         let ranks = brute_triplet_ranks(&s, 100, 0.5);
-        assert!(
-            ranks.iter().any(|&x| x <= 50) && ranks.iter().any(|&x| x > 50),
-            "round {round}: {ranks:?}"
-        );
+        assert!(ranks.iter().any(|&x| x <= 50) && ranks.iter().any(|&x| x > 50), "round {round}: {ranks:?}");
     }
 }
 
@@ -388,12 +329,7 @@ fn self_pairs_are_ignored_and_counted() {
 #[test]
 fn bad_input_is_an_error_not_a_panic() {
     let good = scene(&[0, 1], &[(0, 1, pred_row(0.0, &[(2, 0.9)]))], &[[0, 1, 2]]);
-    assert!(evaluate(
-        std::slice::from_ref(&good),
-        labels(),
-        &EvalConfig::default()
-    )
-    .is_ok());
+    assert!(evaluate(std::slice::from_ref(&good), labels(), &EvalConfig::default()).is_ok());
     let mut cases: Vec<(&str, ScenePrediction)> = Vec::new();
     let mut s = good.clone();
     s.object_probs.pop();
@@ -425,13 +361,8 @@ fn bad_input_is_an_error_not_a_panic() {
     s.n_classes = 160;
     cases.push(("label set", s));
     for (want, s) in cases {
-        let err = evaluate(&[s], labels(), &EvalConfig::default())
-            .unwrap_err()
-            .to_string();
-        assert!(
-            err.contains("test-scan") && err.contains(want),
-            "{want}: {err}"
-        );
+        let err = evaluate(&[s], labels(), &EvalConfig::default()).unwrap_err().to_string();
+        assert!(err.contains("test-scan") && err.contains(want), "{want}: {err}");
     }
 }
 
@@ -439,23 +370,13 @@ fn bad_input_is_an_error_not_a_panic() {
 fn json_and_csv_round_trip() {
     let dir = tempfile::tempdir().unwrap();
     let gt = [[0, 1, 2]];
-    let m = eval(&[scene(
-        &[0, 1],
-        &[
-            (0, 1, pred_row(0.0, &[(2, 0.9)])),
-            (1, 0, pred_row(0.0, &[])),
-        ],
-        &gt,
-    )]);
+    let m = eval(&[scene(&[0, 1], &[(0, 1, pred_row(0.0, &[(2, 0.9)])), (1, 0, pred_row(0.0, &[]))], &gt)]);
     assert!(m.per_class_objects[3].recall.is_nan());
     let json = dir.path().join("metrics.json");
     m.write_json(&json).unwrap();
     let back = Metrics::read_json(&json).unwrap();
     // NaN != NaN, so compare the JSON forms.
-    assert_eq!(
-        serde_json::to_string(&back).unwrap(),
-        serde_json::to_string(&m).unwrap()
-    );
+    assert_eq!(serde_json::to_string(&back).unwrap(), serde_json::to_string(&m).unwrap());
     assert_eq!(back.re, 1.0);
     let csv_path = dir.path().join("metrics.csv");
     m.write_csv(&csv_path).unwrap();
@@ -473,9 +394,6 @@ fn json_and_csv_round_trip() {
     assert!(text.contains("object,2,cabinet,0,0,\n"));
     assert!(text.contains("predicate,2,standing on,1,1,1\n"));
     // writing into a missing directory is a typed error naming the path
-    let err = m
-        .write_json(dir.path().join("missing/metrics.json"))
-        .unwrap_err()
-        .to_string();
+    let err = m.write_json(dir.path().join("missing/metrics.json")).unwrap_err().to_string();
     assert!(err.contains("missing"), "{err}");
 }

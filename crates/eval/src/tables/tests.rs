@@ -16,12 +16,7 @@ fn metrics(setting: Setting, re: f64, re_single: f64, obj1: f64, obj5: f64) -> M
 }
 
 fn run(model: &str, setting: Setting, seed: u64, v: [f64; 4]) -> RunResult {
-    RunResult {
-        model: model.into(),
-        setting,
-        seed,
-        metrics: metrics(setting, v[0], v[1], v[2], v[3]),
-    }
+    RunResult { model: model.into(), setting, seed, metrics: metrics(setting, v[0], v[1], v[2], v[3]) }
 }
 
 fn fixture() -> Vec<RunResult> {
@@ -32,12 +27,7 @@ fn fixture() -> Vec<RunResult> {
         run("SGFN", O160R26, 1, [0.30, 0.40, 0.45, 0.75]),
         run("SGFN", O27R7, 1, [0.50, 0.60, 0.70, 0.90]),
         run("KSGN (internal KG)", O27R7, 1, [0.55, 0.65, 0.70, 0.95]),
-        run(
-            "KSGN (external KG)",
-            O160R26,
-            1,
-            [0.35, f64::NAN, 0.50, 0.80],
-        ),
+        run("KSGN (external KG)", O160R26, 1, [0.35, f64::NAN, 0.50, 0.80]),
         run("KSGN (external KG)", O27R7, 1, [0.60, 0.62, 0.68, 0.92]),
         run("KSGN (external KG)", O27R7, 2, [0.62, 0.64, 0.70, 0.94]),
     ]
@@ -58,38 +48,25 @@ fn fixture_reference() -> Vec<ReferenceRow> {
 }
 
 fn golden(name: &str, got: &str) {
-    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("tests/golden")
-        .join(name);
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/golden").join(name);
     if std::env::var_os("UPDATE_GOLDEN").is_some() {
         std::fs::write(&path, got).unwrap();
         return;
     }
     let want = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    assert_eq!(
-        got,
-        want,
-        "{} differs (UPDATE_GOLDEN=1 rewrites it)",
-        path.display()
-    );
+    assert_eq!(got, want, "{} differs (UPDATE_GOLDEN=1 rewrites it)", path.display());
 }
 
 const NOTE: &str = "Synthetic scans, quick preset: not comparable with the paper.\nSecond line.";
 
 #[test]
 fn table2_markdown_golden() {
-    golden(
-        "table2.md",
-        &table2_markdown(&fixture(), &fixture_reference(), NOTE),
-    );
+    golden("table2.md", &table2_markdown(&fixture(), &fixture_reference(), NOTE));
 }
 
 #[test]
 fn table2_latex_golden() {
-    golden(
-        "table2.tex",
-        &table2_latex(&fixture(), &fixture_reference(), NOTE),
-    );
+    golden("table2.tex", &table2_latex(&fixture(), &fixture_reference(), NOTE));
 }
 
 #[test]
@@ -122,10 +99,8 @@ fn mean_std_and_bold_follow_the_definitions() {
     assert!(md.contains(" – "));
     assert!(!md.contains("n/a") && !md.contains("*Paper:*"));
     // Equal printed maxima are all bold.
-    let tie = vec![
-        run("A", Setting::O27R7, 1, [0.5, 0.5, 0.5, 0.5]),
-        run("B", Setting::O27R7, 1, [0.5, 0.4, 0.5, 0.5]),
-    ];
+    let tie =
+        vec![run("A", Setting::O27R7, 1, [0.5, 0.5, 0.5, 0.5]), run("B", Setting::O27R7, 1, [0.5, 0.4, 0.5, 0.5])];
     let md = table2_markdown(&tie, &[], "");
     assert_eq!(md.matches("**50.00**").count(), 7, "{md}");
 }
@@ -134,9 +109,7 @@ fn mean_std_and_bold_follow_the_definitions() {
 fn paper_rows_are_unretrieved_and_marked() {
     let rows = paper_reference_rows();
     assert_eq!(rows.len(), 8);
-    assert!(rows
-        .iter()
-        .all(|r| r.re.is_none() && r.re_single.is_none() && r.obj1.is_none() && r.obj5.is_none()));
+    assert!(rows.iter().all(|r| r.re.is_none() && r.re_single.is_none() && r.obj1.is_none() && r.obj5.is_none()));
     let md = table2_markdown(&fixture(), &rows, "");
     assert_eq!(md.matches("| *Paper:* ").count(), 4);
     assert!(md.contains("could not be retrieved"));

@@ -6,10 +6,7 @@
 use std::io::{self, Write};
 
 mod read;
-pub use read::{
-    parse_labeled_ply, read_labeled_ply, LabeledCloud, PlyError, PlyPosition, PlyReadOptions,
-    ScalarType,
-};
+pub use read::{parse_labeled_ply, read_labeled_ply, LabeledCloud, PlyError, PlyPosition, PlyReadOptions, ScalarType};
 
 /// Encoding of a PLY body.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -44,11 +41,7 @@ pub struct LabeledVertex {
 }
 
 /// Writes vertices in the 3RScan v2 property order (no faces).
-pub fn write_labeled_ply<W: Write>(
-    mut w: W,
-    vertices: &[LabeledVertex],
-    format: PlyFormat,
-) -> io::Result<()> {
+pub fn write_labeled_ply<W: Write>(mut w: W, vertices: &[LabeledVertex], format: PlyFormat) -> io::Result<()> {
     write!(
         w,
         "ply\nformat {} 1.0\nelement vertex {}\nproperty float x\nproperty float y\nproperty float z\n\
@@ -79,11 +72,7 @@ pub fn write_labeled_ply<W: Write>(
                 }
                 buf.extend_from_slice(&v.color);
                 for id in [v.object_id, v.global_id] {
-                    buf.extend_from_slice(&if le {
-                        id.to_le_bytes()
-                    } else {
-                        id.to_be_bytes()
-                    });
+                    buf.extend_from_slice(&if le { id.to_le_bytes() } else { id.to_be_bytes() });
                 }
                 buf.extend_from_slice(&[v.nyu40, v.eigen13, v.rio27]);
             }

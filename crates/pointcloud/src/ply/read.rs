@@ -105,16 +105,9 @@ impl fmt::Display for PlyPosition {
 #[derive(Debug, thiserror::Error)]
 pub enum PlyError {
     #[error("{}: {source}", file.display())]
-    Io {
-        file: PathBuf,
-        source: std::io::Error,
-    },
+    Io { file: PathBuf, source: std::io::Error },
     #[error("{}: {pos}: {msg}", file.display())]
-    Format {
-        file: PathBuf,
-        pos: PlyPosition,
-        msg: String,
-    },
+    Format { file: PathBuf, pos: PlyPosition, msg: String },
 }
 
 /// Options of [`read_labeled_ply`].
@@ -128,10 +121,7 @@ pub struct PlyReadOptions {
 
 impl Default for PlyReadOptions {
     fn default() -> Self {
-        PlyReadOptions {
-            instance_property: "objectId".to_string(),
-            max_vertices: None,
-        }
+        PlyReadOptions { instance_property: "objectId".to_string(), max_vertices: None }
     }
 }
 
@@ -169,10 +159,7 @@ impl LabeledCloud {
 
 /// Reads and parses a labelled PLY file.
 pub fn read_labeled_ply(path: &Path, opts: &PlyReadOptions) -> Result<LabeledCloud, PlyError> {
-    let bytes = std::fs::read(path).map_err(|source| PlyError::Io {
-        file: path.to_path_buf(),
-        source,
-    })?;
+    let bytes = std::fs::read(path).map_err(|source| PlyError::Io { file: path.to_path_buf(), source })?;
     parse_labeled_ply(&bytes, path, opts)
 }
 
@@ -231,11 +218,7 @@ struct Ctx<'a> {
 
 impl Ctx<'_> {
     fn err(&self, pos: PlyPosition, msg: impl Into<String>) -> PlyError {
-        PlyError::Format {
-            file: self.file.to_path_buf(),
-            pos,
-            msg: msg.into(),
-        }
+        PlyError::Format { file: self.file.to_path_buf(), pos, msg: msg.into() }
     }
 }
 
@@ -246,34 +229,19 @@ fn parse_header(bytes: &[u8], ctx: &Ctx) -> Result<Header, PlyError> {
     let mut elements: Vec<Element> = Vec::new();
     loop {
         if pos >= bytes.len() {
-            return Err(ctx.err(
-                PlyPosition::Line(line_no.max(1)),
-                "header ends without 'end_header'",
-            ));
+            return Err(ctx.err(PlyPosition::Line(line_no.max(1)), "header ends without 'end_header'"));
         }
-        let end = bytes[pos..]
-            .iter()
-            .position(|&b| b == b'\n')
-            .map(|i| pos + i)
-            .unwrap_or(bytes.len());
+        let end = bytes[pos..].iter().position(|&b| b == b'\n').map(|i| pos + i).unwrap_or(bytes.len());
         line_no += 1;
         let line_bytes = &bytes[pos..end];
         pos = (end + 1).min(bytes.len());
         let here = PlyPosition::Line(line_no);
-        let line = std::str::from_utf8(line_bytes)
-            .map_err(|_| ctx.err(here, "header line is not UTF-8"))?
-            .trim();
+        let line = std::str::from_utf8(line_bytes).map_err(|_| ctx.err(here, "header line is not UTF-8"))?.trim();
         let mut words = line.split_ascii_whitespace();
         let first = words.next().unwrap_or("");
         if line_no == 1 {
             if line != "ply" {
-                return Err(ctx.err(
-                    here,
-                    format!(
-                        "not a PLY file (first line '{}', expected 'ply')",
-                        shorten(line)
-                    ),
-                ));
+                return Err(ctx.err(here, format!("not a PLY file (first line '{}', expected 'ply')", shorten(line))));
             }
             continue;
         }
@@ -289,30 +257,18 @@ fn parse_header(bytes: &[u8], ctx: &Ctx) -> Result<Header, PlyError> {
                 format = Some(f);
             }
             "element" => {
-                let name = words
-                    .next()
-                    .ok_or_else(|| ctx.err(here, "element without a name"))?;
+                let name = words.next().ok_or_else(|| ctx.err(here, "element without a name"))?;
                 let count = words
                     .next()
                     .and_then(|c| c.parse::<usize>().ok())
                     .ok_or_else(|| ctx.err(here, format!("element '{name}' has no valid count")))?;
-                elements.push(Element {
-                    name: name.to_string(),
-                    count,
-                    props: Vec::new(),
-                    line: line_no,
-                });
+                elements.push(Element { name: name.to_string(), count, props: Vec::new(), line: line_no });
             }
             "property" => {
-                let el = elements
-                    .last_mut()
-                    .ok_or_else(|| ctx.err(here, "property before any element"))?;
-                let ty = words
-                    .next()
-                    .ok_or_else(|| ctx.err(here, "property without a type"))?;
+                let el = elements.last_mut().ok_or_else(|| ctx.err(here, "property before any element"))?;
+                let ty = words.next().ok_or_else(|| ctx.err(here, "property without a type"))?;
                 let scalar = |t: &str| {
-                    ScalarType::from_name(t)
-                        .ok_or_else(|| ctx.err(here, format!("unknown property type '{t}'")))
+                    ScalarType::from_name(t).ok_or_else(|| ctx.err(here, format!("unknown property type '{t}'")))
                 };
                 let kind = if ty == "list" {
                     let count = scalar(words.next().unwrap_or(""))?;
@@ -324,28 +280,15 @@ fn parse_header(bytes: &[u8], ctx: &Ctx) -> Result<Header, PlyError> {
                 } else {
                     PropKind::Scalar(scalar(ty)?)
                 };
-                let name = words
-                    .next()
-                    .ok_or_else(|| ctx.err(here, "property without a name"))?;
-                el.props.push(Property {
-                    name: name.to_string(),
-                    kind,
-                });
+                let name = words.next().ok_or_else(|| ctx.err(here, "property without a name"))?;
+                el.props.push(Property { name: name.to_string(), kind });
             }
             "end_header" => break,
-            other => {
-                return Err(ctx.err(here, format!("unknown header keyword '{}'", shorten(other))))
-            }
+            other => return Err(ctx.err(here, format!("unknown header keyword '{}'", shorten(other)))),
         }
     }
-    let format =
-        format.ok_or_else(|| ctx.err(PlyPosition::Line(line_no), "header has no 'format' line"))?;
-    Ok(Header {
-        format,
-        elements,
-        body_offset: pos,
-        body_line: line_no + 1,
-    })
+    let format = format.ok_or_else(|| ctx.err(PlyPosition::Line(line_no), "header has no 'format' line"))?;
+    Ok(Header { format, elements, body_offset: pos, body_line: line_no + 1 })
 }
 
 /// Smallest number of body bytes one record of `el` can take: binary, the scalar sizes plus the
@@ -378,11 +321,7 @@ fn check_counts_fit(bytes: &[u8], header: &Header, ctx: &Ctx) -> Result<(), PlyE
         if need > body_len {
             let end = match header.format {
                 PlyFormat::Ascii => PlyPosition::Line(
-                    header.body_line
-                        + bytes[bytes.len() - body_len..]
-                            .iter()
-                            .filter(|&&b| b == b'\n')
-                            .count(),
+                    header.body_line + bytes[bytes.len() - body_len..].iter().filter(|&&b| b == b'\n').count(),
                 ),
                 _ => PlyPosition::Byte(bytes.len()),
             };
@@ -403,11 +342,7 @@ fn shorten(s: &str) -> String {
 }
 
 /// Parses a labelled PLY held in memory; `file` only names the source in errors.
-pub fn parse_labeled_ply(
-    bytes: &[u8],
-    file: &Path,
-    opts: &PlyReadOptions,
-) -> Result<LabeledCloud, PlyError> {
+pub fn parse_labeled_ply(bytes: &[u8], file: &Path, opts: &PlyReadOptions) -> Result<LabeledCloud, PlyError> {
     let ctx = Ctx { file };
     let header = parse_header(bytes, &ctx)?;
     let vertex_idx = header
@@ -428,10 +363,7 @@ pub fn parse_labeled_ply(
     let has = |n: &str| vertex.props.iter().any(|p| p.name == n);
     for axis in ["x", "y", "z"] {
         if !has(axis) {
-            return Err(ctx.err(
-                PlyPosition::Line(1),
-                format!("vertex element has no '{axis}' property"),
-            ));
+            return Err(ctx.err(PlyPosition::Line(1), format!("vertex element has no '{axis}' property")));
         }
     }
     let instance_property = if has(&opts.instance_property) {
@@ -441,10 +373,7 @@ pub fn parse_labeled_ply(
     } else {
         return Err(ctx.err(
             PlyPosition::Line(1),
-            format!(
-                "vertex element has neither the instance property '{}' nor 'label'",
-                opts.instance_property
-            ),
+            format!("vertex element has neither the instance property '{}' nor 'label'", opts.instance_property),
         ));
     };
     let slots: Vec<Slot> = vertex
@@ -476,13 +405,10 @@ pub fn parse_labeled_ply(
     check_counts_fit(bytes, &header, &ctx)?;
     // Reserve no more records than the body can hold, whatever the header says.
     let body_len = bytes.len().saturating_sub(header.body_offset);
-    let n = vertex
-        .count
-        .min(body_len / min_record_bytes(vertex, header.format).max(1));
+    let n = vertex.count.min(body_len / min_record_bytes(vertex, header.format).max(1));
     let mut out = Builder {
         positions: Vec::with_capacity(n),
-        colors: (has_slot(Slot::R) && has_slot(Slot::G) && has_slot(Slot::B))
-            .then(|| Vec::with_capacity(n)),
+        colors: (has_slot(Slot::R) && has_slot(Slot::G) && has_slot(Slot::B)).then(|| Vec::with_capacity(n)),
         instance: Vec::with_capacity(n),
         global_id: has_slot(Slot::Global).then(|| Vec::with_capacity(n)),
         nyu40: has_slot(Slot::Nyu).then(|| Vec::with_capacity(n)),
@@ -528,11 +454,7 @@ struct Builder {
 impl Builder {
     /// Converts one vertex's slot values (read as f64; every PLY scalar fits exactly).
     fn push(&mut self, v: &[f64; N_SLOTS], ctx: &Ctx, pos: PlyPosition) -> Result<(), PlyError> {
-        let p = [
-            v[Slot::X as usize] as f32,
-            v[Slot::Y as usize] as f32,
-            v[Slot::Z as usize] as f32,
-        ];
+        let p = [v[Slot::X as usize] as f32, v[Slot::Y as usize] as f32, v[Slot::Z as usize] as f32];
         if !p.iter().all(|c| c.is_finite()) {
             self.nonfinite += 1;
             return Ok(());
@@ -540,23 +462,15 @@ impl Builder {
         let id = |s: Slot, max: f64| -> Result<f64, PlyError> {
             let x = v[s as usize];
             if x.fract() != 0.0 || !(0.0..=max).contains(&x) {
-                return Err(ctx.err(
-                    pos,
-                    format!("{s:?} value {x} is not an integer in 0..={max}"),
-                ));
+                return Err(ctx.err(pos, format!("{s:?} value {x} is not an integer in 0..={max}")));
             }
             Ok(x)
         };
-        self.instance
-            .push(id(Slot::Instance, u32::MAX as f64)? as u32);
+        self.instance.push(id(Slot::Instance, u32::MAX as f64)? as u32);
         if let Some(g) = &mut self.global_id {
             g.push(id(Slot::Global, u32::MAX as f64)? as u32);
         }
-        for (dst, s) in [
-            (&mut self.nyu40, Slot::Nyu),
-            (&mut self.eigen13, Slot::Eigen),
-            (&mut self.rio27, Slot::Rio),
-        ] {
+        for (dst, s) in [(&mut self.nyu40, Slot::Nyu), (&mut self.eigen13, Slot::Eigen), (&mut self.rio27, Slot::Rio)] {
             if let Some(d) = dst {
                 d.push(id(s, 255.0)? as u8);
             }
@@ -634,8 +548,8 @@ impl<'a> AsciiCursor<'a> {
 
 const P10_F32: [f32; 11] = [1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10];
 const P10_F64: [f64; 23] = [
-    1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15, 1e16,
-    1e17, 1e18, 1e19, 1e20, 1e21, 1e22,
+    1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15, 1e16, 1e17, 1e18, 1e19, 1e20,
+    1e21, 1e22,
 ];
 
 /// Decimal mantissa and power of ten of a plain decimal token, `None` if it is not one (or too long).
@@ -708,11 +622,7 @@ fn parse_f32(t: &[u8]) -> Option<f32> {
     if let Some((neg, m, e)) = decimal_parts(t) {
         if m < (1 << 24) && (-10..=10).contains(&e) {
             let f = m as f32;
-            let f = if e < 0 {
-                f / P10_F32[(-e) as usize]
-            } else {
-                f * P10_F32[e as usize]
-            };
+            let f = if e < 0 { f / P10_F32[(-e) as usize] } else { f * P10_F32[e as usize] };
             return Some(if neg { -f } else { f });
         }
     }
@@ -724,11 +634,7 @@ fn parse_f64(t: &[u8]) -> Option<f64> {
     if let Some((neg, m, e)) = decimal_parts(t) {
         if m < (1 << 53) && (-22..=22).contains(&e) {
             let f = m as f64;
-            let f = if e < 0 {
-                f / P10_F64[(-e) as usize]
-            } else {
-                f * P10_F64[e as usize]
-            };
+            let f = if e < 0 { f / P10_F64[(-e) as usize] } else { f * P10_F64[e as usize] };
             return Some(if neg { -f } else { f });
         }
     }
@@ -755,45 +661,23 @@ fn parse_int(t: &[u8]) -> Option<i64> {
     Some(if neg { -v } else { v })
 }
 
-fn ascii_value(
-    tok: &[u8],
-    ty: ScalarType,
-    name: &str,
-    ctx: &Ctx,
-    line: usize,
-) -> Result<f64, PlyError> {
+fn ascii_value(tok: &[u8], ty: ScalarType, name: &str, ctx: &Ctx, line: usize) -> Result<f64, PlyError> {
     let here = PlyPosition::Line(line);
     let shown = || String::from_utf8_lossy(&tok[..tok.len().min(40)]).into_owned();
     match ty {
-        ScalarType::F32 => parse_f32(tok).map(|f| f as f64).ok_or_else(|| {
-            ctx.err(
-                here,
-                format!("property '{name}': '{}' is not a number", shown()),
-            )
-        }),
-        ScalarType::F64 => parse_f64(tok).ok_or_else(|| {
-            ctx.err(
-                here,
-                format!("property '{name}': '{}' is not a number", shown()),
-            )
-        }),
+        ScalarType::F32 => parse_f32(tok)
+            .map(|f| f as f64)
+            .ok_or_else(|| ctx.err(here, format!("property '{name}': '{}' is not a number", shown()))),
+        ScalarType::F64 => {
+            parse_f64(tok).ok_or_else(|| ctx.err(here, format!("property '{name}': '{}' is not a number", shown())))
+        }
         _ => {
             let v = parse_int(tok).ok_or_else(|| {
-                ctx.err(
-                    here,
-                    format!(
-                        "property '{name}' ({}): '{}' is not an integer",
-                        ty.name(),
-                        shown()
-                    ),
-                )
+                ctx.err(here, format!("property '{name}' ({}): '{}' is not an integer", ty.name(), shown()))
             })?;
             let (lo, hi) = ty.int_range();
             if v < lo || v > hi {
-                return Err(ctx.err(
-                    here,
-                    format!("property '{name}': {v} is out of range for {}", ty.name()),
-                ));
+                return Err(ctx.err(here, format!("property '{name}': {v} is out of range for {}", ty.name())));
             }
             Ok(v as f64)
         }
@@ -808,20 +692,13 @@ fn parse_ascii(
     out: &mut Builder,
     ctx: &Ctx,
 ) -> Result<(), PlyError> {
-    let mut cur = AsciiCursor {
-        b: bytes,
-        pos: header.body_offset,
-        line: header.body_line,
-    };
+    let mut cur = AsciiCursor { b: bytes, pos: header.body_offset, line: header.body_line };
     for (ei, el) in header.elements.iter().enumerate() {
         for k in 0..el.count {
             if !cur.next_record() {
                 return Err(ctx.err(
                     PlyPosition::Line(cur.line),
-                    format!(
-                        "truncated body: element '{}' declares {} records, found {k}",
-                        el.name, el.count
-                    ),
+                    format!("truncated body: element '{}' declares {} records, found {k}", el.name, el.count),
                 ));
             }
             let line = cur.line;
@@ -830,10 +707,7 @@ fn parse_ascii(
                 let missing = || {
                     ctx.err(
                         PlyPosition::Line(line),
-                        format!(
-                            "'{}' record has too few values (property '{}' missing)",
-                            el.name, p.name
-                        ),
+                        format!("'{}' record has too few values (property '{}' missing)", el.name, p.name),
                     )
                 };
                 match p.kind {
@@ -848,19 +722,15 @@ fn parse_ascii(
                         let tok = cur.token().ok_or_else(missing)?;
                         let c = ascii_value(tok, count, &p.name, ctx, line)?;
                         if c < 0.0 {
-                            return Err(ctx.err(
-                                PlyPosition::Line(line),
-                                format!("list '{}' has negative length", p.name),
-                            ));
+                            return Err(
+                                ctx.err(PlyPosition::Line(line), format!("list '{}' has negative length", p.name))
+                            );
                         }
                         for _ in 0..c as usize {
                             cur.token().ok_or_else(|| {
                                 ctx.err(
                                     PlyPosition::Line(line),
-                                    format!(
-                                        "list '{}' declares {c} items but the line ends early",
-                                        p.name
-                                    ),
+                                    format!("list '{}' declares {c} items but the line ends early", p.name),
                                 )
                             })?;
                         }
@@ -898,11 +768,7 @@ fn read_scalar(b: &[u8], ty: ScalarType, le: bool) -> f64 {
     macro_rules! rd {
         ($t:ty, $n:expr) => {{
             let a: [u8; $n] = b[..$n].try_into().unwrap();
-            (if le {
-                <$t>::from_le_bytes(a)
-            } else {
-                <$t>::from_be_bytes(a)
-            }) as f64
+            (if le { <$t>::from_le_bytes(a) } else { <$t>::from_be_bytes(a) }) as f64
         }};
     }
     match ty {
@@ -943,10 +809,7 @@ fn parse_binary(
                 if bytes.len() - pos < need {
                     return Err(ctx.err(
                         PlyPosition::Byte(bytes.len()),
-                        format!(
-                            "truncated body: element '{}' needs {need} bytes from offset {pos}",
-                            el.name
-                        ),
+                        format!("truncated body: element '{}' needs {need} bytes from offset {pos}", el.name),
                     ));
                 }
                 pos += need;
@@ -982,10 +845,9 @@ fn parse_binary(
                         }
                         let c = read_scalar(&bytes[pos..], count, le);
                         if c < 0.0 {
-                            return Err(ctx.err(
-                                PlyPosition::Byte(pos),
-                                format!("list '{}' has negative length", p.name),
-                            ));
+                            return Err(
+                                ctx.err(PlyPosition::Byte(pos), format!("list '{}' has negative length", p.name))
+                            );
                         }
                         pos += count.size();
                         let need = c as usize * item.size();
@@ -1004,10 +866,7 @@ fn parse_binary(
     if pos != bytes.len() {
         return Err(ctx.err(
             PlyPosition::Byte(pos),
-            format!(
-                "{} bytes after the last declared element (the header counts are too small)",
-                bytes.len() - pos
-            ),
+            format!("{} bytes after the last declared element (the header counts are too small)", bytes.len() - pos),
         ));
     }
     Ok(())
@@ -1019,18 +878,9 @@ mod tests {
 
     #[test]
     fn fast_float_parse_equals_std() {
-        for s in [
-            "0",
-            "-0.5",
-            "1.2345679",
-            "0.000123",
-            "123456.78",
-            "1e-3",
-            "-2.5E+2",
-            "3.4028235e38",
-            "0.1",
-            "7.0000005",
-        ] {
+        for s in
+            ["0", "-0.5", "1.2345679", "0.000123", "123456.78", "1e-3", "-2.5E+2", "3.4028235e38", "0.1", "7.0000005"]
+        {
             assert_eq!(parse_f32(s.as_bytes()), s.parse::<f32>().ok(), "{s}");
             assert_eq!(parse_f64(s.as_bytes()), s.parse::<f64>().ok(), "{s}");
         }
