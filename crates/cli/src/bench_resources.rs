@@ -1,8 +1,10 @@
 //! The `resources` section of `ksgn bench`: peak memory of `ksgn prep` and `ksgn predict` on the
 //! stress scene of the resource bounds (1,000,000 vertices, 300 objects, 5,310 directed candidate
 //! edges; `ksgn_pointcloud::fixture::line_of_cubes`), and a refusal by a cap. Each command runs as
-//! a child process of this `ksgn` executable, so its peak resident set size (`ru_maxrss` from
-//! `wait4`) is its own.
+//! a child process of this `ksgn` executable and reports its own peak resident set size (VmHWM)
+//! through [`PEAK_RSS_ENV`]. (`wait4`'s `ru_maxrss` will not do: Linux carries the forking
+//! parent's high-water mark into the child across exec, so every child would read as large as
+//! the bench process itself.)
 
 use anyhow::{bail, Context};
 use ksgn_model::{KgMode, ModelKind};
@@ -17,38 +19,68 @@ use std::time::Instant;
 pub const VERTICES: usize = 1_000_000;
 pub const OBJECTS: usize = 300;
 
+/// When set, `ksgn` writes its VmHWM (kB, peak resident set size of this process image) to the
+/// file it names on exit.
+pub const PEAK_RSS_ENV: &str = "KSGN_PEAK_RSS_FILE";
+
+/// Writes VmHWM to the file named by [`PEAK_RSS_ENV`], if set (called at the end of `main`).
+pub fn report_peak_rss() {
+    let Some(path) = std::env::var_os(PEAK_RSS_ENV) else { return };
+    let status = std::fs::read_to_string("/proc/self/status").unwrap_or_default();
+    if let Some(kb) = status.lines().find_map(|l| l.strip_prefix("VmHWM:")) {
+        let _ = std::fs::write(path, kb.trim().trim_end_matches("kB").trim());
+    }
+}
+
 /// Exit code, peak RSS (MiB), wall seconds and stderr of `ksgn <args>`.
 struct Measured {
     code: i32,
+    /// Peak RSS; with repetitions the largest, and `rss_min_mib` the smallest.
     rss_mib: f64,
+    rss_min_mib: f64,
     secs: f64,
     stderr: String,
 }
 
 fn measure(args: &[&dyn AsRef<std::ffi::OsStr>]) -> anyhow::Result<Measured> {
     let exe = std::env::current_exe().context("locating the ksgn executable")?;
-    let err_path = std::env::temp_dir().join(format!("ksgn-bench-{}.stderr", std::process::id()));
+    let dir = tempfile::tempdir().context("creating a temporary folder")?;
+    let (err_path, rss_path) = (dir.path().join("stderr"), dir.path().join("peak-rss"));
     let err_file = std::fs::File::create(&err_path).with_context(|| format!("creating {}", err_path.display()))?;
     let start = Instant::now();
-    let child = Command::new(&exe)
+    let status = Command::new(&exe)
         .args(args.iter().map(|a| a.as_ref()))
+        .env(PEAK_RSS_ENV, &rss_path)
         .stdout(Stdio::null())
         .stderr(err_file)
-        .spawn()
-        .with_context(|| format!("starting {}", exe.display()))?;
-    let (mut status, mut usage) = (0i32, unsafe { std::mem::zeroed::<libc::rusage>() });
-    // SAFETY: waits for our own child, whose pid we hold; `Child` is never waited on afterwards.
-    let pid = unsafe { libc::wait4(child.id() as libc::pid_t, &mut status, 0, &mut usage) };
-    if pid < 0 {
-        bail!("wait4: {}", std::io::Error::last_os_error());
-    }
+        .status()
+        .with_context(|| format!("running {}", exe.display()))?;
     let secs = start.elapsed().as_secs_f64();
     let stderr = std::fs::read_to_string(&err_path).unwrap_or_default();
-    let _ = std::fs::remove_file(&err_path);
-    let code = if libc::WIFEXITED(status) { libc::WEXITSTATUS(status) } else { -1 };
-    // ru_maxrss is in KiB on Linux.
-    Ok(Measured { code, rss_mib: usage.ru_maxrss as f64 / 1024.0, secs, stderr })
+    let kb: f64 = std::fs::read_to_string(&rss_path)
+        .ok()
+        .and_then(|t| t.trim().parse().ok())
+        .with_context(|| format!("the child wrote no peak RSS (needs /proc): {stderr}"))?;
+    Ok(Measured { code: status.code().unwrap_or(-1), rss_mib: kb / 1024.0, rss_min_mib: kb / 1024.0, secs, stderr })
 }
+
+/// Runs a command that must succeed `PREDICT_REPEATS` times: the peak varies from run to run by up
+/// to 2× (where libtorch's and the allocator's memory lands), so the range is reported.
+fn measure_repeated(what: &str, args: &[&dyn AsRef<std::ffi::OsStr>]) -> anyhow::Result<Measured> {
+    let mut all = Vec::new();
+    for _ in 0..PREDICT_REPEATS {
+        all.push(ok(what, measure(args)?)?);
+    }
+    let mut m = all.pop().expect("at least one run");
+    for o in all {
+        m.rss_mib = m.rss_mib.max(o.rss_mib);
+        m.rss_min_mib = m.rss_min_mib.min(o.rss_min_mib);
+        m.secs = m.secs.min(o.secs);
+    }
+    Ok(m)
+}
+
+const PREDICT_REPEATS: usize = 3;
 
 fn ok(what: &str, m: Measured) -> anyhow::Result<Measured> {
     if m.code != 0 {
@@ -94,20 +126,39 @@ pub fn run(seed: u64) -> anyhow::Result<String> {
     ksgn_synth::generate(&small, &ksgn_synth::stats::SceneStatistics::embedded(), &synth, false)?;
 
     let mut md = String::new();
+    let caps = ksgn_pointcloud::prep::ResourceLimits::default();
     let _ = writeln!(md, "## Resource bounds: peak memory of prep and predict (`ksgn bench --only resources`)\n");
     let _ = writeln!(
         md,
         "Stress scene `ksgn_pointcloud::fixture::line_of_cubes`: {VERTICES} vertices, {OBJECTS} objects, \
          binary PLY of {ply_mib:.1} MiB; P = 128, Pu = 256, the 0.5 m rule. Each command is a child process; \
-         peak RSS is its `ru_maxrss`. Models: quick preset, one training iteration (memory does not depend on the weights); \
-         libtorch 1 thread. The default caps (`--max-vertices`, `--max-objects`, `--max-edges`) are {:?}.\n",
-        ksgn_pointcloud::prep::ResourceLimits::default()
+         peak RSS is its own VmHWM; each predict runs {PREDICT_REPEATS} times and the largest peak is shown (the smallest in parentheses), seconds are the fastest run. Models: quick preset, one training iteration (memory does not depend on the weights); \
+         libtorch 1 thread. The default caps: `--max-vertices {}`, `--max-objects {}`, `--max-edges {}`.\n",
+        caps.max_vertices,
+        caps.max_objects,
+        caps.max_edges
     );
-    let _ =
-        writeln!(md, "| command | result | peak RSS (MiB) | peak RSS / PLY size | seconds |\n|---|---|---:|---:|---:|");
+    let _ = writeln!(
+        md,
+        "| command | result | peak RSS (MiB) | above the idle binary (MiB) | that / PLY size | seconds |\n|---|---|---:|---:|---:|---:|"
+    );
+    // Baseline: the binary with libtorch loaded, doing nothing.
+    let idle = ok("ksgn vocab", measure(&[&"vocab"])?)?;
     let mut row = |cmd: &str, result: &str, m: &Measured| {
-        let _ = writeln!(md, "| {cmd} | {result} | {:.0} | {:.1}× | {:.1} |", m.rss_mib, m.rss_mib / ply_mib, m.secs);
+        let above = m.rss_mib - idle.rss_mib;
+        let range = match m.rss_min_mib < m.rss_mib {
+            true => format!(" (min {:.0})", m.rss_min_mib),
+            false => String::new(),
+        };
+        let _ = writeln!(
+            md,
+            "| {cmd} | {result} | {:.0}{range} | {above:.0} | {:.1}× | {:.1} |",
+            m.rss_mib,
+            above / ply_mib,
+            m.secs
+        );
     };
+    row("`ksgn vocab` (baseline)", "the binary and its libraries, no work", &idle);
     let cache = tmp.path().join("cache");
     let prep = ok(
         "prep of the stress scene",
@@ -148,7 +199,7 @@ pub fn run(seed: u64) -> anyhow::Result<String> {
             &"--threads",
             &"1",
         ];
-        let m = ok("predict on the stress scene", measure(&args)?)?;
+        let m = measure_repeated("predict on the stress scene", &args)?;
         let graph: serde_json::Value =
             serde_json::from_str(&std::fs::read_to_string(out.join(ksgn_predict::output::JSON_FILE))?)?;
         let n = graph["objects"].as_array().map_or(0, |a| a.len());

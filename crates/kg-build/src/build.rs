@@ -992,6 +992,9 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let p = dir.path().join("kg.safetensors");
         kg.save(&p).unwrap();
+        let first = std::fs::read(&p).unwrap();
+        kg.save(&p).unwrap();
+        assert_eq!(std::fs::read(&p).unwrap(), first, "the same graph gives the same bytes");
         assert_eq!(KnowledgeGraph::load(&p).unwrap(), kg);
         let internal = KnowledgeGraph::internal(Setting::O27R7, &kg).unwrap();
         check_graph_shapes_only(&internal, &kg);

@@ -223,7 +223,7 @@ impl KnowledgeGraph {
         .collect();
         let data = safetensors::serialize(views, &Some(meta))
             .map_err(|e| KgError::Format { file: path.to_path_buf(), msg: e.to_string() })?;
-        write_atomic(path, &data)
+        write_atomic(path, &sorted_header(data))
     }
 
     /// Loads a file written by [`KnowledgeGraph::save`], checking format, names and shapes.
@@ -312,4 +312,20 @@ impl KnowledgeGraph {
         out.push(p);
         Ok(out)
     }
+}
+
+/// `safetensors::serialize` writes its JSON header from a `HashMap`, in a random order: re-emit
+/// it with sorted keys (serde_json's map is ordered) so that the same graph always gives the same
+/// bytes. Tensor offsets are relative to the data section, which is unchanged.
+fn sorted_header(data: Vec<u8>) -> Vec<u8> {
+    let n = u64::from_le_bytes(data[..8].try_into().expect("8-byte length")) as usize;
+    let header: serde_json::Value = serde_json::from_slice(&data[8..8 + n]).expect("safetensors writes JSON");
+    let mut text = serde_json::to_vec(&header).expect("a JSON value serialises");
+    // safetensors pads the header with spaces to a multiple of 8 bytes.
+    text.resize(text.len().div_ceil(8) * 8, b' ');
+    let mut out = Vec::with_capacity(8 + text.len() + data.len() - 8 - n);
+    out.extend_from_slice(&(text.len() as u64).to_le_bytes());
+    out.extend_from_slice(&text);
+    out.extend_from_slice(&data[8 + n..]);
+    out
 }

@@ -405,62 +405,25 @@ mod tests {
         let sampler: &SceneSampler = &drop_objects;
         let dir = tempfile::tempdir().unwrap();
         let (a, b) = (dir.path().join("a"), dir.path().join("b"));
-        let full = train_loop(
-            &a,
-            &optim(45),
-            &validation(),
-            7,
-            &train,
-            &val,
-            C,
-            &*f,
-            Some(sampler),
-            &SimpleValidator,
-            &LoopHooks::default(),
-        )
-        .unwrap();
+        let run = |dir: &Path, hooks: &LoopHooks| {
+            train_loop(dir, &optim(45), &validation(), 7, &train, &val, C, &*f, Some(sampler), &SimpleValidator, hooks)
+        };
+        let full = run(&a, &LoopHooks::default()).unwrap();
         assert!(full.state.finished && !full.interrupted);
         assert_eq!(full.state.iteration, 45);
         assert_eq!(full.state.metrics_rows, 5, "rows at 10, 20, 30, 40, 45");
 
         let hooks = LoopHooks { stop_after: Some(27), ..Default::default() };
-        let cut =
-            train_loop(&b, &optim(45), &validation(), 7, &train, &val, C, &*f, Some(sampler), &SimpleValidator, &hooks)
-                .unwrap();
+        let cut = run(&b, &hooks).unwrap();
         assert!(cut.interrupted);
         {
             use std::io::Write;
             let mut m = std::fs::OpenOptions::new().append(true).open(b.join("metrics.csv")).unwrap();
             m.write_all(b"30,5.0,1,1,1,0,0,0,9.9\n").unwrap();
         }
-        let no_resume = train_loop(
-            &b,
-            &optim(45),
-            &validation(),
-            7,
-            &train,
-            &val,
-            C,
-            &*f,
-            Some(sampler),
-            &SimpleValidator,
-            &LoopHooks::default(),
-        );
+        let no_resume = run(&b, &LoopHooks::default());
         assert!(no_resume.is_err(), "an existing run is not overwritten without --resume");
-        let resumed = train_loop(
-            &b,
-            &optim(45),
-            &validation(),
-            7,
-            &train,
-            &val,
-            C,
-            &*f,
-            Some(sampler),
-            &SimpleValidator,
-            &LoopHooks { resume: true, ..Default::default() },
-        )
-        .unwrap();
+        let resumed = run(&b, &LoopHooks { resume: true, ..Default::default() }).unwrap();
         assert_eq!(resumed.state.last_metrics, full.state.last_metrics);
         assert_eq!(resumed.state.best_value, full.state.best_value);
         assert_eq!(resumed.state.best_iteration, full.state.best_iteration);
@@ -480,20 +443,7 @@ mod tests {
             assert!(t.equal(&wb[&name]), "{name}");
         }
         // a finished run resumes as a no-op
-        let again = train_loop(
-            &b,
-            &optim(45),
-            &validation(),
-            7,
-            &train,
-            &val,
-            C,
-            &*f,
-            Some(sampler),
-            &SimpleValidator,
-            &LoopHooks { resume: true, ..Default::default() },
-        )
-        .unwrap();
+        let again = run(&b, &LoopHooks { resume: true, ..Default::default() }).unwrap();
         assert_eq!(again.state, resumed.state);
         assert_eq!(crate::metrics_log::read_metrics_csv(&b.join("metrics.csv")).unwrap().1.len(), 5);
     }
