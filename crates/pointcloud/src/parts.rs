@@ -6,9 +6,8 @@
 //! **Seeding.** Every random choice of an object part comes from a generator seeded by
 //! `(seed, object id)`, every choice of an edge part from `(seed, subject id, object id)`, and the
 //! points are drawn from lists in a canonical order ([`CanonicalCloud`]: by x, y, z, colour and
-//! instance id, whatever order the file or scanner gave). A part
-//! therefore depends only on the point *sets* involved: not on the other objects of the scan, not
-//! on the order in which a scanner delivered the points. So a cached part is bit-identical to a
+//! instance id). A part therefore depends only on the point *sets* involved: not on the other
+//! objects of the scan, not on the order in which a file or scanner delivered the points. So a cached part is bit-identical to a
 //! fresh one, an online sweep ends with exactly the sample of a one-shot run, and a prediction on
 //! a dataset scan sees the very sample the model was evaluated on.
 

@@ -164,7 +164,7 @@ pub fn run(opts: &BenchOptions) -> Result<String> {
         let scan = synth_scan(n, (n * opts.vertices_per_object).max(20_000), opts.seed)?;
         let points = points_of(&scan, None);
         let t0 = Instant::now();
-        let prepared = prepare(&points, &prep, TooFewPoints::Error, labels, None)?;
+        let prepared = prepare(&points, &prep, TooFewPoints::Error, None)?;
         let prep_s = t0.elapsed().as_secs_f64();
         for kind in ModelKind::ALL {
             let (_vs, model) = random_model(kind, false, Setting::O160R26, opts.seed)?;
@@ -201,7 +201,7 @@ pub fn run(opts: &BenchOptions) -> Result<String> {
             let mut edges = 0;
             for rep in 0..=opts.repeats.min(10) {
                 let t0 = Instant::now();
-                let prepared = prepare(&points30, &prep, TooFewPoints::Error, labels, None)?;
+                let prepared = prepare(&points30, &prep, TooFewPoints::Error, None)?;
                 predict_prepared(model.as_ref(), &prepared, labels, &PredictConfig::default())?;
                 edges = prepared.sample.n_edges();
                 if rep > 0 {
@@ -231,7 +231,7 @@ pub fn run(opts: &BenchOptions) -> Result<String> {
     let t0 = Instant::now();
     for f in &frames {
         let mut fresh = PrepCache::default();
-        match prepare(f, &prep, TooFewPoints::Skip, labels, Some(&mut fresh)) {
+        match prepare(f, &prep, TooFewPoints::Skip, Some(&mut fresh)) {
             Ok(p) => {
                 predict_prepared(ksgn.as_ref(), &p, labels, &cfg)?;
             }

@@ -72,7 +72,7 @@ impl<'m> OnlinePredictor<'m> {
     /// Updates the graph with the points seen so far.
     pub fn update(&mut self, scan: &ScanPoints) -> Result<FrameUpdate> {
         let t0 = Instant::now();
-        let prepared = match prepare(scan, &self.prep, TooFewPoints::Skip, self.labels, Some(&mut self.cache)) {
+        let prepared = match prepare(scan, &self.prep, TooFewPoints::Skip, Some(&mut self.cache)) {
             Ok(p) => p,
             // Nothing seen yet that is large enough: an empty graph, not an error.
             Err(PredictError::NoObjects { .. }) => {

@@ -92,7 +92,7 @@ pub fn run_request(req: &PredictRequest, mut print: impl FnMut(&str)) -> Result<
     })?;
     let scan = read_scan(scan_path, &prep)?;
     // The scan id is the file stem; name the file the user gave instead.
-    let prepared = prepare(&scan, &prep, TooFewPoints::Error, labels, None).map_err(|e| match e {
+    let prepared = prepare(&scan, &prep, TooFewPoints::Error, None).map_err(|e| match e {
         PredictError::NoObjects { .. } => PredictError::NoObjects { scan: scan_path.display().to_string() },
         e => e,
     })?;

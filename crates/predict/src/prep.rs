@@ -16,7 +16,7 @@ use ksgn_pointcloud::geometry::Aabb;
 use ksgn_pointcloud::parts::{assemble, edge_part, mix_seed, object_part, CanonicalCloud, Cloud, PairTest};
 pub use ksgn_pointcloud::parts::{EdgePart, ObjectGeometry, ObjectPart};
 pub use ksgn_pointcloud::prep::{EdgeRule, PrepConfig};
-use ksgn_vocab::{LabelSet, SceneSample};
+use ksgn_vocab::SceneSample;
 use sha2::{Digest, Sha256};
 use std::collections::{BTreeMap, HashMap};
 use std::sync::Arc;
@@ -103,13 +103,12 @@ fn hash_points(idx: &[u32], scan: &ScanPoints) -> ObjHash {
     [a, b, idx.len() as u64]
 }
 
-/// Preprocesses a scan into a [`SceneSample`] (labels −1 and targets zero: nothing is known),
-/// reusing and refilling `cache` when given.
+/// Preprocesses a scan into a [`SceneSample`] of `cfg.setting` (labels −1 and targets zero:
+/// nothing is known), reusing and refilling `cache` when given.
 pub fn prepare(
     scan: &ScanPoints,
     cfg: &PrepConfig,
     too_few: TooFewPoints,
-    labels: &LabelSet,
     cache: Option<&mut PrepCache>,
 ) -> Result<Prepared> {
     let sample_err = |msg: String| PredictError::Sample { scan: scan.scan_id.clone(), msg };
@@ -234,7 +233,7 @@ pub fn prepare(
     cache.objects = new_objects;
     cache.edges = new_edges;
     cache.pairs = new_pairs;
-    let r = labels.n_predicates();
+    let r = cfg.setting.labels().n_predicates();
     let targets = vec![0.0; edges.len() * r];
     let sample = assemble(&scan.scan_id, cfg, &parts, edges, &edge_parts, vec![-1; n], targets, r, Vec::new())
         .map_err(sample_err)?;

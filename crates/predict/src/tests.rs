@@ -27,8 +27,9 @@ pub(crate) fn small_synth_scan(index: usize, vertices: usize, objects: usize) ->
     generate_scan(&SceneStatistics::embedded(), index, 7, &cfg).unwrap()
 }
 
+/// Small P and Pu, setting O27R7 (the tests' models).
 pub(crate) fn tiny_prep() -> PrepConfig {
-    PrepConfig { points_per_object: 32, points_per_union: 64, ..PrepConfig::default() }
+    PrepConfig { setting: Setting::O27R7, points_per_object: 32, points_per_union: 64, ..PrepConfig::default() }
 }
 
 /// A randomly initialised quick-config model (seeded).
@@ -60,7 +61,7 @@ fn prediction_json_validates_against_schema_and_uses_only_the_settings_vocabular
     for setting in [Setting::O27R7, Setting::O160R26] {
         let labels = setting.labels();
         let (_vs, model) = tiny_model(ModelKind::Sgfn, setting);
-        let prepared = prepare(&points, &tiny_prep(), TooFewPoints::Error, labels, None).unwrap();
+        let prepared = prepare(&points, &PrepConfig { setting, ..tiny_prep() }, TooFewPoints::Error, None).unwrap();
         assert!(prepared.sample.n_edges() > 0, "the synthetic room has neighbouring objects");
         // Threshold at the median score, so that some triplets pass and some do not.
         let probs = run_model(model.as_ref(), &prepared.sample, labels).unwrap();
@@ -111,7 +112,7 @@ fn dot_svg_and_ply_outputs_parse_back() {
     points.scan_id = "scan <\"a\" & 'b'>".into();
     let labels = Setting::O27R7.labels();
     let (_vs, model) = tiny_model(ModelKind::Sgpn, Setting::O27R7);
-    let prepared = prepare(&points, &tiny_prep(), TooFewPoints::Error, labels, None).unwrap();
+    let prepared = prepare(&points, &tiny_prep(), TooFewPoints::Error, None).unwrap();
     let cfg = PredictConfig { predicate_threshold: 0.4, ..Default::default() };
     let graph = predict_prepared(model.as_ref(), &prepared, labels, &cfg).unwrap();
     let out = tmp.path().join("out");
@@ -179,13 +180,9 @@ fn online_sweep_ends_with_the_one_shot_graph_and_reuses_unchanged_objects() {
     let cfg = PredictConfig { predicate_threshold: 0.3, ..Default::default() };
     let run = run_online(model.as_ref(), &frames, &scan.scan_id, labels, &prep, &cfg, |_, _| {}).unwrap();
     let full = read_scan(&dir, &tiny_prep()).unwrap();
-    let one_shot = predict_prepared(
-        model.as_ref(),
-        &prepare(&full, &prep, TooFewPoints::Error, labels, None).unwrap(),
-        labels,
-        &cfg,
-    )
-    .unwrap();
+    let one_shot =
+        predict_prepared(model.as_ref(), &prepare(&full, &prep, TooFewPoints::Error, None).unwrap(), labels, &cfg)
+            .unwrap();
     assert!(!one_shot.objects.is_empty() && !one_shot.relationships.is_empty());
     assert_eq!(run.last_graph, one_shot);
     // The sweep grows, so some frame must have reused objects whose points did not change.
@@ -204,12 +201,11 @@ fn cached_parts_equal_fresh_parts_and_point_order_does_not_matter() {
         colors: None,
         instances: scan.vertices.iter().map(|v| v.object_id as u32).collect(),
     };
-    let labels = Setting::O27R7.labels();
     let prep = tiny_prep();
     let mut cache = PrepCache::default();
-    let first = prepare(&points, &prep, TooFewPoints::Error, labels, Some(&mut cache)).unwrap();
+    let first = prepare(&points, &prep, TooFewPoints::Error, Some(&mut cache)).unwrap();
     assert_eq!(first.stats.objects_reused, 0);
-    let again = prepare(&points, &prep, TooFewPoints::Error, labels, Some(&mut cache)).unwrap();
+    let again = prepare(&points, &prep, TooFewPoints::Error, Some(&mut cache)).unwrap();
     assert_eq!(again.stats.objects_reused, again.stats.objects_total);
     assert_eq!(again.stats.edges_reused, again.stats.edges_total);
     assert_eq!(again.sample, first.sample);
@@ -217,7 +213,7 @@ fn cached_parts_equal_fresh_parts_and_point_order_does_not_matter() {
     let mut rev = points.clone();
     rev.positions.reverse();
     rev.instances.reverse();
-    assert_eq!(prepare(&rev, &prep, TooFewPoints::Error, labels, None).unwrap().sample, first.sample);
+    assert_eq!(prepare(&rev, &prep, TooFewPoints::Error, None).unwrap().sample, first.sample);
     // Moving one object changes only that object's part and the edges around it.
     let moved_id = first.sample.object_ids[0];
     let mut moved = points.clone();
@@ -226,9 +222,9 @@ fn cached_parts_equal_fresh_parts_and_point_order_does_not_matter() {
             p[2] += 0.01;
         }
     }
-    let after = prepare(&moved, &prep, TooFewPoints::Error, labels, Some(&mut cache)).unwrap();
+    let after = prepare(&moved, &prep, TooFewPoints::Error, Some(&mut cache)).unwrap();
     assert_eq!(after.stats.objects_reused, after.stats.objects_total - 1);
-    let fresh = prepare(&moved, &prep, TooFewPoints::Error, labels, None).unwrap();
+    let fresh = prepare(&moved, &prep, TooFewPoints::Error, None).unwrap();
     assert_eq!(after.sample, fresh.sample);
 }
 
@@ -246,8 +242,8 @@ fn scan_points(scan: &SyntheticScan) -> ScanPoints {
 #[test]
 fn one_shot_prediction_sees_the_sample_of_the_training_preprocessing() {
     let points = scan_points(&small_synth_scan(4, 3000, 8));
-    let prep = PrepConfig { setting: Setting::O27R7, ..tiny_prep() };
-    let ours = prepare(&points, &prep, TooFewPoints::Skip, prep.setting.labels(), None).unwrap().sample;
+    let prep = tiny_prep();
+    let ours = prepare(&points, &prep, TooFewPoints::Skip, None).unwrap().sample;
     let (training, _) = ksgn_pointcloud::prep::sample_from_points(
         &points.scan_id,
         &points.positions,
@@ -265,17 +261,16 @@ fn one_shot_prediction_sees_the_sample_of_the_training_preprocessing() {
 #[test]
 fn scans_over_the_resource_caps_are_refused_with_the_count() {
     let points = scan_points(&small_synth_scan(5, 3000, 6));
-    let labels = Setting::O27R7.labels();
-    let ok = prepare(&points, &tiny_prep(), TooFewPoints::Error, labels, None).unwrap().sample;
+    let ok = prepare(&points, &tiny_prep(), TooFewPoints::Error, None).unwrap().sample;
     let (n, e) = (ok.n_objects(), ok.n_edges());
     let capped = |max_objects, max_edges| PrepConfig {
         limits: ksgn_pointcloud::prep::ResourceLimits { max_objects, max_edges, ..Default::default() },
         ..tiny_prep()
     };
-    let at_caps = prepare(&points, &capped(n, e), TooFewPoints::Error, labels, None).unwrap();
+    let at_caps = prepare(&points, &capped(n, e), TooFewPoints::Error, None).unwrap();
     assert_eq!(at_caps.sample, ok);
     for (cfg, flag, count) in [(capped(n - 1, e), "--max-objects", n), (capped(n, e - 1), "--max-edges", e)] {
-        let msg = prepare(&points, &cfg, TooFewPoints::Error, labels, None).unwrap_err().to_string();
+        let msg = prepare(&points, &cfg, TooFewPoints::Error, None).unwrap_err().to_string();
         assert!(msg.contains(&points.scan_id) && msg.contains(flag) && msg.contains(&count.to_string()), "{msg}");
     }
 }
@@ -293,8 +288,7 @@ fn bad_input_gives_errors_that_name_what_is_wrong() {
     assert_eq!(s.instances, vec![1, 1]);
     assert_eq!(s.scan_id, "bare");
     // An instance with too few points.
-    let labels = Setting::O27R7.labels();
-    let e = prepare(&s, &tiny_prep(), TooFewPoints::Error, labels, None).unwrap_err();
+    let e = prepare(&s, &tiny_prep(), TooFewPoints::Error, None).unwrap_err();
     assert!(matches!(e, PredictError::TooFewPoints { object_id: 1, n_points: 2, .. }), "{e}");
     assert!(e.to_string().contains("object 1 has 2 points"), "{e}");
     // A scan without vertices: the file and its vertex count line.
@@ -358,7 +352,7 @@ fn checkpoint_loads_and_rejects_another_setting_model_or_a_missing_knowledge_gra
     let dir = write_scan_folder(tmp.path(), &scan);
     let points = read_scan(&dir, &tiny_prep()).unwrap();
     let labels = Setting::O27R7.labels();
-    let prepared = prepare(&points, &loaded.prep, TooFewPoints::Error, labels, None).unwrap();
+    let prepared = prepare(&points, &loaded.prep, TooFewPoints::Error, None).unwrap();
     let a = run_model(loaded.model.as_ref(), &prepared.sample, labels).unwrap();
     let b = run_model(saved.as_ref(), &prepared.sample, labels).unwrap();
     assert_eq!(a, b);
