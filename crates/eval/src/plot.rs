@@ -35,7 +35,9 @@ const COLOURS: [RGBColor; 8] = [
     RGBColor(240, 228, 66),
 ];
 
-fn register_font() -> std::result::Result<(), String> {
+/// Registers the embedded DejaVu Sans as plotters' "sans-serif" (once per process), so that plots
+/// have text on machines without system fonts. Other crates' plots call it too.
+pub fn register_font() -> std::result::Result<(), String> {
     static REGISTERED: OnceLock<std::result::Result<(), String>> = OnceLock::new();
     REGISTERED
         .get_or_init(|| {

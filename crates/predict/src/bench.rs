@@ -304,14 +304,17 @@ pub fn run(opts: &BenchOptions) -> Result<String> {
 }
 
 /// Draws p50 latency against objects per scene (one line per model, 1 thread). Returns whether
-/// text could be drawn (plotters needs a system font; without one the plot has no labels).
+/// text could be drawn (with the font embedded in `ksgn-eval`; without it the plot has no labels).
 pub fn plot(rows: &[LatencyRow], path: &std::path::Path) -> Result<bool> {
     let err = |e: String| PredictError::Other { what: format!("plot {}", path.display()), msg: e };
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).map_err(crate::error::io_err(dir))?;
     }
     let tmp = path.with_extension("tmp.png");
-    let with_text = draw(rows, &tmp, true).or_else(|_| draw(rows, &tmp, false).map(|_| false)).map_err(err)?;
+    let with_text = ksgn_eval::plot::register_font()
+        .and_then(|_| draw(rows, &tmp, true))
+        .or_else(|_| draw(rows, &tmp, false).map(|_| false))
+        .map_err(err)?;
     std::fs::rename(&tmp, path).map_err(crate::error::io_err(path))?;
     Ok(with_text)
 }
