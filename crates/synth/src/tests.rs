@@ -343,10 +343,14 @@ fn deterministic_resumable_and_binary() {
     let fa = files(a.path());
     assert_eq!(fa.len(), 3 * 2 + 8);
     assert_eq!(fa, files(b.path()));
-    // Resume: everything present is skipped and the files are unchanged.
+    // Resume: everything present is skipped and the files are unchanged, the root files not even
+    // rewritten (their mtimes are part of the prep cache key).
+    let rel = a.path().join(ksgn_vocab::formats::RELATIONSHIPS_FILE);
+    let mtime = std::fs::metadata(&rel).unwrap().modified().unwrap();
     let r = generate(a.path(), &stats, &cfg, false).unwrap();
     assert_eq!(r.scans_skipped, 3);
     assert_eq!(files(a.path()), fa);
+    assert_eq!(std::fs::metadata(&rel).unwrap().modified().unwrap(), mtime);
     // A different seed changes the data; binary output reads back to the same vertices.
     let c = tempfile::tempdir().unwrap();
     let cfg_bin = SynthConfig { ply_format: PlyFormat::BinaryLittleEndian, ..cfg.clone() };

@@ -19,8 +19,13 @@ fn io_err(path: &Path, e: std::io::Error) -> SynthError {
     SynthError::Io { path: path.display().to_string(), source: e }
 }
 
-/// Writes `bytes` to `path` via a temporary sibling and a rename.
+/// Writes `bytes` to `path` via a temporary sibling and a rename. A file that already holds
+/// exactly `bytes` is left alone: rerunning `ksgn synth` (or `ksgn reproduce`) on a complete
+/// dataset keeps its modification times, which the prep cache key includes.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), SynthError> {
+    if std::fs::read(path).is_ok_and(|old| old == bytes) {
+        return Ok(());
+    }
     write_atomic_with(path, |w| w.write_all(bytes))
 }
 
