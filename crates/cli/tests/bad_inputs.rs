@@ -325,18 +325,7 @@ fn checkpoint_and_predict_cases() {
     let mut failures = Vec::new();
     // the good run predicts (the base of the cases works)
     let good_out = t.path().join("good-out");
-    let r = ksgn(&[
-        &"predict",
-        &"--checkpoint",
-        &run,
-        &"--scan",
-        &scan_ply,
-        &"--out",
-        &good_out,
-        &"--quiet",
-        &"--dot-binary",
-        &"never",
-    ]);
+    let r = predict(&run, &scan_ply, &good_out, &[]);
     if r.code != Some(0) {
         failures.push(format!("good run does not predict:\n{}", r.describe()));
     }
@@ -381,18 +370,7 @@ fn checkpoint_and_predict_cases() {
     ];
     for (case, dir, file_name) in &cases {
         let out = t.path().join(format!("out-{}", file_name));
-        let r = ksgn(&[
-            &"predict",
-            &"--checkpoint",
-            dir,
-            &"--scan",
-            &scan_ply,
-            &"--out",
-            &out,
-            &"--quiet",
-            &"--dot-binary",
-            &"never",
-        ]);
+        let r = predict(dir, &scan_ply, &out, &[]);
         if let Err(e) = assert_rejected_at(&format!("{case} (predict)"), &r, file_name, false) {
             failures.push(e);
         }
@@ -422,35 +400,13 @@ fn checkpoint_and_predict_cases() {
         c.model = ksgn_model::ModelConfig::quick(ksgn_model::ModelKind::Sgfn);
         c.save(&cfg_path).unwrap();
         let out = t.path().join("out-other");
-        let r = ksgn(&[
-            &"predict",
-            &"--checkpoint",
-            &dir,
-            &"--scan",
-            &scan_ply,
-            &"--out",
-            &out,
-            &"--quiet",
-            &"--dot-binary",
-            &"never",
-        ]);
+        let r = predict(&dir, &scan_ply, &out, &[]);
         if let Err(e) = assert_rejected_at("checkpoint/other-model (predict)", &r, "weights.safetensors", false) {
             failures.push(e);
         }
         no_output("checkpoint/other-model", &out, &mut failures);
         // and the explicit guard: --model names another model than the checkpoint's
-        let r = ksgn(&[
-            &"predict",
-            &"--checkpoint",
-            &run,
-            &"--scan",
-            &scan_ply,
-            &"--out",
-            &out,
-            &"--quiet",
-            &"--model",
-            &"ksgn",
-        ]);
+        let r = predict(&run, &scan_ply, &out, &["--model", "ksgn"]);
         if r.code == Some(0) || r.code == Some(101) || r.stderr.contains("panicked at") {
             failures.push(format!("predict --model ksgn on an SGPN run not refused cleanly\n{}", r.describe()));
         }
@@ -467,18 +423,7 @@ fn checkpoint_and_predict_cases() {
         "not-a-ply",
     ] {
         let out = t.path().join(format!("out-ply-{case}"));
-        let r = ksgn(&[
-            &"predict",
-            &"--checkpoint",
-            &run,
-            &"--scan",
-            &corpus(&format!("ply/{case}.ply")),
-            &"--out",
-            &out,
-            &"--quiet",
-            &"--dot-binary",
-            &"never",
-        ]);
+        let r = predict(&run, &corpus(&format!("ply/{case}.ply")), &out, &[]);
         if let Err(e) = assert_rejected(&format!("ply/{case} (predict)"), &r, &format!("{case}.ply")) {
             failures.push(e);
         }
@@ -487,20 +432,7 @@ fn checkpoint_and_predict_cases() {
     // resource caps through predict: a scan over a cap is refused, naming the flag
     for (flag, cap) in [("--max-vertices", "10"), ("--max-objects", "1"), ("--max-edges", "1")] {
         let out = t.path().join(format!("out-cap{flag}"));
-        let r = ksgn(&[
-            &"predict",
-            &"--checkpoint",
-            &run,
-            &"--scan",
-            &scan_ply,
-            &"--out",
-            &out,
-            &"--quiet",
-            &"--dot-binary",
-            &"never",
-            &flag,
-            &cap,
-        ]);
+        let r = predict(&run, &scan_ply, &out, &[flag, cap]);
         // the vertex cap has a position (the header line); the others concern the whole scan
         let vertices = flag == "--max-vertices";
         let names = if vertices { "labels.instances.annotated.v2.ply" } else { "labels.instances.annotated.v2" };

@@ -45,28 +45,13 @@ fn stress_scene_goes_through_prep_and_predict_and_caps_refuse_it() {
     tiny_config(&cfg, &small, &run, 4, 4);
     ksgn_ok(&[&"train", &"--config", &cfg, &"--quiet"]);
     let scan = big.join("stress0");
-    let predict = |out: &str, cap: &str| {
-        ksgn(&[
-            &"predict",
-            &"--checkpoint",
-            &run,
-            &"--scan",
-            &scan,
-            &"--out",
-            &t.path().join(out),
-            &"--quiet",
-            &"--dot-binary",
-            &"never",
-            &"--max-edges",
-            &cap,
-        ])
-    };
-    let r = predict("pred", EDGES);
+    let capped = |out: &str, cap: &str| predict(&run, &scan, &t.path().join(out), &["--max-edges", cap]);
+    let r = capped("pred", EDGES);
     assert_eq!(r.code, Some(0), "{}", r.describe());
     let graph: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(t.path().join("pred/scene_graph.json")).unwrap()).unwrap();
     assert_eq!(graph["objects"].as_array().unwrap().len(), 300);
-    let r = predict("pred-capped", "5309");
+    let r = capped("pred-capped", "5309");
     assert!(r.code == Some(2) && r.stderr.contains("5310 directed candidate edges"), "{}", r.describe());
     assert!(files_under(&t.path().join("pred-capped")).is_empty(), "a refused prediction wrote files");
 }

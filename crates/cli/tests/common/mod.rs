@@ -37,6 +37,24 @@ pub fn ksgn(args: &[&dyn AsRef<std::ffi::OsStr>]) -> Run {
     }
 }
 
+/// `ksgn predict --checkpoint <run> --scan <scan> --out <out> --quiet --dot-binary never <extra…>`.
+pub fn predict(run: &Path, scan: &Path, out: &Path, extra: &[&str]) -> Run {
+    let mut args: Vec<&dyn AsRef<std::ffi::OsStr>> = vec![
+        &"predict",
+        &"--checkpoint",
+        &run,
+        &"--scan",
+        &scan,
+        &"--out",
+        &out,
+        &"--quiet",
+        &"--dot-binary",
+        &"never",
+    ];
+    args.extend(extra.iter().map(|a| a as &dyn AsRef<std::ffi::OsStr>));
+    ksgn(&args)
+}
+
 /// Runs `ksgn` and panics with its output unless it exits 0.
 pub fn ksgn_ok(args: &[&dyn AsRef<std::ffi::OsStr>]) -> Run {
     let r = ksgn(args);
