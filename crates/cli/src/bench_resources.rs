@@ -146,10 +146,7 @@ pub fn run(seed: u64) -> anyhow::Result<String> {
     let idle = ok("ksgn vocab", measure(&[&"vocab"])?)?;
     let mut row = |cmd: &str, result: &str, m: &Measured| {
         let above = m.rss_mib - idle.rss_mib;
-        let range = match m.rss_min_mib < m.rss_mib {
-            true => format!(" (min {:.0})", m.rss_min_mib),
-            false => String::new(),
-        };
+        let range = if m.rss_min_mib < m.rss_mib { format!(" (min {:.0})", m.rss_min_mib) } else { String::new() };
         let _ = writeln!(
             md,
             "| {cmd} | {result} | {:.0}{range} | {above:.0} | {:.1}× | {:.1} |",

@@ -89,10 +89,10 @@ impl ResourceLimits {
 }
 
 fn over_cap(scan: &str, what: &'static str, count: usize, cap: usize, flag: &'static str) -> Result<(), PrepError> {
-    match count > cap {
-        true => Err(PrepError::Limit { scan: scan.to_string(), what, count, cap, flag }),
-        false => Ok(()),
+    if count > cap {
+        return Err(PrepError::Limit { scan: scan.to_string(), what, count, cap, flag });
     }
+    Ok(())
 }
 
 /// Settings of the preprocessing; every field but `limits` is part of the cache key
