@@ -1,0 +1,46 @@
+//! Shared plumbing of the ksgn crates, at the floor of the workspace (it depends on no other
+//! ksgn crate), in the spirit of ripgrep's `grep-cli`:
+//!
+//! * [`write_atomic`] and friends: the one way any ksgn crate writes a file;
+//! * [`lock_run_dir`]: the exclusive lock of a training run directory;
+//! * [`machine`]: the CPU, core count and load average that benchmarks and reports record.
+
+mod atomic;
+mod lock;
+pub mod machine;
+
+pub use atomic::{write_atomic, write_atomic_if_changed, write_atomic_via_path, write_atomic_with};
+pub use lock::{lock_run_dir, LockError, LOCK_FILE};
+
+use std::path::{Path, PathBuf};
+
+/// An I/O failure on one path. The OS message is the source, not part of the text, so a
+/// reporter that prints the chain (`anyhow`'s `{:#}`) says it once.
+#[derive(Debug, thiserror::Error)]
+#[error("{}", path.display())]
+pub struct IoError {
+    pub path: PathBuf,
+    #[source]
+    pub source: std::io::Error,
+}
+
+impl IoError {
+    pub fn new(path: impl Into<PathBuf>, source: std::io::Error) -> IoError {
+        IoError { path: path.into(), source }
+    }
+
+    /// A closure for `map_err` that names `path`.
+    pub fn at(path: &Path) -> impl FnOnce(std::io::Error) -> IoError + '_ {
+        move |source| IoError::new(path, source)
+    }
+}
+
+/// `std::fs::create_dir_all` naming the directory on failure.
+pub fn create_dir_all(path: &Path) -> Result<(), IoError> {
+    std::fs::create_dir_all(path).map_err(IoError::at(path))
+}
+
+/// `std::fs::read_to_string` naming the file on failure.
+pub fn read_to_string(path: &Path) -> Result<String, IoError> {
+    std::fs::read_to_string(path).map_err(IoError::at(path))
+}
