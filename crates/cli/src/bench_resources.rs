@@ -9,7 +9,7 @@
 use anyhow::{bail, Context};
 use ksgn_model::{KgMode, ModelKind};
 use ksgn_pointcloud::fixture::{line_of_cubes, write_one_scan_dataset};
-use ksgn_train::config::{Preset, TrainConfig};
+use ksgn_run::{Preset, TrainConfig};
 use ksgn_vocab::Setting;
 use std::fmt::Write as _;
 use std::path::Path;

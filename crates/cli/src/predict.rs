@@ -36,9 +36,9 @@ pub struct PredictArgs {
     /// Fail unless the checkpoint is of this setting (o160r26, o27r7, scannet20).
     #[arg(long)]
     pub setting: Option<ksgn_vocab::Setting>,
-    /// Fail unless the checkpoint is of this model (sgpn, sgfn, ksgn).
-    #[arg(long)]
-    pub model: Option<String>,
+    /// Fail unless the checkpoint is of this model.
+    #[arg(long, value_enum, ignore_case = true)]
+    pub model: Option<ksgn_model::ModelKind>,
     /// libtorch threads.
     #[arg(long, default_value_t = 2)]
     pub threads: usize,
@@ -50,7 +50,6 @@ pub struct PredictArgs {
 }
 
 pub fn run(args: &PredictArgs) -> anyhow::Result<()> {
-    let model = args.model.as_deref().map(ksgn_predict::pipeline::parse_model_kind).transpose()?;
     let req = ksgn_predict::pipeline::PredictRequest {
         run_dir: args.checkpoint.clone(),
         scan: args.scan.clone(),
@@ -60,7 +59,7 @@ pub fn run(args: &PredictArgs) -> anyhow::Result<()> {
         threshold: args.threshold,
         frames: if args.online { args.frames.clone() } else { None },
         dot_binary: args.dot_binary,
-        expect: ksgn_predict::checkpoint::Expect { setting: args.setting, model },
+        expect: ksgn_run::Expect { setting: args.setting, model: args.model },
         threads: args.threads,
     };
     let summary = ksgn_predict::pipeline::run_request(&req, |line| {

@@ -1,30 +1,12 @@
-//! `ksgn train`, `ksgn eval` and `ksgn reproduce`: flag parsing only; the work is in `ksgn-train`.
+//! `ksgn train`, `ksgn eval` and `ksgn reproduce`: flag parsing only; the work is in `ksgn-train`
+//! and `ksgn-study`.
 
 use anyhow::Context;
 use ksgn_model::{KgMode, ModelKind};
-use ksgn_train::config::{Preset, TrainConfig};
+use ksgn_run::{Preset, TrainConfig};
 use ksgn_vocab::formats::Split;
 use ksgn_vocab::Setting;
 use std::path::PathBuf;
-
-fn parse_model(s: &str) -> Result<ModelKind, String> {
-    match s.to_ascii_lowercase().as_str() {
-        "sgpn" => Ok(ModelKind::Sgpn),
-        "sgfn" => Ok(ModelKind::Sgfn),
-        "ksgn" => Ok(ModelKind::Ksgn),
-        _ => Err(format!("unknown model '{s}' (expected sgpn, sgfn or ksgn)")),
-    }
-}
-
-fn parse_kg(s: &str) -> Result<KgMode, String> {
-    match s.to_ascii_lowercase().as_str() {
-        "external" => Ok(KgMode::External),
-        "internal" => Ok(KgMode::Internal),
-        "stats" => Ok(KgMode::Stats),
-        "none" => Ok(KgMode::None),
-        _ => Err(format!("unknown knowledge graph '{s}' (expected external, internal, stats or none)")),
-    }
-}
 
 fn parse_split(s: &str) -> Result<Split, String> {
     Split::ALL
@@ -35,11 +17,11 @@ fn parse_split(s: &str) -> Result<Split, String> {
 
 #[derive(clap::Args, Debug)]
 pub struct TrainArgs {
-    /// The network: sgpn, sgfn or ksgn.
-    #[arg(long, value_parser = parse_model, default_value = "ksgn")]
+    /// The network.
+    #[arg(long, value_enum, ignore_case = true, default_value_t = ModelKind::Ksgn)]
     pub model: ModelKind,
-    /// KSGN's knowledge graph: external, internal, stats or none.
-    #[arg(long, value_parser = parse_kg)]
+    /// KSGN's knowledge graph.
+    #[arg(long, value_enum, ignore_case = true)]
     pub kg: Option<KgMode>,
     /// Label setting: o160r26 or o27r7.
     #[arg(long, default_value = "o160r26")]
@@ -171,7 +153,7 @@ pub struct ReproduceArgs {
 
 pub fn run_reproduce(args: &ReproduceArgs) -> anyhow::Result<()> {
     let command = std::env::args().collect::<Vec<_>>().join(" ");
-    let opts = ksgn_train::reproduce::ReproduceOptions {
+    let opts = ksgn_study::ReproduceOptions {
         preset: args.preset,
         data: args.data.clone(),
         seeds: args.seeds,
@@ -180,12 +162,61 @@ pub fn run_reproduce(args: &ReproduceArgs) -> anyhow::Result<()> {
         ablate: args.ablate,
         progress: !args.quiet,
         jobs: args.jobs.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)),
-        worker: Some(std::env::current_exe().context("locating the ksgn executable")?),
         iterations: args.iterations,
         validation_interval: args.validation_interval,
         command,
     };
-    let report = ksgn_train::reproduce::reproduce(&opts).context("reproduction study")?;
+    let launcher = ChildTrainer { exe: std::env::current_exe().context("locating the ksgn executable")? };
+    let report = ksgn_study::reproduce(&opts, &launcher).context("reproduction study")?;
     println!("{report}");
     Ok(())
 }
+
+/// Trains each run of the study as its own `ksgn train --resume --quiet --config <run>/requested.toml`
+/// process (the flag names are this binary's, so the launcher lives here).
+struct ChildTrainer {
+    exe: PathBuf,
+}
+
+impl ksgn_study::Launcher for ChildTrainer {
+    fn train(&self, cfg: &TrainConfig) -> ksgn_study::Result<()> {
+        ksgn_plumbing::create_dir_all(&cfg.out)?;
+        let requested = cfg.out.join("requested.toml");
+        cfg.save(&requested)?;
+        let mut command = std::process::Command::new(&self.exe);
+        command.args(["train", "--resume", "--quiet", "--config"]).arg(&requested).stdout(std::process::Stdio::null());
+        die_with_parent(&mut command);
+        let failed = |msg: String| ksgn_study::StudyError::Launch { msg };
+        let status = command.status().map_err(|e| failed(format!("starting {}: {e}", self.exe.display())))?;
+        if !status.success() {
+            return Err(failed(format!("`{} train --config {}` failed ({status})", self.exe.display(), requested.display())));
+        }
+        Ok(())
+    }
+}
+
+/// Makes the child get SIGKILL when this process dies, however it dies: a `ksgn reproduce`
+/// killed between or during runs leaves no orphaned `ksgn train` behind (the rerun would find its
+/// run directory locked). The signal follows the *thread* that spawned the child; the study's
+/// worker thread that spawns it also waits for it.
+#[cfg(target_os = "linux")]
+fn die_with_parent(command: &mut std::process::Command) {
+    use std::os::unix::process::CommandExt;
+    // SAFETY: only async-signal-safe calls (getpid family, prctl, _exit) between fork and exec.
+    let parent = unsafe { libc::getpid() };
+    unsafe {
+        command.pre_exec(move || {
+            if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL) != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
+            // The parent may have died before the prctl took effect.
+            if libc::getppid() != parent {
+                libc::_exit(1);
+            }
+            Ok(())
+        });
+    }
+}
+
+#[cfg(not(target_os = "linux"))]
+fn die_with_parent(_command: &mut std::process::Command) {}

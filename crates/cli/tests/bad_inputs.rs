@@ -396,7 +396,7 @@ fn checkpoint_and_predict_cases() {
         let dir = t.path().join("run-other-model");
         copy_dir(&run, &dir);
         let cfg_path = dir.join("config.toml");
-        let mut c = ksgn_train::config::TrainConfig::load(&cfg_path).unwrap();
+        let mut c = ksgn_run::TrainConfig::load(&cfg_path).unwrap();
         c.model = ksgn_model::ModelConfig::quick(ksgn_model::ModelKind::Sgfn);
         c.save(&cfg_path).unwrap();
         let out = t.path().join("out-other");

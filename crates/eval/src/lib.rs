@@ -15,7 +15,6 @@ pub mod metrics;
 pub mod plot;
 pub mod tables;
 
-mod io;
 mod serde_nan;
 
 pub use metrics::{evaluate, ClassRecall, Confusion, Counts, EvalConfig, Metrics, ScenePrediction};
@@ -43,6 +42,12 @@ pub enum EvalError {
     Csv { path: PathBuf, source: csv::Error },
     #[error("{path}: plotting failed: {msg}")]
     Plot { path: PathBuf, msg: String },
+}
+
+impl From<ksgn_plumbing::IoError> for EvalError {
+    fn from(e: ksgn_plumbing::IoError) -> EvalError {
+        EvalError::Io { path: e.path, source: e.source }
+    }
 }
 
 pub type Result<T> = std::result::Result<T, EvalError>;

@@ -32,7 +32,7 @@
 //!   not in the ground-truth set, for each ground-truth predicate of the edge; for a none edge,
 //!   `(none, top-1)` when the top-1 passes the threshold. Sorted by count, ties by index.
 
-use crate::io::write_atomic;
+use ksgn_plumbing::write_atomic;
 use crate::{EvalError, Result};
 use ksgn_vocab::{LabelSet, Setting};
 use serde::{Deserialize, Serialize};
@@ -664,7 +664,7 @@ impl Metrics {
         let path = path.as_ref();
         let text = serde_json::to_string_pretty(self)
             .map_err(|source| EvalError::Json { path: path.to_path_buf(), source })?;
-        write_atomic(path, format!("{text}\n").as_bytes())
+        Ok(write_atomic(path, format!("{text}\n").as_bytes())?)
     }
 
     /// Reads a file written by [`Self::write_json`].
@@ -719,7 +719,7 @@ fn write_csv_rows<const W: usize>(path: &Path, rows: &[[String; W]]) -> Result<(
         w.write_record(row).map_err(csv_err)?;
     }
     let bytes = w.into_inner().map_err(|e| csv_err(e.into_error().into()))?;
-    write_atomic(path, &bytes)
+    Ok(write_atomic(path, &bytes)?)
 }
 
 #[cfg(test)]

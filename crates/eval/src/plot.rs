@@ -5,7 +5,6 @@
 //! (`data/DejaVuSans.ttf`, Bitstream Vera licence, see `data/SOURCES.md`), so the plots need
 //! neither fontconfig nor installed fonts.
 
-use crate::io::parent_dir;
 use crate::{EvalError, Result};
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -156,20 +155,16 @@ pub fn convergence_plot(
 ) -> Result<()> {
     register_font().map_err(|msg| EvalError::Plot { path: out_png.to_path_buf(), msg })?;
 
-    // PNG: the bitmap backend encodes by file extension, so the temporary file keeps `.png`.
+    // PNG: the bitmap backend encodes by file extension, which the temporary file keeps.
     let png_err = |msg: String| EvalError::Plot { path: out_png.to_path_buf(), msg };
-    let tmp = tempfile::Builder::new()
-        .prefix(".plot-")
-        .suffix(".png")
-        .tempfile_in(parent_dir(out_png))
-        .map_err(|source| EvalError::Io { path: out_png.to_path_buf(), source })?;
-    draw(BitMapBackend::new(tmp.path(), SIZE).into_drawing_area(), curves, title, y_label).map_err(png_err)?;
-    tmp.persist(out_png).map_err(|e| EvalError::Io { path: out_png.to_path_buf(), source: e.error })?;
+    ksgn_plumbing::write_atomic_via_path(out_png, |tmp| {
+        draw(BitMapBackend::new(tmp, SIZE).into_drawing_area(), curves, title, y_label).map_err(png_err)
+    })?;
 
     let mut svg = String::new();
     draw(SVGBackend::with_string(&mut svg, SIZE).into_drawing_area(), curves, title, y_label)
         .map_err(|msg| EvalError::Plot { path: out_svg.to_path_buf(), msg })?;
-    crate::io::write_atomic(out_svg, svg.as_bytes())
+    Ok(ksgn_plumbing::write_atomic(out_svg, svg.as_bytes())?)
 }
 
 #[cfg(test)]

@@ -54,6 +54,19 @@ pub struct Config {
     pub dropout: f64,
 }
 
+impl Config {
+    /// Small widths for CPU experiments: ~1500 training steps on 9-object / 72-edge sub-graphs
+    /// take a few minutes on 2 cores (see the benchmark's "quick" rows).
+    pub fn quick() -> Self {
+        Config {
+            point_widths: vec![32, 64],
+            point_dim: 128,
+            hidden: 128,
+            ..Config::default()
+        }
+    }
+}
+
 impl Default for Config {
     fn default() -> Self {
         Config {

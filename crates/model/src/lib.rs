@@ -6,12 +6,14 @@
 //! [`ModelConfig`] on the device of the given `nn::Path`.
 
 pub mod batch;
+mod infer;
 pub mod bench;
 pub mod ksgn;
 pub mod layers;
 pub mod sgfn;
 pub mod sgpn;
 pub use batch::{SceneBatch, SceneGraphModel, SceneOutput};
+pub use infer::{infer, SceneProbabilities};
 
 use ksgn_kg_build::{KgVariant, KnowledgeGraph};
 use serde::{Deserialize, Serialize};
@@ -29,7 +31,13 @@ pub enum ModelConfig {
     Ksgn(ksgn::Config),
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+/// The model registry: every network of the workspace, with its one spelling (`id`, used by
+/// configs, CLI flags, run names and JSON) and its table label (`name`). Adding a model means a
+/// variant here, a file with its `Config`/`new`/`forward`, and an arm in [`ModelConfig`] and
+/// [`build_model`]; everything else (flags, presets, tables, the study) goes through this enum.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 pub enum ModelKind {
     Sgpn,
     Sgfn,
@@ -39,6 +47,16 @@ pub enum ModelKind {
 impl ModelKind {
     pub const ALL: [ModelKind; 3] = [ModelKind::Sgpn, ModelKind::Sgfn, ModelKind::Ksgn];
 
+    /// The lowercase spelling: `sgpn`, `sgfn`, `ksgn`.
+    pub fn id(self) -> &'static str {
+        match self {
+            ModelKind::Sgpn => "sgpn",
+            ModelKind::Sgfn => "sgfn",
+            ModelKind::Ksgn => "ksgn",
+        }
+    }
+
+    /// The table label: `SGPN`, `SGFN`, `KSGN`.
     pub fn name(self) -> &'static str {
         match self {
             ModelKind::Sgpn => "SGPN",
@@ -48,9 +66,26 @@ impl ModelKind {
     }
 }
 
+impl std::fmt::Display for ModelKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.id())
+    }
+}
+
+impl std::str::FromStr for ModelKind {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        ModelKind::ALL.into_iter().find(|k| k.id() == s).ok_or_else(|| {
+            let ids: Vec<&str> = ModelKind::ALL.iter().map(|k| k.id()).collect();
+            format!("unknown model '{s}' (expected one of {})", ids.join(", "))
+        })
+    }
+}
+
 /// Which commonsense graph KSGN uses.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 pub enum KgMode {
     /// The kg-build graph (VG, ConceptNet, WordNet), fixed adjacency buffers.
     External,
@@ -63,8 +98,8 @@ pub enum KgMode {
 }
 
 impl ModelConfig {
-    /// The references' / paper's layer sizes (3DSSG `config_example.json` for SGPN and SGFN,
-    /// GB-Net's paper runs for KSGN).
+    /// The references' / paper's layer sizes (each model's `Config::default`: 3DSSG
+    /// `config_example.json` for SGPN and SGFN, GB-Net's paper runs for KSGN).
     pub fn reference(kind: ModelKind) -> Self {
         match kind {
             ModelKind::Sgpn => ModelConfig::Sgpn(sgpn::Config::default()),
@@ -73,34 +108,12 @@ impl ModelConfig {
         }
     }
 
-    /// Small widths for CPU experiments: ~1500 training steps on 9-object / 72-edge
-    /// sub-graphs take a few minutes on 2 cores (see the benchmark's "quick" rows).
+    /// Small widths for CPU experiments (each model's `Config::quick`).
     pub fn quick(kind: ModelKind) -> Self {
         match kind {
-            ModelKind::Sgpn => ModelConfig::Sgpn(sgpn::Config {
-                point_widths: vec![32, 64],
-                object_dim: 128,
-                edge_dim: 128,
-                gcn_hidden: 128,
-                gcn_layers: 2,
-                classifier_widths: [128, 64],
-                classifier_dropout: 0.3,
-            }),
-            ModelKind::Sgfn => ModelConfig::Sgfn(sgfn::Config {
-                point_widths: vec![32, 64],
-                node_dim: 128,
-                edge_widths: vec![32, 64],
-                edge_dim: 128,
-                atten_dim: 128,
-                classifier_widths: [128, 64],
-                ..sgfn::Config::default()
-            }),
-            ModelKind::Ksgn => ModelConfig::Ksgn(ksgn::Config {
-                point_widths: vec![32, 64],
-                point_dim: 128,
-                hidden: 128,
-                ..ksgn::Config::default()
-            }),
+            ModelKind::Sgpn => ModelConfig::Sgpn(sgpn::Config::quick()),
+            ModelKind::Sgfn => ModelConfig::Sgfn(sgfn::Config::quick()),
+            ModelKind::Ksgn => ModelConfig::Ksgn(ksgn::Config::quick()),
         }
     }
 
@@ -120,6 +133,10 @@ pub enum ModelError {
     Config(String),
     #[error("invalid scene batch: {0}")]
     Batch(String),
+    #[error("{scan}: bad scene sample: {msg}")]
+    Sample { scan: String, msg: String },
+    #[error("{scan}: model output has shape {got:?}, expected {expected:?} ({what})")]
+    OutputShape { scan: String, what: &'static str, got: Vec<i64>, expected: Vec<i64> },
     #[error("ksgn: knowledge-graph mode {mode:?} needs a knowledge graph, none was given")]
     MissingKnowledgeGraph { mode: KgMode },
     #[error("ksgn: knowledge-graph mode {mode:?} cannot use a graph of variant {variant:?}")]

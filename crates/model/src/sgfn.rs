@@ -37,6 +37,22 @@ pub struct Config {
     pub classifier_dropout: f64,
 }
 
+impl Config {
+    /// Small widths for CPU experiments: ~1500 training steps on 9-object / 72-edge sub-graphs
+    /// take a few minutes on 2 cores (see the benchmark's "quick" rows).
+    pub fn quick() -> Self {
+        Config {
+            point_widths: vec![32, 64],
+            node_dim: 128,
+            edge_widths: vec![32, 64],
+            edge_dim: 128,
+            atten_dim: 128,
+            classifier_widths: [128, 64],
+            ..Config::default()
+        }
+    }
+}
+
 impl Default for Config {
     fn default() -> Self {
         Config {

@@ -33,6 +33,22 @@ pub struct Config {
     pub classifier_dropout: f64,
 }
 
+impl Config {
+    /// Small widths for CPU experiments: ~1500 training steps on 9-object / 72-edge sub-graphs
+    /// take a few minutes on 2 cores (see the benchmark's "quick" rows).
+    pub fn quick() -> Self {
+        Config {
+            point_widths: vec![32, 64],
+            object_dim: 128,
+            edge_dim: 128,
+            gcn_hidden: 128,
+            gcn_layers: 2,
+            classifier_widths: [128, 64],
+            classifier_dropout: 0.3,
+        }
+    }
+}
+
 impl Default for Config {
     fn default() -> Self {
         Config {

@@ -13,10 +13,12 @@ fn parent_dir(path: &Path) -> &Path {
     path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."))
 }
 
-/// The temporary sibling of `path` (hidden, named after the target and the process).
+/// The temporary sibling of `path`: hidden, named after the target and the process, with the
+/// target's extension kept last (writers such as plotters' bitmap backend pick the format by it).
 fn tmp_path(path: &Path) -> PathBuf {
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    parent_dir(path).join(format!(".{name}.tmp{}", std::process::id()))
+    let stem = path.file_stem().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let ext = path.extension().map(|e| format!(".{}", e.to_string_lossy())).unwrap_or_default();
+    parent_dir(path).join(format!(".{stem}.tmp{}{ext}", std::process::id()))
 }
 
 fn sync_dir(dir: &Path) -> Result<(), IoError> {
@@ -100,7 +102,7 @@ mod tests {
             Err(std::io::Error::other("disk full"))
         })
         .unwrap_err();
-        assert!(err.path.to_string_lossy().contains(".a.txt.tmp"), "{err}");
+        assert!(err.path.to_string_lossy().contains(".a.tmp"), "{err}");
         assert_eq!(std::fs::read(&p).unwrap(), b"old");
         assert_eq!(entries(dir.path()), ["a.txt"]);
     }

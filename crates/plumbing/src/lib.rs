@@ -30,7 +30,7 @@ impl IoError {
     }
 
     /// A closure for `map_err` that names `path`.
-    pub fn at(path: &Path) -> impl FnOnce(std::io::Error) -> IoError + '_ {
+    pub fn at(path: &Path) -> impl Fn(std::io::Error) -> IoError + Copy + '_ {
         move |source| IoError::new(path, source)
     }
 }

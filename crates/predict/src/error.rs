@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 #[derive(Debug, thiserror::Error)]
 pub enum PredictError {
-    #[error("{path}: {source}")]
+    #[error("{}: {source}", path.display())]
     Io { path: PathBuf, source: std::io::Error },
     /// A scan PLY the workspace reader (`ksgn_pointcloud::ply`) rejected; the message names the
     /// file, position and, for a missing instance property, the property.
@@ -27,14 +27,12 @@ pub enum PredictError {
     NoObjects { scan: String },
     #[error("{path}: not a scan folder (no {ply}) and not a .ply file")]
     NotAScan { path: PathBuf, ply: &'static str },
-    #[error("{path}: checkpoint is for {found}, but {expected} was requested")]
-    CheckpointMismatch { path: PathBuf, expected: String, found: String },
-    #[error("{path}: bad checkpoint: {msg}")]
-    Checkpoint { path: PathBuf, msg: String },
-    #[error("knowledge-graph file {path} is missing (the checkpoint's config names it; KSGN needs it)")]
-    MissingKnowledgeGraph { path: PathBuf },
-    #[error("{scan}: model output has shape {got:?}, expected {expected:?} ({what})")]
-    OutputShape { scan: String, what: &'static str, got: Vec<i64>, expected: Vec<i64> },
+    /// The training run: its config, checkpoint, knowledge graph (`ksgn_run::load_model`).
+    #[error(transparent)]
+    Run(#[from] ksgn_run::RunError),
+    /// The model refused the sample or returned outputs of the wrong shape.
+    #[error(transparent)]
+    Model(#[from] ksgn_model::ModelError),
     #[error("{scan}: bad scene sample: {msg}")]
     Sample { scan: String, msg: String },
     #[error("{dir}: no frame files (frame-*.ply) found")]
@@ -43,6 +41,12 @@ pub enum PredictError {
     Dot { path: PathBuf, msg: String },
     #[error("{what}: {msg}")]
     Other { what: String, msg: String },
+}
+
+impl From<ksgn_plumbing::IoError> for PredictError {
+    fn from(e: ksgn_plumbing::IoError) -> PredictError {
+        PredictError::Io { path: e.path, source: e.source }
+    }
 }
 
 pub type Result<T> = std::result::Result<T, PredictError>;

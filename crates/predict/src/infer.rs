@@ -4,9 +4,8 @@
 use crate::error::{PredictError, Result};
 use crate::graph::{Aabb, ClassScore, GraphMetadata, GraphObject, GraphRelationship, SceneGraph, SCHEMA_VERSION};
 use crate::prep::{ObjectGeometry, Prepared};
-use ksgn_model::{SceneBatch, SceneGraphModel};
+use ksgn_model::{SceneGraphModel, SceneProbabilities};
 use ksgn_vocab::{LabelSet, SceneSample};
-use tch::{Device, Kind};
 
 /// Settings of one prediction (recorded in the graph's metadata).
 #[derive(Debug, Clone, PartialEq)]
@@ -34,41 +33,9 @@ impl Default for PredictConfig {
     }
 }
 
-/// Model probabilities of one scene.
-#[derive(Debug, Clone, PartialEq)]
-pub struct SceneProbabilities {
-    /// `[N, n_classes]` softmax.
-    pub objects: Vec<f32>,
-    /// `[E, n_predicates]` sigmoids.
-    pub predicates: Vec<f32>,
-}
-
 /// Runs the model (inference mode, no gradients) and returns its probabilities.
 pub fn run_model(model: &dyn SceneGraphModel, sample: &SceneSample, labels: &LabelSet) -> Result<SceneProbabilities> {
-    let batch = SceneBatch::from_sample(sample, Device::Cpu);
-    let out = tch::no_grad(|| model.forward_t(&batch, false));
-    let (n, e) = (sample.n_objects() as i64, sample.n_edges() as i64);
-    let (c, r) = (labels.n_classes() as i64, labels.n_predicates() as i64);
-    let shape_err = |what, got: Vec<i64>, expected: Vec<i64>| PredictError::OutputShape {
-        scan: sample.scan_id.clone(),
-        what,
-        got,
-        expected,
-    };
-    if out.object_logits.size() != [n, c] {
-        return Err(shape_err("object logits", out.object_logits.size(), vec![n, c]));
-    }
-    if out.predicate_logits.size() != [e, r] {
-        return Err(shape_err("predicate logits", out.predicate_logits.size(), vec![e, r]));
-    }
-    let to_vec = |t: tch::Tensor| -> Vec<f32> {
-        let t = t.to_kind(Kind::Float).contiguous().view([-1]);
-        Vec::<f32>::try_from(&t).expect("float tensor converts")
-    };
-    Ok(SceneProbabilities {
-        objects: to_vec(out.object_logits.softmax(-1, Kind::Float)),
-        predicates: to_vec(out.predicate_logits.sigmoid()),
-    })
+    Ok(ksgn_model::infer(model, sample, labels.n_classes())?)
 }
 
 /// Geometry estimated from a sample alone (when the raw points are not at hand): centroid =

@@ -7,12 +7,10 @@
 //! * [`render`] (DOT, SVG), [`ply_io`] (class-coloured PLY), [`output::write_outputs`] (all files,
 //!   atomically), [`schema`] (the documented JSON Schema and a validator).
 //! * [`online`]: growing partial scans of one scene, one graph per frame, parts reused.
-//! * [`checkpoint`]: a model from a training run directory.
+//! The model comes from a training run directory through `ksgn_run::load_model`.
 //! * [`bench`]: latency against scene size and the online frame rate.
 
-pub mod atomic;
 pub mod bench;
-pub mod checkpoint;
 pub mod error;
 pub mod graph;
 pub mod infer;

@@ -1,6 +1,6 @@
 //! Every output file of one prediction, each written atomically into the output directory.
 
-use crate::atomic::write_atomic;
+use ksgn_plumbing::write_atomic;
 use crate::error::Result;
 use crate::graph::SceneGraph;
 use crate::ply_io::write_colored_ply;

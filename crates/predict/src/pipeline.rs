@@ -1,7 +1,6 @@
 //! The whole `ksgn predict` job as one library call (the CLI only parses flags).
 
-use crate::atomic::write_atomic;
-use crate::checkpoint::{load_run, model_name, Expect};
+use ksgn_plumbing::write_atomic;
 use crate::error::{PredictError, Result};
 use crate::infer::{predict_prepared, PredictConfig};
 use crate::input::{read_scan, scan_id_of};
@@ -9,7 +8,7 @@ use crate::online::{list_frames, run_online};
 use crate::output::write_outputs;
 use crate::prep::{prepare, TooFewPoints};
 use crate::render::DotBinary;
-use ksgn_model::ModelKind;
+use ksgn_run::{load_model, Expect};
 use ksgn_pointcloud::prep::ResourceLimits;
 use std::path::PathBuf;
 
@@ -31,16 +30,6 @@ pub struct PredictRequest {
     pub threads: usize,
 }
 
-/// `sgpn`, `sgfn` or `ksgn` (any case).
-pub fn parse_model_kind(s: &str) -> Result<ModelKind> {
-    match s.to_ascii_lowercase().as_str() {
-        "sgpn" => Ok(ModelKind::Sgpn),
-        "sgfn" => Ok(ModelKind::Sgfn),
-        "ksgn" => Ok(ModelKind::Ksgn),
-        _ => Err(PredictError::Other { what: "--model".into(), msg: format!("'{s}': expected sgpn, sgfn or ksgn") }),
-    }
-}
-
 /// Name of the per-frame timing table written in online mode.
 pub const ONLINE_TIMINGS_FILE: &str = "online_frames.tsv";
 
@@ -48,10 +37,10 @@ pub const ONLINE_TIMINGS_FILE: &str = "online_frames.tsv";
 /// summary of what was written.
 pub fn run_request(req: &PredictRequest, mut print: impl FnMut(&str)) -> Result<String> {
     tch::set_num_threads(req.threads.max(1) as i32);
-    let loaded = load_run(&req.run_dir, &req.expect)?;
+    let loaded = load_model(&req.run_dir, &req.expect)?;
     let labels = loaded.setting.labels();
     let cfg = PredictConfig {
-        model_name: model_name(loaded.kind).into(),
+        model_name: loaded.kind.id().into(),
         checkpoint: Some(req.run_dir.display().to_string()),
         predicate_threshold: req.threshold,
         top_k: 5,

@@ -4,7 +4,7 @@
 //! Only the `vertex` element is decoded; other elements (faces, …) before it are skipped and
 //! after it are ignored.
 
-use crate::atomic::write_atomic;
+use ksgn_plumbing::write_atomic;
 use crate::error::Result;
 #[cfg(test)]
 use crate::error::{io_err, PredictError};

@@ -1,7 +1,7 @@
 //! End-to-end tests on small synthetic scans with randomly initialised tiny models (no
 //! training): schema, vocabulary, well-formed outputs, online = one-shot, bad input.
 
-use crate::checkpoint::{load_run, Expect};
+use ksgn_run::{load_model as load_run, Expect, RunError};
 use crate::error::PredictError;
 use crate::infer::{predict_prepared, run_model, PredictConfig};
 use crate::input::read_scan;
@@ -309,7 +309,7 @@ fn write_run(
     setting: Setting,
     kg: Option<&Path>,
 ) -> (tch::nn::VarStore, Box<dyn SceneGraphModel>) {
-    use ksgn_train::config::{Preset, TrainConfig};
+    use ksgn_run::{Preset, TrainConfig};
     let mut cfg = TrainConfig::preset(Preset::Quick, kind, Some(KgMode::None), setting);
     cfg.prep.points_per_object = 32;
     cfg.prep.points_per_union = 64;
@@ -323,7 +323,7 @@ fn write_run(
     std::fs::create_dir_all(dir).unwrap();
     cfg.save(&dir.join("config.toml")).unwrap();
     let (vs, m) = tiny_model(kind, setting);
-    let state = ksgn_train::checkpoint::TrainState {
+    let state = ksgn_run::checkpoint::TrainState {
         iteration: 1,
         adam_step: 1,
         metrics_rows: 0,
@@ -335,7 +335,7 @@ fn write_run(
         stopped_early: false,
         last_metrics: vec![],
     };
-    ksgn_train::checkpoint::save(dir, ksgn_train::checkpoint::CheckpointKind::Last, &vs, None, &state).unwrap();
+    ksgn_run::checkpoint::save(dir, ksgn_run::checkpoint::CheckpointKind::Last, &vs, None, &state).unwrap();
     (vs, m)
 }
 
@@ -358,7 +358,7 @@ fn checkpoint_loads_and_rejects_another_setting_model_or_a_missing_knowledge_gra
     assert_eq!(a, b);
     // Another setting or model than asked for.
     let e = load_run(&run, &Expect { setting: Some(Setting::O160R26), model: None }).err().unwrap();
-    assert!(matches!(e, PredictError::CheckpointMismatch { .. }) && e.to_string().contains("o160r26"), "{e}");
+    assert!(matches!(e, RunError::Mismatch { .. }) && e.to_string().contains("o160r26"), "{e}");
     let e = load_run(&run, &Expect { setting: None, model: Some(ModelKind::Ksgn) }).err().unwrap();
     assert!(e.to_string().contains("model ksgn") && e.to_string().contains("model sgfn"), "{e}");
     // Weights of another model under this config.
@@ -367,15 +367,15 @@ fn checkpoint_loads_and_rejects_another_setting_model_or_a_missing_knowledge_gra
     std::fs::copy(other.join("config.toml"), tmp.path().join("sgpn.toml")).unwrap();
     std::fs::copy(run.join("config.toml"), other.join("config.toml")).unwrap();
     let e = load_run(&other, &Expect::default()).err().unwrap();
-    assert!(matches!(e, PredictError::Checkpoint { .. }) && e.to_string().contains("weights.safetensors"), "{e}");
+    assert!(matches!(e, RunError::Format { .. }) && e.to_string().contains("weights.safetensors"), "{e}");
     // KSGN whose knowledge-graph file is missing.
     let ksgn = tmp.path().join("run-ksgn");
     write_run(&ksgn, ModelKind::Ksgn, Setting::O27R7, Some(&tmp.path().join("no-such-kg.json")));
     let e = load_run(&ksgn, &Expect::default()).err().unwrap();
     assert!(
-        matches!(e, PredictError::MissingKnowledgeGraph { .. }) && e.to_string().contains("no-such-kg.json"),
+        matches!(e, RunError::MissingKnowledgeGraph { .. }) && e.to_string().contains("no-such-kg.json"),
         "{e}"
     );
     // Not a run directory.
-    assert!(matches!(load_run(tmp.path(), &Expect::default()).err().unwrap(), PredictError::Checkpoint { .. }));
+    assert!(matches!(load_run(tmp.path(), &Expect::default()).err().unwrap(), RunError::Format { .. }));
 }

@@ -36,6 +36,8 @@ use std::path::{Path, PathBuf};
 pub enum SynthError {
     #[error("{path}: {source}")]
     Io { path: String, source: std::io::Error },
+    #[error(transparent)]
+    File(#[from] ksgn_plumbing::IoError),
     #[error("{file}:{line}:{column}: malformed JSON: {msg}")]
     Json { file: String, line: usize, column: usize, msg: String },
     #[error("{file}: {entry}: {msg}")]

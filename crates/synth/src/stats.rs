@@ -257,7 +257,7 @@ impl SceneStatistics {
         field(&mut out, "predicate_counts", js(&self.predicate_counts), false);
         field(&mut out, "predicate_patterns", js(&self.predicate_patterns), true);
         out.push_str("}\n");
-        crate::write::write_atomic(path, out.as_bytes())
+        crate::write::write_if_changed(path, out.as_bytes())
     }
 
     /// The statistics committed in `crates/synth/data/scene_statistics.json`, fitted to the real

@@ -42,7 +42,7 @@ pub fn write_sweep(root: &Path, scan: &SyntheticScan, frames: usize, format: Ply
     let dir = root.join(&scan.scan_id).join("sweep");
     for (t, idx) in camera_sweep(scan, frames).iter().enumerate() {
         let verts: Vec<LabeledVertex> = idx.iter().map(|&i| scan.vertices[i]).collect();
-        crate::write::write_atomic_with(&dir.join(format!("frame-{t:06}.ply")), |w| {
+        ksgn_plumbing::write_atomic_with(&dir.join(format!("frame-{t:06}.ply")), |w| {
             write_labeled_ply(w, &verts, format)
         })?;
     }

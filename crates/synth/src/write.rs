@@ -7,42 +7,19 @@
 //!   `3RScan.json` (one reference scene per scan with its `type`), and
 //!   `{train,validation,test}_scans.txt`.
 //!
-//! Every file is written to a temporary file in the same directory and renamed.
+//! Every file is written atomically (`ksgn_plumbing`).
 
 use crate::{SynthError, SyntheticScan};
 use ksgn_pointcloud::ply::{write_labeled_ply, PlyFormat};
 use ksgn_vocab::formats::*;
-use std::io::Write;
+use ksgn_plumbing::write_atomic_with;
 use std::path::Path;
 
-fn io_err(path: &Path, e: std::io::Error) -> SynthError {
-    SynthError::Io { path: path.display().to_string(), source: e }
-}
-
-/// Writes `bytes` to `path` via a temporary sibling and a rename. A file that already holds
-/// exactly `bytes` is left alone: rerunning `ksgn synth` (or `ksgn reproduce`) on a complete
-/// dataset keeps its modification times, which the prep cache key includes.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), SynthError> {
-    if std::fs::read(path).is_ok_and(|old| old == bytes) {
-        return Ok(());
-    }
-    write_atomic_with(path, |w| w.write_all(bytes))
-}
-
-/// Streams into a temporary sibling of `path`, then renames it into place.
-pub fn write_atomic_with(
-    path: &Path,
-    f: impl FnOnce(&mut std::io::BufWriter<std::fs::File>) -> std::io::Result<()>,
-) -> Result<(), SynthError> {
-    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    std::fs::create_dir_all(dir).map_err(|e| io_err(dir, e))?;
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    let tmp = dir.join(format!(".{name}.tmp{}", std::process::id()));
-    let file = std::fs::File::create(&tmp).map_err(|e| io_err(&tmp, e))?;
-    let mut w = std::io::BufWriter::with_capacity(1 << 20, file);
-    f(&mut w).and_then(|_| w.flush()).map_err(|e| io_err(&tmp, e))?;
-    drop(w);
-    std::fs::rename(&tmp, path).map_err(|e| io_err(path, e))
+/// Writes through `ksgn_plumbing::write_atomic_if_changed`: a rerun of `ksgn synth` (or of the
+/// study) on a complete dataset leaves unchanged files and their modification times alone.
+pub fn write_if_changed(path: &Path, bytes: &[u8]) -> Result<(), SynthError> {
+    ksgn_plumbing::write_atomic_if_changed(path, bytes)?;
+    Ok(())
 }
 
 fn json<T: serde::Serialize>(v: &T) -> Vec<u8> {
@@ -97,7 +74,7 @@ pub fn ply_vertex_count(dir: &Path) -> Option<usize> {
 /// Writes the PLY, then the semseg, of one scan.
 pub fn write_scan(dir: &Path, scan: &SyntheticScan, format: PlyFormat) -> Result<(), SynthError> {
     write_atomic_with(&dir.join(PLY_FILE), |w| write_labeled_ply(w, &scan.vertices, format))?;
-    write_atomic(&dir.join(SEMSEG_FILE), &json(&semseg_of(scan)))
+    write_if_changed(&dir.join(SEMSEG_FILE), &json(&semseg_of(scan)))
 }
 
 /// The dataset-level files.
@@ -129,7 +106,7 @@ pub fn write_dataset_files(root: &Path, scans: &[SyntheticScan]) -> Result<(), S
             })
             .collect(),
     };
-    write_atomic(&root.join(OBJECTS_FILE), &json(&objects))?;
+    write_if_changed(&root.join(OBJECTS_FILE), &json(&objects))?;
     let rels = RelationshipsFile {
         scans: scans
             .iter()
@@ -141,24 +118,24 @@ pub fn write_dataset_files(root: &Path, scans: &[SyntheticScan]) -> Result<(), S
             })
             .collect(),
     };
-    write_atomic(&root.join(RELATIONSHIPS_FILE), &json(&rels))?;
+    write_if_changed(&root.join(RELATIONSHIPS_FILE), &json(&rels))?;
     let scenes: ScenesFile = scans
         .iter()
         .map(|s| SceneEntry { reference: s.scan_id.clone(), split: s.split.name().to_string(), scans: Vec::new() })
         .collect();
-    write_atomic(&root.join(SCENES_FILE), &json(&scenes))?;
+    write_if_changed(&root.join(SCENES_FILE), &json(&scenes))?;
     let mut classes = ksgn_vocab::classes160().join("\n");
     classes.push('\n');
-    write_atomic(&root.join(CLASSES_FILE), classes.as_bytes())?;
+    write_if_changed(&root.join(CLASSES_FILE), classes.as_bytes())?;
     let mut preds = ksgn_vocab::predicates().join("\n");
     preds.push('\n');
-    write_atomic(&root.join(PREDICATES_FILE), preds.as_bytes())?;
+    write_if_changed(&root.join(PREDICATES_FILE), preds.as_bytes())?;
     for split in Split::ALL {
         let mut ids: String = scans.iter().filter(|s| s.split == split).map(|s| format!("{}\n", s.scan_id)).collect();
         if ids.is_empty() {
             ids = String::new();
         }
-        write_atomic(&root.join(split.scans_file()), ids.as_bytes())?;
+        write_if_changed(&root.join(split.scans_file()), ids.as_bytes())?;
     }
     Ok(())
 }

@@ -64,18 +64,6 @@ impl Adam {
         });
     }
 
-    /// Writes the moments to a safetensors file (`m.<name>`, `v.<name>`); the step count is
-    /// stored by the caller (checkpoint state).
-    pub fn save(&self, path: &Path) -> Result<()> {
-        let mut named: Vec<(String, &Tensor)> = Vec::with_capacity(2 * self.params.len());
-        for ((name, _), (m, v)) in self.params.iter().zip(self.m.iter().zip(self.v.iter())) {
-            named.push((format!("m.{name}"), m));
-            named.push((format!("v.{name}"), v));
-        }
-        Tensor::write_safetensors(&named, path)
-            .map_err(|e| TrainError::torch(format!("writing optimizer state {}", path.display()), e))
-    }
-
     /// Restores the moments written by [`Adam::save`] and the step count.
     pub fn load(&mut self, path: &Path, step: u64) -> Result<()> {
         let tensors = Tensor::read_safetensors(path)
@@ -107,8 +95,23 @@ impl Adam {
     }
 }
 
+impl ksgn_run::checkpoint::OptimizerState for Adam {
+    /// Writes the moments to a safetensors file (`m.<name>`, `v.<name>`); the step count is
+    /// stored by the caller (checkpoint state).
+    fn save(&self, path: &Path) -> ksgn_run::Result<()> {
+        let mut named: Vec<(String, &Tensor)> = Vec::with_capacity(2 * self.params.len());
+        for ((name, _), (m, v)) in self.params.iter().zip(self.m.iter().zip(self.v.iter())) {
+            named.push((format!("m.{name}"), m));
+            named.push((format!("v.{name}"), v));
+        }
+        Tensor::write_safetensors(&named, path)
+            .map_err(|e| ksgn_run::RunError::torch(format!("writing optimizer state {}", path.display()), e))
+    }
+}
+
 #[cfg(test)]
 mod tests {
+    use ksgn_run::checkpoint::OptimizerState;
     use super::*;
     use tch::{nn, Device, Kind};
 

@@ -10,10 +10,10 @@
 //! other's dropout; the tests below serialise on a lock.
 
 use crate::adam::Adam;
-use crate::checkpoint::{self, CheckpointKind, TrainState};
-use crate::config::{ClassWeighting, OptimConfig, ValidationConfig};
+use ksgn_run::checkpoint::{self, CheckpointKind, TrainState};
+use ksgn_run::config::{ClassWeighting, OptimConfig, ValidationConfig};
 use crate::error::{Result, TrainError};
-use crate::metrics_log::{MetricsLog, MetricsRow};
+use ksgn_run::metrics_log::{MetricsLog, MetricsRow};
 use indicatif::{ProgressBar, ProgressStyle};
 use ksgn_model::{SceneBatch, SceneGraphModel};
 use ksgn_vocab::SceneSample;
@@ -160,7 +160,7 @@ pub fn train_loop(
     if train.is_empty() {
         return Err(TrainError::NoTrainingScans);
     }
-    crate::fsutil::create_dir_all(run_dir)?;
+    ksgn_plumbing::create_dir_all(run_dir)?;
     tch::manual_seed(derive_seed(seed, STREAM_INIT, 0) as i64);
     let mut vs = nn::VarStore::new(Device::Cpu);
     let model = factory(&vs.root())?;
@@ -176,14 +176,7 @@ pub fn train_loop(
             st
         }
         Some(dir) => {
-            return Err(TrainError::stage(
-                "train",
-                format!(
-                    "{} already holds a checkpoint ({}); pass --resume to continue it or choose another --out",
-                    run_dir.display(),
-                    dir.display()
-                ),
-            ))
+            return Err(TrainError::AlreadyTrained { run_dir: run_dir.to_path_buf(), checkpoint: dir })
         }
         None => TrainState {
             iteration: 0,
@@ -385,7 +378,7 @@ mod tests {
     }
 
     fn strip_wall(path: &Path) -> Vec<Vec<f64>> {
-        let (_, rows) = crate::metrics_log::read_metrics_csv(path).unwrap();
+        let (_, rows) = ksgn_run::metrics_log::read_metrics_csv(path).unwrap();
         rows.into_iter()
             .map(|mut r| {
                 r.pop();
@@ -445,7 +438,7 @@ mod tests {
         // a finished run resumes as a no-op
         let again = run(&b, &LoopHooks { resume: true, ..Default::default() }).unwrap();
         assert_eq!(again.state, resumed.state);
-        assert_eq!(crate::metrics_log::read_metrics_csv(&b.join("metrics.csv")).unwrap().1.len(), 5);
+        assert_eq!(ksgn_run::metrics_log::read_metrics_csv(&b.join("metrics.csv")).unwrap().1.len(), 5);
     }
 
     /// A different seed gives a different run (the seed reaches every random choice).
@@ -473,7 +466,7 @@ mod tests {
         };
         let (x, y) = (run("x", 1), run("y", 2));
         assert_ne!(x.state.last_metrics, y.state.last_metrics);
-        let (_, rows) = crate::metrics_log::read_metrics_csv(&dir.path().join("x/metrics.csv")).unwrap();
+        let (_, rows) = ksgn_run::metrics_log::read_metrics_csv(&dir.path().join("x/metrics.csv")).unwrap();
         assert_eq!(rows.len(), 12);
         assert!(
             rows.last().unwrap()[2] < rows[0][2],

@@ -1,40 +1,45 @@
-//! Typed errors of training, evaluation and the reproduction study.
+//! Typed errors of training and evaluating a run.
 
 use std::path::PathBuf;
 
 #[derive(Debug, thiserror::Error)]
 pub enum TrainError {
-    #[error("{path}: {source}")]
-    Io { path: PathBuf, source: std::io::Error },
-    #[error("{path}: {msg}")]
+    #[error(transparent)]
+    Io(#[from] ksgn_plumbing::IoError),
+    /// The run directory: config, checkpoints, metrics.csv, the lock, the model loader.
+    #[error(transparent)]
+    Run(#[from] ksgn_run::RunError),
+    #[error(transparent)]
+    Model(#[from] ksgn_model::ModelError),
+    #[error(transparent)]
+    Prep(#[from] ksgn_pointcloud::prep::PrepError),
+    #[error(transparent)]
+    Eval(#[from] ksgn_eval::EvalError),
+    #[error("{}: {msg}", path.display())]
     Format { path: PathBuf, msg: String },
-    #[error("config {path}: {msg}")]
+    #[error("config {}: {msg}", path.display())]
     Config { path: PathBuf, msg: String },
-    #[error("libtorch: {context}: {source}")]
-    Torch { context: String, source: tch::TchError },
+    #[error("libtorch: {context}")]
+    Torch {
+        context: String,
+        #[source]
+        source: tch::TchError,
+    },
+    #[error("{} already holds a checkpoint ({}); pass --resume to continue it or choose another --out", run_dir.display(), checkpoint.display())]
+    AlreadyTrained { run_dir: PathBuf, checkpoint: PathBuf },
     #[error("non-finite loss {loss} at iteration {iteration} (scan {scan_id}): the run stopped; lower the learning rate or check this scan's inputs")]
     NonFiniteLoss { iteration: u64, scan_id: String, loss: f64 },
     #[error("scan {scan_id}: {msg}")]
     BadSample { scan_id: String, msg: String },
     #[error("the validation metrics have no '{name}' (available: {available})")]
     UnknownMetric { name: String, available: String },
-    #[error("{0}")]
-    Model(String),
-    #[error("{stage}: {msg}")]
-    Stage { stage: String, msg: String },
     #[error("no training scans")]
     NoTrainingScans,
 }
 
 impl TrainError {
-    pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> TrainError {
-        TrainError::Io { path: path.into(), source }
-    }
     pub fn torch(context: impl Into<String>, source: tch::TchError) -> TrainError {
         TrainError::Torch { context: context.into(), source }
-    }
-    pub fn stage(stage: impl Into<String>, msg: impl std::fmt::Display) -> TrainError {
-        TrainError::Stage { stage: stage.into(), msg: msg.to_string() }
     }
 }
 

@@ -1,23 +1,20 @@
-//! Training, evaluation runs and the Table II reproduction study for SGPN, SGFN and KSGN.
+//! Training and evaluation of one run of SGPN, SGFN or KSGN. The run directory format (config,
+//! checkpoints, metrics.csv, the model loader) is `ksgn_run`'s; the Table II study is
+//! `ksgn_study`'s.
 //!
 //! * [`engine::train_loop`]: the model-agnostic loop (own [`adam::Adam`] so its state can be
-//!   checkpointed, atomic [`checkpoint`]s, [`metrics_log`] with one fsynced row per validation,
-//!   exact `--resume`).
-//! * [`config::TrainConfig`]: presets `quick` and `paper`, TOML with unknown keys rejected.
+//!   checkpointed, atomic checkpoints, one fsynced `metrics.csv` row per validation, exact
+//!   `--resume`).
 //! * [`run::train`] / [`run::evaluate_checkpoint`]: a run from a config; a run's best checkpoint on
 //!   whole scans through `ksgn_eval`.
+//! * [`validate`]: whole scans → predictions → metrics, through [`ksgn_model::infer`].
 
 pub mod adam;
-pub mod checkpoint;
-pub mod config;
 pub mod engine;
 pub mod error;
-pub mod fsutil;
-pub mod metrics_log;
-pub mod predict;
-pub mod reproduce;
 pub mod run;
 pub mod testing;
+pub mod validate;
 
 pub use error::{Result, TrainError};
 pub use run::{evaluate_checkpoint, train, RunOptions, RunSummary};

@@ -2,7 +2,7 @@
 //! evaluation of the best checkpoint on whole test scans.
 
 use ksgn_model::{KgMode, ModelKind};
-use ksgn_train::config::{Preset, TrainConfig};
+use ksgn_run::{Preset, TrainConfig};
 use ksgn_train::{evaluate_checkpoint, train, RunOptions};
 use ksgn_vocab::formats::Split;
 use ksgn_vocab::Setting;

@@ -193,8 +193,8 @@ pub fn synth_dataset(out: &Path, scans: usize, seed: u64) {
 /// Writes a small SGPN training config (quick preset, `iterations`, validation every
 /// `interval`) to `path`.
 pub fn tiny_config(path: &Path, data: &Path, out: &Path, iterations: u64, interval: u64) {
-    let mut cfg = ksgn_train::config::TrainConfig::preset(
-        ksgn_train::config::Preset::Quick,
+    let mut cfg = ksgn_run::TrainConfig::preset(
+        ksgn_run::Preset::Quick,
         ksgn_model::ModelKind::Sgpn,
         None,
         ksgn_vocab::Setting::O160R26,

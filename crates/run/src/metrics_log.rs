@@ -1,7 +1,8 @@
 //! `metrics.csv`: one row per validation, appended with flush + fsync, so a killed run loses at
 //! most the row being written; on resume the file is cut back to the checkpoint's row count.
 
-use crate::error::{Result, TrainError};
+use crate::error::{Result, RunError};
+use ksgn_plumbing::IoError;
 use std::fs::{File, OpenOptions};
 use std::io::{BufRead, BufReader, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
@@ -37,7 +38,7 @@ impl MetricsLog {
     /// Opens (creating if needed) the log and keeps its first `keep_rows` data rows, dropping any
     /// rows written after the checkpoint being resumed.
     pub fn open(path: &Path, keep_rows: u64) -> Result<MetricsLog> {
-        let io = |e| TrainError::io(path, e);
+        let io = IoError::at(path);
         let mut header = None;
         let mut keep_bytes = 0u64;
         let mut rows = 0u64;
@@ -64,7 +65,7 @@ impl MetricsLog {
                 keep_bytes = offset;
             }
             if rows < keep_rows {
-                return Err(TrainError::Format {
+                return Err(RunError::Format {
                     path: path.into(),
                     msg: format!("has {rows} complete rows but the checkpoint recorded {keep_rows}"),
                 });
@@ -100,7 +101,7 @@ impl MetricsLog {
                 self.header = Some(columns);
             }
             Some(h) if *h != columns => {
-                return Err(TrainError::Format {
+                return Err(RunError::Format {
                     path: self.path.clone(),
                     msg: format!("row columns {columns:?} differ from the header {h:?}"),
                 })
@@ -113,7 +114,7 @@ impl MetricsLog {
         fields.push(format!("{:.2}", row.wall_s));
         out.push_str(&fields.join(","));
         out.push('\n');
-        let io = |e| TrainError::io(&self.path, e);
+        let io = IoError::at(&self.path);
         self.file.write_all(out.as_bytes()).map_err(io)?;
         self.file.flush().map_err(io)?;
         self.file.sync_data().map_err(io)?;
@@ -124,7 +125,7 @@ impl MetricsLog {
 
 /// Reads `metrics.csv` back: the header and every data row as numbers.
 pub fn read_metrics_csv(path: &Path) -> Result<(Vec<String>, Vec<Vec<f64>>)> {
-    let text = crate::fsutil::read_to_string(path)?;
+    let text = ksgn_plumbing::read_to_string(path)?;
     let mut lines = text.lines();
     let header: Vec<String> = match lines.next() {
         Some(h) => h.split(',').map(str::to_string).collect(),
@@ -136,9 +137,9 @@ pub fn read_metrics_csv(path: &Path) -> Result<(Vec<String>, Vec<Vec<f64>>)> {
             .split(',')
             .map(|f| f.parse::<f64>())
             .collect::<std::result::Result<Vec<_>, _>>()
-            .map_err(|e| TrainError::Format { path: path.into(), msg: format!("line {}: {e}", i + 2) })?;
+            .map_err(|e| RunError::Format { path: path.into(), msg: format!("line {}: {e}", i + 2) })?;
         if row.len() != header.len() {
-            return Err(TrainError::Format {
+            return Err(RunError::Format {
                 path: path.into(),
                 msg: format!("line {}: {} fields, header has {}", i + 2, row.len(), header.len()),
             });

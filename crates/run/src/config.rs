@@ -236,7 +236,7 @@ impl TrainConfig {
     /// (whose tagged structs default missing keys): every key of the input must survive a
     /// parse + serialise round trip.
     pub fn from_toml(text: &str, origin: &std::path::Path) -> crate::Result<TrainConfig> {
-        let err = |msg: String| crate::TrainError::Config { path: origin.into(), msg };
+        let err = |msg: String| crate::RunError::Config { path: origin.into(), msg };
         let cfg: TrainConfig = toml::from_str(text).map_err(|e| err(e.to_string()))?;
         let input: toml::Value = toml::from_str(text).map_err(|e| err(e.to_string()))?;
         let back = toml::Value::try_from(&cfg).map_err(|e| err(e.to_string()))?;
@@ -247,12 +247,12 @@ impl TrainConfig {
     }
 
     pub fn load(path: &std::path::Path) -> crate::Result<TrainConfig> {
-        TrainConfig::from_toml(&crate::fsutil::read_to_string(path)?, path)
+        TrainConfig::from_toml(&ksgn_plumbing::read_to_string(path)?, path)
     }
 
     /// Writes the config atomically.
     pub fn save(&self, path: &std::path::Path) -> crate::Result<()> {
-        crate::fsutil::write_atomic(path, self.to_toml().as_bytes())
+        Ok(ksgn_plumbing::write_atomic(path, self.to_toml().as_bytes())?)
     }
 }
 

@@ -4,12 +4,14 @@
 //! evaluation, Table II (Markdown, LaTeX, CSV), convergence plots, error analysis and
 //! `README.md`. Finished runs and evaluations are skipped on a rerun.
 
-use crate::config::{Preset, TrainConfig};
-use crate::error::{Result, TrainError};
-use crate::fsutil::{create_dir_all, write_atomic};
-use crate::metrics_log::read_metrics_csv;
-use crate::run::{evaluate_checkpoint, train, RunOptions};
+mod error;
+
+pub use error::{Result, StudyError};
 use ksgn_eval::{CurvePoint, Metrics, RunResult};
+use ksgn_plumbing::{create_dir_all, write_atomic};
+use ksgn_run::metrics_log::read_metrics_csv;
+use ksgn_run::{Preset, TrainConfig};
+use ksgn_train::{evaluate_checkpoint, RunOptions};
 use ksgn_kg_build::{EdgeSource, KgSources, KnowledgeGraph};
 use ksgn_model::{KgMode, ModelConfig, ModelKind};
 use ksgn_vocab::formats::Split;
@@ -31,16 +33,36 @@ pub struct ReproduceOptions {
     pub out: PathBuf,
     pub ablate: bool,
     pub progress: bool,
-    /// Runs trained at once (each with `threads` libtorch threads).
+    /// Runs trained at once (each with `threads` libtorch threads), each through the
+    /// [`Launcher`].
     pub jobs: usize,
-    /// The `ksgn` executable that trains each run in its own process; `None` = in-process.
-    pub worker: Option<PathBuf>,
     /// Overrides the preset's iteration count of every run (a first look, tests).
     pub iterations: Option<u64>,
     /// Overrides the preset's validation interval of every run.
     pub validation_interval: Option<u64>,
     /// The command line, quoted in README.md.
     pub command: String,
+}
+
+/// How the study trains one run. The binary launches each run as its own `ksgn train` process
+/// (libtorch's random generator is process-global, so runs in one process at once would not be
+/// deterministic); [`InProcess`] trains in this process, one run at a time.
+pub trait Launcher: Sync {
+    /// Trains the run of `cfg` (its directory is `cfg.out`) to the end of its budget, resuming
+    /// whatever the directory holds.
+    fn train(&self, cfg: &TrainConfig) -> Result<()>;
+}
+
+/// Trains in this process (deterministic with `jobs = 1`).
+pub struct InProcess {
+    pub progress: bool,
+}
+
+impl Launcher for InProcess {
+    fn train(&self, cfg: &TrainConfig) -> Result<()> {
+        ksgn_train::train(cfg, &RunOptions { resume: true, progress: self.progress })?;
+        Ok(())
+    }
 }
 
 /// Where the synthetic default dataset is generated.
@@ -114,7 +136,7 @@ impl StageTimes {
             self.order.push(stage.to_string());
         }
         *self.stages.entry(stage.to_string()).or_default() += secs;
-        write_atomic(path, serde_json::to_string_pretty(self).expect("serialises").as_bytes())
+        Ok(write_atomic(path, serde_json::to_string_pretty(self).expect("serialises").as_bytes())?)
     }
 }
 
@@ -124,19 +146,6 @@ fn timed<T>(times: &mut StageTimes, path: &Path, stage: &str, f: impl FnOnce() -
     times.add(stage, t.elapsed().as_secs_f64(), path)?;
     eprintln!("[reproduce] {stage}: {:.1} s", t.elapsed().as_secs_f64());
     Ok(r)
-}
-
-fn machine() -> (String, usize) {
-    let cpu = std::fs::read_to_string("/proc/cpuinfo")
-        .ok()
-        .and_then(|t| {
-            t.lines()
-                .find(|l| l.starts_with("model name"))
-                .and_then(|l| l.split(':').nth(1))
-                .map(|s| s.trim().to_string())
-        })
-        .unwrap_or_else(|| "unknown CPU".into());
-    (cpu, std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1))
 }
 
 /// The config of one study run.
@@ -171,7 +180,7 @@ pub fn run_config(
 }
 
 /// Runs the study; returns a short summary.
-pub fn reproduce(opts: &ReproduceOptions) -> Result<String> {
+pub fn reproduce(opts: &ReproduceOptions, launcher: &dyn Launcher) -> Result<String> {
     let started = Instant::now();
     create_dir_all(&opts.out)?;
     let times_path = opts.out.join("stages.json");
@@ -184,10 +193,9 @@ pub fn reproduce(opts: &ReproduceOptions) -> Result<String> {
     };
     if synthetic {
         timed(&mut times, &times_path, "dataset (synthetic default)", || {
-            let cfg = ksgn_synth::SynthConfig::preset("default").map_err(|e| TrainError::stage("dataset", e))?;
+            let cfg = ksgn_synth::SynthConfig::preset("default")?;
             let stats = ksgn_synth::stats::SceneStatistics::embedded();
-            ksgn_synth::generate(&data_root, &stats, &cfg, opts.progress)
-                .map_err(|e| TrainError::stage("dataset", e))?;
+            ksgn_synth::generate(&data_root, &stats, &cfg, opts.progress)?;
             Ok(())
         })?;
     }
@@ -202,8 +210,7 @@ pub fn reproduce(opts: &ReproduceOptions) -> Result<String> {
                 &probe.prep.prep_config(setting),
                 &data_root.join(".ksgn-cache"),
                 opts.progress,
-            )
-            .map_err(|e| TrainError::stage(format!("prep {setting}"), e))?;
+            )?;
             Ok(ds.dir)
         })?;
         prep_dirs.insert(setting, dir);
@@ -215,30 +222,27 @@ pub fn reproduce(opts: &ReproduceOptions) -> Result<String> {
     let kg_path = |setting: Setting, variant: &str| kg_dir.join(format!("{setting}-{variant}.safetensors"));
     for setting in SETTINGS {
         timed(&mut times, &times_path, &format!("knowledge graphs {setting}"), || {
-            let kg_err = |e: ksgn_kg_build::KgError| TrainError::stage(format!("knowledge graph {setting}"), e);
             let ext_path = kg_path(setting, "external");
             if !ext_path.exists() {
                 let sources = KgSources { progress: opts.progress, ..Default::default() };
-                let (kg, _manifest, _coverage) = ksgn_kg_build::build_external(setting, &sources).map_err(kg_err)?;
-                kg.save(&ext_path).map_err(kg_err)?;
+                let (kg, _manifest, _coverage) = ksgn_kg_build::build_external(setting, &sources)?;
+                kg.save(&ext_path)?;
             }
             let int_path = kg_path(setting, "internal");
             if !int_path.exists() {
-                let ext = KnowledgeGraph::load(&ext_path).map_err(kg_err)?;
-                KnowledgeGraph::internal(setting, &ext).map_err(kg_err)?.save(&int_path).map_err(kg_err)?;
+                let ext = KnowledgeGraph::load(&ext_path)?;
+                KnowledgeGraph::internal(setting, &ext)?.save(&int_path)?;
             }
             let stats_path = kg_path(setting, "stats");
             let rel = data_root.join(ksgn_vocab::formats::RELATIONSHIPS_FILE);
             if opts.ablate && !stats_path.exists() && rel.exists() {
-                ksgn_kg_build::build_stats(setting, &rel).map_err(kg_err)?.save(&stats_path).map_err(kg_err)?;
+                ksgn_kg_build::build_stats(setting, &rel)?.save(&stats_path)?;
             }
             Ok(())
         })?;
     }
 
-    // 4-5. runs and their test evaluation: `jobs` at a time, each in its own `ksgn` process when
-    // a worker executable is given (libtorch's random generator is process-global, so runs in
-    // one process at once would not be deterministic), else one after the other in-process.
+    // 4-5. runs and their test evaluation, `jobs` at a time through the launcher.
     let runs = study_runs(opts.ablate);
     let mut jobs: Vec<(StudyRun, Setting, u64, TrainConfig)> = Vec::new();
     for setting in SETTINGS {
@@ -273,7 +277,7 @@ pub fn reproduce(opts: &ReproduceOptions) -> Result<String> {
                     break;
                 }
                 let (run, setting, seed, cfg) = &jobs[i];
-                if let Err(e) = run_job(opts, run, *setting, *seed, cfg, &times, &times_path) {
+                if let Err(e) = run_job(launcher, run, *setting, *seed, cfg, &times, &times_path) {
                     first_error.lock().expect("not poisoned").get_or_insert(e);
                 }
             });
@@ -285,8 +289,7 @@ pub fn reproduce(opts: &ReproduceOptions) -> Result<String> {
     let mut times = times.into_inner().expect("not poisoned");
     let mut results: Vec<(StudyRun, RunResult, PathBuf)> = Vec::new();
     for (run, setting, seed, cfg) in &jobs {
-        let metrics = Metrics::read_json(cfg.out.join("eval-test").join("metrics.json"))
-            .map_err(|e| TrainError::stage("reading metrics", e))?;
+        let metrics = Metrics::read_json(cfg.out.join("eval-test").join("metrics.json"))?;
         let result = RunResult { model: run.label.clone(), setting: *setting, seed: *seed, metrics };
         results.push((run.clone(), result, cfg.out.clone()));
     }
@@ -311,7 +314,7 @@ pub fn reproduce(opts: &ReproduceOptions) -> Result<String> {
 /// Trains one run (resuming whatever is there) and evaluates its best checkpoint on the test
 /// split, recording both wall times.
 fn run_job(
-    opts: &ReproduceOptions,
+    launcher: &dyn Launcher,
     run: &StudyRun,
     setting: Setting,
     seed: u64,
@@ -326,30 +329,11 @@ fn run_job(
     }
     let record = |stage: String, secs: f64| times.lock().expect("not poisoned").add(&stage, secs, times_path);
     let t = Instant::now();
-    match &opts.worker {
-        Some(exe) => {
-            create_dir_all(run_dir)?;
-            let requested = run_dir.join("requested.toml");
-            cfg.save(&requested)?;
-            eprintln!("[reproduce] training {}", run_dir.display());
-            let mut command = std::process::Command::new(exe);
-            command
-                .args(["train", "--resume", "--quiet", "--config"])
-                .arg(&requested)
-                .stdout(std::process::Stdio::null());
-            die_with_parent(&mut command);
-            let status = command.status().map_err(|e| TrainError::stage(format!("starting {}", exe.display()), e))?;
-            if !status.success() {
-                return Err(TrainError::stage(
-                    format!("train {setting} {} seed {seed}", run.name),
-                    format!("`{} train --config {}` failed ({status})", exe.display(), requested.display()),
-                ));
-            }
-        }
-        None => {
-            train(cfg, &RunOptions { resume: true, progress: opts.progress })?;
-        }
-    }
+    eprintln!("[reproduce] training {}", run_dir.display());
+    launcher.train(cfg).map_err(|e| StudyError::Run {
+        run: format!("train {setting} {} seed {seed}", run.name),
+        source: Box::new(e),
+    })?;
     record(format!("train {setting} {} seed {seed}", run.name), t.elapsed().as_secs_f64())?;
     let t = Instant::now();
     evaluate_checkpoint(run_dir, Split::Test, &eval_dir)?;
@@ -357,32 +341,6 @@ fn run_job(
     eprintln!("[reproduce] finished {}", run_dir.display());
     Ok(())
 }
-
-/// Makes the child get SIGKILL when this process dies, however it dies: a `ksgn reproduce`
-/// killed between or during runs leaves no orphaned `ksgn train` behind (the rerun would find its
-/// run directory locked). The signal follows the *thread* that spawned the child; the worker
-/// thread that spawns it also waits for it.
-#[cfg(target_os = "linux")]
-fn die_with_parent(command: &mut std::process::Command) {
-    use std::os::unix::process::CommandExt;
-    // SAFETY: only async-signal-safe calls (getpid family, prctl, _exit) between fork and exec.
-    let parent = unsafe { libc::getpid() };
-    unsafe {
-        command.pre_exec(move || {
-            if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL) != 0 {
-                return Err(std::io::Error::last_os_error());
-            }
-            // The parent may have died before the prctl took effect.
-            if libc::getppid() != parent {
-                libc::_exit(1);
-            }
-            Ok(())
-        });
-    }
-}
-
-#[cfg(not(target_os = "linux"))]
-fn die_with_parent(_command: &mut std::process::Command) {}
 
 /// Table II (md, tex, csv), the ablation table, convergence plots and the error analysis of
 /// finished runs `(run, test result, run dir)`.
@@ -401,7 +359,7 @@ pub fn write_reports(out: &Path, results: &[(StudyRun, RunResult, PathBuf)], not
         write_atomic(&out.join("ablation.md"), ksgn_eval::ablation_markdown(&abl).as_bytes())?;
     }
     write_plots(out, results)?;
-    write_atomic(&out.join("error_analysis.md"), error_analysis(results).as_bytes())
+    Ok(write_atomic(&out.join("error_analysis.md"), error_analysis(results).as_bytes())?)
 }
 
 /// Validation RE and training loss against iteration, one curve per Table II model, per setting.
@@ -425,7 +383,6 @@ fn write_plots(out: &Path, results: &[(StudyRun, RunResult, PathBuf)]) -> Result
         if re_curves.is_empty() {
             continue;
         }
-        let plot_err = |e| TrainError::stage("plots", e);
         let s = setting.name();
         ksgn_eval::convergence_plot(
             &re_curves,
@@ -433,16 +390,14 @@ fn write_plots(out: &Path, results: &[(StudyRun, RunResult, PathBuf)]) -> Result
             "RE",
             &plots.join(format!("{s}-val-re.png")),
             &plots.join(format!("{s}-val-re.svg")),
-        )
-        .map_err(plot_err)?;
+        )?;
         ksgn_eval::convergence_plot(
             &loss_curves,
             &format!("Training loss, {s}"),
             "loss",
             &plots.join(format!("{s}-train-loss.png")),
             &plots.join(format!("{s}-train-loss.svg")),
-        )
-        .map_err(plot_err)?;
+        )?;
     }
     Ok(())
 }
@@ -473,7 +428,8 @@ fn results_readme(
     times: &StageTimes,
     total: f64,
 ) -> String {
-    let (cpu, nproc) = machine();
+    let cpu = ksgn_plumbing::machine::cpu();
+    let (cpu, nproc) = (cpu.model, cpu.cores);
     let mut s = String::new();
     let _ = writeln!(s, "# Reproduction results ({} preset)\n", opts.preset.name());
     let _ = writeln!(s, "> **{note}**\n");
@@ -506,16 +462,16 @@ fn results_readme(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::config::{ClassWeighting, OptimConfig, ValidationConfig};
-    use crate::engine::{train_loop, LoopHooks, ModelFactory};
-    use crate::predict::{evaluate_scans, EvalValidator};
-    use crate::testing::{random_scene, TinyModel};
+    use ksgn_run::config::{ClassWeighting, OptimConfig, ValidationConfig};
+    use ksgn_train::engine::{train_loop, LoopHooks, ModelFactory};
+    use ksgn_train::testing::{random_scene, TinyModel};
+    use ksgn_train::validate::{evaluate_scans, EvalValidator};
 
     /// The report stage on tiny real runs: tables, plots and error analysis are written and
     /// name every Table II model of both settings.
     #[test]
     fn reports_from_tiny_runs() {
-        let _guard = crate::testing::torch_lock();
+        let _guard = ksgn_train::testing::torch_lock();
         let dir = tempfile::tempdir().unwrap();
         let mut results = Vec::new();
         for setting in SETTINGS {

@@ -3,9 +3,8 @@
 //! by atomically replacing the pointer file `checkpoints/<kind>.json`. A kill at any moment leaves
 //! the previous checkpoint intact.
 
-use crate::adam::Adam;
-use crate::error::{Result, TrainError};
-use crate::fsutil::{create_dir_all, read_to_string, write_atomic};
+use crate::error::{Result, RunError};
+use ksgn_plumbing::{create_dir_all, read_to_string, write_atomic, IoError};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use tch::nn::VarStore;
@@ -70,10 +69,10 @@ pub fn current(run_dir: &Path, kind: CheckpointKind) -> Result<Option<PathBuf>> 
         return Ok(None);
     }
     let p: Pointer = serde_json::from_str(&read_to_string(&pointer)?)
-        .map_err(|e| TrainError::Format { path: pointer.clone(), msg: e.to_string() })?;
+        .map_err(|e| RunError::Format { path: pointer.clone(), msg: e.to_string() })?;
     let dir = checkpoints_dir(run_dir).join(p.dir);
     if !dir.join(STATE_FILE).exists() {
-        return Err(TrainError::Format {
+        return Err(RunError::Format {
             path: pointer,
             msg: format!("points at {} which is incomplete", dir.display()),
         });
@@ -83,7 +82,13 @@ pub fn current(run_dir: &Path, kind: CheckpointKind) -> Result<Option<PathBuf>> 
 
 pub fn read_state(dir: &Path) -> Result<TrainState> {
     let path = dir.join(STATE_FILE);
-    serde_json::from_str(&read_to_string(&path)?).map_err(|e| TrainError::Format { path, msg: e.to_string() })
+    serde_json::from_str(&read_to_string(&path)?).map_err(|e| RunError::Format { path, msg: e.to_string() })
+}
+
+/// An optimizer whose state a checkpoint carries (the trainer's Adam).
+pub trait OptimizerState {
+    /// Writes the state to `path` (a file of its own format).
+    fn save(&self, path: &Path) -> Result<()>;
 }
 
 /// Writes a checkpoint and makes it current; older checkpoints of the same kind are deleted.
@@ -91,7 +96,7 @@ pub fn save(
     run_dir: &Path,
     kind: CheckpointKind,
     vs: &VarStore,
-    adam: Option<&Adam>,
+    optimizer: Option<&dyn OptimizerState>,
     state: &TrainState,
 ) -> Result<PathBuf> {
     let root = checkpoints_dir(run_dir);
@@ -102,14 +107,14 @@ pub fn save(
     let tmp = root.join(format!(".{name}.tmp"));
     create_dir_all(&tmp)?;
     let weights = tmp.join(WEIGHTS_FILE);
-    vs.save(&weights).map_err(|e| TrainError::torch(format!("writing {}", weights.display()), e))?;
-    if let Some(adam) = adam {
-        adam.save(&tmp.join(OPTIMIZER_FILE))?;
+    vs.save(&weights).map_err(|e| RunError::torch(format!("writing {}", weights.display()), e))?;
+    if let Some(optimizer) = optimizer {
+        optimizer.save(&tmp.join(OPTIMIZER_FILE))?;
     }
     let json = serde_json::to_string_pretty(state).expect("train state serialises");
     write_atomic(&tmp.join(STATE_FILE), json.as_bytes())?;
     let dir = root.join(&name);
-    std::fs::rename(&tmp, &dir).map_err(|e| TrainError::io(&dir, e))?;
+    std::fs::rename(&tmp, &dir).map_err(IoError::at(&dir))?;
     let pointer = serde_json::to_string(&Pointer { dir: name.clone() }).expect("pointer serialises");
     write_atomic(&root.join(format!("{}.json", kind.name())), pointer.as_bytes())?;
     // housekeeping only: a failure here leaves extra directories, never a broken checkpoint

@@ -1,0 +1,47 @@
+//! Typed errors of reading and writing a run directory.
+
+use std::path::PathBuf;
+
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    #[error(transparent)]
+    Io(#[from] ksgn_plumbing::IoError),
+    #[error(transparent)]
+    Lock(#[from] ksgn_plumbing::LockError),
+    #[error("{}: {msg}", path.display())]
+    Format { path: PathBuf, msg: String },
+    #[error("config {}: {msg}", path.display())]
+    Config { path: PathBuf, msg: String },
+    #[error("libtorch: {context}")]
+    Torch {
+        context: String,
+        #[source]
+        source: tch::TchError,
+    },
+    #[error("{}: expected {expected}, found {found}", path.display())]
+    Mismatch { path: PathBuf, expected: String, found: String },
+    #[error("{}: the knowledge graph is missing (build it with `ksgn kg`, or fix `knowledge_graph` in the run's config.toml)", path.display())]
+    MissingKnowledgeGraph { path: PathBuf },
+    #[error("knowledge graph {}", path.display())]
+    KnowledgeGraph {
+        path: PathBuf,
+        #[source]
+        source: ksgn_kg_build::KgError,
+    },
+    #[error(transparent)]
+    Model(#[from] ksgn_model::ModelError),
+    #[error("prep of {}", data.display())]
+    Prep {
+        data: PathBuf,
+        #[source]
+        source: ksgn_pointcloud::prep::PrepError,
+    },
+}
+
+impl RunError {
+    pub fn torch(context: impl Into<String>, source: tch::TchError) -> RunError {
+        RunError::Torch { context: context.into(), source }
+    }
+}
+
+pub type Result<T> = std::result::Result<T, RunError>;

@@ -1,0 +1,139 @@
+//! The one model loader, and the data and knowledge graph a run's config names.
+
+use crate::checkpoint::{current, CheckpointKind, WEIGHTS_FILE};
+use crate::config::TrainConfig;
+use crate::error::{Result, RunError};
+use ksgn_kg_build::KnowledgeGraph;
+use ksgn_model::{build_model, KgMode, ModelConfig, ModelKind, SceneGraphModel};
+use ksgn_pointcloud::prep::{PrepConfig, PreparedDataset};
+use ksgn_vocab::Setting;
+use std::path::{Path, PathBuf};
+
+/// The run's saved configuration file.
+pub const CONFIG_FILE: &str = "config.toml";
+
+/// What the caller expects the run to be (`None`: anything).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Expect {
+    pub setting: Option<Setting>,
+    pub model: Option<ModelKind>,
+}
+
+/// A trained model with everything its users need to know about it.
+pub struct LoadedModel {
+    pub model: Box<dyn SceneGraphModel>,
+    /// Holds the weights; must outlive `model`.
+    pub vs: tch::nn::VarStore,
+    pub config: TrainConfig,
+    pub setting: Setting,
+    pub kind: ModelKind,
+    /// The weights file that was loaded.
+    pub weights: PathBuf,
+    /// The training preprocessing (its resource limits and instance property are the defaults).
+    pub prep: PrepConfig,
+}
+
+/// A path of a run's config: as written when it exists (or is absolute), else relative to the
+/// run directory, so a run directory can be moved together with what it names.
+fn resolve(run_dir: &Path, path: &Path) -> PathBuf {
+    if path.is_absolute() || path.exists() {
+        path.to_path_buf()
+    } else {
+        run_dir.join(path)
+    }
+}
+
+/// The knowledge graph the config's model needs, if any, checked against the run's setting.
+/// `run_dir` resolves a relative path (see [`load_model`]).
+pub fn load_knowledge_graph(cfg: &TrainConfig, run_dir: &Path) -> Result<Option<KnowledgeGraph>> {
+    let mode = match &cfg.model {
+        ModelConfig::Ksgn(c) if c.kg_mode != KgMode::None => c.kg_mode,
+        _ => return Ok(None),
+    };
+    let path = cfg.knowledge_graph.as_ref().ok_or_else(|| RunError::Config {
+        path: run_dir.join(CONFIG_FILE),
+        msg: format!(
+            "KSGN with kg_mode {mode:?} needs `knowledge_graph = <file>` (built by `ksgn kg` or `ksgn reproduce`)"
+        ),
+    })?;
+    let path = resolve(run_dir, path);
+    if !path.is_file() {
+        return Err(RunError::MissingKnowledgeGraph { path });
+    }
+    let kg = KnowledgeGraph::load(&path).map_err(|source| RunError::KnowledgeGraph { path: path.clone(), source })?;
+    if kg.setting != cfg.setting {
+        return Err(RunError::Mismatch {
+            path,
+            expected: format!("a knowledge graph of setting {}", cfg.setting),
+            found: format!("setting {}", kg.setting),
+        });
+    }
+    Ok(Some(kg))
+}
+
+/// The prepared scans of a run: `data` is a prep cache directory (with `manifest.json`) or a
+/// dataset root, prepared into `<data>/.ksgn-cache` (reused while nothing changes).
+pub fn open_dataset(cfg: &TrainConfig, progress: bool) -> Result<PreparedDataset> {
+    let prep_err = |source| RunError::Prep { data: cfg.data.clone(), source };
+    if cfg.data.join("manifest.json").exists() {
+        let ds = PreparedDataset::open(&cfg.data).map_err(prep_err)?;
+        if ds.config.setting != cfg.setting {
+            return Err(RunError::Mismatch {
+                path: cfg.data.clone(),
+                expected: format!("a prep cache of setting {}", cfg.setting),
+                found: format!("setting {}", ds.config.setting),
+            });
+        }
+        return Ok(ds);
+    }
+    let cache = cfg.data.join(".ksgn-cache");
+    ksgn_pointcloud::prep::prepare(&cfg.data, &cfg.prep.prep_config(cfg.setting), &cache, progress).map_err(prep_err)
+}
+
+/// Builds the config's model under `vs` (KSGN gets its knowledge graph).
+pub fn build_run_model(cfg: &TrainConfig, kg: Option<&KnowledgeGraph>, vs: &tch::nn::Path) -> Result<Box<dyn SceneGraphModel>> {
+    let labels = cfg.setting.labels();
+    let channels = cfg.prep.prep_config(cfg.setting).channels();
+    Ok(build_model(vs, &cfg.model, labels.n_classes() as i64, labels.n_predicates() as i64, channels as i64, kg)?)
+}
+
+/// Loads the best checkpoint of a run (the last one when the run never validated) into a fresh
+/// model of its saved config.
+pub fn load_model(run_dir: &Path, expect: &Expect) -> Result<LoadedModel> {
+    let bad = |msg: String| RunError::Format { path: run_dir.to_path_buf(), msg };
+    let config_path = run_dir.join(CONFIG_FILE);
+    if !config_path.is_file() {
+        return Err(bad(format!("no {CONFIG_FILE}: not a training run directory")));
+    }
+    let config = TrainConfig::load(&config_path)?;
+    let kind = config.model.kind();
+    if let Some(want) = expect.setting.filter(|s| *s != config.setting) {
+        return Err(RunError::Mismatch {
+            path: config_path,
+            expected: format!("setting {want}"),
+            found: format!("setting {}", config.setting),
+        });
+    }
+    if let Some(want) = expect.model.filter(|m| *m != kind) {
+        return Err(RunError::Mismatch {
+            path: config_path,
+            expected: format!("model {}", want.id()),
+            found: format!("model {}", kind.id()),
+        });
+    }
+    let dir = match current(run_dir, CheckpointKind::Best)? {
+        Some(d) => d,
+        None => current(run_dir, CheckpointKind::Last)?
+            .ok_or_else(|| bad("no checkpoint (checkpoints/best.json or last.json)".into()))?,
+    };
+    let weights = dir.join(WEIGHTS_FILE);
+    let kg = load_knowledge_graph(&config, run_dir)?;
+    let mut vs = tch::nn::VarStore::new(tch::Device::Cpu);
+    let model = build_run_model(&config, kg.as_ref(), &vs.root())?;
+    vs.load(&weights).map_err(|e| RunError::Format {
+        path: weights.clone(),
+        msg: format!("weights do not fit a {} model of setting {} ({e})", kind.id(), config.setting),
+    })?;
+    let prep = config.prep.prep_config(config.setting);
+    Ok(LoadedModel { model, vs, setting: config.setting, kind, weights, prep, config })
+}
