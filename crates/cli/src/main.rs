@@ -1,8 +1,6 @@
 //! `ksgn`: the thin command-line front of the workspace. Each subcommand module parses its flags
 //! and forwards to a library crate; no pipeline logic lives here.
 
-mod bench;
-mod bench_resources;
 mod kg;
 mod limits;
 mod predict;
@@ -43,7 +41,7 @@ enum Command {
     /// Predict the scene graph of a scan (one-shot or online over growing frames).
     Predict(predict::PredictArgs),
     /// Run the benchmarks and write BENCHMARKS.md.
-    Bench(bench::BenchArgs),
+    Bench(ksgn_bench::BenchArgs),
     /// Print the label sets of a setting (classes and predicates) as JSON.
     Vocab {
         /// o160r26, o27r7 or scannet20
@@ -62,7 +60,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Eval(a) => train::run_eval(&a),
         Command::Reproduce(a) => train::run_reproduce(&a),
         Command::Predict(a) => predict::run(&a),
-        Command::Bench(a) => bench::run(&a),
+        Command::Bench(a) => ksgn_bench::run(&a),
         Command::Vocab { setting } => {
             let l = setting.labels();
             let preds: Vec<_> = (0..l.n_predicates()).map(|k| l.predicate_name(k)).collect();
@@ -81,6 +79,6 @@ fn main() -> ExitCode {
             ExitCode::from(2)
         }
     };
-    bench_resources::report_peak_rss();
+    ksgn_bench::resources::report_peak_rss();
     code
 }

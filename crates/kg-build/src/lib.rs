@@ -7,7 +7,6 @@
 //! * [`build`]: [`build_external`], [`build_stats`], [`KnowledgeGraph::internal`].
 //! * [`io`]: safetensors save/load and `.npy` export; [`report`]: Markdown report + heatmaps.
 
-pub mod bench;
 pub mod build;
 pub mod conceptnet;
 pub mod error;

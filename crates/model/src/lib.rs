@@ -6,7 +6,6 @@
 //! [`ModelConfig`] on the device of the given `nn::Path`.
 
 pub mod batch;
-pub mod bench;
 pub mod ksgn;
 pub mod layers;
 pub mod sgfn;

@@ -1,6 +1,7 @@
-//! Small synthetic scans written in the real 3RScan / 3DSSG formats, for this crate's tests and
-//! benchmarks (the project's full synthetic dataset is `ksgn-synth`). A scan is a room of
-//! axis-aligned boxes (floor, walls, furniture) whose surfaces are sampled uniformly.
+//! Small synthetic scans written in the real 3RScan / 3DSSG formats, for tests and benchmarks
+//! (the project's full synthetic dataset is `ksgn-synth`). A scan is a room of axis-aligned boxes
+//! (floor, walls, furniture) whose surfaces are sampled uniformly. Compiled for this crate's tests
+//! and, for other crates, with the feature `fixtures`.
 
 use crate::ply::{write_labeled_ply, LabeledVertex, PlyFormat};
 use ksgn_vocab::formats::{

@@ -6,11 +6,11 @@
 //! * [`parts`]: the per-object and per-edge pieces of a sample, each seeded on its own ids.
 //! * [`prep`]: one scan → one sample; the dataset → a reusable cache ([`prep::prepare`]).
 //! * [`subgraph`]: training-time 3DSSG sub-graph sampling of a sample.
-//! * [`fixture`]: small synthetic scans in the real file formats (tests and benchmarks).
-//! * [`bench`]: PLY parse and preprocessing throughput.
+//! * `fixture` (feature `fixtures`): small synthetic scans in the real file formats (tests and
+//!   benchmarks).
 
-pub mod bench;
 pub mod cache;
+#[cfg(any(test, feature = "fixtures"))]
 pub mod fixture;
 pub mod geometry;
 pub mod parts;

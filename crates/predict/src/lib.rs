@@ -1,4 +1,4 @@
-//! Scene-graph prediction for one scan, its pictures, the online mode and inference benchmarks.
+//! Scene-graph prediction for one scan, its pictures and the online mode.
 //!
 //! * [`input`]: a 3RScan scan folder or a bare PLY (x, y, z, per-vertex instance id) → [`prep::ScanPoints`].
 //! * [`prep`]: points → [`ksgn_vocab::SceneSample`] from cacheable per-object / per-edge parts.
@@ -8,10 +8,8 @@
 //!   atomically), [`schema`] (the documented JSON Schema and a validator).
 //! * [`online`]: growing partial scans of one scene, one graph per frame, parts reused.
 //! * [`checkpoint`]: a model from a training run directory.
-//! * [`bench`]: latency against scene size and the online frame rate.
 
 pub mod atomic;
-pub mod bench;
 pub mod checkpoint;
 pub mod error;
 pub mod graph;

@@ -10,7 +10,6 @@
 //! * [`generate`] writes a whole dataset in the 3RScan + 3DSSG layout (see [`write`]).
 //! * [`camera_sweep`] / [`write_sweep`]: growing point sets of a camera moving through a room.
 
-pub mod bench;
 pub mod rules;
 pub mod sample;
 pub mod scene;
@@ -329,6 +328,15 @@ pub fn generate_scan(
     let mut scan = layout_scan(stats, &sampler, bp, scan_index, seed, cfg, split)?;
     add_points(&mut scan, seed, scan_index, cfg);
     Ok(scan)
+}
+
+/// The layouts (objects and tuples, no points) of scans `0..cfg.scans` of the dataset seeded
+/// with `seed`, sampled from the statistics (`cfg.blueprints` is not read): what
+/// [`stats_match`] needs, at a fraction of the cost of [`generate_scan`]. One thread.
+pub fn layout_scans(stats: &SceneStatistics, seed: u64, cfg: &SynthConfig) -> Result<Vec<SyntheticScan>, SynthError> {
+    let sampler = scene::Sampler::new(stats);
+    let splits = assign_splits(cfg.scans, cfg.split_fractions, seed);
+    (0..cfg.scans).map(|i| layout_scan(stats, &sampler, None, i, seed, cfg, splits[i])).collect()
 }
 
 pub(crate) fn add_points(scan: &mut SyntheticScan, seed: u64, index: usize, cfg: &SynthConfig) {

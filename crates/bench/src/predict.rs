@@ -1,18 +1,20 @@
-//! Inference benchmarks: latency per scene against the number of objects (and the candidate
+//! Inference benchmarks of `ksgn-predict`: latency per scene against the number of objects (and the candidate
 //! edges that result), p50 / p99, 1 and 2 libtorch threads, for SGPN, SGFN and KSGN; KSGN's
 //! one-shot latency on a 30-object scan; the online frame rate on a synthetic camera sweep
 //! (against recomputing every frame from scratch); a PNG plot of latency against scene size.
 //!
 //! Models are **randomly initialised** (latency does not depend on the weights) with the
 //! `quick` and `reference` layer sizes of `ksgn_model::ModelConfig`; KSGN uses the external-KG
-//! path with a random knowledge graph of the real shapes (`ksgn_model::bench::random_kg`).
+//! path with a random knowledge graph of the real shapes ([`crate::model::random_kg`]).
 //! Scenes are synthetic rooms from `ksgn_synth` (setting O160R26).
 
-use crate::error::{PredictError, Result};
-use crate::infer::{predict_prepared, PredictConfig};
-use crate::online::OnlinePredictor;
-use crate::prep::{prepare, PrepCache, PrepConfig, Prepared, ScanPoints, TooFewPoints};
+use anyhow::Context;
 use ksgn_model::{build_model, ModelConfig, ModelKind, SceneGraphModel};
+use ksgn_plumbing::{machine, IoError};
+use ksgn_predict::infer::{predict_prepared, PredictConfig};
+use ksgn_predict::online::OnlinePredictor;
+use ksgn_predict::prep::{prepare, PrepCache, PrepConfig, Prepared, ScanPoints, TooFewPoints};
+use ksgn_predict::PredictError;
 use ksgn_synth::{camera_sweep, generate_scan, SceneStatistics, SynthConfig, SyntheticScan};
 use ksgn_vocab::Setting;
 use std::path::PathBuf;
@@ -51,19 +53,6 @@ impl Default for BenchOptions {
     }
 }
 
-fn machine() -> (String, usize) {
-    let cpu = std::fs::read_to_string("/proc/cpuinfo")
-        .ok()
-        .and_then(|s| {
-            s.lines()
-                .find(|l| l.starts_with("model name"))
-                .and_then(|l| l.split(':').nth(1))
-                .map(|s| s.trim().to_string())
-        })
-        .unwrap_or_else(|| "unknown CPU".into());
-    (cpu, std::thread::available_parallelism().map_or(1, |n| n.get()))
-}
-
 fn percentile(sorted: &[f64], q: f64) -> f64 {
     if sorted.is_empty() {
         return f64::NAN;
@@ -72,7 +61,7 @@ fn percentile(sorted: &[f64], q: f64) -> f64 {
     sorted[i]
 }
 
-fn synth_scan(n_objects: usize, vertices: usize, seed: u64) -> Result<SyntheticScan> {
+fn synth_scan(n_objects: usize, vertices: usize, seed: u64) -> anyhow::Result<SyntheticScan> {
     let cfg = SynthConfig {
         target_vertices: vertices,
         min_objects: n_objects,
@@ -80,7 +69,7 @@ fn synth_scan(n_objects: usize, vertices: usize, seed: u64) -> Result<SyntheticS
         ..SynthConfig::preset("default").expect("preset exists")
     };
     generate_scan(&SceneStatistics::embedded(), 0, seed, &cfg)
-        .map_err(|e| PredictError::Other { what: format!("synthetic scan of {n_objects} objects"), msg: e.to_string() })
+        .with_context(|| format!("synthetic scan of {n_objects} objects"))
 }
 
 fn points_of(scan: &SyntheticScan, idx: Option<&[usize]>) -> ScanPoints {
@@ -106,19 +95,18 @@ pub fn random_model(
     reference: bool,
     setting: Setting,
     seed: u64,
-) -> Result<(tch::nn::VarStore, Box<dyn SceneGraphModel>)> {
+) -> anyhow::Result<(tch::nn::VarStore, Box<dyn SceneGraphModel>)> {
     tch::manual_seed(seed as i64);
     let l = setting.labels();
     let (c, r) = (l.n_classes() as i64, l.n_predicates() as i64);
     let cfg = if reference { ModelConfig::reference(kind) } else { ModelConfig::quick(kind) };
     let kg = matches!(kind, ModelKind::Ksgn).then(|| {
-        let mut kg = ksgn_model::bench::random_kg(c, r, seed as i64);
+        let mut kg = crate::model::random_kg(c, r, seed as i64);
         kg.setting = setting;
         kg
     });
     let vs = tch::nn::VarStore::new(tch::Device::Cpu);
-    let m = build_model(&vs.root(), &cfg, c, r, 3, kg.as_ref())
-        .map_err(|e| PredictError::Other { what: format!("building {kind:?}"), msg: e.to_string() })?;
+    let m = build_model(&vs.root(), &cfg, c, r, 3, kg.as_ref()).with_context(|| format!("building {kind:?}"))?;
     Ok((vs, m))
 }
 
@@ -138,7 +126,7 @@ pub struct LatencyRow {
     pub p99_s: f64,
 }
 
-fn time_model(model: &dyn SceneGraphModel, prepared: &Prepared, repeats: usize) -> Result<(f64, f64)> {
+fn time_model(model: &dyn SceneGraphModel, prepared: &Prepared, repeats: usize) -> anyhow::Result<(f64, f64)> {
     let labels = Setting::O160R26.labels();
     let cfg = PredictConfig::default();
     predict_prepared(model, prepared, labels, &cfg)?; // warm-up
@@ -153,8 +141,8 @@ fn time_model(model: &dyn SceneGraphModel, prepared: &Prepared, repeats: usize) 
 }
 
 /// Runs everything and returns the Markdown section.
-pub fn run(opts: &BenchOptions) -> Result<String> {
-    let (cpu, nproc) = machine();
+pub fn run(opts: &BenchOptions) -> anyhow::Result<String> {
+    let machine::Cpu { model: cpu, cores: nproc, .. } = machine::cpu();
     let labels = Setting::O160R26.labels();
     let prep = PrepConfig::default();
     let mut rows: Vec<LatencyRow> = Vec::new();
@@ -236,7 +224,7 @@ pub fn run(opts: &BenchOptions) -> Result<String> {
                 predict_prepared(ksgn.as_ref(), &p, labels, &cfg)?;
             }
             Err(PredictError::NoObjects { .. }) => {}
-            Err(e) => return Err(e),
+            Err(e) => return Err(e.into()),
         }
     }
     let scratch_s = t0.elapsed().as_secs_f64();
@@ -250,7 +238,7 @@ pub fn run(opts: &BenchOptions) -> Result<String> {
                 path.display(),
                 if text { "with labels" } else { "no fonts found: drawn without text" }
             ),
-            Err(e) => format!("Plot not written: {e}."),
+            Err(e) => format!("Plot not written: {e:#}."),
         },
         None => "Plot: not requested.".into(),
     };
@@ -305,17 +293,18 @@ pub fn run(opts: &BenchOptions) -> Result<String> {
 
 /// Draws p50 latency against objects per scene (one line per model, 1 thread). Returns whether
 /// text could be drawn (with the font embedded in `ksgn-eval`; without it the plot has no labels).
-pub fn plot(rows: &[LatencyRow], path: &std::path::Path) -> Result<bool> {
-    let err = |e: String| PredictError::Other { what: format!("plot {}", path.display()), msg: e };
+pub fn plot(rows: &[LatencyRow], path: &std::path::Path) -> anyhow::Result<bool> {
+    let err = |e: String| anyhow::anyhow!("plot {}: {e}", path.display());
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).map_err(crate::error::io_err(dir))?;
+        ksgn_plumbing::create_dir_all(dir)?;
     }
+    // plotters picks the image format from the extension: the temporary keeps `.png`.
     let tmp = path.with_extension("tmp.png");
     let with_text = ksgn_eval::plot::register_font()
         .and_then(|_| draw(rows, &tmp, true))
         .or_else(|_| draw(rows, &tmp, false).map(|_| false))
         .map_err(err)?;
-    std::fs::rename(&tmp, path).map_err(crate::error::io_err(path))?;
+    std::fs::rename(&tmp, path).map_err(IoError::at(path))?;
     Ok(with_text)
 }
 

@@ -1,15 +1,15 @@
-//! Timing of the three models (reference widths) on random scenes of three sizes, 1 and 2
-//! threads, and the achieved GFLOP/s of the PointNet encoders against the CPU's peak.
+//! Timing of the three models of `ksgn-model` (reference widths) on random scenes of three sizes,
+//! 1 and 2 threads, and the achieved GFLOP/s of the PointNet encoders against the CPU's peak.
 //!
-//! [`run`] returns a Markdown section; `examples/bench.rs` prints it. Every figure is the
+//! [`run`] returns a Markdown section. Every figure is the
 //! median of several runs after warm-up; baselines of the same run are the `conv1d` PointNet
 //! (the PyTorch reference's formulation) and a large matrix multiply (attainable peak). The
 //! PyTorch reference timings of `reference-timings.md` come from a different run and are only
 //! shown as context.
 
-use crate::{build_model, ksgn, parameter_count, ModelConfig, ModelKind, SceneBatch, SceneGraphModel};
-use ksgn_kg_build::graph::{EdgeSource, EdgeType, Matrix3};
-use ksgn_kg_build::{KgVariant, KnowledgeGraph};
+use ksgn_kg_build::{EdgeSource, EdgeType, KgVariant, KnowledgeGraph, Matrix3};
+use ksgn_model::{build_model, ksgn, parameter_count, sgpn, ModelConfig, ModelKind, SceneBatch, SceneGraphModel};
+use ksgn_plumbing::machine;
 use std::fmt::Write as _;
 use std::time::Instant;
 use tch::{nn, nn::OptimizerConfig, Device, Kind, Tensor};
@@ -147,18 +147,6 @@ fn training_loss(m: &dyn SceneGraphModel, b: &SceneBatch) -> Tensor {
         )
 }
 
-/// The CPU model name from /proc/cpuinfo, its clock (MHz) and whether it has AVX-512.
-fn cpu_info() -> (String, f64, bool) {
-    let info = std::fs::read_to_string("/proc/cpuinfo").unwrap_or_default();
-    let field = |key: &str| {
-        info.lines().find(|l| l.starts_with(key)).and_then(|l| l.split(':').nth(1)).map(|s| s.trim().to_string())
-    };
-    let model = field("model name").unwrap_or_else(|| "unknown".into());
-    let mhz = field("cpu MHz").and_then(|s| s.parse().ok()).unwrap_or(0.0);
-    let avx512 = field("flags").is_some_and(|f| f.split_whitespace().any(|x| x == "avx512f"));
-    (model, mhz, avx512)
-}
-
 /// Attainable fp32 GFLOP/s: median of a 2048² × 2048² matmul into a preallocated output.
 fn matmul_peak() -> f64 {
     let a = Tensor::randn([2048i64, 2048], (Kind::Float, Device::Cpu));
@@ -204,8 +192,7 @@ fn build(cfg: &ModelConfig, o: &BenchOptions, kg: &KnowledgeGraph) -> Built {
 /// Runs the whole benchmark (about 2–3 minutes on 2 cores) and returns its Markdown section.
 pub fn run(o: &BenchOptions) -> String {
     let old_threads = tch::get_num_threads();
-    let (cpu, mhz, avx512) = cpu_info();
-    let nproc = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
+    let machine::Cpu { model: cpu, mhz, avx512, cores: nproc, .. } = machine::cpu();
     let kg = random_kg(o.n_classes, o.n_predicates, o.seed);
     let mut md = String::new();
     let _ = writeln!(md, "## Models: SGPN, SGFN, KSGN (`ksgn-model`)\n");
@@ -254,7 +241,7 @@ pub fn run(o: &BenchOptions) -> String {
         tch::manual_seed(o.seed);
         let vs = nn::VarStore::new(Device::Cpu);
         let ModelConfig::Sgpn(c) = &sgpn_cfg else { unreachable!() };
-        let sgpn = crate::sgpn::Sgpn::new(&vs.root(), c, o.n_classes, o.n_predicates, o.point_channels);
+        let sgpn = sgpn::Sgpn::new(&vs.root(), c, o.n_classes, o.n_predicates, o.point_channels);
         let [enc_obj, enc_union] = sgpn.encoders();
         for (name, enc, input, rows, pts) in [
             ("object", enc_obj, &b.object_points, size.objects, size.points),

@@ -1,36 +1,24 @@
-//! Generation throughput and the statistics-match report (a Markdown section for BENCHMARKS.md).
+//! Generation throughput and the statistics-match report (`ksgn-synth`).
 
-use crate::{generate_scan, stats_match, SceneStatistics, SynthConfig};
+use ksgn_plumbing::machine;
+use ksgn_pointcloud::ply::{write_labeled_ply, PlyFormat};
+use ksgn_synth::{generate_scan, layout_scans, stats_match, SceneStatistics, SynthConfig};
 use std::time::Instant;
-
-fn cpu_model() -> String {
-    std::fs::read_to_string("/proc/cpuinfo")
-        .ok()
-        .and_then(|s| {
-            s.lines()
-                .find(|l| l.starts_with("model name"))
-                .map(|l| l.split(':').nth(1).unwrap_or("").trim().to_string())
-        })
-        .unwrap_or_else(|| "unknown".into())
-}
 
 /// Times `timed_scans` scans of the default preset (in memory, plus formatting the ascii and
 /// binary PLY into memory), and computes the statistics match over all scans of the default
 /// preset (layouts only: the match does not depend on the points).
-pub fn run(timed_scans: usize, seed: u64) -> Result<String, crate::SynthError> {
+pub fn run(timed_scans: usize, seed: u64) -> anyhow::Result<String> {
     use rayon::prelude::*;
     let stats = SceneStatistics::embedded();
     let mut cfg = SynthConfig::preset("default")?;
     cfg.seed = seed;
     let threads = rayon::current_num_threads();
-    let nproc = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let cpu = machine::cpu();
+    let nproc = cpu.cores;
     // Baseline: layout only (objects, placement, tuples), single thread.
     let t = Instant::now();
-    let sampler = crate::scene::Sampler::new(&stats);
-    let splits = crate::assign_splits(cfg.scans, cfg.split_fractions, seed);
-    let layouts: Vec<_> = (0..cfg.scans)
-        .map(|i| crate::layout_scan(&stats, &sampler, None, i, seed, &cfg, splits[i]))
-        .collect::<Result<_, _>>()?;
+    let layouts = layout_scans(&stats, seed, &cfg)?;
     let layout_s = t.elapsed().as_secs_f64();
     let m = stats_match(&stats, &layouts);
     // Full scans (points) in parallel, then PLY encoding.
@@ -39,35 +27,25 @@ pub fn run(timed_scans: usize, seed: u64) -> Result<String, crate::SynthError> {
         (0..timed_scans).into_par_iter().map(|i| generate_scan(&stats, i, seed, &cfg)).collect::<Result<_, _>>()?;
     let gen_s = t.elapsed().as_secs_f64();
     let points: usize = scans.iter().map(|s| s.vertices.len()).sum();
+    let encoded_bytes = |format: PlyFormat| -> usize {
+        scans
+            .par_iter()
+            .map(|s| {
+                let mut b = Vec::new();
+                write_labeled_ply(&mut b, &s.vertices, format).unwrap();
+                b.len()
+            })
+            .sum()
+    };
     let t = Instant::now();
-    let ascii_bytes: usize = scans
-        .par_iter()
-        .map(|s| {
-            let mut b = Vec::new();
-            ksgn_pointcloud::ply::write_labeled_ply(&mut b, &s.vertices, ksgn_pointcloud::ply::PlyFormat::Ascii)
-                .unwrap();
-            b.len()
-        })
-        .sum();
+    let ascii_bytes = encoded_bytes(PlyFormat::Ascii);
     let ascii_s = t.elapsed().as_secs_f64();
     let t = Instant::now();
-    let bin_bytes: usize = scans
-        .par_iter()
-        .map(|s| {
-            let mut b = Vec::new();
-            ksgn_pointcloud::ply::write_labeled_ply(
-                &mut b,
-                &s.vertices,
-                ksgn_pointcloud::ply::PlyFormat::BinaryLittleEndian,
-            )
-            .unwrap();
-            b.len()
-        })
-        .sum();
+    let bin_bytes = encoded_bytes(PlyFormat::BinaryLittleEndian);
     let bin_s = t.elapsed().as_secs_f64();
     let per_scan = (gen_s + ascii_s) / timed_scans as f64;
     let mut s = String::from("## Synthetic dataset generation (`ksgn-synth`)\n\n");
-    s.push_str(&format!("Machine: {} (nproc {nproc}), rayon threads {threads}, seed {seed}, preset `default` ({} scans, {} target vertices/scan).\n\n", cpu_model(), cfg.scans, cfg.target_vertices));
+    s.push_str(&format!("Machine: {} (nproc {nproc}), rayon threads {threads}, seed {seed}, preset `default` ({} scans, {} target vertices/scan).\n\n", cpu.model, cfg.scans, cfg.target_vertices));
     s.push_str("| stage | scans | seconds | scans/s | points/s |\n|---|---|---|---|---|\n");
     s.push_str(&format!(
         "| layout only (baseline, 1 thread, all scans) | {} | {layout_s:.3} | {:.1} | – |\n",

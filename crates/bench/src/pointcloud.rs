@@ -1,9 +1,11 @@
-//! Throughput figures: PLY parsing (MB/s, ascii and binary) against a plain `fs::read` of the
-//! same file, and whole-dataset preprocessing (scans/s, uncached `prepare`) on 1 and 2 threads.
+//! Throughput figures of `ksgn-pointcloud`: PLY parsing (MB/s, ascii and binary) against a plain
+//! `fs::read` of the same file, and whole-dataset preprocessing (scans/s, uncached `prepare`) on
+//! 1 and 2 threads.
 
-use crate::fixture::{room_scan, write_dataset, write_scan};
-use crate::ply::{read_labeled_ply, PlyFormat, PlyReadOptions};
-use crate::prep::{prepare, PrepConfig, PrepError};
+use ksgn_plumbing::{machine, IoError};
+use ksgn_pointcloud::fixture::{room_scan, write_dataset, write_scan};
+use ksgn_pointcloud::ply::{read_labeled_ply, PlyFormat, PlyReadOptions};
+use ksgn_pointcloud::prep::{prepare, PrepConfig};
 use ksgn_vocab::formats::PLY_FILE;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -40,38 +42,21 @@ fn best_of<T>(reps: usize, mut f: impl FnMut() -> T) -> (f64, T) {
     (best, last.expect("at least one repetition"))
 }
 
-fn cpu_model() -> String {
-    std::fs::read_to_string("/proc/cpuinfo")
-        .ok()
-        .and_then(|s| {
-            s.lines()
-                .find(|l| l.starts_with("model name"))
-                .map(|l| l.split(':').nth(1).unwrap_or("").trim().to_string())
-        })
-        .unwrap_or_else(|| "unknown".to_string())
-}
-
-fn io_err(p: &Path) -> impl FnOnce(std::io::Error) -> PrepError + '_ {
-    move |source| PrepError::Io { path: p.to_path_buf(), source }
-}
-
 /// Runs the measurements and returns a Markdown section.
-pub fn run(opts: &BenchOptions) -> Result<String, PrepError> {
+pub fn run(opts: &BenchOptions) -> anyhow::Result<String> {
     let work = std::env::temp_dir().join(format!("ksgn-pointcloud-bench-{}", std::process::id()));
     let result = run_in(opts, &work);
     let _ = std::fs::remove_dir_all(&work);
     result
 }
 
-fn run_in(opts: &BenchOptions, work: &Path) -> Result<String, PrepError> {
+fn run_in(opts: &BenchOptions, work: &Path) -> anyhow::Result<String> {
     let mut md = String::new();
-    let nproc = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
+    let cpu = machine::cpu();
     md.push_str("## Point clouds: PLY parsing and preprocessing (`ksgn-pointcloud`)\n\n");
     md.push_str(&format!(
-        "Machine: {} (`nproc` = {nproc}); seed {}; best of {} repetitions for parsing.\n\n",
-        cpu_model(),
-        opts.seed,
-        opts.reps
+        "Machine: {} (`nproc` = {}); seed {}; best of {} repetitions for parsing.\n\n",
+        cpu.model, cpu.cores, opts.seed, opts.reps
     ));
 
     // PLY parsing of one generated scan in each format.
@@ -82,9 +67,9 @@ fn run_in(opts: &BenchOptions, work: &Path) -> Result<String, PrepError> {
     let scan = room_scan("bench-scan", opts.vertices, opts.seed);
     for (format, name) in [(PlyFormat::Ascii, "ascii"), (PlyFormat::BinaryLittleEndian, "binary_little_endian")] {
         let root = work.join(name);
-        write_scan(&root, &scan, opts.vertices / 20, format, opts.seed).map_err(io_err(&root))?;
+        write_scan(&root, &scan, opts.vertices / 20, format, opts.seed).map_err(IoError::at(&root))?;
         let path = root.join(&scan.scan_id).join(PLY_FILE);
-        let mb = std::fs::metadata(&path).map_err(io_err(&path))?.len() as f64 / 1e6;
+        let mb = std::fs::metadata(&path).map_err(IoError::at(&path))?.len() as f64 / 1e6;
         let (t_read, _) = best_of(opts.reps, || std::fs::read(&path).map(|b| b.len()));
         let (t_parse, cloud) = best_of(opts.reps, || read_labeled_ply(&path, &PlyReadOptions::default()));
         let n = cloud?.len();
@@ -101,7 +86,7 @@ fn run_in(opts: &BenchOptions, work: &Path) -> Result<String, PrepError> {
         Some(r) => (r.clone(), format!("dataset `{}`", r.display())),
         None => {
             let r = work.join("dataset");
-            write_dataset(&r, opts.scans, opts.vertices, PlyFormat::Ascii, opts.seed).map_err(io_err(&r))?;
+            write_dataset(&r, opts.scans, opts.vertices, PlyFormat::Ascii, opts.seed).map_err(IoError::at(&r))?;
             (r, format!("generated dataset: {} ascii scans of {} vertices", opts.scans, opts.vertices))
         }
     };
@@ -114,10 +99,7 @@ fn run_in(opts: &BenchOptions, work: &Path) -> Result<String, PrepError> {
     let mut base = None;
     let mut summary_line = String::new();
     for threads in [1usize, 2] {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .map_err(|e| PrepError::Config(e.to_string()))?;
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build()?;
         let cache = work.join(format!("cache-{threads}"));
         let t = Instant::now();
         let ds = pool.install(|| prepare(&root, &cfg, &cache, false))?;

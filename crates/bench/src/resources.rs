@@ -1,10 +1,10 @@
-//! The `resources` section of `ksgn bench`: peak memory of `ksgn prep` and `ksgn predict` on the
-//! stress scene of the resource bounds (1,000,000 vertices, 300 objects, 5,310 directed candidate
-//! edges; `ksgn_pointcloud::fixture::line_of_cubes`), and a refusal by a cap. Each command runs as
-//! a child process of this `ksgn` executable and reports its own peak resident set size (VmHWM)
-//! through [`PEAK_RSS_ENV`]. (`wait4`'s `ru_maxrss` will not do: Linux carries the forking
-//! parent's high-water mark into the child across exec, so every child would read as large as
-//! the bench process itself.)
+//! The `resources` section: peak memory of `ksgn prep` and `ksgn predict` on the stress scene of
+//! the resource bounds (1,000,000 vertices, 300 objects, 5,310 directed candidate edges;
+//! `ksgn_pointcloud::fixture::line_of_cubes`), and a refusal by a cap. Each command runs as a
+//! child process of the running `ksgn` executable (so only `ksgn bench` can run this section) and
+//! reports its own peak resident set size (VmHWM) through [`PEAK_RSS_ENV`]. (`wait4`'s
+//! `ru_maxrss` will not do: Linux carries the forking parent's high-water mark into the child
+//! across exec, so every child would read as large as the bench process itself.)
 
 use anyhow::{bail, Context};
 use ksgn_model::{KgMode, ModelKind};
@@ -23,12 +23,12 @@ pub const OBJECTS: usize = 300;
 /// file it names on exit.
 pub const PEAK_RSS_ENV: &str = "KSGN_PEAK_RSS_FILE";
 
-/// Writes VmHWM to the file named by [`PEAK_RSS_ENV`], if set (called at the end of `main`).
+/// Writes VmHWM to the file named by [`PEAK_RSS_ENV`], if set (called at the end of `ksgn`'s `main`).
 pub fn report_peak_rss() {
     let Some(path) = std::env::var_os(PEAK_RSS_ENV) else { return };
     let status = std::fs::read_to_string("/proc/self/status").unwrap_or_default();
     if let Some(kb) = status.lines().find_map(|l| l.strip_prefix("VmHWM:")) {
-        let _ = std::fs::write(path, kb.trim().trim_end_matches("kB").trim());
+        let _ = ksgn_plumbing::write_atomic(Path::new(&path), kb.trim().trim_end_matches("kB").trim().as_bytes());
     }
 }
 

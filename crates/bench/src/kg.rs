@@ -1,9 +1,10 @@
-//! Figures for BENCHMARKS.md: ConceptNet-format parse throughput against `zcat` of the same file,
-//! peak memory of the streaming VG parser on a realistic-format file, and the time of the
+//! Figures of `ksgn-kg-build`: ConceptNet-format parse throughput against `zcat` of the same
+//! file, peak memory of the streaming VG parser on a realistic-format file, and the time of the
 //! default `build_external`. Files are generated deterministically from a seed into a temp dir.
 
-use crate::build::{build_external, KgSources};
-use crate::error::{KgError, Result};
+use anyhow::Context;
+use ksgn_kg_build::{build_external, conceptnet, vg, KgSources};
+use ksgn_plumbing::{machine, IoError};
 use std::fmt::Write as _;
 use std::io::{BufWriter, Write};
 use std::path::Path;
@@ -70,8 +71,8 @@ const WORDS: [&str; 24] = [
 const RELS: [&str; 6] = ["RelatedTo", "IsA", "PartOf", "UsedFor", "CapableOf", "AtLocation"];
 
 /// Writes `lines` ConceptNet 5.7 assertion lines (the real column layout and JSON key order).
-pub fn write_conceptnet(path: &Path, lines: usize, seed: u64) -> Result<u64> {
-    let f = std::fs::File::create(path).map_err(|e| KgError::io(path, e))?;
+pub fn write_conceptnet(path: &Path, lines: usize, seed: u64) -> Result<u64, IoError> {
+    let f = std::fs::File::create(path).map_err(IoError::at(path))?;
     let mut gz = flate2::write::GzEncoder::new(BufWriter::with_capacity(1 << 20, f), flate2::Compression::new(6));
     let mut rng = Rng(seed);
     let mut raw = 0u64;
@@ -83,15 +84,15 @@ pub fn write_conceptnet(path: &Path, lines: usize, seed: u64) -> Result<u64> {
             rng.next() % 10000
         );
         raw += line.len() as u64;
-        gz.write_all(line.as_bytes()).map_err(|e| KgError::io(path, e))?;
+        gz.write_all(line.as_bytes()).map_err(IoError::at(path))?;
     }
-    gz.finish().and_then(|mut w| w.flush()).map_err(|e| KgError::io(path, e))?;
+    gz.finish().and_then(|mut w| w.flush()).map_err(IoError::at(path))?;
     Ok(raw)
 }
 
 /// Writes a VG v1.4-format `relationships.json` with `images` images.
-pub fn write_vg(path: &Path, images: usize, seed: u64) -> Result<u64> {
-    let f = std::fs::File::create(path).map_err(|e| KgError::io(path, e))?;
+pub fn write_vg(path: &Path, images: usize, seed: u64) -> Result<u64, IoError> {
+    let f = std::fs::File::create(path).map_err(IoError::at(path))?;
     let mut w = BufWriter::with_capacity(1 << 20, f);
     let mut rng = Rng(seed);
     let preds = ["ON", "has", "wearing", "near", "in front of", "behind", "under", "sitting on"];
@@ -118,13 +119,13 @@ pub fn write_vg(path: &Path, images: usize, seed: u64) -> Result<u64> {
         let _ = write!(out, "], \"image_id\": {}}}", i + 1);
         if out.len() > 1 << 20 {
             bytes += out.len() as u64;
-            w.write_all(out.as_bytes()).map_err(|e| KgError::io(path, e))?;
+            w.write_all(out.as_bytes()).map_err(IoError::at(path))?;
             out.clear();
         }
     }
     out.push(']');
     bytes += out.len() as u64;
-    w.write_all(out.as_bytes()).and_then(|_| w.flush()).map_err(|e| KgError::io(path, e))?;
+    w.write_all(out.as_bytes()).and_then(|_| w.flush()).map_err(IoError::at(path))?;
     Ok(bytes)
 }
 
@@ -139,23 +140,12 @@ fn reset_hwm() -> bool {
     std::fs::write("/proc/self/clear_refs", "5").is_ok()
 }
 
-fn cpu_model() -> String {
-    std::fs::read_to_string("/proc/cpuinfo")
-        .ok()
-        .and_then(|s| {
-            s.lines()
-                .find(|l| l.starts_with("model name"))
-                .map(|l| l.split(':').nth(1).unwrap_or("").trim().to_string())
-        })
-        .unwrap_or_else(|| "unknown".into())
-}
-
 /// Runs all measurements and returns the Markdown section.
-pub fn run(cfg: &BenchConfig) -> Result<String> {
-    let dir = tempfile::tempdir().map_err(|e| KgError::io(Path::new("/tmp"), e))?;
+pub fn run(cfg: &BenchConfig) -> anyhow::Result<String> {
+    let dir = tempfile::tempdir().context("creating a temporary folder")?;
     let cn = dir.path().join("conceptnet-assertions-bench.csv.gz");
     let raw = write_conceptnet(&cn, cfg.conceptnet_lines, cfg.seed)?;
-    let gz_bytes = std::fs::metadata(&cn).map_err(|e| KgError::io(&cn, e))?.len();
+    let gz_bytes = std::fs::metadata(&cn).map_err(IoError::at(&cn))?.len();
     // Baseline: zcat of the same file (the decompression bound), output discarded.
     let t = Instant::now();
     let zcat = std::process::Command::new("sh").arg("-c").arg(format!("zcat '{}' > /dev/null", cn.display())).status();
@@ -163,7 +153,7 @@ pub fn run(cfg: &BenchConfig) -> Result<String> {
     let zcat_ok = matches!(zcat, Ok(s) if s.success());
     let t = Instant::now();
     let mut related = 0usize;
-    let stats = crate::conceptnet::for_each_assertion(&cn, |a| related += (a.rel == "/r/RelatedTo") as usize)?;
+    let stats = conceptnet::for_each_assertion(&cn, |a| related += (a.rel == "/r/RelatedTo") as usize)?;
     let parse_s = t.elapsed().as_secs_f64();
     drop(std::fs::remove_file(&cn));
 
@@ -173,7 +163,7 @@ pub fn run(cfg: &BenchConfig) -> Result<String> {
     let hwm_before = vm_hwm_kb();
     let t = Instant::now();
     let mut rels = 0usize;
-    let images = crate::vg::for_each_relationship_image(&vgp, |_, img| rels += img.relationships.len())?;
+    let images = vg::for_each_relationship_image(&vgp, |_, img| rels += img.relationships.len())?;
     let vg_s = t.elapsed().as_secs_f64();
     let hwm_after = vm_hwm_kb();
 
@@ -182,14 +172,13 @@ pub fn run(cfg: &BenchConfig) -> Result<String> {
     let build_s = t.elapsed().as_secs_f64();
 
     let mb = |b: u64| b as f64 / 1e6;
+    let cpu = machine::cpu();
     let mut md = String::new();
     let _ = writeln!(md, "## Knowledge-graph builder (`ksgn-kg-build`)\n");
     let _ = writeln!(
         md,
         "Machine: `{}`, nproc {}; 1 thread (the parsers are sequential streams); seed {}.\n",
-        cpu_model(),
-        std::thread::available_parallelism().map_or(1, |n| n.get()),
-        cfg.seed
+        cpu.model, cpu.cores, cfg.seed
     );
     let _ = writeln!(md, "| measurement | input | time (s) | throughput | ratio |\n|---|---|---|---|---|");
     if zcat_ok {
@@ -222,4 +211,26 @@ pub fn run(cfg: &BenchConfig) -> Result<String> {
         hwm_before.map_or("n/a".into(), |v| v.to_string())
     );
     Ok(md)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_generated_files_parse_cleanly_with_the_streaming_parsers() {
+        let dir = tempfile::tempdir().unwrap();
+        let cn = dir.path().join("assertions.csv.gz");
+        let raw = write_conceptnet(&cn, 50, 3).unwrap();
+        let mut related = 0;
+        let stats = conceptnet::for_each_assertion(&cn, |a| related += (a.rel == "/r/RelatedTo") as usize).unwrap();
+        assert_eq!((stats.lines, stats.assertions, stats.dirty, stats.bytes), (50, 50, 0, raw));
+        assert!(related > 0);
+        let vgp = dir.path().join("relationships.json");
+        let bytes = write_vg(&vgp, 3, 3).unwrap();
+        assert_eq!(bytes, std::fs::metadata(&vgp).unwrap().len());
+        let mut rels = 0;
+        let images = vg::for_each_relationship_image(&vgp, |_, img| rels += img.relationships.len()).unwrap();
+        assert_eq!((images, rels), (3, 60));
+    }
 }
