@@ -7,7 +7,6 @@
 
 pub mod batch;
 mod infer;
-pub mod bench;
 pub mod ksgn;
 pub mod layers;
 pub mod sgfn;

@@ -1,4 +1,4 @@
-//! Scene-graph prediction for one scan, its pictures, the online mode and inference benchmarks.
+//! Scene-graph prediction for one scan, its pictures and the online mode.
 //!
 //! * [`input`]: a 3RScan scan folder or a bare PLY (x, y, z, per-vertex instance id) → [`prep::ScanPoints`].
 //! * [`prep`]: points → [`ksgn_vocab::SceneSample`] from cacheable per-object / per-edge parts.
@@ -7,10 +7,9 @@
 //! * [`render`] (DOT, SVG), [`ply_io`] (class-coloured PLY), [`output::write_outputs`] (all files,
 //!   atomically), [`schema`] (the documented JSON Schema and a validator).
 //! * [`online`]: growing partial scans of one scene, one graph per frame, parts reused.
+//!
 //! The model comes from a training run directory through `ksgn_run::load_model`.
-//! * [`bench`]: latency against scene size and the online frame rate.
 
-pub mod bench;
 pub mod error;
 pub mod graph;
 pub mod infer;

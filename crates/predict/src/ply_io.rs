@@ -312,7 +312,7 @@ pub fn write_colored_ply(
         .iter()
         .map(|i| class_of_instance.get(i).map_or(UNPREDICTED_COLOR, |&c| class_color(c)))
         .collect();
-    write_atomic(path, colored_ply_text(&cloud.positions, &colors).as_bytes())
+    Ok(write_atomic(path, colored_ply_text(&cloud.positions, &colors).as_bytes())?)
 }
 
 #[cfg(test)]
