@@ -253,6 +253,7 @@ fn assert_no_orphan_trainer(out: &Path) {
     }
 }
 
+#[allow(clippy::ptr_arg)] // the paths become `&dyn AsRef<OsStr>` trait objects, which need sized `PathBuf`s
 fn reproduce_args<'a>(data: &'a PathBuf, out: &'a PathBuf) -> Vec<&'a dyn AsRef<std::ffi::OsStr>> {
     vec![
         &"reproduce",

@@ -265,7 +265,7 @@ fn find(hay: &[u8], needle: &[u8]) -> Option<usize> {
 /// levels), distinct for every class of the 160-class setting. Unpredicted points are grey.
 pub fn class_color(c: usize) -> [u8; 3] {
     let h = (c as f64 * 0.618_033_988_749_895).fract();
-    let (s, v) = if (c / 40) % 2 == 0 { (0.75, 0.95) } else { (0.55, 0.7) };
+    let (s, v) = if (c / 40).is_multiple_of(2) { (0.75, 0.95) } else { (0.55, 0.7) };
     hsv_to_rgb(h, s - 0.1 * ((c / 80) as f64), v)
 }
 

@@ -578,14 +578,13 @@ fn try_place(
         }
         let mut o = make_object(id, label, size, q, base, color);
         o.containers = contained;
-        if !allow_outside
-            && !(o.min[0] >= -1e-9
-                && o.min[1] >= -1e-9
-                && o.min[2] >= -1e-9
-                && o.max[0] <= w + 1e-9
-                && o.max[1] <= d + 1e-9
-                && o.max[2] <= h + 1e-9)
-        {
+        let inside_room = o.min[0] >= -1e-9
+            && o.min[1] >= -1e-9
+            && o.min[2] >= -1e-9
+            && o.max[0] <= w + 1e-9
+            && o.max[1] <= d + 1e-9
+            && o.max[2] <= h + 1e-9;
+        if !allow_outside && !inside_room {
             continue;
         }
         if collides(&o, objects) {

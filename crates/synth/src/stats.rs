@@ -346,7 +346,7 @@ impl SceneStatistics {
         s.push('\n');
         let mut top: Vec<(&str, &SupportOption)> =
             self.classes.iter().flat_map(|c| c.supports.iter().map(move |o| (c.label.as_str(), o))).collect();
-        top.sort_by(|a, b| b.1.count.cmp(&a.1.count));
+        top.sort_by_key(|t| std::cmp::Reverse(t.1.count));
         s.push_str("most frequent support: ");
         let t: Vec<String> = top
             .iter()

@@ -42,7 +42,7 @@ impl MappingTable {
         let mut rows = Vec::new();
         for (i, line) in text.lines().enumerate() {
             let f: Vec<&str> = line.split(',').map(|s| s.trim()).collect();
-            if f.first().map_or(true, |s| s.parse::<u32>().is_err()) {
+            if f.first().is_none_or(|s| s.parse::<u32>().is_err()) {
                 continue;
             }
             let err = |msg: String| VocabError::Parse { file: file.to_string(), line: i + 1, msg };

@@ -805,7 +805,7 @@ fn parse_binary(
         // Elements of fixed-size records that are not the vertices are skipped in one step.
         if ei != vertex_idx {
             if let Some(size) = fixed {
-                let need = size.checked_mul(el.count).unwrap_or(usize::MAX);
+                let need = size.saturating_mul(el.count);
                 if bytes.len() - pos < need {
                     return Err(ctx.err(
                         PlyPosition::Byte(bytes.len()),
