@@ -96,4 +96,14 @@ os.symlink(str(data / "glove_6B_50d_emb.npy"), npy)
 PYEOF
 fi
 
+# 6. clippy, which the test command runs with warnings as errors.
+if cargo clippy --version >/dev/null 2>&1; then
+    say "clippy present"
+elif command -v rustup >/dev/null; then
+    say "installing the clippy component"
+    rustup component add clippy || die "rustup component add clippy failed"
+else
+    die "cargo clippy is missing and rustup is not available to install it"
+fi
+
 say "done in $(( $(date +%s) - t0 )) s"
