@@ -149,6 +149,10 @@ pub struct ReproduceArgs {
     /// Hide progress bars.
     #[arg(long)]
     pub quiet: bool,
+    /// A committed table2.csv (e.g. results/table2.csv) to compare the fresh Table II with:
+    /// prints "identical" or every cell that differs and by how much.
+    #[arg(long)]
+    pub compare: Option<PathBuf>,
 }
 
 pub fn run_reproduce(args: &ReproduceArgs) -> anyhow::Result<()> {
@@ -165,6 +169,7 @@ pub fn run_reproduce(args: &ReproduceArgs) -> anyhow::Result<()> {
         iterations: args.iterations,
         validation_interval: args.validation_interval,
         command,
+        compare: args.compare.clone(),
     };
     let launcher = ChildTrainer { exe: std::env::current_exe().context("locating the ksgn executable")? };
     let report = ksgn_study::reproduce(&opts, &launcher).context("reproduction study")?;

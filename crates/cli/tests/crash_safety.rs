@@ -310,6 +310,21 @@ fn reproduce_killed_between_and_during_runs_matches_uninterrupted_study() {
         let read = |d: &Path| std::fs::read_to_string(d.join(f)).unwrap();
         assert_eq!(read(&out), read(&reference), "{f} differs from the uninterrupted study");
     }
+    // The main command's check: a finished study compared with a record says "identical", and
+    // names the cell of a record that differs.
+    let mut args = reproduce_args(&data, &out);
+    let committed = reference.join("table2.csv");
+    args.extend([&"--compare" as &dyn AsRef<std::ffi::OsStr>, &committed]);
+    let r = ksgn_ok(&args);
+    assert!(r.stdout.contains("table2.csv: identical"), "{}", r.describe());
+    let table = std::fs::read_to_string(&committed).unwrap();
+    let first_value = table.lines().nth(1).unwrap().split(',').nth(4).unwrap().to_string();
+    let changed = t.path().join("changed.csv");
+    std::fs::write(&changed, table.replacen(&first_value, "99.000000", 1)).unwrap();
+    let mut args = reproduce_args(&data, &out);
+    args.extend([&"--compare" as &dyn AsRef<std::ffi::OsStr>, &changed]);
+    let r = ksgn_ok(&args);
+    assert!(r.stdout.contains("1 cells differ") && r.stdout.contains("re_mean"), "{}", r.describe());
 }
 
 #[test]

@@ -23,6 +23,9 @@ pub enum StudyError {
         #[source]
         source: Box<StudyError>,
     },
+    /// The committed table could not be compared with the fresh one.
+    #[error("comparing with {}: {msg}", path.display())]
+    Compare { path: std::path::PathBuf, msg: String },
     /// A launched training process failed.
     #[error("{msg}")]
     Launch { msg: String },

@@ -4,7 +4,10 @@
 //! evaluation, Table II (Markdown, LaTeX, CSV), convergence plots, error analysis and
 //! `README.md`. Finished runs and evaluations are skipped on a rerun.
 
+mod compare;
 mod error;
+
+pub use compare::{compare_tables, describe as describe_differences, CellDiff};
 
 pub use error::{Result, StudyError};
 use ksgn_eval::{CurvePoint, Metrics, RunResult};
@@ -42,6 +45,9 @@ pub struct ReproduceOptions {
     pub validation_interval: Option<u64>,
     /// The command line, quoted in README.md.
     pub command: String,
+    /// A committed `table2.csv` to compare the fresh one with (the main command's check that the
+    /// study was reproduced).
+    pub compare: Option<PathBuf>,
 }
 
 /// How the study trains one run. The binary launches each run as its own `ksgn train` process
@@ -304,11 +310,18 @@ pub fn reproduce(opts: &ReproduceOptions, launcher: &dyn Launcher) -> Result<Str
     let total = started.elapsed().as_secs_f64();
     let readme = results_readme(opts, &data_root, synthetic, note, &times, total);
     write_atomic(&opts.out.join("README.md"), readme.as_bytes())?;
-    Ok(format!(
+    let mut summary = format!(
         "{} runs; tables, plots and README.md in {} ({total:.0} s this invocation)",
         results.len(),
         opts.out.display()
-    ))
+    );
+    if let Some(committed) = &opts.compare {
+        let read = |p: &Path| ksgn_plumbing::read_to_string(p);
+        let diffs = compare_tables(&read(committed)?, &read(&opts.out.join("table2.csv"))?)
+            .map_err(|msg| StudyError::Compare { path: committed.clone(), msg })?;
+        summary.push_str(&format!("\nTable II against {}: {}", committed.display(), describe_differences(&diffs)));
+    }
+    Ok(summary)
 }
 
 /// Trains one run (resuming whatever is there) and evaluates its best checkpoint on the test
