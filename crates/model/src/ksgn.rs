@@ -9,18 +9,36 @@
 //! per receiver and edge type one weighted sum of incoming messages (KG types in-weight
 //! normalised, floor 1; SE receives the mean over its edges); concatenation; receive MLP; GRU.
 //!
-//! Readout and the multi-label head (a decision, GB-Net is single-label):
-//! - `L_e = OutSE(x_se) · OutCE(x_ce)ᵀ` `[N, C]`: object logits (softmax over classes). Before
-//!   step 0 the same readout of the initial states seeds the entity bridge (there is no detector).
-//! - `L_p = OutSP(x_sp) · OutCP(x_cp)ᵀ` `[E, R + 1]` (GB-Net's dot product with every CP node,
-//!   `none` included). The model's predicate logits are the foreground columns `L_p[:, 1:]`
-//!   `[E, R]`, one sigmoid each: "no relation" is all sigmoids below 0.5, so the `none` column
-//!   would be redundant for a multi-label head and is dropped. The `none` CP node stays in the
-//!   graph (it receives KG messages but no bridge weight, as GB-Net's background predicate).
+//! Readout ([`Readout`], `readout = "mlp" | "dot"` in the config), the same after every step (the
+//! per-step logits of [`Ksgn::forward_steps`] and the bridges use it too):
+//! - `mlp` (default): the paper's readout. Its Pipeline section says the updated scene node
+//!   features of objects and predicates go through two MLP layers to predict the triplets, so
+//!   objects are classified by `MLP([H, H, C])` on SE and predicates by `MLP([H, H, R])` on SP
+//!   (parameters `object_classifier`, `predicate_classifier`). One head serves every KG mode:
+//!   `none` differs from the others only in the knowledge path (no CE/CP nodes, no bridges).
+//!   The CE/CP states reach the logits only through the bridges into the scene nodes, so their
+//!   update after the last step is skipped. As the predicate bridge is empty at step 0, the
+//!   first CP update that sees scene predicates (step 1) is read at step 2: with T = 1 the graph
+//!   acts only through the initial CE states on the entity bridge (adjacencies and CE/CP
+//!   receive MLPs and GRUs unused), and zero-initialised `internal` adjacencies into CP get a
+//!   gradient from T = 3 on (step 0's CP input is all zero there, a dead ReLU).
+//! - `dot`: GB-Net's readout, kept for comparison; needs a knowledge graph (with `kg_mode =
+//!   "none"` it is a config error). `L_e = OutSE(x_se) · OutCE(x_ce)ᵀ` `[N, C]` and `L_p =
+//!   OutSP(x_sp) · OutCP(x_cp)ᵀ` `[E, R + 1]` (the dot product with every CP node, `none`
+//!   included). The predicate logits are the foreground columns `L_p[:, 1:]` `[E, R]`: "no
+//!   relation" is all sigmoids below 0.5, so the `none` column would be redundant for a
+//!   multi-label head and is dropped. Configs saved before the option existed have no
+//!   `readout` key and mean what they were trained with: `dot` with a KG, `mlp` with `none`
+//!   ([`Config::readout`]).
+//!
+//! Multi-label head and bridges (decisions, GB-Net is single-label):
+//! - Object logits use a softmax over classes, predicate logits one sigmoid each. Before step 0
+//!   the readout of the initial states seeds the entity bridge (there is no detector).
+//! - The `none` CP node stays in the graph (it receives KG messages but no bridge weight, as
+//!   GB-Net's background predicate).
 //! - The predicate bridge is GB-Net's: softmax over the R foreground logits, a zero `none`
 //!   column, top-k per row (a differentiable 0/1 mask product), SP→CP column-normalised.
-//! - `KgMode::None` (GB-Net `my_ggnn_17`): no CE/CP nodes and no bridges; objects and
-//!   predicates are classified by `MLP([H, H, C])` and `MLP([H, H, R])`.
+//! - `KgMode::None` (GB-Net `my_ggnn_17`): no CE/CP nodes and no bridges.
 
 use crate::layers::{scatter_add, Mlp, PointNet};
 use crate::{KgMode, ModelError, SceneBatch, SceneGraphModel, SceneOutput, CONTEXT_DIM};
@@ -52,6 +70,21 @@ pub struct Config {
     pub drop_sources: Vec<EdgeSource>,
     /// Dropout on the initial scene node states (GB-Net has none: default 0).
     pub dropout: f64,
+    /// How the scene states become logits (module doc). `None` = a config saved before this
+    /// key existed; [`Config::readout`] resolves it to what those runs were trained with.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub readout: Option<Readout>,
+}
+
+/// The triplet readout of the final (and every intermediate) scene-node states.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Readout {
+    /// Two-layer MLP heads on the scene entity and predicate states (the paper); any KG mode.
+    #[default]
+    Mlp,
+    /// GB-Net's dot product between scene and commonsense states; needs a knowledge graph.
+    Dot,
 }
 
 impl Default for Config {
@@ -66,17 +99,30 @@ impl Default for Config {
             shared_send_mlp: true,
             drop_sources: Vec::new(),
             dropout: 0.0,
+            readout: Some(Readout::Mlp),
         }
     }
 }
 
 impl Config {
+    /// The readout in effect: the configured one, or for a config without the key (saved before
+    /// it existed) the one such runs used: `dot` with a knowledge graph, `mlp` without.
+    pub fn readout(&self) -> Readout {
+        self.readout.unwrap_or(if self.kg_mode == KgMode::None { Readout::Mlp } else { Readout::Dot })
+    }
+
     pub(crate) fn check(&self) -> Result<(), String> {
         if self.hidden <= 0 || self.hidden % 4 != 0 {
             return Err(format!("ksgn: hidden {} must be a positive multiple of 4", self.hidden));
         }
         if self.top_k <= 0 {
             return Err(format!("ksgn: top_k {} must be positive", self.top_k));
+        }
+        if self.readout() == Readout::Dot && self.kg_mode == KgMode::None {
+            return Err(
+                "ksgn: readout \"dot\" needs commonsense nodes, kg_mode \"none\" has none (use readout \"mlp\")"
+                    .to_string(),
+            );
         }
         Ok(())
     }
@@ -128,10 +174,56 @@ struct Commonsense {
     cp_receive: Mlp,
     ce_gru: Gru,
     cp_gru: Gru,
-    ce_out: Mlp,
-    cp_out: Mlp,
-    se_out: Mlp,
-    sp_out: Mlp,
+}
+
+/// The readout heads ([`Readout`]).
+#[derive(Debug)]
+enum Heads {
+    /// `object_classifier` `MLP([H, H, C])` on SE, `predicate_classifier` `MLP([H, H, R])` on SP.
+    Mlp { object: Mlp, predicate: Mlp },
+    /// `{se,sp,ce,cp}_out` `MLP([H, H, H])` each, compared by dot product.
+    Dot { se_out: Mlp, sp_out: Mlp, ce_out: Mlp, cp_out: Mlp },
+}
+
+impl Heads {
+    fn mlp(p: &nn::Path, h: i64, n_classes: i64, n_predicates: i64) -> Self {
+        Heads::Mlp {
+            object: Mlp::new(&(p / "object_classifier"), &[h, h, n_classes], false, true),
+            predicate: Mlp::new(&(p / "predicate_classifier"), &[h, h, n_predicates], false, true),
+        }
+    }
+
+    fn dot(p: &nn::Path, h: i64) -> Self {
+        // Created in this order (ce, cp, se, sp) so a seed gives the weights it gave before the
+        // readout option existed.
+        let out = |name: &str| Mlp::new(&(p / name), &[h, h, h], false, true);
+        let (ce_out, cp_out, se_out, sp_out) = (out("ce_out"), out("cp_out"), out("se_out"), out("sp_out"));
+        Heads::Dot { se_out, sp_out, ce_out, cp_out }
+    }
+
+    /// Object logits `[N, C]` of `x_se [N, H]`; the dot readout needs `x_ce [C, H]`.
+    fn objects(&self, x_se: &Tensor, x_ce: Option<&Tensor>) -> Tensor {
+        match self {
+            Heads::Mlp { object, .. } => object.forward(x_se),
+            Heads::Dot { se_out, ce_out, .. } => {
+                let x_ce = x_ce.expect("the dot readout has commonsense nodes (Config::check)");
+                se_out.forward(x_se).matmul(&ce_out.forward(x_ce).tr())
+            }
+        }
+    }
+
+    /// Predicate logits `[E, R]` of `x_sp [E, H]`; the dot readout needs `x_cp [R + 1, H]`
+    /// (the `none` column of its `[E, R + 1]` product is dropped).
+    fn predicates(&self, x_sp: &Tensor, x_cp: Option<&Tensor>) -> Tensor {
+        match self {
+            Heads::Mlp { predicate, .. } => predicate.forward(x_sp),
+            Heads::Dot { sp_out, cp_out, .. } => {
+                let x_cp = x_cp.expect("the dot readout has commonsense nodes (Config::check)");
+                let l_p = sp_out.forward(x_sp).matmul(&cp_out.forward(x_cp).tr());
+                l_p.narrow(1, 1, l_p.size()[1] - 1)
+            }
+        }
+    }
 }
 
 /// GB-Net's GRU update (one per node type): `z = σ(W_z a + U_z x)`, `r = σ(W_r a + U_r x)`,
@@ -189,9 +281,7 @@ pub struct Ksgn {
     se_gru: Gru,
     sp_gru: Gru,
     commonsense: Option<Commonsense>,
-    /// `KgMode::None` classifiers.
-    object_classifier: Option<Mlp>,
-    predicate_classifier: Option<Mlp>,
+    heads: Heads,
     steps: usize,
     top_k: i64,
     dropout: f64,
@@ -243,8 +333,9 @@ fn kept_types(
 
 impl Ksgn {
     /// Parameters under `p`: `object_encoder`, `union_encoder`, `se_proj`, `sp_proj`, `send` (or
-    /// `send/{ce,cp,se,sp}`), `{se,sp,ce,cp}_receive`, `{…}_gru`, `{…}_out`, `ce_proj`, `cp_proj`,
-    /// and for `internal` the learnable `kg/{obj_obj,obj_pred,pred_obj,pred_pred}` (created last,
+    /// `send/{ce,cp,se,sp}`), `{se,sp,ce,cp}_receive`, `{…}_gru`, `ce_proj`, `cp_proj`, the heads
+    /// (`object_classifier` and `predicate_classifier`, or for the dot readout `{…}_out`), and
+    /// for `internal` the learnable `kg/{obj_obj,obj_pred,pred_obj,pred_pred}` (created last,
     /// so the other weights of a seed do not depend on the mode). Fixed adjacencies and GloVe
     /// features are buffers on the VarStore's device, not parameters.
     pub fn new(
@@ -281,84 +372,76 @@ impl Ksgn {
         let sp_receive = Mlp::new(&(p / "sp_receive"), &[n_scene * h4, n_scene * h4, h], true, true);
         let se_gru = Gru::new(&(p / "se_gru"), h);
         let sp_gru = Gru::new(&(p / "sp_gru"), h);
-        let (mut object_classifier, mut predicate_classifier, mut commonsense) = (None, None, None);
-        match kg {
-            None => {
-                object_classifier = Some(Mlp::new(&(p / "object_classifier"), &[h, h, n_classes], false, true));
-                predicate_classifier =
-                    Some(Mlp::new(&(p / "predicate_classifier"), &[h, h, n_predicates], false, true));
+        // The MLP heads come right after the scene path in every mode (as `none` always had them).
+        let mut heads = (cfg.readout() == Readout::Mlp).then(|| Heads::mlp(p, h, n_classes, n_predicates));
+        let mut commonsense = None;
+        if let Some(kg) = kg {
+            let (c, r1) = (n_classes as usize, n_predicates as usize + 1);
+            match (cfg.kg_mode, kg.variant) {
+                (KgMode::External, KgVariant::External) | (KgMode::Stats, KgVariant::Stats) | (KgMode::Internal, _) => {
+                }
+                (mode, variant) => return Err(ModelError::KgVariant { mode, variant }),
             }
-            Some(kg) => {
-                let (c, r1) = (n_classes as usize, n_predicates as usize + 1);
-                match (cfg.kg_mode, kg.variant) {
-                    (KgMode::External, KgVariant::External)
-                    | (KgMode::Stats, KgVariant::Stats)
-                    | (KgMode::Internal, _) => {}
-                    (mode, variant) => return Err(ModelError::KgVariant { mode, variant }),
-                }
-                let drop = &cfg.drop_sources;
-                let keep_oo = kept_types("obj_obj", &kg.obj_obj, &kg.obj_obj_types, c, c, drop)?;
-                let keep_op = kept_types("obj_pred", &kg.obj_pred, &kg.obj_pred_types, c, r1, drop)?;
-                let keep_po = kept_types("pred_obj", &kg.pred_obj, &kg.pred_obj_types, r1, c, drop)?;
-                let keep_pp = kept_types("pred_pred", &kg.pred_pred, &kg.pred_pred_types, r1, r1, drop)?;
-                let d = kg.embedding_dim;
-                if d == 0 || kg.obj_embedding.len() != c * d {
-                    return Err(ModelError::KgEmbedding {
-                        which: "obj_embedding",
-                        len: kg.obj_embedding.len(),
-                        expected: c * d,
-                    });
-                }
-                if kg.pred_embedding.len() != r1 * d {
-                    return Err(ModelError::KgEmbedding {
-                        which: "pred_embedding",
-                        len: kg.pred_embedding.len(),
-                        expected: r1 * d,
-                    });
-                }
-                let emb =
-                    |v: &[f32], rows: usize| Tensor::from_slice(v).reshape([rows as i64, d as i64]).to_device(device);
-                let n_ce = (keep_oo.len() + keep_po.len() + 1) as i64;
-                let n_cp = (keep_op.len() + keep_pp.len() + 1) as i64;
-                let mk = || Commonsense {
-                    obj_embedding: emb(&kg.obj_embedding, c),
-                    pred_embedding: emb(&kg.pred_embedding, r1),
-                    obj_proj: nn::linear(p / "ce_proj", d as i64, h, Default::default()),
-                    pred_proj: nn::linear(p / "cp_proj", d as i64, h, Default::default()),
-                    // Placeholders, filled below once every other parameter exists.
-                    obj_obj: KgBlock { adjacency: Tensor::zeros([0i64], (Kind::Float, device)), learnable: false },
-                    obj_pred: KgBlock { adjacency: Tensor::zeros([0i64], (Kind::Float, device)), learnable: false },
-                    pred_obj: KgBlock { adjacency: Tensor::zeros([0i64], (Kind::Float, device)), learnable: false },
-                    pred_pred: KgBlock { adjacency: Tensor::zeros([0i64], (Kind::Float, device)), learnable: false },
-                    ce_receive: Mlp::new(&(p / "ce_receive"), &[n_ce * h4, n_ce * h4, h], true, true),
-                    cp_receive: Mlp::new(&(p / "cp_receive"), &[n_cp * h4, n_cp * h4, h], true, true),
-                    ce_gru: Gru::new(&(p / "ce_gru"), h),
-                    cp_gru: Gru::new(&(p / "cp_gru"), h),
-                    ce_out: Mlp::new(&(p / "ce_out"), &[h, h, h], false, true),
-                    cp_out: Mlp::new(&(p / "cp_out"), &[h, h, h], false, true),
-                    se_out: Mlp::new(&(p / "se_out"), &[h, h, h], false, true),
-                    sp_out: Mlp::new(&(p / "sp_out"), &[h, h, h], false, true),
-                };
-                let mut cs = mk();
-                let kp = p / "kg";
-                let block = |name: &str, m: &Matrix3, keep: &[usize]| -> KgBlock {
-                    let shape = [keep.len() as i64, m.rows as i64, m.cols as i64];
-                    if cfg.kg_mode == KgMode::Internal {
-                        KgBlock { adjacency: kp.zeros(name, &shape), learnable: true }
-                    } else {
-                        let per = m.rows * m.cols;
-                        let data: Vec<f32> =
-                            keep.iter().flat_map(|&t| m.data[t * per..(t + 1) * per].iter().copied()).collect();
-                        let a = Tensor::from_slice(&data).reshape(shape).to_device(device);
-                        KgBlock { adjacency: KgBlock::normalise(&a), learnable: false }
-                    }
-                };
-                cs.obj_obj = block("obj_obj", &kg.obj_obj, &keep_oo);
-                cs.obj_pred = block("obj_pred", &kg.obj_pred, &keep_op);
-                cs.pred_obj = block("pred_obj", &kg.pred_obj, &keep_po);
-                cs.pred_pred = block("pred_pred", &kg.pred_pred, &keep_pp);
-                commonsense = Some(cs);
+            let drop = &cfg.drop_sources;
+            let keep_oo = kept_types("obj_obj", &kg.obj_obj, &kg.obj_obj_types, c, c, drop)?;
+            let keep_op = kept_types("obj_pred", &kg.obj_pred, &kg.obj_pred_types, c, r1, drop)?;
+            let keep_po = kept_types("pred_obj", &kg.pred_obj, &kg.pred_obj_types, r1, c, drop)?;
+            let keep_pp = kept_types("pred_pred", &kg.pred_pred, &kg.pred_pred_types, r1, r1, drop)?;
+            let d = kg.embedding_dim;
+            if d == 0 || kg.obj_embedding.len() != c * d {
+                return Err(ModelError::KgEmbedding {
+                    which: "obj_embedding",
+                    len: kg.obj_embedding.len(),
+                    expected: c * d,
+                });
             }
+            if kg.pred_embedding.len() != r1 * d {
+                return Err(ModelError::KgEmbedding {
+                    which: "pred_embedding",
+                    len: kg.pred_embedding.len(),
+                    expected: r1 * d,
+                });
+            }
+            let emb = |v: &[f32], rows: usize| Tensor::from_slice(v).reshape([rows as i64, d as i64]).to_device(device);
+            let n_ce = (keep_oo.len() + keep_po.len() + 1) as i64;
+            let n_cp = (keep_op.len() + keep_pp.len() + 1) as i64;
+            let mk = || Commonsense {
+                obj_embedding: emb(&kg.obj_embedding, c),
+                pred_embedding: emb(&kg.pred_embedding, r1),
+                obj_proj: nn::linear(p / "ce_proj", d as i64, h, Default::default()),
+                pred_proj: nn::linear(p / "cp_proj", d as i64, h, Default::default()),
+                // Placeholders, filled below once every other parameter exists.
+                obj_obj: KgBlock { adjacency: Tensor::zeros([0i64], (Kind::Float, device)), learnable: false },
+                obj_pred: KgBlock { adjacency: Tensor::zeros([0i64], (Kind::Float, device)), learnable: false },
+                pred_obj: KgBlock { adjacency: Tensor::zeros([0i64], (Kind::Float, device)), learnable: false },
+                pred_pred: KgBlock { adjacency: Tensor::zeros([0i64], (Kind::Float, device)), learnable: false },
+                ce_receive: Mlp::new(&(p / "ce_receive"), &[n_ce * h4, n_ce * h4, h], true, true),
+                cp_receive: Mlp::new(&(p / "cp_receive"), &[n_cp * h4, n_cp * h4, h], true, true),
+                ce_gru: Gru::new(&(p / "ce_gru"), h),
+                cp_gru: Gru::new(&(p / "cp_gru"), h),
+            };
+            let mut cs = mk();
+            if cfg.readout() == Readout::Dot {
+                heads = Some(Heads::dot(p, h));
+            }
+            let kp = p / "kg";
+            let block = |name: &str, m: &Matrix3, keep: &[usize]| -> KgBlock {
+                let shape = [keep.len() as i64, m.rows as i64, m.cols as i64];
+                if cfg.kg_mode == KgMode::Internal {
+                    KgBlock { adjacency: kp.zeros(name, &shape), learnable: true }
+                } else {
+                    let per = m.rows * m.cols;
+                    let data: Vec<f32> =
+                        keep.iter().flat_map(|&t| m.data[t * per..(t + 1) * per].iter().copied()).collect();
+                    let a = Tensor::from_slice(&data).reshape(shape).to_device(device);
+                    KgBlock { adjacency: KgBlock::normalise(&a), learnable: false }
+                }
+            };
+            cs.obj_obj = block("obj_obj", &kg.obj_obj, &keep_oo);
+            cs.obj_pred = block("obj_pred", &kg.obj_pred, &keep_op);
+            cs.pred_obj = block("pred_obj", &kg.pred_obj, &keep_po);
+            cs.pred_pred = block("pred_pred", &kg.pred_pred, &keep_pp);
+            commonsense = Some(cs);
         }
         Ok(Ksgn {
             object_encoder,
@@ -371,8 +454,7 @@ impl Ksgn {
             se_gru,
             sp_gru,
             commonsense,
-            object_classifier,
-            predicate_classifier,
+            heads: heads.expect("mlp heads, or a knowledge graph for the dot heads (Config::check)"),
             steps: cfg.steps,
             top_k: cfg.top_k,
             dropout: cfg.dropout,
@@ -389,20 +471,6 @@ impl Ksgn {
             &self.send[0]
         } else {
             &self.send[node_type]
-        }
-    }
-
-    /// The current `(object [N, C], predicate [E, R+1] or [E, R])` logits of the node states.
-    fn readout(&self, x_se: &Tensor, x_sp: &Tensor, cs: Option<(&Commonsense, &Tensor, &Tensor)>) -> (Tensor, Tensor) {
-        match cs {
-            Some((c, x_ce, x_cp)) => (
-                c.se_out.forward(x_se).matmul(&c.ce_out.forward(x_ce).tr()),
-                c.sp_out.forward(x_sp).matmul(&c.cp_out.forward(x_cp).tr()),
-            ),
-            None => (
-                self.object_classifier.as_ref().expect("none mode has classifiers").forward(x_se),
-                self.predicate_classifier.as_ref().expect("none mode has classifiers").forward(x_sp),
-            ),
         }
     }
 
@@ -430,10 +498,14 @@ impl Ksgn {
                 Tensor::zeros([0i64], (Kind::Float, x_se.device())),
             ),
         };
-        let (mut l_e, _) = self.readout(&x_se, &x_sp, cs.map(|c| (c, &x_ce, &x_cp)));
+        // Seeds the first entity bridge (unused without commonsense nodes).
+        let mut l_e = match cs {
+            Some(_) => self.heads.objects(&x_se, Some(&x_ce)),
+            None => Tensor::zeros([0i64], (Kind::Float, x_se.device())),
+        };
         let mut b_p: Option<Tensor> = None;
         let mut out = KsgnSteps { object_logits: Vec::new(), predicate_logits: Vec::new() };
-        for _ in 0..self.steps {
+        for step in 0..self.steps {
             let m_se = self.send_mlp(SE).forward(&x_se);
             let m_sp = self.send_mlp(SP).forward(&x_sp);
             let mut se_parts = vec![scatter_add(&m_sp, &subj, n) / &deg_s, scatter_add(&m_sp, &obj, n) / &deg_o];
@@ -443,50 +515,48 @@ impl Ksgn {
                 let m_cp = self.send_mlp(CP).forward(&x_cp);
                 let b_e = top_k_rows(&l_e.softmax(1, Kind::Float), self.top_k); // [N, C]
                 se_parts.push(b_e.matmul(&m_ce));
-                let mut ce_parts: Vec<Tensor> =
-                    [c.obj_obj.messages(&m_ce), c.pred_obj.messages(&m_cp)].into_iter().flatten().collect();
-                ce_parts.push(column_normalise(&b_e).tr().matmul(&m_se));
-                let mut cp_parts: Vec<Tensor> =
-                    [c.obj_pred.messages(&m_ce), c.pred_pred.messages(&m_cp)].into_iter().flatten().collect();
-                match &b_p {
-                    Some(b) => {
-                        sp_parts.push(b.matmul(&m_cp));
-                        cp_parts.push(column_normalise(b).tr().matmul(&m_sp));
-                    }
-                    None => {
-                        // No predicate bridge before the first predicate scores (GB-Net).
-                        sp_parts.push(Tensor::zeros([e, m_cp.size()[1]], (Kind::Float, m_cp.device())));
-                        cp_parts.push(m_cp.zeros_like());
-                    }
+                // No predicate bridge before the first predicate scores (GB-Net).
+                sp_parts.push(match &b_p {
+                    Some(b) => b.matmul(&m_cp),
+                    None => Tensor::zeros([e, m_cp.size()[1]], (Kind::Float, m_cp.device())),
+                });
+                // The MLP heads never read the CE/CP states after the last step.
+                let last = step + 1 == self.steps;
+                if !(last && matches!(self.heads, Heads::Mlp { .. })) {
+                    let mut ce_parts: Vec<Tensor> =
+                        [c.obj_obj.messages(&m_ce), c.pred_obj.messages(&m_cp)].into_iter().flatten().collect();
+                    ce_parts.push(column_normalise(&b_e).tr().matmul(&m_se));
+                    let mut cp_parts: Vec<Tensor> =
+                        [c.obj_pred.messages(&m_ce), c.pred_pred.messages(&m_cp)].into_iter().flatten().collect();
+                    cp_parts.push(match &b_p {
+                        Some(b) => column_normalise(b).tr().matmul(&m_sp),
+                        None => m_cp.zeros_like(),
+                    });
+                    let a_ce = c.ce_receive.forward(&Tensor::cat(&ce_parts, 1));
+                    let a_cp = c.cp_receive.forward(&Tensor::cat(&cp_parts, 1));
+                    x_ce = c.ce_gru.forward(&a_ce, &x_ce);
+                    x_cp = c.cp_gru.forward(&a_cp, &x_cp);
                 }
-                let a_ce = c.ce_receive.forward(&Tensor::cat(&ce_parts, 1));
-                let a_cp = c.cp_receive.forward(&Tensor::cat(&cp_parts, 1));
-                x_ce = c.ce_gru.forward(&a_ce, &x_ce);
-                x_cp = c.cp_gru.forward(&a_cp, &x_cp);
             }
             let a_se = self.se_receive.forward(&Tensor::cat(&se_parts, 1));
             let a_sp = self.sp_receive.forward(&Tensor::cat(&sp_parts, 1));
             x_se = self.se_gru.forward(&a_se, &x_se);
             x_sp = self.sp_gru.forward(&a_sp, &x_sp);
-            let (le, lp) = self.readout(&x_se, &x_sp, cs.map(|c| (c, &x_ce, &x_cp)));
-            let fg = if cs.is_some() {
-                let fg = lp.narrow(1, 1, lp.size()[1] - 1);
+            let (x_ce, x_cp) = (cs.map(|_| &x_ce), cs.map(|_| &x_cp));
+            l_e = self.heads.objects(&x_se, x_ce);
+            let l_p = self.heads.predicates(&x_sp, x_cp);
+            if cs.is_some() {
                 // Bridge: softmax over the foreground predicates, zero `none` column, top-k.
-                let q = top_k_rows(&fg.softmax(1, Kind::Float), self.top_k);
+                let q = top_k_rows(&l_p.softmax(1, Kind::Float), self.top_k);
                 b_p = Some(Tensor::cat(&[Tensor::zeros([e, 1], (Kind::Float, q.device())), q], 1));
-                fg
-            } else {
-                lp
-            };
-            l_e = le;
+            }
             out.object_logits.push(l_e.shallow_clone());
-            out.predicate_logits.push(fg);
+            out.predicate_logits.push(l_p);
         }
         if out.object_logits.is_empty() {
-            let (le, lp) = self.readout(&x_se, &x_sp, cs.map(|c| (c, &x_ce, &x_cp)));
-            let fg = if cs.is_some() { lp.narrow(1, 1, lp.size()[1] - 1) } else { lp };
-            out.object_logits.push(le);
-            out.predicate_logits.push(fg);
+            let (x_ce, x_cp) = (cs.map(|_| &x_ce), cs.map(|_| &x_cp));
+            out.object_logits.push(self.heads.objects(&x_se, x_ce));
+            out.predicate_logits.push(self.heads.predicates(&x_sp, x_cp));
         }
         out
     }
@@ -521,7 +591,7 @@ impl SceneGraphModel for Ksgn {
 
 #[cfg(test)]
 mod tests {
-    use super::Config;
+    use super::{Config, Readout};
     use crate::test_util::*;
     use crate::{KgMode, ModelConfig, ModelError};
     use ksgn_kg_build::graph::EdgeSource;
@@ -552,11 +622,79 @@ mod tests {
     }
     const MODES: [KgMode; 4] = [KgMode::External, KgMode::Internal, KgMode::Stats, KgMode::None];
 
+    fn with_readout(mode: KgMode, readout: Readout) -> ModelConfig {
+        ModelConfig::Ksgn(Config { readout: Some(readout), ..config(mode) })
+    }
+
     #[test]
     fn shapes() {
         for mode in MODES {
             check_shapes(&cfg(mode), kg_for(mode).as_ref());
         }
+        check_shapes(&with_readout(KgMode::External, Readout::Dot), kg_for(KgMode::External).as_ref());
+        check_shapes(&with_readout(KgMode::None, Readout::Mlp), None);
+    }
+
+    /// Names and shapes of the parameters under the given top-level names.
+    fn parameters_under(vs: &nn::VarStore, prefixes: &[&str]) -> Vec<(String, Vec<i64>)> {
+        let mut v: Vec<(String, Vec<i64>)> = vs
+            .variables()
+            .into_iter()
+            .filter(|(name, _)| prefixes.iter().any(|p| name.split('.').next() == Some(*p)))
+            .map(|(name, t)| (name, t.size()))
+            .collect();
+        v.sort();
+        v
+    }
+
+    /// The MLP readout is one head, the same in `none` and `external` mode; the dot readout has
+    /// the GB-Net out-MLPs instead.
+    #[test]
+    fn mlp_readout_is_the_same_head_with_and_without_a_knowledge_graph() {
+        let _rng = rng_lock();
+        let heads = ["object_classifier", "predicate_classifier"];
+        let outs = ["se_out", "sp_out", "ce_out", "cp_out"];
+        let (vs_none, _) = make(&with_readout(KgMode::None, Readout::Mlp), None, 8);
+        let (vs_ext, _) = make(&with_readout(KgMode::External, Readout::Mlp), kg_for(KgMode::External).as_ref(), 8);
+        let (vs_dot, _) = make(&with_readout(KgMode::External, Readout::Dot), kg_for(KgMode::External).as_ref(), 8);
+        let none_heads = parameters_under(&vs_none, &heads);
+        assert_eq!(none_heads.len(), 8, "two 2-layer MLPs: {none_heads:?}");
+        assert!(none_heads.contains(&("object_classifier.1.weight".to_string(), vec![N_CLASSES, 16])));
+        assert!(none_heads.contains(&("predicate_classifier.1.weight".to_string(), vec![N_PRED, 16])));
+        assert_eq!(parameters_under(&vs_ext, &heads), none_heads);
+        assert!(parameters_under(&vs_ext, &outs).is_empty());
+        assert!(parameters_under(&vs_dot, &heads).is_empty());
+        assert_eq!(parameters_under(&vs_dot, &outs).len(), 16);
+    }
+
+    /// The dot readout needs commonsense nodes; a config without the key means what it was
+    /// trained with (dot with a knowledge graph, mlp without), and the key round-trips.
+    #[test]
+    fn readout_config() {
+        let _rng = rng_lock();
+        let vs = nn::VarStore::new(Device::Cpu);
+        let dot_none = Config { readout: Some(Readout::Dot), ..config(KgMode::None) };
+        let err = super::Ksgn::new(&vs.root(), &dot_none, N_CLASSES, N_PRED, C, None).unwrap_err();
+        assert!(matches!(&err, ModelError::Config(m) if m.contains("dot")), "{err}");
+        assert_eq!(Config::default().readout(), Readout::Mlp);
+        let legacy = |mode: &str| -> Config {
+            let ModelConfig::Ksgn(k) =
+                serde_json::from_str(&format!(r#"{{"model":"ksgn","kg_mode":"{mode}"}}"#)).unwrap()
+            else {
+                panic!()
+            };
+            k
+        };
+        assert_eq!((legacy("external").readout, legacy("external").readout()), (None, Readout::Dot));
+        assert_eq!(legacy("none").readout(), Readout::Mlp);
+        let s = serde_json::to_string(&ModelConfig::Ksgn(Config { readout: Some(Readout::Dot), ..Config::default() }))
+            .unwrap();
+        assert!(s.contains(r#""readout":"dot""#), "{s}");
+        let back: ModelConfig = serde_json::from_str(&s).unwrap();
+        let ModelConfig::Ksgn(k) = back else { panic!() };
+        assert_eq!(k.readout(), Readout::Dot);
+        // A legacy config is written back without the key (so it still means the same).
+        assert!(!serde_json::to_string(&legacy("internal")).unwrap().contains("readout"));
     }
     #[test]
     fn permutation_equivariance() {
@@ -564,18 +702,27 @@ mod tests {
             check_permutation_equivariance(&cfg(mode), kg_for(mode).as_ref());
         }
     }
+    /// T = 3 for the MLP readout: its logits see the CP states only through the predicate
+    /// bridge, which is empty at step 0, so zero-initialised (internal) adjacencies into CP get a
+    /// gradient from T = 3 on (module doc). The dot readout reads CP directly: T = 2 suffices.
     #[test]
     fn every_parameter_gets_a_gradient() {
+        let three_steps = |c: Config| ModelConfig::Ksgn(Config { steps: 3, ..c });
         for mode in MODES {
-            check_all_parameters_get_gradients(&cfg(mode), kg_for(mode).as_ref());
+            check_all_parameters_get_gradients(&three_steps(config(mode)), kg_for(mode).as_ref());
         }
-        let per_type = ModelConfig::Ksgn(Config { shared_send_mlp: false, ..config(KgMode::External) });
+        let per_type = three_steps(Config { shared_send_mlp: false, ..config(KgMode::External) });
         check_all_parameters_get_gradients(&per_type, kg_for(KgMode::External).as_ref());
+        check_all_parameters_get_gradients(
+            &with_readout(KgMode::Internal, Readout::Dot),
+            kg_for(KgMode::Internal).as_ref(),
+        );
     }
     #[test]
     fn learns_a_tiny_scene() {
         check_learns_tiny_scene(&cfg(KgMode::External), kg_for(KgMode::External).as_ref(), 400);
         check_learns_tiny_scene(&cfg(KgMode::None), None, 400);
+        check_learns_tiny_scene(&with_readout(KgMode::External, Readout::Dot), kg_for(KgMode::External).as_ref(), 400);
     }
     #[test]
     fn same_seed_same_model() {
@@ -619,14 +766,16 @@ mod tests {
     }
 
     /// Internal adjacencies start at zero, are parameters, and move under training; external
-    /// ones are buffers.
+    /// ones are buffers. T = 3: with the MLP readout the adjacencies into CP learn from T = 3 on
+    /// (module doc).
     #[test]
     fn internal_adjacencies_are_learned() {
         let _rng = rng_lock();
         let kg = kg_for(KgMode::Internal).unwrap();
         tch::manual_seed(3);
         let vs = nn::VarStore::new(Device::Cpu);
-        let m = super::Ksgn::new(&vs.root(), &config(KgMode::Internal), N_CLASSES, N_PRED, C, Some(&kg)).unwrap();
+        let internal = Config { steps: 3, ..config(KgMode::Internal) };
+        let m = super::Ksgn::new(&vs.root(), &internal, N_CLASSES, N_PRED, C, Some(&kg)).unwrap();
         let adj = m.learnable_adjacencies();
         assert_eq!(adj.len(), 4);
         assert!(adj.iter().all(|a| a.abs().sum(tch::Kind::Float).double_value(&[]) == 0.0));
@@ -689,19 +838,25 @@ mod tests {
         assert!(matches!(build(&config(KgMode::Internal), Some(&wrong)), Err(ModelError::KgEmbedding { .. })));
     }
 
-    /// Per-step logits: T entries, the last equals `forward_t`.
+    /// Per-step logits: T entries of the same readout, the last equals `forward_t`.
     #[test]
     fn forward_steps_returns_every_step() {
         let _rng = rng_lock();
-        let kg = kg_for(KgMode::External);
-        let (_vs, m) = make(&cfg(KgMode::External), kg.as_ref(), 7);
-        let b = random_batch(4, 8, 16, 16, 24);
-        let steps = tch::no_grad(|| m.as_ksgn().unwrap().forward_steps(&b, false));
-        assert_eq!(steps.object_logits.len(), 2);
-        assert_eq!(steps.predicate_logits[1].size(), [8, N_PRED]);
-        let out = tch::no_grad(|| m.forward_t(&b, false));
-        assert!(out.predicate_logits.equal(&steps.predicate_logits[1]));
-        assert!(!steps.object_logits[0].equal(&steps.object_logits[1]));
+        for (mode, readout) in
+            [(KgMode::External, Readout::Mlp), (KgMode::External, Readout::Dot), (KgMode::None, Readout::Mlp)]
+        {
+            let kg = kg_for(mode);
+            let (_vs, m) = make(&with_readout(mode, readout), kg.as_ref(), 7);
+            let b = random_batch(4, 8, 16, 16, 24);
+            let steps = tch::no_grad(|| m.as_ksgn().unwrap().forward_steps(&b, false));
+            assert_eq!(steps.object_logits.len(), 2);
+            assert_eq!(steps.object_logits[0].size(), [4, N_CLASSES]);
+            assert_eq!(steps.predicate_logits[0].size(), [8, N_PRED]);
+            assert_eq!(steps.predicate_logits[1].size(), [8, N_PRED]);
+            let out = tch::no_grad(|| m.forward_t(&b, false));
+            assert!(out.predicate_logits.equal(&steps.predicate_logits[1]));
+            assert!(!steps.object_logits[0].equal(&steps.object_logits[1]));
+        }
     }
 
     #[test]
