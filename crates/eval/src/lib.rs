@@ -3,7 +3,11 @@
 //! * [`metrics`]: [`evaluate`] turns per-scan predictions ([`ScenePrediction`]: softmax object
 //!   probabilities, sigmoid predicate probabilities, ground truth) into [`Metrics`]: the paper's
 //!   Obj@1/Obj@5, RE and RE_single, the 3DSSG recall protocol (reference §4.1) with and without
-//!   `none` edges, mean recall over classes, per-class recall and the top confusions.
+//!   `none` edges, mean recall over classes, per-class recall and the top confusions; RE per
+//!   predicate group ([`groups`]), a recall-style triplet recall, and the per-scene hits and
+//!   totals ([`SceneCounts`]) every ratio metric ([`RatioMetric`]) is recomputed from.
+//! * [`stats`]: mean ± SD over seeds and the paired scene-level bootstrap of a metric's
+//!   difference between two models.
 //! * [`tables`]: Table II (Markdown, LaTeX booktabs, CSV) and the ablation table from
 //!   [`RunResult`]s, with the paper's published numbers as reference rows.
 //! * [`plot`]: convergence curves (validation RE / training loss against iteration) as PNG and SVG,
@@ -11,17 +15,25 @@
 //!
 //! Pure Rust over `f32` arrays; no tensors.
 
+pub mod groups;
 pub mod metrics;
 pub mod plot;
+pub mod stats;
 pub mod tables;
 
 mod io;
 mod serde_nan;
 
-pub use metrics::{evaluate, ClassRecall, Confusion, Counts, EvalConfig, Metrics, ScenePrediction};
+pub use groups::{PredicateGroup, GROUP_RE_DEFINITION};
+pub use metrics::{
+    evaluate, ClassRecall, Confusion, Counts, EvalConfig, GroupRe, HitCount, Metrics, RatioMetric, SceneCounts,
+    ScenePrediction,
+};
 pub use plot::{convergence_plot, CurvePoint};
+pub use stats::{mean_sd, paired_bootstrap, percentile, BootstrapConfig, MeanSd, PairedDifference};
 pub use tables::{
-    ablation_markdown, paper_reference_rows, table2_csv, table2_latex, table2_markdown, ReferenceRow, RunResult,
+    ablation_markdown, paper_reference_rows, parse_paper_table2, table2_csv, table2_latex, table2_markdown,
+    ReferenceRow, RunResult, PAPER_TABLE2_CSV,
 };
 
 use std::path::PathBuf;
@@ -43,6 +55,12 @@ pub enum EvalError {
     Csv { path: PathBuf, source: csv::Error },
     #[error("{path}: plotting failed: {msg}")]
     Plot { path: PathBuf, msg: String },
+    /// The two models' per-scene results cannot be paired, or the bootstrap settings are bad.
+    #[error("paired bootstrap: {msg}")]
+    Bootstrap { msg: String },
+    /// A line of the paper's Table II CSV does not have the expected form.
+    #[error("paper Table II, line {line}: {msg}")]
+    PaperTable { line: u64, msg: String },
 }
 
 pub type Result<T> = std::result::Result<T, EvalError>;

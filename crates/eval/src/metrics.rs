@@ -13,6 +13,15 @@
 //!   miss. **RE_single**: the same, but the predicted set only has to intersect the ground truth.
 //!   Self-pairs `(s, s)` in `gt_triplets` (3DSSG has a few) are not object pairs: they are left
 //!   out and counted in [`Counts::self_pair_triplets_ignored`].
+//! * **RE per predicate group** ([`crate::groups`]): RE with both the ground truth and the
+//!   predicted set restricted to the group's predicates, over the pairs with at least one
+//!   ground-truth predicate of the group ([`crate::GROUP_RE_DEFINITION`]).
+//! * **Triplet recall**: over every ground-truth triplet `(s, o, p)` (`s ≠ o`), a hit when
+//!   `(s, o)` is a candidate edge, `q_p ≥ threshold` on it and both objects' argmax classes are
+//!   right (recall-style: other predicted predicates on the edge do not matter, unlike RE).
+//! * **Per-scene statistics** ([`SceneCounts`]): the hits and totals of each ratio metric
+//!   ([`RatioMetric`]) per scene. The corpus values are ratios of their sums (not means of
+//!   per-scene ratios), so any multiset of scenes (a bootstrap resample) can be re-evaluated.
 //! * **3DSSG protocol** (reference §4.1, on the candidate edges): predicate and triplet ranks per
 //!   entry; an edge with `m` ground-truth predicates gives `m` entries, an edge with none gives
 //!   one "none" entry. Predicate rank of GT predicate `g`: `1 + #{r : q_r > q_g}`; of a none edge:
@@ -32,6 +41,7 @@
 //!   not in the ground-truth set, for each ground-truth predicate of the edge; for a none edge,
 //!   `(none, top-1)` when the top-1 passes the threshold. Sorted by count, ties by index.
 
+use crate::groups::PredicateGroup;
 use crate::io::write_atomic;
 use crate::{EvalError, Result};
 use ksgn_vocab::{LabelSet, Setting};
@@ -125,6 +135,114 @@ pub struct Counts {
     pub self_pair_triplets_ignored: u64,
 }
 
+/// RE of one predicate group (module doc, [`crate::GROUP_RE_DEFINITION`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GroupRe {
+    pub group: PredicateGroup,
+    /// Names of the group's predicates in this setting.
+    pub predicates: Vec<String>,
+    /// Ground-truth pairs with at least one predicate of the group.
+    pub gt_pairs: u64,
+    pub hits: u64,
+    /// `hits / gt_pairs`; NaN (`null` in JSON) when `gt_pairs == 0`.
+    #[serde(with = "crate::serde_nan")]
+    pub re: f64,
+}
+
+/// Hits and total of one ratio metric.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct HitCount {
+    pub hits: u64,
+    pub total: u64,
+}
+
+impl HitCount {
+    fn add(&mut self, hit: bool) {
+        self.total += 1;
+        self.hits += u64::from(hit);
+    }
+
+    /// `hits / total`; NaN when `total == 0`.
+    pub fn ratio(self) -> f64 {
+        ratio(self.hits, self.total)
+    }
+}
+
+impl std::iter::Sum for HitCount {
+    fn sum<I: Iterator<Item = HitCount>>(iter: I) -> HitCount {
+        iter.fold(HitCount::default(), |a, c| HitCount { hits: a.hits + c.hits, total: a.total + c.total })
+    }
+}
+
+/// The sufficient statistics of one scene: for each [`RatioMetric`], its hits and total there.
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct SceneCounts {
+    pub scan_id: String,
+    /// Objects with rank 1 / rank ≤ 5 (Obj@1, Obj@5), out of the scene's objects.
+    pub obj_at_1: HitCount,
+    pub obj_at_5: HitCount,
+    /// RE / RE_single hits out of the ground-truth pairs.
+    pub re: HitCount,
+    pub re_single: HitCount,
+    /// Triplet-recall hits out of the ground-truth triplets.
+    pub triplet_recall: HitCount,
+    /// RE per group, for the groups of [`Metrics::per_group`] (same order).
+    pub groups: Vec<(PredicateGroup, HitCount)>,
+}
+
+/// A corpus-level metric that is a ratio of per-scene sums (hits / total).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RatioMetric {
+    ObjAt1,
+    ObjAt5,
+    Re,
+    ReSingle,
+    TripletRecall,
+    /// RE of one predicate group.
+    GroupRe(PredicateGroup),
+}
+
+impl RatioMetric {
+    /// Name for tables and logs: `obj_at_1`, `re`, `re_support`, ...
+    pub fn name(self) -> String {
+        match self {
+            RatioMetric::ObjAt1 => "obj_at_1".into(),
+            RatioMetric::ObjAt5 => "obj_at_5".into(),
+            RatioMetric::Re => "re".into(),
+            RatioMetric::ReSingle => "re_single".into(),
+            RatioMetric::TripletRecall => "triplet_recall".into(),
+            RatioMetric::GroupRe(g) => format!("re_{}", g.name()),
+        }
+    }
+
+    /// Hits and total of this metric in one scene (zero for a group the scene's setting lacks).
+    pub fn count(self, scene: &SceneCounts) -> HitCount {
+        match self {
+            RatioMetric::ObjAt1 => scene.obj_at_1,
+            RatioMetric::ObjAt5 => scene.obj_at_5,
+            RatioMetric::Re => scene.re,
+            RatioMetric::ReSingle => scene.re_single,
+            RatioMetric::TripletRecall => scene.triplet_recall,
+            RatioMetric::GroupRe(g) => {
+                scene.groups.iter().find(|(x, _)| *x == g).map_or_else(HitCount::default, |c| c.1)
+            }
+        }
+    }
+
+    /// Hits and total summed over `scenes` (a scene listed twice counts twice).
+    pub fn total<'a>(self, scenes: impl IntoIterator<Item = &'a SceneCounts>) -> HitCount {
+        scenes.into_iter().map(|s| self.count(s)).sum()
+    }
+
+    /// The corpus value over `scenes`: `Σ hits / Σ total` (a ratio of sums, not a mean of
+    /// per-scene ratios), NaN when the total is 0. Over all scenes of an evaluation it equals
+    /// the [`Metrics`] field.
+    pub fn value<'a>(self, scenes: impl IntoIterator<Item = &'a SceneCounts>) -> f64 {
+        self.total(scenes).ratio()
+    }
+}
+
 /// Every metric of one evaluation. Fractions in `[0, 1]`; NaN (`null` in JSON) when undefined.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Metrics {
@@ -138,6 +256,9 @@ pub struct Metrics {
     pub re: f64,
     #[serde(with = "crate::serde_nan")]
     pub re_single: f64,
+    /// Triplet recall (module doc). Missing in files written before it existed: NaN.
+    #[serde(with = "crate::serde_nan", default = "nan")]
+    pub triplet_recall: f64,
     // 3DSSG protocol.
     #[serde(with = "crate::serde_nan")]
     pub obj_r1: f64,
@@ -182,9 +303,20 @@ pub struct Metrics {
     pub mean_recall_predicates: f64,
     pub per_class_objects: Vec<ClassRecall>,
     pub per_class_predicates: Vec<ClassRecall>,
+    /// RE per predicate group of the setting, in [`PredicateGroup::ALL`] order.
+    #[serde(default)]
+    pub per_group: Vec<GroupRe>,
     pub object_confusions: Vec<Confusion>,
     pub predicate_confusions: Vec<Confusion>,
     pub counts: Counts,
+    /// Sufficient statistics per scene, in input order (for bootstrap resampling, see
+    /// [`crate::paired_bootstrap`]). Empty in files written before it existed.
+    #[serde(default)]
+    pub per_scene: Vec<SceneCounts>,
+}
+
+fn nan() -> f64 {
+    f64::NAN
 }
 
 /// Running rank statistics: how many entries, and how many at rank ≤ each tracked k.
@@ -381,8 +513,6 @@ struct Acc {
     trip_all: RankHits,
     trip_gt: RankHits,
     trip_all_gt: RankHits,
-    re_hits: u64,
-    re_single_hits: u64,
     obj_support: Vec<u64>,
     obj_hits: Vec<u64>,
     pred_support: Vec<u64>,
@@ -393,6 +523,9 @@ struct Acc {
     /// Ground-truth entries per predicate on candidate edges (confusion denominators).
     pred_support_candidates: Vec<u64>,
     counts: Counts,
+    /// The setting's predicate groups with their output indices.
+    groups: Vec<(PredicateGroup, Vec<u32>)>,
+    per_scene: Vec<SceneCounts>,
 }
 
 /// Evaluates predictions of whole scans with the metrics described in the module docs.
@@ -409,8 +542,6 @@ pub fn evaluate(scenes: &[ScenePrediction], labels: &LabelSet, cfg: &EvalConfig)
         trip_all: RankHits::new(&[50, 100]),
         trip_gt: RankHits::new(&[50, 100]),
         trip_all_gt: RankHits::new(&[50, 100]),
-        re_hits: 0,
-        re_single_hits: 0,
         obj_support: vec![0; c],
         obj_hits: vec![0; c],
         pred_support: vec![0; r],
@@ -419,6 +550,8 @@ pub fn evaluate(scenes: &[ScenePrediction], labels: &LabelSet, cfg: &EvalConfig)
         pred_confusion: BTreeMap::new(),
         pred_support_candidates: vec![0; r],
         counts: Counts::default(),
+        groups: PredicateGroup::present(labels),
+        per_scene: Vec::with_capacity(scenes.len()),
     };
     for scene in scenes {
         let (pairs, edge_of, self_pairs) = validate(scene, labels)?;
@@ -442,12 +575,21 @@ fn accumulate_scene(
     let pred_row = |e: usize| &scene.predicate_probs[e * r..(e + 1) * r];
     let gt = |i: usize| scene.object_labels[i] as usize;
 
+    let mut sc = SceneCounts {
+        scan_id: scene.scan_id.clone(),
+        groups: acc.groups.iter().map(|(g, _)| (*g, HitCount::default())).collect(),
+        ..SceneCounts::default()
+    };
+
     // Objects.
     let mut predicted = Vec::with_capacity(n);
     for i in 0..n {
         let row = obj_row(i);
         let g = gt(i);
-        acc.obj.add(rank_strict(row, row[g]));
+        let rank = rank_strict(row, row[g]);
+        acc.obj.add(rank);
+        sc.obj_at_1.add(rank <= 1);
+        sc.obj_at_5.add(rank <= 5);
         let a = argmax(row);
         predicted.push(a);
         acc.obj_support[g] += 1;
@@ -459,34 +601,48 @@ fn accumulate_scene(
     }
     let sorted_obj: Vec<Vec<f32>> = (0..n).map(|i| sorted_desc(obj_row(i))).collect();
 
-    // RE / RE_single and per-predicate recall over ground-truth pairs.
+    // RE / RE_single, RE per group, triplet recall and per-predicate recall over ground-truth
+    // pairs.
     for (&(s, o), set) in pairs {
         acc.counts.gt_pairs += 1;
         acc.counts.gt_triplets += set.len() as u64;
         for &g in set {
             acc.pred_support[g as usize] += 1;
         }
-        let Some(&e) = edge_of.get(&(s, o)) else {
+        let classes_ok = predicted[s as usize] == gt(s as usize) && predicted[o as usize] == gt(o as usize);
+        // The predicted set of the pair's candidate edge; a missing edge predicts nothing and
+        // misses every metric.
+        let edge = edge_of.get(&(s, o)).map(|&e| {
+            let q = pred_row(e);
+            (q, (0..r as u32).filter(|&j| q[j as usize] >= cfg.threshold).collect::<Vec<u32>>())
+        });
+        for ((_, members), (_, count)) in acc.groups.iter().zip(sc.groups.iter_mut()) {
+            let in_group = |p: &&u32| members.binary_search(p).is_ok();
+            let gt_in: Vec<u32> = set.iter().filter(in_group).copied().collect();
+            if gt_in.is_empty() {
+                continue;
+            }
+            count.add(classes_ok && edge.as_ref().is_some_and(|(_, ps)| ps.iter().filter(in_group).eq(gt_in.iter())));
+        }
+        let Some((q, predicted_set)) = edge else {
             acc.counts.gt_pairs_missing += 1;
             for _ in set {
                 acc.trip_all_gt.add(k + 1);
+                sc.triplet_recall.add(false);
             }
+            sc.re.add(false);
+            sc.re_single.add(false);
             continue;
         };
-        let q = pred_row(e);
-        let predicted_set: Vec<u32> = (0..r as u32).filter(|&j| q[j as usize] >= cfg.threshold).collect();
         for &g in set {
-            if q[g as usize] >= cfg.threshold {
+            let passes = q[g as usize] >= cfg.threshold;
+            if passes {
                 acc.pred_hits[g as usize] += 1;
             }
+            sc.triplet_recall.add(classes_ok && passes);
         }
-        let classes_ok = predicted[s as usize] == gt(s as usize) && predicted[o as usize] == gt(o as usize);
-        if classes_ok && predicted_set == *set {
-            acc.re_hits += 1;
-        }
-        if classes_ok && predicted_set.iter().any(|p| set.binary_search(p).is_ok()) {
-            acc.re_single_hits += 1;
-        }
+        sc.re.add(classes_ok && predicted_set == *set);
+        sc.re_single.add(classes_ok && predicted_set.iter().any(|p| set.binary_search(p).is_ok()));
     }
 
     // 3DSSG protocol over the candidate edges.
@@ -535,6 +691,7 @@ fn accumulate_scene(
     }
     acc.counts.scenes += 1;
     acc.counts.objects += n as u64;
+    acc.per_scene.push(sc);
 }
 
 fn finish(acc: Acc, labels: &LabelSet, cfg: &EvalConfig) -> Metrics {
@@ -586,6 +743,20 @@ fn finish(acc: Acc, labels: &LabelSet, cfg: &EvalConfig) -> Metrics {
         })
         .collect();
 
+    let per_group = acc
+        .groups
+        .iter()
+        .map(|(group, members)| {
+            let HitCount { hits, total } = RatioMetric::GroupRe(*group).total(&acc.per_scene);
+            GroupRe {
+                group: *group,
+                predicates: members.iter().map(|&k| labels.predicate_name(k as usize).to_string()).collect(),
+                gt_pairs: total,
+                hits,
+                re: ratio(hits, total),
+            }
+        })
+        .collect();
     let obj_at_1 = acc.obj.recall(1);
     let obj_at_5 = acc.obj.recall(5);
     Metrics {
@@ -593,8 +764,9 @@ fn finish(acc: Acc, labels: &LabelSet, cfg: &EvalConfig) -> Metrics {
         config: *cfg,
         obj_at_1,
         obj_at_5,
-        re: ratio(acc.re_hits, acc.counts.gt_pairs),
-        re_single: ratio(acc.re_single_hits, acc.counts.gt_pairs),
+        re: RatioMetric::Re.value(&acc.per_scene),
+        re_single: RatioMetric::ReSingle.value(&acc.per_scene),
+        triplet_recall: RatioMetric::TripletRecall.value(&acc.per_scene),
         obj_r1: obj_at_1,
         obj_r5: obj_at_5,
         obj_r10: acc.obj.recall(10),
@@ -614,9 +786,11 @@ fn finish(acc: Acc, labels: &LabelSet, cfg: &EvalConfig) -> Metrics {
         mean_recall_predicates: mean_recall(&per_class_predicates),
         per_class_objects,
         per_class_predicates,
+        per_group,
         object_confusions,
         predicate_confusions,
         counts: acc.counts,
+        per_scene: acc.per_scene,
     }
 }
 

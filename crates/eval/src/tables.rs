@@ -5,9 +5,11 @@
 //! Several seeds of a (model, setting) give `mean ± std` (sample standard deviation, n − 1);
 //! one seed gives the value alone. The best of **our** rows per column is bold (only when at
 //! least two of our rows have a value there). The paper's published numbers follow as reference
-//! rows, clearly marked; values that could not be retrieved print as `n/a` with a footnote.
+//! rows, clearly marked ([`paper_reference_rows`]); a reference value that is absent prints as
+//! `n/a` with a footnote.
 
-use crate::Metrics;
+use crate::stats::mean_sd;
+use crate::{EvalError, Metrics, Result};
 use ksgn_vocab::Setting;
 use serde::{Deserialize, Serialize};
 
@@ -33,29 +35,84 @@ pub struct ReferenceRow {
     pub obj5: Option<f64>,
 }
 
-/// The paper's published Table II rows (SGPN, SGFN, KSGN with internal / external KG × both
-/// settings).
-///
-/// The numbers could **not** be retrieved: the only stored copy of the paper found
-/// (<https://awesomepapers.org/sandbox/papers/3d-scene-graph-prediction-on-point-clouds-using-knowledge-graphs-a3c0e0d3>)
-/// was readable up to its introduction only (abstract: "+15.0 %" with external and "+7.96 %" with
-/// internal knowledge over the state of the art, relative improvements, not table values). No
-/// value is filled in from memory; every value is `None` (see `data/SOURCES.md`).
+/// The paper's Table II as published (Qiu & Christensen 2023, "3D Scene Graph Prediction on
+/// Point Clouds Using Knowledge Graphs", Table II; fractions, as printed), embedded from
+/// `data/paper_table2.csv` (see `data/SOURCES.md`).
+pub const PAPER_TABLE2_CSV: &str = include_str!("../data/paper_table2.csv");
+
+/// Row labels of the paper's model keys (the labels of our Table II rows).
+const PAPER_MODELS: [(&str, &str); 4] = [
+    ("sgpn", "SGPN"),
+    ("sgfn", "SGFN"),
+    ("ksgn_internal", "KSGN (internal KG)"),
+    ("ksgn_external", "KSGN (external KG)"),
+];
+
+/// The paper's published Table II rows: SGPN, SGFN, KSGN with internal / external KG × O160R26
+/// and O27R7 (settings outer), in percent, parsed from [`PAPER_TABLE2_CSV`].
 pub fn paper_reference_rows() -> Vec<ReferenceRow> {
-    let models = ["SGPN", "SGFN", "KSGN (internal KG)", "KSGN (external KG)"];
-    [Setting::O160R26, Setting::O27R7]
-        .into_iter()
-        .flat_map(|setting| {
-            models.iter().map(move |m| ReferenceRow {
-                model: m.to_string(),
-                setting,
-                re: None,
-                re_single: None,
-                obj1: None,
-                obj5: None,
+    parse_paper_table2(PAPER_TABLE2_CSV).expect("the embedded Table II parses (tested)")
+}
+
+/// Parses a Table II CSV of the form of [`PAPER_TABLE2_CSV`]: `#` comment lines, a header
+/// `model,{setting}_{metric},…` with metrics `re`, `re_single`, `obj1`, `obj5`, and one line per
+/// model key (`sgpn`, `sgfn`, `ksgn_internal`, `ksgn_external`) with fractions. Returns one row
+/// per (setting, model), settings in header order, values converted to percent.
+pub fn parse_paper_table2(text: &str) -> Result<Vec<ReferenceRow>> {
+    let path = std::path::Path::new("data/paper_table2.csv");
+    let csv_err = |source| EvalError::Csv { path: path.to_path_buf(), source };
+    let mut reader = csv::ReaderBuilder::new().comment(Some(b'#')).from_reader(text.as_bytes());
+    let header = reader.headers().map_err(csv_err)?.clone();
+    let header_line = header.position().map_or(1, |p| p.line());
+    let bad = |line: u64, msg: String| EvalError::PaperTable { line, msg };
+    if header.get(0) != Some("model") {
+        return Err(bad(header_line, format!("the first column is {:?}, expected \"model\"", header.get(0))));
+    }
+    // (setting, metric index) of every value column.
+    let mut columns: Vec<(Setting, usize)> = Vec::new();
+    for name in header.iter().skip(1) {
+        let parsed = name.split_once('_').and_then(|(setting, metric)| {
+            let j = ["re", "re_single", "obj1", "obj5"].iter().position(|m| *m == metric)?;
+            Some((setting.parse::<Setting>().ok()?, j))
+        });
+        columns.push(parsed.ok_or_else(|| bad(header_line, format!("unknown column {name:?}")))?);
+    }
+    let mut settings: Vec<Setting> = Vec::new();
+    for &(setting, _) in &columns {
+        if !settings.contains(&setting) {
+            settings.push(setting);
+        }
+    }
+    // Per model line: its label and the four values of each setting.
+    let mut models: Vec<(&str, Vec<[Option<f64>; 4]>)> = Vec::new();
+    for record in reader.records() {
+        let record = record.map_err(csv_err)?;
+        let line = record.position().map_or(0, |p| p.line());
+        let key = &record[0];
+        let label = PAPER_MODELS
+            .iter()
+            .find(|(k, _)| *k == key)
+            .map(|(_, label)| *label)
+            .ok_or_else(|| bad(line, format!("unknown model key {key:?}")))?;
+        let mut cells = vec![[None; 4]; settings.len()];
+        for (field, &(setting, j)) in record.iter().skip(1).zip(&columns) {
+            let fraction: f64 = field.trim().parse().map_err(|_| bad(line, format!("{field:?} is not a number")))?;
+            let s = settings.iter().position(|&x| x == setting).expect("settings come from the columns");
+            cells[s][j] = Some(100.0 * fraction);
+        }
+        models.push((label, cells));
+    }
+    let rows = settings
+        .iter()
+        .enumerate()
+        .flat_map(|(s, &setting)| {
+            models.iter().map(move |(label, cells)| {
+                let [re, re_single, obj1, obj5] = cells[s];
+                ReferenceRow { model: label.to_string(), setting, re, re_single, obj1, obj5 }
             })
         })
-        .collect()
+        .collect();
+    Ok(rows)
 }
 
 const METRIC_NAMES: [&str; 4] = ["RE", "RE_single", "Obj@1", "Obj@5"];
@@ -113,15 +170,8 @@ fn our_rows(results: &[RunResult], settings: &[Setting]) -> Vec<Row> {
                     .collect();
                 seeds.push(runs.len());
                 cells.push(std::array::from_fn(|j| {
-                    let vals: Vec<f64> = runs.iter().map(|v| v[j]).filter(|v| v.is_finite()).collect();
-                    if vals.is_empty() {
-                        return None;
-                    }
-                    let n = vals.len() as f64;
-                    let mean = vals.iter().sum::<f64>() / n;
-                    let std = (vals.len() > 1)
-                        .then(|| (vals.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt());
-                    Some(Cell { mean, std })
+                    let vals: Vec<f64> = runs.iter().map(|v| v[j]).collect();
+                    mean_sd(&vals).map(|m| Cell { mean: m.mean, std: m.sd })
                 }));
             }
             Row { model: model.to_string(), cells, seeds }

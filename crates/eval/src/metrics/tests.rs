@@ -397,3 +397,133 @@ fn json_and_csv_round_trip() {
     let err = m.write_json(dir.path().join("missing/metrics.json")).unwrap_err().to_string();
     assert!(err.contains("missing"), "{err}");
 }
+
+/// A hand-made O27R7 scene for triplet recall and RE per group. Outputs: 0 supported by,
+/// 1 attached to, 2 standing on, 3 hanging on (support); 4 connected to, 5 part of, 6 build in
+/// (semantic). Object 3 is misclassified.
+fn grouped_scene() -> ScenePrediction {
+    let gt = [
+        [0, 1, 0],
+        [0, 1, 2],
+        [0, 1, 5], // predicted {0, 5, 6}: triplets 0, 5 hit (0.5 counts), 2 missed
+        [1, 2, 4], // predicted {1, 4}: triplet hit; semantic {4} = {4} hit; not a support pair
+        [2, 0, 1], // not a candidate edge: misses everything
+        [0, 3, 3], // object 3 wrong: misses everything
+        [2, 1, 2],
+        [2, 1, 6], // predicted {2, 6}: every metric hits
+    ];
+    let edges = vec![
+        (0, 1, pred_row(0.1, &[(0, 0.9), (2, 0.3), (5, 0.5), (6, 0.8)])),
+        (1, 2, pred_row(0.1, &[(4, 0.7), (1, 0.6)])),
+        (0, 3, pred_row(0.1, &[(3, 0.9)])),
+        (2, 1, pred_row(0.1, &[(2, 0.95), (6, 0.6)])),
+    ];
+    let mut s = scene(&[4, 7, 1, 2], &edges, &gt);
+    s.object_probs[3 * C + 2] = 0.2;
+    s.object_probs[3 * C + 5] = 0.8;
+    s
+}
+
+#[test]
+fn triplet_recall_counts_each_gt_triplet_above_threshold_with_both_classes_right() {
+    let m = eval(&[grouped_scene()]);
+    // Hits: (0,1,0), (0,1,5), (1,2,4), (2,1,2), (2,1,6) = 5 of 8 ground-truth triplets.
+    assert!(close(m.triplet_recall, 5.0 / 8.0), "{}", m.triplet_recall);
+    assert!(close(m.re, 1.0 / 5.0) && close(m.re_single, 3.0 / 5.0), "{} {}", m.re, m.re_single);
+    assert_eq!(m.counts.gt_triplets, 8);
+}
+
+#[test]
+fn re_per_group_restricts_ground_truth_and_prediction_to_the_group() {
+    let m = eval(&[grouped_scene()]);
+    let groups: Vec<(PredicateGroup, u64, u64)> = m.per_group.iter().map(|g| (g.group, g.gt_pairs, g.hits)).collect();
+    // Support pairs (0,1) {0,2}→{0} miss, (2,0) missing, (0,3) wrong class, (2,1) {2}→{2} hit.
+    // Semantic pairs (0,1) {5}→{5,6} miss, (1,2) {4}→{4} hit, (2,1) {6}→{6} hit.
+    assert_eq!(groups, vec![(PredicateGroup::Support, 4, 1), (PredicateGroup::Semantic, 3, 2)]);
+    assert!(close(m.per_group[0].re, 0.25) && close(m.per_group[1].re, 2.0 / 3.0));
+    assert_eq!(m.per_group[0].predicates, ["supported by", "attached to", "standing on", "hanging on"]);
+    assert_eq!(m.per_group[1].predicates, ["connected to", "part of", "build in"]);
+    // One group holding every predicate is RE itself.
+    let all: Vec<u32> = (0..R as u32).collect();
+    let mut acc_groups = PredicateGroup::present(labels());
+    acc_groups.iter_mut().for_each(|g| g.1 = all.clone());
+    let s = grouped_scene();
+    let (pairs, edge_of, _) = validate(&s, labels()).unwrap();
+    let mut acc = Acc {
+        obj: RankHits::new(&[1, 5, 10]),
+        pred_all: RankHits::new(&[1, 3, 5]),
+        pred_gt: RankHits::new(&[1, 3, 5]),
+        trip_all: RankHits::new(&[50, 100]),
+        trip_gt: RankHits::new(&[50, 100]),
+        trip_all_gt: RankHits::new(&[50, 100]),
+        obj_support: vec![0; C],
+        obj_hits: vec![0; C],
+        pred_support: vec![0; R],
+        pred_hits: vec![0; R],
+        obj_confusion: BTreeMap::new(),
+        pred_confusion: BTreeMap::new(),
+        pred_support_candidates: vec![0; R],
+        counts: Counts::default(),
+        groups: acc_groups,
+        per_scene: Vec::new(),
+    };
+    accumulate_scene(&s, &pairs, &edge_of, &EvalConfig::default(), 100, &mut acc);
+    let sc = &acc.per_scene[0];
+    assert!(sc.groups.iter().all(|(_, c)| *c == sc.re), "{sc:?}");
+}
+
+#[test]
+fn every_predicate_is_in_exactly_one_group() {
+    let o160 = Setting::O160R26.labels();
+    assert_eq!(o160.n_predicates(), 26);
+    for k in 0..26 {
+        let name = o160.predicate_name(k);
+        let n = PredicateGroup::ALL.iter().filter(|g| g.predicates().contains(&name)).count();
+        assert_eq!(n, 1, "{name}");
+    }
+    let listed: usize = PredicateGroup::ALL.iter().map(|g| g.predicates().len()).sum();
+    assert_eq!(listed, 26, "a group lists a name outside the vocabulary");
+    assert_eq!(PredicateGroup::present(o160).len(), 4);
+    let o27: Vec<PredicateGroup> = PredicateGroup::present(labels()).into_iter().map(|g| g.0).collect();
+    assert_eq!(o27, [PredicateGroup::Support, PredicateGroup::Semantic]);
+    assert_eq!(PredicateGroup::Viewpoint.footnote(o160), "viewpoint = left, right, front, behind, close by");
+    assert_eq!(PredicateGroup::of("none"), None);
+}
+
+#[test]
+fn per_scene_counts_recompute_the_corpus_metrics_as_ratios_of_sums() {
+    let mut second = scene(&[0, 1], &[(0, 1, pred_row(0.0, &[(2, 0.9)]))], &[[0, 1, 2]]);
+    second.scan_id = "second".into();
+    let m = eval(&[grouped_scene(), second]);
+    assert_eq!(m.per_scene.len(), 2);
+    assert_eq!(m.per_scene[1].scan_id, "second");
+    assert_eq!(m.per_scene[0].re, HitCount { hits: 1, total: 5 });
+    assert_eq!(m.per_scene[1].re, HitCount { hits: 1, total: 1 });
+    // RE = (1 + 1) / (5 + 1), not the mean of 1/5 and 1/1.
+    assert!(close(m.re, 2.0 / 6.0));
+    for (metric, value) in [
+        (RatioMetric::ObjAt1, m.obj_at_1),
+        (RatioMetric::ObjAt5, m.obj_at_5),
+        (RatioMetric::Re, m.re),
+        (RatioMetric::ReSingle, m.re_single),
+        (RatioMetric::TripletRecall, m.triplet_recall),
+        (RatioMetric::GroupRe(PredicateGroup::Support), m.per_group[0].re),
+        (RatioMetric::GroupRe(PredicateGroup::Semantic), m.per_group[1].re),
+    ] {
+        assert_eq!(metric.value(&m.per_scene), value, "{}", metric.name());
+    }
+    assert!(RatioMetric::GroupRe(PredicateGroup::Viewpoint).value(&m.per_scene).is_nan());
+    assert_eq!(m.per_scene[0].obj_at_1, HitCount { hits: 3, total: 4 });
+}
+
+#[test]
+fn metrics_written_before_the_new_fields_still_read() {
+    let m = eval(&[grouped_scene()]);
+    let mut v = serde_json::to_value(&m).unwrap();
+    for key in ["triplet_recall", "per_group", "per_scene"] {
+        v.as_object_mut().unwrap().remove(key).unwrap();
+    }
+    let old: Metrics = serde_json::from_value(v).unwrap();
+    assert!(old.triplet_recall.is_nan() && old.per_group.is_empty() && old.per_scene.is_empty());
+    assert_eq!(old.re, m.re);
+}

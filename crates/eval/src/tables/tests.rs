@@ -105,12 +105,38 @@ fn mean_std_and_bold_follow_the_definitions() {
     assert_eq!(md.matches("**50.00**").count(), 7, "{md}");
 }
 
+/// The reference rows are the paper's Table II (data/paper_table2.csv), in percent.
 #[test]
-fn paper_rows_are_unretrieved_and_marked() {
+fn paper_rows_are_table_ii_and_marked() {
     let rows = paper_reference_rows();
     assert_eq!(rows.len(), 8);
-    assert!(rows.iter().all(|r| r.re.is_none() && r.re_single.is_none() && r.obj1.is_none() && r.obj5.is_none()));
+    assert!(rows.iter().all(|r| [r.re, r.re_single, r.obj1, r.obj5].iter().all(|v| v.is_some())));
+    let get = |model: &str, setting| rows.iter().find(|r| r.model == model && r.setting == setting).unwrap();
+    let ext = get("KSGN (external KG)", Setting::O160R26);
+    assert!((ext.re.unwrap() - 13.0).abs() < 1e-9 && (ext.obj5.unwrap() - 74.2).abs() < 1e-9);
+    let sgpn = get("SGPN", Setting::O27R7);
+    assert!((sgpn.re_single.unwrap() - 38.5).abs() < 1e-9 && (sgpn.obj1.unwrap() - 42.0).abs() < 1e-9);
+    assert!((get("KSGN (internal KG)", Setting::O27R7).obj1.unwrap() - 64.4).abs() < 1e-9);
     let md = table2_markdown(&fixture(), &rows, "");
     assert_eq!(md.matches("| *Paper:* ").count(), 4);
-    assert!(md.contains("could not be retrieved"));
+    assert!(
+        md.contains("| *Paper:* SGFN | – | 11.30 | 16.90 | 50.40 | 75.40 | 41.70 | 41.70 | 62.40 | 92.30 |"),
+        "{md}"
+    );
+    assert!(!md.contains("n/a"), "{md}");
+}
+
+#[test]
+fn malformed_paper_tables_are_errors() {
+    let ok = "# c\nmodel,o27r7_re\nsgpn,0.5\n";
+    assert_eq!(parse_paper_table2(ok).unwrap()[0].re, Some(50.0));
+    for (text, want) in [
+        ("model,o27r7_recall\nsgpn,0.5\n", "unknown column"),
+        ("model,o27r7_re\nsgxn,0.5\n", "unknown model key"),
+        ("model,o27r7_re\nsgpn,half\n", "not a number"),
+        ("name,o27r7_re\nsgpn,0.5\n", "first column"),
+    ] {
+        let e = parse_paper_table2(text).unwrap_err().to_string();
+        assert!(e.contains(want) && e.contains("line"), "{want}: {e}");
+    }
 }
