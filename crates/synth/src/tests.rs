@@ -453,3 +453,15 @@ fn splits_follow_the_fractions() {
     assert_eq!((c(Split::Train), c(Split::Validation), c(Split::Test)), (127, 14, 19));
     assert_ne!(assign_splits(160, [0.795, 0.088, 0.117], 1), s);
 }
+
+#[test]
+fn layout_scans_are_the_generated_scans_without_points() {
+    let (stats, cfg) = (SceneStatistics::embedded(), tiny_cfg(3, 5));
+    let layouts = layout_scans(&stats, 5, &cfg).unwrap();
+    assert_eq!(layouts.len(), 3);
+    for (i, layout) in layouts.iter().enumerate() {
+        let scan = generate_scan(&stats, i, 5, &cfg).unwrap();
+        assert!(layout.vertices.is_empty() && !scan.vertices.is_empty());
+        assert_eq!(layout, &SyntheticScan { vertices: Vec::new(), ..scan });
+    }
+}
