@@ -198,12 +198,11 @@ pub fn run(o: &BenchOptions) -> String {
     let _ = writeln!(md, "## Models: SGPN, SGFN, KSGN (`ksgn-model`)\n");
     let _ = writeln!(
         md,
-        "Machine: `nproc` = {nproc}, CPU `{cpu}` at {mhz:.0} MHz{}; libtorch {}, CPU; seed {}; {} classes, {} predicates, xyz points. \
+        "Machine: `nproc` = {nproc}, CPU `{cpu}` at {mhz:.0} MHz{}; libtorch (tch 0.26), CPU; seed {}; {} classes, {} predicates, xyz points. \
          Reference-config widths (KSGN: H = {}, T = {}, external KG of random values with 3+1+1+2 edge types, 300-d features). \
          Random inputs; each figure is the median of N runs after one warm-up (N ≥ {}, ≥ {} for size c, repeated for up to {:.1} s). \
          Train step = train-mode forward + CE/BCE loss + backward + Adam step; inference = eval-mode forward under `no_grad`.\n",
         if avx512 { ", AVX-512" } else { "" },
-        "(tch 0.26)",
         o.seed,
         o.n_classes,
         o.n_predicates,

@@ -1,7 +1,7 @@
-//! Inference benchmarks of `ksgn-predict`: latency per scene against the number of objects (and the candidate
-//! edges that result), p50 / p99, 1 and 2 libtorch threads, for SGPN, SGFN and KSGN; KSGN's
-//! one-shot latency on a 30-object scan; the online frame rate on a synthetic camera sweep
-//! (against recomputing every frame from scratch); a PNG plot of latency against scene size.
+//! Inference benchmarks of `ksgn-predict`: latency per scene against the number of objects (and
+//! the candidate edges that result), p50 / p99, 1 and 2 libtorch threads, for SGPN, SGFN and
+//! KSGN; KSGN's one-shot latency on a 30-object scan; the online frame rate on a synthetic camera
+//! sweep (against recomputing every frame from scratch); a PNG plot of latency against scene size.
 //!
 //! Models are **randomly initialised** (latency does not depend on the weights) with the
 //! `quick` and `reference` layer sizes of `ksgn_model::ModelConfig`; KSGN uses the external-KG
