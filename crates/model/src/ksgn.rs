@@ -639,14 +639,21 @@ mod tests {
         ModelConfig::Ksgn(Config { readout: Some(readout), ..config(mode) })
     }
 
-    #[test]
-    fn shapes() {
-        for mode in MODES {
-            check_shapes(&cfg(mode), kg_for(mode).as_ref());
-        }
-        check_shapes(&with_readout(KgMode::External, Readout::Dot), kg_for(KgMode::External).as_ref());
-        check_shapes(&with_readout(KgMode::None, Readout::Mlp), None);
+    /// The contract over every KG mode with the MLP readout and the dot readout with a graph.
+    /// T = 3: with the MLP readout the logits see the CP states only through the predicate
+    /// bridge, which is empty at step 0, so zero-initialised (internal) adjacencies into CP get a
+    /// gradient from T = 3 on (module doc).
+    fn contract_cases() -> Vec<(ModelConfig, Option<ksgn_kg_build::KnowledgeGraph>)> {
+        let three_steps = |mode: KgMode, readout: Readout| {
+            (ModelConfig::Ksgn(Config { steps: 3, readout: Some(readout), ..config(mode) }), kg_for(mode))
+        };
+        let mut cases: Vec<_> = MODES.iter().map(|&mode| three_steps(mode, Readout::Mlp)).collect();
+        cases.push(three_steps(KgMode::External, Readout::Dot));
+        cases.push(three_steps(KgMode::Internal, Readout::Dot));
+        cases
     }
+    model_contract_tests!(contract_cases());
+
 
     /// Names and shapes of the parameters under the given top-level names.
     fn parameters_under(vs: &nn::VarStore, prefixes: &[&str]) -> Vec<(String, Vec<i64>)> {
@@ -709,42 +716,11 @@ mod tests {
         // A legacy config is written back without the key (so it still means the same).
         assert!(!serde_json::to_string(&legacy("internal")).unwrap().contains("readout"));
     }
+    /// Per-type send MLPs (GB-Net's option) get gradients too; the contract covers the shared one.
     #[test]
-    fn permutation_equivariance() {
-        for mode in MODES {
-            check_permutation_equivariance(&cfg(mode), kg_for(mode).as_ref());
-        }
-    }
-    /// T = 3 for the MLP readout: its logits see the CP states only through the predicate
-    /// bridge, which is empty at step 0, so zero-initialised (internal) adjacencies into CP get a
-    /// gradient from T = 3 on (module doc). The dot readout reads CP directly: T = 2 suffices.
-    #[test]
-    fn every_parameter_gets_a_gradient() {
-        let three_steps = |c: Config| ModelConfig::Ksgn(Config { steps: 3, ..c });
-        for mode in MODES {
-            check_all_parameters_get_gradients(&three_steps(config(mode)), kg_for(mode).as_ref());
-        }
-        let per_type = three_steps(Config { shared_send_mlp: false, ..config(KgMode::External) });
+    fn per_type_send_mlps_get_gradients() {
+        let per_type = ModelConfig::Ksgn(Config { steps: 3, shared_send_mlp: false, ..config(KgMode::External) });
         check_all_parameters_get_gradients(&per_type, kg_for(KgMode::External).as_ref());
-        check_all_parameters_get_gradients(
-            &with_readout(KgMode::Internal, Readout::Dot),
-            kg_for(KgMode::Internal).as_ref(),
-        );
-    }
-    #[test]
-    fn learns_a_tiny_scene() {
-        check_learns_tiny_scene(&cfg(KgMode::External), kg_for(KgMode::External).as_ref(), 400);
-        check_learns_tiny_scene(&cfg(KgMode::None), None, 400);
-        check_learns_tiny_scene(&with_readout(KgMode::External, Readout::Dot), kg_for(KgMode::External).as_ref(), 400);
-    }
-    #[test]
-    fn same_seed_same_model() {
-        check_seed_determinism(&cfg(KgMode::External), kg_for(KgMode::External).as_ref());
-        check_seed_determinism(&cfg(KgMode::Internal), kg_for(KgMode::Internal).as_ref());
-    }
-    #[test]
-    fn dropout_only_in_training() {
-        check_dropout_only_in_training(&cfg(KgMode::External), kg_for(KgMode::External).as_ref());
     }
 
     /// Same seed and input, four modes: four different outputs. External and stats graphs share

@@ -164,6 +164,8 @@ mod tests {
     use crate::test_util::*;
     use crate::ModelConfig;
 
+    model_contract_tests!([(cfg(), None::<ksgn_kg_build::KnowledgeGraph>)]);
+
     fn cfg() -> ModelConfig {
         ModelConfig::Sgpn(Config {
             point_widths: vec![8, 16],
@@ -176,30 +178,6 @@ mod tests {
         })
     }
 
-    #[test]
-    fn shapes() {
-        check_shapes(&cfg(), None);
-    }
-    #[test]
-    fn permutation_equivariance() {
-        check_permutation_equivariance(&cfg(), None);
-    }
-    #[test]
-    fn every_parameter_gets_a_gradient() {
-        check_all_parameters_get_gradients(&cfg(), None);
-    }
-    #[test]
-    fn learns_a_tiny_scene() {
-        check_learns_tiny_scene(&cfg(), None, 400);
-    }
-    #[test]
-    fn same_seed_same_model() {
-        check_seed_determinism(&cfg(), None);
-    }
-    #[test]
-    fn dropout_only_in_training() {
-        check_dropout_only_in_training(&cfg(), None);
-    }
 
     /// The reference widths give the reference's 3.55 M parameters (160 classes, 26 predicates).
     #[test]

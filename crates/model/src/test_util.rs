@@ -266,3 +266,49 @@ pub fn check_dropout_only_in_training(cfg: &ModelConfig, kg: Option<&KnowledgeGr
 pub fn truthy(t: &Tensor) -> bool {
     t.int64_value(&[]) != 0
 }
+
+/// The contract every model's tests run: six tests over the `(config, knowledge graph)` cases
+/// that `$cases` evaluates to (an iterable of `(ModelConfig, Option<KnowledgeGraph>)`): output
+/// shapes, permutation equivariance, a gradient for every parameter, learning a tiny scene, the
+/// same model from the same seed, dropout only in training.
+macro_rules! model_contract_tests {
+    ($cases:expr) => {
+        #[test]
+        fn contract_shapes() {
+            for (cfg, kg) in $cases {
+                $crate::test_util::check_shapes(&cfg, kg.as_ref());
+            }
+        }
+        #[test]
+        fn contract_permutation_equivariance() {
+            for (cfg, kg) in $cases {
+                $crate::test_util::check_permutation_equivariance(&cfg, kg.as_ref());
+            }
+        }
+        #[test]
+        fn contract_every_parameter_gets_a_gradient() {
+            for (cfg, kg) in $cases {
+                $crate::test_util::check_all_parameters_get_gradients(&cfg, kg.as_ref());
+            }
+        }
+        #[test]
+        fn contract_learns_a_tiny_scene() {
+            for (cfg, kg) in $cases {
+                $crate::test_util::check_learns_tiny_scene(&cfg, kg.as_ref(), 400);
+            }
+        }
+        #[test]
+        fn contract_same_seed_same_model() {
+            for (cfg, kg) in $cases {
+                $crate::test_util::check_seed_determinism(&cfg, kg.as_ref());
+            }
+        }
+        #[test]
+        fn contract_dropout_only_in_training() {
+            for (cfg, kg) in $cases {
+                $crate::test_util::check_dropout_only_in_training(&cfg, kg.as_ref());
+            }
+        }
+    };
+}
+pub(crate) use model_contract_tests;
