@@ -87,10 +87,10 @@ pub fn read_assertions<R: BufRead>(mut r: R, path: &Path, mut f: impl FnMut(&Ass
     let mut buf = Vec::with_capacity(4096);
     loop {
         buf.clear();
-        let n = r.read_until(b'\n', &mut buf).map_err(|e| KgError::Gzip {
+        let n = r.read_until(b'\n', &mut buf).map_err(|source| KgError::Gzip {
             file: PathBuf::from(path),
             line: stats.lines,
-            msg: e.to_string(),
+            source,
         })?;
         if n == 0 {
             break;

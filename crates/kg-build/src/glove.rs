@@ -42,7 +42,11 @@ impl GloveTable {
         let mut no = 0usize;
         loop {
             line.clear();
-            let n = r.read_line(&mut line).map_err(|e| KgError::parse(path, no + 1, format!("read error: {e}")))?;
+            let n = r.read_line(&mut line).map_err(|source| KgError::Read {
+                file: path.to_path_buf(),
+                line: no + 1,
+                source,
+            })?;
             if n == 0 {
                 break;
             }
@@ -103,7 +107,7 @@ impl GloveTable {
         let mut vectors = HashMap::new();
         let mut n_words = 0usize;
         for (i, line) in BufReader::new(word_file).lines().enumerate() {
-            let w = line.map_err(|e| KgError::parse(words, i + 1, format!("read error: {e}")))?;
+            let w = line.map_err(|source| KgError::Read { file: words.to_path_buf(), line: i + 1, source })?;
             n_words += 1;
             if i >= rows {
                 continue; // reported below

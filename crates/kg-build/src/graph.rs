@@ -30,6 +30,24 @@ impl Matrix3 {
     pub fn shape(&self) -> [usize; 3] {
         [self.k, self.rows, self.cols]
     }
+
+    /// The types of `parts` stacked in order: `[Σ k, rows, cols]` (all parts share rows, cols).
+    pub fn stacked(parts: &[&Matrix3]) -> Matrix3 {
+        let (rows, cols) = (parts[0].rows, parts[0].cols);
+        let mut m = Matrix3::zeros(0, rows, cols);
+        for p in parts {
+            assert_eq!((p.rows, p.cols), (rows, cols), "stacked blocks share a shape");
+            m.k += p.k;
+            m.data.extend_from_slice(&p.data);
+        }
+        m
+    }
+
+    /// Type `t` alone, `[1, rows, cols]`.
+    pub fn layer(&self, t: usize) -> Matrix3 {
+        let n = self.rows * self.cols;
+        Matrix3 { k: 1, rows: self.rows, cols: self.cols, data: self.data[t * n..(t + 1) * n].to_vec() }
+    }
 }
 
 /// Where the edges of one adjacency type come from (for per-source ablations).
@@ -48,6 +66,12 @@ pub enum EdgeSource {
 pub struct EdgeType {
     pub name: String,
     pub source: EdgeSource,
+}
+
+impl EdgeType {
+    pub fn new(name: &str, source: EdgeSource) -> Self {
+        EdgeType { name: name.into(), source }
+    }
 }
 
 /// Which knowledge graph this is.

@@ -6,27 +6,17 @@
 //! holds `format` (`ksgn-kg/1`), `setting`, `variant`, `class_names` and `predicate_names` (JSON
 //! lists, node order) and `edge_types` (JSON: block → list of {name, source}, stacking order).
 
-use crate::build::{KgManifest, SourceRecord, TensorInfo};
 use crate::error::{KgError, Result};
 use crate::glove::GloveTable;
 use crate::graph::{EdgeType, KgVariant, KnowledgeGraph, Matrix3};
+use crate::sources::{KgManifest, SourceRecord, TensorInfo};
+use ksgn_plumbing::write_atomic;
 use ksgn_vocab::Setting;
 use safetensors::tensor::{Dtype, SafeTensors, TensorView};
 use std::collections::{BTreeMap, HashMap};
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 pub const FORMAT: &str = "ksgn-kg/1";
-
-/// Writes `bytes` to `path` atomically (temp file in the same directory, then rename).
-pub(crate) fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    std::fs::create_dir_all(dir).map_err(|e| KgError::io(dir, e))?;
-    let mut tmp = tempfile::NamedTempFile::new_in(dir).map_err(|e| KgError::io(dir, e))?;
-    tmp.write_all(bytes).map_err(|e| KgError::io(path, e))?;
-    tmp.persist(path).map_err(|e| KgError::io(path, e.error))?;
-    Ok(())
-}
 
 fn f32_bytes(v: &[f32]) -> Vec<u8> {
     v.iter().flat_map(|x| x.to_le_bytes()).collect()
@@ -110,14 +100,7 @@ impl KnowledgeGraph {
         let l = setting.labels();
         let (c, p) = (l.n_classes(), l.n_predicates() + 1);
         let [oot, opt, pot, ppt] = crate::build::external_edge_types();
-        let mut obj = Vec::new();
-        for name in &l.classes {
-            obj.extend(glove.embed(name).0);
-        }
-        let mut pred = vec![0.0; glove.dim];
-        for name in l.kg_predicate_names().into_iter().skip(1) {
-            pred.extend(glove.embed(name).0);
-        }
+        let features = crate::embedding::embed_nodes(glove, &l.classes, &l.kg_predicate_names());
         KnowledgeGraph {
             setting,
             variant: KgVariant::Internal,
@@ -129,8 +112,8 @@ impl KnowledgeGraph {
             obj_pred_types: opt,
             pred_obj_types: pot,
             pred_pred_types: ppt,
-            obj_embedding: obj,
-            pred_embedding: pred,
+            obj_embedding: features.obj,
+            pred_embedding: features.pred,
             embedding_dim: glove.dim,
         }
     }
@@ -208,7 +191,7 @@ impl KnowledgeGraph {
             .iter()
             .map(|(n, s, b)| TensorView::new(Dtype::F32, s.clone(), b).map(|v| (n.clone(), v)))
             .collect::<std::result::Result<_, _>>()
-            .map_err(|e| KgError::Format { file: path.to_path_buf(), msg: e.to_string() })?;
+            .map_err(|source| safetensors_error(path, "tensor view", source))?;
         let l = self.setting.labels();
         let types: BTreeMap<&str, &[EdgeType]> = self.blocks().into_iter().map(|(n, _, t)| (n, t)).collect();
         let meta: HashMap<String, String> = [
@@ -222,32 +205,35 @@ impl KnowledgeGraph {
         .into_iter()
         .collect();
         let data = safetensors::serialize(views, &Some(meta))
-            .map_err(|e| KgError::Format { file: path.to_path_buf(), msg: e.to_string() })?;
-        write_atomic(path, &sorted_header(data))
+            .map_err(|source| safetensors_error(path, "serialisation", source))?;
+        Ok(write_atomic(path, &sorted_header(data))?)
     }
 
     /// Loads a file written by [`KnowledgeGraph::save`], checking format, names and shapes.
     pub fn load(path: &Path) -> Result<KnowledgeGraph> {
         let bytes = std::fs::read(path).map_err(|e| KgError::io(path, e))?;
         let bad = |m: String| KgError::Format { file: path.to_path_buf(), msg: m };
-        let (_, header) = SafeTensors::read_metadata(&bytes).map_err(|e| bad(e.to_string()))?;
+        let (_, header) =
+            SafeTensors::read_metadata(&bytes).map_err(|source| safetensors_error(path, "header", source))?;
         let meta = header.metadata().clone().ok_or_else(|| bad("no metadata".into()))?;
         let get = |k: &str| meta.get(k).cloned().ok_or_else(|| bad(format!("metadata key '{k}' missing")));
         if get("format")? != FORMAT {
             return Err(bad(format!("format '{}' is not {FORMAT}", get("format")?)));
         }
-        let setting: Setting = get("setting")?.parse().map_err(|e: ksgn_vocab::VocabError| bad(e.to_string()))?;
+        let json = |key: &'static str| move |source| KgError::Metadata { file: path.to_path_buf(), key, source };
+        let setting: Setting =
+            get("setting")?.parse().map_err(|source| KgError::Setting { file: path.to_path_buf(), source })?;
         let variant: KgVariant =
-            serde_json::from_value(serde_json::Value::String(get("variant")?)).map_err(|e| bad(e.to_string()))?;
-        let classes: Vec<String> = serde_json::from_str(&get("class_names")?).map_err(|e| bad(e.to_string()))?;
+            serde_json::from_value(serde_json::Value::String(get("variant")?)).map_err(json("variant"))?;
+        let classes: Vec<String> = serde_json::from_str(&get("class_names")?).map_err(json("class_names"))?;
         if classes != setting.labels().classes {
             return Err(bad(format!("class names differ from the {setting} label set")));
         }
         let mut types: BTreeMap<String, Vec<EdgeType>> =
-            serde_json::from_str(&get("edge_types")?).map_err(|e| bad(e.to_string()))?;
-        let st = SafeTensors::deserialize(&bytes).map_err(|e| bad(e.to_string()))?;
+            serde_json::from_str(&get("edge_types")?).map_err(json("edge_types"))?;
+        let st = SafeTensors::deserialize(&bytes).map_err(|source| safetensors_error(path, "data", source))?;
         let tensor = |name: &str, rank: usize| -> Result<(Vec<usize>, Vec<f32>)> {
-            let t = st.tensor(name).map_err(|e| bad(format!("tensor '{name}': {e}")))?;
+            let t = st.tensor(name).map_err(|source| safetensors_error(path, &format!("tensor '{name}'"), source))?;
             if t.dtype() != Dtype::F32 || t.shape().len() != rank {
                 return Err(bad(format!(
                     "tensor '{name}' is {:?} {:?}, expected F32 of rank {rank}",
@@ -282,7 +268,7 @@ impl KnowledgeGraph {
             pred_embedding,
             embedding_dim: es[1],
         };
-        kg.validate().map_err(|e| bad(e.to_string()))?;
+        kg.validate().map_err(|e| KgError::Inconsistent { file: path.to_path_buf(), source: Box::new(e) })?;
         Ok(kg)
     }
 
@@ -306,12 +292,16 @@ impl KnowledgeGraph {
             out.push(p);
         }
         let p = dir.join("kg_meta.json");
-        let meta =
-            serde_json::to_vec_pretty(&self.manifest(Vec::new())).map_err(|e| KgError::Invalid(e.to_string()))?;
+        let meta = serde_json::to_vec_pretty(&self.manifest(Vec::new()))
+            .map_err(|source| KgError::JsonWrite { file: p.clone(), source })?;
         write_atomic(&p, &meta)?;
         out.push(p);
         Ok(out)
     }
+}
+
+fn safetensors_error(file: &Path, what: &str, source: safetensors::SafeTensorError) -> KgError {
+    KgError::Safetensors { file: file.to_path_buf(), what: what.to_string(), source }
 }
 
 /// `safetensors::serialize` writes its JSON header from a `HashMap`, in a random order: re-emit

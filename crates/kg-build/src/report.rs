@@ -1,9 +1,10 @@
 //! Markdown report, manifest JSON and one heatmap PNG per adjacency type.
 
-use crate::build::{CoverageReport, KgManifest};
+use crate::coverage::CoverageReport;
 use crate::error::{KgError, Result};
 use crate::graph::{KnowledgeGraph, Matrix3};
-use crate::io::write_atomic;
+use crate::sources::KgManifest;
+use ksgn_plumbing::write_atomic;
 use plotters::prelude::*;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -22,11 +23,13 @@ pub fn is_symmetric(m: &Matrix3, t: usize) -> bool {
 fn heatmap(m: &Matrix3, t: usize, path: &Path) -> Result<()> {
     let cell = (480 / m.rows.max(m.cols)).max(2) as u32;
     let (w, h) = (cell * m.cols as u32, cell * m.rows as u32);
+    // Drawn to a sibling and renamed, so a reader never sees half a PNG (plotters picks the
+    // encoder by extension, hence not `write_atomic`'s temporary name).
     let tmp = path.with_extension("tmp.png");
     {
         let root = BitMapBackend::new(&tmp, (w, h)).into_drawing_area();
-        let err = |e: String| KgError::Format { file: path.to_path_buf(), msg: format!("heatmap: {e}") };
-        root.fill(&WHITE).map_err(|e| err(e.to_string()))?;
+        let err = |source| KgError::Heatmap { file: path.to_path_buf(), source };
+        root.fill(&WHITE).map_err(err)?;
         for r in 0..m.rows {
             for c in 0..m.cols {
                 let v = m.get(t, r, c);
@@ -37,11 +40,11 @@ fn heatmap(m: &Matrix3, t: usize, path: &Path) -> Result<()> {
                         RGBColor((255.0 * (1.0 - s)) as u8, (255.0 * (1.0 - 0.8 * s)) as u8, (255.0 - 100.0 * s) as u8);
                     let (x, y) = (c as i32 * cell as i32, r as i32 * cell as i32);
                     root.draw(&Rectangle::new([(x, y), (x + cell as i32, y + cell as i32)], col.filled()))
-                        .map_err(|e| err(e.to_string()))?;
+                        .map_err(err)?;
                 }
             }
         }
-        root.present().map_err(|e| err(e.to_string()))?;
+        root.present().map_err(err)?;
     }
     std::fs::rename(&tmp, path).map_err(|e| KgError::io(path, e))
 }
@@ -54,7 +57,7 @@ pub fn write_report(
     coverage: &CoverageReport,
     out_dir: &Path,
 ) -> Result<Vec<PathBuf>> {
-    std::fs::create_dir_all(out_dir).map_err(|e| KgError::io(out_dir, e))?;
+    ksgn_plumbing::create_dir_all(out_dir)?;
     let stem = format!("{}_{}", kg.setting.name(), serde_json::to_value(kg.variant).unwrap().as_str().unwrap_or("kg"));
     let l = kg.setting.labels();
     let classes = &l.classes;
@@ -218,10 +221,11 @@ pub fn write_report(
     let md_path = out_dir.join(format!("report_{stem}.md"));
     write_atomic(&md_path, md.as_bytes())?;
     written.push(md_path);
-    let mut json = serde_json::to_value(manifest).map_err(|e| KgError::Invalid(e.to_string()))?;
-    json["coverage"] = serde_json::to_value(coverage).map_err(|e| KgError::Invalid(e.to_string()))?;
     let man_path = out_dir.join(format!("manifest_{stem}.json"));
-    write_atomic(&man_path, &serde_json::to_vec_pretty(&json).unwrap())?;
+    let json_err = |source| KgError::JsonWrite { file: man_path.clone(), source };
+    let mut json = serde_json::to_value(manifest).map_err(json_err)?;
+    json["coverage"] = serde_json::to_value(coverage).map_err(json_err)?;
+    write_atomic(&man_path, &serde_json::to_vec_pretty(&json).map_err(json_err)?)?;
     written.push(man_path);
     Ok(written)
 }

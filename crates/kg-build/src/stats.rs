@@ -1,8 +1,13 @@
 //! Triplet counts over (subject class, predicate node, object class) and GB-Net's marginal
-//! normalisations with a top-k per receiver (reference §3). Used for raw Visual Genome dumps and
-//! for the dataset-statistics variant computed from 3DSSG training annotations.
+//! normalisations with a top-k per receiver (reference §3). Used for raw Visual Genome dumps
+//! (`blocks::visual_genome`) and for the dataset-statistics variant, counted here from 3DSSG
+//! training annotations ([`TripletCounts::of_3dssg`]) and assembled by `build::build_stats`.
 
+use crate::error::{KgError, Result};
 use crate::graph::Matrix3;
+use ksgn_vocab::Setting;
+use std::collections::{HashMap, HashSet};
+use std::path::Path;
 
 /// GB-Net keeps 5 incoming edges per receiving node in every statistical type.
 pub const TOP_K: usize = 5;
@@ -48,6 +53,65 @@ impl TripletCounts {
         self.d_s[s * self.n_pred_nodes + p] += w;
         self.d_o[o * self.n_pred_nodes + p] += w;
         self.triplets += 1;
+    }
+
+    /// The counts of 3DSSG training annotations (`relationships*.json` with per-scan `objects`)
+    /// and the number of sub-graphs read. Repeated triplets of overlapping sub-graphs of one scan
+    /// are counted once; `pred_pair` holds the predicates annotated together on one pair.
+    pub fn of_3dssg(setting: Setting, relationships_json: &Path) -> Result<(TripletCounts, usize)> {
+        let labels = setting.labels();
+        let p = labels.kg_predicate_names().len();
+        let text = std::fs::read_to_string(relationships_json).map_err(|e| KgError::io(relationships_json, e))?;
+        let file: ksgn_vocab::formats::RelationshipsFile =
+            serde_json::from_str(&text).map_err(|source| KgError::Json {
+                file: relationships_json.to_path_buf(),
+                record: 0,
+                line: source.line(),
+                column: source.column(),
+                source,
+            })?;
+        let mut counts = TripletCounts::new(labels.n_classes(), p);
+        let mut seen_obj = HashSet::new();
+        let mut seen_trip = HashSet::new();
+        let mut pair_preds: HashMap<(String, u32, u32), HashSet<usize>> = HashMap::new();
+        for scan in &file.scans {
+            let objects = scan.objects.as_ref().ok_or_else(|| KgError::Format {
+                file: relationships_json.to_path_buf(),
+                msg: format!(
+                    "scan {} has no `objects` map (a 3DSSG_subset-style file is needed for labels)",
+                    scan.scan
+                ),
+            })?;
+            let class_of = |id: u32| objects.get(&id.to_string()).and_then(|l| labels.class_of_label(l));
+            for (id, label) in objects {
+                if let Some(c) = labels.class_of_label(label) {
+                    if seen_obj.insert((scan.scan.clone(), id.clone())) {
+                        counts.instances[c] += 1.0;
+                    }
+                }
+            }
+            for r in &scan.relationships {
+                let (Some(s), Some(o), Some(k)) =
+                    (class_of(r.subject()), class_of(r.object()), labels.predicate_index(r.predicate_id()))
+                else {
+                    continue;
+                };
+                if seen_trip.insert((scan.scan.clone(), r.subject(), r.object(), r.predicate_id())) {
+                    counts.add(s, k + 1, o, 1.0);
+                    pair_preds.entry((scan.scan.clone(), r.subject(), r.object())).or_default().insert(k + 1);
+                }
+            }
+        }
+        for set in pair_preds.values() {
+            for &a in set {
+                for &b in set {
+                    if a != b {
+                        counts.pred_pair[a * p + b] += 1.0;
+                    }
+                }
+            }
+        }
+        Ok((counts, file.scans.len()))
     }
 
     /// `obj_obj` VG types `[2, C, C]`: 0 = subject→object `W[s,o] = C[s,o]/Σ_s' C[s',o]`,

@@ -100,12 +100,12 @@ pub fn read_array<T: DeserializeOwned, R: Read>(r: R, path: &Path, f: impl FnMut
     let mut de = serde_json::Deserializer::from_reader(BufReader::with_capacity(1 << 20, r));
     let seed = ArraySeed { f, count: &count, _t: PhantomData };
     let res = seed.deserialize(&mut de).and_then(|_| de.end());
-    res.map_err(|e| KgError::Json {
+    res.map_err(|source| KgError::Json {
         file: path.to_path_buf(),
         record: count.get(),
-        line: e.line(),
-        column: e.column(),
-        msg: e.to_string(),
+        line: source.line(),
+        column: source.column(),
+        source,
     })?;
     Ok(count.get())
 }

@@ -117,7 +117,7 @@ fn lines_checked<'a>(path: &'a Path, bytes: &'a [u8]) -> impl Iterator<Item = Re
         }
         Some(match std::str::from_utf8(raw) {
             Ok(s) => Ok((no, start, s)),
-            Err(e) => Err(KgError::parse(path, no, format!("not UTF-8: {e}"))),
+            Err(source) => Err(KgError::Utf8 { file: path.to_path_buf(), line: no, source }),
         })
     })
 }
