@@ -205,9 +205,7 @@ mod tests {
             }
             let allowed = ["attached to", "connected to"];
             assert!(asym.iter().all(|(a, b)| allowed.contains(a) && allowed.contains(b)), "{asym:?}");
-            for t in [2usize] {
-                assert!((0..c).all(|i| kg.obj_obj.get(t, i, i) == 0.0));
-            }
+            assert!((0..c).all(|i| kg.obj_obj.get(2, i, i) == 0.0), "RelatedTo has a zero diagonal");
             // Every type carries data in the default build.
             for (name, m, _) in kg.blocks() {
                 for t in 0..m.k {

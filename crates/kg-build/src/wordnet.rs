@@ -139,7 +139,7 @@ impl WordNet {
             exceptions: HashMap::new(),
         };
         // Pointers are resolved after all data files are read (they cross files).
-        let mut pending: Vec<(Vec<(Pos, u32)>, Vec<(Pos, u32)>)> = Vec::new();
+        let mut pending: Vec<(Pointers, Pointers)> = Vec::new();
         // (data file, line) of every synset, to name it in errors found after loading.
         let mut origin: Vec<(PathBuf, usize)> = Vec::new();
         for pos in [Pos::Noun, Pos::Verb, Pos::Adj, Pos::Adv] {
@@ -466,7 +466,11 @@ impl WordNet {
     }
 }
 
-type DataLine = (SynsetRec, Vec<(Pos, u32)>, Vec<(Pos, u32)>);
+/// Pointer targets `(pos, offset)` of one synset, resolved once every data file is read.
+type Pointers = Vec<(Pos, u32)>;
+
+/// A data line: the synset, its hypernym pointers and its part pointers.
+type DataLine = (SynsetRec, Pointers, Pointers);
 
 fn parse_data_line(path: &Path, no: usize, byte: usize, line: &str) -> Result<DataLine> {
     let bad = |m: String| KgError::parse(path, no, m);
