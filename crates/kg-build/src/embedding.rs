@@ -1,5 +1,5 @@
 //! GloVe node features: which table feeds them ([`load_glove`]) and the mean token vector of
-//! every class and predicate name ([`embed_nodes`]).
+//! every class and predicate name (`embed_nodes`).
 
 use crate::error::{KgError, Result};
 use crate::glove::{self, GloveTable};

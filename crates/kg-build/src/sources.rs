@@ -4,7 +4,7 @@
 //!
 //! A source not given by path falls back to its default: the embedded tables in `data/` (each
 //! read by its block: `blocks::visual_genome`, `blocks::conceptnet`), the WordNet installed by
-//! `scripts/setup.sh` ([`load_wordnet`], here because three blocks share it) and GloVe
+//! `scripts/setup.sh` (`load_wordnet`, here because three blocks share it) and GloVe
 //! (`embedding::load_glove`: the installed full table, else the embedded token subset).
 
 use crate::error::{KgError, Result};

@@ -178,7 +178,7 @@ impl TripletCounts {
     }
 
     /// Symmetric class co-occurrence `[C, C]` (either direction), scaled so the maximum is 1,
-    /// top-k per column, zero diagonal (GB-Net ent2ent[7]-like).
+    /// top-k per column, zero diagonal (GB-Net `ent2ent[7]`-like).
     pub fn cooccurrence(&self) -> Matrix3 {
         let c = self.n_classes;
         let mut m = Matrix3::zeros(1, c, c);
