@@ -9,10 +9,11 @@ use std::path::Path;
 fuzz_target!(|data: &[u8]| {
     let cap = data.last().map(|&b| b as usize % 32);
     for opts in [PlyReadOptions::default(), PlyReadOptions { max_vertices: cap, ..Default::default() }] {
-        if let Ok(cloud) = parse_labeled_ply(data, Path::new("fuzz.ply"), &opts) {
+        if let Ok(read) = parse_labeled_ply(data, Path::new("fuzz.ply"), &opts) {
+            let cloud = read.cloud;
             // The reader's contract: one entry per kept vertex in every per-vertex vector.
             let n = cloud.len();
-            assert_eq!(cloud.instance.len(), n);
+            assert_eq!(cloud.instances.len(), n);
             if let Some(c) = &cloud.colors {
                 assert_eq!(c.len(), n);
             }

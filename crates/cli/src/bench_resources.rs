@@ -126,7 +126,7 @@ pub fn run(seed: u64) -> anyhow::Result<String> {
     ksgn_synth::generate(&small, &ksgn_synth::stats::SceneStatistics::embedded(), &synth, false)?;
 
     let mut md = String::new();
-    let caps = ksgn_pointcloud::prep::ResourceLimits::default();
+    let caps = ksgn_pointcloud::config::ResourceLimits::default();
     let _ = writeln!(md, "## Resource bounds: peak memory of prep and predict (`ksgn bench --only resources`)\n");
     let _ = writeln!(
         md,

@@ -1,7 +1,7 @@
 //! `--max-vertices`, `--max-objects`, `--max-edges`: the resource caps of `ksgn prep` and
-//! `ksgn predict` (see `ksgn_pointcloud::prep::ResourceLimits`).
+//! `ksgn predict` (see `ksgn_pointcloud::config::ResourceLimits`).
 
-use ksgn_pointcloud::prep::ResourceLimits;
+use ksgn_pointcloud::config::ResourceLimits;
 
 #[derive(clap::Args, Debug, Clone)]
 pub struct LimitArgs {

@@ -1,7 +1,9 @@
 //! `ksgn prep`: preprocess a 3RScan + 3DSSG dataset root into the cached training samples.
 
 use anyhow::Context;
-use ksgn_pointcloud::prep::{prepare_with_threads, EdgeRule, PrepConfig};
+use clap::builder::{PossibleValuesParser, TypedValueParser};
+use ksgn_pointcloud::cache::prepare_with_threads;
+use ksgn_pointcloud::config::{EdgeRule, PrepConfig};
 use std::path::PathBuf;
 
 #[derive(clap::Args, Debug)]
@@ -24,8 +26,12 @@ pub struct PrepArgs {
     pub union_points: usize,
     /// Candidate-edge rule: `distance` (min point distance < 0.5 m, the paper) or `bbox`
     /// (AABBs grown by 0.5 m overlap, 3DSSG).
-    #[arg(long, default_value = "distance", value_parser = ["distance", "bbox"])]
-    pub edge_rule: String,
+    #[arg(
+        long,
+        default_value = "distance",
+        value_parser = PossibleValuesParser::new(EdgeRule::NAMES).try_map(|name| name.parse::<EdgeRule>())
+    )]
+    pub edge_rule: EdgeRule,
     /// Distance (distance rule) or box margin (bbox rule) in metres.
     #[arg(long, default_value_t = 0.5)]
     pub edge_m: f32,
@@ -46,15 +52,11 @@ pub struct PrepArgs {
 }
 
 pub fn run(args: &PrepArgs) -> anyhow::Result<()> {
-    let edge_rule = match args.edge_rule.as_str() {
-        "bbox" => EdgeRule::BBoxOverlap { margin_m: args.edge_m },
-        _ => EdgeRule::Distance { max_m: args.edge_m },
-    };
     let cfg = PrepConfig {
         setting: args.setting,
         points_per_object: args.points,
         points_per_union: args.union_points,
-        edge_rule,
+        edge_rule: args.edge_rule.with_metres(args.edge_m),
         use_rgb: args.rgb,
         seed: args.seed,
         limits: args.limits.limits(),

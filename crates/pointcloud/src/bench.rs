@@ -1,9 +1,11 @@
 //! Throughput figures: PLY parsing (MB/s, ascii and binary) against a plain `fs::read` of the
 //! same file, and whole-dataset preprocessing (scans/s, uncached `prepare`) on 1 and 2 threads.
 
+use crate::cache::prepare;
+use crate::config::PrepConfig;
 use crate::fixture::{room_scan, write_dataset, write_scan};
 use crate::ply::{read_labeled_ply, PlyFormat, PlyReadOptions};
-use crate::prep::{prepare, PrepConfig, PrepError};
+use crate::PrepError;
 use ksgn_vocab::formats::PLY_FILE;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -87,7 +89,7 @@ fn run_in(opts: &BenchOptions, work: &Path) -> Result<String, PrepError> {
         let mb = std::fs::metadata(&path).map_err(io_err(&path))?.len() as f64 / 1e6;
         let (t_read, _) = best_of(opts.reps, || std::fs::read(&path).map(|b| b.len()));
         let (t_parse, cloud) = best_of(opts.reps, || read_labeled_ply(&path, &PlyReadOptions::default()));
-        let n = cloud?.len();
+        let n = cloud?.cloud.len();
         md.push_str(&format!(
             "| {name} ({n} vertices) | {mb:.2} | {:.0} | {:.0} | {:.1}× |\n",
             mb / t_read,

@@ -13,8 +13,10 @@
 //! edges u32 (2 per edge), union_points f32, union_context f32, edge_descriptor f32,
 //! object_labels i64, predicate_targets f32, gt_triplets u32 (3 per triplet).
 
-use crate::prep::{sample_scan, PrepConfig, PrepError, ScanSkips};
+use crate::config::PrepConfig;
+use crate::prep::{sample_scan, ScanSkips};
 use crate::readers::{read_relationships, read_scenes, read_split_file, splits_from_scenes};
+use crate::PrepError;
 use indicatif::{ProgressBar, ProgressStyle};
 use ksgn_vocab::formats::{ScanRelationships, Split, PLY_FILE, RELATIONSHIPS_FILE, SCENES_FILE, SEMSEG_FILE};
 use ksgn_vocab::{SceneSample, Setting};

@@ -1,68 +1,56 @@
 //! The pieces a [`SceneSample`] is assembled from: one part per object, one per candidate edge,
-//! and the candidate-edge test between two objects. Training ([`crate::prep::sample_from_points`])
-//! and prediction (`ksgn-predict`, which caches parts across the frames of an online sweep) build
-//! their samples from these same functions.
+//! and the candidate-edge test between two objects. [`crate::prep::SampleBuilder`] builds every
+//! sample (training, one-shot and online prediction) from these functions.
 //!
 //! **Seeding.** Every random choice of an object part comes from a generator seeded by
 //! `(seed, object id)`, every choice of an edge part from `(seed, subject id, object id)`, and the
 //! points are drawn from lists in a canonical order ([`CanonicalCloud`]: by x, y, z, colour and
 //! instance id). A part therefore depends only on the point *sets* involved: not on the other
-//! objects of the scan, not on the order in which a file or scanner delivered the points. So a cached part is bit-identical to a
-//! fresh one, an online sweep ends with exactly the sample of a one-shot run, and a prediction on
-//! a dataset scan sees the very sample the model was evaluated on.
+//! objects of the scan, not on the order in which a file or scanner delivered the points. So a
+//! cached part is bit-identical to a fresh one, an online sweep ends with exactly the sample of a
+//! one-shot run, and a prediction on a dataset scan sees the very sample the model was evaluated
+//! on.
 
+use crate::config::{EdgeRule, PrepConfig};
 use crate::geometry::{context_vector, edge_descriptor, Aabb, PointGrid};
-use crate::prep::{EdgeRule, PrepConfig};
+use crate::PointCloud;
 use ksgn_vocab::{SceneSample, CONTEXT_DIM};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::borrow::Borrow;
 use std::collections::BTreeMap;
 
-/// A scan's vertices, borrowed: all slices have one entry per vertex (V).
-#[derive(Debug, Clone, Copy)]
-pub struct Cloud<'a> {
-    /// `[V]` xyz.
-    pub positions: &'a [[f32; 3]],
-    /// `[V]` rgb, if known.
-    pub colors: Option<&'a [[u8; 3]]>,
-    /// `[V]` instance ids (0 = unlabelled, never a node).
-    pub instances: &'a [u32],
+fn position(cloud: &PointCloud, v: u32) -> [f32; 3] {
+    cloud.positions[v as usize]
 }
 
-impl Cloud<'_> {
-    fn position(&self, v: u32) -> [f32; 3] {
-        self.positions[v as usize]
-    }
-
-    /// Canonical sort key of a vertex: coordinates in `f32::total_cmp` order (so the order is
-    /// by x first, which the union-box queries use), colour, instance id.
-    fn key(&self, v: u32) -> ([u32; 3], [u8; 3], u32) {
-        let ordered = |f: f32| {
-            let b = f.to_bits();
-            if b >> 31 == 1 {
-                !b
-            } else {
-                b | 0x8000_0000
-            }
-        };
-        let p = self.position(v);
-        (p.map(ordered), self.colors.map_or([0; 3], |c| c[v as usize]), self.instances[v as usize])
-    }
-
-    /// Writes channels 3..6 (rgb in [−1, 1]) of point `j` of a `[_, k]` channel-major block.
-    fn write_rgb(&self, v: u32, out: &mut [f32], k: usize, j: usize) {
-        let c = self.colors.expect("rgb channels only with colours (checked by the caller)")[v as usize];
-        for a in 0..3 {
-            out[(3 + a) * k + j] = c[a] as f32 / 255.0 * 2.0 - 1.0;
+/// Canonical sort key of a vertex: coordinates in `f32::total_cmp` order (so the order is by x
+/// first, which the union-box queries use), colour, instance id.
+fn canonical_key(cloud: &PointCloud, v: u32) -> ([u32; 3], [u8; 3], u32) {
+    let ordered = |f: f32| {
+        let b = f.to_bits();
+        if b >> 31 == 1 {
+            !b
+        } else {
+            b | 0x8000_0000
         }
+    };
+    let p = position(cloud, v);
+    (p.map(ordered), cloud.colors.as_ref().map_or([0; 3], |c| c[v as usize]), cloud.instances[v as usize])
+}
+
+/// Writes channels 3..6 (rgb in [−1, 1]) of point `j` of a `[_, k]` channel-major block.
+fn write_rgb(cloud: &PointCloud, v: u32, out: &mut [f32], k: usize, j: usize) {
+    let c = cloud.colors.as_ref().expect("rgb channels only with colours (checked by the caller)")[v as usize];
+    for a in 0..3 {
+        out[(3 + a) * k + j] = c[a] as f32 / 255.0 * 2.0 - 1.0;
     }
 }
 
 /// A scan's vertices in canonical order (see the module docs), for per-object vertex lists and
 /// union-box queries that come out in that order without sorting again.
 pub struct CanonicalCloud<'a> {
-    pub cloud: Cloud<'a>,
+    pub cloud: &'a PointCloud,
     /// `[V]` vertex indices in canonical order (ties are identical vertices).
     order: Vec<u32>,
     /// `[V]` x of `order[k]`, ascending.
@@ -70,11 +58,11 @@ pub struct CanonicalCloud<'a> {
 }
 
 impl<'a> CanonicalCloud<'a> {
-    pub fn new(cloud: Cloud<'a>) -> CanonicalCloud<'a> {
-        let mut keyed: Vec<_> = (0..cloud.positions.len() as u32).map(|v| (cloud.key(v), v)).collect();
+    pub fn new(cloud: &'a PointCloud) -> CanonicalCloud<'a> {
+        let mut keyed: Vec<_> = (0..cloud.len() as u32).map(|v| (canonical_key(cloud, v), v)).collect();
         keyed.sort_unstable_by_key(|&(k, _)| k);
         let order: Vec<u32> = keyed.into_iter().map(|(_, v)| v).collect();
-        let xs = order.iter().map(|&v| cloud.position(v)[0]).collect();
+        let xs = order.iter().map(|&v| position(cloud, v)[0]).collect();
         CanonicalCloud { cloud, order, xs }
     }
 
@@ -92,12 +80,12 @@ impl<'a> CanonicalCloud<'a> {
         // IEEE comparisons against a fixed bound are monotone along the total order of `xs`.
         let lo = self.xs.partition_point(|&x| x < b.min[0]);
         let hi = self.xs.partition_point(|&x| x <= b.max[0]);
-        self.order[lo..hi].iter().copied().filter(|&v| b.contains(self.cloud.position(v))).collect()
+        self.order[lo..hi].iter().copied().filter(|&v| b.contains(position(self.cloud, v))).collect()
     }
 }
 
 /// SplitMix64 over `parts`: well-spread generator seeds for neighbouring ids.
-pub fn mix_seed(parts: &[u64]) -> u64 {
+pub(crate) fn mix_seed(parts: &[u64]) -> u64 {
     let mut h = 0x9E37_79B9_7F4A_7C15u64;
     for &p in parts {
         let mut z = h ^ p.wrapping_add(0x9E37_79B9_7F4A_7C15);
@@ -157,11 +145,11 @@ pub struct EdgePart {
 /// Object `id` made of `vertices` (non-empty, in canonical order: a list of
 /// [`CanonicalCloud::groups`]): P points uniformly without replacement (with replacement only
 /// below P), their context, then centred and scaled (reference §2.6–2.7).
-pub fn object_part(cloud: &Cloud, id: u32, vertices: &[u32], cfg: &PrepConfig) -> ObjectPart {
+pub fn object_part(cloud: &PointCloud, id: u32, vertices: &[u32], cfg: &PrepConfig) -> ObjectPart {
     let n = vertices.len();
     let (mut sum, mut lo, mut hi) = ([0f64; 3], [f32::INFINITY; 3], [f32::NEG_INFINITY; 3]);
     for &v in vertices {
-        let q = cloud.position(v);
+        let q = position(cloud, v);
         for k in 0..3 {
             sum[k] += q[k] as f64;
             lo[k] = lo[k].min(q[k]);
@@ -172,24 +160,24 @@ pub fn object_part(cloud: &Cloud, id: u32, vertices: &[u32], cfg: &PrepConfig) -
     let mut rng = ChaCha8Rng::seed_from_u64(mix_seed(&[cfg.seed, 1, id as u64]));
     let p = cfg.points_per_object;
     let chosen: Vec<u32> = sample_indices(&mut rng, n, p).into_iter().map(|j| vertices[j]).collect();
-    let context = context_vector(chosen.iter().map(|&v| cloud.position(v)));
+    let context = context_vector(chosen.iter().map(|&v| position(cloud, v)));
     let mean = [context[0], context[1], context[2]];
     let radius = chosen
         .iter()
         .map(|&v| {
-            let q = cloud.position(v);
+            let q = position(cloud, v);
             ((q[0] - mean[0]).powi(2) + (q[1] - mean[1]).powi(2) + (q[2] - mean[2]).powi(2)).sqrt()
         })
         .fold(0f32, f32::max);
     let scale = if radius > 0.0 { 1.0 / radius } else { 1.0 };
     let mut points = vec![0f32; cfg.channels() * p];
     for (j, &v) in chosen.iter().enumerate() {
-        let q = cloud.position(v);
+        let q = position(cloud, v);
         for k in 0..3 {
             points[k * p + j] = (q[k] - mean[k]) * scale;
         }
         if cfg.use_rgb {
-            cloud.write_rgb(v, &mut points, p, j);
+            write_rgb(cloud, v, &mut points, p, j);
         }
     }
     ObjectPart { geometry: ObjectGeometry { id, n_points: n, centroid, min: lo, max: hi }, points, context }
@@ -199,7 +187,13 @@ pub fn object_part(cloud: &Cloud, id: u32, vertices: &[u32], cfg: &PrepConfig) -
 /// boxes (inclusive, no padding, as the reference's [M]) in canonical order
 /// ([`CanonicalCloud::inside`]); Pu of them are drawn with replacement (reference §2.9).
 /// `inside` always holds the objects' own vertices, so it is never empty.
-pub fn edge_part(cloud: &Cloud, s: &ObjectGeometry, o: &ObjectGeometry, inside: &[u32], cfg: &PrepConfig) -> EdgePart {
+pub fn edge_part(
+    cloud: &PointCloud,
+    s: &ObjectGeometry,
+    o: &ObjectGeometry,
+    inside: &[u32],
+    cfg: &PrepConfig,
+) -> EdgePart {
     let mask = |v: u32| match cloud.instances[v as usize] {
         id if id == s.id => 1u8,
         id if id == o.id => 2,
@@ -214,15 +208,15 @@ pub fn edge_part(cloud: &Cloud, s: &ObjectGeometry, o: &ObjectGeometry, inside: 
             (v, mask(v))
         })
         .collect();
-    let union_context = context_vector(chosen.iter().map(|&(v, _)| cloud.position(v)));
+    let union_context = context_vector(chosen.iter().map(|&(v, _)| position(cloud, v)));
     let mut union_points = vec![0f32; (c + 1) * pu];
     for (j, &(v, m)) in chosen.iter().enumerate() {
-        let q = cloud.position(v);
+        let q = position(cloud, v);
         for k in 0..3 {
             union_points[k * pu + j] = q[k] - union_context[k];
         }
         if cfg.use_rgb {
-            cloud.write_rgb(v, &mut union_points, pu, j);
+            write_rgb(cloud, v, &mut union_points, pu, j);
         }
         union_points[c * pu + j] = m as f32;
     }
@@ -233,7 +227,7 @@ pub fn edge_part(cloud: &Cloud, s: &ObjectGeometry, o: &ObjectGeometry, inside: 
 /// once, when first needed.
 pub struct PairTest<'a> {
     rule: EdgeRule,
-    cloud: Cloud<'a>,
+    cloud: &'a PointCloud,
     /// Per object: its box and vertices.
     objects: Vec<(Aabb, &'a [u32])>,
     grids: Vec<Option<PointGrid>>,
@@ -241,7 +235,7 @@ pub struct PairTest<'a> {
 }
 
 impl<'a> PairTest<'a> {
-    pub fn new(rule: EdgeRule, cloud: Cloud<'a>, objects: Vec<(Aabb, &'a [u32])>) -> PairTest<'a> {
+    pub fn new(rule: EdgeRule, cloud: &'a PointCloud, objects: Vec<(Aabb, &'a [u32])>) -> PairTest<'a> {
         let n = objects.len();
         PairTest { rule, cloud, objects, grids: (0..n).map(|_| None).collect(), points: (0..n).map(|_| None).collect() }
     }
@@ -258,11 +252,11 @@ impl<'a> PairTest<'a> {
                     return false;
                 }
                 let (small, big) = if self.objects[a].1.len() <= self.objects[b].1.len() { (a, b) } else { (b, a) };
-                let (cloud, objects) = (&self.cloud, &self.objects);
+                let (cloud, objects) = (self.cloud, &self.objects);
                 let grid = self.grids[big]
-                    .get_or_insert_with(|| PointGrid::new(objects[big].1.iter().map(|&v| cloud.position(v)), max_m));
+                    .get_or_insert_with(|| PointGrid::new(objects[big].1.iter().map(|&v| position(cloud, v)), max_m));
                 let q = self.points[small]
-                    .get_or_insert_with(|| objects[small].1.iter().map(|&v| cloud.position(v)).collect());
+                    .get_or_insert_with(|| objects[small].1.iter().map(|&v| position(cloud, v)).collect());
                 grid.any_closer_than_cell(q)
             }
         }

@@ -1,18 +1,22 @@
 //! Crate tests on fixtures written in the real formats.
 
 use crate::cache::{decode_samples, encode_samples};
-use crate::fixture::{box_surface, room_scan, tuple, write_dataset, write_scan, BoxObject};
+use crate::cache::{prepare, PreparedDataset};
+use crate::config::{EdgeRule, PrepConfig};
+use crate::fixture::{box_surface, room_scan, scan_vertices, tuple, write_dataset, write_scan, BoxObject};
 use crate::ply::{parse_labeled_ply, read_labeled_ply, write_labeled_ply, LabeledVertex, PlyFormat, PlyReadOptions};
 use crate::prep::*;
 use crate::subgraph::{sample_subgraph, SubgraphConfig};
+use crate::{PointCloud, PrepError};
 use ksgn_vocab::formats::{RelationshipTuple, Split, PLY_FILE};
 use ksgn_vocab::{SceneSample, Setting, CONTEXT_DIM};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
+use sha2::Digest;
 use std::collections::HashMap;
 use std::path::Path;
 
-fn parse(text: &[u8]) -> Result<crate::ply::LabeledCloud, crate::ply::PlyError> {
+fn parse(text: &[u8]) -> Result<crate::ply::LabeledPly, crate::ply::PlyError> {
     parse_labeled_ply(text, Path::new("scan/test.ply"), &PlyReadOptions::default())
 }
 
@@ -36,13 +40,14 @@ fn ply_roundtrip_all_formats() {
     for f in [PlyFormat::Ascii, PlyFormat::BinaryLittleEndian, PlyFormat::BinaryBigEndian] {
         let mut buf = Vec::new();
         write_labeled_ply(&mut buf, &v, f).unwrap();
-        let c = parse(&buf).unwrap();
-        assert_eq!(c.format, f);
+        let read = parse(&buf).unwrap();
+        assert_eq!(read.format, f);
+        let c = read.cloud;
         assert_eq!(c.len(), v.len());
         for (i, x) in v.iter().enumerate() {
             assert_eq!(c.positions[i], x.position, "{f:?} vertex {i}");
             assert_eq!(c.colors.as_ref().unwrap()[i], x.color);
-            assert_eq!(c.instance[i], x.object_id as u32);
+            assert_eq!(c.instances[i], x.object_id as u32);
             assert_eq!(c.global_id.as_ref().unwrap()[i], x.global_id as u32);
             assert_eq!(c.nyu40.as_ref().unwrap()[i], x.nyu40);
             assert_eq!(c.eigen13.as_ref().unwrap()[i], x.eigen13);
@@ -62,9 +67,9 @@ fn ply_hand_written_ascii_any_order_extra_props_and_faces() {
         6 1e3 -1e-2 0 0 0 0.125 0 0 0\r\n\
         7 -0 +4 65535 -3 1 4 5 6 7 8\n\
         3 0 1 2\n3 2 1 0\n";
-    let c = parse(text.as_bytes()).unwrap();
+    let c = parse(text.as_bytes()).unwrap().cloud;
     assert_eq!(c.positions, vec![[1.5, -2.25, 3.5], [0.0, 0.125, -0.01], [-3.0, 5.0, 4.0]]);
-    assert_eq!(c.instance, vec![7, 0, 65535]);
+    assert_eq!(c.instances, vec![7, 0, 65535]);
     assert_eq!(c.colors.unwrap(), vec![[10, 20, 30], [0, 0, 0], [6, 7, 8]]);
     assert_eq!(c.nyu40.unwrap(), vec![5, 6, 7]);
     assert!(c.global_id.is_none());
@@ -86,11 +91,11 @@ fn ply_binary_big_endian_other_types_and_label_fallback() {
     for i in [0i32, 1, 1] {
         b.extend_from_slice(&i.to_be_bytes());
     }
-    let c = parse(&b).unwrap();
-    assert_eq!(c.instance_property, "label");
-    assert_eq!(c.positions, vec![[1.0, 2.0, 3.0], [-0.5, 0.25, 8.0]]);
-    assert_eq!(c.instance, vec![4, 9]);
-    assert!(c.colors.is_none());
+    let read = parse(&b).unwrap();
+    assert_eq!(read.instance_property, "label");
+    assert_eq!(read.cloud.positions, vec![[1.0, 2.0, 3.0], [-0.5, 0.25, 8.0]]);
+    assert_eq!(read.cloud.instances, vec![4, 9]);
+    assert!(read.cloud.colors.is_none());
     // truncated binary: error with a byte offset
     let e = parse(&b[..b.len() - 3]).unwrap_err().to_string();
     assert!(e.contains("scan/test.ply") && e.contains("byte offset") && e.contains("truncated"), "{e}");
@@ -122,9 +127,9 @@ fn ply_bad_inputs_name_file_and_position() {
         assert!(e.contains("scan/test.ply") && e.contains(want), "expected '{want}' in: {e}\n{text}");
     }
     // NaN / Inf coordinates: counted skip
-    let c = parse((head(3) + "0 0 0 1\nnan 1 1 2\n2 inf 2 3\n").as_bytes()).unwrap();
-    assert_eq!(c.len(), 1);
-    assert_eq!(c.nonfinite_skipped, 2);
+    let read = parse((head(3) + "0 0 0 1\nnan 1 1 2\n2 inf 2 3\n").as_bytes()).unwrap();
+    assert_eq!(read.cloud.len(), 1);
+    assert_eq!(read.nonfinite_skipped, 2);
     // io error names the file
     let e = read_labeled_ply(Path::new("/nonexistent/x.ply"), &PlyReadOptions::default()).unwrap_err().to_string();
     assert!(e.contains("/nonexistent/x.ply"), "{e}");
@@ -133,7 +138,7 @@ fn ply_bad_inputs_name_file_and_position() {
     let two = head(2) + body;
     let e = parse_labeled_ply(two.as_bytes(), Path::new("scan/test.ply"), &capped(1)).unwrap_err().to_string();
     assert!(e.contains("scan/test.ply") && e.contains("line 3") && e.contains("--max-vertices"), "{e}");
-    assert_eq!(parse_labeled_ply(two.as_bytes(), Path::new("scan/test.ply"), &capped(2)).unwrap().len(), 2);
+    assert_eq!(parse_labeled_ply(two.as_bytes(), Path::new("scan/test.ply"), &capped(2)).unwrap().cloud.len(), 2);
 }
 
 fn labels(pairs: &[(u32, &str)]) -> HashMap<u32, String> {
@@ -154,6 +159,21 @@ fn cloud(objects: &[BoxObject], seed: u64) -> (Vec<[f32; 3]>, Vec<[u8; 3]>, Vec<
     (p, c, i)
 }
 
+/// The builder's sample (no part cache) of points, optional colours and instance ids.
+fn sample_of(
+    scan_id: &str,
+    points: &[[f32; 3]],
+    colors: Option<&[[u8; 3]]>,
+    instances: &[u32],
+    labels: Option<&HashMap<u32, String>>,
+    relationships: &[RelationshipTuple],
+    cfg: &PrepConfig,
+) -> Result<(SceneSample, ScanSkips), PrepError> {
+    let cloud = PointCloud::new(points.to_vec(), colors.map(<[_]>::to_vec), instances.to_vec());
+    let prepared = SampleBuilder::new(cfg)?.build(scan_id, &cloud, &GroundTruth { labels, relationships })?;
+    Ok((prepared.sample, prepared.skips))
+}
+
 fn edge_set(s: &SceneSample) -> Vec<[u32; 2]> {
     s.edges.iter().map(|e| [s.object_ids[e[0] as usize], s.object_ids[e[1] as usize]]).collect()
 }
@@ -172,7 +192,7 @@ fn both_edge_rules_on_a_hand_made_layout() {
     let l = labels(&[(1, "chair"), (2, "table"), (3, "bed"), (4, "lamp")]);
     let run = |rule| {
         let cfg = PrepConfig { edge_rule: rule, points_per_object: 16, points_per_union: 16, ..Default::default() };
-        edge_set(&sample_from_points("layout", &p, None, &i, Some(&l), &[], &cfg).unwrap().0)
+        edge_set(&sample_of("layout", &p, None, &i, Some(&l), &[], &cfg).unwrap().0)
     };
     assert_eq!(run(EdgeRule::Distance { max_m: 0.5 }), vec![[1, 2], [2, 1]]);
     assert_eq!(run(EdgeRule::BBoxOverlap { margin_m: 0.5 }), vec![[1, 2], [1, 4], [2, 1], [2, 3], [3, 2], [4, 1]]);
@@ -203,7 +223,7 @@ fn union_masks_targets_and_skips() {
         RelationshipTuple(2, 1, 15, "lying on".into()), // id/name disagree
     ];
     let cfg = PrepConfig { use_rgb: true, points_per_object: 32, points_per_union: 64, ..Default::default() };
-    let (s, skips) = sample_from_points("masks", &p, Some(&col), &i, Some(&l), &rels, &cfg).unwrap();
+    let (s, skips) = sample_of("masks", &p, Some(&col), &i, Some(&l), &rels, &cfg).unwrap();
     s.check_shapes().unwrap();
     assert_eq!(s.object_ids, vec![1, 2, 4]);
     let o160 = Setting::O160R26.labels();
@@ -273,22 +293,90 @@ fn union_masks_targets_and_skips() {
 
     // O27R7: only support predicates survive, labels are RIO27 ids − 1
     let cfg27 = PrepConfig { setting: Setting::O27R7, ..cfg.clone() };
-    let (s27, sk27) = sample_from_points("masks", &p, Some(&col), &i, Some(&l), &rels, &cfg27).unwrap();
+    let (s27, sk27) = sample_of("masks", &p, Some(&col), &i, Some(&l), &rels, &cfg27).unwrap();
     assert_eq!(s27.n_predicates, 7);
     assert_eq!(sk27.relationships_not_in_setting, 3); // close by (twice), left
     assert_eq!(s27.gt_triplets.len(), 2);
     // prediction without labels: every instance with enough points, label −1
-    let (sp, _) = sample_from_points("masks", &p, Some(&col), &i, None, &[], &cfg).unwrap();
+    let (sp, _) = sample_of("masks", &p, Some(&col), &i, None, &[], &cfg).unwrap();
     assert_eq!(sp.object_ids, vec![1, 2, 3, 4, 6]);
     assert!(sp.object_labels.iter().all(|&c| c == -1));
     // bad inputs are errors, not panics
-    assert!(sample_from_points("bad", &p, None, &i[1..], Some(&l), &[], &PrepConfig::default()).is_err());
-    assert!(sample_from_points("bad", &p, None, &i, Some(&l), &[], &cfg).is_err()); // rgb missing
+    assert!(sample_of("bad", &p, None, &i[1..], Some(&l), &[], &PrepConfig::default()).is_err());
+    assert!(sample_of("bad", &p, None, &i, Some(&l), &[], &cfg).is_err()); // rgb missing
     let mut pn = p.clone();
     pn[3][1] = f32::NAN;
-    assert!(sample_from_points("bad", &pn, None, &i, Some(&l), &[], &PrepConfig::default()).is_err());
+    assert!(sample_of("bad", &pn, None, &i, Some(&l), &[], &PrepConfig::default()).is_err());
     let bad_cfg = PrepConfig { edge_rule: EdgeRule::Distance { max_m: 0.0 }, ..Default::default() };
-    assert!(sample_from_points("bad", &p, None, &i, Some(&l), &[], &bad_cfg).is_err());
+    assert!(sample_of("bad", &p, None, &i, Some(&l), &[], &bad_cfg).is_err());
+    // ... and objects with too few points, when the builder refuses them
+    let e = SampleBuilder::new(&cfg)
+        .unwrap()
+        .too_few_points(TooFewPoints::Error)
+        .build("masks", &PointCloud::new(p, Some(col), i), &GroundTruth { labels: Some(&l), relationships: &rels })
+        .unwrap_err();
+    assert!(matches!(e, PrepError::TooFewPoints { object_id: 5, n_points: 4, .. }), "{e}");
+    assert!(e.to_string().contains("object 5 has 4 points"), "{e}");
+}
+
+/// The part cache changes nothing: a builder that reuses parts gives the sample (and skips and
+/// geometry) of one that does not, bit for bit, on the same scan again, after an object moved and
+/// with the points in another order.
+#[test]
+fn part_cache_gives_the_sample_of_a_fresh_builder() {
+    let scan = room_scan("cached", 6000, 4);
+    let vertices = scan_vertices(&scan.objects, 300, 2);
+    let cloud = PointCloud::new(
+        vertices.iter().map(|v| v.position).collect(),
+        Some(vertices.iter().map(|v| v.color).collect()),
+        vertices.iter().map(|v| v.object_id as u32).collect(),
+    );
+    let labels: HashMap<u32, String> = scan.objects.iter().map(|o| (o.object_id as u32, o.label.clone())).collect();
+    let truth = GroundTruth { labels: Some(&labels), relationships: &scan.relationships };
+    for cfg in [
+        PrepConfig { points_per_object: 32, points_per_union: 64, ..Default::default() },
+        PrepConfig { use_rgb: true, edge_rule: EdgeRule::BBoxOverlap { margin_m: 0.3 }, seed: 9, ..Default::default() },
+        PrepConfig { max_points_per_scan: Some(5000), max_edges_per_scan: Some(10), ..Default::default() },
+    ] {
+        let fresh = |c: &PointCloud| SampleBuilder::new(&cfg).unwrap().build("cached", c, &truth).unwrap();
+        let same = |a: &PreparedScan, b: &PreparedScan| {
+            assert_eq!(a.sample, b.sample);
+            assert_eq!(a.skips, b.skips);
+            assert_eq!(a.geometry, b.geometry);
+        };
+        let want = fresh(&cloud);
+        assert!(want.sample.n_edges() > 0 && !want.sample.gt_triplets.is_empty());
+        assert_eq!((want.reuse.objects_reused, want.reuse.edges_reused), (0, 0));
+        let mut cached = SampleBuilder::new(&cfg).unwrap().with_part_cache();
+        let first = cached.build("cached", &cloud, &truth).unwrap();
+        same(&first, &want);
+        assert_eq!(first.reuse, want.reuse);
+        let again = cached.build("cached", &cloud, &truth).unwrap();
+        same(&again, &want);
+        assert_eq!(again.reuse.objects_reused, again.reuse.objects_total);
+        assert_eq!(again.reuse.edges_reused, again.reuse.edges_total);
+        // One object moved: only its part is made again.
+        let moved_id = want.sample.object_ids[1];
+        let mut moved = cloud.clone();
+        for (p, &id) in moved.positions.iter_mut().zip(&moved.instances) {
+            if id == moved_id {
+                p[2] += 0.01;
+            }
+        }
+        let after = cached.build("cached", &moved, &truth).unwrap();
+        same(&after, &fresh(&moved));
+        assert_eq!(after.reuse.objects_reused, after.reuse.objects_total - 1);
+        // Another point order (the vertex cap keeps points by index, so only without it).
+        if cfg.max_points_per_scan.is_none() {
+            let mut rev = moved.clone();
+            rev.positions.reverse();
+            rev.colors.as_mut().unwrap().reverse();
+            rev.instances.reverse();
+            let reversed = cached.build("cached", &rev, &truth).unwrap();
+            same(&reversed, &after);
+            assert_eq!(reversed.reuse.objects_reused, reversed.reuse.objects_total);
+        }
+    }
 }
 
 #[test]
@@ -320,6 +408,34 @@ fn ascii_and_binary_scans_give_identical_samples() {
     assert_eq!(again.object_points, samples[0].object_points);
     let other = sample_scan(&root.join("scan-a"), None, &PrepConfig { seed: 12, ..cfg }).unwrap().0;
     assert_ne!(other.object_points, samples[0].object_points);
+}
+
+/// The bytes of a few scans' samples, pinned (first 8 bytes of the SHA-256 of their `.samples`
+/// encoding, from before the sample builder was unified). A change of the sampling on purpose
+/// bumps the cache format version and these digests; any other change is a bug.
+#[test]
+fn sample_bytes_are_pinned() {
+    let dir = tempfile::tempdir().unwrap();
+    let scan = room_scan("scan-a", 8000, 3);
+    write_scan(dir.path(), &scan, 500, PlyFormat::BinaryLittleEndian, 5).unwrap();
+    let rels = ksgn_vocab::formats::ScanRelationships {
+        scan: scan.scan_id.clone(),
+        split: None,
+        objects: None,
+        relationships: scan.relationships.clone(),
+    };
+    let caps =
+        PrepConfig { max_edges_per_scan: Some(2), max_points_per_scan: Some(5000), seed: 3, ..Default::default() };
+    for (cfg, want) in [
+        (PrepConfig::default(), "44ea57c2725e2d63"),
+        (PrepConfig { use_rgb: true, ..Default::default() }, "31c07aaffec43bcb"),
+        (PrepConfig { edge_rule: EdgeRule::BBoxOverlap { margin_m: 0.5 }, ..Default::default() }, "e472d6e6a4a1fd65"),
+        (caps, "097e20b1cd58687d"),
+    ] {
+        let (s, _) = sample_scan(&dir.path().join("scan-a"), Some(&rels), &cfg).unwrap();
+        let digest = sha2::Sha256::digest(encode_samples(&[s]));
+        assert_eq!(hex::encode(&digest[..8]), want, "{cfg:?}");
+    }
 }
 
 #[test]

@@ -11,8 +11,11 @@
 use crate::error::{PredictError, Result};
 use crate::infer::{predict_prepared, PredictConfig};
 use crate::online::OnlinePredictor;
-use crate::prep::{prepare, PrepCache, PrepConfig, Prepared, ScanPoints, TooFewPoints};
+use crate::pipeline::one_shot_builder;
 use ksgn_model::{build_model, ModelConfig, ModelKind, SceneGraphModel};
+use ksgn_pointcloud::config::PrepConfig;
+use ksgn_pointcloud::prep::{GroundTruth, PreparedScan, SampleBuilder};
+use ksgn_pointcloud::PointCloud;
 use ksgn_synth::{camera_sweep, generate_scan, SceneStatistics, SynthConfig, SyntheticScan};
 use ksgn_vocab::Setting;
 use std::path::PathBuf;
@@ -83,7 +86,7 @@ fn synth_scan(n_objects: usize, vertices: usize, seed: u64) -> Result<SyntheticS
         .map_err(|e| PredictError::Other { what: format!("synthetic scan of {n_objects} objects"), msg: e.to_string() })
 }
 
-fn points_of(scan: &SyntheticScan, idx: Option<&[usize]>) -> ScanPoints {
+fn points_of(scan: &SyntheticScan, idx: Option<&[usize]>) -> PointCloud {
     let all: Vec<usize>;
     let idx = match idx {
         Some(i) => i,
@@ -92,12 +95,11 @@ fn points_of(scan: &SyntheticScan, idx: Option<&[usize]>) -> ScanPoints {
             &all
         }
     };
-    ScanPoints {
-        scan_id: scan.scan_id.clone(),
-        positions: idx.iter().map(|&i| scan.vertices[i].position).collect(),
-        colors: None,
-        instances: idx.iter().map(|&i| scan.vertices[i].object_id as u32).collect(),
-    }
+    PointCloud::new(
+        idx.iter().map(|&i| scan.vertices[i].position).collect(),
+        None,
+        idx.iter().map(|&i| scan.vertices[i].object_id as u32).collect(),
+    )
 }
 
 /// A randomly initialised model (seeded) of `kind` with `quick` or `reference` sizes.
@@ -138,7 +140,7 @@ pub struct LatencyRow {
     pub p99_s: f64,
 }
 
-fn time_model(model: &dyn SceneGraphModel, prepared: &Prepared, repeats: usize) -> Result<(f64, f64)> {
+fn time_model(model: &dyn SceneGraphModel, prepared: &PreparedScan, repeats: usize) -> Result<(f64, f64)> {
     let labels = Setting::O160R26.labels();
     let cfg = PredictConfig::default();
     predict_prepared(model, prepared, labels, &cfg)?; // warm-up
@@ -164,7 +166,7 @@ pub fn run(opts: &BenchOptions) -> Result<String> {
         let scan = synth_scan(n, (n * opts.vertices_per_object).max(20_000), opts.seed)?;
         let points = points_of(&scan, None);
         let t0 = Instant::now();
-        let prepared = prepare(&points, &prep, TooFewPoints::Error, None)?;
+        let prepared = one_shot_builder(&prep)?.build(&scan.scan_id, &points, &GroundTruth::NONE)?;
         let prep_s = t0.elapsed().as_secs_f64();
         for kind in ModelKind::ALL {
             let (_vs, model) = random_model(kind, false, Setting::O160R26, opts.seed)?;
@@ -201,7 +203,7 @@ pub fn run(opts: &BenchOptions) -> Result<String> {
             let mut edges = 0;
             for rep in 0..=opts.repeats.min(10) {
                 let t0 = Instant::now();
-                let prepared = prepare(&points30, &prep, TooFewPoints::Error, None)?;
+                let prepared = one_shot_builder(&prep)?.build(&scan30.scan_id, &points30, &GroundTruth::NONE)?;
                 predict_prepared(model.as_ref(), &prepared, labels, &PredictConfig::default())?;
                 edges = prepared.sample.n_edges();
                 if rep > 0 {
@@ -216,27 +218,23 @@ pub fn run(opts: &BenchOptions) -> Result<String> {
     // Online frame rate on a sweep of the 30-object scan: with part reuse vs from scratch.
     tch::set_num_threads(*opts.threads.last().unwrap_or(&1) as i32);
     let sweep = camera_sweep(&scan30, opts.sweep_frames);
-    let frames: Vec<ScanPoints> = sweep.iter().map(|idx| points_of(&scan30, Some(idx))).collect();
+    let frames: Vec<PointCloud> = sweep.iter().map(|idx| points_of(&scan30, Some(idx))).collect();
     let (_vs, ksgn) = random_model(ModelKind::Ksgn, false, Setting::O160R26, opts.seed)?;
     let cfg = PredictConfig::default();
-    let mut online = OnlinePredictor::new(ksgn.as_ref(), labels, &prep, &cfg);
+    let mut online = OnlinePredictor::new(ksgn.as_ref(), labels, &prep, &cfg)?;
     let t0 = Instant::now();
     let mut reused = (0, 0);
     for f in &frames {
-        let u = online.update(f)?;
+        let u = online.update(&scan30.scan_id, f)?;
         reused.0 += u.stats.objects_reused;
         reused.1 += u.stats.objects_total;
     }
     let online_s = t0.elapsed().as_secs_f64();
     let t0 = Instant::now();
     for f in &frames {
-        let mut fresh = PrepCache::default();
-        match prepare(f, &prep, TooFewPoints::Skip, Some(&mut fresh)) {
-            Ok(p) => {
-                predict_prepared(ksgn.as_ref(), &p, labels, &cfg)?;
-            }
-            Err(PredictError::NoObjects { .. }) => {}
-            Err(e) => return Err(e),
+        let p = SampleBuilder::new(&prep)?.with_part_cache().build(&scan30.scan_id, f, &GroundTruth::NONE)?;
+        if p.sample.n_objects() > 0 {
+            predict_prepared(ksgn.as_ref(), &p, labels, &cfg)?;
         }
     }
     let scratch_s = t0.elapsed().as_secs_f64();

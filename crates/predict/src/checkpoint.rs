@@ -3,9 +3,9 @@
 //! directory with `weights.safetensors`.
 
 use crate::error::{PredictError, Result};
-use crate::prep::PrepConfig;
 use ksgn_kg_build::KnowledgeGraph;
 use ksgn_model::{build_model, KgMode, ModelConfig, ModelKind, SceneGraphModel};
+use ksgn_pointcloud::config::PrepConfig;
 use ksgn_train::checkpoint::{current, CheckpointKind, WEIGHTS_FILE};
 use ksgn_train::config::TrainConfig;
 use ksgn_vocab::Setting;

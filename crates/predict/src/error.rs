@@ -10,9 +10,10 @@ pub enum PredictError {
     /// file, position and, for a missing instance property, the property.
     #[error("{0}")]
     ScanPly(#[from] ksgn_pointcloud::ply::PlyError),
-    /// A preprocessing refusal, e.g. a scan over a [`ksgn_pointcloud::prep::ResourceLimits`] cap.
+    /// A preprocessing refusal, e.g. a scan over a [`ksgn_pointcloud::config::ResourceLimits`] cap
+    /// or an object with too few points.
     #[error(transparent)]
-    Prep(#[from] ksgn_pointcloud::prep::PrepError),
+    Prep(#[from] ksgn_pointcloud::PrepError),
     #[error("{path}: byte {offset}: {msg}")]
     Ply { path: PathBuf, offset: u64, msg: String },
     #[error("{path}: line {line}: {msg}")]
@@ -21,8 +22,6 @@ pub enum PredictError {
     MissingInstanceProperty { path: PathBuf, property: String, available: String },
     #[error("{path}: the vertex element has no property '{property}'")]
     MissingProperty { path: PathBuf, property: String },
-    #[error("{scan}: object {object_id} has {n_points} points, at least {min_points} are needed")]
-    TooFewPoints { scan: String, object_id: u32, n_points: usize, min_points: usize },
     #[error("{scan}: no object left after dropping instance 0 and objects with too few points")]
     NoObjects { scan: String },
     #[error("{path}: not a scan folder (no {ply}) and not a .ply file")]

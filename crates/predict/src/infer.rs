@@ -3,8 +3,9 @@
 
 use crate::error::{PredictError, Result};
 use crate::graph::{Aabb, ClassScore, GraphMetadata, GraphObject, GraphRelationship, SceneGraph, SCHEMA_VERSION};
-use crate::prep::{ObjectGeometry, Prepared};
 use ksgn_model::{SceneBatch, SceneGraphModel};
+use ksgn_pointcloud::parts::ObjectGeometry;
+use ksgn_pointcloud::prep::PreparedScan;
 use ksgn_vocab::{LabelSet, SceneSample};
 use tch::{Device, Kind};
 
@@ -18,7 +19,7 @@ pub struct PredictConfig {
     pub predicate_threshold: f32,
     /// Class alternatives per object (at most 5 by the schema).
     pub top_k: usize,
-    /// Recorded for the reader; enforced by [`crate::prep::PrepConfig`].
+    /// Recorded for the reader; enforced by [`ksgn_pointcloud::config::PrepConfig`].
     pub min_points_per_object: usize,
 }
 
@@ -185,7 +186,7 @@ pub fn predict_scene(
 /// Predicts the scene graph of a prepared scan (exact centroids, boxes and point counts).
 pub fn predict_prepared(
     model: &dyn SceneGraphModel,
-    prepared: &Prepared,
+    prepared: &PreparedScan,
     labels: &LabelSet,
     cfg: &PredictConfig,
 ) -> Result<SceneGraph> {

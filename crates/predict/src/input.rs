@@ -3,8 +3,9 @@
 //! Read through the workspace reader `ksgn_pointcloud::ply`.
 
 use crate::error::{PredictError, Result};
-use crate::prep::{PrepConfig, ScanPoints};
-use ksgn_pointcloud::ply::{read_labeled_ply, LabeledCloud, PlyReadOptions};
+use ksgn_pointcloud::config::PrepConfig;
+use ksgn_pointcloud::ply::{read_labeled_ply, LabeledPly, PlyReadOptions};
+use ksgn_pointcloud::PointCloud;
 use ksgn_vocab::formats::PLY_FILE;
 use std::path::{Path, PathBuf};
 
@@ -27,30 +28,31 @@ pub fn scan_id_of(scan: &Path) -> String {
     name.map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "scan".into())
 }
 
-/// Reads a scan folder or bare PLY with the instance property and vertex cap of `cfg`.
-pub fn read_scan(scan: &Path, cfg: &PrepConfig) -> Result<ScanPoints> {
+/// Reads a scan folder or bare PLY with the instance property and vertex cap of `cfg` (its scan
+/// id is [`scan_id_of`]).
+pub fn read_scan(scan: &Path, cfg: &PrepConfig) -> Result<PointCloud> {
     let ply = scan_ply_path(scan)?;
-    let cloud = read_cloud(&ply, cfg)?;
-    if cloud.is_empty() {
+    let read = read_ply_file(&ply, cfg)?;
+    if read.cloud.is_empty() {
         // A scan (unlike one frame of a sweep) without a single vertex has nothing to predict on.
         return Err(PredictError::PlyLine {
             path: ply,
-            line: cloud.vertex_line,
-            msg: match cloud.nonfinite_skipped {
+            line: read.vertex_line,
+            msg: match read.nonfinite_skipped {
                 0 => "the vertex element is empty: no object to predict on".to_string(),
                 n => format!("all {n} vertices have a NaN / infinite coordinate: no object to predict on"),
             },
         });
     }
-    Ok(points_of(cloud, &scan_id_of(scan)))
+    Ok(read.cloud)
 }
 
-/// Reads one PLY (a frame of a sweep, a bare scan) under a given scan id.
-pub fn read_ply_as(ply: &Path, scan_id: &str, cfg: &PrepConfig) -> Result<ScanPoints> {
-    Ok(points_of(read_cloud(ply, cfg)?, scan_id))
+/// Reads one PLY (a frame of a sweep, a bare scan); an empty one is an empty cloud.
+pub fn read_ply(ply: &Path, cfg: &PrepConfig) -> Result<PointCloud> {
+    Ok(read_ply_file(ply, cfg)?.cloud)
 }
 
-fn read_cloud(ply: &Path, cfg: &PrepConfig) -> Result<LabeledCloud> {
+fn read_ply_file(ply: &Path, cfg: &PrepConfig) -> Result<LabeledPly> {
     Ok(read_labeled_ply(
         ply,
         &PlyReadOptions {
@@ -58,13 +60,4 @@ fn read_cloud(ply: &Path, cfg: &PrepConfig) -> Result<LabeledCloud> {
             max_vertices: Some(cfg.limits.max_vertices),
         },
     )?)
-}
-
-fn points_of(cloud: LabeledCloud, scan_id: &str) -> ScanPoints {
-    ScanPoints {
-        scan_id: scan_id.to_string(),
-        positions: cloud.positions,
-        colors: cloud.colors,
-        instances: cloud.instance,
-    }
 }

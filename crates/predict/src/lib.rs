@@ -1,7 +1,8 @@
 //! Scene-graph prediction for one scan, its pictures, the online mode and inference benchmarks.
 //!
-//! * [`input`]: a 3RScan scan folder or a bare PLY (x, y, z, per-vertex instance id) → [`prep::ScanPoints`].
-//! * [`prep`]: points → [`ksgn_vocab::SceneSample`] from cacheable per-object / per-edge parts.
+//! * [`input`]: a 3RScan scan folder or a bare PLY (x, y, z, per-vertex instance id) →
+//!   [`ksgn_pointcloud::PointCloud`]; its sample comes from [`ksgn_pointcloud::prep::SampleBuilder`]
+//!   (the training preprocessing's builder, without the subsampling caps).
 //! * [`infer::predict_scene`]: a model and a sample → [`graph::SceneGraph`] (softmax objects,
 //!   sigmoid predicates, threshold).
 //! * [`render`] (DOT, SVG), [`ply_io`] (class-coloured PLY), [`output::write_outputs`] (all files,
@@ -21,7 +22,6 @@ pub mod online;
 pub mod output;
 pub mod pipeline;
 pub mod ply_io;
-pub mod prep;
 pub mod render;
 pub mod schema;
 

@@ -1,7 +1,8 @@
 //! Online mode: a sequence of growing partial scans of one scene (`frame-NNNNNN.ply`, each the
 //! points seen so far) and one updated scene graph per frame.
 //!
-//! **What is reused between frames** (see [`crate::prep`]): the sampled, normalised points and
+//! **What is reused between frames** (the part cache of the sample builder,
+//! [`ksgn_pointcloud::part_cache`]): the sampled, normalised points and
 //! the 11-d context of every object whose point set did not change (keyed by an
 //! order-independent hash of its points), and the union points and union context of every
 //! candidate edge whose subject, object and nearby scene points did not change. What is redone
@@ -13,9 +14,12 @@
 use crate::error::{io_err, PredictError, Result};
 use crate::graph::{GraphMetadata, SceneGraph, SCHEMA_VERSION};
 use crate::infer::{predict_prepared, PredictConfig};
-use crate::input::read_ply_as;
-use crate::prep::{prepare, PrepCache, PrepConfig, ReuseStats, ScanPoints, TooFewPoints};
+use crate::input::read_ply;
 use ksgn_model::SceneGraphModel;
+use ksgn_pointcloud::config::PrepConfig;
+use ksgn_pointcloud::part_cache::ReuseStats;
+use ksgn_pointcloud::prep::{GroundTruth, SampleBuilder, TooFewPoints};
+use ksgn_pointcloud::PointCloud;
 use ksgn_vocab::LabelSet;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -47,48 +51,45 @@ pub struct FrameUpdate {
     pub model_s: f64,
 }
 
-/// Keeps the cache between frames of one scene.
+/// Keeps the sample builder, and with it the part cache, between frames of one scene.
 pub struct OnlinePredictor<'m> {
     model: &'m dyn SceneGraphModel,
     labels: &'static LabelSet,
-    prep: PrepConfig,
     cfg: PredictConfig,
-    cache: PrepCache,
+    builder: SampleBuilder,
 }
 
 impl<'m> OnlinePredictor<'m> {
-    /// Objects with too few points are skipped ([`TooFewPoints::Skip`]): a partial object is not
-    /// an error.
+    /// Samples as a one-shot prediction does ([`PrepConfig::for_prediction`]), but objects with
+    /// too few points are skipped ([`TooFewPoints::Skip`]: a partial object is not an error) and
+    /// parts are reused between frames.
     pub fn new(
         model: &'m dyn SceneGraphModel,
         labels: &'static LabelSet,
         prep: &PrepConfig,
         cfg: &PredictConfig,
-    ) -> Self {
-        let prep = prep.clone();
-        OnlinePredictor { model, labels, prep, cfg: cfg.clone(), cache: PrepCache::default() }
+    ) -> Result<Self> {
+        let builder = SampleBuilder::new(&prep.for_prediction())?.too_few_points(TooFewPoints::Skip).with_part_cache();
+        Ok(OnlinePredictor { model, labels, cfg: cfg.clone(), builder })
     }
 
-    /// Updates the graph with the points seen so far.
-    pub fn update(&mut self, scan: &ScanPoints) -> Result<FrameUpdate> {
+    /// Updates the graph of scene `scan_id` with the points seen so far.
+    pub fn update(&mut self, scan_id: &str, points: &PointCloud) -> Result<FrameUpdate> {
         let t0 = Instant::now();
-        let prepared = match prepare(scan, &self.prep, TooFewPoints::Skip, Some(&mut self.cache)) {
-            Ok(p) => p,
-            // Nothing seen yet that is large enough: an empty graph, not an error.
-            Err(PredictError::NoObjects { .. }) => {
-                return Ok(FrameUpdate {
-                    graph: empty_graph(&scan.scan_id, self.labels, &self.cfg),
-                    stats: ReuseStats::default(),
-                    prep_s: t0.elapsed().as_secs_f64(),
-                    model_s: 0.0,
-                })
-            }
-            Err(e) => return Err(e),
-        };
+        let prepared = self.builder.build(scan_id, points, &GroundTruth::NONE)?;
         let prep_s = t0.elapsed().as_secs_f64();
+        if prepared.sample.n_objects() == 0 {
+            // Nothing seen yet that is large enough: an empty graph, not an error.
+            return Ok(FrameUpdate {
+                graph: empty_graph(scan_id, self.labels, &self.cfg),
+                stats: ReuseStats::default(),
+                prep_s,
+                model_s: 0.0,
+            });
+        }
         let t1 = Instant::now();
         let graph = predict_prepared(self.model, &prepared, self.labels, &self.cfg)?;
-        Ok(FrameUpdate { graph, stats: prepared.stats, prep_s, model_s: t1.elapsed().as_secs_f64() })
+        Ok(FrameUpdate { graph, stats: prepared.reuse, prep_s, model_s: t1.elapsed().as_secs_f64() })
     }
 }
 
@@ -132,7 +133,7 @@ pub struct OnlineRun {
     /// The graph after the last frame.
     pub last_graph: SceneGraph,
     /// The points of the last frame (for the coloured PLY).
-    pub last_scan: ScanPoints,
+    pub last_scan: PointCloud,
 }
 
 impl OnlineRun {
@@ -175,14 +176,14 @@ pub fn run_online(
     cfg: &PredictConfig,
     mut on_frame: impl FnMut(usize, &FrameUpdate),
 ) -> Result<OnlineRun> {
-    let mut predictor = OnlinePredictor::new(model, labels, prep, cfg);
+    let mut predictor = OnlinePredictor::new(model, labels, prep, cfg)?;
     let mut timings = Vec::with_capacity(frames.len());
     let mut last = None;
     for (i, frame) in frames.iter().enumerate() {
         let t0 = Instant::now();
-        let scan = read_ply_as(frame, scan_id, prep)?;
+        let scan = read_ply(frame, prep)?;
         let read_s = t0.elapsed().as_secs_f64();
-        let update = predictor.update(&scan)?;
+        let update = predictor.update(scan_id, &scan)?;
         let latency_s = t0.elapsed().as_secs_f64();
         on_frame(i, &update);
         timings.push(FrameTiming {

@@ -4,8 +4,8 @@ use crate::atomic::write_atomic;
 use crate::error::Result;
 use crate::graph::SceneGraph;
 use crate::ply_io::write_colored_ply;
-use crate::prep::ScanPoints;
 use crate::render::{write_dot_and_svg, DotBinary, SvgRenderer};
+use ksgn_pointcloud::PointCloud;
 use std::path::{Path, PathBuf};
 
 /// File names inside the output directory.
@@ -28,7 +28,7 @@ pub struct OutputFiles {
 /// Writes the JSON graph, the triplet list, DOT, SVG and the class-coloured PLY of `scan`.
 pub fn write_outputs(
     graph: &SceneGraph,
-    scan: &ScanPoints,
+    scan: &PointCloud,
     out_dir: &Path,
     dot_binary: DotBinary,
 ) -> Result<OutputFiles> {
@@ -39,12 +39,7 @@ pub fn write_outputs(
     let svg_renderer = write_dot_and_svg(graph, out_dir, GRAPH_STEM, dot_binary)?;
     let class_of: std::collections::HashMap<u32, usize> = graph.objects.iter().map(|o| (o.id, o.class_index)).collect();
     let colored_ply = out_dir.join(COLORED_PLY_FILE);
-    let cloud = crate::ply_io::SegmentedCloud {
-        positions: scan.positions.clone(),
-        colors: None,
-        instances: scan.instances.clone(),
-    };
-    write_colored_ply(&colored_ply, &cloud, &class_of)?;
+    write_colored_ply(&colored_ply, scan, &class_of)?;
     Ok(OutputFiles {
         json,
         triplets,

@@ -7,10 +7,10 @@ use crate::infer::{predict_prepared, PredictConfig};
 use crate::input::{read_scan, scan_id_of};
 use crate::online::{list_frames, run_online};
 use crate::output::write_outputs;
-use crate::prep::{prepare, TooFewPoints};
 use crate::render::DotBinary;
 use ksgn_model::ModelKind;
-use ksgn_pointcloud::prep::ResourceLimits;
+use ksgn_pointcloud::config::{PrepConfig, ResourceLimits};
+use ksgn_pointcloud::prep::{GroundTruth, SampleBuilder, TooFewPoints};
 use std::path::PathBuf;
 
 /// One prediction job.
@@ -39,6 +39,13 @@ pub fn parse_model_kind(s: &str) -> Result<ModelKind> {
         "ksgn" => Ok(ModelKind::Ksgn),
         _ => Err(PredictError::Other { what: "--model".into(), msg: format!("'{s}': expected sgpn, sgfn or ksgn") }),
     }
+}
+
+/// The sample builder of a one-shot prediction: the training preprocessing without its
+/// subsampling caps ([`PrepConfig::for_prediction`]); an object with too few points is an error
+/// (the input is wrong).
+pub fn one_shot_builder(prep: &PrepConfig) -> Result<SampleBuilder> {
+    Ok(SampleBuilder::new(&prep.for_prediction())?.too_few_points(TooFewPoints::Error))
 }
 
 /// Name of the per-frame timing table written in online mode.
@@ -91,11 +98,11 @@ pub fn run_request(req: &PredictRequest, mut print: impl FnMut(&str)) -> Result<
         msg: "a scan (folder or PLY) is needed unless frames are given (online mode)".into(),
     })?;
     let scan = read_scan(scan_path, &prep)?;
-    // The scan id is the file stem; name the file the user gave instead.
-    let prepared = prepare(&scan, &prep, TooFewPoints::Error, None).map_err(|e| match e {
-        PredictError::NoObjects { .. } => PredictError::NoObjects { scan: scan_path.display().to_string() },
-        e => e,
-    })?;
+    let prepared = one_shot_builder(&prep)?.build(&scan_id_of(scan_path), &scan, &GroundTruth::NONE)?;
+    if prepared.sample.n_objects() == 0 {
+        // The scan id is the file stem; name the file the user gave instead.
+        return Err(PredictError::NoObjects { scan: scan_path.display().to_string() });
+    }
     let graph = predict_prepared(loaded.model.as_ref(), &prepared, labels, &cfg)?;
     print(&graph.triplet_lines());
     let files = write_outputs(&graph, &scan, &req.out, req.dot_binary)?;

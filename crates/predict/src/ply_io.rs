@@ -8,18 +8,8 @@ use crate::atomic::write_atomic;
 use crate::error::Result;
 #[cfg(test)]
 use crate::error::{io_err, PredictError};
+use ksgn_pointcloud::PointCloud;
 use std::path::Path;
-
-/// A segmented point cloud: M points.
-#[derive(Debug, Clone, PartialEq, Default)]
-pub struct SegmentedCloud {
-    /// `[M]` xyz.
-    pub positions: Vec<[f32; 3]>,
-    /// `[M]` rgb when the PLY has `red green blue`.
-    pub colors: Option<Vec<[u8; 3]>>,
-    /// `[M]` instance id of every point (0 = unlabelled).
-    pub instances: Vec<u32>,
-}
 
 #[cfg(test)]
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -100,14 +90,14 @@ struct Element {
 ///
 /// Scan input goes through `ksgn_pointcloud::ply` (the workspace's reader); this independent
 /// reader checks our own PLY output, so it is compiled for tests only.
-pub fn read_segmented_ply(path: &Path, instance_property: Option<&str>) -> Result<SegmentedCloud> {
+pub fn read_segmented_ply(path: &Path, instance_property: Option<&str>) -> Result<PointCloud> {
     let bytes = std::fs::read(path).map_err(io_err(path))?;
     parse_segmented_ply(&bytes, path, instance_property)
 }
 
 #[cfg(test)]
 /// [`read_segmented_ply`] on bytes in memory (`path` only names the source in errors).
-pub fn parse_segmented_ply(bytes: &[u8], path: &Path, instance_property: Option<&str>) -> Result<SegmentedCloud> {
+pub fn parse_segmented_ply(bytes: &[u8], path: &Path, instance_property: Option<&str>) -> Result<PointCloud> {
     let ply_err =
         |offset: usize, msg: String| PredictError::Ply { path: path.to_path_buf(), offset: offset as u64, msg };
     let line_err = |line: usize, msg: String| PredictError::PlyLine { path: path.to_path_buf(), line, msg };
@@ -179,13 +169,9 @@ pub fn parse_segmented_ply(bytes: &[u8], path: &Path, instance_property: Option<
     // A record takes at least one byte: reserve no more than the body can hold, whatever the
     // header's count says (the body loops report the shortfall).
     let n = vertex.count.min(bytes.len() - body);
-    let mut cloud = SegmentedCloud {
-        positions: Vec::with_capacity(n),
-        colors: rgb.map(|_| Vec::with_capacity(n)),
-        instances: Vec::with_capacity(n),
-    };
+    let mut cloud = PointCloud::new(Vec::with_capacity(n), rgb.map(|_| Vec::with_capacity(n)), Vec::with_capacity(n));
     let mut values = vec![0f64; vertex.properties.len()];
-    let push = |values: &[f64], cloud: &mut SegmentedCloud| {
+    let push = |values: &[f64], cloud: &mut PointCloud| {
         cloud.positions.push(xyz.map(|k| values[k] as f32));
         if let (Some(c), Some(rgb)) = (cloud.colors.as_mut(), rgb) {
             c.push(rgb.map(|k| values[k].clamp(0.0, 255.0) as u8));
@@ -301,10 +287,11 @@ pub fn colored_ply_text(positions: &[[f32; 3]], colors: &[[u8; 3]]) -> String {
     s
 }
 
-/// Writes the cloud coloured by `class_of_instance` (instance id → predicted class index).
+/// Writes the cloud coloured by `class_of_instance` (instance id → predicted class index); its
+/// own colours are not used.
 pub fn write_colored_ply(
     path: &Path,
-    cloud: &SegmentedCloud,
+    cloud: &PointCloud,
     class_of_instance: &std::collections::HashMap<u32, usize>,
 ) -> Result<()> {
     let colors: Vec<[u8; 3]> = cloud

@@ -4,15 +4,18 @@
 use crate::checkpoint::{load_run, Expect};
 use crate::error::PredictError;
 use crate::infer::{predict_prepared, run_model, PredictConfig};
-use crate::input::read_scan;
+use crate::input::{read_scan, scan_id_of};
 use crate::online::{list_frames, run_online};
 use crate::output::write_outputs;
+use crate::pipeline::one_shot_builder;
 use crate::ply_io::{class_color, read_segmented_ply};
-use crate::prep::{prepare, PrepCache, PrepConfig, ScanPoints, TooFewPoints};
 use crate::render::{check_xml, parse_dot, DotBinary, DotStatement, SvgRenderer};
 use crate::schema::validate_scene_graph;
 use ksgn_model::{build_model, KgMode, ModelConfig, ModelKind, SceneGraphModel};
+use ksgn_pointcloud::config::PrepConfig;
 use ksgn_pointcloud::ply::PlyFormat;
+use ksgn_pointcloud::prep::{GroundTruth, PreparedScan, SampleBuilder, TooFewPoints};
+use ksgn_pointcloud::{PointCloud, PrepError};
 use ksgn_synth::{generate_scan, SceneStatistics, SynthConfig, SyntheticScan};
 use ksgn_vocab::Setting;
 use std::path::Path;
@@ -45,6 +48,11 @@ pub(crate) fn tiny_model(kind: ModelKind, setting: Setting) -> (tch::nn::VarStor
     (vs, m)
 }
 
+/// The sample of a one-shot prediction.
+pub(crate) fn one_shot(scan_id: &str, points: &PointCloud, prep: &PrepConfig) -> crate::Result<PreparedScan> {
+    Ok(one_shot_builder(prep)?.build(scan_id, points, &GroundTruth::NONE)?)
+}
+
 fn write_scan_folder(root: &Path, scan: &SyntheticScan) -> std::path::PathBuf {
     let dir = root.join(&scan.scan_id);
     ksgn_synth::write::write_scan(&dir, scan, PlyFormat::BinaryLittleEndian).unwrap();
@@ -57,11 +65,11 @@ fn prediction_json_validates_against_schema_and_uses_only_the_settings_vocabular
     let scan = small_synth_scan(0, 3000, 6);
     let dir = write_scan_folder(tmp.path(), &scan);
     let points = read_scan(&dir, &tiny_prep()).unwrap();
-    assert_eq!(points.scan_id, scan.scan_id);
+    assert_eq!(scan_id_of(&dir), scan.scan_id);
     for setting in [Setting::O27R7, Setting::O160R26] {
         let labels = setting.labels();
         let (_vs, model) = tiny_model(ModelKind::Sgfn, setting);
-        let prepared = prepare(&points, &PrepConfig { setting, ..tiny_prep() }, TooFewPoints::Error, None).unwrap();
+        let prepared = one_shot(&scan.scan_id, &points, &PrepConfig { setting, ..tiny_prep() }).unwrap();
         assert!(prepared.sample.n_edges() > 0, "the synthetic room has neighbouring objects");
         // Threshold at the median score, so that some triplets pass and some do not.
         let probs = run_model(model.as_ref(), &prepared.sample, labels).unwrap();
@@ -107,12 +115,12 @@ fn dot_svg_and_ply_outputs_parse_back() {
     let tmp = tempfile::tempdir().unwrap();
     let scan = small_synth_scan(1, 3000, 5);
     let dir = write_scan_folder(tmp.path(), &scan);
-    let mut points = read_scan(&dir, &tiny_prep()).unwrap();
+    let points = read_scan(&dir, &tiny_prep()).unwrap();
     // A label that needs escaping in every format.
-    points.scan_id = "scan <\"a\" & 'b'>".into();
+    let scan_id = "scan <\"a\" & 'b'>";
     let labels = Setting::O27R7.labels();
     let (_vs, model) = tiny_model(ModelKind::Sgpn, Setting::O27R7);
-    let prepared = prepare(&points, &tiny_prep(), TooFewPoints::Error, None).unwrap();
+    let prepared = one_shot(scan_id, &points, &tiny_prep()).unwrap();
     let cfg = PredictConfig { predicate_threshold: 0.4, ..Default::default() };
     let graph = predict_prepared(model.as_ref(), &prepared, labels, &cfg).unwrap();
     let out = tmp.path().join("out");
@@ -180,11 +188,10 @@ fn online_sweep_ends_with_the_one_shot_graph_and_reuses_unchanged_objects() {
     let cfg = PredictConfig { predicate_threshold: 0.3, ..Default::default() };
     let run = run_online(model.as_ref(), &frames, &scan.scan_id, labels, &prep, &cfg, |_, _| {}).unwrap();
     let full = read_scan(&dir, &tiny_prep()).unwrap();
-    let one_shot =
-        predict_prepared(model.as_ref(), &prepare(&full, &prep, TooFewPoints::Error, None).unwrap(), labels, &cfg)
-            .unwrap();
-    assert!(!one_shot.objects.is_empty() && !one_shot.relationships.is_empty());
-    assert_eq!(run.last_graph, one_shot);
+    let whole =
+        predict_prepared(model.as_ref(), &one_shot(&scan.scan_id, &full, &prep).unwrap(), labels, &cfg).unwrap();
+    assert!(!whole.objects.is_empty() && !whole.relationships.is_empty());
+    assert_eq!(run.last_graph, whole);
     // The sweep grows, so some frame must have reused objects whose points did not change.
     let reused: usize = run.timings.iter().map(|t| t.stats.objects_reused).sum();
     assert!(reused > 0, "{}", run.report());
@@ -195,25 +202,22 @@ fn online_sweep_ends_with_the_one_shot_graph_and_reuses_unchanged_objects() {
 #[test]
 fn cached_parts_equal_fresh_parts_and_point_order_does_not_matter() {
     let scan = small_synth_scan(3, 3000, 6);
-    let points = ScanPoints {
-        scan_id: scan.scan_id.clone(),
-        positions: scan.vertices.iter().map(|v| v.position).collect(),
-        colors: None,
-        instances: scan.vertices.iter().map(|v| v.object_id as u32).collect(),
-    };
+    let points = scan_points(&scan);
+    let id = scan.scan_id.as_str();
     let prep = tiny_prep();
-    let mut cache = PrepCache::default();
-    let first = prepare(&points, &prep, TooFewPoints::Error, Some(&mut cache)).unwrap();
-    assert_eq!(first.stats.objects_reused, 0);
-    let again = prepare(&points, &prep, TooFewPoints::Error, Some(&mut cache)).unwrap();
-    assert_eq!(again.stats.objects_reused, again.stats.objects_total);
-    assert_eq!(again.stats.edges_reused, again.stats.edges_total);
+    let mut cached = SampleBuilder::new(&prep).unwrap().too_few_points(TooFewPoints::Error).with_part_cache();
+    let first = cached.build(id, &points, &GroundTruth::NONE).unwrap();
+    assert_eq!(first.reuse.objects_reused, 0);
+    assert_eq!(first.sample, one_shot(id, &points, &prep).unwrap().sample);
+    let again = cached.build(id, &points, &GroundTruth::NONE).unwrap();
+    assert_eq!(again.reuse.objects_reused, again.reuse.objects_total);
+    assert_eq!(again.reuse.edges_reused, again.reuse.edges_total);
     assert_eq!(again.sample, first.sample);
     // Reversed point order: same sample.
     let mut rev = points.clone();
     rev.positions.reverse();
     rev.instances.reverse();
-    assert_eq!(prepare(&rev, &prep, TooFewPoints::Error, None).unwrap().sample, first.sample);
+    assert_eq!(one_shot(id, &rev, &prep).unwrap().sample, first.sample);
     // Moving one object changes only that object's part and the edges around it.
     let moved_id = first.sample.object_ids[0];
     let mut moved = points.clone();
@@ -222,56 +226,51 @@ fn cached_parts_equal_fresh_parts_and_point_order_does_not_matter() {
             p[2] += 0.01;
         }
     }
-    let after = prepare(&moved, &prep, TooFewPoints::Error, Some(&mut cache)).unwrap();
-    assert_eq!(after.stats.objects_reused, after.stats.objects_total - 1);
-    let fresh = prepare(&moved, &prep, TooFewPoints::Error, None).unwrap();
+    let after = cached.build(id, &moved, &GroundTruth::NONE).unwrap();
+    assert_eq!(after.reuse.objects_reused, after.reuse.objects_total - 1);
+    let fresh = one_shot(id, &moved, &prep).unwrap();
     assert_eq!(after.sample, fresh.sample);
+    assert_eq!(after.geometry, fresh.geometry);
 }
 
-fn scan_points(scan: &SyntheticScan) -> ScanPoints {
-    ScanPoints {
-        scan_id: scan.scan_id.clone(),
-        positions: scan.vertices.iter().map(|v| v.position).collect(),
-        colors: None,
-        instances: scan.vertices.iter().map(|v| v.object_id as u32).collect(),
-    }
+fn scan_points(scan: &SyntheticScan) -> PointCloud {
+    PointCloud::new(
+        scan.vertices.iter().map(|v| v.position).collect(),
+        None,
+        scan.vertices.iter().map(|v| v.object_id as u32).collect(),
+    )
 }
 
-/// Prediction and training build samples from the same parts: a one-shot prediction on a
+/// Prediction and training build samples with the same builder: a one-shot prediction on a
 /// dataset scan sees exactly the sample `ksgn prep` makes of it without labels.
 #[test]
 fn one_shot_prediction_sees_the_sample_of_the_training_preprocessing() {
-    let points = scan_points(&small_synth_scan(4, 3000, 8));
+    let tmp = tempfile::tempdir().unwrap();
+    let scan = small_synth_scan(4, 3000, 8);
+    let dir = write_scan_folder(tmp.path(), &scan);
+    std::fs::remove_file(dir.join(ksgn_vocab::formats::SEMSEG_FILE)).unwrap();
     let prep = tiny_prep();
-    let ours = prepare(&points, &prep, TooFewPoints::Skip, None).unwrap().sample;
-    let (training, _) = ksgn_pointcloud::prep::sample_from_points(
-        &points.scan_id,
-        &points.positions,
-        None,
-        &points.instances,
-        None,
-        &[],
-        &prep,
-    )
-    .unwrap();
+    let ours = one_shot(&scan.scan_id, &read_scan(&dir, &prep).unwrap(), &prep).unwrap().sample;
+    let (training, _) = ksgn_pointcloud::prep::sample_scan(&dir, None, &prep).unwrap();
     assert!(ours.n_edges() > 0);
     assert_eq!(ours, training);
 }
 
 #[test]
 fn scans_over_the_resource_caps_are_refused_with_the_count() {
-    let points = scan_points(&small_synth_scan(5, 3000, 6));
-    let ok = prepare(&points, &tiny_prep(), TooFewPoints::Error, None).unwrap().sample;
+    let scan = small_synth_scan(5, 3000, 6);
+    let (id, points) = (scan.scan_id.as_str(), scan_points(&scan));
+    let ok = one_shot(id, &points, &tiny_prep()).unwrap().sample;
     let (n, e) = (ok.n_objects(), ok.n_edges());
     let capped = |max_objects, max_edges| PrepConfig {
-        limits: ksgn_pointcloud::prep::ResourceLimits { max_objects, max_edges, ..Default::default() },
+        limits: ksgn_pointcloud::config::ResourceLimits { max_objects, max_edges, ..Default::default() },
         ..tiny_prep()
     };
-    let at_caps = prepare(&points, &capped(n, e), TooFewPoints::Error, None).unwrap();
+    let at_caps = one_shot(id, &points, &capped(n, e)).unwrap();
     assert_eq!(at_caps.sample, ok);
     for (cfg, flag, count) in [(capped(n - 1, e), "--max-objects", n), (capped(n, e - 1), "--max-edges", e)] {
-        let msg = prepare(&points, &cfg, TooFewPoints::Error, None).unwrap_err().to_string();
-        assert!(msg.contains(&points.scan_id) && msg.contains(flag) && msg.contains(&count.to_string()), "{msg}");
+        let msg = one_shot(id, &points, &cfg).unwrap_err().to_string();
+        assert!(msg.contains(id) && msg.contains(flag) && msg.contains(&count.to_string()), "{msg}");
     }
 }
 
@@ -286,10 +285,10 @@ fn bad_input_gives_errors_that_name_what_is_wrong() {
     // ... the same file with the property named works.
     let s = read_scan(&ply, &PrepConfig { instance_property: "segment".into(), ..tiny_prep() }).unwrap();
     assert_eq!(s.instances, vec![1, 1]);
-    assert_eq!(s.scan_id, "bare");
+    assert_eq!(scan_id_of(&ply), "bare");
     // An instance with too few points.
-    let e = prepare(&s, &tiny_prep(), TooFewPoints::Error, None).unwrap_err();
-    assert!(matches!(e, PredictError::TooFewPoints { object_id: 1, n_points: 2, .. }), "{e}");
+    let e = one_shot("bare", &s, &tiny_prep()).unwrap_err();
+    assert!(matches!(e, PredictError::Prep(PrepError::TooFewPoints { object_id: 1, n_points: 2, .. })), "{e}");
     assert!(e.to_string().contains("object 1 has 2 points"), "{e}");
     // A scan without vertices: the file and its vertex count line.
     let empty = tmp.path().join("empty.ply");
@@ -352,7 +351,7 @@ fn checkpoint_loads_and_rejects_another_setting_model_or_a_missing_knowledge_gra
     let dir = write_scan_folder(tmp.path(), &scan);
     let points = read_scan(&dir, &tiny_prep()).unwrap();
     let labels = Setting::O27R7.labels();
-    let prepared = prepare(&points, &loaded.prep, TooFewPoints::Error, None).unwrap();
+    let prepared = one_shot(&scan.scan_id, &points, &loaded.prep).unwrap();
     let a = run_model(loaded.model.as_ref(), &prepared.sample, labels).unwrap();
     let b = run_model(saved.as_ref(), &prepared.sample, labels).unwrap();
     assert_eq!(a, b);

@@ -238,18 +238,18 @@ fn dataset_formats_roundtrip_and_tuples_hold() {
         ] {
             assert!(text.contains(&format!("property {prop}\n")), "missing {prop}");
         }
-        let cloud = read_labeled_ply(&dir.join(PLY_FILE), &PlyReadOptions::default()).unwrap();
+        let cloud = read_labeled_ply(&dir.join(PLY_FILE), &PlyReadOptions::default()).unwrap().cloud;
         total_points += cloud.len();
         let semseg = readers::read_semseg(&dir.join(SEMSEG_FILE)).unwrap();
         assert_eq!(semseg.scan_id, sr.scan);
         let seg: HashMap<u32, &SegGroup> = semseg.seg_groups.iter().map(|g| (g.object_id, g)).collect();
-        let in_ply: BTreeSet<u32> = cloud.instance.iter().copied().collect();
+        let in_ply: BTreeSet<u32> = cloud.instances.iter().copied().collect();
         assert_eq!(in_ply, seg.keys().copied().collect::<BTreeSet<u32>>(), "PLY objectIds vs semseg in {}", sr.scan);
         let gid = cloud.global_id.as_ref().unwrap();
         let (nyu, eig, rio) =
             (cloud.nyu40.as_ref().unwrap(), cloud.eigen13.as_ref().unwrap(), cloud.rio27.as_ref().unwrap());
         for i in 0..cloud.len() {
-            let row = ksgn_vocab::mapping_table().by_label(&seg[&cloud.instance[i]].label).unwrap();
+            let row = ksgn_vocab::mapping_table().by_label(&seg[&cloud.instances[i]].label).unwrap();
             assert_eq!(
                 (gid[i], nyu[i], eig[i], rio[i]),
                 (row.global_id as u32, row.nyu40_id, row.eigen13_id, row.rio27_id)
@@ -356,8 +356,9 @@ fn deterministic_resumable_and_binary() {
     let cfg_bin = SynthConfig { ply_format: PlyFormat::BinaryLittleEndian, ..cfg.clone() };
     generate(c.path(), &stats, &cfg_bin, false).unwrap();
     let scan = generate_scan(&stats, 0, 11, &cfg).unwrap();
-    let cloud = read_labeled_ply(&c.path().join(&scan.scan_id).join(PLY_FILE), &PlyReadOptions::default()).unwrap();
-    assert_eq!(cloud.format, PlyFormat::BinaryLittleEndian);
+    let read = read_labeled_ply(&c.path().join(&scan.scan_id).join(PLY_FILE), &PlyReadOptions::default()).unwrap();
+    assert_eq!(read.format, PlyFormat::BinaryLittleEndian);
+    let cloud = read.cloud;
     assert_eq!(cloud.len(), scan.vertices.len());
     assert!(cloud.positions.iter().zip(&scan.vertices).all(|(p, v)| *p == v.position));
     assert_ne!(generate_scan(&stats, 0, 12, &cfg).unwrap().vertices, scan.vertices);
@@ -442,7 +443,8 @@ fn sweep_grows_to_all_vertices() {
     write_sweep(dir.path(), &s, 3, PlyFormat::Ascii).unwrap();
     let last =
         read_labeled_ply(&dir.path().join(&s.scan_id).join("sweep/frame-000002.ply"), &PlyReadOptions::default())
-            .unwrap();
+            .unwrap()
+            .cloud;
     assert_eq!(last.len(), s.vertices.len());
 }
 

@@ -78,7 +78,7 @@ pub struct PrepOptions {
     pub points_per_object: usize,
     pub points_per_union: usize,
     /// Candidate edges; default the paper's rule: closest points within 0.5 m.
-    pub edge_rule: ksgn_pointcloud::prep::EdgeRule,
+    pub edge_rule: ksgn_pointcloud::config::EdgeRule,
     /// Six point channels (xyz + rgb) instead of three.
     pub use_rgb: bool,
     /// Cap on directed candidate edges per scan (ground-truth pairs kept first).
@@ -91,7 +91,7 @@ impl Default for PrepOptions {
         PrepOptions {
             points_per_object: 256,
             points_per_union: 512,
-            edge_rule: ksgn_pointcloud::prep::EdgeRule::Distance { max_m: 0.5 },
+            edge_rule: ksgn_pointcloud::config::EdgeRule::Distance { max_m: 0.5 },
             use_rgb: false,
             max_edges_per_scan: None,
         }
@@ -101,8 +101,8 @@ impl Default for PrepOptions {
 impl PrepOptions {
     /// The preprocessing config of a setting. The prep seed is fixed (0), not the run seed, so
     /// runs with different seeds share one cache and one set of sampled points.
-    pub fn prep_config(&self, setting: ksgn_vocab::Setting) -> ksgn_pointcloud::prep::PrepConfig {
-        ksgn_pointcloud::prep::PrepConfig {
+    pub fn prep_config(&self, setting: ksgn_vocab::Setting) -> ksgn_pointcloud::config::PrepConfig {
+        ksgn_pointcloud::config::PrepConfig {
             setting,
             points_per_object: self.points_per_object,
             points_per_union: self.points_per_union,
@@ -307,6 +307,6 @@ mod tests {
         let s = TrainConfig::preset(Preset::Paper, ModelKind::Sgpn, None, Setting::O160R26);
         assert_eq!((k.optim.iterations, s.optim.iterations), (100_000, 300_000));
         assert_eq!((k.optim.learning_rate, k.optim.lambda_obj), (1e-3, 0.5));
-        assert_eq!(k.prep.edge_rule, ksgn_pointcloud::prep::EdgeRule::Distance { max_m: 0.5 });
+        assert_eq!(k.prep.edge_rule, ksgn_pointcloud::config::EdgeRule::Distance { max_m: 0.5 });
     }
 }

@@ -197,7 +197,7 @@ pub fn reproduce(opts: &ReproduceOptions) -> Result<String> {
     let mut prep_dirs = BTreeMap::new();
     for setting in SETTINGS {
         let dir = timed(&mut times, &times_path, &format!("prep {setting}"), || {
-            let ds = ksgn_pointcloud::prep::prepare(
+            let ds = ksgn_pointcloud::cache::prepare(
                 &data_root,
                 &probe.prep.prep_config(setting),
                 &data_root.join(".ksgn-cache"),

@@ -8,7 +8,7 @@ use crate::predict::{evaluate_scans, EvalValidator};
 use ksgn_eval::{EvalConfig, Metrics};
 use ksgn_kg_build::KnowledgeGraph;
 use ksgn_model::{build_model, KgMode, ModelConfig, SceneGraphModel};
-use ksgn_pointcloud::prep::PreparedDataset;
+use ksgn_pointcloud::cache::PreparedDataset;
 use ksgn_vocab::formats::Split;
 use ksgn_vocab::SceneSample;
 use rand_chacha::ChaCha8Rng;
@@ -60,7 +60,7 @@ pub fn open_dataset(cfg: &TrainConfig, progress: bool) -> Result<PreparedDataset
         return Ok(ds);
     }
     let cache = cfg.data.join(".ksgn-cache");
-    ksgn_pointcloud::prep::prepare(&cfg.data, &cfg.prep.prep_config(cfg.setting), &cache, progress)
+    ksgn_pointcloud::cache::prepare(&cfg.data, &cfg.prep.prep_config(cfg.setting), &cache, progress)
         .map_err(|e| TrainError::stage("prep", e))
 }
 

@@ -6,7 +6,7 @@
 //! `inseg.ply`), and optional `globalId`, `NYU40`, `Eigen13`, `RIO27`.
 //!
 //! **NaN / Inf coordinates** are a counted skip, not an error: the vertex is dropped and counted in
-//! [`LabeledCloud::nonfinite_skipped`] (scans carry ~10⁵ vertices; losing a handful must not lose
+//! [`LabeledPly::nonfinite_skipped`] (scans carry ~10⁵ vertices; losing a handful must not lose
 //! the scan, but the preprocessing summary reports them).
 //!
 //! The ascii path is hand-written over the byte buffer (no per-line `String`s): an exact fast path
@@ -15,6 +15,7 @@
 //! so ascii and binary files of the same cloud read to identical `f32`s.
 
 use super::PlyFormat;
+use crate::PointCloud;
 use std::fmt;
 use std::path::{Path, PathBuf};
 
@@ -125,40 +126,24 @@ impl Default for PlyReadOptions {
     }
 }
 
-/// The vertex cloud of a labelled PLY; all vectors have one entry per kept vertex (V).
+/// A labelled PLY as read: its vertex cloud (one entry per kept vertex) and what the file said
+/// about it.
 #[derive(Debug, Clone, PartialEq)]
-pub struct LabeledCloud {
+pub struct LabeledPly {
+    /// Positions in the file's frame (metres for 3RScan), rgb when the file has `red green blue`,
+    /// instance ids, and the class labels the file has.
+    pub cloud: PointCloud,
     pub format: PlyFormat,
-    /// `[V]` xyz in the file's frame (metres for 3RScan).
-    pub positions: Vec<[f32; 3]>,
-    /// `[V]` rgb when the file has `red green blue`.
-    pub colors: Option<Vec<[u8; 3]>>,
-    /// `[V]` instance id (0 = unlabelled).
-    pub instance: Vec<u32>,
     /// The property the instance ids were read from (`objectId`, the configured name, or `label`).
     pub instance_property: String,
-    pub global_id: Option<Vec<u32>>,
-    pub nyu40: Option<Vec<u8>>,
-    pub eigen13: Option<Vec<u8>>,
-    pub rio27: Option<Vec<u8>>,
     /// Vertices dropped because a coordinate was NaN or infinite.
     pub nonfinite_skipped: usize,
     /// 1-based header line of `element vertex` (where an empty cloud is reported).
     pub vertex_line: usize,
 }
 
-impl LabeledCloud {
-    pub fn len(&self) -> usize {
-        self.positions.len()
-    }
-
-    pub fn is_empty(&self) -> bool {
-        self.positions.is_empty()
-    }
-}
-
 /// Reads and parses a labelled PLY file.
-pub fn read_labeled_ply(path: &Path, opts: &PlyReadOptions) -> Result<LabeledCloud, PlyError> {
+pub fn read_labeled_ply(path: &Path, opts: &PlyReadOptions) -> Result<LabeledPly, PlyError> {
     let bytes = std::fs::read(path).map_err(|source| PlyError::Io { file: path.to_path_buf(), source })?;
     parse_labeled_ply(&bytes, path, opts)
 }
@@ -342,7 +327,7 @@ fn shorten(s: &str) -> String {
 }
 
 /// Parses a labelled PLY held in memory; `file` only names the source in errors.
-pub fn parse_labeled_ply(bytes: &[u8], file: &Path, opts: &PlyReadOptions) -> Result<LabeledCloud, PlyError> {
+pub fn parse_labeled_ply(bytes: &[u8], file: &Path, opts: &PlyReadOptions) -> Result<LabeledPly, PlyError> {
     let ctx = Ctx { file };
     let header = parse_header(bytes, &ctx)?;
     let vertex_idx = header
@@ -424,16 +409,18 @@ pub fn parse_labeled_ply(bytes: &[u8], file: &Path, opts: &PlyReadOptions) -> Re
         PlyFormat::Ascii => parse_ascii(bytes, &header, vertex_idx, &slots, &mut out, &ctx)?,
         _ => parse_binary(bytes, &header, vertex_idx, &slots, &mut out, &ctx)?,
     }
-    Ok(LabeledCloud {
+    Ok(LabeledPly {
+        cloud: PointCloud {
+            positions: out.positions,
+            colors: out.colors,
+            instances: out.instance,
+            global_id: out.global_id,
+            nyu40: out.nyu40,
+            eigen13: out.eigen13,
+            rio27: out.rio27,
+        },
         format: header.format,
-        positions: out.positions,
-        colors: out.colors,
-        instance: out.instance,
         instance_property,
-        global_id: out.global_id,
-        nyu40: out.nyu40,
-        eigen13: out.eigen13,
-        rio27: out.rio27,
         nonfinite_skipped: out.nonfinite,
         vertex_line: vertex.line,
     })

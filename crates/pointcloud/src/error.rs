@@ -1,0 +1,31 @@
+//! [`PrepError`]: every way preparing a scan or a dataset can fail.
+
+use crate::ply::PlyError;
+use crate::readers::ReadError;
+use std::path::PathBuf;
+
+#[derive(Debug, thiserror::Error)]
+pub enum PrepError {
+    #[error(transparent)]
+    Ply(#[from] PlyError),
+    #[error(transparent)]
+    Read(#[from] ReadError),
+    #[error("{}: {source}", path.display())]
+    Io { path: PathBuf, source: std::io::Error },
+    #[error("scan {scan}: {msg}")]
+    Input { scan: String, msg: String },
+    /// An object below `min_object_points` when the builder refuses them
+    /// ([`crate::prep::TooFewPoints::Error`]).
+    #[error("{scan}: object {object_id} has {n_points} points, at least {min_points} are needed")]
+    TooFewPoints { scan: String, object_id: u32, n_points: usize, min_points: usize },
+    #[error("dataset {}: {msg}", root.display())]
+    Dataset { root: PathBuf, msg: String },
+    #[error("cache {}: {msg}", path.display())]
+    Cache { path: PathBuf, msg: String },
+    #[error("invalid preprocessing config: {0}")]
+    Config(String),
+    #[error(
+        "scan {scan}: {count} {what} exceed the cap of {cap} (raise it with {flag} if the machine has the memory)"
+    )]
+    Limit { scan: String, what: &'static str, count: usize, cap: usize, flag: &'static str },
+}
