@@ -69,3 +69,27 @@ pub fn run(args: &PrepArgs) -> anyhow::Result<()> {
     println!("cache: {}", ds.dir.display());
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::{EdgeRule, PrepArgs};
+    use clap::Parser;
+
+    #[derive(Parser)]
+    struct Prep {
+        #[command(flatten)]
+        args: PrepArgs,
+    }
+
+    #[test]
+    fn edge_rule_flag_is_an_edge_rule_and_an_unknown_one_is_refused() {
+        let parse = |rule: &[&str]| Prep::try_parse_from([&["prep", "--data", "d"][..], rule].concat());
+        assert_eq!(parse(&[]).unwrap().args.edge_rule, EdgeRule::default());
+        assert_eq!(
+            parse(&["--edge-rule", "bbox"]).unwrap().args.edge_rule.with_metres(0.5),
+            EdgeRule::BBoxOverlap { margin_m: 0.5 }
+        );
+        let e = parse(&["--edge-rule", "box"]).err().unwrap().to_string();
+        assert!(e.contains("'box'") && e.contains("distance") && e.contains("bbox"), "{e}");
+    }
+}
