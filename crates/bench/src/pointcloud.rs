@@ -3,9 +3,10 @@
 //! 1 and 2 threads.
 
 use ksgn_plumbing::{machine, IoError};
+use ksgn_pointcloud::cache::prepare;
+use ksgn_pointcloud::config::PrepConfig;
 use ksgn_pointcloud::fixture::{room_scan, write_dataset, write_scan};
 use ksgn_pointcloud::ply::{read_labeled_ply, PlyFormat, PlyReadOptions};
-use ksgn_pointcloud::prep::{prepare, PrepConfig};
 use ksgn_vocab::formats::PLY_FILE;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -72,7 +73,7 @@ fn run_in(opts: &BenchOptions, work: &Path) -> anyhow::Result<String> {
         let mb = std::fs::metadata(&path).map_err(IoError::at(&path))?.len() as f64 / 1e6;
         let (t_read, _) = best_of(opts.reps, || std::fs::read(&path).map(|b| b.len()));
         let (t_parse, cloud) = best_of(opts.reps, || read_labeled_ply(&path, &PlyReadOptions::default()));
-        let n = cloud?.len();
+        let n = cloud?.cloud.len();
         md.push_str(&format!(
             "| {name} ({n} vertices) | {mb:.2} | {:.0} | {:.0} | {:.1}× |\n",
             mb / t_read,

@@ -34,7 +34,7 @@ pub enum RunError {
     Prep {
         data: PathBuf,
         #[source]
-        source: ksgn_pointcloud::prep::PrepError,
+        source: ksgn_pointcloud::PrepError,
     },
 }
 

@@ -5,7 +5,8 @@ use crate::config::TrainConfig;
 use crate::error::{Result, RunError};
 use ksgn_kg_build::KnowledgeGraph;
 use ksgn_model::{build_model, KgMode, ModelConfig, ModelKind, SceneGraphModel};
-use ksgn_pointcloud::prep::{PrepConfig, PreparedDataset};
+use ksgn_pointcloud::cache::PreparedDataset;
+use ksgn_pointcloud::config::PrepConfig;
 use ksgn_vocab::Setting;
 use std::path::{Path, PathBuf};
 
@@ -87,7 +88,7 @@ pub fn open_dataset(cfg: &TrainConfig, progress: bool) -> Result<PreparedDataset
         return Ok(ds);
     }
     let cache = cfg.data.join(".ksgn-cache");
-    ksgn_pointcloud::prep::prepare(&cfg.data, &cfg.prep.prep_config(cfg.setting), &cache, progress).map_err(prep_err)
+    ksgn_pointcloud::cache::prepare(&cfg.data, &cfg.prep.prep_config(cfg.setting), &cache, progress).map_err(prep_err)
 }
 
 /// Builds the config's model under `vs` (KSGN gets its knowledge graph).

@@ -7,7 +7,7 @@ pub enum StudyError {
     #[error("dataset")]
     Synth(#[from] ksgn_synth::SynthError),
     #[error("prep")]
-    Prep(#[from] ksgn_pointcloud::prep::PrepError),
+    Prep(#[from] ksgn_pointcloud::PrepError),
     #[error("knowledge graph")]
     KnowledgeGraph(#[from] ksgn_kg_build::KgError),
     #[error(transparent)]

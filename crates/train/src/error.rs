@@ -12,7 +12,7 @@ pub enum TrainError {
     #[error(transparent)]
     Model(#[from] ksgn_model::ModelError),
     #[error(transparent)]
-    Prep(#[from] ksgn_pointcloud::prep::PrepError),
+    Prep(#[from] ksgn_pointcloud::PrepError),
     #[error(transparent)]
     Eval(#[from] ksgn_eval::EvalError),
     #[error("{}: {msg}", path.display())]

@@ -5,7 +5,7 @@ use crate::error::{Result, TrainError};
 use crate::validate::{evaluate_scans, EvalValidator};
 use ksgn_eval::{EvalConfig, Metrics};
 use ksgn_kg_build::KnowledgeGraph;
-use ksgn_pointcloud::prep::PreparedDataset;
+use ksgn_pointcloud::cache::PreparedDataset;
 use ksgn_run::checkpoint::TrainState;
 use ksgn_run::{build_run_model, load_knowledge_graph, load_model, open_dataset, Expect, TrainConfig};
 use ksgn_vocab::formats::Split;
