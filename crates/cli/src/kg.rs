@@ -91,7 +91,7 @@ pub fn run(args: &KgArgs) -> anyhow::Result<()> {
                 .stats_relationships
                 .as_ref()
                 .context("--variant stats needs --stats-relationships <3DSSG relationships json>")?;
-            let (kg, m) = build_stats_with(args.setting, path, &sources)
+            let (kg, m) = build_stats_with(args.setting, path, None, &sources)
                 .with_context(|| format!("building statistics from {}", path.display()))?;
             (kg, m, Default::default())
         }

@@ -88,17 +88,19 @@ pub fn build_external(setting: Setting, sources: &KgSources) -> Result<(Knowledg
 /// co-occurrence, `pred_pred[1]` = predicate co-annotation on one pair (both scaled to max 1).
 /// Repeated triplets of overlapping sub-graphs of one scan are counted once.
 pub fn build_stats(setting: Setting, relationships_json: &Path) -> Result<KnowledgeGraph> {
-    build_stats_with(setting, relationships_json, &KgSources::default()).map(|(kg, _)| kg)
+    build_stats_with(setting, relationships_json, None, &KgSources::default()).map(|(kg, _)| kg)
 }
 
-/// [`build_stats`] with explicit GloVe sources; also returns the manifest.
+/// [`build_stats`] from the scans in `scans` only (`None`: all; a study passes its training
+/// split), with explicit GloVe sources; also returns the manifest.
 pub fn build_stats_with(
     setting: Setting,
     relationships_json: &Path,
+    scans: Option<&std::collections::HashSet<String>>,
     sources: &KgSources,
 ) -> Result<(KnowledgeGraph, KgManifest)> {
     let (class_names, preds) = node_names(setting);
-    let (counts, n_scans) = TripletCounts::of_3dssg(setting, relationships_json)?;
+    let (counts, n_scans) = TripletCounts::of_3dssg(setting, relationships_json, scans)?;
     let (glove, glove_rec) = load_glove(sources, &wanted_tokens(&class_names, &preds))?;
     let features = embed_nodes(&glove, &class_names, &preds);
     use EdgeSource::DatasetStatistics as D;

@@ -58,7 +58,13 @@ impl TripletCounts {
     /// The counts of 3DSSG training annotations (`relationships*.json` with per-scan `objects`)
     /// and the number of sub-graphs read. Repeated triplets of overlapping sub-graphs of one scan
     /// are counted once; `pred_pair` holds the predicates annotated together on one pair.
-    pub fn of_3dssg(setting: Setting, relationships_json: &Path) -> Result<(TripletCounts, usize)> {
+    /// `scans`: count only these scans (e.g. the training split, so no evaluation scan leaks
+    /// into the graph); `None` counts every scan of the file.
+    pub fn of_3dssg(
+        setting: Setting,
+        relationships_json: &Path,
+        scans: Option<&HashSet<String>>,
+    ) -> Result<(TripletCounts, usize)> {
         let labels = setting.labels();
         let p = labels.kg_predicate_names().len();
         let text = std::fs::read_to_string(relationships_json).map_err(|e| KgError::io(relationships_json, e))?;
@@ -74,7 +80,7 @@ impl TripletCounts {
         let mut seen_obj = HashSet::new();
         let mut seen_trip = HashSet::new();
         let mut pair_preds: HashMap<(String, u32, u32), HashSet<usize>> = HashMap::new();
-        for scan in &file.scans {
+        for scan in file.scans.iter().filter(|s| scans.is_none_or(|keep| keep.contains(&s.scan))) {
             let objects = scan.objects.as_ref().ok_or_else(|| KgError::Format {
                 file: relationships_json.to_path_buf(),
                 msg: format!(

@@ -240,9 +240,8 @@ pub fn reproduce(opts: &ReproduceOptions, launcher: &dyn Launcher) -> Result<Str
                 KnowledgeGraph::internal(setting, &ext)?.save(&int_path)?;
             }
             let stats_path = kg_path(setting, "stats");
-            let rel = data_root.join(ksgn_vocab::formats::RELATIONSHIPS_FILE);
-            if opts.ablate && !stats_path.exists() && rel.exists() {
-                ksgn_kg_build::build_stats(setting, &rel)?.save(&stats_path)?;
+            if opts.ablate && !stats_path.exists() && data_root.join(ksgn_vocab::formats::RELATIONSHIPS_FILE).exists() {
+                stats_graph(setting, &data_root)?.save(&stats_path)?;
             }
             Ok(())
         })?;
@@ -322,6 +321,19 @@ pub fn reproduce(opts: &ReproduceOptions, launcher: &dyn Launcher) -> Result<Str
         summary.push_str(&format!("\nTable II against {}: {}", committed.display(), describe_differences(&diffs)));
     }
     Ok(summary)
+}
+
+/// The dataset-statistics knowledge graph of `data_root`, counted from its training split only:
+/// nothing derived from validation or test annotations reaches a model.
+pub fn stats_graph(setting: Setting, data_root: &Path) -> Result<KnowledgeGraph> {
+    let train: std::collections::HashSet<String> = ksgn_pointcloud::cache::list_scans(data_root)?
+        .into_iter()
+        .filter(|(split, _)| *split == Split::Train)
+        .map(|(_, id)| id)
+        .collect();
+    let rel = data_root.join(ksgn_vocab::formats::RELATIONSHIPS_FILE);
+    let sources = ksgn_kg_build::KgSources::default();
+    Ok(ksgn_kg_build::build_stats_with(setting, &rel, Some(&train), &sources)?.0)
 }
 
 /// Trains one run (resuming whatever is there) and evaluates its best checkpoint on the test
@@ -479,6 +491,42 @@ mod tests {
     use ksgn_train::engine::{train_loop, LoopHooks, ModelFactory};
     use ksgn_train::testing::{random_scene, TinyModel};
     use ksgn_train::validate::{evaluate_scans, EvalValidator};
+
+    /// The stats graph sees the training split only: rewriting a test scan's relationships
+    /// leaves it byte for byte the same, rewriting a training scan's changes it.
+    #[test]
+    fn stats_graph_is_counted_from_the_training_split_only() {
+        let dir = tempfile::tempdir().unwrap();
+        let root = dir.path().join("synth");
+        let mut synth = ksgn_synth::SynthConfig::preset("small").unwrap();
+        synth.scans = 8;
+        synth.target_vertices = 2_000;
+        ksgn_synth::generate(&root, &ksgn_synth::SceneStatistics::embedded(), &synth, false).unwrap();
+        let graph_bytes = || {
+            let p = dir.path().join("stats.safetensors");
+            stats_graph(Setting::O160R26, &root).unwrap().save(&p).unwrap();
+            std::fs::read(&p).unwrap()
+        };
+        let before = graph_bytes();
+        let scans = ksgn_pointcloud::cache::list_scans(&root).unwrap();
+        let first_of = |split: Split| scans.iter().find(|(s, _)| *s == split).unwrap().1.clone();
+        let rel_path = root.join(ksgn_vocab::formats::RELATIONSHIPS_FILE);
+        let original = std::fs::read_to_string(&rel_path).unwrap();
+        // Drop every relationship of one scan of `split`.
+        let without_relationships_of = |scan: &str| {
+            let mut v: serde_json::Value = serde_json::from_str(&original).unwrap();
+            for s in v["scans"].as_array_mut().unwrap() {
+                if s["scan"] == scan {
+                    s["relationships"] = serde_json::json!([]);
+                }
+            }
+            serde_json::to_string(&v).unwrap()
+        };
+        std::fs::write(&rel_path, without_relationships_of(&first_of(Split::Test))).unwrap();
+        assert_eq!(graph_bytes(), before, "a test scan's relationships changed the stats graph");
+        std::fs::write(&rel_path, without_relationships_of(&first_of(Split::Train))).unwrap();
+        assert_ne!(graph_bytes(), before, "the check cannot fail: a training scan's relationships are not counted");
+    }
 
     /// The report stage on tiny real runs: tables, plots and error analysis are written and
     /// name every Table II model of both settings.
