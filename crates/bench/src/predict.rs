@@ -10,7 +10,7 @@
 
 use anyhow::Context;
 use ksgn_model::{build_model, ModelConfig, ModelKind, SceneGraphModel};
-use ksgn_plumbing::{machine, IoError};
+use ksgn_plumbing::machine;
 use ksgn_pointcloud::config::PrepConfig;
 use ksgn_pointcloud::prep::{GroundTruth, PreparedScan, SampleBuilder};
 use ksgn_pointcloud::PointCloud;
@@ -292,16 +292,15 @@ pub fn run(opts: &BenchOptions) -> anyhow::Result<String> {
 /// text could be drawn (with the font embedded in `ksgn-eval`; without it the plot has no labels).
 pub fn plot(rows: &[LatencyRow], path: &std::path::Path) -> anyhow::Result<bool> {
     let err = |e: String| anyhow::anyhow!("plot {}: {e}", path.display());
-    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-        ksgn_plumbing::create_dir_all(dir)?;
-    }
-    // plotters picks the image format from the extension: the temporary keeps `.png`.
-    let tmp = path.with_extension("tmp.png");
-    let with_text = ksgn_eval::plot::register_font()
-        .and_then(|_| draw(rows, &tmp, true))
-        .or_else(|_| draw(rows, &tmp, false).map(|_| false))
-        .map_err(err)?;
-    std::fs::rename(&tmp, path).map_err(IoError::at(path))?;
+    // plotters picks the image format from the extension, which the temporary keeps.
+    let mut with_text = false;
+    ksgn_plumbing::write_atomic_via_path(path, |tmp| -> anyhow::Result<()> {
+        with_text = ksgn_eval::plot::register_font()
+            .and_then(|_| draw(rows, tmp, true))
+            .or_else(|_| draw(rows, tmp, false).map(|_| false))
+            .map_err(err)?;
+        Ok(())
+    })?;
     Ok(with_text)
 }
 

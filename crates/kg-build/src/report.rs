@@ -23,11 +23,10 @@ pub fn is_symmetric(m: &Matrix3, t: usize) -> bool {
 fn heatmap(m: &Matrix3, t: usize, path: &Path) -> Result<()> {
     let cell = (480 / m.rows.max(m.cols)).max(2) as u32;
     let (w, h) = (cell * m.cols as u32, cell * m.rows as u32);
-    // Drawn to a sibling and renamed, so a reader never sees half a PNG (plotters picks the
-    // encoder by extension, hence not `write_atomic`'s temporary name).
-    let tmp = path.with_extension("tmp.png");
-    {
-        let root = BitMapBackend::new(&tmp, (w, h)).into_drawing_area();
+    // Drawn through `write_atomic_via_path`, whose temporary keeps `.png` (plotters picks the
+    // encoder by extension), so a reader never sees half a PNG.
+    ksgn_plumbing::write_atomic_via_path(path, |tmp| {
+        let root = BitMapBackend::new(tmp, (w, h)).into_drawing_area();
         let err = |source| KgError::Heatmap { file: path.to_path_buf(), source };
         root.fill(&WHITE).map_err(err)?;
         for r in 0..m.rows {
@@ -45,8 +44,8 @@ fn heatmap(m: &Matrix3, t: usize, path: &Path) -> Result<()> {
             }
         }
         root.present().map_err(err)?;
-    }
-    std::fs::rename(&tmp, path).map_err(|e| KgError::io(path, e))
+        Ok(())
+    })
 }
 
 /// Writes `report_<setting>_<variant>.md`, `manifest_<setting>_<variant>.json` and

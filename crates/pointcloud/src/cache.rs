@@ -25,7 +25,6 @@ use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 use std::collections::{BTreeMap, HashMap};
 use std::fmt;
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 const MAGIC: &[u8; 8] = b"KSGNSMP1";
@@ -284,14 +283,6 @@ pub fn decode_samples(bytes: &[u8], path: &Path) -> Result<Vec<SceneSample>, Pre
     Ok(out)
 }
 
-/// Writes `bytes` to `path` atomically (temporary sibling, then rename).
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), PrepError> {
-    let tmp = path.with_extension(format!("tmp{}", std::process::id()));
-    let mut f = std::fs::File::create(&tmp).map_err(io_err(&tmp))?;
-    f.write_all(bytes).and_then(|_| f.sync_all()).map_err(io_err(&tmp))?;
-    drop(f);
-    std::fs::rename(&tmp, path).map_err(io_err(path))
-}
 
 // ---------------------------------------------------------------- dataset
 
@@ -513,11 +504,11 @@ pub fn prepare(
     }
     std::fs::create_dir_all(&tmp).map_err(io_err(&tmp))?;
     for (split, samples) in &per_split {
-        write_atomic(&split_file(&tmp, *split), &encode_samples(samples))?;
+        ksgn_plumbing::write_atomic(&split_file(&tmp, *split), &encode_samples(samples))?;
     }
     let manifest = Manifest { format_version: FORMAT_VERSION, key, config: cfg.clone(), summary: summary.clone() };
     let json = serde_json::to_vec_pretty(&manifest).expect("manifest serialises");
-    write_atomic(&tmp.join(MANIFEST), &json)?;
+    ksgn_plumbing::write_atomic(&tmp.join(MANIFEST), &json)?;
     if dir.exists() {
         std::fs::remove_dir_all(&dir).map_err(io_err(&dir))?;
     }

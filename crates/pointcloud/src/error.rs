@@ -29,3 +29,9 @@ pub enum PrepError {
     )]
     Limit { scan: String, what: &'static str, count: usize, cap: usize, flag: &'static str },
 }
+
+impl From<ksgn_plumbing::IoError> for PrepError {
+    fn from(e: ksgn_plumbing::IoError) -> PrepError {
+        PrepError::Io { path: e.path, source: e.source }
+    }
+}
