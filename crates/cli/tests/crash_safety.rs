@@ -317,10 +317,14 @@ fn reproduce_killed_between_and_during_runs_matches_uninterrupted_study() {
     args.extend([&"--compare" as &dyn AsRef<std::ffi::OsStr>, &committed]);
     let r = ksgn_ok(&args);
     assert!(r.stdout.contains("table2.csv: identical"), "{}", r.describe());
+    // The record with its first numeric cell (a mean, column 5 on) changed.
     let table = std::fs::read_to_string(&committed).unwrap();
-    let first_value = table.lines().nth(1).unwrap().split(',').nth(4).unwrap().to_string();
+    let mut lines: Vec<Vec<String>> = table.lines().map(|l| l.split(',').map(String::from).collect()).collect();
+    let cell = lines.iter_mut().skip(1).find_map(|row| row.get_mut(4).filter(|c| !c.is_empty())).unwrap();
+    *cell = "99.000000".into();
     let changed = t.path().join("changed.csv");
-    std::fs::write(&changed, table.replacen(&first_value, "99.000000", 1)).unwrap();
+    let text: Vec<String> = lines.iter().map(|row| row.join(",")).collect();
+    std::fs::write(&changed, text.join("\n") + "\n").unwrap();
     let mut args = reproduce_args(&data, &out);
     args.extend([&"--compare" as &dyn AsRef<std::ffi::OsStr>, &changed]);
     let r = ksgn_ok(&args);

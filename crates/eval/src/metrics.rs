@@ -528,31 +528,38 @@ struct Acc {
     per_scene: Vec<SceneCounts>,
 }
 
+impl Acc {
+    /// Empty accumulators of a label set's metrics (its predicate groups), for `n_scenes` scenes.
+    fn new(labels: &LabelSet, n_scenes: usize) -> Acc {
+        let (c, r) = (labels.n_classes(), labels.n_predicates());
+        Acc {
+            obj: RankHits::new(&[1, 5, 10]),
+            pred_all: RankHits::new(&[1, 3, 5]),
+            pred_gt: RankHits::new(&[1, 3, 5]),
+            trip_all: RankHits::new(&[50, 100]),
+            trip_gt: RankHits::new(&[50, 100]),
+            trip_all_gt: RankHits::new(&[50, 100]),
+            obj_support: vec![0; c],
+            obj_hits: vec![0; c],
+            pred_support: vec![0; r],
+            pred_hits: vec![0; r],
+            obj_confusion: BTreeMap::new(),
+            pred_confusion: BTreeMap::new(),
+            pred_support_candidates: vec![0; r],
+            counts: Counts::default(),
+            groups: PredicateGroup::present(labels),
+            per_scene: Vec::with_capacity(n_scenes),
+        }
+    }
+}
+
 /// Evaluates predictions of whole scans with the metrics described in the module docs.
 ///
 /// Errors when a scene's arrays are inconsistent (lengths, indices, non-finite probabilities,
 /// targets that disagree with `gt_triplets`) or do not match `labels`.
 pub fn evaluate(scenes: &[ScenePrediction], labels: &LabelSet, cfg: &EvalConfig) -> Result<Metrics> {
-    let (c, r) = (labels.n_classes(), labels.n_predicates());
     let k = cfg.triplet_top_k.max(1);
-    let mut acc = Acc {
-        obj: RankHits::new(&[1, 5, 10]),
-        pred_all: RankHits::new(&[1, 3, 5]),
-        pred_gt: RankHits::new(&[1, 3, 5]),
-        trip_all: RankHits::new(&[50, 100]),
-        trip_gt: RankHits::new(&[50, 100]),
-        trip_all_gt: RankHits::new(&[50, 100]),
-        obj_support: vec![0; c],
-        obj_hits: vec![0; c],
-        pred_support: vec![0; r],
-        pred_hits: vec![0; r],
-        obj_confusion: BTreeMap::new(),
-        pred_confusion: BTreeMap::new(),
-        pred_support_candidates: vec![0; r],
-        counts: Counts::default(),
-        groups: PredicateGroup::present(labels),
-        per_scene: Vec::with_capacity(scenes.len()),
-    };
+    let mut acc = Acc::new(labels, scenes.len());
     for scene in scenes {
         let (pairs, edge_of, self_pairs) = validate(scene, labels)?;
         accumulate_scene(scene, &pairs, &edge_of, cfg, k, &mut acc);

@@ -6,6 +6,7 @@
 
 mod compare;
 mod error;
+pub mod significance;
 
 pub use compare::{compare_tables, describe as describe_differences, CellDiff};
 
@@ -84,6 +85,8 @@ pub struct StudyRun {
     pub kind: ModelKind,
     pub kg: Option<KgMode>,
     pub steps: Option<usize>,
+    /// KSGN's readout instead of the preset's (the paper's MLP heads).
+    pub readout: Option<ksgn_model::ksgn::Readout>,
     pub drop_sources: Vec<EdgeSource>,
     pub ablation: bool,
 }
@@ -96,6 +99,7 @@ pub fn study_runs(ablate: bool) -> Vec<StudyRun> {
         kind,
         kg,
         steps: None,
+        readout: None,
         drop_sources: Vec::new(),
         ablation,
     };
@@ -108,6 +112,11 @@ pub fn study_runs(ablate: bool) -> Vec<StudyRun> {
     if ablate {
         runs.push(run("ksgn-kg-none", "KSGN (no KG)", ModelKind::Ksgn, Some(KgMode::None), true));
         runs.push(run("ksgn-kg-stats", "KSGN (statistics KG)", ModelKind::Ksgn, Some(KgMode::Stats), true));
+        // Readout × KG: MLP external and none are the rows above; GB-Net's dot readout needs the
+        // commonsense nodes, so it exists with the external graph only.
+        let mut dot = run("ksgn-dot-external", "KSGN (external KG, dot readout)", ModelKind::Ksgn, Some(KgMode::External), true);
+        dot.readout = Some(ksgn_model::ksgn::Readout::Dot);
+        runs.push(dot);
         for (name, label, src) in [
             ("ksgn-no-vg", "KSGN (external, without VG)", EdgeSource::VisualGenome),
             ("ksgn-no-conceptnet", "KSGN (external, without ConceptNet)", EdgeSource::ConceptNet),
@@ -170,6 +179,9 @@ pub fn run_config(
             c.steps = t;
         }
         c.drop_sources = run.drop_sources.clone();
+        if let Some(r) = run.readout {
+            c.readout = Some(r);
+        }
     }
     cfg.data = prep_dir.to_path_buf();
     cfg.seed = seed;
@@ -383,6 +395,7 @@ pub fn write_reports(out: &Path, results: &[(StudyRun, RunResult, PathBuf)], not
             .collect();
         write_atomic(&out.join("ablation.md"), ksgn_eval::ablation_markdown(&abl).as_bytes())?;
     }
+    write_atomic(&out.join("comparison.md"), significance::comparison_markdown(results).as_bytes())?;
     write_plots(out, results)?;
     Ok(write_atomic(&out.join("error_analysis.md"), error_analysis(results).as_bytes())?)
 }
@@ -575,6 +588,10 @@ mod tests {
         {
             assert!(dir.path().join(f).exists(), "{f}");
         }
+        let cmp = std::fs::read_to_string(dir.path().join("comparison.md")).unwrap();
+        assert!(cmp.contains("| KSGN (external KG) | 1 | 2 |") && cmp.contains("; Δ "), "{cmp}");
+        assert!(cmp.contains("| model | support | viewpoint | comparative | semantic |"), "{cmp}");
+        assert!(cmp.contains("- viewpoint = left, right, front, behind, close by"), "{cmp}");
         let ea = std::fs::read_to_string(dir.path().join("error_analysis.md")).unwrap();
         assert!(ea.contains("KSGN (external KG) — o27r7"), "{ea}");
     }

@@ -393,7 +393,8 @@ fn json_and_csv_round_trip() {
     assert!(text.contains("object,0,wall,1,1,1\n"));
     assert!(text.contains("object,2,cabinet,0,0,\n"));
     assert!(text.contains("predicate,2,standing on,1,1,1\n"));
-    // writing into a missing directory is a typed error naming the path
+    // writing below a file (not a directory) is a typed error naming the path
+    std::fs::write(dir.path().join("missing"), b"a file").unwrap();
     let err = m.write_json(dir.path().join("missing/metrics.json")).unwrap_err().to_string();
     assert!(err.contains("missing"), "{err}");
 }
@@ -449,24 +450,8 @@ fn re_per_group_restricts_ground_truth_and_prediction_to_the_group() {
     acc_groups.iter_mut().for_each(|g| g.1 = all.clone());
     let s = grouped_scene();
     let (pairs, edge_of, _) = validate(&s, labels()).unwrap();
-    let mut acc = Acc {
-        obj: RankHits::new(&[1, 5, 10]),
-        pred_all: RankHits::new(&[1, 3, 5]),
-        pred_gt: RankHits::new(&[1, 3, 5]),
-        trip_all: RankHits::new(&[50, 100]),
-        trip_gt: RankHits::new(&[50, 100]),
-        trip_all_gt: RankHits::new(&[50, 100]),
-        obj_support: vec![0; C],
-        obj_hits: vec![0; C],
-        pred_support: vec![0; R],
-        pred_hits: vec![0; R],
-        obj_confusion: BTreeMap::new(),
-        pred_confusion: BTreeMap::new(),
-        pred_support_candidates: vec![0; R],
-        counts: Counts::default(),
-        groups: acc_groups,
-        per_scene: Vec::new(),
-    };
+    let mut acc = Acc::new(labels(), 1);
+    acc.groups = acc_groups;
     accumulate_scene(&s, &pairs, &edge_of, &EvalConfig::default(), 100, &mut acc);
     let sc = &acc.per_scene[0];
     assert!(sc.groups.iter().all(|(_, c)| *c == sc.re), "{sc:?}");

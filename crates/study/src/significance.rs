@@ -1,0 +1,151 @@
+//! Whether a row differs from SGFN beyond the noise: per (model, setting), the metric's mean ±
+//! SD over seeds, and the paired difference to SGFN on the same test scenes with a 95 %
+//! scene-level bootstrap interval; RE per predicate group and triplet recall beside them.
+
+use crate::StudyRun;
+use ksgn_eval::{
+    mean_sd, paired_bootstrap, BootstrapConfig, HitCount, PredicateGroup, RatioMetric, RunResult, SceneCounts,
+    GROUP_RE_DEFINITION,
+};
+use ksgn_vocab::Setting;
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+
+/// The bootstrap of every comparison: 10,000 resamples of test scenes, seed 0, 95 %.
+pub const BOOTSTRAP: BootstrapConfig = BootstrapConfig { resamples: 10_000, seed: 0, confidence: 0.95 };
+
+/// The reference row every other row is compared with.
+pub const BASELINE_LABEL: &str = "SGFN";
+
+fn add(a: HitCount, b: HitCount) -> HitCount {
+    HitCount { hits: a.hits + b.hits, total: a.total + b.total }
+}
+
+/// One model's per-scene counts summed over its seeds (so a metric is the ratio of sums over
+/// seeds and scenes, and the bootstrap resamples scenes with every seed's result of a scene).
+pub fn pooled_over_seeds(runs: &[&RunResult]) -> Vec<SceneCounts> {
+    let mut by_scan: BTreeMap<&str, SceneCounts> = BTreeMap::new();
+    for r in runs {
+        for s in &r.metrics.per_scene {
+            match by_scan.get_mut(s.scan_id.as_str()) {
+                None => {
+                    by_scan.insert(&s.scan_id, s.clone());
+                }
+                Some(acc) => {
+                    acc.obj_at_1 = add(acc.obj_at_1, s.obj_at_1);
+                    acc.obj_at_5 = add(acc.obj_at_5, s.obj_at_5);
+                    acc.re = add(acc.re, s.re);
+                    acc.re_single = add(acc.re_single, s.re_single);
+                    acc.triplet_recall = add(acc.triplet_recall, s.triplet_recall);
+                    for ((g, h), (g2, h2)) in acc.groups.iter_mut().zip(&s.groups) {
+                        debug_assert_eq!(g, g2);
+                        *h = add(*h, *h2);
+                    }
+                }
+            }
+        }
+    }
+    by_scan.into_values().collect()
+}
+
+fn pct(x: f64) -> String {
+    if x.is_finite() {
+        format!("{:.1}", 100.0 * x)
+    } else {
+        "–".into()
+    }
+}
+
+/// The comparison report (`comparison.md`) of the Table II rows of `results`.
+pub fn comparison_markdown(results: &[(StudyRun, RunResult, std::path::PathBuf)]) -> String {
+    let metrics = [RatioMetric::Re, RatioMetric::ReSingle, RatioMetric::ObjAt1, RatioMetric::ObjAt5];
+    let mut s = String::from("# Differences to SGFN (test split, scene-level paired bootstrap)\n\n");
+    let _ = writeln!(
+        s,
+        "Each cell: the metric in percent as mean ± SD over seeds, then the pooled difference to {BASELINE_LABEL} \
+         (ratio of sums over seeds and scenes) with its 95 % percentile interval from {} resamples of test scenes \
+         (seed {}); **bold** when the interval excludes 0.\n",
+        BOOTSTRAP.resamples, BOOTSTRAP.seed
+    );
+    for setting in [Setting::O160R26, Setting::O27R7] {
+        let mut rows: Vec<(String, Vec<&RunResult>)> = Vec::new();
+        for (run, res, _) in results.iter().filter(|(r, x, _)| !r.ablation && x.setting == setting) {
+            match rows.iter_mut().find(|(label, _)| *label == run.label) {
+                Some((_, v)) => v.push(res),
+                None => rows.push((run.label.clone(), vec![res])),
+            }
+        }
+        if rows.is_empty() {
+            continue;
+        }
+        let pooled: Vec<Vec<SceneCounts>> = rows.iter().map(|(_, v)| pooled_over_seeds(v)).collect();
+        let base = rows.iter().position(|(label, _)| label == BASELINE_LABEL);
+        let _ = writeln!(s, "## {setting}\n");
+        let _ = writeln!(s, "| model | seeds | test scenes | RE | RE_single | Obj@1 | Obj@5 | triplet recall |");
+        let _ = writeln!(s, "|---|---:|---:|---|---|---|---|---:|");
+        for (i, (label, runs)) in rows.iter().enumerate() {
+            let mut cells = Vec::new();
+            for m in metrics {
+                let per_seed: Vec<f64> = runs.iter().map(|r| m.value(&r.metrics.per_scene)).collect();
+                let mut cell = match mean_sd(&per_seed) {
+                    Some(ms) => match ms.sd {
+                        Some(sd) => format!("{} ± {}", pct(ms.mean), pct(sd)),
+                        None => pct(ms.mean),
+                    },
+                    None => "–".into(),
+                };
+                if let Some(b) = base.filter(|&b| b != i) {
+                    match paired_bootstrap(&pooled[i], &pooled[b], m, &BOOTSTRAP) {
+                        Ok(d) => {
+                            let diff = format!("{:+.1} [{:+.1}, {:+.1}]", 100.0 * d.difference, 100.0 * d.lower, 100.0 * d.upper);
+                            let excludes_zero = d.lower > 0.0 || d.upper < 0.0;
+                            let _ = write!(cell, "; Δ {}", if excludes_zero { format!("**{diff}**") } else { diff });
+                        }
+                        Err(e) => {
+                            let _ = write!(cell, "; Δ n/a ({e})");
+                        }
+                    }
+                }
+                cells.push(cell);
+            }
+            let recall = RatioMetric::TripletRecall.value(&pooled[i]);
+            let _ = writeln!(
+                s,
+                "| {label} | {} | {} | {} | {} |",
+                runs.len(),
+                pooled[i].len(),
+                cells.join(" | "),
+                pct(recall)
+            );
+        }
+        let groups = PredicateGroup::present(setting.labels());
+        if !groups.is_empty() {
+            let _ = writeln!(s, "\nRE per predicate group (pooled over seeds; GT pairs of the group in brackets):\n");
+            let header: Vec<&str> = groups.iter().map(|(g, _)| g.name()).collect();
+            let _ = writeln!(s, "| model | {} |", header.join(" | "));
+            let _ = writeln!(s, "|---|{}", "---:|".repeat(groups.len()));
+            for ((label, _), counts) in rows.iter().zip(&pooled) {
+                let cells: Vec<String> = groups
+                    .iter()
+                    .map(|(g, _)| {
+                        let h = RatioMetric::GroupRe(*g).total(counts);
+                        format!("{} ({})", pct(h.ratio()), h.total)
+                    })
+                    .collect();
+                let _ = writeln!(s, "| {label} | {} |", cells.join(" | "));
+            }
+            s.push('\n');
+            for (g, _) in &groups {
+                let _ = writeln!(s, "- {}", g.footnote(setting.labels()));
+            }
+        }
+        s.push('\n');
+    }
+    let _ = writeln!(s, "Definitions:\n\n- {GROUP_RE_DEFINITION}");
+    let _ = writeln!(
+        s,
+        "- Triplet recall: the fraction of ground-truth triplets (s, p, o) whose predicate p is predicted on the edge \
+         (s, o) with sigmoid ≥ 0.5 and whose two objects both have the right top-1 class."
+    );
+    s
+}
