@@ -485,7 +485,7 @@ fn results_readme(
         opts.threads, opts.jobs
     );
     let _ = writeln!(s, "- Wall time of this invocation: {total:.0} s\n");
-    let _ = writeln!(s, "Files: `table2.md` / `table2.tex` / `table2.csv` (Table II with the paper's reference rows), `plots/` (convergence), `error_analysis.md`, `runs/<setting>/<run>/` (config.toml, metrics.csv, eval-test/){}.\n", if opts.ablate { ", `ablation.md`" } else { "" });
+    let _ = writeln!(s, "Files: `table2.md` / `table2.tex` / `table2.csv` (Table II with the paper's reference rows), `comparison.md` (each row's difference to SGFN with a 95 % scene-level bootstrap interval, RE per predicate group, triplet recall), `plots/` (convergence), `error_analysis.md`, `runs/<setting>/<run>/` (config.toml, metrics.csv, eval-test/){}.\n", if opts.ablate { ", `ablation.md`" } else { "" });
     let _ = writeln!(s, "## Wall time per stage (seconds, summed over invocations; a stage that was already done, e.g. an existing dataset, takes ~0 s; training runs overlap when several run at once)\n\n| stage | seconds |\n|---|---:|");
     let mut sum = 0.0;
     for k in &times.order {
