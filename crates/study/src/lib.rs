@@ -395,9 +395,52 @@ pub fn write_reports(out: &Path, results: &[(StudyRun, RunResult, PathBuf)], not
             .collect();
         write_atomic(&out.join("ablation.md"), ksgn_eval::ablation_markdown(&abl).as_bytes())?;
     }
-    write_atomic(&out.join("comparison.md"), significance::comparison_markdown(results).as_bytes())?;
+    let mut comparison = significance::comparison_markdown(results);
+    comparison.push_str(&convergence_markdown(results)?);
+    write_atomic(&out.join("comparison.md"), comparison.as_bytes())?;
     write_plots(out, results)?;
     Ok(write_atomic(&out.join("error_analysis.md"), error_analysis(results).as_bytes())?)
+}
+
+/// The first validation iteration whose RE reaches `fraction` of the run's final validation RE
+/// (`None` when the final RE is not positive).
+pub fn iteration_reaching(curve: &[(u64, f64)], fraction: f64) -> Option<u64> {
+    let &(_, last) = curve.last()?;
+    if !(last > 0.0) {
+        return None;
+    }
+    curve.iter().find(|(_, re)| *re >= fraction * last).map(|(it, _)| *it)
+}
+
+/// Per Table II row and seed: the iteration at which validation RE first reaches 90 % of its
+/// final value (the paper's Fig. 4 claim that KSGN converges earlier than SGFN).
+fn convergence_markdown(results: &[(StudyRun, RunResult, PathBuf)]) -> Result<String> {
+    let mut s = String::from(
+        "## Convergence (validation RE, every validation of `metrics.csv`)\n\n\
+         | setting | model | seed | iterations | final validation RE | iteration reaching 90 % of it |\n\
+         |---|---|---:|---:|---:|---:|\n",
+    );
+    for (run, res, dir) in results.iter().filter(|(r, _, _)| !r.ablation) {
+        let (header, rows) = read_metrics_csv(&dir.join("metrics.csv"))?;
+        let (Some(it), Some(re)) =
+            (header.iter().position(|h| h == "iteration"), header.iter().position(|h| h == "re"))
+        else {
+            continue;
+        };
+        let curve: Vec<(u64, f64)> = rows.iter().map(|r| (r[it] as u64, r[re])).collect();
+        let (last_it, last_re) = curve.last().copied().unwrap_or((0, f64::NAN));
+        let reach = iteration_reaching(&curve, 0.9).map_or("–".to_string(), |i| i.to_string());
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {last_it} | {:.1} | {reach} |",
+            res.setting,
+            run.label,
+            res.seed,
+            100.0 * last_re
+        );
+    }
+    s.push_str("\nBudgets differ between models (the preset's iterations per model), so compare the last column with the iterations column beside it.\n");
+    Ok(s)
 }
 
 /// Validation RE and training loss against iteration, one curve per Table II model, per setting.
@@ -505,6 +548,16 @@ mod tests {
     use ksgn_train::testing::{random_scene, TinyModel};
     use ksgn_train::validate::{evaluate_scans, EvalValidator};
 
+    #[test]
+    fn iteration_reaching_ninety_percent_of_the_final_value() {
+        // 90 % of the final 0.4 is 0.36: first reached at 1,000 (a later dip does not matter).
+        let curve = [(500, 0.1), (1000, 0.37), (1500, 0.30), (2000, 0.4)];
+        assert_eq!(iteration_reaching(&curve, 0.9), Some(1000));
+        assert_eq!(iteration_reaching(&curve[..1], 0.9), Some(500));
+        assert_eq!(iteration_reaching(&[(500, 0.0)], 0.9), None);
+        assert_eq!(iteration_reaching(&[], 0.9), None);
+    }
+
     /// The stats graph sees the training split only: rewriting a test scan's relationships
     /// leaves it byte for byte the same, rewriting a training scan's changes it.
     #[test]
@@ -592,6 +645,7 @@ mod tests {
         assert!(cmp.contains("| KSGN (external KG) | 1 | 2 |") && cmp.contains("; Δ "), "{cmp}");
         assert!(cmp.contains("| model | support | viewpoint | comparative | semantic |"), "{cmp}");
         assert!(cmp.contains("- viewpoint = left, right, front, behind, close by"), "{cmp}");
+        assert!(cmp.contains("| o27r7 | KSGN (external KG) | 1 | 6 |"), "{cmp}");
         let ea = std::fs::read_to_string(dir.path().join("error_analysis.md")).unwrap();
         assert!(ea.contains("KSGN (external KG) — o27r7"), "{ea}");
     }
