@@ -96,8 +96,7 @@ mod tests {
 
     #[test]
     fn changed_cells_and_rows_are_listed_with_their_change() {
-        let fresh = TABLE.replace("22.621564", "23.121564")
-            + "KSGN (external KG),ours,o160r26,1,30.000000,\n";
+        let fresh = TABLE.replace("22.621564", "23.121564") + "KSGN (external KG),ours,o160r26,1,30.000000,\n";
         let diffs = compare_tables(TABLE, &fresh).unwrap();
         assert_eq!(diffs.len(), 2, "{diffs:?}");
         assert_eq!((diffs[0].row.as_str(), diffs[0].column.as_str()), ("SGFN / ours / o160r26", "re_mean"));

@@ -12,12 +12,12 @@ pub use compare::{compare_tables, describe as describe_differences, CellDiff};
 
 pub use error::{Result, StudyError};
 use ksgn_eval::{CurvePoint, Metrics, RunResult};
+use ksgn_kg_build::{EdgeSource, KgSources, KnowledgeGraph};
+use ksgn_model::{KgMode, ModelConfig, ModelKind};
 use ksgn_plumbing::{create_dir_all, write_atomic};
 use ksgn_run::metrics_log::read_metrics_csv;
 use ksgn_run::{Preset, TrainConfig};
 use ksgn_train::{evaluate_checkpoint, RunOptions};
-use ksgn_kg_build::{EdgeSource, KgSources, KnowledgeGraph};
-use ksgn_model::{KgMode, ModelConfig, ModelKind};
 use ksgn_vocab::formats::Split;
 use ksgn_vocab::Setting;
 use serde::{Deserialize, Serialize};
@@ -114,7 +114,8 @@ pub fn study_runs(ablate: bool) -> Vec<StudyRun> {
         runs.push(run("ksgn-kg-stats", "KSGN (statistics KG)", ModelKind::Ksgn, Some(KgMode::Stats), true));
         // Readout × KG: MLP external and none are the rows above; GB-Net's dot readout needs the
         // commonsense nodes, so it exists with the external graph only.
-        let mut dot = run("ksgn-dot-external", "KSGN (external KG, dot readout)", ModelKind::Ksgn, Some(KgMode::External), true);
+        let mut dot =
+            run("ksgn-dot-external", "KSGN (external KG, dot readout)", ModelKind::Ksgn, Some(KgMode::External), true);
         dot.readout = Some(ksgn_model::ksgn::Readout::Dot);
         runs.push(dot);
         for (name, label, src) in [
@@ -646,6 +647,7 @@ mod tests {
         assert!(cmp.contains("| model | support | viewpoint | comparative | semantic |"), "{cmp}");
         assert!(cmp.contains("- viewpoint = left, right, front, behind, close by"), "{cmp}");
         assert!(cmp.contains("| o27r7 | KSGN (external KG) | 1 | 6 |"), "{cmp}");
+        assert!(cmp.contains("KSGN (external KG) − KSGN (internal KG): RE Δ "), "{cmp}");
         let ea = std::fs::read_to_string(dir.path().join("error_analysis.md")).unwrap();
         assert!(ea.contains("KSGN (external KG) — o27r7"), "{ea}");
     }

@@ -14,6 +14,10 @@ use std::fmt::Write as _;
 /// The bootstrap of every comparison: 10,000 resamples of test scenes, seed 0, 95 %.
 pub const BOOTSTRAP: BootstrapConfig = BootstrapConfig { resamples: 10_000, seed: 0, confidence: 0.95 };
 
+/// The pairs that ask whether knowledge helps (left − right), where both were run.
+pub const KNOWLEDGE_PAIRS: [(&str, &str); 2] =
+    [("KSGN (external KG)", "KSGN (internal KG)"), ("KSGN (external KG)", "KSGN (no KG)")];
+
 /// The reference row every other row is compared with.
 pub const BASELINE_LABEL: &str = "SGFN";
 
@@ -46,6 +50,21 @@ pub fn pooled_over_seeds(runs: &[&RunResult]) -> Vec<SceneCounts> {
         }
     }
     by_scan.into_values().collect()
+}
+
+/// `a − b` in points with its bootstrap interval, bold when the interval excludes 0.
+fn difference(a: &[SceneCounts], b: &[SceneCounts], metric: RatioMetric) -> String {
+    match paired_bootstrap(a, b, metric, &BOOTSTRAP) {
+        Ok(d) => {
+            let diff = format!("{:+.1} [{:+.1}, {:+.1}]", 100.0 * d.difference, 100.0 * d.lower, 100.0 * d.upper);
+            if d.lower > 0.0 || d.upper < 0.0 {
+                format!("**{diff}**")
+            } else {
+                diff
+            }
+        }
+        Err(e) => format!("n/a ({e})"),
+    }
 }
 
 fn pct(x: f64) -> String {
@@ -95,16 +114,7 @@ pub fn comparison_markdown(results: &[(StudyRun, RunResult, std::path::PathBuf)]
                     None => "–".into(),
                 };
                 if let Some(b) = base.filter(|&b| b != i) {
-                    match paired_bootstrap(&pooled[i], &pooled[b], m, &BOOTSTRAP) {
-                        Ok(d) => {
-                            let diff = format!("{:+.1} [{:+.1}, {:+.1}]", 100.0 * d.difference, 100.0 * d.lower, 100.0 * d.upper);
-                            let excludes_zero = d.lower > 0.0 || d.upper < 0.0;
-                            let _ = write!(cell, "; Δ {}", if excludes_zero { format!("**{diff}**") } else { diff });
-                        }
-                        Err(e) => {
-                            let _ = write!(cell, "; Δ n/a ({e})");
-                        }
-                    }
+                    let _ = write!(cell, "; Δ {}", difference(&pooled[i], &pooled[b], m));
                 }
                 cells.push(cell);
             }
@@ -117,6 +127,21 @@ pub fn comparison_markdown(results: &[(StudyRun, RunResult, std::path::PathBuf)]
                 cells.join(" | "),
                 pct(recall)
             );
+        }
+        // The knowledge questions: external against internal and against no knowledge graph.
+        let runs_of = |label: &str| -> Vec<&RunResult> {
+            results.iter().filter(|(r, x, _)| r.label == label && x.setting == setting).map(|(_, x, _)| x).collect()
+        };
+        for (a_label, b_label) in KNOWLEDGE_PAIRS {
+            let (a, b) = (pooled_over_seeds(&runs_of(a_label)), pooled_over_seeds(&runs_of(b_label)));
+            if a.is_empty() || b.is_empty() {
+                continue;
+            }
+            let cells: Vec<String> = [(RatioMetric::Re, "RE"), (RatioMetric::ObjAt1, "Obj@1")]
+                .into_iter()
+                .map(|(m, name)| format!("{name} Δ {}", difference(&a, &b, m)))
+                .collect();
+            let _ = writeln!(s, "\n{a_label} − {b_label}: {}.", cells.join("; "));
         }
         let groups = PredicateGroup::present(setting.labels());
         if !groups.is_empty() {
