@@ -407,7 +407,7 @@ pub fn write_reports(out: &Path, results: &[(StudyRun, RunResult, PathBuf)], not
 /// (`None` when the final RE is not positive).
 pub fn iteration_reaching(curve: &[(u64, f64)], fraction: f64) -> Option<u64> {
     let &(_, last) = curve.last()?;
-    if !(last > 0.0) {
+    if last.is_nan() || last <= 0.0 {
         return None;
     }
     curve.iter().find(|(_, re)| *re >= fraction * last).map(|(it, _)| *it)
