@@ -17,21 +17,27 @@ fn parse_split(s: &str) -> Result<Split, String> {
 
 #[derive(clap::Args, Debug)]
 pub struct TrainArgs {
-    /// The network.
-    #[arg(long, value_enum, ignore_case = true, default_value_t = ModelKind::Ksgn)]
-    pub model: ModelKind,
-    /// KSGN's knowledge graph.
+    /// The network [default: ksgn]. With --config it must agree with the config's model.
+    #[arg(long, value_enum, ignore_case = true)]
+    pub model: Option<ModelKind>,
+    /// KSGN's knowledge-graph mode.
     #[arg(long, value_enum, ignore_case = true)]
     pub kg: Option<KgMode>,
-    /// Label setting: o160r26 or o27r7.
-    #[arg(long, default_value = "o160r26")]
-    pub setting: Setting,
+    /// The knowledge-graph file KSGN loads (written by `ksgn kg`, e.g.
+    /// `data/kg/o160r26-external.safetensors`); needed unless --kg none.
+    #[arg(long)]
+    pub knowledge_graph: Option<PathBuf>,
+    /// Label setting: o160r26 or o27r7 [default: o160r26]. With --config it must agree with the
+    /// config's setting.
+    #[arg(long)]
+    pub setting: Option<Setting>,
     /// Dataset root (3RScan + 3DSSG layout or synthetic) or a prep cache directory.
     #[arg(long)]
     pub data: Option<PathBuf>,
-    /// Recipe: quick (CPU-sized, synthetic default data) or paper (the paper's settings).
-    #[arg(long, default_value = "quick")]
-    pub preset: Preset,
+    /// Recipe: quick (CPU-sized, synthetic default data) or paper (the paper's settings)
+    /// [default: quick]. With --config it must agree with the config's preset.
+    #[arg(long)]
+    pub preset: Option<Preset>,
     /// Seed of every random choice (initialisation, scene order, sub-graphs, dropout).
     #[arg(long)]
     pub seed: Option<u64>,
@@ -41,9 +47,9 @@ pub struct TrainArgs {
     /// Run directory (config.toml, metrics.csv, checkpoints/).
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// TOML config holding the whole run (see `config.toml` of any run); --kg, --data, --seed,
-    /// --threads, --out and --iterations given on the command line override it, --model, --setting
-    /// and --preset are ignored.
+    /// TOML config holding the whole run (see `config.toml` of any run); --kg, --knowledge-graph,
+    /// --data, --seed, --threads, --out and --iterations given on the command line override it;
+    /// --model, --setting and --preset must agree with it (a conflict is an error).
     #[arg(long)]
     pub config: Option<PathBuf>,
     /// Continue the run in --out from its last checkpoint.
@@ -59,8 +65,17 @@ pub struct TrainArgs {
 
 pub fn run(args: &TrainArgs) -> anyhow::Result<()> {
     let mut cfg = match &args.config {
-        Some(p) => TrainConfig::load(p).with_context(|| format!("reading config {}", p.display()))?,
-        None => TrainConfig::preset(args.preset, args.model, args.kg, args.setting),
+        Some(p) => {
+            let cfg = TrainConfig::load(p).with_context(|| format!("reading config {}", p.display()))?;
+            check_agrees_with_config(args, &cfg, p)?;
+            cfg
+        }
+        None => TrainConfig::preset(
+            args.preset.unwrap_or(Preset::Quick),
+            args.model.unwrap_or(ModelKind::Ksgn),
+            args.kg,
+            args.setting.unwrap_or(Setting::O160R26),
+        ),
     };
     if args.config.is_some() {
         // explicit flags still win over the file for the run-specific fields
@@ -69,6 +84,9 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<()> {
                 c.kg_mode = kg;
             }
         }
+    }
+    if let Some(k) = &args.knowledge_graph {
+        cfg.knowledge_graph = Some(k.clone());
     }
     if let Some(d) = &args.data {
         cfg.data = d.clone();
@@ -88,6 +106,27 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<()> {
     let opts = ksgn_train::RunOptions { resume: args.resume, progress: !args.quiet };
     let summary = ksgn_train::train(&cfg, &opts).with_context(|| format!("training in {}", cfg.out.display()))?;
     println!("{}", summary.describe());
+    Ok(())
+}
+
+/// `--model`, `--setting` and `--preset` select a recipe; with `--config` the file is the recipe,
+/// so a flag that names another one is refused rather than silently ignored.
+fn check_agrees_with_config(args: &TrainArgs, cfg: &TrainConfig, path: &std::path::Path) -> anyhow::Result<()> {
+    let conflict = |flag: &str, given: String, found: String| {
+        anyhow::anyhow!(
+            "--{flag} {given} conflicts with {}, which trains {flag} {found}: drop --{flag} or edit the config",
+            path.display()
+        )
+    };
+    if let Some(m) = args.model.filter(|m| *m != cfg.model.kind()) {
+        return Err(conflict("model", m.to_string(), cfg.model.kind().to_string()));
+    }
+    if let Some(s) = args.setting.filter(|s| *s != cfg.setting) {
+        return Err(conflict("setting", s.to_string(), cfg.setting.to_string()));
+    }
+    if let Some(p) = args.preset.filter(|p| *p != cfg.preset) {
+        return Err(conflict("preset", p.name().to_string(), cfg.preset.name().to_string()));
+    }
     Ok(())
 }
 
@@ -194,7 +233,11 @@ impl ksgn_study::Launcher for ChildTrainer {
         let failed = |msg: String| ksgn_study::StudyError::Launch { msg };
         let status = command.status().map_err(|e| failed(format!("starting {}: {e}", self.exe.display())))?;
         if !status.success() {
-            return Err(failed(format!("`{} train --config {}` failed ({status})", self.exe.display(), requested.display())));
+            return Err(failed(format!(
+                "`{} train --config {}` failed ({status})",
+                self.exe.display(),
+                requested.display()
+            )));
         }
         Ok(())
     }

@@ -54,7 +54,7 @@ pub fn load_knowledge_graph(cfg: &TrainConfig, run_dir: &Path) -> Result<Option<
     let path = cfg.knowledge_graph.as_ref().ok_or_else(|| RunError::Config {
         path: run_dir.join(CONFIG_FILE),
         msg: format!(
-            "KSGN with kg_mode {mode:?} needs `knowledge_graph = <file>` (built by `ksgn kg` or `ksgn reproduce`)"
+            "KSGN with kg_mode {mode:?} needs a knowledge graph: `--knowledge-graph <file>` or `knowledge_graph = <file>` in the config (built by `ksgn kg` or `ksgn reproduce`)"
         ),
     })?;
     let path = resolve(run_dir, path);
