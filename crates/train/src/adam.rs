@@ -1,7 +1,7 @@
 //! Adam over the trainable variables of a `VarStore`, with state that can be saved and restored
 //! exactly (tch's `nn::Optimizer` does not expose its moments, so resuming with it would not be exact).
 
-use crate::error::{Result, TrainError};
+use ksgn_run::{Result, RunError};
 use std::path::Path;
 use tch::{nn::VarStore, Tensor};
 
@@ -67,10 +67,10 @@ impl Adam {
     /// Restores the moments written by [`Adam::save`] and the step count.
     pub fn load(&mut self, path: &Path, step: u64) -> Result<()> {
         let tensors = Tensor::read_safetensors(path)
-            .map_err(|e| TrainError::torch(format!("reading optimizer state {}", path.display()), e))?;
+            .map_err(|e| RunError::torch(format!("reading optimizer state {}", path.display()), e))?;
         let map: std::collections::HashMap<String, Tensor> = tensors.into_iter().collect();
         if map.len() != 2 * self.params.len() {
-            return Err(TrainError::Format {
+            return Err(RunError::Format {
                 path: path.into(),
                 msg: format!("{} tensors, expected {} (2 per trainable variable)", map.len(), 2 * self.params.len()),
             });
@@ -80,9 +80,9 @@ impl Adam {
                 let key = format!("{prefix}.{name}");
                 let src = map
                     .get(&key)
-                    .ok_or_else(|| TrainError::Format { path: path.into(), msg: format!("missing tensor '{key}'") })?;
+                    .ok_or_else(|| RunError::Format { path: path.into(), msg: format!("missing tensor '{key}'") })?;
                 if src.size() != p.size() {
-                    return Err(TrainError::Format {
+                    return Err(RunError::Format {
                         path: path.into(),
                         msg: format!("'{key}' has shape {:?}, the variable {:?}", src.size(), p.size()),
                     });
@@ -105,7 +105,7 @@ impl ksgn_run::checkpoint::OptimizerState for Adam {
             named.push((format!("v.{name}"), v));
         }
         Tensor::write_safetensors(&named, path)
-            .map_err(|e| ksgn_run::RunError::torch(format!("writing optimizer state {}", path.display()), e))
+            .map_err(|e| RunError::torch(format!("writing optimizer state {}", path.display()), e))
     }
 }
 

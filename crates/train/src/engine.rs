@@ -171,7 +171,7 @@ pub fn train_loop(
         Some(dir) if hooks.resume => {
             let st = checkpoint::read_state(&dir)?;
             let w = dir.join(checkpoint::WEIGHTS_FILE);
-            vs.load(&w).map_err(|e| TrainError::torch(format!("loading {}", w.display()), e))?;
+            vs.load(&w).map_err(|e| ksgn_run::RunError::torch(format!("loading {}", w.display()), e))?;
             adam.load(&dir.join(checkpoint::OPTIMIZER_FILE), st.adam_step)?;
             st
         }

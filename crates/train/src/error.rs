@@ -15,16 +15,6 @@ pub enum TrainError {
     Prep(#[from] ksgn_pointcloud::PrepError),
     #[error(transparent)]
     Eval(#[from] ksgn_eval::EvalError),
-    #[error("{}: {msg}", path.display())]
-    Format { path: PathBuf, msg: String },
-    #[error("config {}: {msg}", path.display())]
-    Config { path: PathBuf, msg: String },
-    #[error("libtorch: {context}")]
-    Torch {
-        context: String,
-        #[source]
-        source: tch::TchError,
-    },
     #[error("{} already holds a checkpoint ({}); pass --resume to continue it or choose another --out", run_dir.display(), checkpoint.display())]
     AlreadyTrained { run_dir: PathBuf, checkpoint: PathBuf },
     #[error("non-finite loss {loss} at iteration {iteration} (scan {scan_id}): the run stopped; lower the learning rate or check this scan's inputs")]
@@ -35,12 +25,6 @@ pub enum TrainError {
     UnknownMetric { name: String, available: String },
     #[error("no training scans")]
     NoTrainingScans,
-}
-
-impl TrainError {
-    pub fn torch(context: impl Into<String>, source: tch::TchError) -> TrainError {
-        TrainError::Torch { context: context.into(), source }
-    }
 }
 
 pub type Result<T> = std::result::Result<T, TrainError>;

@@ -1,11 +1,10 @@
 //! One training run from a [`TrainConfig`], and the evaluation of a finished run's checkpoint.
 
 use crate::engine::{self, LoopHooks, ModelFactory, SceneSampler};
-use crate::error::{Result, TrainError};
+use crate::error::Result;
 use crate::validate::{evaluate_scans, EvalValidator};
 use ksgn_eval::{EvalConfig, Metrics};
 use ksgn_kg_build::KnowledgeGraph;
-use ksgn_pointcloud::cache::PreparedDataset;
 use ksgn_run::checkpoint::TrainState;
 use ksgn_run::{build_run_model, load_knowledge_graph, load_model, open_dataset, Expect, TrainConfig};
 use ksgn_vocab::formats::Split;
@@ -45,10 +44,6 @@ impl RunSummary {
     }
 }
 
-fn load_split(ds: &PreparedDataset, split: Split) -> Result<Vec<SceneSample>> {
-    Ok(ds.load_split(split)?)
-}
-
 fn model_factory<'a>(cfg: &'a TrainConfig, kg: Option<&'a KnowledgeGraph>) -> Box<ModelFactory<'a>> {
     Box::new(move |p: &nn::Path| Ok(build_run_model(cfg, kg, p)?))
 }
@@ -67,16 +62,17 @@ pub fn train(cfg: &TrainConfig, opts: &RunOptions) -> Result<RunSummary> {
             || saved.seed != cfg.seed
             || saved.setting != cfg.setting
         {
-            return Err(TrainError::Config {
+            return Err(ksgn_run::RunError::Config {
                 path: config_path,
                 msg: "--resume with a config that differs from the run's saved config.toml (model, optim, seed or setting)".into(),
-            });
+            }
+            .into());
         }
     }
     cfg.save(&config_path)?;
     let ds = open_dataset(cfg, opts.progress)?;
-    let train_scans = load_split(&ds, Split::Train)?;
-    let val_scans = load_split(&ds, Split::Validation)?;
+    let train_scans = ds.load_split(Split::Train)?;
+    let val_scans = ds.load_split(Split::Validation)?;
     let kg = load_knowledge_graph(cfg, &cfg.out)?;
     let factory = model_factory(cfg, kg.as_ref());
     let sub = cfg.subgraph.sampler.clone();
@@ -111,7 +107,7 @@ pub fn evaluate_checkpoint(run_dir: &Path, split: Split, out: &Path) -> Result<M
     let cfg = &loaded.config;
     tch::set_num_threads(cfg.threads.max(1) as i32);
     let ds = open_dataset(cfg, false)?;
-    let scans = load_split(&ds, split)?;
+    let scans = ds.load_split(split)?;
     let m = evaluate_scans(loaded.model.as_ref(), &scans, cfg.setting.labels(), &EvalConfig::default())?;
     ksgn_plumbing::create_dir_all(out)?;
     m.write_csv(out.join("metrics.csv"))?;
