@@ -16,17 +16,10 @@ pub enum KgVariantArg {
     Stats,
 }
 
-#[derive(clap::Args, Debug)]
-pub struct KgArgs {
-    /// Label setting: o160r26 or o27r7.
-    #[arg(long, default_value = "o160r26")]
-    pub setting: Setting,
-    /// Output directory (created if missing).
-    #[arg(long)]
-    pub out: PathBuf,
-    /// Graph variant.
-    #[arg(long, value_enum, default_value = "external")]
-    pub variant: KgVariantArg,
+/// Where the external graph's sources come from (each defaults to the embedded or installed
+/// copy); shared by `ksgn kg` and `ksgn reproduce`.
+#[derive(clap::Args, Debug, Clone, Default)]
+pub struct KgSourceArgs {
     /// Visual Genome relationships.json (v1.2 or v1.4); default: embedded GB-Net VG statistics.
     #[arg(long)]
     pub vg_relationships: Option<PathBuf>,
@@ -48,6 +41,41 @@ pub struct KgArgs {
     /// Word list of --glove-npy (one word per line, row order).
     #[arg(long, requires = "glove_npy")]
     pub glove_words: Option<PathBuf>,
+    /// Leave out the WordNet fallback of the ConceptNet block (links between classes the
+    /// ConceptNet source does not cover).
+    #[arg(long)]
+    pub no_wordnet_fallback: bool,
+}
+
+impl KgSourceArgs {
+    pub fn to_sources(&self, progress: bool) -> KgSources {
+        KgSources {
+            vg_relationships: self.vg_relationships.clone(),
+            vg_objects: self.vg_objects.clone(),
+            conceptnet: self.conceptnet.clone(),
+            wordnet: self.wordnet.clone(),
+            glove_text: self.glove.clone(),
+            glove_npy: self.glove_npy.clone(),
+            glove_words: self.glove_words.clone(),
+            no_wordnet_fallback: self.no_wordnet_fallback,
+            progress,
+        }
+    }
+}
+
+#[derive(clap::Args, Debug)]
+pub struct KgArgs {
+    /// Label setting: o160r26 or o27r7.
+    #[arg(long, default_value = "o160r26")]
+    pub setting: Setting,
+    /// Output directory (created if missing).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Graph variant.
+    #[arg(long, value_enum, default_value = "external")]
+    pub variant: KgVariantArg,
+    #[command(flatten)]
+    pub sources: KgSourceArgs,
     /// 3DSSG relationships json with per-scan objects (for --variant stats).
     #[arg(long)]
     pub stats_relationships: Option<PathBuf>,
@@ -63,16 +91,7 @@ pub fn run(args: &KgArgs) -> anyhow::Result<()> {
     if args.setting == Setting::ScanNet20 {
         anyhow::bail!("ksgn kg supports o160r26 and o27r7");
     }
-    let sources = KgSources {
-        vg_relationships: args.vg_relationships.clone(),
-        vg_objects: args.vg_objects.clone(),
-        conceptnet: args.conceptnet.clone(),
-        wordnet: args.wordnet.clone(),
-        glove_text: args.glove.clone(),
-        glove_npy: args.glove_npy.clone(),
-        glove_words: args.glove_words.clone(),
-        progress: !args.quiet,
-    };
+    let sources = args.sources.to_sources(!args.quiet);
     let (kg, manifest, coverage) = match args.variant {
         KgVariantArg::External => {
             build_external(args.setting, &sources).context("building the external knowledge graph")?

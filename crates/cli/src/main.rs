@@ -72,6 +72,8 @@ fn run(cli: Cli) -> anyhow::Result<()> {
 }
 
 fn main() -> ExitCode {
+    // Before any thread exists, so libtorch's and rayon's workers inherit it.
+    ksgn_plumbing::numerics::tune_process();
     let code = match run(Cli::parse()) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {

@@ -55,6 +55,10 @@ pub struct TrainArgs {
     /// Continue the run in --out from its last checkpoint.
     #[arg(long)]
     pub resume: bool,
+    /// With --resume: train a finished run further, to a larger --iterations (the result equals
+    /// a run given that budget from the start).
+    #[arg(long, requires = "resume")]
+    pub extend: bool,
     /// Override the iteration budget.
     #[arg(long)]
     pub iterations: Option<u64>,
@@ -103,7 +107,7 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<()> {
     if let Some(i) = args.iterations {
         cfg.optim.iterations = i;
     }
-    let opts = ksgn_train::RunOptions { resume: args.resume, progress: !args.quiet };
+    let opts = ksgn_train::RunOptions { resume: args.resume, progress: !args.quiet, extend: args.extend };
     let summary = ksgn_train::train(&cfg, &opts).with_context(|| format!("training in {}", cfg.out.display()))?;
     println!("{}", summary.describe());
     Ok(())
@@ -162,8 +166,8 @@ pub struct ReproduceArgs {
     /// Real 3RScan + 3DSSG root; without it the embedded synthetic default dataset is generated.
     #[arg(long)]
     pub data: Option<PathBuf>,
-    /// Number of seeds per run (tables report mean ± std).
-    #[arg(long, default_value_t = 1)]
+    /// Number of seeds per run (tables report mean ± SD; differences pool the seeds).
+    #[arg(long, default_value_t = 3)]
     pub seeds: u64,
     /// libtorch threads per run. Small graphs gain nothing from a second thread (measured: a
     /// second OpenMP thread slows the quick runs down), so the default is 1 with `--jobs` runs at once.
@@ -192,6 +196,14 @@ pub struct ReproduceArgs {
     /// prints "identical" or every cell that differs and by how much.
     #[arg(long)]
     pub compare: Option<PathBuf>,
+    /// Also train seed 1 of every Table II run on to twice its budget and report in plateau.md
+    /// whether that moves any row beyond its bootstrap interval.
+    #[arg(long)]
+    pub plateau_check: bool,
+    /// Sources of the external knowledge graph (real Visual Genome / ConceptNet dumps, 300-d
+    /// GloVe), as for `ksgn kg`.
+    #[command(flatten)]
+    pub kg_sources: crate::kg::KgSourceArgs,
 }
 
 pub fn run_reproduce(args: &ReproduceArgs) -> anyhow::Result<()> {
@@ -209,6 +221,8 @@ pub fn run_reproduce(args: &ReproduceArgs) -> anyhow::Result<()> {
         validation_interval: args.validation_interval,
         command,
         compare: args.compare.clone(),
+        kg_sources: args.kg_sources.to_sources(!args.quiet),
+        plateau_check: args.plateau_check,
     };
     let launcher = ChildTrainer { exe: std::env::current_exe().context("locating the ksgn executable")? };
     let report = ksgn_study::reproduce(&opts, &launcher).context("reproduction study")?;
@@ -216,7 +230,7 @@ pub fn run_reproduce(args: &ReproduceArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Trains each run of the study as its own `ksgn train --resume --quiet --config <run>/requested.toml`
+/// Trains each run of the study as its own `ksgn train --resume --extend --quiet --config <run>/requested.toml`
 /// process (the flag names are this binary's, so the launcher lives here).
 struct ChildTrainer {
     exe: PathBuf,
@@ -228,7 +242,7 @@ impl ksgn_study::Launcher for ChildTrainer {
         let requested = cfg.out.join("requested.toml");
         cfg.save(&requested)?;
         let mut command = std::process::Command::new(&self.exe);
-        command.args(["train", "--resume", "--quiet", "--config"]).arg(&requested).stdout(std::process::Stdio::null());
+        command.args(["train", "--resume", "--extend", "--quiet", "--config"]).arg(&requested).stdout(std::process::Stdio::null());
         die_with_parent(&mut command);
         let failed = |msg: String| ksgn_study::StudyError::Launch { msg };
         let status = command.status().map_err(|e| failed(format!("starting {}: {e}", self.exe.display())))?;

@@ -267,6 +267,8 @@ fn reproduce_args<'a>(data: &'a PathBuf, out: &'a PathBuf) -> Vec<&'a dyn AsRef<
         &"50",
         &"--jobs",
         &"2",
+        &"--seeds",
+        &"1",
         &"--quiet",
     ]
 }

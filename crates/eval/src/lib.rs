@@ -28,8 +28,8 @@ pub use metrics::{
     evaluate, ClassRecall, Confusion, Counts, EvalConfig, GroupRe, HitCount, Metrics, RatioMetric, SceneCounts,
     ScenePrediction,
 };
-pub use plot::{convergence_plot, CurvePoint};
-pub use stats::{mean_sd, paired_bootstrap, percentile, BootstrapConfig, MeanSd, PairedDifference};
+pub use plot::{convergence_plot, seed_band, CurvePoint};
+pub use stats::{bootstrap_se, mean_sd, paired_bootstrap, percentile, BootstrapConfig, MeanSd, PairedDifference};
 pub use tables::{
     ablation_markdown, paper_reference_rows, parse_paper_table2, table2_csv, table2_latex, table2_markdown,
     ReferenceRow, RunResult, PAPER_TABLE2_CSV,

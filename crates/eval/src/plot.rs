@@ -1,5 +1,6 @@
 //! Convergence plots like the paper's Fig. 4: one curve per model of a value (validation RE,
-//! training loss) against the iteration, written as PNG and SVG.
+//! training loss) against the iteration, written as PNG and SVG. A curve over several seeds is
+//! their mean with a shaded min–max band ([`seed_band`]).
 //!
 //! Text is laid out and rasterised with `ab_glyph` from DejaVu Sans embedded in the binary
 //! (`data/DejaVuSans.ttf`, Bitstream Vera licence, see `data/SOURCES.md`), so the plots need
@@ -12,11 +13,40 @@ use serde::{Deserialize, Serialize};
 use std::path::Path;
 use std::sync::OnceLock;
 
-/// One point of a curve.
+/// One point of a curve: the value (over several seeds, their mean) and the band drawn around it
+/// (min and max over the seeds; both equal to `value` for one seed).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct CurvePoint {
     pub iteration: u64,
     pub value: f64,
+    pub low: f64,
+    pub high: f64,
+}
+
+impl CurvePoint {
+    /// A point without a band.
+    pub fn new(iteration: u64, value: f64) -> CurvePoint {
+        CurvePoint { iteration, value, low: value, high: value }
+    }
+}
+
+/// The mean over seeds with its min–max band, at the iterations every seed's curve has (runs of
+/// one study share a validation interval, so these are all of them).
+pub fn seed_band(seeds: &[Vec<CurvePoint>]) -> Vec<CurvePoint> {
+    let Some(first) = seeds.first() else { return Vec::new() };
+    first
+        .iter()
+        .filter_map(|p| {
+            let values: Vec<f64> = seeds
+                .iter()
+                .map(|c| c.iter().find(|q| q.iteration == p.iteration).map(|q| q.value))
+                .collect::<Option<_>>()?;
+            let finite = values.iter().all(|v| v.is_finite());
+            let (lo, hi) = values.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
+            let mean = if finite { values.iter().sum::<f64>() / values.len() as f64 } else { f64::NAN };
+            Some(CurvePoint { iteration: p.iteration, value: mean, low: lo, high: hi })
+        })
+        .collect()
 }
 
 const FONT: &[u8] = include_bytes!("../data/DejaVuSans.ttf");
@@ -62,8 +92,8 @@ fn ranges(curves: &[(String, Vec<CurvePoint>)]) -> (std::ops::Range<f64>, std::o
     for p in pts {
         x0 = x0.min(p.iteration as f64);
         x1 = x1.max(p.iteration as f64);
-        y0 = y0.min(p.value);
-        y1 = y1.max(p.value);
+        y0 = y0.min(p.value).min(p.low);
+        y1 = y1.max(p.value).max(p.high);
     }
     if !x0.is_finite() {
         return (0.0..1.0, 0.0..1.0);
@@ -121,6 +151,18 @@ where
         .light_line_style(RGBColor(235, 235, 235))
         .draw()
         .map_err(e)?;
+    for (i, (_, points)) in curves.iter().enumerate() {
+        let band: Vec<&CurvePoint> =
+            points.iter().filter(|p| p.value.is_finite() && p.low.is_finite() && p.high.is_finite()).collect();
+        if band.iter().any(|p| p.high > p.low) {
+            let outline = band
+                .iter()
+                .map(|p| (p.iteration as f64, p.high))
+                .chain(band.iter().rev().map(|p| (p.iteration as f64, p.low)))
+                .collect::<Vec<_>>();
+            chart.draw_series(std::iter::once(Polygon::new(outline, colour(i).mix(0.18).filled()))).map_err(e)?;
+        }
+    }
     for (i, (label, points)) in curves.iter().enumerate() {
         let c = colour(i);
         let series = points.iter().filter(|p| p.value.is_finite()).map(|p| (p.iteration as f64, p.value));
@@ -172,16 +214,24 @@ mod tests {
     use super::*;
 
     fn curves() -> Vec<(String, Vec<CurvePoint>)> {
-        let curve =
-            |f: fn(f64) -> f64| (0..50).map(|i| CurvePoint { iteration: i * 100, value: f(i as f64) }).collect();
+        let curve = |f: fn(f64) -> f64| (0..50).map(|i| CurvePoint::new(i * 100, f(i as f64))).collect::<Vec<_>>();
+        let seeds = [curve(|x| 1.0 - (-x / 5.0).exp()), curve(|x| 0.9 - (-x / 4.0).exp())];
         vec![
             ("SGPN".to_string(), curve(|x| 1.0 - (-x / 10.0).exp())),
-            ("KSGN (external KG)".to_string(), curve(|x| 1.0 - (-x / 5.0).exp())),
-            (
-                "with NaN".to_string(),
-                vec![CurvePoint { iteration: 0, value: f64::NAN }, CurvePoint { iteration: 10, value: 0.5 }],
-            ),
+            ("KSGN (external KG)".to_string(), seed_band(&seeds)),
+            ("with NaN".to_string(), vec![CurvePoint::new(0, f64::NAN), CurvePoint::new(10, 0.5)]),
         ]
+    }
+
+    #[test]
+    fn seed_band_is_mean_with_min_and_max() {
+        let a = vec![CurvePoint::new(500, 0.2), CurvePoint::new(1000, 0.4)];
+        let b = vec![CurvePoint::new(500, 0.4), CurvePoint::new(1000, 0.3), CurvePoint::new(1500, 0.5)];
+        let band = seed_band(&[a, b]);
+        assert_eq!(band.len(), 2, "1500 is not in every seed's curve");
+        assert!((band[0].value - 0.3).abs() < 1e-12 && band[0].low == 0.2 && band[0].high == 0.4);
+        assert!((band[1].value - 0.35).abs() < 1e-12 && band[1].low == 0.3 && band[1].high == 0.4);
+        assert!(seed_band(&[]).is_empty());
     }
 
     /// Minimal well-formedness check: every start tag is closed in order.
@@ -218,7 +268,7 @@ mod tests {
         let text = std::fs::read_to_string(&svg).unwrap();
         assert!(text.trim_start().starts_with("<svg") || text.trim_start().starts_with("<?xml"));
         check_xml(&text);
-        for needle in ["Validation RE", "SGPN", "KSGN (external KG)", "iteration", "<polyline"] {
+        for needle in ["Validation RE", "SGPN", "KSGN (external KG)", "iteration", "<polyline", "<polygon"] {
             assert!(text.contains(needle), "{needle} missing from the SVG");
         }
         // no temporary file left behind
@@ -235,7 +285,7 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let (png, svg) = (dir.path().join("a.png"), dir.path().join("a.svg"));
         convergence_plot(&[], "nothing", "loss", &png, &svg).unwrap();
-        let one = vec![("one".to_string(), vec![CurvePoint { iteration: 5, value: 2.0 }])];
+        let one = vec![("one".to_string(), vec![CurvePoint::new(5, 2.0)])];
         convergence_plot(&one, "one point", "loss", &png, &svg).unwrap();
         check_xml(&std::fs::read_to_string(&svg).unwrap());
         // A parent that is a file: the write fails and names the path.

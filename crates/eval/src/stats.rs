@@ -187,5 +187,24 @@ pub fn paired_bootstrap(
     })
 }
 
+/// The scene-level bootstrap standard error of `metric` on `scenes` (the SD of the metric over
+/// `cfg.resamples` resamples of the scenes; NaN when fewer than two resamples are defined). It
+/// says whether a test split is big enough: the target is ≤ 1 point of RE.
+pub fn bootstrap_se(scenes: &[SceneCounts], metric: RatioMetric, cfg: &BootstrapConfig) -> f64 {
+    let n = scenes.len();
+    if n == 0 {
+        return f64::NAN;
+    }
+    let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
+    let mut drawn = vec![0usize; n];
+    let values: Vec<f64> = (0..cfg.resamples)
+        .filter_map(|_| {
+            drawn.iter_mut().for_each(|i| *i = uniform_index(&mut rng, n));
+            Some(metric.value(drawn.iter().map(|&i| &scenes[i]))).filter(|v| v.is_finite())
+        })
+        .collect();
+    mean_sd(&values).and_then(|m| m.sd).unwrap_or(f64::NAN)
+}
+
 #[cfg(test)]
 mod tests;

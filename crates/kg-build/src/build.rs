@@ -191,15 +191,21 @@ mod tests {
             let (wn, _) = load_wordnet(&KgSources::default()).unwrap();
             let preds = setting.labels().kg_predicate_names();
             let mut asym = Vec::new();
+            let dense = crate::blocks::wordnet::wu_palmer_dense(&wn, &preds).unwrap();
+            let k = crate::blocks::wordnet::WUP_TOP_K;
             for a in 1..p {
+                let kept = (1..p).filter(|&b| kg.pred_pred.get(1, a, b) > 0.0).count();
+                assert!(kept >= k.min(p - 2), "{}: {kept} Wu-Palmer neighbours", preds[a]);
                 for b in 1..p {
                     let (sa, sb) = (
                         wn.synset(&mapping::predicate_mapping(preds[a]).unwrap().wordnet).unwrap(),
                         wn.synset(&mapping::predicate_mapping(preds[b]).unwrap().wordnet).unwrap(),
                     );
                     let want = if a == b { 0.0 } else { wn.wup_similarity(sa, sb).unwrap() as f32 };
-                    assert_eq!(kg.pred_pred.get(1, a, b), want);
-                    if kg.pred_pred.get(1, a, b) != kg.pred_pred.get(1, b, a) {
+                    assert_eq!(dense.get(0, a, b), want);
+                    let stored = kg.pred_pred.get(1, a, b);
+                    assert!(stored == want || stored == 0.0, "{} {}: {stored} vs {want}", preds[a], preds[b]);
+                    if dense.get(0, a, b) != dense.get(0, b, a) {
                         asym.push((preds[a], preds[b]));
                     }
                 }
@@ -230,14 +236,29 @@ mod tests {
                         || kg.obj_obj.get(1, id("pillow"), id("bed")) > 0.0
                 );
                 let p = l.kg_predicate_names();
-                let wup = kg.pred_pred.get(
-                    1,
+                let wup = dense.get(
+                    0,
                     p.iter().position(|x| *x == "standing on").unwrap(),
                     p.iter().position(|x| *x == "lying on").unwrap(),
                 );
                 assert!((wup - 0.333333).abs() < 1e-5, "stand.v.01–lie.v.02 = {wup}");
             }
         }
+    }
+
+    #[test]
+    fn wordnet_fallback_can_be_left_out() {
+        if !wordnet_present() {
+            return;
+        }
+        let edges = |kg: &KnowledgeGraph| (0..kg.obj_obj.rows * kg.obj_obj.cols).filter(|&i| kg.obj_obj.data[2 * kg.obj_obj.rows * kg.obj_obj.cols + i] > 0.0).count();
+        let (with, _, cov) = build_external(Setting::O160R26, &KgSources::default()).unwrap();
+        let sources = KgSources { no_wordnet_fallback: true, ..Default::default() };
+        let (without, _, cov_without) = build_external(Setting::O160R26, &sources).unwrap();
+        assert_eq!(cov_without.wordnet_fallback_edges, 0);
+        assert_eq!(cov_without.conceptnet_related_to_edges, cov.conceptnet_related_to_edges);
+        assert_eq!(edges(&with) - edges(&without), 2 * cov.wordnet_fallback_edges, "both directions of each pair");
+        assert_eq!(with.obj_obj.layer(0), without.obj_obj.layer(0), "VG is untouched");
     }
 
     #[test]

@@ -37,5 +37,5 @@ pub use build::{build_external, build_stats, build_stats_with};
 pub use coverage::CoverageReport;
 pub use error::KgError;
 pub use graph::{EdgeSource, EdgeType, KgVariant, KnowledgeGraph, Matrix3};
-pub use report::write_report;
+pub use report::{declaration, write_report};
 pub use sources::{KgManifest, KgSources, SourceRecord};

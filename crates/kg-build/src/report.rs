@@ -228,3 +228,77 @@ pub fn write_report(
     written.push(man_path);
     Ok(written)
 }
+
+/// What an external graph's knowledge actually is, in a few lines for the footnote of a results
+/// table: which classes and predicates Visual Genome reaches, how much of the ConceptNet block
+/// is ConceptNet and how much WordNet fallback, how sparse the Wu-Palmer block is, and each
+/// source's kind (embedded sample, installed, or a user's file).
+pub fn declaration(kg: &KnowledgeGraph, manifest: &KgManifest, coverage: &CoverageReport) -> String {
+    let l = kg.setting.labels();
+    let preds = l.kg_predicate_names();
+    let c = kg.obj_obj.rows;
+    // A class or predicate "has VG edges" if any VG-typed entry of its row or column is non-zero.
+    let vg_layers = |m: &Matrix3, types: &[crate::graph::EdgeType]| -> Vec<usize> {
+        (0..m.k).filter(|&t| types[t].source == crate::graph::EdgeSource::VisualGenome).collect()
+    };
+    let oo = vg_layers(&kg.obj_obj, &kg.obj_obj_types);
+    let op = vg_layers(&kg.obj_pred, &kg.obj_pred_types);
+    let class_has_vg: Vec<bool> = (0..c)
+        .map(|i| {
+            oo.iter().any(|&t| (0..c).any(|j| kg.obj_obj.get(t, i, j) > 0.0 || kg.obj_obj.get(t, j, i) > 0.0))
+                || op.iter().any(|&t| (0..kg.obj_pred.cols).any(|p| kg.obj_pred.get(t, i, p) > 0.0))
+        })
+        .collect();
+    let without_vg: Vec<&str> = (0..c).filter(|&i| !class_has_vg[i]).map(|i| l.classes[i].as_str()).collect();
+    let preds_without_vg: Vec<&str> = (1..kg.obj_pred.cols)
+        .filter(|&p| !op.iter().any(|&t| (0..c).any(|i| kg.obj_pred.get(t, i, p) > 0.0)))
+        .map(|p| preds[p])
+        .collect();
+    let list = |names: &[&str], max: usize| {
+        let mut s = names.iter().take(max).copied().collect::<Vec<_>>().join(", ");
+        if names.len() > max {
+            s.push_str(&format!(", … ({} more)", names.len() - max));
+        }
+        s
+    };
+    let (cn, fb) = (coverage.conceptnet_related_to_edges, coverage.wordnet_fallback_edges);
+    let wup_t = kg.pred_pred_types.iter().position(|t| t.name == "wordnet_wup");
+    let kind_of = |source: &str| {
+        manifest
+            .sources
+            .iter()
+            .filter(|r| r.source == source)
+            .map(|r| format!("{} ({})", r.version, r.kind))
+            .collect::<Vec<_>>()
+            .join("; ")
+    };
+    let mut s = String::new();
+    let _ = writeln!(s, "Knowledge sources of the external graph ({}):", kg.setting);
+    let _ = writeln!(
+        s,
+        "- Visual Genome, {}: {} of {c} classes have VG edges; none for {} classes ({}). Predicates with no VG edge: {}.",
+        kind_of("visual_genome"),
+        c - without_vg.len(),
+        without_vg.len(),
+        list(&without_vg, 12),
+        if preds_without_vg.is_empty() { "none".to_string() } else { list(&preds_without_vg, 30) }
+    );
+    let share = if cn + fb > 0 { 100.0 * fb as f64 / (cn + fb) as f64 } else { 0.0 };
+    let _ = writeln!(
+        s,
+        "- ConceptNet RelatedTo block, {}: {cn} ConceptNet pairs and {fb} WordNet-fallback pairs ({share:.0} % fallback); {} classes have no ConceptNet edge.",
+        kind_of("conceptnet"),
+        coverage.classes_without_conceptnet().len()
+    );
+    if let Some(t) = wup_t {
+        let _ = writeln!(
+            s,
+            "- WordNet Wu-Palmer between predicates, {}: each predicate keeps its {} most similar (density {:.2}).",
+            kind_of("wordnet"),
+            crate::blocks::wordnet::WUP_TOP_K,
+            density(&kg.pred_pred, t)
+        );
+    }
+    let _ = writeln!(s, "- Node features: GloVe {}-d, {}.", kg.embedding_dim, kind_of("glove"));
+    s
+}

@@ -27,6 +27,9 @@ pub struct KgSources {
     pub glove_text: Option<PathBuf>,
     pub glove_npy: Option<PathBuf>,
     pub glove_words: Option<PathBuf>,
+    /// Leave out the ConceptNet block's WordNet fallback (the ablation of what the embedded
+    /// ConceptNet sample does not cover; see `blocks::conceptnet`).
+    pub no_wordnet_fallback: bool,
     /// Show progress bars while streaming large dumps.
     pub progress: bool,
 }

@@ -3,11 +3,13 @@
 //!
 //! * [`write_atomic`] and friends: the one way any ksgn crate writes a file;
 //! * [`lock_run_dir`]: the exclusive lock of a training run directory;
-//! * [`machine`]: the CPU, core count and load average that benchmarks and reports record.
+//! * [`machine`]: the CPU, core count and load average that benchmarks and reports record;
+//! * [`numerics`]: flush-to-zero and the allocator setting every ksgn process starts with.
 
 mod atomic;
 mod lock;
 pub mod machine;
+pub mod numerics;
 
 pub use atomic::{write_atomic, write_atomic_if_changed, write_atomic_via_path, write_atomic_with};
 pub use lock::{lock_run_dir, LockError, LOCK_FILE};

@@ -121,7 +121,8 @@ pub enum Preset {
     /// The paper's recipe: reference widths, Adam 1e-3, λ = 0.5, 100K iterations for KSGN and
     /// 300K for SGPN and SGFN.
     Paper,
-    /// Sized for the embedded synthetic default dataset on a 2-core CPU (a few minutes per run).
+    /// Sized for the embedded synthetic default dataset on a 2-core CPU: quick widths,
+    /// [`QUICK_ITERATIONS`] for every model, Adam 1e-3, λ = 0.5.
     Quick,
 }
 
@@ -169,17 +170,10 @@ pub struct TrainConfig {
     pub prep: PrepOptions,
 }
 
-/// The quick preset's iteration budget per model, so that the 8 Table II runs of
-/// `ksgn reproduce --preset quick` fit in about 15 minutes on 2 cores.
-pub fn quick_iterations(kind: ksgn_model::ModelKind) -> u64 {
-    // Measured single-threaded on the 2-core machine: SGPN ≈ 18 ms, SGFN ≈ 11 ms, KSGN ≈ 50 ms per
-    // quick step on 9-object sub-graphs; `ksgn reproduce` trains two runs at once.
-    match kind {
-        ksgn_model::ModelKind::Sgpn => 8000,
-        ksgn_model::ModelKind::Sgfn => 10000,
-        ksgn_model::ModelKind::Ksgn => 4000,
-    }
-}
+/// The quick preset's iteration budget, the same for every model so that a study compares
+/// models trained equally long. Chosen so that doubling it moves no Table II row beyond its
+/// confidence interval (the study's plateau check, `ksgn reproduce --plateau-check`).
+pub const QUICK_ITERATIONS: u64 = 6000;
 
 impl TrainConfig {
     /// A preset for one model (`kg` applies to KSGN only).
@@ -207,7 +201,7 @@ impl TrainConfig {
                 PrepOptions::default(),
             ),
             Preset::Quick => (
-                OptimConfig { iterations: quick_iterations(kind), ..OptimConfig::default() },
+                OptimConfig { iterations: QUICK_ITERATIONS, ..OptimConfig::default() },
                 ValidationConfig { interval: 500, ..ValidationConfig::default() },
                 PrepOptions { points_per_object: 128, points_per_union: 256, ..PrepOptions::default() },
             ),
@@ -299,6 +293,15 @@ mod tests {
         let model = text.replacen("[model]", "[model]\nhiden = 12", 1);
         let e = TrainConfig::from_toml(&model, p).unwrap_err().to_string();
         assert!(e.contains("model.hiden"), "{e}");
+    }
+
+    #[test]
+    fn quick_preset_gives_every_model_the_same_budget() {
+        let budgets: Vec<u64> = ModelKind::ALL
+            .iter()
+            .map(|&k| TrainConfig::preset(Preset::Quick, k, None, Setting::O160R26).optim.iterations)
+            .collect();
+        assert!(budgets.iter().all(|&b| b == QUICK_ITERATIONS), "{budgets:?}");
     }
 
     #[test]

@@ -49,6 +49,11 @@ pub struct ReproduceOptions {
     /// A committed `table2.csv` to compare the fresh one with (the main command's check that the
     /// study was reproduced).
     pub compare: Option<PathBuf>,
+    /// Where the external graph's sources come from (default: the embedded and installed ones).
+    pub kg_sources: KgSources,
+    /// Also train every Table II run of seed 1 on to twice its budget (a copy, in `plateau/`)
+    /// and report how far that moves each row (`plateau.md`).
+    pub plateau_check: bool,
 }
 
 /// How the study trains one run. The binary launches each run as its own `ksgn train` process
@@ -56,7 +61,7 @@ pub struct ReproduceOptions {
 /// deterministic); [`InProcess`] trains in this process, one run at a time.
 pub trait Launcher: Sync {
     /// Trains the run of `cfg` (its directory is `cfg.out`) to the end of its budget, resuming
-    /// whatever the directory holds.
+    /// whatever the directory holds and extending a finished run whose budget was smaller.
     fn train(&self, cfg: &TrainConfig) -> Result<()>;
 }
 
@@ -67,7 +72,7 @@ pub struct InProcess {
 
 impl Launcher for InProcess {
     fn train(&self, cfg: &TrainConfig) -> Result<()> {
-        ksgn_train::train(cfg, &RunOptions { resume: true, progress: self.progress })?;
+        ksgn_train::train(cfg, &RunOptions { resume: true, progress: self.progress, extend: true })?;
         Ok(())
     }
 }
@@ -88,12 +93,15 @@ pub struct StudyRun {
     /// KSGN's readout instead of the preset's (the paper's MLP heads).
     pub readout: Option<ksgn_model::ksgn::Readout>,
     pub drop_sources: Vec<EdgeSource>,
+    /// The knowledge-graph file's variant (`kg/<setting>-<graph>.safetensors`): `external`,
+    /// `internal`, `stats` or `external-no-fallback`; empty without a graph.
+    pub graph: &'static str,
     pub ablation: bool,
 }
 
 /// The four Table II rows, then (with `ablate`) the ablation runs.
 pub fn study_runs(ablate: bool) -> Vec<StudyRun> {
-    let run = |name, label: &str, kind, kg, ablation| StudyRun {
+    let run = |name, label: &str, kind, kg: Option<KgMode>, ablation| StudyRun {
         name,
         label: label.to_string(),
         kind,
@@ -101,6 +109,12 @@ pub fn study_runs(ablate: bool) -> Vec<StudyRun> {
         steps: None,
         readout: None,
         drop_sources: Vec::new(),
+        graph: match kg {
+            Some(KgMode::External) => "external",
+            Some(KgMode::Internal) => "internal",
+            Some(KgMode::Stats) => "stats",
+            Some(KgMode::None) | None => "",
+        },
         ablation,
     };
     let mut runs = vec![
@@ -127,6 +141,17 @@ pub fn study_runs(ablate: bool) -> Vec<StudyRun> {
             r.drop_sources = vec![src];
             runs.push(r);
         }
+        // The ConceptNet block is mostly WordNet fallback with the embedded ConceptNet sample;
+        // this row removes the fallback alone.
+        let mut r = run(
+            "ksgn-no-fallback",
+            "KSGN (external, ConceptNet without WordNet fallback)",
+            ModelKind::Ksgn,
+            Some(KgMode::External),
+            true,
+        );
+        r.graph = "external-no-fallback";
+        runs.push(r);
         for (name, t) in [("ksgn-t1", 1usize), ("ksgn-t2", 2), ("ksgn-t3", 3)] {
             let mut r = run(name, &format!("KSGN (external, T = {t})"), ModelKind::Ksgn, Some(KgMode::External), true);
             r.steps = Some(t);
@@ -235,22 +260,29 @@ pub fn reproduce(opts: &ReproduceOptions, launcher: &dyn Launcher) -> Result<Str
         prep_dirs.insert(setting, dir);
     }
 
-    // 3. knowledge graphs
+    // 3. knowledge graphs, and what their knowledge is (kg/<setting>-external-sources.md)
     let kg_dir = opts.out.join("kg");
     create_dir_all(&kg_dir)?;
     let kg_path = |setting: Setting, variant: &str| kg_dir.join(format!("{setting}-{variant}.safetensors"));
     for setting in SETTINGS {
         timed(&mut times, &times_path, &format!("knowledge graphs {setting}"), || {
             let ext_path = kg_path(setting, "external");
-            if !ext_path.exists() {
-                let sources = KgSources { progress: opts.progress, ..Default::default() };
-                let (kg, _manifest, _coverage) = ksgn_kg_build::build_external(setting, &sources)?;
+            let declared = kg_dir.join(format!("{setting}-external-sources.md"));
+            if !ext_path.exists() || !declared.exists() {
+                let sources = KgSources { progress: opts.progress, ..opts.kg_sources.clone() };
+                let (kg, manifest, coverage) = ksgn_kg_build::build_external(setting, &sources)?;
                 kg.save(&ext_path)?;
+                write_atomic(&declared, ksgn_kg_build::declaration(&kg, &manifest, &coverage).as_bytes())?;
             }
             let int_path = kg_path(setting, "internal");
             if !int_path.exists() {
                 let ext = KnowledgeGraph::load(&ext_path)?;
                 KnowledgeGraph::internal(setting, &ext)?.save(&int_path)?;
+            }
+            let no_fallback = kg_path(setting, "external-no-fallback");
+            if opts.ablate && !no_fallback.exists() {
+                let sources = KgSources { no_wordnet_fallback: true, progress: opts.progress, ..opts.kg_sources.clone() };
+                ksgn_kg_build::build_external(setting, &sources)?.0.save(&no_fallback)?;
             }
             let stats_path = kg_path(setting, "stats");
             if opts.ablate && !stats_path.exists() && data_root.join(ksgn_vocab::formats::RELATIONSHIPS_FILE).exists() {
@@ -258,6 +290,11 @@ pub fn reproduce(opts: &ReproduceOptions, launcher: &dyn Launcher) -> Result<Str
             }
             Ok(())
         })?;
+    }
+    let mut knowledge = String::new();
+    for setting in SETTINGS {
+        knowledge.push_str(&ksgn_plumbing::read_to_string(&kg_dir.join(format!("{setting}-external-sources.md")))?);
+        knowledge.push('\n');
     }
 
     // 4-5. runs and their test evaluation, `jobs` at a time through the launcher.
@@ -267,12 +304,7 @@ pub fn reproduce(opts: &ReproduceOptions, launcher: &dyn Launcher) -> Result<Str
         for run in &runs {
             for seed in 1..=opts.seeds.max(1) {
                 let run_dir = opts.out.join("runs").join(setting.name()).join(format!("{}-seed{seed}", run.name));
-                let kg = match run.kg {
-                    Some(KgMode::External) => Some(kg_path(setting, "external")),
-                    Some(KgMode::Internal) => Some(kg_path(setting, "internal")),
-                    Some(KgMode::Stats) => Some(kg_path(setting, "stats")),
-                    _ => None,
-                };
+                let kg = (!run.graph.is_empty()).then(|| kg_path(setting, run.graph));
                 if let Some(k) = &kg {
                     if !k.exists() {
                         eprintln!("[reproduce] skipping {}: {} is absent", run_dir.display(), k.display());
@@ -284,32 +316,38 @@ pub fn reproduce(opts: &ReproduceOptions, launcher: &dyn Launcher) -> Result<Str
             }
         }
     }
-    let times = std::sync::Mutex::new(times);
-    let next = std::sync::atomic::AtomicUsize::new(0);
-    let first_error = std::sync::Mutex::new(None);
-    std::thread::scope(|scope| {
-        for _ in 0..opts.jobs.clamp(1, jobs.len().max(1)) {
-            scope.spawn(|| loop {
-                let i = next.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
-                if i >= jobs.len() || first_error.lock().expect("not poisoned").is_some() {
-                    break;
-                }
-                let (run, setting, seed, cfg) = &jobs[i];
-                if let Err(e) = run_job(launcher, run, *setting, *seed, cfg, &times, &times_path) {
-                    first_error.lock().expect("not poisoned").get_or_insert(e);
-                }
-            });
-        }
-    });
-    if let Some(e) = first_error.into_inner().expect("not poisoned") {
-        return Err(e);
-    }
-    let mut times = times.into_inner().expect("not poisoned");
+    let named: Vec<(String, TrainConfig)> = jobs
+        .iter()
+        .map(|(run, setting, seed, cfg)| (format!("{setting} {} seed {seed}", run.name), cfg.clone()))
+        .collect();
+    let mut times = run_all(launcher, &named, opts.jobs, times, &times_path)?;
     let mut results: Vec<(StudyRun, RunResult, PathBuf)> = Vec::new();
     for (run, setting, seed, cfg) in &jobs {
         let metrics = Metrics::read_json(cfg.out.join("eval-test").join("metrics.json"))?;
         let result = RunResult { model: run.label.clone(), setting: *setting, seed: *seed, metrics };
         results.push((run.clone(), result, cfg.out.clone()));
+    }
+
+    // 5b. the plateau check: seed 1 of every Table II run, trained on to twice its budget.
+    if opts.plateau_check {
+        let mut doubled = Vec::new();
+        for (run, setting, seed, cfg) in jobs.iter().filter(|(r, _, seed, _)| !r.ablation && *seed == 1) {
+            let dir = opts.out.join("plateau").join(setting.name()).join(format!("{}-seed{seed}-x2", run.name));
+            if !dir.exists() {
+                copy_run(&cfg.out, &dir)?;
+            }
+            let mut long = cfg.clone();
+            long.out = dir;
+            long.optim.iterations = 2 * cfg.optim.iterations;
+            doubled.push((format!("{setting} {} seed {seed} x2", run.name), long));
+        }
+        times = run_all(launcher, &doubled, opts.jobs, times, &times_path)?;
+        let mut pairs = Vec::new();
+        for ((run, res, _), (_, long)) in results.iter().filter(|(r, x, _)| !r.ablation && x.seed == 1).zip(&doubled) {
+            let metrics = Metrics::read_json(long.out.join("eval-test").join("metrics.json"))?;
+            pairs.push((run.label.clone(), res.clone(), RunResult { metrics, ..res.clone() }, long.out.clone()));
+        }
+        write_atomic(&opts.out.join("plateau.md"), significance::plateau_markdown(&pairs).as_bytes())?;
     }
 
     // 6. tables, plots, error analysis, README
@@ -318,9 +356,12 @@ pub fn reproduce(opts: &ReproduceOptions, launcher: &dyn Launcher) -> Result<Str
     } else {
         "Study on the dataset given with --data."
     };
-    timed(&mut times, &times_path, "tables, plots, report", || write_reports(&opts.out, &results, note, opts.ablate))?;
+    timed(&mut times, &times_path, "tables, plots, report", || {
+        write_reports(&opts.out, &results, note, opts.ablate, &knowledge)
+    })?;
     let total = started.elapsed().as_secs_f64();
-    let readme = results_readme(opts, &data_root, synthetic, note, &times, total);
+    let splits = split_sizes(&data_root)?;
+    let readme = results_readme(opts, &data_root, synthetic, note, &splits, &times, total);
     write_atomic(&opts.out.join("README.md"), readme.as_bytes())?;
     let mut summary = format!(
         "{} runs; tables, plots and README.md in {} ({total:.0} s this invocation)",
@@ -349,43 +390,118 @@ pub fn stats_graph(setting: Setting, data_root: &Path) -> Result<KnowledgeGraph>
     Ok(ksgn_kg_build::build_stats_with(setting, &rel, Some(&train), &sources)?.0)
 }
 
-/// Trains one run (resuming whatever is there) and evaluates its best checkpoint on the test
-/// split, recording both wall times.
+/// Trains `jobs` (stage name, config) `n_jobs` at a time through the launcher, each evaluated
+/// on the test split when done; returns the stage times with theirs added.
+fn run_all(
+    launcher: &dyn Launcher,
+    jobs: &[(String, TrainConfig)],
+    n_jobs: usize,
+    times: StageTimes,
+    times_path: &Path,
+) -> Result<StageTimes> {
+    let times = std::sync::Mutex::new(times);
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let first_error = std::sync::Mutex::new(None);
+    std::thread::scope(|scope| {
+        for _ in 0..n_jobs.clamp(1, jobs.len().max(1)) {
+            scope.spawn(|| loop {
+                let i = next.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+                if i >= jobs.len() || first_error.lock().expect("not poisoned").is_some() {
+                    break;
+                }
+                let (name, cfg) = &jobs[i];
+                if let Err(e) = run_job(launcher, name, cfg, &times, times_path) {
+                    first_error.lock().expect("not poisoned").get_or_insert(e);
+                }
+            });
+        }
+    });
+    if let Some(e) = first_error.into_inner().expect("not poisoned") {
+        return Err(e);
+    }
+    Ok(times.into_inner().expect("not poisoned"))
+}
+
+/// Trains one run (resuming, or extending a finished run to a larger budget) and evaluates its
+/// best checkpoint on the test split, recording both wall times. A run evaluated at the
+/// requested budget is left as it is.
 fn run_job(
     launcher: &dyn Launcher,
-    run: &StudyRun,
-    setting: Setting,
-    seed: u64,
+    name: &str,
     cfg: &TrainConfig,
     times: &std::sync::Mutex<StageTimes>,
     times_path: &Path,
 ) -> Result<()> {
     let run_dir = &cfg.out;
     let eval_dir = run_dir.join("eval-test");
-    if eval_dir.join("metrics.json").exists() {
+    let saved_budget = TrainConfig::load(&run_dir.join("config.toml")).map(|c| c.optim.iterations).ok();
+    if eval_dir.join("metrics.json").exists() && saved_budget == Some(cfg.optim.iterations) {
         return Ok(());
     }
     let record = |stage: String, secs: f64| times.lock().expect("not poisoned").add(&stage, secs, times_path);
     let t = Instant::now();
     eprintln!("[reproduce] training {}", run_dir.display());
-    launcher.train(cfg).map_err(|e| StudyError::Run {
-        run: format!("train {setting} {} seed {seed}", run.name),
-        source: Box::new(e),
-    })?;
-    record(format!("train {setting} {} seed {seed}", run.name), t.elapsed().as_secs_f64())?;
+    launcher
+        .train(cfg)
+        .map_err(|e| StudyError::Run { run: format!("train {name}"), source: Box::new(e) })?;
+    record(format!("train {name}"), t.elapsed().as_secs_f64())?;
     let t = Instant::now();
     evaluate_checkpoint(run_dir, Split::Test, &eval_dir)?;
-    record(format!("eval {setting} {} seed {seed}", run.name), t.elapsed().as_secs_f64())?;
+    record(format!("eval {name}"), t.elapsed().as_secs_f64())?;
     eprintln!("[reproduce] finished {}", run_dir.display());
     Ok(())
 }
 
+/// Copies a finished run directory (config, metrics, checkpoints; not its evaluation or lock)
+/// to `to`, which the plateau check then trains further.
+fn copy_run(from: &Path, to: &Path) -> Result<()> {
+    fn copy_tree(from: &Path, to: &Path) -> std::io::Result<()> {
+        std::fs::create_dir_all(to)?;
+        for entry in std::fs::read_dir(from)? {
+            let entry = entry?;
+            let name = entry.file_name();
+            if ["eval-test", ksgn_plumbing::LOCK_FILE, "requested.toml"].iter().any(|n| name == *n) {
+                continue;
+            }
+            if entry.file_type()?.is_dir() {
+                copy_tree(&entry.path(), &to.join(&name))?;
+            } else {
+                std::fs::copy(entry.path(), to.join(&name))?;
+            }
+        }
+        Ok(())
+    }
+    // Into a temporary sibling first, so an interrupted copy is never taken for a run.
+    let tmp = to.with_extension("copying");
+    let _ = std::fs::remove_dir_all(&tmp);
+    copy_tree(from, &tmp).map_err(ksgn_plumbing::IoError::at(&tmp))?;
+    std::fs::rename(&tmp, to).map_err(ksgn_plumbing::IoError::at(to))?;
+    Ok(())
+}
+
+/// Scans per split of the dataset, in split order (train, validation, test).
+fn split_sizes(data_root: &Path) -> Result<Vec<(Split, usize)>> {
+    let scans = ksgn_pointcloud::cache::list_scans(data_root)?;
+    Ok([Split::Train, Split::Validation, Split::Test]
+        .into_iter()
+        .map(|split| (split, scans.iter().filter(|(s, _)| *s == split).count()))
+        .collect())
+}
+
 /// Table II (md, tex, csv), the ablation table, convergence plots and the error analysis of
-/// finished runs `(run, test result, run dir)`.
-pub fn write_reports(out: &Path, results: &[(StudyRun, RunResult, PathBuf)], note: &str, ablate: bool) -> Result<()> {
+/// finished runs `(run, test result, run dir)`. `knowledge` (what the external graph's sources
+/// cover, from `ksgn_kg_build::declaration`) is the footnote of the Markdown tables.
+pub fn write_reports(
+    out: &Path,
+    results: &[(StudyRun, RunResult, PathBuf)],
+    note: &str,
+    ablate: bool,
+    knowledge: &str,
+) -> Result<()> {
     let main: Vec<RunResult> = results.iter().filter(|(r, _, _)| !r.ablation).map(|(_, x, _)| x.clone()).collect();
     let refs = ksgn_eval::paper_reference_rows();
-    write_atomic(&out.join("table2.md"), ksgn_eval::table2_markdown(&main, &refs, note).as_bytes())?;
+    let footnote = |table: String| format!("{table}\n{knowledge}");
+    write_atomic(&out.join("table2.md"), footnote(ksgn_eval::table2_markdown(&main, &refs, note)).as_bytes())?;
     write_atomic(&out.join("table2.tex"), ksgn_eval::table2_latex(&main, &refs, note).as_bytes())?;
     write_atomic(&out.join("table2.csv"), ksgn_eval::table2_csv(&main, &refs).as_bytes())?;
     if ablate {
@@ -394,7 +510,7 @@ pub fn write_reports(out: &Path, results: &[(StudyRun, RunResult, PathBuf)], not
             .filter(|(r, _, _)| r.ablation || r.kind == ModelKind::Ksgn)
             .map(|(_, x, _)| x.clone())
             .collect();
-        write_atomic(&out.join("ablation.md"), ksgn_eval::ablation_markdown(&abl).as_bytes())?;
+        write_atomic(&out.join("ablation.md"), footnote(ksgn_eval::ablation_markdown(&abl)).as_bytes())?;
     }
     let mut comparison = significance::comparison_markdown(results);
     comparison.push_str(&convergence_markdown(results)?);
@@ -413,54 +529,105 @@ pub fn iteration_reaching(curve: &[(u64, f64)], fraction: f64) -> Option<u64> {
     curve.iter().find(|(_, re)| *re >= fraction * last).map(|(it, _)| *it)
 }
 
-/// Per Table II row and seed: the iteration at which validation RE first reaches 90 % of its
-/// final value (the paper's Fig. 4 claim that KSGN converges earlier than SGFN).
+/// The validation curve `(iteration, value)` of column `column` of a run's `metrics.csv`.
+fn validation_curve(run_dir: &Path, column: &str) -> Result<Vec<CurvePoint>> {
+    let (header, rows) = read_metrics_csv(&run_dir.join("metrics.csv"))?;
+    let col = |name: &str| header.iter().position(|h| h == name);
+    let (Some(it), Some(c)) = (col("iteration"), col(column)) else { return Ok(Vec::new()) };
+    Ok(rows.iter().map(|r| CurvePoint::new(r[it] as u64, r[c])).collect())
+}
+
+/// The iteration of a run's best checkpoint (the one the test split evaluates).
+pub(crate) fn best_iteration(run_dir: &Path) -> Option<u64> {
+    let dir = ksgn_run::checkpoint::current(run_dir, ksgn_run::checkpoint::CheckpointKind::Best).ok()??;
+    ksgn_run::checkpoint::read_state(&dir).ok()?.best_iteration
+}
+
+/// Per Table II row (mean over seeds, then each seed): the budget, the iteration of the best
+/// checkpoint, and the iteration at which validation RE first reaches 90 % of its final value
+/// (the paper's Fig. 4 claim that KSGN converges earlier than SGFN).
 fn convergence_markdown(results: &[(StudyRun, RunResult, PathBuf)]) -> Result<String> {
     let mut s = String::from(
-        "## Convergence (validation RE, every validation of `metrics.csv`)\n\n\
-         | setting | model | seed | iterations | final validation RE | iteration reaching 90 % of it |\n\
-         |---|---|---:|---:|---:|---:|\n",
+        "## Convergence (validation RE at every validation of `metrics.csv`)\n\n\
+         Per row, over its seeds: the budget, the iteration of the best validation checkpoint (the one \
+         evaluated on the test split) and the first iteration at which validation RE reaches 90 % of \
+         its final value (the paper's Fig. 4 claim: KSGN converges earlier than SGFN). Every row has \
+         the same budget.\n\n\
+         | setting | model | seeds | iterations | final validation RE, mean (min–max) | best checkpoint at (per seed) | 90 % of final reached at, mean (per seed) |\n\
+         |---|---|---:|---:|---:|---|---|\n",
     );
-    for (run, res, dir) in results.iter().filter(|(r, _, _)| !r.ablation) {
-        let (header, rows) = read_metrics_csv(&dir.join("metrics.csv"))?;
-        let (Some(it), Some(re)) =
-            (header.iter().position(|h| h == "iteration"), header.iter().position(|h| h == "re"))
-        else {
-            continue;
-        };
-        let curve: Vec<(u64, f64)> = rows.iter().map(|r| (r[it] as u64, r[re])).collect();
+    let mut rows: BTreeMap<(Setting, usize), Vec<(u64, f64, Option<u64>, Option<u64>)>> = BTreeMap::new();
+    let main: Vec<_> = results.iter().filter(|(r, _, _)| !r.ablation).collect();
+    let order: Vec<&str> = main.iter().map(|(r, _, _)| r.name).fold(Vec::new(), |mut v, n| {
+        if !v.contains(&n) {
+            v.push(n);
+        }
+        v
+    });
+    for (run, res, dir) in &main {
+        let curve: Vec<(u64, f64)> = validation_curve(dir, "re")?.iter().map(|p| (p.iteration, p.value)).collect();
         let (last_it, last_re) = curve.last().copied().unwrap_or((0, f64::NAN));
-        let reach = iteration_reaching(&curve, 0.9).map_or("–".to_string(), |i| i.to_string());
+        let idx = order.iter().position(|n| *n == run.name).expect("listed");
+        rows.entry((res.setting, idx)).or_default().push((
+            last_it,
+            last_re,
+            best_iteration(dir),
+            iteration_reaching(&curve, 0.9),
+        ));
+    }
+    let show = |v: Option<u64>| v.map_or("–".to_string(), |i| i.to_string());
+    for ((setting, idx), seeds) in &rows {
+        let label = &main.iter().find(|(r, _, _)| r.name == order[*idx]).expect("listed").0.label;
+        let res: Vec<f64> = seeds.iter().map(|x| 100.0 * x.1).collect();
+        let (lo, hi) = res.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
+        let mean_re = res.iter().sum::<f64>() / res.len() as f64;
+        let budgets: Vec<String> = seeds.iter().map(|x| x.0.to_string()).collect::<std::collections::BTreeSet<_>>().into_iter().collect();
+        let reached: Vec<u64> = seeds.iter().filter_map(|x| x.3).collect();
+        let mean_reach = if reached.len() == seeds.len() {
+            format!("{:.0}", reached.iter().sum::<u64>() as f64 / reached.len() as f64)
+        } else {
+            "–".into()
+        };
         let _ = writeln!(
             s,
-            "| {} | {} | {} | {last_it} | {:.1} | {reach} |",
-            res.setting,
-            run.label,
-            res.seed,
-            100.0 * last_re
+            "| {setting} | {label} | {} | {} | {mean_re:.1} ({lo:.1}–{hi:.1}) | {} | {mean_reach} ({}) |",
+            seeds.len(),
+            budgets.join(", "),
+            seeds.iter().map(|x| show(x.2)).collect::<Vec<_>>().join(", "),
+            seeds.iter().map(|x| show(x.3)).collect::<Vec<_>>().join(", "),
         );
     }
-    s.push_str("\nBudgets differ between models (the preset's iterations per model), so compare the last column with the iterations column beside it.\n");
     Ok(s)
 }
 
-/// Validation RE and training loss against iteration, one curve per Table II model, per setting.
+/// Validation RE and training loss against iteration per setting: per Table II model the mean
+/// over its seeds with a min–max band.
 fn write_plots(out: &Path, results: &[(StudyRun, RunResult, PathBuf)]) -> Result<()> {
     let plots = out.join("plots");
     create_dir_all(&plots)?;
     for setting in SETTINGS {
-        let mut re_curves = Vec::new();
-        let mut loss_curves = Vec::new();
-        for (run, res, dir) in results.iter().filter(|(r, x, _)| !r.ablation && x.setting == setting && x.seed == 1) {
-            let (header, rows) = read_metrics_csv(&dir.join("metrics.csv"))?;
-            let col = |name: &str| header.iter().position(|h| h == name);
-            let (Some(it), Some(re), Some(loss)) = (col("iteration"), col("re"), col("train_loss")) else {
-                continue;
+        let mut re_curves: Vec<(String, Vec<CurvePoint>)> = Vec::new();
+        let mut loss_curves: Vec<(String, Vec<CurvePoint>)> = Vec::new();
+        let mut labels: Vec<&str> = Vec::new();
+        for (run, _, _) in results.iter().filter(|(r, x, _)| !r.ablation && x.setting == setting) {
+            if !labels.contains(&run.label.as_str()) {
+                labels.push(&run.label);
+            }
+        }
+        for label in labels {
+            let dirs: Vec<&PathBuf> = results
+                .iter()
+                .filter(|(r, x, _)| !r.ablation && x.setting == setting && r.label == label)
+                .map(|(_, _, d)| d)
+                .collect();
+            let seeds = dirs.len();
+            let band = |column: &str| -> Result<Vec<CurvePoint>> {
+                let curves = dirs.iter().map(|d| validation_curve(d, column)).collect::<Result<Vec<_>>>()?;
+                Ok(ksgn_eval::seed_band(&curves))
             };
-            let curve =
-                |c: usize| rows.iter().map(|r| CurvePoint { iteration: r[it] as u64, value: r[c] }).collect::<Vec<_>>();
-            re_curves.push((run.label.clone(), curve(re)));
-            loss_curves.push((res.model.clone(), curve(loss)));
+            let name = if seeds > 1 { format!("{label} ({seeds} seeds)") } else { label.to_string() };
+            re_curves.push((name.clone(), band("re")?));
+            loss_curves.push((name, band("train_loss")?));
         }
         if re_curves.is_empty() {
             continue;
@@ -468,14 +635,14 @@ fn write_plots(out: &Path, results: &[(StudyRun, RunResult, PathBuf)]) -> Result
         let s = setting.name();
         ksgn_eval::convergence_plot(
             &re_curves,
-            &format!("Validation RE, {s}"),
+            &format!("Validation RE, {s} (mean over seeds, band: min–max)"),
             "RE",
             &plots.join(format!("{s}-val-re.png")),
             &plots.join(format!("{s}-val-re.svg")),
         )?;
         ksgn_eval::convergence_plot(
             &loss_curves,
-            &format!("Training loss, {s}"),
+            &format!("Training loss, {s} (mean over seeds, band: min–max)"),
             "loss",
             &plots.join(format!("{s}-train-loss.png")),
             &plots.join(format!("{s}-train-loss.svg")),
@@ -507,6 +674,7 @@ fn results_readme(
     data_root: &Path,
     synthetic: bool,
     note: &str,
+    splits: &[(Split, usize)],
     times: &StageTimes,
     total: f64,
 ) -> String {
@@ -523,13 +691,15 @@ fn results_readme(
         data_root.display(),
         if synthetic { " (embedded synthetic default, generated by `ksgn-synth`)" } else { "" }
     );
+    let sizes: Vec<String> = splits.iter().map(|(split, n)| format!("{} {n}", split.name())).collect();
+    let _ = writeln!(s, "- Scans per split: {} (GT pairs of the test split: `comparison.md`)", sizes.join(", "));
     let _ = writeln!(
         s,
         "- Machine: {cpu}, nproc {nproc}, libtorch threads {} per run, {} runs at once",
         opts.threads, opts.jobs
     );
     let _ = writeln!(s, "- Wall time of this invocation: {total:.0} s\n");
-    let _ = writeln!(s, "Files: `table2.md` / `table2.tex` / `table2.csv` (Table II with the paper's reference rows), `comparison.md` (each row's difference to SGFN with a 95 % scene-level bootstrap interval, RE per predicate group, triplet recall), `plots/` (convergence), `error_analysis.md`, `runs/<setting>/<run>/` (config.toml, metrics.csv, eval-test/){}.\n", if opts.ablate { ", `ablation.md`" } else { "" });
+    let _ = writeln!(s, "Files: `table2.md` / `table2.tex` / `table2.csv` (Table II with the paper's reference rows), `comparison.md` (each row's difference to SGFN with a 95 % scene-level bootstrap interval, RE per predicate group, triplet recall), `plots/` (convergence), `error_analysis.md`, `runs/<setting>/<run>/` (config.toml, metrics.csv, eval-test/), `kg/` (the graphs and what their sources cover){}{}.\n", if opts.ablate { ", `ablation.md`" } else { "" }, if opts.plateau_check { ", `plateau.md` (the budget against twice it)" } else { "" });
     let _ = writeln!(s, "## Wall time per stage (seconds, summed over invocations; a stage that was already done, e.g. an existing dataset, takes ~0 s; training runs overlap when several run at once)\n\n| stage | seconds |\n|---|---:|");
     let mut sum = 0.0;
     for k in &times.order {
@@ -629,12 +799,12 @@ mod tests {
                 results.push((run, res, run_dir));
             }
         }
-        write_reports(dir.path(), &results, "SYNTHETIC test note", true).unwrap();
+        write_reports(dir.path(), &results, "SYNTHETIC test note", true, "Knowledge sources: test\n").unwrap();
         let md = std::fs::read_to_string(dir.path().join("table2.md")).unwrap();
         for label in ["SGPN", "SGFN", "KSGN (internal KG)", "KSGN (external KG)"] {
             assert!(md.contains(label), "{label} missing from\n{md}");
         }
-        assert!(md.contains("SYNTHETIC test note"));
+        assert!(md.contains("SYNTHETIC test note") && md.contains("Knowledge sources: test"));
         assert!(!md.contains("T = 1"), "ablation runs stay out of Table II");
         assert!(std::fs::read_to_string(dir.path().join("ablation.md")).unwrap().contains("T = 1"));
         for f in

@@ -100,8 +100,8 @@ pub fn comparison_markdown(results: &[(StudyRun, RunResult, std::path::PathBuf)]
         let pooled: Vec<Vec<SceneCounts>> = rows.iter().map(|(_, v)| pooled_over_seeds(v)).collect();
         let base = rows.iter().position(|(label, _)| label == BASELINE_LABEL);
         let _ = writeln!(s, "## {setting}\n");
-        let _ = writeln!(s, "| model | seeds | test scenes | RE | RE_single | Obj@1 | Obj@5 | triplet recall |");
-        let _ = writeln!(s, "|---|---:|---:|---|---|---|---|---:|");
+        let _ = writeln!(s, "| model | seeds | test scenes | GT pairs | RE | bootstrap SE of RE | RE_single | Obj@1 | Obj@5 | triplet recall |");
+        let _ = writeln!(s, "|---|---:|---:|---:|---|---:|---|---|---|---:|");
         for (i, (label, runs)) in rows.iter().enumerate() {
             let mut cells = Vec::new();
             for m in metrics {
@@ -119,12 +119,17 @@ pub fn comparison_markdown(results: &[(StudyRun, RunResult, std::path::PathBuf)]
                 cells.push(cell);
             }
             let recall = RatioMetric::TripletRecall.value(&pooled[i]);
+            // SE of one seed's RE (seed 1): the noise of a single run's number on this split.
+            let se = ksgn_eval::bootstrap_se(&runs[0].metrics.per_scene, RatioMetric::Re, &BOOTSTRAP);
+            let gt_pairs = RatioMetric::Re.total(&runs[0].metrics.per_scene).total;
+            let (re, rest) = cells.split_first().expect("four metrics");
             let _ = writeln!(
                 s,
-                "| {label} | {} | {} | {} | {} |",
+                "| {label} | {} | {} | {gt_pairs} | {re} | {} | {} | {} |",
                 runs.len(),
                 pooled[i].len(),
-                cells.join(" | "),
+                pct(se),
+                rest.join(" | "),
                 pct(recall)
             );
         }
@@ -169,8 +174,65 @@ pub fn comparison_markdown(results: &[(StudyRun, RunResult, std::path::PathBuf)]
     let _ = writeln!(s, "Definitions:\n\n- {GROUP_RE_DEFINITION}");
     let _ = writeln!(
         s,
+        "- Bootstrap SE of RE: the standard deviation of one run's RE (seed 1) over {} resamples of the test \
+         scenes; it says how far a single number moves with the choice of test scenes.",
+        BOOTSTRAP.resamples
+    );
+    let _ = writeln!(
+        s,
         "- Triplet recall: the fraction of ground-truth triplets (s, p, o) whose predicate p is predicted on the edge \
          (s, o) with sigmoid ≥ 0.5 and whose two objects both have the right top-1 class."
+    );
+    s
+}
+
+/// The plateau check (`plateau.md`): per Table II row (seed 1), the test metrics at the
+/// preset's budget and at twice it, the paired difference on the same test scenes with its 95 %
+/// bootstrap interval, and whether doubling moved the row beyond that interval. `pairs`:
+/// (label, result at the budget, result at twice it, the doubled run's directory).
+pub fn plateau_markdown(pairs: &[(String, RunResult, RunResult, std::path::PathBuf)]) -> String {
+    let mut s = String::from("# Plateau check: the quick budget against twice it (seed 1, test split)\n\n");
+    let _ = writeln!(
+        s,
+        "Each Table II run of seed 1 was trained on from its last checkpoint to twice the budget (iterations are \
+         seeded by their index, so this equals a run given the double budget from the start) and its best \
+         validation checkpoint evaluated again. Δ = (2× budget) − (budget) with the 95 % scene-level paired \
+         bootstrap interval ({} resamples, seed {}); **bold** when the interval excludes 0, i.e. the row had not \
+         reached its plateau.\n",
+        BOOTSTRAP.resamples, BOOTSTRAP.seed
+    );
+    let _ = writeln!(s, "| setting | model | RE | RE at 2× | Δ RE | Obj@1 | Obj@1 at 2× | Δ Obj@1 | best checkpoint at 2× |");
+    let _ = writeln!(s, "|---|---|---:|---:|---|---:|---:|---|---:|");
+    let mut moved = 0;
+    for (label, x1, x2, dir) in pairs {
+        let (a, b) = (&x2.metrics.per_scene, &x1.metrics.per_scene);
+        let mut cell = |m: RatioMetric| {
+            let d = difference(a, b, m);
+            if d.starts_with("**") {
+                moved += 1;
+            }
+            d
+        };
+        let (d_re, d_obj) = (cell(RatioMetric::Re), cell(RatioMetric::ObjAt1));
+        let best = crate::best_iteration(dir).map_or("–".to_string(), |i| i.to_string());
+        let _ = writeln!(
+            s,
+            "| {} | {label} | {} | {} | {d_re} | {} | {} | {d_obj} | {best} |",
+            x1.setting,
+            pct(RatioMetric::Re.value(b)),
+            pct(RatioMetric::Re.value(a)),
+            pct(RatioMetric::ObjAt1.value(b)),
+            pct(RatioMetric::ObjAt1.value(a)),
+        );
+    }
+    let _ = writeln!(
+        s,
+        "\n{}",
+        if moved == 0 {
+            "No row moved beyond its interval: the budget is on the plateau.".to_string()
+        } else {
+            format!("{moved} cell(s) moved beyond their interval: those rows had not converged at the budget.")
+        }
     );
     s
 }

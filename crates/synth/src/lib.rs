@@ -54,8 +54,9 @@ pub enum SynthError {
 pub struct SynthConfig {
     /// Number of scans (with blueprints: at most the number of blueprint scans).
     pub scans: usize,
-    /// Train / validation / test fractions. Default 0.795 / 0.088 / 0.117: 3DSSG's
-    /// 1061 / 117 / 157 scans ([M] `files/cvpr/*_scans.txt`, reference §1.11).
+    /// Train / validation / test fractions. `full`: 0.795 / 0.088 / 0.117, 3DSSG's
+    /// 1061 / 117 / 157 scans ([M] `files/cvpr/*_scans.txt`, reference §1.11). `default`:
+    /// [`STUDY_SPLIT_FRACTIONS`].
     pub split_fractions: [f32; 3],
     pub seed: u64,
     /// Ascii as in 3RScan v2 (default) or binary little-endian.
@@ -71,13 +72,24 @@ pub struct SynthConfig {
     pub max_objects: usize,
 }
 
+/// 3DSSG's split fractions (1061 / 117 / 157 scans).
+pub const THREE_DSSG_SPLIT_FRACTIONS: [f32; 3] = [0.795, 0.088, 0.117];
+
+/// The study's default dataset: 480 scans cut 128 / 112 / 240. The training split keeps the size
+/// it had at 3DSSG's fractions of 160 scans; validation and test are large enough that a
+/// 2-point difference in RE is visible (scene-level bootstrap SE of one run's RE about 1 point
+/// at ~50 ground-truth pairs per scan; with 3DSSG's fractions the test split had 19 scans and an
+/// SE of 2.3–3.1 points).
+pub const STUDY_SPLIT_FRACTIONS: [f32; 3] = [128.0 / 480.0, 112.0 / 480.0, 240.0 / 480.0];
+
 impl SynthConfig {
-    /// `small` (24 scans, 20k vertices: tests and smoke runs), `default` (160 scans, 80k
-    /// vertices, ~0.5 GB ascii, a few minutes on 2 cores) or `full` (1335 scans as 3DSSG).
+    /// `small` (24 scans, 20k vertices, 3DSSG's fractions: tests and smoke runs), `default`
+    /// (480 scans at [`STUDY_SPLIT_FRACTIONS`], 80k vertices: the study's dataset) or `full`
+    /// (1335 scans as 3DSSG, its fractions).
     pub fn preset(name: &str) -> Result<Self, SynthError> {
         let base = SynthConfig {
-            scans: 160,
-            split_fractions: [0.795, 0.088, 0.117],
+            scans: 480,
+            split_fractions: STUDY_SPLIT_FRACTIONS,
             seed: 0,
             ply_format: PlyFormat::Ascii,
             target_vertices: 80_000,
@@ -88,8 +100,12 @@ impl SynthConfig {
         };
         match name {
             "default" => Ok(base),
-            "small" => Ok(SynthConfig { scans: 24, target_vertices: 20_000, ..base }),
-            "full" => Ok(SynthConfig { scans: 1335, max_objects: 80, ..base }),
+            "small" => {
+                Ok(SynthConfig { scans: 24, target_vertices: 20_000, split_fractions: THREE_DSSG_SPLIT_FRACTIONS, ..base })
+            }
+            "full" => {
+                Ok(SynthConfig { scans: 1335, max_objects: 80, split_fractions: THREE_DSSG_SPLIT_FRACTIONS, ..base })
+            }
             _ => Err(SynthError::Config(format!("unknown preset '{name}' (expected small, default or full)"))),
         }
     }

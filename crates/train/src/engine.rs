@@ -46,6 +46,10 @@ pub struct LoopHooks {
     pub stop_after: Option<u64>,
     /// Show the progress bar.
     pub progress: bool,
+    /// With `resume`: a run that finished its (smaller) budget continues to `optim.iterations`.
+    /// Iterations are seeded by their index, so the result equals a run trained with the larger
+    /// budget from the start. A run that stopped early is not extended.
+    pub extend: bool,
 }
 
 /// How a call of [`train_loop`] ended.
@@ -192,6 +196,9 @@ pub fn train_loop(
         },
     };
     let mut log = MetricsLog::open(&run_dir.join("metrics.csv"), state.metrics_rows)?;
+    if hooks.extend && state.finished && !state.stopped_early && state.iteration < optim.iterations {
+        state.finished = false;
+    }
     if state.finished || state.iteration >= optim.iterations {
         return Ok(LoopOutcome { state, interrupted: false });
     }

@@ -18,6 +18,9 @@ use tch::nn;
 pub struct RunOptions {
     pub resume: bool,
     pub progress: bool,
+    /// With `resume`: a finished run may be given more iterations (`optim.iterations` larger
+    /// than the saved config's; everything else must agree).
+    pub extend: bool,
 }
 
 /// What a finished (or already finished) run reports.
@@ -57,14 +60,11 @@ pub fn train(cfg: &TrainConfig, opts: &RunOptions) -> Result<RunSummary> {
     let config_path = cfg.out.join("config.toml");
     if opts.resume && config_path.exists() {
         let saved = TrainConfig::load(&config_path)?;
-        if saved.model != cfg.model
-            || saved.optim != cfg.optim
-            || saved.seed != cfg.seed
-            || saved.setting != cfg.setting
-        {
+        let differs = resume_conflict(&saved, cfg, opts.extend);
+        if let Some(field) = differs {
             return Err(ksgn_run::RunError::Config {
                 path: config_path,
-                msg: "--resume with a config that differs from the run's saved config.toml (model, optim, seed or setting)".into(),
+                msg: format!("--resume with a config whose {field} differs from the run's saved config.toml"),
             }
             .into());
         }
@@ -81,7 +81,7 @@ pub fn train(cfg: &TrainConfig, opts: &RunOptions) -> Result<RunSummary> {
     let sampler: Option<&SceneSampler> = if cfg.subgraph.enabled { Some(&sampler_fn) } else { None };
     let labels = cfg.setting.labels();
     let validator = EvalValidator { labels, config: EvalConfig::default() };
-    let hooks = LoopHooks { resume: opts.resume, stop_after: None, progress: opts.progress };
+    let hooks = LoopHooks { resume: opts.resume, stop_after: None, progress: opts.progress, extend: opts.extend };
     let out = engine::train_loop(
         &cfg.out,
         &cfg.optim,
@@ -98,6 +98,27 @@ pub fn train(cfg: &TrainConfig, opts: &RunOptions) -> Result<RunSummary> {
     let vs = nn::VarStore::new(tch::Device::Cpu);
     let _m = factory(&vs.root())?;
     Ok(RunSummary { run_dir: cfg.out.clone(), state: out.state, parameters: ksgn_model::parameter_count(&vs) })
+}
+
+/// The first field that a resumed run may not change (`None`: the configs agree). Only the
+/// iteration budget may grow, and only with `extend`.
+fn resume_conflict(saved: &TrainConfig, cfg: &TrainConfig, extend: bool) -> Option<&'static str> {
+    let budget_ok = saved.optim.iterations == cfg.optim.iterations
+        || (extend && cfg.optim.iterations > saved.optim.iterations);
+    let same_optim = ksgn_run::config::OptimConfig { iterations: cfg.optim.iterations, ..saved.optim.clone() } == cfg.optim;
+    if saved.model != cfg.model {
+        Some("model")
+    } else if !same_optim {
+        Some("optim (learning rate, λ or class weighting)")
+    } else if !budget_ok {
+        Some(if extend { "optim.iterations (an extension must add iterations)" } else { "optim.iterations (use --extend to train a finished run further)" })
+    } else if saved.seed != cfg.seed {
+        Some("seed")
+    } else if saved.setting != cfg.setting {
+        Some("setting")
+    } else {
+        None
+    }
 }
 
 /// Evaluates a run's best checkpoint on whole scans of `split` (all objects of the setting, the

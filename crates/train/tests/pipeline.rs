@@ -35,7 +35,7 @@ fn synthetic_dataset_trains_and_evaluates() {
     // the saved config is the resolved one
     assert_eq!(TrainConfig::load(&cfg.out.join("config.toml")).unwrap(), cfg);
     // a finished run is not retrained
-    let again = train(&cfg, &RunOptions { resume: true, progress: false }).unwrap();
+    let again = train(&cfg, &RunOptions { resume: true, ..Default::default() }).unwrap();
     assert_eq!(again.state, summary.state);
 
     let m = evaluate_checkpoint(&cfg.out, Split::Test, &cfg.out.join("eval-test")).unwrap();

@@ -124,3 +124,26 @@ fn mean_and_sample_sd_of_the_finite_values() {
     assert_eq!(mean_sd(&[f64::NAN]), None);
     assert_eq!(mean_sd(&[]), None);
 }
+
+#[test]
+fn bootstrap_se_approaches_the_enumerated_sd() {
+    // The exact bootstrap SD of model A's RE: over the 27 equally likely resamples.
+    let (a, _) = models();
+    let mut values = Vec::new();
+    for i in 0..3 {
+        for j in 0..3 {
+            for k in 0..3 {
+                let (h, n) = [A[i], A[j], A[k]].iter().fold((0, 0), |(h, n), &(x, y)| (h + x, n + y));
+                values.push(h as f64 / n as f64);
+            }
+        }
+    }
+    let mean = values.iter().sum::<f64>() / 27.0;
+    let exact = (values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / 27.0).sqrt();
+    let cfg = BootstrapConfig { resamples: 20_000, seed: 3, confidence: 0.95 };
+    let se = bootstrap_se(&a, RatioMetric::Re, &cfg);
+    assert!((se - exact).abs() < 0.01 * exact.max(0.1) + 0.005, "{se} vs exact {exact}");
+    assert!(bootstrap_se(&[], RatioMetric::Re, &cfg).is_nan());
+    // One scene: every resample is the same, SE 0.
+    assert_eq!(bootstrap_se(&a[..1], RatioMetric::Re, &cfg), 0.0);
+}

@@ -5,7 +5,8 @@
 //! **WordNet fallback**: a class with no RelatedTo edge in the ConceptNet source is linked to
 //! every other class whose WordNet synset is related to its own: Wu-Palmer ≥
 //! [`WORDNET_FALLBACK_WUP`], the same synset, or a direct part/member/substance meronym or
-//! holonym. Pairs of two covered classes are never added.
+//! holonym. Pairs of two covered classes are never added. `KgSources::no_wordnet_fallback`
+//! leaves it out (an ablation row of the study).
 
 use crate::blocks::wordnet::synset_of;
 use crate::conceptnet;
@@ -94,7 +95,8 @@ pub(crate) fn related_to(
     };
     let degree: Vec<usize> = (0..c).map(|i| (0..c).filter(|&j| m.get(0, i, j) > 0.0).count()).collect();
     cov.conceptnet_related_to_edges = degree.iter().sum::<usize>() / 2;
-    let fallback = add_wordnet_fallback(&mut m, classes, &degree, wn)?;
+    let fallback =
+        if sources.no_wordnet_fallback { vec![0; c] } else { add_wordnet_fallback(&mut m, classes, &degree, wn)? };
     // Each undirected pair is visited once (the mirrored visit sees the edge already set).
     cov.wordnet_fallback_edges = fallback.iter().sum::<usize>() / 2;
     for (k, cc) in cov.classes.iter_mut().enumerate() {
