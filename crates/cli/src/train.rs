@@ -169,6 +169,9 @@ pub struct ReproduceArgs {
     /// Number of seeds per run (tables report mean ± SD; differences pool the seeds).
     #[arg(long, default_value_t = 3)]
     pub seeds: u64,
+    /// Seeds of the ablation rows (default: --seeds).
+    #[arg(long, requires = "ablate")]
+    pub ablation_seeds: Option<u64>,
     /// libtorch threads per run. Small graphs gain nothing from a second thread (measured: a
     /// second OpenMP thread slows the quick runs down), so the default is 1 with `--jobs` runs at once.
     #[arg(long, default_value_t = 1)]
@@ -212,6 +215,7 @@ pub fn run_reproduce(args: &ReproduceArgs) -> anyhow::Result<()> {
         preset: args.preset,
         data: args.data.clone(),
         seeds: args.seeds,
+        ablation_seeds: args.ablation_seeds,
         threads: args.threads,
         out: args.out.clone(),
         ablate: args.ablate,

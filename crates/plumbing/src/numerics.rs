@@ -23,7 +23,9 @@ pub struct ProcessTuning {
 }
 
 /// Sets flush-to-zero and denormals-are-zero on the calling thread (x86-64; elsewhere nothing).
-/// Returns whether they are set.
+/// Returns whether they are set. Not inlined: the compiler does not know that the assembly
+/// changes floating-point semantics, and could otherwise move float arithmetic across it.
+#[inline(never)]
 pub fn flush_denormals() -> bool {
     #[cfg(target_arch = "x86_64")]
     {
@@ -44,7 +46,8 @@ pub fn flush_denormals() -> bool {
     }
 }
 
-/// Whether flush-to-zero is set on the calling thread.
+/// Whether flush-to-zero is set on the calling thread (not inlined, see [`flush_denormals`]).
+#[inline(never)]
 pub fn denormals_flushed() -> bool {
     let tiny = std::hint::black_box(f32::MIN_POSITIVE);
     std::hint::black_box(tiny * 0.5) == 0.0

@@ -173,7 +173,7 @@ pub struct TrainConfig {
 /// The quick preset's iteration budget, the same for every model so that a study compares
 /// models trained equally long. Chosen so that doubling it moves no Table II row beyond its
 /// confidence interval (the study's plateau check, `ksgn reproduce --plateau-check`).
-pub const QUICK_ITERATIONS: u64 = 6000;
+pub const QUICK_ITERATIONS: u64 = 5000;
 
 impl TrainConfig {
     /// A preset for one model (`kg` applies to KSGN only).
@@ -202,7 +202,9 @@ impl TrainConfig {
             ),
             Preset::Quick => (
                 OptimConfig { iterations: QUICK_ITERATIONS, ..OptimConfig::default() },
-                ValidationConfig { interval: 500, ..ValidationConfig::default() },
+                // Every 1,000: a validation pass over the 112 validation scans costs about as much
+                // as 100–300 training steps.
+                ValidationConfig { interval: 1000, ..ValidationConfig::default() },
                 PrepOptions { points_per_object: 128, points_per_union: 256, ..PrepOptions::default() },
             ),
         };

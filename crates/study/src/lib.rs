@@ -33,6 +33,8 @@ pub struct ReproduceOptions {
     /// Real 3RScan + 3DSSG root; `None` = generate the embedded synthetic default dataset.
     pub data: Option<PathBuf>,
     pub seeds: u64,
+    /// Seeds of the ablation rows (default: `seeds`).
+    pub ablation_seeds: Option<u64>,
     pub threads: usize,
     pub out: PathBuf,
     pub ablate: bool,
@@ -152,7 +154,8 @@ pub fn study_runs(ablate: bool) -> Vec<StudyRun> {
         );
         r.graph = "external-no-fallback";
         runs.push(r);
-        for (name, t) in [("ksgn-t1", 1usize), ("ksgn-t2", 2), ("ksgn-t3", 3)] {
+        // T = 3 is the external row itself (the preset's steps).
+        for (name, t) in [("ksgn-t1", 1usize), ("ksgn-t2", 2)] {
             let mut r = run(name, &format!("KSGN (external, T = {t})"), ModelKind::Ksgn, Some(KgMode::External), true);
             r.steps = Some(t);
             runs.push(r);
@@ -302,7 +305,8 @@ pub fn reproduce(opts: &ReproduceOptions, launcher: &dyn Launcher) -> Result<Str
     let mut jobs: Vec<(StudyRun, Setting, u64, TrainConfig)> = Vec::new();
     for setting in SETTINGS {
         for run in &runs {
-            for seed in 1..=opts.seeds.max(1) {
+            let seeds = if run.ablation { opts.ablation_seeds.unwrap_or(opts.seeds) } else { opts.seeds };
+            for seed in 1..=seeds.max(1) {
                 let run_dir = opts.out.join("runs").join(setting.name()).join(format!("{}-seed{seed}", run.name));
                 let kg = (!run.graph.is_empty()).then(|| kg_path(setting, run.graph));
                 if let Some(k) = &kg {
@@ -684,7 +688,10 @@ fn results_readme(
     let _ = writeln!(s, "# Reproduction results ({} preset)\n", opts.preset.name());
     let _ = writeln!(s, "> **{note}**\n");
     let _ = writeln!(s, "- Command: `{}`", opts.command);
-    let _ = writeln!(s, "- Seeds: 1..={} (run seed; prep seed 0)", opts.seeds.max(1));
+    let _ = writeln!(s, "- Seeds: 1..={} (run seed; prep seed 0){}", opts.seeds.max(1), match (opts.ablate, opts.ablation_seeds) {
+        (true, Some(n)) if n != opts.seeds => format!("; ablation rows 1..={n}"),
+        _ => String::new(),
+    });
     let _ = writeln!(
         s,
         "- Dataset: `{}`{}",
