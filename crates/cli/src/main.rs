@@ -73,7 +73,14 @@ fn run(cli: Cli) -> anyhow::Result<()> {
 
 fn main() -> ExitCode {
     // Before any thread exists, so libtorch's and rayon's workers inherit it.
-    ksgn_plumbing::numerics::tune_process();
+    let tuning = ksgn_plumbing::numerics::tune_process();
+    if std::env::var_os("KSGN_REPORT_TUNING").is_some() {
+        // For tests and benchmark logs: what this process runs with.
+        eprintln!(
+            "ksgn process tuning: flush_denormals={} heap_only_allocations={}",
+            tuning.flush_denormals, tuning.heap_only_allocations
+        );
+    }
     let code = match run(Cli::parse()) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {

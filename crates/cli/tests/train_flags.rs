@@ -50,3 +50,21 @@ fn knowledge_graph_flag_reaches_the_run_config() {
     let saved = std::fs::read_to_string(out.join("config.toml")).unwrap();
     assert!(saved.contains("absent-kg.safetensors"), "{saved}");
 }
+
+/// The binary starts with flush-to-zero and glibc's heap-only allocation (the performance
+/// settings of `ksgn_plumbing::numerics`), whatever the subcommand.
+#[test]
+fn the_binary_runs_with_flush_to_zero_and_heap_only_allocations() {
+    let out = std::process::Command::new(common::KSGN)
+        .args(["vocab", "--help"])
+        .env("KSGN_REPORT_TUNING", "1")
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    let on_x86_glibc = cfg!(all(target_arch = "x86_64", target_env = "gnu"));
+    if on_x86_glibc {
+        assert!(stderr.contains("flush_denormals=true heap_only_allocations=true"), "{stderr}");
+    } else {
+        assert!(stderr.contains("ksgn process tuning:"), "{stderr}");
+    }
+}
