@@ -10,6 +10,7 @@
 //! * [`generate`] writes a whole dataset in the 3RScan + 3DSSG layout (see [`write`]).
 //! * [`camera_sweep`] / [`write_sweep`]: growing point sets of a camera moving through a room.
 
+pub mod probe;
 pub mod rules;
 pub mod sample;
 pub mod scene;
@@ -190,7 +191,7 @@ pub fn assign_splits(n: usize, fractions: [f32; 3], seed: u64) -> Vec<Split> {
     out
 }
 
-fn uuid_like(seed: u64) -> String {
+pub(crate) fn uuid_like(seed: u64) -> String {
     let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x1d);
     let a: u128 = rng.gen();
     let h = format!("{a:032x}");

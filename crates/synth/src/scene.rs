@@ -303,14 +303,28 @@ pub(crate) fn room_size(rng: &mut ChaCha8Rng, n_objects: usize) -> [f64; 3] {
 const WALL_T: f64 = 0.1;
 const FLOOR_T: f64 = 0.05;
 
-fn jitter_color(rng: &mut ChaCha8Rng, c: [u8; 3]) -> [u8; 3] {
+pub(crate) fn jitter_color(rng: &mut ChaCha8Rng, c: [u8; 3]) -> [u8; 3] {
     let d: i32 = rng.gen_range(-25..=25);
     c.map(|v| (v as i32 + d + rng.gen_range(-8..=8)).clamp(0, 255) as u8)
 }
 
 fn make_object(id: u32, label: &str, size: [f64; 3], quarter: u8, base: [f64; 3], color: [u8; 3]) -> SynthObject {
     let row = shape_table().get(label).expect("labels are checked against the shape table");
-    let parts = primitives(row.shape, size, base, quarter);
+    make_shaped_object(id, label, row.shape, size, quarter, base, color)
+}
+
+/// An object of class `label` built from the template `shape` (the probe gives twin classes
+/// one template; everything else takes its class's own row of the shape table).
+pub(crate) fn make_shaped_object(
+    id: u32,
+    label: &str,
+    shape: ShapeKind,
+    size: [f64; 3],
+    quarter: u8,
+    base: [f64; 3],
+    color: [u8; 3],
+) -> SynthObject {
+    let parts = primitives(shape, size, base, quarter);
     let mut min = [f64::INFINITY; 3];
     let mut max = [f64::NEG_INFINITY; 3];
     for p in &parts {
@@ -323,7 +337,7 @@ fn make_object(id: u32, label: &str, size: [f64; 3], quarter: u8, base: [f64; 3]
     SynthObject {
         id,
         label: label.to_string(),
-        shape: row.shape,
+        shape,
         size,
         quarter,
         min,
@@ -612,7 +626,7 @@ fn local_box_world(o: &SynthObject, fx: [f64; 2], fy: [f64; 2], fz: [f64; 2]) ->
 }
 
 /// Interpenetration test on the parts' boxes (touching is allowed; 2 mm tolerance).
-fn collides(o: &SynthObject, objects: &[SynthObject]) -> bool {
+pub(crate) fn collides(o: &SynthObject, objects: &[SynthObject]) -> bool {
     const TOL: f64 = 0.002;
     for other in objects {
         if o.containers.contains(&other.id) || other.containers.contains(&o.id) {
