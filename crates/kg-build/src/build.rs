@@ -25,7 +25,7 @@ use ksgn_vocab::Setting;
 use std::path::Path;
 
 /// Names of the setting's nodes: the classes and the KG predicate nodes (`none` first).
-fn node_names(setting: Setting) -> (Vec<String>, Vec<&'static str>) {
+pub(crate) fn node_names(setting: Setting) -> (Vec<String>, Vec<&'static str>) {
     let l = setting.labels();
     (l.classes.clone(), l.kg_predicate_names())
 }

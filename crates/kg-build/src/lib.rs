@@ -14,6 +14,7 @@
 //!   * [`coverage`]: what each source covers and misses ([`CoverageReport`]);
 //!   * [`stats`]: triplet counts and GB-Net's normalisations (raw VG dumps, the 3DSSG stats
 //!     variant).
+//! * [`probe`]: [`build_probe`], the knowledge probe's graph from a generator's rules.
 //! * [`io`]: validation, safetensors save/load, `.npy` export, [`KnowledgeGraph::internal`];
 //!   [`report`]: Markdown report + heatmaps.
 
@@ -27,6 +28,7 @@ pub mod glove;
 pub mod graph;
 pub mod io;
 pub mod mapping;
+pub mod probe;
 pub mod report;
 pub mod sources;
 pub mod stats;
@@ -35,6 +37,7 @@ pub mod wordnet;
 
 pub use build::{build_external, build_stats, build_stats_with};
 pub use coverage::CoverageReport;
+pub use probe::{build_probe, RuleTriplet};
 pub use error::KgError;
 pub use graph::{EdgeSource, EdgeType, KgVariant, KnowledgeGraph, Matrix3};
 pub use report::write_report;
