@@ -25,8 +25,8 @@ mod serde_nan;
 
 pub use groups::{PredicateGroup, GROUP_RE_DEFINITION};
 pub use metrics::{
-    evaluate, ClassRecall, Confusion, Counts, EvalConfig, GroupRe, HitCount, Metrics, RatioMetric, SceneCounts,
-    ScenePrediction,
+    evaluate, ClassObjectCounts, ClassRecall, Confusion, Counts, EvalConfig, GroupRe, HitCount, Metrics, RatioMetric,
+    SceneCounts, ScenePrediction,
 };
 pub use plot::{convergence_plot, CurvePoint};
 pub use stats::{mean_sd, paired_bootstrap, percentile, BootstrapConfig, MeanSd, PairedDifference};

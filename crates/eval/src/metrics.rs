@@ -188,6 +188,32 @@ pub struct SceneCounts {
     pub triplet_recall: HitCount,
     /// RE per group, for the groups of [`Metrics::per_group`] (same order).
     pub groups: Vec<(PredicateGroup, HitCount)>,
+    /// Obj@1 / Obj@5 per ground-truth class of the scene's objects, ascending class index (what
+    /// [`SceneCounts::restricted_to_classes`] sums). Empty in files written before it existed.
+    #[serde(default)]
+    pub objects_by_class: Vec<ClassObjectCounts>,
+}
+
+/// Obj@1 and Obj@5 over one scene's objects of one ground-truth class.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct ClassObjectCounts {
+    /// Class index in the setting.
+    pub class: u32,
+    pub obj_at_1: HitCount,
+    pub obj_at_5: HitCount,
+}
+
+impl SceneCounts {
+    /// This scene with Obj@1 and Obj@5 counted over the objects of `classes` only (every other
+    /// metric unchanged): a class subset's Obj@k, ready for [`crate::paired_bootstrap`].
+    pub fn restricted_to_classes(&self, classes: &[usize]) -> SceneCounts {
+        let kept = || self.objects_by_class.iter().filter(|c| classes.contains(&(c.class as usize)));
+        SceneCounts {
+            obj_at_1: kept().map(|c| c.obj_at_1).sum(),
+            obj_at_5: kept().map(|c| c.obj_at_5).sum(),
+            ..self.clone()
+        }
+    }
 }
 
 /// A corpus-level metric that is a ratio of per-scene sums (hits / total).
@@ -590,6 +616,7 @@ fn accumulate_scene(
 
     // Objects.
     let mut predicted = Vec::with_capacity(n);
+    let mut by_class: BTreeMap<usize, ClassObjectCounts> = BTreeMap::new();
     for i in 0..n {
         let row = obj_row(i);
         let g = gt(i);
@@ -597,6 +624,9 @@ fn accumulate_scene(
         acc.obj.add(rank);
         sc.obj_at_1.add(rank <= 1);
         sc.obj_at_5.add(rank <= 5);
+        let class = by_class.entry(g).or_insert(ClassObjectCounts { class: g as u32, ..Default::default() });
+        class.obj_at_1.add(rank <= 1);
+        class.obj_at_5.add(rank <= 5);
         let a = argmax(row);
         predicted.push(a);
         acc.obj_support[g] += 1;
@@ -606,6 +636,7 @@ fn accumulate_scene(
             *acc.obj_confusion.entry((g, a)).or_default() += 1;
         }
     }
+    sc.objects_by_class = by_class.into_values().collect();
     let sorted_obj: Vec<Vec<f32>> = (0..n).map(|i| sorted_desc(obj_row(i))).collect();
 
     // RE / RE_single, RE per group, triplet recall and per-predicate recall over ground-truth

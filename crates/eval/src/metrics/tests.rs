@@ -88,6 +88,32 @@ fn object_top_k_with_ties_uses_strictly_larger_rule() {
     assert!(conf.contains(&(names[5].as_str(), names[3].as_str())));
 }
 
+/// Per-class object counts per scene: they sum to the scene's Obj@k, and restricting to a class
+/// subset counts that subset's objects only.
+#[test]
+fn per_scene_object_counts_by_class_and_their_restriction() {
+    // Objects of classes 5, 0, 5, 1: the first two right at top 1, the third at rank 2, the
+    // fourth at rank 7.
+    let mut s = scene(&[5, 0, 5, 1], &[], &[]);
+    let mut probs = obj_row(&[(5, 1.0)]);
+    probs.extend(obj_row(&[(0, 1.0)]));
+    probs.extend(obj_row(&[(2, 0.6), (5, 0.4)]));
+    probs.extend(obj_row(&[(0, 0.15), (2, 0.15), (3, 0.15), (4, 0.15), (5, 0.15), (6, 0.15), (1, 0.1)]));
+    s.object_probs = probs;
+    let m = eval(&[s]);
+    let sc = &m.per_scene[0];
+    let classes: Vec<u32> = sc.objects_by_class.iter().map(|c| c.class).collect();
+    assert_eq!(classes, [0, 1, 5]);
+    let five = sc.objects_by_class[2];
+    assert_eq!((five.obj_at_1, five.obj_at_5), (HitCount { hits: 1, total: 2 }, HitCount { hits: 2, total: 2 }));
+    assert_eq!(sc.objects_by_class.iter().map(|c| c.obj_at_1).sum::<HitCount>(), sc.obj_at_1);
+    let r = sc.restricted_to_classes(&[5, 1]);
+    assert_eq!(r.obj_at_1, HitCount { hits: 1, total: 3 });
+    assert_eq!(r.obj_at_5, HitCount { hits: 2, total: 3 });
+    assert_eq!((r.re, &r.scan_id), (sc.re, &sc.scan_id));
+    assert_eq!(sc.restricted_to_classes(&[]).obj_at_1, HitCount::default());
+}
+
 #[test]
 fn re_exact_versus_single_with_multi_label_sets_and_missing_edges() {
     let gt = [
