@@ -57,6 +57,10 @@ pub struct KgArgs {
     /// Hide progress output.
     #[arg(long)]
     pub quiet: bool,
+    /// Write the knowledge probe's graph instead (o160r26 only): the rules of `ksgn synth
+    /// --probe` in the external graph's shapes (GloVe features from the sources above).
+    #[arg(long, conflicts_with_all = ["variant", "stats_relationships"])]
+    pub probe: bool,
 }
 
 pub fn run(args: &KgArgs) -> anyhow::Result<()> {
@@ -73,6 +77,9 @@ pub fn run(args: &KgArgs) -> anyhow::Result<()> {
         glove_words: args.glove_words.clone(),
         progress: !args.quiet,
     };
+    if args.probe {
+        return write_probe(args, &sources);
+    }
     let (kg, manifest, coverage) = match args.variant {
         KgVariantArg::External => {
             build_external(args.setting, &sources).context("building the external knowledge graph")?
@@ -105,6 +112,24 @@ pub fn run(args: &KgArgs) -> anyhow::Result<()> {
         let dir = args.out.join(format!("npy_{stem}"));
         kg.export_npy(&dir).with_context(|| format!("exporting .npy into {}", dir.display()))?;
     }
+    if !args.quiet {
+        eprintln!("wrote {} and {} report files to {}", file.display(), written.len(), args.out.display());
+    }
+    Ok(())
+}
+
+/// `ksgn kg --probe`: the probe graph (`ksgn_kg_build::build_probe` of the generator's rules).
+fn write_probe(args: &KgArgs, sources: &KgSources) -> anyhow::Result<()> {
+    if args.setting != ksgn_study::probe::PROBE_SETTING {
+        anyhow::bail!("the knowledge probe is o160r26 only (RIO27 maps its twins cushion and pillow onto one class)");
+    }
+    let (kg, manifest, coverage) =
+        ksgn_kg_build::build_probe(args.setting, &ksgn_study::probe::rule_triplets(), sources)
+            .context("building the knowledge probe's graph")?;
+    std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
+    let file = args.out.join(format!("kg_{}_probe.safetensors", args.setting.name()));
+    kg.save(&file).with_context(|| format!("writing {}", file.display()))?;
+    let written = write_report(&kg, &manifest, &coverage, &args.out).context("writing the report")?;
     if !args.quiet {
         eprintln!("wrote {} and {} report files to {}", file.display(), written.len(), args.out.display());
     }

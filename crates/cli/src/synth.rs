@@ -33,9 +33,16 @@ pub struct SynthArgs {
     /// Hide the progress bar
     #[arg(long)]
     pub quiet: bool,
+    /// Write the knowledge probe instead: twin classes that only their parent tells apart
+    /// (ksgn_synth::probe; --preset small or full, `default` = small; --scans and --seed apply)
+    #[arg(long, conflicts_with_all = ["stats", "blueprints", "sweep_frames"])]
+    pub probe: bool,
 }
 
 pub fn run(args: &SynthArgs) -> anyhow::Result<()> {
+    if args.probe {
+        return run_probe(args);
+    }
     let mut cfg = ksgn_synth::SynthConfig::preset(&args.preset)?;
     if let Some(n) = args.scans {
         cfg.scans = n;
@@ -68,6 +75,33 @@ pub fn run(args: &SynthArgs) -> anyhow::Result<()> {
         m.predicate_frequency_r,
         m.mean_objects_generated,
         m.mean_objects_source
+    );
+    Ok(())
+}
+
+/// `ksgn synth --probe`.
+fn run_probe(args: &SynthArgs) -> anyhow::Result<()> {
+    let size = if args.preset == "default" { "small" } else { args.preset.as_str() };
+    let mut cfg = ksgn_synth::probe::ProbeConfig::preset(size)?;
+    if let Some(n) = args.scans {
+        cfg.scans = n;
+    }
+    cfg.seed = args.seed;
+    cfg.ply_format = match args.format.as_str() {
+        "ascii" => ksgn_synth::PlyFormat::Ascii,
+        "binary" | "binary_little_endian" => ksgn_synth::PlyFormat::BinaryLittleEndian,
+        f => anyhow::bail!("unknown --format '{f}' (expected ascii or binary)"),
+    };
+    let rep = ksgn_synth::probe::generate_probe(&args.out, &cfg, !args.quiet)
+        .with_context(|| format!("writing the knowledge probe to {}", args.out.display()))?;
+    let twins: Vec<String> = rep.twins.iter().map(|(t, n)| format!("{t} {n}")).collect();
+    println!(
+        "knowledge probe: {} scans, {} points in {:.1} s -> {}\ntwin instances: {}",
+        rep.scans,
+        rep.points,
+        rep.seconds,
+        args.out.display(),
+        twins.join(", ")
     );
     Ok(())
 }

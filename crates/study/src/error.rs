@@ -26,6 +26,9 @@ pub enum StudyError {
     /// The committed table could not be compared with the fresh one.
     #[error("comparing with {}: {msg}", path.display())]
     Compare { path: std::path::PathBuf, msg: String },
+    /// The knowledge probe was asked for something it does not have.
+    #[error("knowledge probe: {0}")]
+    Probe(String),
     /// A launched training process failed.
     #[error("{msg}")]
     Launch { msg: String },

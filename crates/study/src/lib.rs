@@ -6,6 +6,7 @@
 
 mod compare;
 mod error;
+pub mod probe;
 pub mod significance;
 
 pub use compare::{compare_tables, describe as describe_differences, CellDiff};
