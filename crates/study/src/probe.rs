@@ -63,6 +63,9 @@ pub struct ProbeOptions {
     pub threads: usize,
     pub bootstrap: BootstrapConfig,
     pub progress: bool,
+    /// Edge sources left out of the graph modes (ablations of the probe graph: `manual` = the
+    /// predicate category matrix, `visual_genome` = the rule edges); runs go to `<mode>-drop-…`.
+    pub drop_sources: Vec<ksgn_kg_build::EdgeSource>,
 }
 
 impl ProbeOptions {
@@ -79,6 +82,7 @@ impl ProbeOptions {
             threads: 1,
             bootstrap: BootstrapConfig { resamples: 2_000, seed: 0, confidence: 0.95 },
             progress: false,
+            drop_sources: Vec::new(),
         }
     }
 
@@ -100,7 +104,14 @@ impl ProbeOptions {
         cfg.data = prep_dir.to_path_buf();
         cfg.seed = seed;
         cfg.threads = self.threads;
-        cfg.out = self.out.join("runs").join(format!("{}-seed{seed}", mode_name(mode)));
+        let mut name = mode_name(mode).to_string();
+        if let (ksgn_model::ModelConfig::Ksgn(c), false) = (&mut cfg.model, mode == KgMode::None) {
+            c.drop_sources = self.drop_sources.clone();
+            for s in &self.drop_sources {
+                name.push_str(&format!("-drop-{}", serde_json::to_string(s).expect("serialises").trim_matches('"')));
+            }
+        }
+        cfg.out = self.out.join("runs").join(format!("{name}-seed{seed}"));
         cfg.knowledge_graph = kg;
         cfg.optim.iterations = self.iterations;
         cfg.validation.interval = self.validation_interval;

@@ -31,7 +31,7 @@ fn external_knowledge_beats_no_knowledge_on_the_probe() {
 
 /// The probe at another size, for the study and for investigation (not part of `cargo test`):
 /// `KSGN_PROBE_OUT=dir [KSGN_PROBE_SIZE=full] [KSGN_PROBE_SEEDS=3] [KSGN_PROBE_ITERATIONS=2000]
-/// cargo test --release -p ksgn-study --test probe -- --ignored --nocapture`. Reports, does not assert.
+/// [KSGN_PROBE_MODES=none,external] [KSGN_PROBE_DROP=manual] cargo test --release -p ksgn-study --test probe -- --ignored --nocapture`. Reports, does not assert.
 #[test]
 #[ignore]
 fn probe_at_a_chosen_size() {
@@ -47,6 +47,12 @@ fn probe_at_a_chosen_size() {
     if let Some(i) = env("KSGN_PROBE_ITERATIONS") {
         opts.iterations = i.parse().unwrap();
         opts.validation_interval = opts.validation_interval.min(opts.iterations);
+    }
+    if let Some(m) = env("KSGN_PROBE_MODES") {
+        opts.modes = m.split(',').map(|x| serde_json::from_str(&format!("\"{x}\"")).unwrap()).collect();
+    }
+    if let Some(d) = env("KSGN_PROBE_DROP") {
+        opts.drop_sources = d.split(',').map(|x| serde_json::from_str(&format!("\"{x}\"")).unwrap()).collect();
     }
     opts.progress = true;
     let report = run_probe(&opts, &InProcess { progress: false }).unwrap();
