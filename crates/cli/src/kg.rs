@@ -58,7 +58,8 @@ pub struct KgArgs {
     #[arg(long)]
     pub quiet: bool,
     /// Write the knowledge probe's graph instead (o160r26 only): the rules of `ksgn synth
-    /// --probe` in the external graph's shapes (GloVe features from the sources above).
+    /// --probe` in the external graph's shapes (GloVe features from the sources above; the
+    /// report files are named as the external graph's, so give the probe its own --out).
     #[arg(long, conflicts_with_all = ["variant", "stats_relationships"])]
     pub probe: bool,
 }
