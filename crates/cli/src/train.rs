@@ -203,6 +203,10 @@ pub struct ReproduceArgs {
     /// whether that moves any row beyond its bootstrap interval.
     #[arg(long)]
     pub plateau_check: bool,
+    /// Also run the knowledge probe at full size (probe/, probe.md): KSGN with the probe's
+    /// external graph against internal and no graph where only knowledge can decide.
+    #[arg(long)]
+    pub probe: bool,
     /// Sources of the external knowledge graph (real Visual Genome / ConceptNet dumps, 300-d
     /// GloVe), as for `ksgn kg`.
     #[command(flatten)]
@@ -227,6 +231,7 @@ pub fn run_reproduce(args: &ReproduceArgs) -> anyhow::Result<()> {
         compare: args.compare.clone(),
         kg_sources: args.kg_sources.to_sources(!args.quiet),
         plateau_check: args.plateau_check,
+        probe: args.probe,
     };
     let launcher = ChildTrainer { exe: std::env::current_exe().context("locating the ksgn executable")? };
     let report = ksgn_study::reproduce(&opts, &launcher).context("reproduction study")?;

@@ -25,8 +25,8 @@ mod serde_nan;
 
 pub use groups::{PredicateGroup, GROUP_RE_DEFINITION};
 pub use metrics::{
-    evaluate, ClassRecall, Confusion, Counts, EvalConfig, GroupRe, HitCount, Metrics, RatioMetric, SceneCounts,
-    ScenePrediction,
+    evaluate, ClassObjectCounts, ClassRecall, Confusion, Counts, EvalConfig, GroupRe, HitCount, Metrics, RatioMetric,
+    SceneCounts, ScenePrediction,
 };
 pub use plot::{convergence_plot, seed_band, CurvePoint};
 pub use stats::{bootstrap_se, mean_sd, paired_bootstrap, percentile, BootstrapConfig, MeanSd, PairedDifference};

@@ -6,6 +6,7 @@
 
 mod compare;
 mod error;
+pub mod probe;
 pub mod significance;
 
 pub use compare::{compare_tables, describe as describe_differences, CellDiff};
@@ -56,6 +57,8 @@ pub struct ReproduceOptions {
     /// Also train every Table II run of seed 1 on to twice its budget (a copy, in `plateau/`)
     /// and report how far that moves each row (`plateau.md`).
     pub plateau_check: bool,
+    /// Also run the knowledge probe at full size (`probe/`, `probe.md`).
+    pub probe: bool,
 }
 
 /// How the study trains one run. The binary launches each run as its own `ksgn train` process
@@ -166,13 +169,13 @@ pub fn study_runs(ablate: bool) -> Vec<StudyRun> {
 
 /// Wall time of each stage, summed over invocations (kept in `stages.json`).
 #[derive(Debug, Default, Serialize, Deserialize)]
-struct StageTimes {
+pub(crate) struct StageTimes {
     stages: BTreeMap<String, f64>,
     order: Vec<String>,
 }
 
 impl StageTimes {
-    fn load(path: &Path) -> StageTimes {
+    pub(crate) fn load(path: &Path) -> StageTimes {
         std::fs::read_to_string(path).ok().and_then(|t| serde_json::from_str(&t).ok()).unwrap_or_default()
     }
     fn add(&mut self, stage: &str, secs: f64, path: &Path) -> Result<()> {
@@ -248,13 +251,13 @@ pub fn reproduce(opts: &ReproduceOptions, launcher: &dyn Launcher) -> Result<Str
     }
 
     // 2. prep, both settings
-    let probe = TrainConfig::preset(opts.preset, ModelKind::Ksgn, None, Setting::O160R26);
+    let prep_recipe = TrainConfig::preset(opts.preset, ModelKind::Ksgn, None, Setting::O160R26);
     let mut prep_dirs = BTreeMap::new();
     for setting in SETTINGS {
         let dir = timed(&mut times, &times_path, &format!("prep {setting}"), || {
             let ds = ksgn_pointcloud::cache::prepare(
                 &data_root,
-                &probe.prep.prep_config(setting),
+                &prep_recipe.prep.prep_config(setting),
                 &data_root.join(".ksgn-cache"),
                 opts.progress,
             )?;
@@ -354,6 +357,20 @@ pub fn reproduce(opts: &ReproduceOptions, launcher: &dyn Launcher) -> Result<Str
         write_atomic(&opts.out.join("plateau.md"), significance::plateau_markdown(&pairs).as_bytes())?;
     }
 
+    // 5c. the knowledge probe, where only knowledge can decide (probe.md).
+    let mut probe_verdict = None;
+    if opts.probe {
+        let probe_opts = probe::ProbeOptions {
+            jobs: opts.jobs,
+            threads: opts.threads,
+            progress: opts.progress,
+            ..probe::ProbeOptions::full(&opts.out.join("probe"))
+        };
+        let report = timed(&mut times, &times_path, "knowledge probe", || probe::run_probe(&probe_opts, launcher))?;
+        write_atomic(&opts.out.join("probe.md"), report.markdown().as_bytes())?;
+        probe_verdict = Some(report.external_beats_none());
+    }
+
     // 6. tables, plots, error analysis, README
     let note = if synthetic {
         "Quick study on the embedded SYNTHETIC default dataset: these numbers come from synthetic scans and are NOT comparable with the paper's (real 3RScan/3DSSG)."
@@ -372,6 +389,12 @@ pub fn reproduce(opts: &ReproduceOptions, launcher: &dyn Launcher) -> Result<Str
         results.len(),
         opts.out.display()
     );
+    if let Some(beats) = probe_verdict {
+        summary.push_str(&format!(
+            "\nknowledge probe: external KG {} no KG (probe.md)",
+            if beats { "beats" } else { "does NOT beat" }
+        ));
+    }
     if let Some(committed) = &opts.compare {
         let read = |p: &Path| ksgn_plumbing::read_to_string(p);
         let diffs = compare_tables(&read(committed)?, &read(&opts.out.join("table2.csv"))?)
@@ -396,7 +419,7 @@ pub fn stats_graph(setting: Setting, data_root: &Path) -> Result<KnowledgeGraph>
 
 /// Trains `jobs` (stage name, config) `n_jobs` at a time through the launcher, each evaluated
 /// on the test split when done; returns the stage times with theirs added.
-fn run_all(
+pub(crate) fn run_all(
     launcher: &dyn Launcher,
     jobs: &[(String, TrainConfig)],
     n_jobs: usize,

@@ -1,0 +1,89 @@
+//! The knowledge probe at its CI size (issue 18, item 10). KSGN with the probe's external graph
+//! should beat KSGN without a graph on the twin classes' Obj@1 and on RE, with a scene-level
+//! paired bootstrap interval above 0; a failure means the knowledge path is broken.
+//!
+//! It fails today (measured: small size external − none RE +0.5 [−2.5, +3.5], twin Obj@1 +7.7
+//! [−4.0, +20.3]; full size, 2 seeds, −7.5 [−9.1, −5.9] and −11.3 [−15.2, −7.7], while the
+//! learned `internal` graph gains +14.8 [+9.9, +19.8] on twin Obj@1): the fixed knowledge-graph
+//! edges do not reach the twins' classification. So the assertion is `#[ignore]`d with that
+//! reason until the knowledge path is fixed, and CI runs the probe's machinery at the same size.
+
+use ksgn_study::probe::{run_probe, ProbeOptions, ProbeReport};
+use ksgn_study::InProcess;
+
+fn small_probe(dir: &std::path::Path) -> ProbeReport {
+    let report = run_probe(&ProbeOptions::small(dir), &InProcess { progress: false }).unwrap();
+    eprintln!("{}", report.markdown());
+    // Keep the report where CI can pick it up.
+    if let Some(keep) = std::env::var_os("KSGN_PROBE_REPORT") {
+        std::fs::write(keep, report.markdown()).unwrap();
+    }
+    report
+}
+
+/// The probe end to end at CI size: data, graphs, the three modes trained and evaluated, and
+/// every comparison defined.
+#[test]
+fn probe_runs_every_mode_and_compares_them() {
+    let dir = tempfile::tempdir().unwrap();
+    let report = small_probe(dir.path());
+    assert!(report.test_twins >= 20, "too few twins in the test scans: {}", report.test_twins);
+    let modes: Vec<&str> = report.modes.iter().map(|m| m.mode.as_str()).collect();
+    assert_eq!(modes, ["none", "internal", "external"]);
+    assert!(report.modes.iter().all(|m| m.re.is_finite() && m.twin_obj_at_1.is_finite()), "{:?}", report.modes);
+    for (a, b) in [("external", "none"), ("internal", "none"), ("external", "internal")] {
+        for metric in ["twin_obj_at_1", "re"] {
+            let d = report.difference(a, b, metric).unwrap();
+            assert!(d.lower.is_finite() && d.upper.is_finite() && d.lower <= d.upper, "{a} − {b} {metric}: {d:?}");
+        }
+    }
+}
+
+#[test]
+#[ignore = "fails today: the fixed knowledge-graph edges do not help on the probe (module doc, issue 18)"]
+fn external_knowledge_beats_no_knowledge_on_the_probe() {
+    let dir = tempfile::tempdir().unwrap();
+    let report = small_probe(dir.path());
+    let md = report.markdown();
+    assert!(report.test_twins >= 20, "too few twins in the test scans: {}", report.test_twins);
+    for metric in ["twin_obj_at_1", "re"] {
+        let d = report.difference("external", "none", metric).unwrap();
+        assert!(
+            d.lower > 0.0,
+            "external − none on {metric}: {:+.3} [{:+.3}, {:+.3}] does not exclude 0\n{md}",
+            d.difference,
+            d.lower,
+            d.upper
+        );
+    }
+}
+
+/// The probe at another size, for the study and for investigation (not part of `cargo test`):
+/// `KSGN_PROBE_OUT=dir [KSGN_PROBE_SIZE=full] [KSGN_PROBE_SEEDS=3] [KSGN_PROBE_ITERATIONS=2000]
+/// [KSGN_PROBE_MODES=none,external] [KSGN_PROBE_DROP=manual] cargo test --release -p ksgn-study --test probe -- --ignored --nocapture`. Reports, does not assert.
+#[test]
+#[ignore]
+fn probe_at_a_chosen_size() {
+    let env = |k: &str| std::env::var(k).ok();
+    let out = std::path::PathBuf::from(env("KSGN_PROBE_OUT").expect("set KSGN_PROBE_OUT"));
+    let mut opts = match env("KSGN_PROBE_SIZE").as_deref() {
+        Some("small") => ProbeOptions::small(&out),
+        _ => ProbeOptions::full(&out),
+    };
+    if let Some(s) = env("KSGN_PROBE_SEEDS") {
+        opts.seeds = s.parse().unwrap();
+    }
+    if let Some(i) = env("KSGN_PROBE_ITERATIONS") {
+        opts.iterations = i.parse().unwrap();
+        opts.validation_interval = opts.validation_interval.min(opts.iterations);
+    }
+    if let Some(m) = env("KSGN_PROBE_MODES") {
+        opts.modes = m.split(',').map(|x| serde_json::from_str(&format!("\"{x}\"")).unwrap()).collect();
+    }
+    if let Some(d) = env("KSGN_PROBE_DROP") {
+        opts.drop_sources = d.split(',').map(|x| serde_json::from_str(&format!("\"{x}\"")).unwrap()).collect();
+    }
+    opts.progress = true;
+    let report = run_probe(&opts, &InProcess { progress: false }).unwrap();
+    eprintln!("{}", report.markdown());
+}
