@@ -48,11 +48,7 @@ pub fn run(args: &SynthArgs) -> anyhow::Result<()> {
         cfg.scans = n;
     }
     cfg.seed = args.seed;
-    cfg.ply_format = match args.format.as_str() {
-        "ascii" => ksgn_synth::PlyFormat::Ascii,
-        "binary" | "binary_little_endian" => ksgn_synth::PlyFormat::BinaryLittleEndian,
-        f => anyhow::bail!("unknown --format '{f}' (expected ascii or binary)"),
-    };
+    cfg.ply_format = ply_format(&args.format)?;
     cfg.blueprints = args.blueprints.clone();
     cfg.sweep_frames = args.sweep_frames;
     let stats = match &args.stats {
@@ -79,6 +75,15 @@ pub fn run(args: &SynthArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// The `--format` value as a PLY encoding.
+fn ply_format(name: &str) -> anyhow::Result<ksgn_synth::PlyFormat> {
+    Ok(match name {
+        "ascii" => ksgn_synth::PlyFormat::Ascii,
+        "binary" | "binary_little_endian" => ksgn_synth::PlyFormat::BinaryLittleEndian,
+        f => anyhow::bail!("unknown --format '{f}' (expected ascii or binary)"),
+    })
+}
+
 /// `ksgn synth --probe`.
 fn run_probe(args: &SynthArgs) -> anyhow::Result<()> {
     let size = if args.preset == "default" { "small" } else { args.preset.as_str() };
@@ -87,11 +92,7 @@ fn run_probe(args: &SynthArgs) -> anyhow::Result<()> {
         cfg.scans = n;
     }
     cfg.seed = args.seed;
-    cfg.ply_format = match args.format.as_str() {
-        "ascii" => ksgn_synth::PlyFormat::Ascii,
-        "binary" | "binary_little_endian" => ksgn_synth::PlyFormat::BinaryLittleEndian,
-        f => anyhow::bail!("unknown --format '{f}' (expected ascii or binary)"),
-    };
+    cfg.ply_format = ply_format(&args.format)?;
     let rep = ksgn_synth::probe::generate_probe(&args.out, &cfg, !args.quiet)
         .with_context(|| format!("writing the knowledge probe to {}", args.out.display()))?;
     let twins: Vec<String> = rep.twins.iter().map(|(t, n)| format!("{t} {n}")).collect();

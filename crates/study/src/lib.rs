@@ -170,7 +170,7 @@ pub fn study_runs(ablate: bool) -> Vec<StudyRun> {
 /// Wall time of each stage, summed over invocations (kept in `stages.json`).
 #[derive(Debug, Default, Serialize, Deserialize)]
 pub(crate) struct StageTimes {
-    stages: BTreeMap<String, f64>,
+    pub(crate) stages: BTreeMap<String, f64>,
     order: Vec<String>,
 }
 

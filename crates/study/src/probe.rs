@@ -314,38 +314,26 @@ pub fn run_probe(opts: &ProbeOptions, launcher: &dyn Launcher) -> Result<ProbeRe
             jobs.push((format!("probe {} seed {seed}", mode_name(mode)), opts.run_config(mode, seed, &prep.dir, kg.clone())));
         }
     }
+    let seeds = opts.seeds.max(1) as usize;
     let times = crate::StageTimes::load(&opts.out.join("stages.json"));
-    crate::run_all(launcher, &jobs, opts.jobs, times, &opts.out.join("stages.json"))?;
+    let times = crate::run_all(launcher, &jobs, opts.jobs, times, &opts.out.join("stages.json"))?;
     stages.push(("runs".to_string(), t.elapsed().as_secs_f64()));
 
     let twins = twin_class_indices();
     let mut modes = Vec::new();
     let mut pooled: Vec<(String, Vec<SceneCounts>)> = Vec::new();
     let (mut test_twins, mut test_pairs) = (0, 0);
-    for &mode in &opts.modes {
-        let kg = match mode {
-            KgMode::External => Some(ext_path.clone()),
-            KgMode::Internal => Some(int_path.clone()),
-            KgMode::None => None,
-            KgMode::Stats => return Err(crate::StudyError::Probe("kg_mode stats has no probe graph".into())),
-        };
-        let t = Instant::now();
+    // `jobs` holds each mode's seeds in order; `run_all` has trained and evaluated them all.
+    for (&mode, mode_jobs) in opts.modes.iter().zip(jobs.chunks(seeds)) {
+        // Training and test evaluation of the mode's runs, summed over invocations.
+        let seconds: f64 = mode_jobs
+            .iter()
+            .flat_map(|(name, _)| [format!("train {name}"), format!("eval {name}")])
+            .filter_map(|stage| times.stages.get(&stage))
+            .sum();
         let mut results = Vec::new();
-        for seed in 1..=opts.seeds.max(1) {
-            let cfg = opts.run_config(mode, seed, &prep.dir, kg.clone());
-            let eval_dir = cfg.out.join("eval-test");
-            let metrics = if eval_dir.join("metrics.json").exists() {
-                Metrics::read_json(eval_dir.join("metrics.json"))?
-            } else {
-                if opts.progress {
-                    eprintln!("[probe] training {}", cfg.out.display());
-                }
-                launcher.train(&cfg).map_err(|e| crate::StudyError::Run {
-                    run: format!("probe {} seed {seed}", mode_name(mode)),
-                    source: Box::new(e),
-                })?;
-                ksgn_train::evaluate_checkpoint(&cfg.out, Split::Test, &eval_dir)?
-            };
+        for (seed, (_, cfg)) in (1..).zip(mode_jobs) {
+            let metrics = Metrics::read_json(cfg.out.join("eval-test").join("metrics.json"))?;
             results.push(RunResult { model: mode_name(mode).into(), setting: PROBE_SETTING, seed, metrics });
         }
         let restricted: Vec<RunResult> = results
@@ -369,7 +357,7 @@ pub fn run_probe(opts: &ProbeOptions, launcher: &dyn Launcher) -> Result<ProbeRe
                 .iter()
                 .map(|r| (RatioMetric::Re.value(&r.metrics.per_scene), RatioMetric::ObjAt1.value(&r.metrics.per_scene)))
                 .collect(),
-            seconds: t.elapsed().as_secs_f64(),
+            seconds,
         });
         pooled.push((mode_name(mode).into(), counts));
     }
