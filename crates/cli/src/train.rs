@@ -8,11 +8,14 @@ use ksgn_vocab::formats::Split;
 use ksgn_vocab::Setting;
 use std::path::PathBuf;
 
+/// A split by name; `val` is accepted for `validation` (3DSSG reports on its validation split
+/// and names it so).
 fn parse_split(s: &str) -> Result<Split, String> {
+    let s = if s == "val" { "validation" } else { s };
     Split::ALL
         .into_iter()
         .find(|x| x.name() == s)
-        .ok_or_else(|| format!("unknown split '{s}' (train, validation or test)"))
+        .ok_or_else(|| format!("unknown split '{s}' (train, validation (or val) or test)"))
 }
 
 #[derive(clap::Args, Debug)]
@@ -139,7 +142,7 @@ pub struct EvalArgs {
     /// A run directory written by `ksgn train` (its best checkpoint is evaluated).
     #[arg(long)]
     pub checkpoint: PathBuf,
-    /// Which split: test, validation or train (whole scans).
+    /// Which split: test, validation (or val) or train (whole scans).
     #[arg(long, value_parser = parse_split, default_value = "test")]
     pub split: Split,
     /// Output directory of metrics.json, metrics.csv and per_class.csv (default: <run>/eval-<split>).
@@ -160,7 +163,8 @@ pub fn run_eval(args: &EvalArgs) -> anyhow::Result<()> {
 
 #[derive(clap::Args, Debug)]
 pub struct ReproduceArgs {
-    /// Recipe: quick (CPU-sized, embedded synthetic default dataset, ≤ 30 min on 2 cores) or paper.
+    /// Recipe: quick (CPU-sized, embedded synthetic default dataset; about 70 min for Table II's
+    /// 8 rows × 3 seeds on 2 cores, measured in results/README.md) or paper.
     #[arg(long, default_value = "quick")]
     pub preset: Preset,
     /// Real 3RScan + 3DSSG root; without it the embedded synthetic default dataset is generated.
@@ -291,3 +295,18 @@ fn die_with_parent(command: &mut std::process::Command) {
 
 #[cfg(not(target_os = "linux"))]
 fn die_with_parent(_command: &mut std::process::Command) {}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn splits_parse_by_name_and_val_is_validation() {
+        assert_eq!(parse_split("val"), Ok(Split::Validation));
+        for s in Split::ALL {
+            assert_eq!(parse_split(s.name()), Ok(s));
+        }
+        let e = parse_split("dev").unwrap_err();
+        assert!(e.contains("'dev'") && e.contains("val"), "{e}");
+    }
+}

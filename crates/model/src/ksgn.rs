@@ -875,3 +875,116 @@ mod tests {
         assert_eq!(k.drop_sources, vec![EdgeSource::ConceptNet]);
     }
 }
+
+/// The knowledge path in isolation: the knowledge probe (issue 18) reduced to its mechanism.
+/// Two twin classes (0, 1) share one geometry; each has its own parent class (2, 3; distinct
+/// geometry) in the scene, and the twin has no scene edge at all, so only the commonsense graph
+/// (twin ↔ parent edges in the Visual Genome slots, plus both twins subjects of one predicate
+/// whose objects are the parents, as the probe graph has) can tell the twins apart.
+///
+/// Measured (`knowledge_path_over_seeds`, T = 3, 600 iterations, seeds 1–3): see the test's
+/// doc. With the paper's MLP readout the class knowledge reaches the object head only as the
+/// entity bridge's mixture of class-node messages, which is 50/50 between the twins while the
+/// twin is ambiguous, and arrives at the last of the three steps; GB-Net's dot readout applies
+/// each class node's state to its own logit.
+#[cfg(test)]
+mod knowledge_path {
+    use super::{Config, Readout};
+    use crate::test_util::*;
+    use crate::{KgMode, ModelConfig, SceneBatch};
+    use ksgn_kg_build::KgVariant;
+    use tch::{nn::OptimizerConfig, Device, Kind, Tensor};
+
+    /// Objects: the twin (class `twin`), its parent (`2 + twin`) and a filler (4); edges only
+    /// parent ↔ filler. Points are N(0, 1), the parent's shifted by ±2 on channel 0 (one
+    /// direction per parent class), the filler's by 2 on channel 1.
+    fn scene(twin: i64, seed: i64) -> SceneBatch {
+        tch::manual_seed(seed);
+        let opts = (Kind::Float, Device::Cpu);
+        let shift = Tensor::zeros([3, C, 16], opts);
+        let _ = shift.get(1).get(0).fill_(if twin == 0 { 2.0 } else { -2.0 });
+        let _ = shift.get(2).get(1).fill_(2.0);
+        SceneBatch {
+            object_points: Tensor::randn([3, C, 16], opts) + shift,
+            object_context: Tensor::zeros([3, 11], opts),
+            edge_index: Tensor::from_slice(&[1i64, 2, 2, 1]).reshape([2, 2]),
+            union_points: Tensor::randn([2, C + 1, 16], opts),
+            union_context: Tensor::zeros([2, 11], opts),
+            edge_descriptor: Tensor::zeros([2, 11], opts),
+            object_labels: Tensor::from_slice(&[twin, 2 + twin, 4]),
+            predicate_targets: Tensor::zeros([2, N_PRED], opts),
+        }
+    }
+
+    /// The rules `twin_k —predicate 1→ parent_k` in the probe graph's slots.
+    fn rule_graph() -> ksgn_kg_build::KnowledgeGraph {
+        let mut kg = test_kg(KgVariant::External, 1);
+        for m in [&mut kg.obj_obj, &mut kg.obj_pred, &mut kg.pred_obj, &mut kg.pred_pred] {
+            m.data.iter_mut().for_each(|v| *v = 0.0);
+        }
+        for (twin, parent) in [(0, 2), (1, 3)] {
+            kg.obj_obj.set(0, twin, parent, 1.0);
+            kg.obj_obj.set(1, parent, twin, 1.0);
+            kg.obj_pred.set(0, twin, 1, 0.5);
+            kg.pred_obj.set(0, 1, parent, 1.0);
+        }
+        kg
+    }
+
+    /// Twin accuracy on 200 fresh scenes after `iterations` Adam steps (lr 1e-3, one scene each).
+    fn twin_accuracy(mode: KgMode, readout: Readout, iterations: i64, seed: i64) -> f64 {
+        let _rng = rng_lock();
+        let cfg = ModelConfig::Ksgn(Config {
+            point_widths: vec![16, 32],
+            point_dim: 32,
+            hidden: 32,
+            steps: 3,
+            top_k: 2,
+            kg_mode: mode,
+            readout: Some(readout),
+            ..Config::default()
+        });
+        let graph = rule_graph();
+        let (vs, m) = make(&cfg, (mode != KgMode::None).then_some(&graph), seed);
+        let mut opt = tch::nn::Adam::default().build(&vs, 1e-3).unwrap();
+        for i in 0..iterations {
+            opt.backward_step(&loss(m.as_ref(), &scene(i % 2, 1000 * seed + i), true));
+        }
+        let right = (0..200i64)
+            .filter(|i| {
+                let out = tch::no_grad(|| m.forward_t(&scene(i % 2, 100_000 + i), false));
+                out.object_logits.get(0).argmax(0, false).int64_value(&[]) == i % 2
+            })
+            .count();
+        right as f64 / 200.0
+    }
+
+    /// The fixed edges carry the rule to the object head (paper readout); without a graph the
+    /// twins stay at chance.
+    #[test]
+    fn fixed_edges_carry_the_rule_to_the_object_head() {
+        let (external, none) =
+            (twin_accuracy(KgMode::External, Readout::Mlp, 600, 1), twin_accuracy(KgMode::None, Readout::Mlp, 600, 1));
+        assert!(external >= 0.95, "external graph: twin accuracy {external}");
+        assert!(none <= 0.65, "no graph: twin accuracy {none} (should be chance, 0.5)");
+    }
+
+    /// Over seeds, every mode and readout (reports, does not assert; not part of `cargo test`):
+    /// `[KSGN_KP_SEEDS=3] [KSGN_KP_ITERATIONS=600] cargo test -p ksgn-model --lib knowledge_path_over_seeds -- --ignored --nocapture`.
+    #[test]
+    #[ignore]
+    fn knowledge_path_over_seeds() {
+        let env = |k: &str, d: i64| std::env::var(k).ok().map_or(d, |v| v.parse().unwrap());
+        let (seeds, iterations) = (env("KSGN_KP_SEEDS", 3), env("KSGN_KP_ITERATIONS", 600));
+        for (mode, readout) in [
+            (KgMode::None, Readout::Mlp),
+            (KgMode::Internal, Readout::Mlp),
+            (KgMode::External, Readout::Mlp),
+            (KgMode::External, Readout::Dot),
+        ] {
+            let acc: Vec<String> =
+                (1..=seeds).map(|s| format!("{:.3}", twin_accuracy(mode, readout, iterations, s))).collect();
+            eprintln!("{mode:?} {readout:?}, {iterations} iterations, seeds 1..={seeds}: twin accuracy {}", acc.join(" "));
+        }
+    }
+}

@@ -68,6 +68,9 @@ pub struct ProbeOptions {
     /// Edge sources left out of the graph modes (ablations of the probe graph: `manual` = the
     /// predicate category matrix, `visual_genome` = the rule edges); runs go to `<mode>-drop-…`.
     pub drop_sources: Vec<ksgn_kg_build::EdgeSource>,
+    /// KSGN's readout for every mode (`None` = the preset's, the paper's MLP heads); runs of
+    /// another readout go to `<mode>-<readout>-…`. `dot` needs a graph, so `none` keeps `mlp`.
+    pub readout: Option<ksgn_model::ksgn::Readout>,
 }
 
 impl ProbeOptions {
@@ -86,6 +89,7 @@ impl ProbeOptions {
             bootstrap: BootstrapConfig { resamples: 2_000, seed: 0, confidence: 0.95 },
             progress: false,
             drop_sources: Vec::new(),
+            readout: None,
         }
     }
 
@@ -112,6 +116,10 @@ impl ProbeOptions {
             c.drop_sources = self.drop_sources.clone();
             for s in &self.drop_sources {
                 name.push_str(&format!("-drop-{}", serde_json::to_string(s).expect("serialises").trim_matches('"')));
+            }
+            if let Some(r) = self.readout.filter(|r| Some(*r) != c.readout) {
+                c.readout = Some(r);
+                name.push_str(&format!("-{}", serde_json::to_string(&r).expect("serialises").trim_matches('"')));
             }
         }
         cfg.out = self.out.join("runs").join(format!("{name}-seed{seed}"));

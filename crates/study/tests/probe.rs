@@ -1,12 +1,21 @@
 //! The knowledge probe at its CI size (issue 18, item 10). KSGN with the probe's external graph
 //! should beat KSGN without a graph on the twin classes' Obj@1 and on RE, with a scene-level
-//! paired bootstrap interval above 0; a failure means the knowledge path is broken.
+//! paired bootstrap interval above 0; a failure means the knowledge path is broken or too weak.
 //!
 //! It fails today (measured: small size external − none RE +0.5 [−2.5, +3.5], twin Obj@1 +7.7
 //! [−4.0, +20.3]; full size, 2 seeds, −7.5 [−9.1, −5.9] and −11.3 [−15.2, −7.7], while the
-//! learned `internal` graph gains +14.8 [+9.9, +19.8] on twin Obj@1): the fixed knowledge-graph
-//! edges do not reach the twins' classification. So the assertion is `#[ignore]`d with that
-//! reason until the knowledge path is fixed, and CI runs the probe's machinery at the same size.
+//! learned `internal` graph gains +14.8 [+9.9, +19.8] on twin Obj@1). So the assertion is
+//! `#[ignore]`d with that reason, and CI runs the probe's machinery at the same size.
+//!
+//! What is known of the cause. The path itself carries knowledge: with the twin cut off from
+//! its parent in the scene graph, so that only the commonsense graph can tell the twins apart,
+//! the fixed edges take the twins from chance to 97–100 % (the model crate's
+//! `ksgn::knowledge_path` tests; in CI at one seed). But it is slow and seed-dependent to learn
+//! (3 of 5 seeds by 600 iterations), because with the paper's MLP readout the class knowledge
+//! reaches the object head only as the entity bridge's mixture of class-node messages, 50/50
+//! between the twins while a twin is ambiguous, at the last of the three steps. In the probe the
+//! twin rests on its parent, so the scene graph's own edge (one step) already holds the answer;
+//! the knowledge path competes with it and, at this budget, costs more than it brings.
 
 use ksgn_study::probe::{run_probe, ProbeOptions, ProbeReport};
 use ksgn_study::InProcess;
@@ -60,7 +69,7 @@ fn external_knowledge_beats_no_knowledge_on_the_probe() {
 
 /// The probe at another size, for the study and for investigation (not part of `cargo test`):
 /// `KSGN_PROBE_OUT=dir [KSGN_PROBE_SIZE=full] [KSGN_PROBE_SEEDS=3] [KSGN_PROBE_ITERATIONS=2000]
-/// [KSGN_PROBE_MODES=none,external] [KSGN_PROBE_DROP=manual] cargo test --release -p ksgn-study --test probe -- --ignored --nocapture`. Reports, does not assert.
+/// [KSGN_PROBE_MODES=none,external] [KSGN_PROBE_DROP=manual] [KSGN_PROBE_READOUT=dot] [KSGN_PROBE_JOBS=2] cargo test --release -p ksgn-study --test probe -- --ignored --nocapture`. Reports, does not assert.
 #[test]
 #[ignore]
 fn probe_at_a_chosen_size() {
@@ -82,6 +91,12 @@ fn probe_at_a_chosen_size() {
     }
     if let Some(d) = env("KSGN_PROBE_DROP") {
         opts.drop_sources = d.split(',').map(|x| serde_json::from_str(&format!("\"{x}\"")).unwrap()).collect();
+    }
+    if let Some(j) = env("KSGN_PROBE_JOBS") {
+        opts.jobs = j.parse().unwrap();
+    }
+    if let Some(r) = env("KSGN_PROBE_READOUT") {
+        opts.readout = Some(serde_json::from_str(&format!("\"{r}\"")).unwrap());
     }
     opts.progress = true;
     let report = run_probe(&opts, &InProcess { progress: false }).unwrap();
