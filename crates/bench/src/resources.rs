@@ -122,7 +122,8 @@ pub fn run(seed: u64) -> anyhow::Result<String> {
     let ply = big.join("stress0").join(ksgn_vocab::formats::PLY_FILE);
     let ply_mib = std::fs::metadata(&ply)?.len() as f64 / (1024.0 * 1024.0);
     let small = tmp.path().join("small");
-    let synth = ksgn_synth::SynthConfig { scans: 3, seed, ..ksgn_synth::SynthConfig::preset("small")? };
+    // 6 scans: the fewest with a validation scan at 3DSSG's fractions (training needs one)
+    let synth = ksgn_synth::SynthConfig { scans: 6, seed, ..ksgn_synth::SynthConfig::preset("small")? };
     ksgn_synth::generate(&small, &ksgn_synth::stats::SceneStatistics::embedded(), &synth, false)?;
 
     let mut md = String::new();

@@ -39,7 +39,7 @@ fn stress_scene_goes_through_prep_and_predict_and_caps_refuse_it() {
     );
 
     let small = t.path().join("small");
-    synth_dataset(&small, 5, 3);
+    synth_dataset(&small, 6, 3);
     let run = t.path().join("run");
     let cfg = t.path().join("tiny.toml");
     tiny_config(&cfg, &small, &run, 4, 4);

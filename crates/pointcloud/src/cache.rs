@@ -15,7 +15,9 @@
 
 use crate::config::PrepConfig;
 use crate::prep::{sample_scan, ScanSkips};
-use crate::readers::{read_relationships, read_scenes, read_split_file, splits_from_scenes};
+use crate::readers::{
+    check_listed_once, read_relationships, read_scenes, read_split_file, splits_from_scenes, ListedScan,
+};
 use crate::PrepError;
 use indicatif::{ProgressBar, ProgressStyle};
 use ksgn_vocab::formats::{ScanRelationships, Split, PLY_FILE, RELATIONSHIPS_FILE, SCENES_FILE, SEMSEG_FILE};
@@ -64,6 +66,10 @@ pub struct PrepSummary {
     /// True when `prepare` returned an existing cache.
     #[serde(default)]
     pub from_cache: bool,
+    /// Split name → the file that lists its scans (a split file, possibly absent, or
+    /// `3RScan.json`): named when a command needs a split that turned out empty.
+    #[serde(default)]
+    pub split_files: BTreeMap<String, PathBuf>,
 }
 
 impl fmt::Display for PrepSummary {
@@ -132,11 +138,23 @@ impl PreparedDataset {
         Ok(PreparedDataset { dir: dir.to_path_buf(), config: m.config, summary: m.summary })
     }
 
-    /// All samples of one split, in scan-id order.
+    /// All samples of one split, in scan-id order. Every caller needs the split's scans (to
+    /// train, validate or evaluate on), so an empty split is an error naming the file that lists
+    /// it; a dataset may well have one (3DSSG has no test split) as long as no command uses it.
     pub fn load_split(&self, split: Split) -> Result<Vec<SceneSample>, PrepError> {
         let path = split_file(&self.dir, split);
         let bytes = std::fs::read(&path).map_err(io_err(&path))?;
-        decode_samples(&bytes, &path)
+        let samples = decode_samples(&bytes, &path)?;
+        if samples.is_empty() {
+            let name = split.name();
+            return Err(PrepError::EmptySplit {
+                // a cache written before split_files existed: its manifest
+                file: self.summary.split_files.get(name).cloned().unwrap_or_else(|| self.dir.join(MANIFEST)),
+                split: name,
+                listed: self.summary.splits.get(name).map_or(0, |s| s.scans_listed),
+            });
+        }
+        Ok(samples)
     }
 }
 
@@ -286,30 +304,68 @@ pub fn decode_samples(bytes: &[u8], path: &Path) -> Result<Vec<SceneSample>, Pre
 
 // ---------------------------------------------------------------- dataset
 
+/// Where the splits of a dataset root come from.
+enum SplitSource {
+    /// The split files of this root (those that exist; an absent one is an empty split).
+    Files(PathBuf),
+    /// `3RScan.json` (no split file exists).
+    Scenes(PathBuf),
+}
+
+impl SplitSource {
+    /// The split files if any exists, else `3RScan.json`.
+    fn of(root: &Path) -> Result<SplitSource, PrepError> {
+        if Split::ALL.iter().any(|s| root.join(s.scans_file()).exists()) {
+            Ok(SplitSource::Files(root.to_path_buf()))
+        } else if root.join(SCENES_FILE).exists() {
+            Ok(SplitSource::Scenes(root.join(SCENES_FILE)))
+        } else {
+            Err(PrepError::Dataset {
+                root: root.to_path_buf(),
+                msg: format!("no split files ({}, …) and no {SCENES_FILE}", Split::Train.scans_file()),
+            })
+        }
+    }
+
+    /// The file that lists the scans of `split`.
+    fn file(&self, split: Split) -> PathBuf {
+        match self {
+            SplitSource::Files(root) => root.join(split.scans_file()),
+            SplitSource::Scenes(path) => path.clone(),
+        }
+    }
+}
+
 /// Scans of the dataset with their split: the split files if any exists, else `3RScan.json`.
+///
+/// A scan listed twice (in one split file or in two, or twice in `3RScan.json`) is an error, and
+/// so is a split file naming a scan without a folder. A `3RScan.json` scan without a folder is
+/// not: that file indexes all of 3RScan, of which a dataset root may hold a part; prep counts it
+/// as a skipped scan.
 pub fn list_scans(root: &Path) -> Result<Vec<(Split, String)>, PrepError> {
-    let mut out = Vec::new();
-    let split_files: Vec<(Split, PathBuf)> =
-        Split::ALL.iter().map(|&s| (s, root.join(s.scans_file()))).filter(|(_, p)| p.exists()).collect();
-    if !split_files.is_empty() {
-        let mut seen = std::collections::HashSet::new();
-        for (split, p) in split_files {
-            for id in read_split_file(&p)? {
-                if seen.insert(id.clone()) {
-                    out.push((split, id));
+    let source = SplitSource::of(root)?;
+    let listed: Vec<(Split, ListedScan)> = match &source {
+        SplitSource::Files(_) => {
+            let mut listed = Vec::new();
+            for split in Split::ALL {
+                let file = source.file(split);
+                if file.exists() {
+                    listed.extend(read_split_file(&file)?.into_iter().map(|l| (split, l)));
                 }
             }
+            check_listed_once(listed.iter().map(|(_, l)| l))?;
+            if let Some((_, l)) = listed.iter().find(|(_, l)| !root.join(&l.id).is_dir()) {
+                return Err(PrepError::MissingScan {
+                    listing: l.listing.clone(),
+                    scan: l.id.clone(),
+                    dir: root.join(&l.id),
+                });
+            }
+            listed
         }
-    } else if root.join(SCENES_FILE).exists() {
-        for (id, split) in splits_from_scenes(&read_scenes(&root.join(SCENES_FILE))?) {
-            out.push((split, id));
-        }
-    } else {
-        return Err(PrepError::Dataset {
-            root: root.to_path_buf(),
-            msg: format!("no split files ({}, …) and no {SCENES_FILE}", Split::Train.scans_file()),
-        });
-    }
+        SplitSource::Scenes(path) => splits_from_scenes(&read_scenes(path)?, path)?,
+    };
+    let mut out: Vec<(Split, String)> = listed.into_iter().map(|(split, l)| (split, l.id)).collect();
     out.sort();
     Ok(out)
 }
@@ -431,6 +487,7 @@ pub fn prepare(
     cfg.validate()?;
     let start = std::time::Instant::now();
     let scans = list_scans(data_root)?;
+    let source = SplitSource::of(data_root)?;
     let key = cache_key(data_root, cfg, &scans);
     let dir = cache_root.join(format!("{}-{}", cfg.setting.name(), &key[..16]));
     if let Ok((m, _)) = read_manifest(&dir) {
@@ -457,7 +514,8 @@ pub fn prepare(
         .collect();
     bar.finish_and_clear();
 
-    let mut summary = PrepSummary { setting: Some(cfg.setting), ..Default::default() };
+    let split_files = Split::ALL.iter().map(|&s| (s.name().to_string(), source.file(s))).collect();
+    let mut summary = PrepSummary { setting: Some(cfg.setting), split_files, ..Default::default() };
     let mut per_split: BTreeMap<Split, Vec<SceneSample>> = Split::ALL.iter().map(|&s| (s, Vec::new())).collect();
     for (split, r) in results {
         let ss = summary.splits.entry(split.name().to_string()).or_default();

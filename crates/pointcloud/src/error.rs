@@ -18,6 +18,12 @@ pub enum PrepError {
     /// ([`crate::prep::TooFewPoints::Error`]).
     #[error("{scan}: object {object_id} has {n_points} points, at least {min_points} are needed")]
     TooFewPoints { scan: String, object_id: u32, n_points: usize, min_points: usize },
+    /// A split file naming a scan that the dataset root has no folder of.
+    #[error("{listing}: scan {scan} does not exist (no folder {})", dir.display())]
+    MissingScan { listing: crate::readers::Listing, scan: String, dir: PathBuf },
+    /// A split that a command needs (to train, validate or evaluate on) without a usable scan.
+    #[error("{}: the {split} split has no usable scan ({listed} listed), and this command needs it", file.display())]
+    EmptySplit { file: PathBuf, split: &'static str, listed: usize },
     #[error("dataset {}: {msg}", root.display())]
     Dataset { root: PathBuf, msg: String },
     #[error("cache {}: {msg}", path.display())]

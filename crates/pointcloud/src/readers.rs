@@ -3,7 +3,6 @@
 
 use ksgn_vocab::formats::{ObjectsFile, RelationshipsFile, ScenesFile, SemSeg, Split};
 use serde::de::DeserializeOwned;
-use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 #[derive(Debug, thiserror::Error)]
@@ -18,6 +17,61 @@ pub enum ReadError {
     /// objects.json) appears twice; `record` is the 0-based index of the repeat in its list.
     #[error("{}: scan {scan}: {what} {id} appears twice (record {first} and record {record})", file.display())]
     DuplicateId { file: PathBuf, scan: String, what: &'static str, id: String, first: usize, record: usize },
+    /// A scan in two places of the split files or of `3RScan.json`: it would belong to whichever
+    /// was read last.
+    #[error("scan {scan} is listed twice: {first} and {second}")]
+    DuplicateScan { scan: String, first: Listing, second: Listing },
+}
+
+/// Where a scan is listed: a line of a split file, or an entry of `3RScan.json` (its reference
+/// or one of its rescans).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Listing {
+    pub file: PathBuf,
+    pub at: ListedAt,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ListedAt {
+    /// 1-based line of a split file.
+    Line(usize),
+    /// `[entry].reference` of `3RScan.json`.
+    Reference(usize),
+    /// `[entry].scans[rescan].reference` of `3RScan.json`.
+    Rescan(usize, usize),
+}
+
+impl std::fmt::Display for Listing {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let file = self.file.display();
+        match self.at {
+            ListedAt::Line(line) => write!(f, "{file}:{line}"),
+            ListedAt::Reference(i) => write!(f, "{file} [{i}].reference"),
+            ListedAt::Rescan(i, j) => write!(f, "{file} [{i}].scans[{j}].reference"),
+        }
+    }
+}
+
+/// A scan id and where it is listed.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ListedScan {
+    pub id: String,
+    pub listing: Listing,
+}
+
+/// Refuses the first scan listed twice among `scans`, naming both places.
+pub fn check_listed_once<'a>(scans: impl IntoIterator<Item = &'a ListedScan>) -> Result<(), ReadError> {
+    let mut seen: std::collections::HashMap<&str, &Listing> = std::collections::HashMap::new();
+    for s in scans {
+        if let Some(first) = seen.insert(&s.id, &s.listing) {
+            return Err(ReadError::DuplicateScan {
+                scan: s.id.clone(),
+                first: first.clone(),
+                second: s.listing.clone(),
+            });
+        }
+    }
+    Ok(())
 }
 
 /// The first repeated id of `ids` as `(id, first index, repeat index)`.
@@ -92,8 +146,9 @@ pub fn read_scenes(path: &Path) -> Result<ScenesFile, ReadError> {
     read_json(path)
 }
 
-/// A split file (`train_scans.txt`, …): one scan id per line; blank lines and `#` comments ignored.
-pub fn read_split_file(path: &Path) -> Result<Vec<String>, ReadError> {
+/// A split file (`train_scans.txt`, …): one scan id per line; blank lines and `#` comments
+/// ignored. A scan listed twice is an error.
+pub fn read_split_file(path: &Path) -> Result<Vec<ListedScan>, ReadError> {
     let text = std::fs::read_to_string(path).map_err(|source| ReadError::Io { file: path.to_path_buf(), source })?;
     let mut ids = Vec::new();
     for (i, line) in text.lines().enumerate() {
@@ -108,28 +163,35 @@ pub fn read_split_file(path: &Path) -> Result<Vec<String>, ReadError> {
                 msg: format!("expected one scan id, got '{l}'"),
             });
         }
-        ids.push(l.to_string());
+        ids.push(ListedScan {
+            id: l.to_string(),
+            listing: Listing { file: path.to_path_buf(), at: ListedAt::Line(i + 1) },
+        });
     }
+    check_listed_once(&ids)?;
     Ok(ids)
 }
 
-/// Split of every scan (references and rescans) from `3RScan.json` types
-/// (`train` / `validation` / `test`; other types are ignored).
-pub fn splits_from_scenes(scenes: &ScenesFile) -> BTreeMap<String, Split> {
-    let mut out = BTreeMap::new();
-    for scene in scenes {
+/// Split of every scan (references and rescans) of `3RScan.json` (read from `path`) by its
+/// scene's type (`train` / `validation` / `test`; other types are ignored). A scan listed twice
+/// (as two references, a reference and a rescan, or under two scenes) is an error.
+pub fn splits_from_scenes(scenes: &ScenesFile, path: &Path) -> Result<Vec<(Split, ListedScan)>, ReadError> {
+    let mut out = Vec::new();
+    let listed = |id: &str, at| ListedScan { id: id.to_string(), listing: Listing { file: path.to_path_buf(), at } };
+    for (i, scene) in scenes.iter().enumerate() {
         let split = match scene.split.as_str() {
             "train" => Split::Train,
             "validation" | "val" => Split::Validation,
             "test" => Split::Test,
             _ => continue,
         };
-        out.insert(scene.reference.clone(), split);
-        for r in &scene.scans {
-            out.insert(r.reference.clone(), split);
+        out.push((split, listed(&scene.reference, ListedAt::Reference(i))));
+        for (j, r) in scene.scans.iter().enumerate() {
+            out.push((split, listed(&r.reference, ListedAt::Rescan(i, j))));
         }
     }
-    out
+    check_listed_once(out.iter().map(|(_, s)| s))?;
+    Ok(out)
 }
 
 #[cfg(test)]
@@ -188,15 +250,46 @@ mod tests {
                 {"reference": "r2", "type": "validation", "scans": []}, {"reference": "r3", "type": "test"}]"#,
         )
         .unwrap();
-        let s = splits_from_scenes(&read_scenes(&p).unwrap());
-        assert_eq!(s["r1"], Split::Train);
-        assert_eq!(s["s1"], Split::Train);
-        assert_eq!(s["r2"], Split::Validation);
-        assert_eq!(s["r3"], Split::Test);
+        let s: Vec<(Split, String)> =
+            splits_from_scenes(&read_scenes(&p).unwrap(), &p).unwrap().into_iter().map(|(s, l)| (s, l.id)).collect();
+        let want = [(Split::Train, "r1"), (Split::Train, "s1"), (Split::Validation, "r2"), (Split::Test, "r3")];
+        assert_eq!(s, want.map(|(s, id)| (s, id.to_string())));
         let t = dir.path().join("train_scans.txt");
         std::fs::write(&t, "a\n\n# c\n b \n").unwrap();
-        assert_eq!(read_split_file(&t).unwrap(), ["a", "b"]);
+        let ids: Vec<(String, String)> =
+            read_split_file(&t).unwrap().into_iter().map(|l| (l.id, l.listing.to_string())).collect();
+        let at = |line| format!("{}:{line}", t.display());
+        assert_eq!(ids, [("a".to_string(), at(1)), ("b".to_string(), at(4))]);
         std::fs::write(&t, "a\nb c\n").unwrap();
         assert!(read_split_file(&t).unwrap_err().to_string().contains("train_scans.txt:2"));
+    }
+
+    /// A scan listed twice in one split file, or twice in 3RScan.json (two references, a
+    /// reference and a rescan, under two types): the file, both positions and the scan.
+    #[test]
+    fn a_scan_listed_twice_is_named_with_both_places() {
+        let dir = tempfile::tempdir().unwrap();
+        let t = dir.path().join("train_scans.txt");
+        std::fs::write(&t, "a\nb\n\na\n").unwrap();
+        let e = read_split_file(&t).unwrap_err();
+        assert!(matches!(&e, ReadError::DuplicateScan { scan, .. } if scan == "a"), "{e}");
+        let want = format!("scan a is listed twice: {0}:1 and {0}:4", t.display());
+        assert_eq!(e.to_string(), want);
+
+        let p = dir.path().join("3RScan.json");
+        let scenes = |json: &str| {
+            std::fs::write(&p, json).unwrap();
+            splits_from_scenes(&read_scenes(&p).unwrap(), &p).unwrap_err().to_string()
+        };
+        let f = p.display();
+        let e = scenes(
+            r#"[{"reference": "r1", "type": "train", "scans": [{"reference": "s1"}]},
+                          {"reference": "r2", "type": "test", "scans": [{"reference": "x"}, {"reference": "r1"}]}]"#,
+        );
+        assert_eq!(e, format!("scan r1 is listed twice: {f} [0].reference and {f} [1].scans[1].reference"));
+        let e = scenes(r#"[{"reference": "r1", "type": "train"}, {"reference": "r1", "type": "validation"}]"#);
+        assert_eq!(e, format!("scan r1 is listed twice: {f} [0].reference and {f} [1].reference"));
+        let e = scenes(r#"[{"reference": "r1", "type": "train", "scans": [{"reference": "s"}, {"reference": "s"}]}]"#);
+        assert_eq!(e, format!("scan s is listed twice: {f} [0].scans[0].reference and {f} [0].scans[1].reference"));
     }
 }

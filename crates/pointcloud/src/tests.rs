@@ -447,17 +447,18 @@ fn prepare_caches_rebuilds_and_counts_bad_scans() {
     let bad = root.join(&ids[1]).join(PLY_FILE);
     let bytes = std::fs::read(&bad).unwrap();
     std::fs::write(&bad, &bytes[..bytes.len() - 5]).unwrap();
-    // one listed scan has no folder
+    // one listed scan has an empty folder
     let mut train = std::fs::read_to_string(root.join("train_scans.txt")).unwrap();
-    train.push_str("missing-scan\n");
+    train.push_str("empty-scan\n");
     std::fs::write(root.join("train_scans.txt"), train).unwrap();
+    std::fs::create_dir(root.join("empty-scan")).unwrap();
 
     let cache = dir.path().join("cache");
     let cfg = PrepConfig { points_per_object: 32, points_per_union: 32, ..Default::default() };
     let ds = prepare(&root, &cfg, &cache, false).unwrap();
     assert!(!ds.summary.from_cache);
     assert_eq!(ds.summary.scans_skipped["unreadable PLY"], 1);
-    assert_eq!(ds.summary.scans_skipped["missing scan folder"], 1);
+    assert_eq!(ds.summary.scans_skipped["missing PLY"], 1);
     assert!(ds.summary.skip_examples.iter().any(|m| m.contains(PLY_FILE) && m.contains("byte offset")));
     let text = ds.summary.to_string();
     assert!(text.contains("unreadable PLY: 1") && text.contains("train"), "{text}");
@@ -516,6 +517,73 @@ fn prepare_without_split_files_uses_3rscan_json() {
     let ds = prepare(&root, &PrepConfig::default(), &dir.path().join("c"), false).unwrap();
     assert_eq!(ds.summary.splits["validation"].scans_used, 2);
     assert_eq!(ds.load_split(Split::Validation).unwrap().len(), 2);
+    // no scene of type train: using the train split names 3RScan.json
+    let e = ds.load_split(Split::Train).unwrap_err();
+    assert!(matches!(e, PrepError::EmptySplit { split: "train", listed: 0, .. }), "{e}");
+    assert!(e.to_string().starts_with(&format!("{}: the train split", root.join("3RScan.json").display())), "{e}");
+}
+
+/// A scan in two split files, or in 3RScan.json both under train and test, is refused with
+/// both places; so is a split file naming a scan that has no folder.
+#[test]
+fn list_scans_refuses_scans_listed_twice_or_missing() {
+    use crate::cache::list_scans;
+    let dir = tempfile::tempdir().unwrap();
+    let root = dir.path().join("data");
+    let ids = write_dataset(&root, 5, 500, PlyFormat::Ascii, 3).unwrap();
+    assert_eq!(list_scans(&root).unwrap().len(), 5);
+    let (train, test) = (root.join("train_scans.txt"), root.join("test_scans.txt"));
+    let original = std::fs::read_to_string(&train).unwrap();
+
+    // ids[4] is the test scan (line 1 of test_scans.txt); train lists it again as line 4
+    std::fs::write(&train, format!("{original}{}\n", ids[4])).unwrap();
+    let e = list_scans(&root).unwrap_err().to_string();
+    let want = format!("scan {} is listed twice: {}:4 and {}:1", ids[4], train.display(), test.display());
+    assert!(e.contains(&want), "{e}\nwanted {want}");
+
+    std::fs::write(&train, format!("{original}# a comment\nno-such-scan\n")).unwrap();
+    let e = list_scans(&root).unwrap_err();
+    assert!(matches!(&e, PrepError::MissingScan { scan, .. } if scan == "no-such-scan"), "{e}");
+    assert!(e.to_string().starts_with(&format!("{}:5: scan no-such-scan does not exist", train.display())), "{e}");
+
+    for s in Split::ALL {
+        std::fs::remove_file(root.join(s.scans_file())).unwrap();
+    }
+    let scenes = format!(
+        r#"[{{"reference": "{0}", "type": "train", "scans": [{{"reference": "{1}"}}]}},
+            {{"reference": "{2}", "type": "test", "scans": [{{"reference": "{1}"}}]}}]"#,
+        ids[0], ids[1], ids[2]
+    );
+    std::fs::write(root.join("3RScan.json"), scenes).unwrap();
+    let e = list_scans(&root).unwrap_err().to_string();
+    let f = root.join("3RScan.json");
+    let want = format!(
+        "scan {} is listed twice: {1} [0].scans[0].reference and {1} [1].scans[0].reference",
+        ids[1],
+        f.display()
+    );
+    assert!(e.contains(&want), "{e}\nwanted {want}");
+}
+
+/// An empty split is fine until a command uses it: then the split file is named, with the
+/// count of scans it lists (none usable).
+#[test]
+fn an_empty_split_is_an_error_when_used() {
+    let dir = tempfile::tempdir().unwrap();
+    let root = dir.path().join("data");
+    let ids = write_dataset(&root, 4, 500, PlyFormat::Ascii, 4).unwrap();
+    let cfg = PrepConfig { points_per_object: 16, points_per_union: 16, ..Default::default() };
+    // 4 scans: 3 train, 1 validation, none in test
+    let ds = prepare(&root, &cfg, &dir.path().join("c"), false).unwrap();
+    assert_eq!(ds.load_split(Split::Train).unwrap().len(), 3);
+    let e = ds.load_split(Split::Test).unwrap_err().to_string();
+    let want = format!("{}: the test split has no usable scan (0 listed)", root.join("test_scans.txt").display());
+    assert!(e.starts_with(&want), "{e}");
+    // a validation scan that cannot be used: listed, still empty
+    std::fs::remove_file(root.join(&ids[3]).join(PLY_FILE)).unwrap();
+    let ds = prepare(&root, &cfg, &dir.path().join("c"), false).unwrap();
+    let e = ds.load_split(Split::Validation).unwrap_err().to_string();
+    assert!(e.contains("validation_scans.txt: the validation split has no usable scan (1 listed)"), "{e}");
 }
 
 #[test]

@@ -208,7 +208,7 @@ fn dataset_formats_roundtrip_and_tuples_hold() {
     );
     let mut split_ids = BTreeSet::new();
     for sp in Split::ALL {
-        for id in readers::read_split_file(&root.join(sp.scans_file())).unwrap() {
+        for id in readers::read_split_file(&root.join(sp.scans_file())).unwrap().into_iter().map(|l| l.id) {
             let scene = scenes.iter().find(|s| s.reference == id).unwrap();
             assert_eq!(scene.split, sp.name());
             assert!(split_ids.insert(id));
