@@ -334,7 +334,10 @@ fn write_run(
         stopped_early: false,
         last_metrics: vec![],
     };
-    ksgn_run::checkpoint::save(dir, ksgn_run::checkpoint::CheckpointKind::Last, &vs, None, &state).unwrap();
+    // no identity where the run has none (a knowledge graph that does not exist)
+    let identity = ksgn_run::run_identity(&cfg, dir).ok();
+    ksgn_run::checkpoint::save(dir, ksgn_run::checkpoint::CheckpointKind::Last, &vs, None, &state, identity.as_ref())
+        .unwrap();
     (vs, m)
 }
 
@@ -366,7 +369,16 @@ fn checkpoint_loads_and_rejects_another_setting_model_or_a_missing_knowledge_gra
     std::fs::copy(other.join("config.toml"), tmp.path().join("sgpn.toml")).unwrap();
     std::fs::copy(run.join("config.toml"), other.join("config.toml")).unwrap();
     let e = load_run(&other, &Expect::default()).err().unwrap();
-    assert!(matches!(e, RunError::Format { .. }) && e.to_string().contains("weights.safetensors"), "{e}");
+    assert!(
+        matches!(e, RunError::CheckpointMismatch { field: "model", .. })
+            && e.to_string().contains("model sgpn, the run expects sgfn"),
+        "{e}"
+    );
+    // The same weights without meta.json (a checkpoint of an older version): the tensor check.
+    let last = ksgn_run::checkpoint::current(&other, ksgn_run::checkpoint::CheckpointKind::Last).unwrap().unwrap();
+    std::fs::remove_file(last.join(ksgn_run::checkpoint::META_FILE)).unwrap();
+    let e = load_run(&other, &Expect::default()).err().unwrap().to_string();
+    assert!(e.contains("weights.safetensors") && e.matches("tensor ").count() == 1, "{e}");
     // KSGN whose knowledge-graph file is missing.
     let ksgn = tmp.path().join("run-ksgn");
     write_run(&ksgn, ModelKind::Ksgn, Setting::O27R7, Some(&tmp.path().join("no-such-kg.json")));

@@ -20,6 +20,15 @@ pub enum RunError {
     },
     #[error("{}: expected {expected}, found {found}", path.display())]
     Mismatch { path: PathBuf, expected: String, found: String },
+    /// A checkpoint of another run: `field` is model, setting, label set or knowledge graph.
+    #[error("checkpoint {}: {field} {found}, the run expects {expected}", dir.display())]
+    CheckpointMismatch { dir: PathBuf, field: &'static str, found: String, expected: String },
+    #[error("checkpoint {}: tensor {name} has shape {found:?}, the model expects {expected:?}", file.display())]
+    TensorShape { file: PathBuf, name: String, found: Vec<i64>, expected: Vec<i64> },
+    #[error("checkpoint {}: no tensor {name}, which the model expects", file.display())]
+    MissingTensor { file: PathBuf, name: String },
+    #[error("checkpoint {}: tensor {name} is not one of the model's", file.display())]
+    UnexpectedTensor { file: PathBuf, name: String },
     #[error("{}: the knowledge graph is missing (build it with `ksgn kg`, or fix `knowledge_graph` in the run's config.toml)", path.display())]
     MissingKnowledgeGraph { path: PathBuf },
     #[error("knowledge graph {}", path.display())]

@@ -4,14 +4,14 @@
 //! ```text
 //! <run>/config.toml          the resolved TrainConfig            (config)
 //! <run>/metrics.csv          one fsynced row per validation      (metrics_log)
-//! <run>/checkpoints/{best,last}.json -> <kind>-<iteration>-<nonce>/{weights,optimizer}.safetensors, state.json
+//! <run>/checkpoints/{best,last}.json -> <kind>-<iteration>-<nonce>/{weights,optimizer}.safetensors, state.json, meta.json
 //!                                                                (checkpoint)
 //! <run>/.lock                held by the process training into it (ksgn_plumbing::lock_run_dir)
 //! ```
 //!
 //! [`load_model`] is the one way to get a trained model back: it reads the config, resolves the
 //! knowledge graph (as written, else relative to the run), checks the graph's setting, builds the
-//! model and loads the weights.
+//! model and loads the weights, checked against the run ([`checkpoint::load_weights`]).
 
 pub mod checkpoint;
 pub mod config;
@@ -21,4 +21,6 @@ pub mod metrics_log;
 
 pub use config::{Preset, TrainConfig};
 pub use error::{Result, RunError};
-pub use load::{build_run_model, load_knowledge_graph, load_model, open_dataset, Expect, LoadedModel, CONFIG_FILE};
+pub use load::{
+    build_run_model, load_knowledge_graph, load_model, open_dataset, run_identity, Expect, LoadedModel, CONFIG_FILE,
+};

@@ -1,6 +1,6 @@
 //! The one model loader, and the data and knowledge graph a run's config names.
 
-use crate::checkpoint::{current, CheckpointKind, WEIGHTS_FILE};
+use crate::checkpoint::{current, label_set_hash, load_weights, CheckpointKind, RunIdentity, WEIGHTS_FILE};
 use crate::config::TrainConfig;
 use crate::error::{Result, RunError};
 use ksgn_kg_build::KnowledgeGraph;
@@ -8,6 +8,7 @@ use ksgn_model::{build_model, KgMode, ModelConfig, ModelKind, SceneGraphModel};
 use ksgn_pointcloud::cache::PreparedDataset;
 use ksgn_pointcloud::config::PrepConfig;
 use ksgn_vocab::Setting;
+use sha2::{Digest, Sha256};
 use std::path::{Path, PathBuf};
 
 /// The run's saved configuration file.
@@ -44,9 +45,9 @@ fn resolve(run_dir: &Path, path: &Path) -> PathBuf {
     }
 }
 
-/// The knowledge graph the config's model needs, if any, checked against the run's setting.
-/// `run_dir` resolves a relative path (see [`load_model`]).
-pub fn load_knowledge_graph(cfg: &TrainConfig, run_dir: &Path) -> Result<Option<KnowledgeGraph>> {
+/// The knowledge-graph file the config's model needs, if any (it must exist). `run_dir`
+/// resolves a relative path (see [`load_model`]).
+fn knowledge_graph_file(cfg: &TrainConfig, run_dir: &Path) -> Result<Option<PathBuf>> {
     let mode = match &cfg.model {
         ModelConfig::Ksgn(c) if c.kg_mode != KgMode::None => c.kg_mode,
         _ => return Ok(None),
@@ -61,6 +62,15 @@ pub fn load_knowledge_graph(cfg: &TrainConfig, run_dir: &Path) -> Result<Option<
     if !path.is_file() {
         return Err(RunError::MissingKnowledgeGraph { path });
     }
+    Ok(Some(path))
+}
+
+/// The knowledge graph the config's model needs, if any, checked against the run's setting.
+/// `run_dir` resolves a relative path (see [`load_model`]).
+pub fn load_knowledge_graph(cfg: &TrainConfig, run_dir: &Path) -> Result<Option<KnowledgeGraph>> {
+    let Some(path) = knowledge_graph_file(cfg, run_dir)? else {
+        return Ok(None);
+    };
     let kg = KnowledgeGraph::load(&path).map_err(|source| RunError::KnowledgeGraph { path: path.clone(), source })?;
     if kg.setting != cfg.setting {
         return Err(RunError::Mismatch {
@@ -70,6 +80,23 @@ pub fn load_knowledge_graph(cfg: &TrainConfig, run_dir: &Path) -> Result<Option<
         });
     }
     Ok(Some(kg))
+}
+
+/// What the config's checkpoints are: recorded in each of them, checked when they are loaded.
+pub fn run_identity(cfg: &TrainConfig, run_dir: &Path) -> Result<RunIdentity> {
+    let knowledge_graph = match knowledge_graph_file(cfg, run_dir)? {
+        Some(path) => {
+            let bytes = std::fs::read(&path).map_err(ksgn_plumbing::IoError::at(&path))?;
+            Some(hex::encode(Sha256::digest(bytes)))
+        }
+        None => None,
+    };
+    Ok(RunIdentity {
+        model: cfg.model.kind(),
+        setting: cfg.setting,
+        label_set: label_set_hash(cfg.setting),
+        knowledge_graph,
+    })
 }
 
 /// The prepared scans of a run: `data` is a prep cache directory (with `manifest.json`) or a
@@ -99,7 +126,7 @@ pub fn build_run_model(cfg: &TrainConfig, kg: Option<&KnowledgeGraph>, vs: &tch:
 }
 
 /// Loads the best checkpoint of a run (the last one when the run never validated) into a fresh
-/// model of its saved config.
+/// model of its saved config, refusing a checkpoint of another run ([`load_weights`]).
 pub fn load_model(run_dir: &Path, expect: &Expect) -> Result<LoadedModel> {
     let bad = |msg: String| RunError::Format { path: run_dir.to_path_buf(), msg };
     let config_path = run_dir.join(CONFIG_FILE);
@@ -129,12 +156,10 @@ pub fn load_model(run_dir: &Path, expect: &Expect) -> Result<LoadedModel> {
     };
     let weights = dir.join(WEIGHTS_FILE);
     let kg = load_knowledge_graph(&config, run_dir)?;
+    let identity = run_identity(&config, run_dir)?;
     let mut vs = tch::nn::VarStore::new(tch::Device::Cpu);
     let model = build_run_model(&config, kg.as_ref(), &vs.root())?;
-    vs.load(&weights).map_err(|e| RunError::Format {
-        path: weights.clone(),
-        msg: format!("weights do not fit a {} model of setting {} ({e})", kind.id(), config.setting),
-    })?;
+    load_weights(&dir, &mut vs, Some(&identity))?;
     let prep = config.prep.prep_config(config.setting);
     Ok(LoadedModel { model, vs, setting: config.setting, kind, weights, prep, config })
 }

@@ -50,6 +50,9 @@ pub struct LoopHooks {
     /// Iterations are seeded by their index, so the result equals a run trained with the larger
     /// budget from the start. A run that stopped early is not extended.
     pub extend: bool,
+    /// What the run is: written into every checkpoint, and a resumed checkpoint must match it.
+    /// `None` in tests of the loop alone (checkpoints then record only their layer shapes).
+    pub identity: Option<checkpoint::RunIdentity>,
 }
 
 /// How a call of [`train_loop`] ended.
@@ -174,8 +177,7 @@ pub fn train_loop(
     let mut state = match existing {
         Some(dir) if hooks.resume => {
             let st = checkpoint::read_state(&dir)?;
-            let w = dir.join(checkpoint::WEIGHTS_FILE);
-            vs.load(&w).map_err(|e| ksgn_run::RunError::torch(format!("loading {}", w.display()), e))?;
+            checkpoint::load_weights(&dir, &mut vs, hooks.identity.as_ref())?;
             adam.load(&dir.join(checkpoint::OPTIMIZER_FILE), st.adam_step)?;
             st
         }
@@ -196,7 +198,14 @@ pub fn train_loop(
         },
     };
     let mut log = MetricsLog::open(&run_dir.join("metrics.csv"), state.metrics_rows)?;
-    if hooks.extend && state.finished && !state.stopped_early && state.iteration < optim.iterations {
+    if state.finished && !state.stopped_early && state.iteration < optim.iterations {
+        if !hooks.extend {
+            return Err(TrainError::FinishedShort {
+                run_dir: run_dir.to_path_buf(),
+                iterations: state.iteration,
+                requested: optim.iterations,
+            });
+        }
         state.finished = false;
     }
     if state.finished || state.iteration >= optim.iterations {
@@ -304,9 +313,9 @@ pub fn train_loop(
             }
             state.finished = last || state.stopped_early;
             if better {
-                checkpoint::save(run_dir, CheckpointKind::Best, &vs, None, &state)?;
+                checkpoint::save(run_dir, CheckpointKind::Best, &vs, None, &state, hooks.identity.as_ref())?;
             }
-            checkpoint::save(run_dir, CheckpointKind::Last, &vs, Some(&adam), &state)?;
+            checkpoint::save(run_dir, CheckpointKind::Last, &vs, Some(&adam), &state, hooks.identity.as_ref())?;
             bar.set_message(format!("loss {:.4} val {} {:.4}", train_loss[0], validation.best_metric, value));
             if state.stopped_early {
                 break;
@@ -554,5 +563,50 @@ mod tests {
         )
         .unwrap_err();
         assert!(matches!(err, TrainError::UnknownMetric { .. }), "{err}");
+    }
+
+    fn identity(setting: ksgn_vocab::Setting) -> checkpoint::RunIdentity {
+        checkpoint::RunIdentity {
+            model: ksgn_model::ModelKind::Sgfn,
+            setting,
+            label_set: checkpoint::label_set_hash(setting),
+            knowledge_graph: None,
+        }
+    }
+
+    /// A resume checks the checkpoint against the run (its recorded identity, then every tensor's
+    /// shape), and a finished run given more iterations without `extend` is refused.
+    #[test]
+    fn resume_refuses_another_run_and_a_short_finished_run() {
+        use ksgn_vocab::Setting;
+        let _guard = torch_lock();
+        let (train, val) = data();
+        let dir = tempfile::tempdir().unwrap();
+        let run_dir = dir.path().join("r");
+        let run = |iterations, f: &ModelFactory, hooks: &LoopHooks| {
+            let o = optim(iterations);
+            train_loop(&run_dir, &o, &validation(), 7, &train, &val, C, f, None, &SimpleValidator, hooks)
+        };
+        let hooks = LoopHooks { identity: Some(identity(Setting::O27R7)), ..Default::default() };
+        run(10, &*factory(), &hooks).unwrap();
+        let meta = checkpoint::read_meta(&checkpoint::current(&run_dir, CheckpointKind::Last).unwrap().unwrap());
+        assert_eq!(meta.unwrap().unwrap().run, hooks.identity);
+
+        let resume = LoopHooks { resume: true, ..hooks.clone() };
+        let err = run(20, &*factory(), &resume).unwrap_err();
+        assert!(matches!(err, TrainError::FinishedShort { iterations: 10, requested: 20, .. }), "{err}");
+        assert!(err.to_string().contains("--extend"), "{err}");
+        let extended = run(20, &*factory(), &LoopHooks { extend: true, ..resume.clone() }).unwrap();
+        assert_eq!(extended.state.iteration, 20);
+
+        let other = LoopHooks { identity: Some(identity(Setting::O160R26)), ..resume.clone() };
+        let err = run(20, &*factory(), &other).unwrap_err().to_string();
+        assert!(err.contains("setting o27r7, the run expects o160r26") && err.contains("checkpoints/last-"), "{err}");
+
+        let wider: Box<ModelFactory> =
+            Box::new(|p: &nn::Path| Ok(Box::new(TinyModel::new(p, C + 1, R)) as Box<dyn SceneGraphModel>));
+        let err = run(20, &*wider, &resume).unwrap_err();
+        assert!(matches!(err, TrainError::Run(ksgn_run::RunError::TensorShape { .. })), "{err}");
+        assert!(err.to_string().contains("the model expects"), "{err}");
     }
 }

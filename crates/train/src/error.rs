@@ -17,6 +17,9 @@ pub enum TrainError {
     Eval(#[from] ksgn_eval::EvalError),
     #[error("{} already holds a checkpoint ({}); pass --resume to continue it or choose another --out", run_dir.display(), checkpoint.display())]
     AlreadyTrained { run_dir: PathBuf, checkpoint: PathBuf },
+    /// `--resume` of a run that finished with fewer iterations than now requested.
+    #[error("{} finished after {iterations} iterations and {requested} were requested: pass --extend to train it further", run_dir.display())]
+    FinishedShort { run_dir: PathBuf, iterations: u64, requested: u64 },
     #[error("non-finite loss {loss} at iteration {iteration} (scan {scan_id}): the run stopped; lower the learning rate or check this scan's inputs")]
     NonFiniteLoss { iteration: u64, scan_id: String, loss: f64 },
     #[error("scan {scan_id}: {msg}")]

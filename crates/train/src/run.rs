@@ -6,7 +6,7 @@ use crate::validate::{evaluate_scans, EvalValidator};
 use ksgn_eval::{EvalConfig, Metrics};
 use ksgn_kg_build::KnowledgeGraph;
 use ksgn_run::checkpoint::TrainState;
-use ksgn_run::{build_run_model, load_knowledge_graph, load_model, open_dataset, Expect, TrainConfig};
+use ksgn_run::{build_run_model, load_knowledge_graph, load_model, open_dataset, run_identity, Expect, TrainConfig};
 use ksgn_vocab::formats::Split;
 use ksgn_vocab::SceneSample;
 use rand_chacha::ChaCha8Rng;
@@ -74,6 +74,7 @@ pub fn train(cfg: &TrainConfig, opts: &RunOptions) -> Result<RunSummary> {
     let train_scans = ds.load_split(Split::Train)?;
     let val_scans = ds.load_split(Split::Validation)?;
     let kg = load_knowledge_graph(cfg, &cfg.out)?;
+    let identity = run_identity(cfg, &cfg.out)?;
     let factory = model_factory(cfg, kg.as_ref());
     let sub = cfg.subgraph.sampler.clone();
     let sampler_fn =
@@ -81,7 +82,13 @@ pub fn train(cfg: &TrainConfig, opts: &RunOptions) -> Result<RunSummary> {
     let sampler: Option<&SceneSampler> = if cfg.subgraph.enabled { Some(&sampler_fn) } else { None };
     let labels = cfg.setting.labels();
     let validator = EvalValidator { labels, config: EvalConfig::default() };
-    let hooks = LoopHooks { resume: opts.resume, stop_after: None, progress: opts.progress, extend: opts.extend };
+    let hooks = LoopHooks {
+        resume: opts.resume,
+        stop_after: None,
+        progress: opts.progress,
+        extend: opts.extend,
+        identity: Some(identity),
+    };
     let out = engine::train_loop(
         &cfg.out,
         &cfg.optim,
