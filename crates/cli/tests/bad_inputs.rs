@@ -286,18 +286,6 @@ fn config_cases() {
     finish(failures);
 }
 
-fn copy_dir(from: &Path, to: &Path) {
-    std::fs::create_dir_all(to).unwrap();
-    for e in std::fs::read_dir(from).unwrap().flatten() {
-        let p = e.path();
-        if p.is_dir() {
-            copy_dir(&p, &to.join(e.file_name()));
-        } else {
-            std::fs::copy(&p, to.join(e.file_name())).unwrap();
-        }
-    }
-}
-
 /// The directory of the current `last` checkpoint of a run.
 fn last_checkpoint(run: &Path) -> std::path::PathBuf {
     let ptr = std::fs::read_to_string(run.join("checkpoints/last.json")).unwrap();
@@ -311,7 +299,7 @@ fn last_checkpoint(run: &Path) -> std::path::PathBuf {
 fn checkpoint_and_predict_cases() {
     let t = tempfile::tempdir().unwrap();
     let data = t.path().join("data");
-    synth_dataset(&data, 5, 3);
+    synth_dataset(&data, 6, 3);
     let run = t.path().join("run");
     let cfg = t.path().join("tiny.toml");
     tiny_config(&cfg, &data, &run, 4, 4);
@@ -401,7 +389,9 @@ fn checkpoint_and_predict_cases() {
         c.save(&cfg_path).unwrap();
         let out = t.path().join("out-other");
         let r = predict(&dir, &scan_ply, &out, &[]);
-        if let Err(e) = assert_rejected_at("checkpoint/other-model (predict)", &r, "weights.safetensors", false) {
+        // the checkpoint's meta.json names its model
+        let said = "model sgpn, the run expects sgfn";
+        if let Err(e) = assert_rejected_at("checkpoint/other-model (predict)", &r, said, false) {
             failures.push(e);
         }
         no_output("checkpoint/other-model", &out, &mut failures);

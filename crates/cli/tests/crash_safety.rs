@@ -277,7 +277,8 @@ fn reproduce_args<'a>(data: &'a PathBuf, out: &'a PathBuf) -> Vec<&'a dyn AsRef<
 fn reproduce_killed_between_and_during_runs_matches_uninterrupted_study() {
     let t = tempfile::tempdir().unwrap();
     let data = t.path().join("data");
-    synth_dataset(&data, 6, 13);
+    // 8 scans: the fewest with a test scan at 3DSSG's fractions (6 train, 1 validation, 1 test)
+    synth_dataset(&data, 8, 13);
     let reference = t.path().join("reference");
     ksgn_ok(&reproduce_args(&data, &reference));
     let ref_runs = study_runs(&reference);

@@ -19,7 +19,8 @@ fn rows_without_wall(path: &std::path::Path) -> Vec<String> {
 fn plateau_check_extends_seed_one_of_every_table_ii_run() {
     let t = tempfile::tempdir().unwrap();
     let data = t.path().join("data");
-    synth_dataset(&data, 6, 21);
+    // 8 scans: the fewest with a test scan at 3DSSG's fractions (6 train, 1 validation, 1 test)
+    synth_dataset(&data, 8, 21);
     let out = t.path().join("study");
     ksgn_ok(&[
         &"reproduce",

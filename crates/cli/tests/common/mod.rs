@@ -107,6 +107,19 @@ pub fn files_under(dir: &Path) -> Vec<PathBuf> {
     out
 }
 
+/// Copies the folder `from` (recursively) to `to`.
+pub fn copy_dir(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for e in std::fs::read_dir(from).unwrap().flatten() {
+        let p = e.path();
+        if p.is_dir() {
+            copy_dir(&p, &to.join(e.file_name()));
+        } else {
+            std::fs::copy(&p, to.join(e.file_name())).unwrap();
+        }
+    }
+}
+
 /// The two-object scan the corpus cases break one thing of: 12 vertices of `floor` (id 1) at
 /// z = 0 and 12 of `chair` (id 2) at z = 0.3 (a candidate pair under the 0.5 m rule).
 pub fn good_ply() -> String {
@@ -190,15 +203,23 @@ pub fn synth_dataset(out: &Path, scans: usize, seed: u64) {
     ]);
 }
 
-/// Writes a small SGPN training config (quick preset, `iterations`, validation every
+/// Writes a small SGPN training config of O160R26 (quick preset, `iterations`, validation every
 /// `interval`) to `path`.
 pub fn tiny_config(path: &Path, data: &Path, out: &Path, iterations: u64, interval: u64) {
-    let mut cfg = ksgn_run::TrainConfig::preset(
-        ksgn_run::Preset::Quick,
-        ksgn_model::ModelKind::Sgpn,
-        None,
-        ksgn_vocab::Setting::O160R26,
-    );
+    tiny_config_of(ksgn_model::ModelKind::Sgpn, ksgn_vocab::Setting::O160R26, path, data, out, iterations, interval);
+}
+
+/// [`tiny_config`] of another model and setting.
+pub fn tiny_config_of(
+    model: ksgn_model::ModelKind,
+    setting: ksgn_vocab::Setting,
+    path: &Path,
+    data: &Path,
+    out: &Path,
+    iterations: u64,
+    interval: u64,
+) {
+    let mut cfg = ksgn_run::TrainConfig::preset(ksgn_run::Preset::Quick, model, None, setting);
     cfg.data = data.to_path_buf();
     cfg.out = out.to_path_buf();
     cfg.threads = 1;
