@@ -882,11 +882,14 @@ mod tests {
 /// (twin ↔ parent edges in the Visual Genome slots, plus both twins subjects of one predicate
 /// whose objects are the parents, as the probe graph has) can tell the twins apart.
 ///
-/// Measured (`knowledge_path_over_seeds`, T = 3, 600 iterations, seeds 1–3): see the test's
-/// doc. With the paper's MLP readout the class knowledge reaches the object head only as the
-/// entity bridge's mixture of class-node messages, which is 50/50 between the twins while the
-/// twin is ambiguous, and arrives at the last of the three steps; GB-Net's dot readout applies
-/// each class node's state to its own logit.
+/// Measured (`knowledge_path_over_seeds`, T = 3, 600 iterations, seeds 1–5), twin accuracy:
+/// no graph 0.48–0.53 (chance); internal 1.000 0.925 0.420 0.990 0.985; external with the MLP
+/// readout 0.995 0.975 0.450 1.000 0.570; external with the dot readout 1.000 0.995 0.985 1.000
+/// 1.000. So the fixed edges carry the rule, but with the paper's MLP readout the class
+/// knowledge reaches the object head only as the entity bridge's mixture of class-node
+/// messages, which is 50/50 between the twins while the twin is ambiguous, and arrives at the
+/// last of the three steps: learning it is seed-dependent.
+/// GB-Net's dot readout applies each class node's state to its own logit.
 #[cfg(test)]
 mod knowledge_path {
     use super::{Config, Readout};

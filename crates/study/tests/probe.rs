@@ -11,7 +11,7 @@
 //! its parent in the scene graph, so that only the commonsense graph can tell the twins apart,
 //! the fixed edges take the twins from chance to 97–100 % (the model crate's
 //! `ksgn::knowledge_path` tests; in CI at one seed). But it is slow and seed-dependent to learn
-//! (3 of 5 seeds by 600 iterations), because with the paper's MLP readout the class knowledge
+//! (3 of 5 seeds by 600 iterations; GB-Net's dot readout: 5 of 5), because with the paper's MLP readout the class knowledge
 //! reaches the object head only as the entity bridge's mixture of class-node messages, 50/50
 //! between the twins while a twin is ambiguous, at the last of the three steps. In the probe the
 //! twin rests on its parent, so the scene graph's own edge (one step) already holds the answer;
