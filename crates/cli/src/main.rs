@@ -74,6 +74,10 @@ fn run(cli: Cli) -> anyhow::Result<()> {
 fn main() -> ExitCode {
     // Before any thread exists, so libtorch's and rayon's workers inherit it.
     let tuning = ksgn_plumbing::numerics::tune_process();
+    // A write past `ulimit -f` then fails with EFBIG, which the error path reports with the file,
+    // instead of SIGXFSZ killing the process without a word.
+    // SAFETY: installs no handler; SIG_IGN only changes this process's (and children's) disposition.
+    unsafe { libc::signal(libc::SIGXFSZ, libc::SIG_IGN) };
     if std::env::var_os("KSGN_REPORT_TUNING").is_some() {
         // For tests and benchmark logs: what this process runs with.
         eprintln!(
