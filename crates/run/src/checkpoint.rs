@@ -226,6 +226,34 @@ pub trait OptimizerState {
     fn save(&self, path: &Path) -> Result<()>;
 }
 
+/// The files of a checkpoint, into the (new) directory `tmp`.
+fn write_files(
+    tmp: &Path,
+    vs: &VarStore,
+    optimizer: Option<&dyn OptimizerState>,
+    state: &TrainState,
+    run: Option<&RunIdentity>,
+) -> Result<()> {
+    create_dir_all(tmp)?;
+    let weights = tmp.join(WEIGHTS_FILE);
+    vs.save(&weights).map_err(|e| RunError::torch(format!("writing {}", weights.display()), e))?;
+    if let Some(optimizer) = optimizer {
+        optimizer.save(&tmp.join(OPTIMIZER_FILE))?;
+    }
+    let json = serde_json::to_string_pretty(state).expect("train state serialises");
+    write_atomic(&tmp.join(STATE_FILE), json.as_bytes())?;
+    let meta = CheckpointMeta { run: run.cloned(), shapes: shapes_of(vs) };
+    let json = serde_json::to_string_pretty(&meta).expect("checkpoint meta serialises");
+    write_atomic(&tmp.join(META_FILE), json.as_bytes())?;
+    Ok(())
+}
+
+/// Test-only fault injection (the CLI's crash tests): `KSGN_FAULT=after-checkpoint-dir:<kind>:<iteration>`
+/// aborts the process between a checkpoint directory's rename and its pointer write.
+fn fault_after_dir(kind: CheckpointKind, iteration: u64) -> bool {
+    std::env::var("KSGN_FAULT").is_ok_and(|f| f == format!("after-checkpoint-dir:{}:{iteration}", kind.name()))
+}
+
 /// Writes a checkpoint and makes it current; older checkpoints of the same kind are deleted.
 /// `run` goes into `meta.json` with the layer shapes of `vs`.
 pub fn save(
@@ -242,19 +270,17 @@ pub fn save(
     let nonce = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_nanos()).unwrap_or(0);
     let name = format!("{}-{:09}-{nonce}", kind.name(), state.iteration);
     let tmp = root.join(format!(".{name}.tmp"));
-    create_dir_all(&tmp)?;
-    let weights = tmp.join(WEIGHTS_FILE);
-    vs.save(&weights).map_err(|e| RunError::torch(format!("writing {}", weights.display()), e))?;
-    if let Some(optimizer) = optimizer {
-        optimizer.save(&tmp.join(OPTIMIZER_FILE))?;
+    let written = write_files(&tmp, vs, optimizer, state, run);
+    if written.is_err() {
+        // a full disk should not stay full of half a checkpoint
+        let _ = std::fs::remove_dir_all(&tmp);
     }
-    let json = serde_json::to_string_pretty(state).expect("train state serialises");
-    write_atomic(&tmp.join(STATE_FILE), json.as_bytes())?;
-    let meta = CheckpointMeta { run: run.cloned(), shapes: shapes_of(vs) };
-    let json = serde_json::to_string_pretty(&meta).expect("checkpoint meta serialises");
-    write_atomic(&tmp.join(META_FILE), json.as_bytes())?;
+    written?;
     let dir = root.join(&name);
     std::fs::rename(&tmp, &dir).map_err(IoError::at(&dir))?;
+    if fault_after_dir(kind, state.iteration) {
+        std::process::abort();
+    }
     let pointer = serde_json::to_string(&Pointer { dir: name.clone() }).expect("pointer serialises");
     write_atomic(&root.join(format!("{}.json", kind.name())), pointer.as_bytes())?;
     // housekeeping only: a failure here leaves extra directories, never a broken checkpoint
