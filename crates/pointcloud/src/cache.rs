@@ -560,13 +560,20 @@ pub fn prepare(
     if tmp.exists() {
         std::fs::remove_dir_all(&tmp).map_err(io_err(&tmp))?;
     }
-    std::fs::create_dir_all(&tmp).map_err(io_err(&tmp))?;
-    for (split, samples) in &per_split {
-        ksgn_plumbing::write_atomic(&split_file(&tmp, *split), &encode_samples(samples))?;
-    }
     let manifest = Manifest { format_version: FORMAT_VERSION, key, config: cfg.clone(), summary: summary.clone() };
-    let json = serde_json::to_vec_pretty(&manifest).expect("manifest serialises");
-    ksgn_plumbing::write_atomic(&tmp.join(MANIFEST), &json)?;
+    let written = (|| -> Result<(), PrepError> {
+        std::fs::create_dir_all(&tmp).map_err(io_err(&tmp))?;
+        for (split, samples) in &per_split {
+            ksgn_plumbing::write_atomic(&split_file(&tmp, *split), &encode_samples(samples))?;
+        }
+        let json = serde_json::to_vec_pretty(&manifest).expect("manifest serialises");
+        Ok(ksgn_plumbing::write_atomic(&tmp.join(MANIFEST), &json)?)
+    })();
+    if written.is_err() {
+        // a full disk should not stay full of half a cache
+        let _ = std::fs::remove_dir_all(&tmp);
+    }
+    written?;
     if dir.exists() {
         std::fs::remove_dir_all(&dir).map_err(io_err(&dir))?;
     }
