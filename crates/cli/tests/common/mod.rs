@@ -24,11 +24,21 @@ impl Run {
 }
 
 pub fn ksgn(args: &[&dyn AsRef<std::ffi::OsStr>]) -> Run {
+    output_of(&mut ksgn_command(args))
+}
+
+/// The command `ksgn <args>` (without a backtrace on panic), for a test to add to.
+pub fn ksgn_command(args: &[&dyn AsRef<std::ffi::OsStr>]) -> Command {
     let mut c = Command::new(KSGN);
     for a in args {
         c.arg(a.as_ref());
     }
     c.env("RUST_BACKTRACE", "0");
+    c
+}
+
+/// Runs `c` to the end, capturing its output.
+pub fn output_of(c: &mut Command) -> Run {
     let Output { status, stdout, stderr } = c.output().expect("spawn ksgn");
     Run {
         code: status.code(),
