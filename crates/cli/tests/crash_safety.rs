@@ -3,7 +3,8 @@
 //! `metrics.csv` row once, same values apart from wall time); `ksgn reproduce` SIGKILLed between
 //! runs and in the middle of one must leave no orphaned `ksgn train` and, rerun, end with the
 //! tables and metrics of an uninterrupted study; `ksgn prep` SIGKILLed while writing its cache must
-//! leave no half cache that a rerun would reuse.
+//! leave no half cache that a rerun would reuse; a crash between a checkpoint directory and its
+//! pointer file must resume from the previous checkpoint.
 
 mod common;
 use common::*;
@@ -130,6 +131,53 @@ fn train_killed_and_resumed_matches_uninterrupted_run() {
     assert_eq!(iters, ref_iters, "metrics.csv rows lost or duplicated (iterations)");
     assert_eq!(rows, ref_rows, "resumed metrics differ from the uninterrupted run");
     assert_eq!(final_state(&run), ref_state, "final checkpoint state differs");
+}
+
+/// The entries of `run/checkpoints`, sorted.
+fn checkpoint_entries(run: &Path) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(run.join("checkpoints"))
+        .unwrap()
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .collect();
+    v.sort();
+    v
+}
+
+/// The process dies (the test-only fault `KSGN_FAULT`, an abort) after the iteration-8 `last`
+/// checkpoint directory is in place and before `last.json` points at it: `last.json` still names
+/// the iteration-4 checkpoint, the resume continues from there, the unreferenced directory goes,
+/// and the run ends with the metrics of an uninterrupted one.
+#[test]
+fn crash_between_checkpoint_and_pointer_resumes_from_the_previous_checkpoint() {
+    let t = tempfile::tempdir().unwrap();
+    let data = t.path().join("data");
+    synth_dataset(&data, 6, 17);
+    let reference = t.path().join("reference");
+    let cfg_ref = t.path().join("reference.toml");
+    tiny_config(&cfg_ref, &data, &reference, 12, 4);
+    ksgn_ok(&[&"train", &"--config", &cfg_ref, &"--quiet"]);
+
+    let run = t.path().join("crashed");
+    let cfg = t.path().join("crashed.toml");
+    tiny_config(&cfg, &data, &run, 12, 4);
+    let r = output_of(
+        ksgn_command(&[&"train", &"--config", &cfg, &"--quiet"])
+            .env("KSGN_FAULT", "after-checkpoint-dir:last:8")
+            .current_dir(t.path()), // where a core dump of the abort would go
+    );
+    assert_eq!(r.code, None, "expected the injected abort:\n{}", r.describe());
+    let stray: Vec<String> =
+        checkpoint_entries(&run).into_iter().filter(|n| n.starts_with("last-000000008-")).collect();
+    assert_eq!(stray.len(), 1, "the iteration-8 directory is in place: {:?}", checkpoint_entries(&run));
+    assert_eq!(final_state(&run)["iteration"], 4, "last.json moved on without its pointer write");
+
+    ksgn_ok(&[&"train", &"--config", &cfg, &"--quiet", &"--resume"]);
+    assert_eq!(metrics(&run), metrics(&reference), "resumed metrics differ from the uninterrupted run");
+    assert_eq!(final_state(&run), final_state(&reference), "final checkpoint state differs");
+    let left = checkpoint_entries(&run);
+    assert!(!left.contains(&stray[0]), "the unreferenced directory is still there: {left:?}");
+    assert_eq!(left.len(), 4, "only best.json, last.json and their two directories remain: {left:?}");
 }
 
 fn cache_dirs(cache: &Path) -> Vec<PathBuf> {
