@@ -68,7 +68,8 @@ fn results_write_past_the_file_size_limit_fails_and_keeps_the_previous_results()
     let (largest, size) = before.1.iter().map(|(f, b)| (f.clone(), b.len())).max_by_key(|(_, n)| *n).unwrap();
     assert_eq!(largest, Path::new("metrics.json"), "{before:?}");
     let r = limited(&mut ksgn_command(&args), size as u64 - 1);
-    assert_write_refused(&r, &out.join(".metrics.tmp").display().to_string());
+    assert_write_refused(&r, &out.join("metrics.json").display().to_string());
+    assert!(!r.stderr.contains(".metrics.tmp"), "the message names the temporary:\n{}", r.describe());
     assert_eq!(snapshot(&out), before, "the previous results changed (or a temporary was left)");
 }
 

@@ -46,7 +46,7 @@ pub enum EvalError {
     /// The scenes do not match the label set (class / predicate counts).
     #[error("scan {scan_id}: {msg}")]
     LabelSetMismatch { scan_id: String, msg: String },
-    #[error("{path}: {source}")]
+    #[error("{path}")]
     Io { path: PathBuf, source: std::io::Error },
     #[error("{path}: {source}")]
     Json { path: PathBuf, source: serde_json::Error },

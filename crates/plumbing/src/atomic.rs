@@ -35,7 +35,7 @@ pub fn write_atomic_via_path<E: From<IoError>>(
     std::fs::create_dir_all(dir).map_err(IoError::at(dir))?;
     let tmp = tmp_path(path);
     let result = write(&tmp).and_then(|()| {
-        File::open(&tmp).and_then(|f| f.sync_all()).map_err(IoError::at(&tmp))?;
+        File::open(&tmp).and_then(|f| f.sync_all()).map_err(IoError::at(path))?;
         std::fs::rename(&tmp, path).map_err(IoError::at(path))?;
         Ok(sync_dir(dir)?)
     });
@@ -45,15 +45,16 @@ pub fn write_atomic_via_path<E: From<IoError>>(
     result
 }
 
-/// Streams the file through a buffered writer, then makes it current atomically.
+/// Streams the file through a buffered writer, then makes it current atomically. Errors name
+/// the target, not the temporary (which is gone by the time the user reads the message).
 pub fn write_atomic_with(
     path: &Path,
     write: impl FnOnce(&mut BufWriter<File>) -> std::io::Result<()>,
 ) -> Result<(), IoError> {
     write_atomic_via_path(path, |tmp| {
-        let file = File::create(tmp).map_err(IoError::at(tmp))?;
+        let file = File::create(tmp).map_err(IoError::at(path))?;
         let mut w = BufWriter::with_capacity(1 << 20, file);
-        write(&mut w).and_then(|()| w.flush()).map_err(IoError::at(tmp))
+        write(&mut w).and_then(|()| w.flush()).map_err(IoError::at(path))
     })
 }
 
@@ -102,7 +103,7 @@ mod tests {
             Err(std::io::Error::other("disk full"))
         })
         .unwrap_err();
-        assert!(err.path.to_string_lossy().contains(".a.tmp"), "{err}");
+        assert_eq!(err.path, p, "the error names the target, not the temporary");
         assert_eq!(std::fs::read(&p).unwrap(), b"old");
         assert_eq!(entries(dir.path()), ["a.txt"]);
     }

@@ -10,7 +10,7 @@ pub enum PrepError {
     Ply(#[from] PlyError),
     #[error(transparent)]
     Read(#[from] ReadError),
-    #[error("{}: {source}", path.display())]
+    #[error("{}", path.display())]
     Io { path: PathBuf, source: std::io::Error },
     #[error("scan {scan}: {msg}")]
     Input { scan: String, msg: String },

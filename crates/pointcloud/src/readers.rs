@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 
 #[derive(Debug, thiserror::Error)]
 pub enum ReadError {
-    #[error("{}: {source}", file.display())]
+    #[error("{}", file.display())]
     Io { file: PathBuf, source: std::io::Error },
     #[error("{}:{line}:{column}: {msg}", file.display())]
     Json { file: PathBuf, line: usize, column: usize, msg: String },

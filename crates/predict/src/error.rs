@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 #[derive(Debug, thiserror::Error)]
 pub enum PredictError {
-    #[error("{}: {source}", path.display())]
+    #[error("{}", path.display())]
     Io { path: PathBuf, source: std::io::Error },
     /// A scan PLY the workspace reader (`ksgn_pointcloud::ply`) rejected; the message names the
     /// file, position and, for a missing instance property, the property.

@@ -34,7 +34,7 @@ use std::path::{Path, PathBuf};
 /// Errors of the generator; each names the file and the entry.
 #[derive(Debug, thiserror::Error)]
 pub enum SynthError {
-    #[error("{path}: {source}")]
+    #[error("{path}")]
     Io { path: String, source: std::io::Error },
     #[error(transparent)]
     File(#[from] ksgn_plumbing::IoError),

@@ -105,7 +105,7 @@ impl fmt::Display for PlyPosition {
 
 #[derive(Debug, thiserror::Error)]
 pub enum PlyError {
-    #[error("{}: {source}", file.display())]
+    #[error("{}", file.display())]
     Io { file: PathBuf, source: std::io::Error },
     #[error("{}: {pos}: {msg}", file.display())]
     Format { file: PathBuf, pos: PlyPosition, msg: String },
