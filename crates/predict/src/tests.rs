@@ -322,18 +322,8 @@ fn write_run(
     std::fs::create_dir_all(dir).unwrap();
     cfg.save(&dir.join("config.toml")).unwrap();
     let (vs, m) = tiny_model(kind, setting);
-    let state = ksgn_run::checkpoint::TrainState {
-        iteration: 1,
-        adam_step: 1,
-        metrics_rows: 0,
-        best_value: None,
-        best_iteration: None,
-        validations_since_best: 0,
-        wall_s: 0.0,
-        finished: true,
-        stopped_early: false,
-        last_metrics: vec![],
-    };
+    let state =
+        ksgn_run::checkpoint::TrainState { iteration: 1, adam_step: 1, finished: true, ..Default::default() };
     // no identity where the run has none (a knowledge graph that does not exist)
     let identity = ksgn_run::run_identity(&cfg, dir).ok();
     ksgn_run::checkpoint::save(dir, ksgn_run::checkpoint::CheckpointKind::Last, &vs, None, &state, identity.as_ref())

@@ -166,8 +166,9 @@ impl CheckpointKind {
 
 /// Everything besides weights and optimizer moments needed to continue a run exactly. The
 /// random state is not stored: every random draw of iteration `i` comes from generators seeded
-/// with `(seed, i)` (see `engine`), so the iteration count is the RNG state.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+/// with `(seed, i)` (see `engine`), so the iteration count is the RNG state. The default is
+/// a fresh run's state.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct TrainState {
     /// Iterations completed.
     pub iteration: u64,
@@ -302,18 +303,7 @@ mod tests {
     use tch::nn;
 
     fn state() -> TrainState {
-        TrainState {
-            iteration: 3,
-            adam_step: 3,
-            metrics_rows: 1,
-            best_value: None,
-            best_iteration: None,
-            validations_since_best: 0,
-            wall_s: 0.0,
-            finished: true,
-            stopped_early: false,
-            last_metrics: vec![],
-        }
+        TrainState { iteration: 3, adam_step: 3, metrics_rows: 1, finished: true, ..TrainState::default() }
     }
 
     /// Two linear layers `a` (4 → `width`) and `b`; `with_b` false leaves `b` out.

@@ -184,18 +184,7 @@ pub fn train_loop(
         Some(dir) => {
             return Err(TrainError::AlreadyTrained { run_dir: run_dir.to_path_buf(), checkpoint: dir })
         }
-        None => TrainState {
-            iteration: 0,
-            adam_step: 0,
-            metrics_rows: 0,
-            best_value: None,
-            best_iteration: None,
-            validations_since_best: 0,
-            wall_s: 0.0,
-            finished: false,
-            stopped_early: false,
-            last_metrics: Vec::new(),
-        },
+        None => TrainState::default(),
     };
     let mut log = MetricsLog::open(&run_dir.join("metrics.csv"), state.metrics_rows)?;
     if state.finished && !state.stopped_early && state.iteration < optim.iterations {
