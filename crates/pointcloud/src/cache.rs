@@ -14,7 +14,8 @@
 //! object_labels i64, predicate_targets f32, gt_triplets u32 (3 per triplet).
 
 use crate::config::PrepConfig;
-use crate::prep::{sample_scan, ScanSkips};
+use crate::drops::{DropAction, DropPolicy, DroppedRecord, LossyScan, PrepReport, RecordPosition, REPORT_FILE};
+use crate::prep::{sample_scan_with_drops, ScanSkips};
 use crate::readers::{
     check_listed_once, read_relationships, read_scenes, read_split_file, splits_from_scenes, ListedScan,
 };
@@ -36,6 +37,8 @@ const MANIFEST: &str = "manifest.json";
 /// 3DSSG_subset files used when the full `relationships.json` is absent (sub-graphs merged per scan).
 const SUBSET_FILES: [&str; 2] = ["relationships_train.json", "relationships_validation.json"];
 const MAX_EXAMPLES: usize = 20;
+/// Dropped records listed in the summary; the report file has them all.
+const MAX_DROPPED_LISTED: usize = 5;
 
 /// Figures of one split.
 #[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -70,6 +73,39 @@ pub struct PrepSummary {
     /// `3RScan.json`): named when a command needs a split that turned out empty.
     #[serde(default)]
     pub split_files: BTreeMap<String, PathBuf>,
+    /// Input records dropped as defects ([`crate::drops`]), over all scans.
+    #[serde(default)]
+    pub dropped: usize,
+    /// The first few of them (all are in [`PrepSummary::report`]).
+    #[serde(default)]
+    pub first_dropped: Vec<DroppedRecord>,
+    /// Scans that lost more than half of their relationships, and the first of them.
+    #[serde(default)]
+    pub lossy_scans: usize,
+    #[serde(default)]
+    pub first_lossy: Option<LossyScan>,
+    /// `prep-report.json` of the cache (every dropped record); set when the cache is opened, as
+    /// the folder may have moved.
+    #[serde(skip)]
+    pub report: Option<PathBuf>,
+}
+
+impl PrepSummary {
+    /// Refuses the prepared data under `policy`: a strict run and any dropped record, or a scan
+    /// that lost more than half of its relationships without `allow_lossy`.
+    pub fn check(&self, policy: DropPolicy) -> Result<(), PrepError> {
+        if policy.strict {
+            if let Some(first) = self.first_dropped.first() {
+                return Err(PrepError::Dropped { count: self.dropped, first: Box::new(first.clone()) });
+            }
+        }
+        match &self.first_lossy {
+            Some(scan) if !policy.allow_lossy => {
+                Err(PrepError::LossyScan { scan: Box::new(scan.clone()), n_lossy: self.lossy_scans })
+            }
+            _ => Ok(()),
+        }
+    }
 }
 
 impl fmt::Display for PrepSummary {
@@ -103,6 +139,26 @@ impl fmt::Display for PrepSummary {
             writeln!(f, "counted skips:")?;
             f.write_str(&counted)?;
         }
+        if self.dropped > 0 {
+            write!(f, "dropped records: {}", self.dropped)?;
+            if let Some(report) = &self.report {
+                write!(f, " (all in {})", report.display())?;
+            }
+            writeln!(f)?;
+            for r in &self.first_dropped {
+                writeln!(f, "  {r}")?;
+            }
+            if self.dropped > self.first_dropped.len() {
+                writeln!(f, "  … and {} more", self.dropped - self.first_dropped.len())?;
+            }
+        }
+        if let Some(l) = &self.first_lossy {
+            writeln!(
+                f,
+                "scans losing more than half of their relationships (accepted): {}, e.g. scan {} ({} of {})",
+                self.lossy_scans, l.scan, l.lost, l.total
+            )?;
+        }
         Ok(())
     }
 }
@@ -134,7 +190,8 @@ fn split_file(dir: &Path, split: Split) -> PathBuf {
 impl PreparedDataset {
     /// Opens a complete cache folder (one with `manifest.json`).
     pub fn open(dir: &Path) -> Result<Self, PrepError> {
-        let (m, _) = read_manifest(dir)?;
+        let (mut m, _) = read_manifest(dir)?;
+        m.summary.report = Some(dir.join(REPORT_FILE));
         Ok(PreparedDataset { dir: dir.to_path_buf(), config: m.config, summary: m.summary })
     }
 
@@ -301,7 +358,6 @@ pub fn decode_samples(bytes: &[u8], path: &Path) -> Result<Vec<SceneSample>, Pre
     Ok(out)
 }
 
-
 // ---------------------------------------------------------------- dataset
 
 /// Where the splits of a dataset root come from.
@@ -370,8 +426,24 @@ pub fn list_scans(root: &Path) -> Result<Vec<(Split, String)>, PrepError> {
     Ok(out)
 }
 
+/// Where one tuple of a merged [`ScanRelationships`] is: `files[file]`, `scans[entry]`,
+/// `relationships[index]`.
+#[derive(Debug, Clone, Copy)]
+struct TupleOrigin {
+    file: usize,
+    entry: usize,
+    index: usize,
+}
+
+/// The relationships of a dataset root, per scan, with the origin of every tuple (a scan's tuples
+/// may come from several entries and files).
+struct Relationships {
+    files: Vec<PathBuf>,
+    by_scan: HashMap<String, (ScanRelationships, Vec<TupleOrigin>)>,
+}
+
 /// Relationships per scan: the full `relationships.json`, else the 3DSSG_subset files merged.
-fn load_relationships(root: &Path) -> Result<HashMap<String, ScanRelationships>, PrepError> {
+fn load_relationships(root: &Path) -> Result<Relationships, PrepError> {
     let full = root.join(RELATIONSHIPS_FILE);
     let files: Vec<PathBuf> = if full.exists() {
         vec![full]
@@ -384,18 +456,26 @@ fn load_relationships(root: &Path) -> Result<HashMap<String, ScanRelationships>,
             msg: format!("no {RELATIONSHIPS_FILE} (nor {})", SUBSET_FILES.join(", ")),
         });
     }
-    let mut out: HashMap<String, ScanRelationships> = HashMap::new();
-    for f in files {
-        for entry in read_relationships(&f)?.scans {
-            match out.get_mut(&entry.scan) {
-                Some(e) => e.relationships.extend(entry.relationships),
+    let mut by_scan: HashMap<String, (ScanRelationships, Vec<TupleOrigin>)> = HashMap::new();
+    for (file, f) in files.iter().enumerate() {
+        for (entry_index, entry) in read_relationships(f)?.scans.into_iter().enumerate() {
+            let origins = (0..entry.relationships.len()).map(|index| TupleOrigin { file, entry: entry_index, index });
+            match by_scan.get_mut(&entry.scan) {
+                Some((e, o)) => {
+                    e.relationships.extend(entry.relationships);
+                    o.extend(origins);
+                }
                 None => {
-                    out.insert(entry.scan.clone(), ScanRelationships { split: None, objects: None, ..entry });
+                    let origins = origins.collect();
+                    by_scan.insert(
+                        entry.scan.clone(),
+                        (ScanRelationships { split: None, objects: None, ..entry }, origins),
+                    );
                 }
             }
         }
     }
-    Ok(out)
+    Ok(Relationships { files, by_scan })
 }
 
 fn file_fingerprint(h: &mut Sha256, path: &Path) {
@@ -433,20 +513,24 @@ pub fn cache_key(root: &Path, cfg: &PrepConfig, scans: &[(Split, String)]) -> St
     hex::encode(h.finalize())
 }
 
-/// Why one scan was not used.
+/// Why one scan was not used, and its records dropped on the way.
 struct ScanFailure {
     reason: &'static str,
     message: String,
+    dropped: Vec<DroppedRecord>,
 }
 
-fn process_scan(
-    root: &Path,
-    id: &str,
-    rels: &HashMap<String, ScanRelationships>,
-    cfg: &PrepConfig,
-) -> Result<(SceneSample, ScanSkips), ScanFailure> {
+/// One used scan: its sample, counts, dropped records and whether it lost most relationships.
+struct ScanOutcome {
+    sample: SceneSample,
+    skips: ScanSkips,
+    dropped: Vec<DroppedRecord>,
+    lossy: Option<LossyScan>,
+}
+
+fn process_scan(root: &Path, id: &str, rels: &Relationships, cfg: &PrepConfig) -> Result<ScanOutcome, ScanFailure> {
     let dir = root.join(id);
-    let fail = |reason, message: String| Err(ScanFailure { reason, message });
+    let fail = |reason, message: String| Err(ScanFailure { reason, message, dropped: Vec::new() });
     if !dir.is_dir() {
         return fail("missing scan folder", dir.display().to_string());
     }
@@ -456,25 +540,67 @@ fn process_scan(
     if !dir.join(SEMSEG_FILE).exists() {
         return fail("missing semseg.v2.json", dir.join(SEMSEG_FILE).display().to_string());
     }
-    match sample_scan(&dir, rels.get(id), cfg) {
-        Ok((s, _)) if s.n_objects() < 2 => fail(
-            "fewer than 2 objects",
-            format!(
+    let scan_rels = rels.by_scan.get(id);
+    match sample_scan_with_drops(&dir, scan_rels.map(|r| &r.0), cfg) {
+        Ok((s, _, drops)) if s.n_objects() < 2 => Err(ScanFailure {
+            reason: "fewer than 2 objects",
+            message: format!(
                 "{}: scan {id}: {} usable object(s) {:?} (objects need a semseg label in the setting and {} points)",
                 dir.join(PLY_FILE).display(),
                 s.n_objects(),
                 s.object_ids,
                 cfg.min_object_points
             ),
-        ),
-        Ok(x) => Ok(x),
+            dropped: name_drops(&dir, id, rels, &drops, DropAction::ScanSkipped),
+        }),
+        Ok((sample, skips, drops)) => {
+            let dropped = name_drops(&dir, id, rels, &drops, DropAction::Dropped);
+            let total = scan_rels.map_or(0, |r| r.0.relationships.len());
+            let first_rel = dropped.iter().find(|r| r.relationship.is_some());
+            let lossy = LossyScan::of(id, drops.relationships.len(), total, first_rel);
+            Ok(ScanOutcome { sample, skips, dropped, lossy })
+        }
         Err(e @ PrepError::Ply(_)) => fail("unreadable PLY", e.to_string()),
         Err(e @ PrepError::Read(_)) => fail("unreadable semseg.v2.json", e.to_string()),
         Err(e) => fail("invalid scan", e.to_string()),
     }
 }
 
-/// Prepares (or reuses) the cache of `data_root` under `cfg` in `cache_root`.
+/// The records of one scan's drops, named by file and position.
+fn name_drops(
+    dir: &Path,
+    scan: &str,
+    rels: &Relationships,
+    drops: &crate::drops::ScanDrops,
+    action: DropAction,
+) -> Vec<DroppedRecord> {
+    let ply = dir.join(PLY_FILE);
+    let vertices = drops.nonfinite_vertices.iter().map(|v| DroppedRecord {
+        file: ply.clone(),
+        scan: scan.to_string(),
+        position: RecordPosition::Vertex { index: v.index, at: v.pos },
+        kind: crate::drops::DropKind::NonFiniteVertex,
+        relationship: None,
+        action,
+    });
+    let tuples = rels.by_scan.get(scan).into_iter().flat_map(|(r, origins)| {
+        drops.relationships.iter().map(move |d| {
+            let o = origins[d.index];
+            DroppedRecord {
+                file: rels.files[o.file].clone(),
+                scan: scan.to_string(),
+                position: RecordPosition::Relationship { entry: o.entry, index: o.index },
+                kind: d.kind.clone(),
+                relationship: Some((&r.relationships[d.index]).into()),
+                action,
+            }
+        })
+    });
+    vertices.chain(tuples).collect()
+}
+
+/// Prepares (or reuses) the cache of `data_root` under `cfg` in `cache_root`, under the default
+/// [`DropPolicy`] (lossy scans refused, other drops reported).
 ///
 /// Scans are processed in parallel on the current rayon pool; scans that cannot be used are
 /// counted by reason in the summary (with the first error messages), never silently dropped.
@@ -483,6 +609,18 @@ pub fn prepare(
     cfg: &PrepConfig,
     cache_root: &Path,
     progress: bool,
+) -> Result<PreparedDataset, PrepError> {
+    prepare_with(data_root, cfg, cache_root, progress, DropPolicy::default())
+}
+
+/// [`prepare`] under `policy`: a refused drop is an error before anything is written, and a
+/// reused cache is checked again (the policy is not part of the key).
+pub fn prepare_with(
+    data_root: &Path,
+    cfg: &PrepConfig,
+    cache_root: &Path,
+    progress: bool,
+    policy: DropPolicy,
 ) -> Result<PreparedDataset, PrepError> {
     cfg.validate()?;
     let start = std::time::Instant::now();
@@ -494,6 +632,8 @@ pub fn prepare(
         if m.key == key && m.config == *cfg {
             let mut summary = m.summary;
             summary.from_cache = true;
+            summary.report = Some(dir.join(REPORT_FILE));
+            summary.check(policy)?;
             return Ok(PreparedDataset { dir, config: m.config, summary });
         }
     }
@@ -504,7 +644,7 @@ pub fn prepare(
         ProgressStyle::with_template("prep {bar:40} {pos}/{len} scans {elapsed_precise} eta {eta}")
             .expect("valid progress template"),
     );
-    let results: Vec<(Split, Result<(SceneSample, ScanSkips), ScanFailure>)> = scans
+    let results: Vec<(Split, Result<ScanOutcome, ScanFailure>)> = scans
         .par_iter()
         .map(|(split, id)| {
             let r = process_scan(data_root, id, &rels, cfg);
@@ -517,11 +657,14 @@ pub fn prepare(
     let split_files = Split::ALL.iter().map(|&s| (s.name().to_string(), source.file(s))).collect();
     let mut summary = PrepSummary { setting: Some(cfg.setting), split_files, ..Default::default() };
     let mut per_split: BTreeMap<Split, Vec<SceneSample>> = Split::ALL.iter().map(|&s| (s, Vec::new())).collect();
+    let mut report = PrepReport::default();
     for (split, r) in results {
         let ss = summary.splits.entry(split.name().to_string()).or_default();
         ss.scans_listed += 1;
         match r {
-            Ok((sample, skips)) => {
+            Ok(ScanOutcome { sample, skips, dropped, lossy }) => {
+                report.dropped.extend(dropped);
+                report.lossy_scans.extend(lossy);
                 ss.scans_used += 1;
                 ss.objects += sample.n_objects();
                 ss.edges += sample.n_edges();
@@ -536,6 +679,7 @@ pub fn prepare(
                 per_split.get_mut(&split).expect("all splits present").push(sample);
             }
             Err(f) => {
+                report.dropped.extend(f.dropped);
                 *summary.scans_skipped.entry(f.reason.to_string()).or_default() += 1;
                 if summary.skip_examples.len() < MAX_EXAMPLES {
                     summary.skip_examples.push(f.message);
@@ -543,6 +687,11 @@ pub fn prepare(
             }
         }
     }
+    summary.dropped = report.dropped.len();
+    summary.first_dropped = report.dropped.iter().take(MAX_DROPPED_LISTED).cloned().collect();
+    summary.lossy_scans = report.lossy_scans.len();
+    summary.first_lossy = report.lossy_scans.first().cloned();
+    summary.report = Some(dir.join(REPORT_FILE));
     summary.seconds = start.elapsed().as_secs_f64();
     // An empty cache is not a result: with no usable scan, fail before anything is written.
     if summary.splits.values().all(|s| s.scans_used == 0) {
@@ -553,6 +702,8 @@ pub fn prepare(
             msg: format!("no usable scan ({listed} listed); first skip: {first}"),
         });
     }
+
+    summary.check(policy)?;
 
     // Atomic publication: build in a temporary sibling, manifest last, then rename.
     std::fs::create_dir_all(cache_root).map_err(io_err(cache_root))?;
@@ -566,6 +717,8 @@ pub fn prepare(
         for (split, samples) in &per_split {
             ksgn_plumbing::write_atomic(&split_file(&tmp, *split), &encode_samples(samples))?;
         }
+        let report = serde_json::to_vec_pretty(&report).expect("report serialises");
+        ksgn_plumbing::write_atomic(&tmp.join(REPORT_FILE), &report)?;
         let json = serde_json::to_vec_pretty(&manifest).expect("manifest serialises");
         Ok(ksgn_plumbing::write_atomic(&tmp.join(MANIFEST), &json)?)
     })();
@@ -581,20 +734,21 @@ pub fn prepare(
     Ok(PreparedDataset { dir, config: cfg.clone(), summary })
 }
 
-/// [`prepare`] on a dedicated rayon pool of `threads` threads (`None` = the global pool).
+/// [`prepare_with`] on a dedicated rayon pool of `threads` threads (`None` = the global pool).
 pub fn prepare_with_threads(
     data_root: &Path,
     cfg: &PrepConfig,
     cache_root: &Path,
     progress: bool,
     threads: Option<usize>,
+    policy: DropPolicy,
 ) -> Result<PreparedDataset, PrepError> {
     match threads {
-        None => prepare(data_root, cfg, cache_root, progress),
+        None => prepare_with(data_root, cfg, cache_root, progress, policy),
         Some(n) => rayon::ThreadPoolBuilder::new()
             .num_threads(n.max(1))
             .build()
             .map_err(|e| PrepError::Config(format!("thread pool: {e}")))?
-            .install(|| prepare(data_root, cfg, cache_root, progress)),
+            .install(|| prepare_with(data_root, cfg, cache_root, progress, policy)),
     }
 }

@@ -28,6 +28,15 @@ pub enum PrepError {
     Dataset { root: PathBuf, msg: String },
     #[error("cache {}: {msg}", path.display())]
     Cache { path: PathBuf, msg: String },
+    /// Strict mode ([`crate::drops::DropPolicy::strict`]) and at least one dropped record.
+    #[error("{count} input record(s) would be dropped and strict mode refuses any; the first: {first}")]
+    Dropped { count: usize, first: Box<crate::drops::DroppedRecord> },
+    /// A scan losing more than half of its relationships, refused by default.
+    #[error(
+        "scan {} loses {} of its {} relationships (more than half; {} such scan(s) in all); the first: {}",
+        .scan.scan, .scan.lost, .scan.total, .n_lossy, .scan.first
+    )]
+    LossyScan { scan: Box<crate::drops::LossyScan>, n_lossy: usize },
     #[error("invalid preprocessing config: {0}")]
     Config(String),
     #[error(

@@ -8,6 +8,7 @@
 //! * [`parts`]: the per-object and per-edge pieces of a sample, each seeded on its own ids.
 //! * [`prep`]: one scan → one sample ([`prep::SampleBuilder`], every sample's source).
 //! * [`part_cache`]: parts reused between the scans of one builder (the online mode).
+//! * [`drops`]: dropped input records named by file and position, the prep report, `--strict`.
 //! * [`cache`]: the dataset → a reusable cache of samples ([`cache::prepare`]).
 //! * [`subgraph`]: training-time 3DSSG sub-graph sampling of a sample.
 //! * `fixture` (feature `fixtures`): small synthetic scans in the real file formats (tests and
@@ -16,6 +17,7 @@
 pub mod cache;
 mod cloud;
 pub mod config;
+pub mod drops;
 mod error;
 #[cfg(any(test, feature = "fixtures"))]
 pub mod fixture;

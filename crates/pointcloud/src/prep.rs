@@ -25,6 +25,7 @@
 //! within bounded memory, instead of letting it exhaust the machine.
 
 use crate::config::PrepConfig;
+use crate::drops::{DropKind, RelationshipDrop, ScanDrops};
 use crate::part_cache::{PartCache, ReuseStats, ScanParts};
 use crate::parts::{assemble, edge_part, object_part, CanonicalCloud, EdgePart, ObjectGeometry, PairTest};
 use crate::ply::{read_labeled_ply, PlyError, PlyReadOptions};
@@ -76,6 +77,8 @@ pub struct PreparedScan {
     /// a prediction reports; the sample holds only the sampled points).
     pub geometry: Vec<ObjectGeometry>,
     pub skips: ScanSkips,
+    /// The relationship tuples left out as defects, by index in [`GroundTruth::relationships`].
+    pub dropped: Vec<RelationshipDrop>,
     /// How many parts came from the part cache (none without one).
     pub reuse: ReuseStats,
 }
@@ -207,7 +210,11 @@ impl SampleBuilder {
             .collect();
 
         // ground truth on nodes
-        let (gt_triplets, rel_skips) = filter_relationships(truth.relationships, |id| node_of.get(&id).copied(), ls);
+        // "In the scan" = it has vertices or a semseg entry: naming anything else is a defect.
+        let in_scan =
+            |id: u32| id != 0 && (groups.contains_key(&id) || truth.labels.is_some_and(|l| l.contains_key(&id)));
+        let (gt_triplets, rel_skips, dropped) =
+            filter_relationships(truth.relationships, |id| node_of.get(&id).copied(), in_scan, ls);
         skips.add(&rel_skips);
         let gt_pairs: HashSet<(u32, u32)> = gt_triplets.iter().map(|t| (t[0].min(t[1]), t[0].max(t[1]))).collect();
 
@@ -277,7 +284,7 @@ impl SampleBuilder {
         let sample = assemble(scan_id, cfg, &parts, edges, &edge_parts, labels, predicate_targets, r, gt_triplets)
             .map_err(input_err)?;
         let reuse = parts_of.finish();
-        Ok(PreparedScan { geometry: parts.iter().map(|p| p.geometry).collect(), sample, skips, reuse })
+        Ok(PreparedScan { geometry: parts.iter().map(|p| p.geometry).collect(), sample, skips, dropped, reuse })
     }
 }
 
@@ -311,8 +318,12 @@ pub struct ScanSkips {
     pub relationships_not_in_setting: usize,
     /// Tuples with subject = object.
     pub relationships_self: usize,
-    /// Tuples naming an object that is not a node (absent, unmapped or too small).
+    /// Tuples naming an object the scan does not have (no vertex, no semseg entry): a defect.
     pub relationships_dangling: usize,
+    /// Tuples naming an object of the scan that is not a node (label outside the setting, too few
+    /// points): the setting's choice, not a defect.
+    #[serde(default)]
+    pub relationships_object_not_node: usize,
     /// Repeated tuples (counted once).
     pub relationships_duplicate: usize,
     /// Ground-truth triplets whose pair is not a candidate edge (kept in `gt_triplets`).
@@ -325,7 +336,7 @@ pub struct ScanSkips {
 
 impl ScanSkips {
     /// `(name, count)` of every counter, in declaration order.
-    pub fn entries(&self) -> [(&'static str, usize); 14] {
+    pub fn entries(&self) -> [(&'static str, usize); 15] {
         [
             ("non-finite vertices dropped", self.nonfinite_vertices),
             ("vertices over the per-scan cap", self.vertices_over_cap),
@@ -337,6 +348,7 @@ impl ScanSkips {
             ("relationships with a predicate outside the setting", self.relationships_not_in_setting),
             ("relationships from an object to itself", self.relationships_self),
             ("relationships naming a missing object", self.relationships_dangling),
+            ("relationships naming an object that is not a node", self.relationships_object_not_node),
             ("duplicate relationships", self.relationships_duplicate),
             ("ground-truth triplets on non-candidate pairs", self.triplets_not_candidate),
             ("edges over the per-scan cap", self.edges_over_cap),
@@ -355,6 +367,7 @@ impl ScanSkips {
         self.relationships_not_in_setting += o.relationships_not_in_setting;
         self.relationships_self += o.relationships_self;
         self.relationships_dangling += o.relationships_dangling;
+        self.relationships_object_not_node += o.relationships_object_not_node;
         self.relationships_duplicate += o.relationships_duplicate;
         self.triplets_not_candidate += o.triplets_not_candidate;
         self.edges_over_cap += o.edges_over_cap;
@@ -380,18 +393,26 @@ pub fn scan_seed(seed: u64, scan_id: &str) -> u64 {
 }
 
 /// Filters relationship tuples onto nodes: returns the sorted, deduplicated ground-truth
-/// `(subject node, object node, predicate output)` triplets and the counted skips. Checks, in
-/// order: id agrees with name, predicate in the setting, no self-pair, both ends are nodes.
+/// `(subject node, object node, predicate output)` triplets, the counted skips and the defects.
+/// Checks, in order: id agrees with name, predicate in the setting, no self-pair, both ends are
+/// in the scan (`in_scan`), both ends are nodes (`node_of`).
 pub fn filter_relationships(
     tuples: &[RelationshipTuple],
     node_of: impl Fn(u32) -> Option<usize>,
+    in_scan: impl Fn(u32) -> bool,
     labels: &LabelSet,
-) -> (Vec<[u32; 3]>, ScanSkips) {
+) -> (Vec<[u32; 3]>, ScanSkips, Vec<RelationshipDrop>) {
     let mut skips = ScanSkips::default();
+    let mut dropped = Vec::new();
     let mut out = Vec::with_capacity(tuples.len());
-    for t in tuples {
-        if predicate_name(t.predicate_id()) != Some(t.predicate_name()) {
+    for (index, t) in tuples.iter().enumerate() {
+        let id_names = predicate_name(t.predicate_id());
+        if id_names != Some(t.predicate_name()) {
             skips.relationships_name_mismatch += 1;
+            dropped.push(RelationshipDrop {
+                index,
+                kind: DropKind::PredicateIdMismatch { id_names: id_names.map(str::to_string) },
+            });
             continue;
         }
         let Some(k) = labels.predicate_index(t.predicate_id()) else {
@@ -400,18 +421,24 @@ pub fn filter_relationships(
         };
         if t.subject() == t.object() {
             skips.relationships_self += 1;
+            dropped.push(RelationshipDrop { index, kind: DropKind::SelfRelationship });
+            continue;
+        }
+        if let Some(object_id) = [t.subject(), t.object()].into_iter().find(|&id| !in_scan(id)) {
+            skips.relationships_dangling += 1;
+            dropped.push(RelationshipDrop { index, kind: DropKind::MissingObject { object_id } });
             continue;
         }
         match (node_of(t.subject()), node_of(t.object())) {
             (Some(s), Some(o)) => out.push([s as u32, o as u32, k as u32]),
-            _ => skips.relationships_dangling += 1,
+            _ => skips.relationships_object_not_node += 1,
         }
     }
     out.sort_unstable();
     let before = out.len();
     out.dedup();
     skips.relationships_duplicate = before - out.len();
-    (out, skips)
+    (out, skips, dropped)
 }
 
 /// Per-predicate counts (indexed by output of the setting) of the label side of a 3DSSG_subset
@@ -426,14 +453,20 @@ pub fn subset_predicate_counts(
     let mut counts = vec![0usize; ls.n_predicates()];
     let mut skips = ScanSkips::default();
     for entry in &file.scans {
-        let kept: HashMap<u32, usize> = entry
+        let objects: HashMap<u32, &str> = entry
             .objects
             .iter()
             .flatten()
-            .filter_map(|(id, label)| Some((id.trim().parse::<u32>().ok()?, ls.class_of_label(label)?)))
+            .filter_map(|(id, label)| Some((id.trim().parse::<u32>().ok()?, label.as_str())))
             .collect();
+        let kept = |id: u32| objects.get(&id).and_then(|l| ls.class_of_label(l));
         // Node index = the object id itself here: only membership matters for counting.
-        let (triplets, s) = filter_relationships(&entry.relationships, |id| kept.get(&id).map(|_| id as usize), ls);
+        let (triplets, s, _) = filter_relationships(
+            &entry.relationships,
+            |id| kept(id).map(|_| id as usize),
+            |id| objects.contains_key(&id),
+            ls,
+        );
         for t in triplets {
             counts[t[2] as usize] += 1;
         }
@@ -450,6 +483,16 @@ pub fn sample_scan(
     scan_relationships: Option<&ScanRelationships>,
     cfg: &PrepConfig,
 ) -> Result<(SceneSample, ScanSkips), PrepError> {
+    sample_scan_with_drops(scan_dir, scan_relationships, cfg).map(|(sample, skips, _)| (sample, skips))
+}
+
+/// [`sample_scan`] and the scan's defects: its non-finite vertices and the relationship tuples
+/// left out (indices into `scan_relationships`).
+pub fn sample_scan_with_drops(
+    scan_dir: &Path,
+    scan_relationships: Option<&ScanRelationships>,
+    cfg: &PrepConfig,
+) -> Result<(SceneSample, ScanSkips, ScanDrops), PrepError> {
     let scan_id = scan_dir.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
     let ply = scan_dir.join(PLY_FILE);
     let read = read_labeled_ply(
@@ -481,10 +524,11 @@ pub fn sample_scan(
         labels: labels.as_ref(),
         relationships: scan_relationships.map(|r| r.relationships.as_slice()).unwrap_or(&[]),
     };
-    let PreparedScan { sample, mut skips, .. } = SampleBuilder::new(cfg)?.build(&scan_id, &read.cloud, &truth)?;
+    let PreparedScan { sample, mut skips, dropped, .. } =
+        SampleBuilder::new(cfg)?.build(&scan_id, &read.cloud, &truth)?;
     skips.nonfinite_vertices += read.nonfinite_skipped;
     if scan_relationships.is_none() {
         skips.scans_without_relationships += 1;
     }
-    Ok((sample, skips))
+    Ok((sample, skips, ScanDrops { nonfinite_vertices: read.nonfinite_vertices, relationships: dropped }))
 }

@@ -130,6 +130,8 @@ fn ply_bad_inputs_name_file_and_position() {
     let read = parse((head(3) + "0 0 0 1\nnan 1 1 2\n2 inf 2 3\n").as_bytes()).unwrap();
     assert_eq!(read.cloud.len(), 1);
     assert_eq!(read.nonfinite_skipped, 2);
+    let at: Vec<_> = read.nonfinite_vertices.iter().map(|v| (v.index, v.pos)).collect();
+    assert_eq!(at, vec![(1, crate::ply::PlyPosition::Line(10)), (2, crate::ply::PlyPosition::Line(11))]);
     // io error names the file
     let e = read_labeled_ply(Path::new("/nonexistent/x.ply"), &PlyReadOptions::default()).unwrap_err().to_string();
     assert!(e.contains("/nonexistent/x.ply"), "{e}");
@@ -235,7 +237,8 @@ fn union_masks_targets_and_skips() {
     assert_eq!(skips.objects_too_few_points, 1);
     assert_eq!(skips.objects_without_semseg, 1);
     assert_eq!(skips.semseg_objects_without_points, 1);
-    assert_eq!(skips.relationships_dangling, 1);
+    assert_eq!(skips.relationships_dangling, 0);
+    assert_eq!(skips.relationships_object_not_node, 1);
     assert_eq!(skips.relationships_self, 1);
     assert_eq!(skips.relationships_name_mismatch, 1);
     assert_eq!(skips.relationships_duplicate, 1);
@@ -691,4 +694,164 @@ fn real_3dssg_predicate_counts_per_setting() {
         }
         eprintln!("{setting}: {total} tuples kept; {:?}", ls.predicate_ids.iter().zip(&counts).collect::<Vec<_>>());
     }
+}
+
+/// Each defect is a record with its tuple's index; what the setting leaves out (an object outside
+/// it, a predicate outside it) is only counted.
+#[test]
+fn filter_relationships_records_each_defect_with_its_index() {
+    use crate::drops::{DropKind, RelationshipDrop};
+    let ls = Setting::O27R7.labels();
+    let tuples = vec![
+        tuple(2, 1, 1),                                      // kept
+        RelationshipTuple(2, 1, 14, "supported by".into()),  // 14 is "attached to"
+        RelationshipTuple(2, 1, 200, "supported by".into()), // no predicate 200
+        tuple(1, 1, 1),                                      // self
+        tuple(2, 99, 1),                                     // 99 is not in the scan
+        tuple(3, 1, 1),                                      // 3 is in the scan, not a node
+    ];
+    let node_of = |id: u32| [1, 2].iter().position(|&n| n == id);
+    let (kept, skips, dropped) = filter_relationships(&tuples, node_of, |id| (1..=3).contains(&id), ls);
+    assert_eq!(kept.len(), 1);
+    let d = |index, kind| RelationshipDrop { index, kind };
+    assert_eq!(
+        dropped,
+        vec![
+            d(1, DropKind::PredicateIdMismatch { id_names: Some("attached to".into()) }),
+            d(2, DropKind::PredicateIdMismatch { id_names: None }),
+            d(3, DropKind::SelfRelationship),
+            d(4, DropKind::MissingObject { object_id: 99 }),
+        ]
+    );
+    assert_eq!((skips.relationships_name_mismatch, skips.relationships_self), (2, 1));
+    assert_eq!((skips.relationships_dangling, skips.relationships_object_not_node), (1, 1));
+}
+
+/// A one-scan dataset whose tuples are the room's plus `extra`; returns the root, the scan id
+/// and the index of the first extra tuple.
+fn dataset_with_extra_tuples(
+    dir: &Path,
+    extra: &[RelationshipTuple],
+    keep_valid: bool,
+) -> (std::path::PathBuf, String, usize) {
+    let root = dir.join("data");
+    let mut scan = room_scan("drops", 3000, 5);
+    if !keep_valid {
+        scan.relationships.clear();
+    }
+    let first = scan.relationships.len();
+    scan.relationships.extend(extra.iter().cloned());
+    crate::fixture::write_one_scan_dataset(&root, &scan, 5).unwrap();
+    (root, scan.scan_id, first)
+}
+
+fn small_cfg() -> PrepConfig {
+    PrepConfig { points_per_object: 16, points_per_union: 16, ..Default::default() }
+}
+
+/// The summary names each dropped record (file, scan, array index, ids, names, action), the
+/// report in the cache has them all, and a strict run refuses with the first.
+#[test]
+fn prepare_names_dropped_records_and_strict_refuses_them() {
+    use crate::cache::prepare_with;
+    use crate::drops::{DropAction, DropKind, DropPolicy, PrepReport, RecordPosition, REPORT_FILE};
+    let dir = tempfile::tempdir().unwrap();
+    let extra = [RelationshipTuple(2, 1, 14, "supported by".into()), tuple(2, 99, 1)];
+    let (root, scan, first) = dataset_with_extra_tuples(dir.path(), &extra, true);
+    let cache = dir.path().join("c");
+    let strict = DropPolicy { strict: true, ..Default::default() };
+    let e = prepare_with(&root, &small_cfg(), &cache, false, strict).unwrap_err();
+    let rels_file = root.join("relationships.json");
+    let want =
+        format!("{}: scan {scan}: scans[0].relationships[{first}] [2, 1, 14, \"supported by\"]", rels_file.display());
+    assert!(matches!(e, PrepError::Dropped { count: 2, .. }) && e.to_string().contains(&want), "{e}\nwanted {want}");
+    assert!(!cache.exists(), "a refused run writes nothing");
+
+    let ds = prepare(&root, &small_cfg(), &cache, false).unwrap();
+    let s = &ds.summary;
+    assert_eq!(s.dropped, 2);
+    let r = &s.first_dropped[1];
+    assert_eq!((r.file.as_path(), r.scan.as_str()), (rels_file.as_path(), scan.as_str()));
+    assert_eq!(r.position, RecordPosition::Relationship { entry: 0, index: first + 1 });
+    assert_eq!(r.kind, DropKind::MissingObject { object_id: 99 });
+    let v = r.relationship.as_ref().unwrap();
+    assert_eq!((v.subject, v.object, v.predicate_id, v.predicate_name.as_str()), (2, 99, 1, "supported by"));
+    assert_eq!(r.action, DropAction::Dropped);
+    let printed = s.to_string();
+    let report = ds.dir.join(REPORT_FILE);
+    assert!(printed.contains(&format!("dropped records: 2 (all in {})", report.display())), "{printed}");
+    assert!(printed.contains(&format!("{want}: predicate id names \"attached to\"; dropped")), "{printed}");
+    let written: PrepReport = serde_json::from_slice(&std::fs::read(&report).unwrap()).unwrap();
+    assert_eq!(written.dropped, s.first_dropped);
+    // the reused cache is checked again under the strict policy
+    assert!(matches!(prepare_with(&root, &small_cfg(), &cache, false, strict), Err(PrepError::Dropped { .. })));
+}
+
+/// A strict run over valid data reuses the cache of a default run: the policy is not in the key.
+#[test]
+fn strict_over_valid_data_reuses_the_same_cache() {
+    use crate::cache::prepare_with;
+    use crate::drops::{DropPolicy, PrepReport, REPORT_FILE};
+    let dir = tempfile::tempdir().unwrap();
+    let (root, _, _) = dataset_with_extra_tuples(dir.path(), &[], true);
+    let cache = dir.path().join("c");
+    let ds = prepare(&root, &small_cfg(), &cache, false).unwrap();
+    assert_eq!(ds.summary.dropped, 0);
+    let written: PrepReport = serde_json::from_slice(&std::fs::read(ds.dir.join(REPORT_FILE)).unwrap()).unwrap();
+    assert!(written.dropped.is_empty());
+    let strict = prepare_with(&root, &small_cfg(), &cache, false, DropPolicy { strict: true, ..Default::default() });
+    let strict = strict.unwrap();
+    assert!(strict.summary.from_cache);
+    assert_eq!(strict.dir, ds.dir);
+}
+
+/// A scan losing more than half of its relationships is refused by default, with the file, the
+/// scan, the count and the first record; accepted (and printed) with `allow_lossy`.
+#[test]
+fn a_scan_losing_most_relationships_is_refused_by_default() {
+    use crate::cache::prepare_with;
+    use crate::drops::DropPolicy;
+    let dir = tempfile::tempdir().unwrap();
+    // 40-predicate-release style: ids that disagree with this label set's names
+    let extra = [
+        tuple(2, 1, 1),
+        RelationshipTuple(2, 1, 14, "supported by".into()),
+        RelationshipTuple(3, 1, 15, "attached to".into()),
+    ];
+    let (root, scan, _) = dataset_with_extra_tuples(dir.path(), &extra, false);
+    let cache = dir.path().join("c");
+    let e = prepare(&root, &small_cfg(), &cache, false).unwrap_err();
+    let msg = e.to_string();
+    assert!(matches!(e, PrepError::LossyScan { n_lossy: 1, .. }), "{msg}");
+    let file = root.join("relationships.json");
+    assert!(msg.contains(&format!("scan {scan} loses 2 of its 3 relationships")), "{msg}");
+    assert!(msg.contains(&format!("{}: scan {scan}: scans[0].relationships[1]", file.display())), "{msg}");
+    let allow = DropPolicy { allow_lossy: true, ..Default::default() };
+    let ds = prepare_with(&root, &small_cfg(), &cache, false, allow).unwrap();
+    assert_eq!(ds.summary.lossy_scans, 1);
+    assert!(ds.summary.to_string().contains("(accepted): 1"), "{}", ds.summary);
+    // the accepted cache is refused again by a default run
+    assert!(matches!(prepare(&root, &small_cfg(), &cache, false), Err(PrepError::LossyScan { .. })));
+}
+
+/// Merged 3DSSG_subset files: a record names the file and entry its tuple came from.
+#[test]
+fn dropped_records_of_merged_subset_files_name_their_file_and_entry() {
+    use crate::drops::RecordPosition;
+    use ksgn_vocab::formats::{RelationshipsFile, ScanRelationships};
+    let dir = tempfile::tempdir().unwrap();
+    let (root, scan, _) = dataset_with_extra_tuples(dir.path(), &[], true);
+    let full = root.join("relationships.json");
+    let mut file: RelationshipsFile = serde_json::from_slice(&std::fs::read(&full).unwrap()).unwrap();
+    std::fs::remove_file(&full).unwrap();
+    let entry = |relationships| ScanRelationships { scan: scan.clone(), split: Some(0), objects: None, relationships };
+    std::fs::write(root.join("relationships_train.json"), serde_json::to_vec(&file).unwrap()).unwrap();
+    file.scans = vec![entry(vec![tuple(2, 1, 1)]), entry(vec![tuple(1, 2, 1), tuple(4, 4, 1)])];
+    let second = root.join("relationships_validation.json");
+    std::fs::write(&second, serde_json::to_vec(&file).unwrap()).unwrap();
+    let ds = prepare(&root, &small_cfg(), &dir.path().join("c"), false).unwrap();
+    assert_eq!(ds.summary.dropped, 1);
+    let r = &ds.summary.first_dropped[0];
+    assert_eq!(r.file, second);
+    assert_eq!(r.position, RecordPosition::Relationship { entry: 1, index: 1 });
 }

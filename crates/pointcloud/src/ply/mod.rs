@@ -6,7 +6,9 @@
 use std::io::{self, Write};
 
 mod read;
-pub use read::{parse_labeled_ply, read_labeled_ply, LabeledPly, PlyError, PlyPosition, PlyReadOptions, ScalarType};
+pub use read::{
+    parse_labeled_ply, read_labeled_ply, LabeledPly, NonFiniteVertex, PlyError, PlyPosition, PlyReadOptions, ScalarType,
+};
 
 /// Encoding of a PLY body.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

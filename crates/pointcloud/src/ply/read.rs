@@ -88,7 +88,8 @@ impl ScalarType {
 }
 
 /// Where in a PLY an error is: a line (header, ascii body) or a byte offset (binary body).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub enum PlyPosition {
     Line(usize),
     Byte(usize),
@@ -138,8 +139,18 @@ pub struct LabeledPly {
     pub instance_property: String,
     /// Vertices dropped because a coordinate was NaN or infinite.
     pub nonfinite_skipped: usize,
+    /// Each of them, in file order: so a report can name the vertex, not just count it.
+    pub nonfinite_vertices: Vec<NonFiniteVertex>,
     /// 1-based header line of `element vertex` (where an empty cloud is reported).
     pub vertex_line: usize,
+}
+
+/// A vertex dropped for a NaN / infinite coordinate: its 0-based index among the file's vertices
+/// and where it is in the file.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct NonFiniteVertex {
+    pub index: usize,
+    pub pos: PlyPosition,
 }
 
 /// Reads and parses a labelled PLY file.
@@ -403,7 +414,7 @@ pub fn parse_labeled_ply(bytes: &[u8], file: &Path, opts: &PlyReadOptions) -> Re
             .props
             .iter()
             .any(|p| p.name == "red" && matches!(p.kind, PropKind::Scalar(t) if t.is_float())),
-        nonfinite: 0,
+        nonfinite: Vec::new(),
     };
     match header.format {
         PlyFormat::Ascii => parse_ascii(bytes, &header, vertex_idx, &slots, &mut out, &ctx)?,
@@ -421,7 +432,8 @@ pub fn parse_labeled_ply(bytes: &[u8], file: &Path, opts: &PlyReadOptions) -> Re
         },
         format: header.format,
         instance_property,
-        nonfinite_skipped: out.nonfinite,
+        nonfinite_skipped: out.nonfinite.len(),
+        nonfinite_vertices: out.nonfinite,
         vertex_line: vertex.line,
     })
 }
@@ -435,7 +447,7 @@ struct Builder {
     eigen13: Option<Vec<u8>>,
     rio27: Option<Vec<u8>>,
     color_float: bool,
-    nonfinite: usize,
+    nonfinite: Vec<NonFiniteVertex>,
 }
 
 impl Builder {
@@ -443,7 +455,8 @@ impl Builder {
     fn push(&mut self, v: &[f64; N_SLOTS], ctx: &Ctx, pos: PlyPosition) -> Result<(), PlyError> {
         let p = [v[Slot::X as usize] as f32, v[Slot::Y as usize] as f32, v[Slot::Z as usize] as f32];
         if !p.iter().all(|c| c.is_finite()) {
-            self.nonfinite += 1;
+            let index = self.positions.len() + self.nonfinite.len();
+            self.nonfinite.push(NonFiniteVertex { index, pos });
             return Ok(());
         }
         let id = |s: Slot, max: f64| -> Result<f64, PlyError> {
