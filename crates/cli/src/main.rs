@@ -89,6 +89,13 @@ fn main() -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e:#}");
+            // The library does not spell flags; a lossy scan can reach here from prep, train, eval
+            // or reproduce, and only prep has the flag that accepts it.
+            if e.chain().any(|c| matches!(c.downcast_ref(), Some(ksgn_pointcloud::PrepError::LossyScan { .. }))) {
+                eprintln!(
+                    "hint: `ksgn prep --allow-lossy` accepts such scans (other commands then take its cache folder as --data)"
+                );
+            }
             ExitCode::from(2)
         }
     };

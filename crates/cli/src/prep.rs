@@ -4,6 +4,7 @@ use anyhow::Context;
 use clap::builder::{PossibleValuesParser, TypedValueParser};
 use ksgn_pointcloud::cache::prepare_with_threads;
 use ksgn_pointcloud::config::{EdgeRule, PrepConfig};
+use ksgn_pointcloud::drops::DropPolicy;
 use std::path::PathBuf;
 
 #[derive(clap::Args, Debug)]
@@ -46,6 +47,12 @@ pub struct PrepArgs {
     pub threads: Option<usize>,
     #[command(flatten)]
     pub limits: crate::limits::LimitArgs,
+    /// Refuse the run if any input record (vertex, relationship) would be dropped.
+    #[arg(long)]
+    pub strict: bool,
+    /// Accept scans that lose more than half of their relationships (refused by default).
+    #[arg(long)]
+    pub allow_lossy: bool,
     /// Hide the progress bar.
     #[arg(long)]
     pub quiet: bool,
@@ -63,7 +70,8 @@ pub fn run(args: &PrepArgs) -> anyhow::Result<()> {
         ..PrepConfig::default()
     };
     let cache = args.cache.clone().unwrap_or_else(|| args.data.join(".ksgn-cache"));
-    let ds = prepare_with_threads(&args.data, &cfg, &cache, !args.quiet, args.threads)
+    let policy = DropPolicy { strict: args.strict, allow_lossy: args.allow_lossy };
+    let ds = prepare_with_threads(&args.data, &cfg, &cache, !args.quiet, args.threads, policy)
         .with_context(|| format!("preprocessing {}", args.data.display()))?;
     print!("{}", ds.summary);
     println!("cache: {}", ds.dir.display());

@@ -507,3 +507,85 @@ fn wordnet_loader_cases() {
     }
     finish(failures);
 }
+
+/// `ksgn prep --quiet --threads 1 <extra…>` on a one-scan dataset; returns the run and the cache.
+fn prep_one_scan(t: &Path, ply: Option<&Path>, rels: Option<&Path>, extra: &[&str]) -> (Run, std::path::PathBuf) {
+    let data = t.join("data");
+    one_scan_dataset(&data, ply, None, rels);
+    let cache = t.join("cache");
+    let mut args: Vec<&dyn AsRef<std::ffi::OsStr>> =
+        vec![&"prep", &"--data", &data, &"--cache", &cache, &"--quiet", &"--threads", &"1"];
+    args.extend(extra.iter().map(|a| a as &dyn AsRef<std::ffi::OsStr>));
+    (ksgn(&args), cache)
+}
+
+/// Dropped records are printed with file, scan, position, values and action, listed in full in
+/// `prep-report.json` (whose path is printed), and refused by `--strict` naming the first.
+#[test]
+fn dropped_records_are_named_reported_and_refused_by_strict() {
+    let t = tempfile::tempdir().unwrap();
+    let rels = corpus("relationships/missing-object.json");
+    let (r, cache) = prep_one_scan(t.path(), Some(&corpus("ply/nan-inf-coordinates.ply")), Some(&rels), &[]);
+    assert_eq!(r.code, Some(0), "{}", r.describe());
+    let data = t.path().join("data");
+    let ply = data.join("scan0/labels.instances.annotated.v2.ply");
+    for want in [
+        format!("{}: scan scan0: vertex 0 (line 9): non-finite coordinate; dropped", ply.display()),
+        format!(
+            "{}: scan scan0: scans[0].relationships[1] [99, 1, 1, \"supported by\"]: object 99 is not in the scan; dropped",
+            data.join("relationships.json").display()
+        ),
+    ] {
+        assert!(r.stdout.contains(&want), "wanted '{want}'\n{}", r.describe());
+    }
+    let reports: Vec<_> = files_under(&cache).into_iter().filter(|p| p.ends_with("prep-report.json")).collect();
+    assert_eq!(reports.len(), 1, "{:?}", files_under(&cache));
+    let report = cache.join(&reports[0]);
+    assert!(r.stdout.contains(&format!("dropped records: 3 (all in {})", report.display())), "{}", r.describe());
+    let json: serde_json::Value = serde_json::from_slice(&std::fs::read(&report).unwrap()).unwrap();
+    let dropped = json["dropped"].as_array().unwrap();
+    assert_eq!(dropped.len(), 3, "{json}");
+    let last = &dropped[2];
+    assert_eq!(last["kind"], "missing_object");
+    assert_eq!(last["object_id"], 99);
+    assert_eq!(last["relationship"]["predicate_name"], "supported by");
+    assert_eq!(last["position"]["relationship"]["index"], 1);
+
+    // --strict: an error naming the first record, and nothing written
+    let t = tempfile::tempdir().unwrap();
+    let (r, cache) = prep_one_scan(t.path(), None, Some(&rels), &["--strict"]);
+    if let Err(e) = assert_rejected("--strict", &r, "relationships.json") {
+        panic!("{e}");
+    }
+    assert!(
+        r.stderr.contains("strict mode refuses any") && r.stderr.contains("scans[0].relationships[1]"),
+        "{}",
+        r.describe()
+    );
+    assert!(files_under(&cache).is_empty(), "{:?}", files_under(&cache));
+    // --strict over valid data: accepted
+    let t = tempfile::tempdir().unwrap();
+    let (r, _) = prep_one_scan(t.path(), None, None, &["--strict"]);
+    assert_eq!(r.code, Some(0), "{}", r.describe());
+}
+
+/// A scan losing more than half of its relationships (ids that disagree with this label set's
+/// names) is refused by default with the file, scan, count and first record, and a hint at
+/// `--allow-lossy`, which accepts it.
+#[test]
+fn a_lossy_scan_is_refused_unless_allowed() {
+    let t = tempfile::tempdir().unwrap();
+    let rels = t.path().join("lossy.json");
+    std::fs::write(&rels, r#"{"scans": [{"scan": "scan0", "relationships": [[2, 1, 14, "supported by"]]}]}"#).unwrap();
+    let (r, cache) = prep_one_scan(&t.path().join("a"), None, Some(&rels), &[]);
+    if let Err(e) = assert_rejected("lossy scan", &r, "relationships.json") {
+        panic!("{e}");
+    }
+    let want = "scan scan0 loses 1 of its 1 relationships";
+    assert!(r.stderr.contains(want) && r.stderr.contains("scans[0].relationships[0]"), "{}", r.describe());
+    assert!(r.stderr.contains("--allow-lossy"), "{}", r.describe());
+    assert!(files_under(&cache).is_empty(), "{:?}", files_under(&cache));
+    let (r, _) = prep_one_scan(&t.path().join("b"), None, Some(&rels), &["--allow-lossy"]);
+    assert_eq!(r.code, Some(0), "{}", r.describe());
+    assert!(r.stdout.contains("relationships (accepted): 1"), "{}", r.describe());
+}

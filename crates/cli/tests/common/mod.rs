@@ -78,8 +78,8 @@ pub fn ksgn_ok(args: &[&dyn AsRef<std::ffi::OsStr>]) -> Run {
     r
 }
 
-/// True if `s` carries a position: `line N`, `byte offset N`, `file:N` / `file:N:M`, `record N`
-/// or an object / scan id.
+/// True if `s` carries a position: `line N`, `byte offset N`, `file:N` / `file:N:M`, `record N`,
+/// a json array index `name[N]` or an object / scan id.
 pub fn has_position(s: &str) -> bool {
     let b = s.as_bytes();
     let digit_after = |i: usize| b.get(i).is_some_and(|c| c.is_ascii_digit());
@@ -92,8 +92,9 @@ pub fn has_position(s: &str) -> bool {
             from += i + pat.len();
         }
     }
-    // `name.ext:12` (json line:column, text line)
+    // `name.ext:12` (json line:column, text line), `scans[3]` (json array index)
     (0..b.len()).any(|i| b[i] == b':' && i > 0 && b[i - 1].is_ascii_alphanumeric() && digit_after(i + 1))
+        || (0..b.len()).any(|i| b[i] == b'[' && i > 0 && b[i - 1].is_ascii_alphabetic() && digit_after(i + 1))
 }
 
 /// Every file under `dir` (recursively), relative; empty if `dir` does not exist.
