@@ -3,8 +3,8 @@
 //! paired bootstrap interval above 0; a failure means the knowledge path is broken or too weak.
 //!
 //! It fails today (measured: small size external − none RE +0.5 [−2.5, +3.5], twin Obj@1 +7.7
-//! [−4.0, +20.3]; full size, 2 seeds, −7.5 [−9.1, −5.9] and −11.3 [−15.2, −7.7], while the
-//! learned `internal` graph gains +14.8 [+9.9, +19.8] on twin Obj@1). So the assertion is
+//! [−4.0, +20.3]; full size, 3 seeds, −5.1 [−6.4, −3.8] and −9.5 [−12.6, −6.5], while the
+//! learned `internal` graph gains +10.3 [+6.3, +14.4] on twin Obj@1). So the assertion is
 //! `#[ignore]`d with that reason, and CI runs the probe's machinery at the same size.
 //!
 //! What is known of the cause. The path itself carries knowledge: with the twin cut off from
