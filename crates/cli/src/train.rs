@@ -148,11 +148,15 @@ pub struct EvalArgs {
     /// Output directory of metrics.json, metrics.csv and per_class.csv (default: <run>/eval-<split>).
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Dataset root or prep cache to evaluate on instead of the one in the run's config (a
+    /// dataset moved, or a run trained on another machine).
+    #[arg(long)]
+    pub data: Option<PathBuf>,
 }
 
 pub fn run_eval(args: &EvalArgs) -> anyhow::Result<()> {
     let out = args.out.clone().unwrap_or_else(|| args.checkpoint.join(format!("eval-{}", args.split.name())));
-    let m = ksgn_train::evaluate_checkpoint(&args.checkpoint, args.split, &out)
+    let m = ksgn_train::evaluate_checkpoint(&args.checkpoint, args.data.as_deref(), args.split, &out)
         .with_context(|| format!("evaluating {}", args.checkpoint.display()))?;
     for (k, v) in m.scalars() {
         println!("{k:<34} {v:.4}");

@@ -1,9 +1,10 @@
 //! `ksgn train` flags against a config: a recipe flag that contradicts the config is refused
-//! (it used to be ignored silently), and `--knowledge-graph` reaches the run's config.
+//! (it used to be ignored silently), `--knowledge-graph` reaches the run's config, and
+//! `ksgn eval --data` replaces a run's dataset.
 
 mod common;
 
-use common::{ksgn, synth_dataset, tiny_config};
+use common::{ksgn, ksgn_ok, synth_dataset, tiny_config};
 
 #[test]
 fn recipe_flags_that_contradict_the_config_are_refused() {
@@ -67,4 +68,26 @@ fn the_binary_runs_with_flush_to_zero_and_heap_only_allocations() {
     } else {
         assert!(stderr.contains("ksgn process tuning:"), "{stderr}");
     }
+}
+
+/// `ksgn eval --data` evaluates on a dataset that moved since training (the saved config's path
+/// no longer exists) and gives the metrics of the original place.
+#[test]
+fn eval_data_flag_replaces_the_runs_dataset() {
+    let t = tempfile::tempdir().unwrap();
+    let data = t.path().join("data");
+    synth_dataset(&data, 8, 4);
+    let (cfg, run) = (t.path().join("tiny.toml"), t.path().join("run"));
+    tiny_config(&cfg, &data, &run, 2, 2);
+    ksgn_ok(&[&"train", &"--config", &cfg, &"--quiet"]);
+    let before = t.path().join("eval-before");
+    ksgn_ok(&[&"eval", &"--checkpoint", &run, &"--out", &before]);
+    let moved = t.path().join("moved");
+    std::fs::rename(&data, &moved).unwrap();
+    let r = ksgn(&[&"eval", &"--checkpoint", &run, &"--out", &t.path().join("eval-lost")]);
+    assert_ne!(r.code, Some(0), "the run's dataset is gone:\n{}", r.describe());
+    let after = t.path().join("eval-after");
+    ksgn_ok(&[&"eval", &"--checkpoint", &run, &"--data", &moved, &"--out", &after]);
+    let json = |d: &std::path::Path| std::fs::read(d.join("metrics.json")).unwrap();
+    assert_eq!(json(&after), json(&before));
 }

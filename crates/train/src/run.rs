@@ -130,11 +130,15 @@ fn resume_conflict(saved: &TrainConfig, cfg: &TrainConfig, extend: bool) -> Opti
 
 /// Evaluates a run's best checkpoint on whole scans of `split` (all objects of the setting, the
 /// run's candidate-edge rule) and writes `metrics.json`, `metrics.csv` and `per_class.csv` to `out`.
-pub fn evaluate_checkpoint(run_dir: &Path, split: Split, out: &Path) -> Result<Metrics> {
+/// `data` replaces the run's dataset (a dataset root or prep cache moved or on another machine).
+pub fn evaluate_checkpoint(run_dir: &Path, data: Option<&Path>, split: Split, out: &Path) -> Result<Metrics> {
     let loaded = load_model(run_dir, &Expect::default())?;
-    let cfg = &loaded.config;
+    let mut cfg = loaded.config.clone();
+    if let Some(data) = data {
+        cfg.data = data.to_path_buf();
+    }
     tch::set_num_threads(cfg.threads.max(1) as i32);
-    let ds = open_dataset(cfg, false)?;
+    let ds = open_dataset(&cfg, false)?;
     let scans = ds.load_split(split)?;
     let m = evaluate_scans(loaded.model.as_ref(), &scans, cfg.setting.labels(), &EvalConfig::default())?;
     ksgn_plumbing::create_dir_all(out)?;
