@@ -11,10 +11,10 @@
 
 use crate::blocks::conceptnet::related_to;
 use crate::blocks::predicate_category::category_matrix;
-use crate::blocks::visual_genome::vg_blocks;
+use crate::blocks::visual_genome::{vg_blocks, VgBlocks};
 use crate::blocks::wordnet::wu_palmer_matrix;
 use crate::coverage::CoverageReport;
-use crate::embedding::{embed_nodes, load_glove, wanted_tokens};
+use crate::embedding::{embed_nodes, load_glove, wanted_tokens, NodeFeatures};
 use crate::error::Result;
 use crate::graph::{EdgeSource, EdgeType, KgVariant, KnowledgeGraph, Matrix3};
 use crate::mapping;
@@ -61,26 +61,42 @@ pub fn build_external(setting: Setting, sources: &KgSources) -> Result<(Knowledg
     records.push(cn_rec);
     records.push(wn_rec);
     records.push(glove_rec);
-    let pred_pred = Matrix3::stacked(&[&category_matrix(&preds), &wu_palmer_matrix(&wn, &preds)?]);
+    let kg = assemble_external(setting, vg, &related, &wu_palmer_matrix(&wn, &preds)?, features, glove.dim)?;
+    let manifest = kg.manifest(records);
+    Ok((kg, manifest, cov))
+}
+
+/// An external-variant graph from its blocks, stacked in [`external_edge_types`] order: VG's two
+/// class–class layers and its class–predicate blocks, `related` (ConceptNet RelatedTo), the
+/// category matrix and `wup` (WordNet Wu-Palmer); validated. The one place that layout is
+/// written, for the paper's graph and the knowledge probe's.
+pub(crate) fn assemble_external(
+    setting: Setting,
+    vg: VgBlocks,
+    related: &Matrix3,
+    wup: &Matrix3,
+    features: NodeFeatures,
+    embedding_dim: usize,
+) -> Result<KnowledgeGraph> {
+    let (_, preds) = node_names(setting);
     let [oot, opt, pot, ppt] = external_edge_types();
     let kg = KnowledgeGraph {
         setting,
         variant: KgVariant::External,
-        obj_obj: Matrix3::stacked(&[&vg.obj_obj.layer(0), &vg.obj_obj.layer(1), &related]),
+        obj_obj: Matrix3::stacked(&[&vg.obj_obj.layer(0), &vg.obj_obj.layer(1), related]),
         obj_pred: vg.obj_pred,
         pred_obj: vg.pred_obj,
-        pred_pred,
+        pred_pred: Matrix3::stacked(&[&category_matrix(&preds), wup]),
         obj_obj_types: oot,
         obj_pred_types: opt,
         pred_obj_types: pot,
         pred_pred_types: ppt,
         obj_embedding: features.obj,
         pred_embedding: features.pred,
-        embedding_dim: glove.dim,
+        embedding_dim,
     };
     kg.validate()?;
-    let manifest = kg.manifest(records);
-    Ok((kg, manifest, cov))
+    Ok(kg)
 }
 
 /// The dataset-statistics variant from 3DSSG training annotations (`relationships*.json` with

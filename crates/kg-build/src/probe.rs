@@ -15,12 +15,12 @@
 //!   predicates only, no class);
 //! * GloVe node features as usual.
 
-use crate::blocks::predicate_category::category_matrix;
-use crate::build::{external_edge_types, node_names};
+use crate::blocks::visual_genome::VgBlocks;
+use crate::build::{assemble_external, node_names};
 use crate::coverage::CoverageReport;
 use crate::embedding::{embed_nodes, load_glove, wanted_tokens};
 use crate::error::{KgError, Result};
-use crate::graph::{KgVariant, KnowledgeGraph, Matrix3};
+use crate::graph::{KnowledgeGraph, Matrix3};
 use crate::mapping;
 use crate::sources::{KgManifest, KgSources, SourceRecord};
 use crate::stats::TripletCounts;
@@ -95,24 +95,8 @@ pub fn build_probe(
     for &(s, k, o) in &idx {
         counts.add(s, k, o, 1.0);
     }
-    let oo = counts.obj_obj();
-    let [oot, opt, pot, ppt] = external_edge_types();
-    let kg = KnowledgeGraph {
-        setting,
-        variant: KgVariant::External,
-        obj_obj: Matrix3::stacked(&[&oo.layer(0), &oo.layer(1), &Matrix3::zeros(1, c, c)]),
-        obj_pred: counts.obj_pred(),
-        pred_obj: counts.pred_obj(),
-        pred_pred: Matrix3::stacked(&[&category_matrix(&preds), &Matrix3::zeros(1, p, p)]),
-        obj_obj_types: oot,
-        obj_pred_types: opt,
-        pred_obj_types: pot,
-        pred_pred_types: ppt,
-        obj_embedding: features.obj,
-        pred_embedding: features.pred,
-        embedding_dim: glove.dim,
-    };
-    kg.validate()?;
+    let (no_related, no_wup) = (Matrix3::zeros(1, c, c), Matrix3::zeros(1, p, p));
+    let kg = assemble_external(setting, VgBlocks::of_counts(&counts), &no_related, &no_wup, features, glove.dim)?;
     let text: String = rules.iter().map(|r| format!("{}\t{}\t{}\n", r.subject, r.predicate, r.object)).collect();
     let rules_rec = SourceRecord {
         source: "probe_rules".into(),
@@ -133,6 +117,9 @@ pub fn build_probe(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::blocks::predicate_category::category_matrix;
+    use crate::build::external_edge_types;
+    use crate::graph::KgVariant;
 
     fn rules() -> Vec<RuleTriplet> {
         vec![

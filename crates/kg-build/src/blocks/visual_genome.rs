@@ -25,6 +25,13 @@ pub(crate) struct VgBlocks {
     pub pred_obj: Matrix3,
 }
 
+impl VgBlocks {
+    /// The blocks of counted triplets, with the VG normalisations of [`TripletCounts`].
+    pub(crate) fn of_counts(counts: &TripletCounts) -> Self {
+        VgBlocks { obj_obj: counts.obj_obj(), obj_pred: counts.obj_pred(), pred_obj: counts.pred_obj() }
+    }
+}
+
 /// The VG blocks from the dump in `sources`, else the embedded GB-Net statistics; fills the VG
 /// part of `cov` (dumps only) and returns the records of what was read.
 pub(crate) fn vg_blocks(
@@ -41,7 +48,7 @@ pub(crate) fn vg_blocks(
         if let Some(o) = &sources.vg_objects {
             records.push(file_record("visual_genome", "file", o, "VG objects.json", "instance counts N_e")?);
         }
-        VgBlocks { obj_obj: counts.obj_obj(), obj_pred: counts.obj_pred(), pred_obj: counts.pred_obj() }
+        VgBlocks::of_counts(&counts)
     } else {
         records.push(embedded_record(
             "visual_genome",
