@@ -112,13 +112,7 @@ impl SynthConfig {
     }
 
     fn check(&self) -> Result<(), SynthError> {
-        let s: f32 = self.split_fractions.iter().sum();
-        if self.split_fractions.iter().any(|f| !(0.0..=1.0).contains(f)) || (s - 1.0).abs() > 1e-3 {
-            return Err(SynthError::Config(format!(
-                "split fractions {:?} must be in [0, 1] and sum to 1",
-                self.split_fractions
-            )));
-        }
+        check_split_fractions(self.split_fractions)?;
         if self.min_objects < 2 || self.min_objects > self.max_objects {
             return Err(SynthError::Config(format!(
                 "objects per scan range {}..={} is empty or below 2",
@@ -183,6 +177,15 @@ pub fn scan_seed(seed: u64, index: usize) -> u64 {
         z ^ (z >> 31)
     }
     mix(seed ^ mix(index as u64 + 1))
+}
+
+/// Train / validation / test fractions in [0, 1] that sum to 1 (both generators' configs).
+pub(crate) fn check_split_fractions(fractions: [f32; 3]) -> Result<(), SynthError> {
+    let s: f32 = fractions.iter().sum();
+    if fractions.iter().any(|f| !(0.0..=1.0).contains(f)) || (s - 1.0).abs() > 1e-3 {
+        return Err(SynthError::Config(format!("split fractions {fractions:?} must be in [0, 1] and sum to 1")));
+    }
+    Ok(())
 }
 
 /// The split of every scan: a seeded permutation cut at the fractions.

@@ -131,13 +131,7 @@ impl ProbeConfig {
     }
 
     fn check(&self) -> Result<(), SynthError> {
-        let s: f32 = self.split_fractions.iter().sum();
-        if self.split_fractions.iter().any(|f| !(0.0..=1.0).contains(f)) || (s - 1.0).abs() > 1e-3 {
-            return Err(SynthError::Config(format!(
-                "split fractions {:?} must be in [0, 1] and sum to 1",
-                self.split_fractions
-            )));
-        }
+        crate::check_split_fractions(self.split_fractions)?;
         if self.scans == 0 {
             return Err(SynthError::Config("the probe needs at least one scan".into()));
         }
