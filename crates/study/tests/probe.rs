@@ -70,6 +70,8 @@ fn external_knowledge_beats_no_knowledge_on_the_probe() {
 /// The probe at another size, for the study and for investigation (not part of `cargo test`):
 /// `KSGN_PROBE_OUT=dir [KSGN_PROBE_SIZE=full] [KSGN_PROBE_SEEDS=3] [KSGN_PROBE_ITERATIONS=2000]
 /// [KSGN_PROBE_MODES=none,external] [KSGN_PROBE_DROP=manual] [KSGN_PROBE_READOUT=dot] [KSGN_PROBE_JOBS=2] cargo test --release -p ksgn-study --test probe -- --ignored --nocapture`. Reports, does not assert.
+/// In-process runs share libtorch's global RNG, so `KSGN_PROBE_JOBS` above 1 is not deterministic
+/// (`ksgn reproduce --probe` runs each in its own process).
 #[test]
 #[ignore]
 fn probe_at_a_chosen_size() {
