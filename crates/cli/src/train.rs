@@ -215,6 +215,16 @@ pub struct ReproduceArgs {
     /// external graph against internal and no graph where only knowledge can decide.
     #[arg(long)]
     pub probe: bool,
+    /// Write the study's runs as independent tasks into DIR instead of training them: a SLURM
+    /// job array (DIR/study.sbatch) and a job list for GNU parallel (DIR/jobs.txt), each task one
+    /// `ksgn train` and `ksgn eval`; then `--collect` (DIR/collect.sh) builds the tables. The
+    /// dataset, prep and knowledge graphs are made now.
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["collect", "plateau_check", "probe", "compare"])]
+    pub plan: Option<PathBuf>,
+    /// Build the tables from the run directories that a plan's tasks finished (trains nothing:
+    /// an unfinished run is an error naming it).
+    #[arg(long, conflicts_with_all = ["plateau_check", "probe"])]
+    pub collect: bool,
     /// Sources of the external knowledge graph (real Visual Genome / ConceptNet dumps, 300-d
     /// GloVe), as for `ksgn kg`.
     #[command(flatten)]
@@ -241,8 +251,27 @@ pub fn run_reproduce(args: &ReproduceArgs) -> anyhow::Result<()> {
         plateau_check: args.plateau_check,
         probe: args.probe,
     };
-    let launcher = ChildTrainer { exe: std::env::current_exe().context("locating the ksgn executable")? };
-    let report = ksgn_study::reproduce(&opts, &launcher).context("reproduction study")?;
+    let exe = std::env::current_exe().context("locating the ksgn executable")?;
+    let report = if let Some(dir) = &args.plan {
+        // The same study, collected: every flag but --plan, with --collect.
+        let mut collect: Vec<String> = Vec::new();
+        let mut words = std::env::args().skip(1);
+        while let Some(w) = words.next() {
+            if w == "--plan" {
+                words.next();
+            } else if !w.starts_with("--plan=") {
+                collect.push(w);
+            }
+        }
+        collect.insert(0, exe.display().to_string());
+        collect.push("--collect".into());
+        let collect: Vec<String> = collect.iter().map(|w| ksgn_study::plan::shell_word(w)).collect();
+        ksgn_study::plan::write_plan(&opts, dir, &exe, &collect.join(" ")).context("planning the study")?
+    } else if args.collect {
+        ksgn_study::reproduce(&opts, &ksgn_study::plan::Collect).context("collecting the study")?
+    } else {
+        ksgn_study::reproduce(&opts, &ChildTrainer { exe }).context("reproduction study")?
+    };
     println!("{report}");
     Ok(())
 }
@@ -256,10 +285,13 @@ struct ChildTrainer {
 impl ksgn_study::Launcher for ChildTrainer {
     fn train(&self, cfg: &TrainConfig) -> ksgn_study::Result<()> {
         ksgn_plumbing::create_dir_all(&cfg.out)?;
-        let requested = cfg.out.join("requested.toml");
+        let requested = cfg.out.join(ksgn_study::plan::REQUESTED_CONFIG);
         cfg.save(&requested)?;
         let mut command = std::process::Command::new(&self.exe);
-        command.args(["train", "--resume", "--extend", "--quiet", "--config"]).arg(&requested).stdout(std::process::Stdio::null());
+        command
+            .args(["train", "--resume", "--extend", "--quiet", "--config"])
+            .arg(&requested)
+            .stdout(std::process::Stdio::null());
         die_with_parent(&mut command);
         let failed = |msg: String| ksgn_study::StudyError::Launch { msg };
         let status = command.status().map_err(|e| failed(format!("starting {}: {e}", self.exe.display())))?;

@@ -1,10 +1,12 @@
-//! `ksgn reproduce --plateau-check` on a tiny dataset: the doubled runs continue the study's
+//! `ksgn reproduce` on a tiny dataset. `--plateau-check`: the doubled runs continue the study's
 //! runs (their first validations are the study's, row for row), reach twice the budget, and
 //! `plateau.md` reports every Table II row of both settings; `ksgn train --resume --extend`
-//! refuses to shrink a budget and names the field.
+//! refuses to shrink a budget and names the field. `--plan` / `--collect`: the SLURM array's
+//! tasks give the in-process study's Table II.
 
 mod common;
 use common::*;
+use std::path::PathBuf;
 
 fn rows_without_wall(path: &std::path::Path) -> Vec<String> {
     let text = std::fs::read_to_string(path).unwrap();
@@ -15,28 +17,29 @@ fn rows_without_wall(path: &std::path::Path) -> Vec<String> {
         .collect()
 }
 
+/// The study's flags shared by the tests: a tiny budget, one seed.
+const TINY: [&str; 7] = ["--iterations", "20", "--validation-interval", "10", "--seeds", "1", "--quiet"];
+
+/// One tiny study with the plateau check, trained once for every test of this file: (dataset, out).
+fn tiny_study() -> &'static (PathBuf, PathBuf) {
+    static STUDY: std::sync::OnceLock<(PathBuf, PathBuf)> = std::sync::OnceLock::new();
+    STUDY.get_or_init(|| {
+        let t = tempfile::tempdir().unwrap().keep();
+        let data = t.join("data");
+        // 8 scans: the fewest with a test scan at 3DSSG's fractions (6 train, 1 validation, 1 test)
+        synth_dataset(&data, 8, 21);
+        let out = t.join("study");
+        let mut args: Vec<&dyn AsRef<std::ffi::OsStr>> = vec![&"reproduce", &"--data", &data, &"--out", &out];
+        args.extend(TINY.iter().map(|a| a as &dyn AsRef<std::ffi::OsStr>));
+        args.push(&"--plateau-check");
+        ksgn_ok(&args);
+        (data, out)
+    })
+}
+
 #[test]
 fn plateau_check_extends_seed_one_of_every_table_ii_run() {
-    let t = tempfile::tempdir().unwrap();
-    let data = t.path().join("data");
-    // 8 scans: the fewest with a test scan at 3DSSG's fractions (6 train, 1 validation, 1 test)
-    synth_dataset(&data, 8, 21);
-    let out = t.path().join("study");
-    ksgn_ok(&[
-        &"reproduce",
-        &"--data",
-        &data,
-        &"--out",
-        &out,
-        &"--iterations",
-        &"20",
-        &"--validation-interval",
-        &"10",
-        &"--seeds",
-        &"1",
-        &"--plateau-check",
-        &"--quiet",
-    ]);
+    let (data, out) = tiny_study();
     let plateau = std::fs::read_to_string(out.join("plateau.md")).unwrap();
     for setting in ["o160r26", "o27r7"] {
         for model in ["SGPN", "SGFN", "KSGN (internal KG)", "KSGN (external KG)"] {
@@ -55,18 +58,84 @@ fn plateau_check_extends_seed_one_of_every_table_ii_run() {
     // A rerun finds everything done and trains nothing (the files stay as they are).
     let before = std::fs::read(out.join("plateau/o27r7/sgfn-seed1-x2/metrics.csv")).unwrap();
     ksgn_ok(&[
-        &"reproduce", &"--data", &data, &"--out", &out, &"--iterations", &"20", &"--validation-interval", &"10",
-        &"--seeds", &"1", &"--plateau-check", &"--quiet",
+        &"reproduce",
+        &"--data",
+        &data,
+        &"--out",
+        &out,
+        &"--iterations",
+        &"20",
+        &"--validation-interval",
+        &"10",
+        &"--seeds",
+        &"1",
+        &"--plateau-check",
+        &"--quiet",
     ]);
     assert_eq!(std::fs::read(out.join("plateau/o27r7/sgfn-seed1-x2/metrics.csv")).unwrap(), before);
 
     // Extending to fewer iterations than the run has is refused, naming the field.
     let run = out.join("runs/o27r7/sgfn-seed1");
-    let r = ksgn(&[&"train", &"--config", &run.join("config.toml"), &"--resume", &"--extend", &"--iterations", &"10", &"--quiet"]);
+    let r = ksgn(&[
+        &"train",
+        &"--config",
+        &run.join("config.toml"),
+        &"--resume",
+        &"--extend",
+        &"--iterations",
+        &"10",
+        &"--quiet",
+    ]);
     assert_eq!(r.code, Some(2), "{}", r.describe());
     assert!(r.stderr.contains("optim.iterations"), "{}", r.describe());
     // Without --extend a larger budget is refused too, and the message says how.
     let r = ksgn(&[&"train", &"--config", &run.join("config.toml"), &"--resume", &"--iterations", &"30", &"--quiet"]);
     assert_eq!(r.code, Some(2), "{}", r.describe());
     assert!(r.stderr.contains("--extend"), "{}", r.describe());
+}
+
+/// `reproduce --plan`: the SLURM array's tasks, run here one by one as SLURM would (by
+/// `SLURM_ARRAY_TASK_ID`), train and evaluate every run; `--collect` then builds a Table II
+/// identical to the in-process study's, and refuses while a run is unfinished.
+#[test]
+fn planned_tasks_collect_to_the_in_process_table() {
+    let (data, study) = tiny_study();
+    let t = tempfile::tempdir().unwrap();
+    let (plan, out) = (t.path().join("plan"), t.path().join("planned"));
+    let with = |extra: &[&dyn AsRef<std::ffi::OsStr>]| {
+        let mut args: Vec<&dyn AsRef<std::ffi::OsStr>> = vec![&"reproduce", data, &"--out", &out];
+        args.insert(1, &"--data");
+        args.extend(TINY.iter().map(|a| a as &dyn AsRef<std::ffi::OsStr>));
+        args.extend_from_slice(extra);
+        ksgn(&args)
+    };
+    let r = with(&[&"--plan", &plan]);
+    assert_eq!(r.code, Some(0), "{}", r.describe());
+    let jobs = std::fs::read_to_string(plan.join("jobs.txt")).unwrap();
+    assert_eq!(jobs.lines().count(), 8, "one task per run (4 models × 2 settings × 1 seed):\n{jobs}");
+    let sbatch = std::fs::read_to_string(plan.join("study.sbatch")).unwrap();
+    assert!(sbatch.contains("#SBATCH --array=0-7"), "{sbatch}");
+    assert!(!out.join("table2.csv").exists(), "planning trained nothing");
+
+    // Collecting before the tasks ran names an unfinished run.
+    let r = with(&[&"--collect"]);
+    assert_ne!(r.code, Some(0), "{}", r.describe());
+    assert!(r.stderr.contains("is not finished"), "{}", r.describe());
+
+    for task in 0..8 {
+        let status = std::process::Command::new("bash")
+            .arg(plan.join("study.sbatch"))
+            .env("SLURM_ARRAY_TASK_ID", task.to_string())
+            .env("KSGN", KSGN)
+            .stdout(std::process::Stdio::null())
+            .status()
+            .unwrap();
+        assert!(status.success(), "task {task}");
+    }
+    // The plan's own collect command (the planned flags and --collect), then the comparison.
+    let collected = std::process::Command::new("bash").arg(plan.join("collect.sh")).output().unwrap();
+    assert!(collected.status.success(), "{}", String::from_utf8_lossy(&collected.stderr));
+    let r = with(&[&"--collect", &"--compare", &study.join("table2.csv")]);
+    assert_eq!(r.code, Some(0), "{}", r.describe());
+    assert!(r.stdout.contains(": identical"), "{}", r.describe());
 }

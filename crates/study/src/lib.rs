@@ -6,6 +6,7 @@
 
 mod compare;
 mod error;
+pub mod plan;
 pub mod probe;
 pub mod significance;
 
@@ -229,20 +230,32 @@ pub fn run_config(
     cfg
 }
 
-/// Runs the study; returns a short summary.
-pub fn reproduce(opts: &ReproduceOptions, launcher: &dyn Launcher) -> Result<String> {
-    let started = Instant::now();
-    create_dir_all(&opts.out)?;
-    let times_path = opts.out.join("stages.json");
-    let mut times = StageTimes::load(&times_path);
+/// One run of the study: what it is, where, and the config it is trained with.
+pub(crate) type StudyJob = (StudyRun, Setting, u64, TrainConfig);
 
+/// The study up to its runs: the dataset, prep and knowledge graphs made (each skipped when
+/// present), and every run's config.
+pub(crate) struct PreparedStudy {
+    data_root: PathBuf,
+    synthetic: bool,
+    /// What the external graph's sources cover (the tables' footnote).
+    knowledge: String,
+    pub(crate) jobs: Vec<StudyJob>,
+}
+
+/// Stages 1–3 of the study and the list of its runs (stage 4).
+pub(crate) fn prepare_study(
+    opts: &ReproduceOptions,
+    times: &mut StageTimes,
+    times_path: &Path,
+) -> Result<PreparedStudy> {
     // 1. dataset
     let (data_root, synthetic) = match &opts.data {
         Some(d) => (d.clone(), false),
         None => (PathBuf::from(SYNTH_DEFAULT_DIR), true),
     };
     if synthetic {
-        timed(&mut times, &times_path, "dataset (synthetic default)", || {
+        timed(times, times_path, "dataset (synthetic default)", || {
             let cfg = ksgn_synth::SynthConfig::preset("default")?;
             let stats = ksgn_synth::stats::SceneStatistics::embedded();
             ksgn_synth::generate(&data_root, &stats, &cfg, opts.progress)?;
@@ -254,7 +267,7 @@ pub fn reproduce(opts: &ReproduceOptions, launcher: &dyn Launcher) -> Result<Str
     let prep_recipe = TrainConfig::preset(opts.preset, ModelKind::Ksgn, None, Setting::O160R26);
     let mut prep_dirs = BTreeMap::new();
     for setting in SETTINGS {
-        let dir = timed(&mut times, &times_path, &format!("prep {setting}"), || {
+        let dir = timed(times, times_path, &format!("prep {setting}"), || {
             let ds = ksgn_pointcloud::cache::prepare(
                 &data_root,
                 &prep_recipe.prep.prep_config(setting),
@@ -271,7 +284,7 @@ pub fn reproduce(opts: &ReproduceOptions, launcher: &dyn Launcher) -> Result<Str
     create_dir_all(&kg_dir)?;
     let kg_path = |setting: Setting, variant: &str| kg_dir.join(format!("{setting}-{variant}.safetensors"));
     for setting in SETTINGS {
-        timed(&mut times, &times_path, &format!("knowledge graphs {setting}"), || {
+        timed(times, times_path, &format!("knowledge graphs {setting}"), || {
             let ext_path = kg_path(setting, "external");
             let declared = kg_dir.join(format!("{setting}-external-sources.md"));
             if !ext_path.exists() || !declared.exists() {
@@ -287,7 +300,8 @@ pub fn reproduce(opts: &ReproduceOptions, launcher: &dyn Launcher) -> Result<Str
             }
             let no_fallback = kg_path(setting, "external-no-fallback");
             if opts.ablate && !no_fallback.exists() {
-                let sources = KgSources { no_wordnet_fallback: true, progress: opts.progress, ..opts.kg_sources.clone() };
+                let sources =
+                    KgSources { no_wordnet_fallback: true, progress: opts.progress, ..opts.kg_sources.clone() };
                 ksgn_kg_build::build_external(setting, &sources)?.0.save(&no_fallback)?;
             }
             let stats_path = kg_path(setting, "stats");
@@ -303,9 +317,9 @@ pub fn reproduce(opts: &ReproduceOptions, launcher: &dyn Launcher) -> Result<Str
         knowledge.push('\n');
     }
 
-    // 4-5. runs and their test evaluation, `jobs` at a time through the launcher.
+    // 4. the runs
     let runs = study_runs(opts.ablate);
-    let mut jobs: Vec<(StudyRun, Setting, u64, TrainConfig)> = Vec::new();
+    let mut jobs: Vec<StudyJob> = Vec::new();
     for setting in SETTINGS {
         for run in &runs {
             let seeds = if run.ablation { opts.ablation_seeds.unwrap_or(opts.seeds) } else { opts.seeds };
@@ -323,6 +337,18 @@ pub fn reproduce(opts: &ReproduceOptions, launcher: &dyn Launcher) -> Result<Str
             }
         }
     }
+    Ok(PreparedStudy { data_root, synthetic, knowledge, jobs })
+}
+
+/// Runs the study; returns a short summary.
+pub fn reproduce(opts: &ReproduceOptions, launcher: &dyn Launcher) -> Result<String> {
+    let started = Instant::now();
+    create_dir_all(&opts.out)?;
+    let times_path = opts.out.join("stages.json");
+    let mut times = StageTimes::load(&times_path);
+    let PreparedStudy { data_root, synthetic, knowledge, jobs } = prepare_study(opts, &mut times, &times_path)?;
+
+    // 5. the runs and their test evaluation, `jobs` at a time through the launcher.
     let named: Vec<(String, TrainConfig)> = jobs
         .iter()
         .map(|(run, setting, seed, cfg)| (format!("{setting} {} seed {seed}", run.name), cfg.clone()))
@@ -468,9 +494,7 @@ fn run_job(
     let record = |stage: String, secs: f64| times.lock().expect("not poisoned").add(&stage, secs, times_path);
     let t = Instant::now();
     eprintln!("[reproduce] training {}", run_dir.display());
-    launcher
-        .train(cfg)
-        .map_err(|e| StudyError::Run { run: format!("train {name}"), source: Box::new(e) })?;
+    launcher.train(cfg).map_err(|e| StudyError::Run { run: format!("train {name}"), source: Box::new(e) })?;
     record(format!("train {name}"), t.elapsed().as_secs_f64())?;
     let t = Instant::now();
     evaluate_checkpoint(run_dir, None, Split::Test, &eval_dir)?;
@@ -608,7 +632,8 @@ fn convergence_markdown(results: &[(StudyRun, RunResult, PathBuf)]) -> Result<St
         let res: Vec<f64> = seeds.iter().map(|x| 100.0 * x.1).collect();
         let (lo, hi) = res.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
         let mean_re = res.iter().sum::<f64>() / res.len() as f64;
-        let budgets: Vec<String> = seeds.iter().map(|x| x.0.to_string()).collect::<std::collections::BTreeSet<_>>().into_iter().collect();
+        let budgets: Vec<String> =
+            seeds.iter().map(|x| x.0.to_string()).collect::<std::collections::BTreeSet<_>>().into_iter().collect();
         let reached: Vec<u64> = seeds.iter().filter_map(|x| x.3).collect();
         let mean_reach = if reached.len() == seeds.len() {
             format!("{:.0}", reached.iter().sum::<u64>() as f64 / reached.len() as f64)
@@ -711,10 +736,15 @@ fn results_readme(
     let _ = writeln!(s, "# Reproduction results ({} preset)\n", opts.preset.name());
     let _ = writeln!(s, "> **{note}**\n");
     let _ = writeln!(s, "- Command: `{}`", opts.command);
-    let _ = writeln!(s, "- Seeds: 1..={} (run seed; prep seed 0){}", opts.seeds.max(1), match (opts.ablate, opts.ablation_seeds) {
-        (true, Some(n)) if n != opts.seeds => format!("; ablation rows 1..={n}"),
-        _ => String::new(),
-    });
+    let _ = writeln!(
+        s,
+        "- Seeds: 1..={} (run seed; prep seed 0){}",
+        opts.seeds.max(1),
+        match (opts.ablate, opts.ablation_seeds) {
+            (true, Some(n)) if n != opts.seeds => format!("; ablation rows 1..={n}"),
+            _ => String::new(),
+        }
+    );
     let _ = writeln!(
         s,
         "- Dataset: `{}`{}",

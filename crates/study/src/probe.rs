@@ -245,12 +245,7 @@ impl ProbeReport {
         for (a, b) in pairs {
             let cell = |m: &str| match self.difference(a, b, m) {
                 Some(d) => {
-                    let t = format!(
-                        "{:+.1} [{:+.1}, {:+.1}]",
-                        100.0 * d.difference,
-                        100.0 * d.lower,
-                        100.0 * d.upper
-                    );
+                    let t = format!("{:+.1} [{:+.1}, {:+.1}]", 100.0 * d.difference, 100.0 * d.lower, 100.0 * d.upper);
                     if d.lower > 0.0 || d.upper < 0.0 {
                         format!("**{t}**")
                     } else {
@@ -292,8 +287,12 @@ pub fn run_probe(opts: &ProbeOptions, launcher: &dyn Launcher) -> Result<ProbeRe
 
     let t = Instant::now();
     let base = opts.run_config(KgMode::None, 1, &data, None);
-    let prep =
-        ksgn_pointcloud::cache::prepare(&data, &base.prep.prep_config(PROBE_SETTING), &data.join(".ksgn-cache"), opts.progress)?;
+    let prep = ksgn_pointcloud::cache::prepare(
+        &data,
+        &base.prep.prep_config(PROBE_SETTING),
+        &data.join(".ksgn-cache"),
+        opts.progress,
+    )?;
     stages.push(("prep".to_string(), t.elapsed().as_secs_f64()));
 
     let t = Instant::now();
@@ -319,7 +318,10 @@ pub fn run_probe(opts: &ProbeOptions, launcher: &dyn Launcher) -> Result<ProbeRe
             KgMode::Stats => return Err(crate::StudyError::Probe("kg_mode stats has no probe graph".into())),
         };
         for seed in 1..=opts.seeds.max(1) {
-            jobs.push((format!("probe {} seed {seed}", mode_name(mode)), opts.run_config(mode, seed, &prep.dir, kg.clone())));
+            jobs.push((
+                format!("probe {} seed {seed}", mode_name(mode)),
+                opts.run_config(mode, seed, &prep.dir, kg.clone()),
+            ));
         }
     }
     let seeds = opts.seeds.max(1) as usize;

@@ -201,7 +201,10 @@ pub fn plateau_markdown(pairs: &[(String, RunResult, RunResult, std::path::PathB
          reached its plateau.\n",
         BOOTSTRAP.resamples, BOOTSTRAP.seed
     );
-    let _ = writeln!(s, "| setting | model | RE | RE at 2× | Δ RE | Obj@1 | Obj@1 at 2× | Δ Obj@1 | best checkpoint at 2× |");
+    let _ = writeln!(
+        s,
+        "| setting | model | RE | RE at 2× | Δ RE | Obj@1 | Obj@1 at 2× | Δ Obj@1 | best checkpoint at 2× |"
+    );
     let _ = writeln!(s, "|---|---|---:|---:|---|---:|---:|---|---:|");
     let mut moved = 0;
     for (label, x1, x2, dir) in pairs {
