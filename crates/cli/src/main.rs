@@ -51,6 +51,10 @@ enum Command {
 }
 
 fn run(cli: Cli) -> anyhow::Result<()> {
+    if matches!(cli.command, Command::Train(_) | Command::Reproduce(_)) {
+        // Ctrl-C / SIGTERM: the run saves its last checkpoint and stops (see `train::Interrupted`).
+        ksgn_plumbing::interrupt::install();
+    }
     match cli.command {
         Command::Synth(a) => synth::run(&a),
         Command::SynthStats(a) => synth::run_stats(&a),
@@ -87,6 +91,10 @@ fn main() -> ExitCode {
     }
     let code = match run(Cli::parse()) {
         Ok(()) => ExitCode::SUCCESS,
+        Err(e) if e.downcast_ref::<train::Interrupted>().is_some() => {
+            eprintln!("{e:#}");
+            ExitCode::from(130) // the shell's code for "ended by SIGINT"
+        }
         Err(e) => {
             eprintln!("error: {e:#}");
             // The library does not spell flags; a lossy scan can reach here from prep, train, eval

@@ -65,10 +65,26 @@ pub struct TrainArgs {
     /// Override the iteration budget.
     #[arg(long)]
     pub iterations: Option<u64>,
-    /// Hide the progress bar.
+    /// Hide the progress bar (and the progress lines).
     #[arg(long)]
     pub quiet: bool,
+    /// Plain progress lines instead of a bar, even on a terminal (off a terminal they are the
+    /// default): iteration, loss, it/s, ETA and the last validation.
+    #[arg(long, conflicts_with = "quiet")]
+    pub progress_lines: bool,
 }
+
+/// A run stopped by Ctrl-C or SIGTERM after saving its state (the binary exits with 130).
+#[derive(Debug)]
+pub struct Interrupted(pub String);
+
+impl std::fmt::Display for Interrupted {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for Interrupted {}
 
 pub fn run(args: &TrainArgs) -> anyhow::Result<()> {
     let mut cfg = match &args.config {
@@ -110,8 +126,20 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<()> {
     if let Some(i) = args.iterations {
         cfg.optim.iterations = i;
     }
-    let opts = ksgn_train::RunOptions { resume: args.resume, progress: !args.quiet, extend: args.extend };
+    let progress =
+        if args.progress_lines { ksgn_train::Progress::Lines } else { ksgn_train::Progress::auto(!args.quiet) };
+    let opts = ksgn_train::RunOptions {
+        resume: args.resume,
+        progress,
+        stop: Some(ksgn_plumbing::interrupt::flag()),
+        extend: args.extend,
+    };
     let summary = ksgn_train::train(&cfg, &opts).with_context(|| format!("training in {}", cfg.out.display()))?;
+    if summary.interrupted {
+        return Err(
+            Interrupted(format!("{}\n(the same command with --resume continues it)", summary.describe())).into()
+        );
+    }
     println!("{}", summary.describe());
     Ok(())
 }
@@ -270,7 +298,16 @@ pub fn run_reproduce(args: &ReproduceArgs) -> anyhow::Result<()> {
     } else if args.collect {
         ksgn_study::reproduce(&opts, &ksgn_study::plan::Collect).context("collecting the study")?
     } else {
-        ksgn_study::reproduce(&opts, &ChildTrainer { exe }).context("reproduction study")?
+        let launcher = ChildTrainer { exe, progress: !args.quiet };
+        match ksgn_study::reproduce(&opts, &launcher) {
+            Err(_) if ksgn_plumbing::interrupt::requested() => {
+                return Err(Interrupted(
+                    "reproduce: interrupted; every run saved its state, and the same command resumes the study".into(),
+                )
+                .into())
+            }
+            r => r.context("reproduction study")?,
+        }
     };
     println!("{report}");
     Ok(())
@@ -280,20 +317,31 @@ pub fn run_reproduce(args: &ReproduceArgs) -> anyhow::Result<()> {
 /// process (the flag names are this binary's, so the launcher lives here).
 struct ChildTrainer {
     exe: PathBuf,
+    /// Progress lines from every child (several children share one terminal, so no bars).
+    progress: bool,
 }
 
 impl ksgn_study::Launcher for ChildTrainer {
     fn train(&self, cfg: &TrainConfig) -> ksgn_study::Result<()> {
+        let failed = |msg: String| ksgn_study::StudyError::Launch { msg };
+        if ksgn_plumbing::interrupt::requested() {
+            return Err(failed(format!("interrupted before training {}", cfg.out.display())));
+        }
         ksgn_plumbing::create_dir_all(&cfg.out)?;
         let requested = cfg.out.join(ksgn_study::plan::REQUESTED_CONFIG);
         cfg.save(&requested)?;
         let mut command = std::process::Command::new(&self.exe);
         command
-            .args(["train", "--resume", "--extend", "--quiet", "--config"])
+            .args([
+                "train",
+                "--resume",
+                "--extend",
+                if self.progress { "--progress-lines" } else { "--quiet" },
+                "--config",
+            ])
             .arg(&requested)
             .stdout(std::process::Stdio::null());
         die_with_parent(&mut command);
-        let failed = |msg: String| ksgn_study::StudyError::Launch { msg };
         let status = command.status().map_err(|e| failed(format!("starting {}: {e}", self.exe.display())))?;
         if !status.success() {
             return Err(failed(format!(

@@ -4,7 +4,7 @@
 //! runs and in the middle of one must leave no orphaned `ksgn train` and, rerun, end with the
 //! tables and metrics of an uninterrupted study; `ksgn prep` SIGKILLed while writing its cache must
 //! leave no half cache that a rerun would reuse; a crash between a checkpoint directory and its
-//! pointer file must resume from the previous checkpoint.
+//! pointer file must resume from the previous checkpoint; Ctrl-C saves where the run stopped.
 
 mod common;
 use common::*;
@@ -394,4 +394,50 @@ fn second_trainer_on_a_run_directory_is_refused() {
     let r = ksgn(&[&"train", &"--config", &cfg, &"--quiet"]);
     assert_ne!(r.code, Some(0), "{}", r.describe());
     assert!(r.stderr.contains("in use by another ksgn process") && r.stderr.contains("run"), "{}", r.describe());
+}
+
+/// Ctrl-C (SIGINT) mid-run: `ksgn train` finishes its iteration, saves a checkpoint there (not
+/// only at the last validation), says so and exits 130; `--resume` then ends with exactly the
+/// uninterrupted run's metrics. Off a terminal, progress comes as plain lines.
+#[test]
+fn ctrl_c_saves_where_it_stopped_and_resume_matches_uninterrupted_run() {
+    const ITERATIONS: u64 = 160;
+    const INTERVAL: u64 = 40;
+    let t = tempfile::tempdir().unwrap();
+    let data = t.path().join("data");
+    synth_dataset(&data, 6, 12);
+    let reference = t.path().join("reference");
+    let cfg_ref = t.path().join("reference.toml");
+    tiny_config(&cfg_ref, &data, &reference, ITERATIONS, INTERVAL);
+    ksgn_ok(&[&"train", &"--config", &cfg_ref, &"--quiet"]);
+
+    let run = t.path().join("interrupted");
+    let cfg = t.path().join("interrupted.toml");
+    tiny_config(&cfg, &data, &run, ITERATIONS, INTERVAL);
+    let mut child = spawn(&[&"train", &"--config", &cfg]);
+    let lines = |run: &Path| std::fs::read_to_string(run.join("train.jsonl")).map_or(0, |t| t.lines().count());
+    let start = Instant::now();
+    // A few iterations in (the log's lines reach the disk at checkpoints or when it is dropped,
+    // so wait for the first validation's checkpoint and some iterations more).
+    while data_rows(&run) < 1 {
+        assert!(child.try_wait().unwrap().is_none(), "finished before the interrupt");
+        assert!(start.elapsed() < Duration::from_secs(120));
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    // SAFETY: sends a signal to our own child process.
+    unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGINT) };
+    let out = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(130), "{stderr}");
+    assert!(stderr.contains("interrupted at iteration") && stderr.contains("--resume"), "{stderr}");
+    assert!(stderr.contains("[train] interrupted 40/160 (25.0 %)") && stderr.contains("it/s | ETA"), "{stderr}");
+    let saved = final_state(&run);
+    let at = saved["iteration"].as_u64().unwrap();
+    assert!(at > 0 && at < ITERATIONS, "{saved}");
+    assert_eq!(lines(&run) as u64, at + at / INTERVAL, "one train.jsonl line per iteration and validation");
+
+    let r = ksgn(&[&"train", &"--config", &cfg, &"--quiet", &"--resume"]);
+    assert_eq!(r.code, Some(0), "{}", r.describe());
+    assert_eq!(metrics(&run), metrics(&reference), "resumed metrics differ from the uninterrupted run");
+    assert_eq!(final_state(&run), final_state(&reference), "final checkpoint state differs");
 }

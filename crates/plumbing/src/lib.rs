@@ -4,9 +4,11 @@
 //! * [`write_atomic`] and friends: the one way any ksgn crate writes a file;
 //! * [`lock_run_dir`]: the exclusive lock of a training run directory;
 //! * [`machine`]: the CPU, core count and load average that benchmarks and reports record;
-//! * [`numerics`]: flush-to-zero and the allocator setting every ksgn process starts with.
+//! * [`numerics`]: flush-to-zero and the allocator setting every ksgn process starts with;
+//! * [`interrupt`]: Ctrl-C and SIGTERM as a request to save and stop.
 
 mod atomic;
+pub mod interrupt;
 mod lock;
 pub mod machine;
 pub mod numerics;

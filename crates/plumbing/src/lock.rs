@@ -20,12 +20,8 @@ pub enum LockError {
 /// kernel drops the lock when its process dies, so a killed run never leaves it stale.
 pub fn lock_run_dir(run_dir: &Path) -> Result<std::fs::File, LockError> {
     let path = run_dir.join(LOCK_FILE);
-    let f = std::fs::OpenOptions::new()
-        .create(true)
-        .truncate(false)
-        .write(true)
-        .open(&path)
-        .map_err(IoError::at(&path))?;
+    let f =
+        std::fs::OpenOptions::new().create(true).truncate(false).write(true).open(&path).map_err(IoError::at(&path))?;
     match f.try_lock() {
         Ok(()) => Ok(f),
         Err(std::fs::TryLockError::WouldBlock) => Err(LockError::InUse { dir: run_dir.to_path_buf() }),

@@ -187,6 +187,12 @@ pub struct TrainState {
     pub stopped_early: bool,
     /// The validation metrics of the latest validation.
     pub last_metrics: Vec<(String, f64)>,
+    /// Sums of the training losses (total, object, predicate) since the last `metrics.csv` row
+    /// and how many iterations they sum, so a checkpoint between validations resumes exactly.
+    #[serde(default)]
+    pub loss_sums: [f64; 3],
+    #[serde(default)]
+    pub losses_since_row: u64,
 }
 
 fn checkpoints_dir(run_dir: &Path) -> PathBuf {

@@ -47,11 +47,16 @@ pub struct ValidationConfig {
     /// Stop after this many validations without a new best.
     #[serde(default)]
     pub patience: Option<u32>,
+    /// Also checkpoint (without validating) every this many iterations, so a run killed without
+    /// warning loses at most these; Ctrl-C and SIGTERM save at once whatever this is. Default:
+    /// at validations only.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub checkpoint_interval: Option<u64>,
 }
 
 impl Default for ValidationConfig {
     fn default() -> Self {
-        ValidationConfig { interval: 5_000, best_metric: "re".into(), patience: None }
+        ValidationConfig { interval: 5_000, best_metric: "re".into(), patience: None, checkpoint_interval: None }
     }
 }
 
@@ -197,7 +202,9 @@ impl TrainConfig {
                     iterations: if kind == ModelKind::Ksgn { 100_000 } else { 300_000 },
                     ..OptimConfig::default()
                 },
-                ValidationConfig { interval: 5_000, ..ValidationConfig::default() },
+                // A checkpoint every 1,000 iterations (about 20 min at reference widths here):
+                // a run killed without warning loses at most these.
+                ValidationConfig { interval: 5_000, checkpoint_interval: Some(1000), ..ValidationConfig::default() },
                 PrepOptions::default(),
             ),
             Preset::Quick => (

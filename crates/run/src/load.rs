@@ -119,7 +119,11 @@ pub fn open_dataset(cfg: &TrainConfig, progress: bool) -> Result<PreparedDataset
 }
 
 /// Builds the config's model under `vs` (KSGN gets its knowledge graph).
-pub fn build_run_model(cfg: &TrainConfig, kg: Option<&KnowledgeGraph>, vs: &tch::nn::Path) -> Result<Box<dyn SceneGraphModel>> {
+pub fn build_run_model(
+    cfg: &TrainConfig,
+    kg: Option<&KnowledgeGraph>,
+    vs: &tch::nn::Path,
+) -> Result<Box<dyn SceneGraphModel>> {
     let labels = cfg.setting.labels();
     let channels = cfg.prep.prep_config(cfg.setting).channels();
     Ok(build_model(vs, &cfg.model, labels.n_classes() as i64, labels.n_predicates() as i64, channels as i64, kg)?)

@@ -1,5 +1,7 @@
 //! `metrics.csv`: one row per validation, appended with flush + fsync, so a killed run loses at
 //! most the row being written; on resume the file is cut back to the checkpoint's row count.
+//! `train.jsonl` ([`IterationLog`]): one JSON line per training iteration and per validation,
+//! cut back on resume to the checkpoint's iteration.
 
 use crate::error::{Result, RunError};
 use ksgn_plumbing::IoError;
@@ -119,6 +121,84 @@ impl MetricsLog {
         self.file.flush().map_err(io)?;
         self.file.sync_data().map_err(io)?;
         self.rows += 1;
+        Ok(())
+    }
+}
+
+/// The per-iteration log beside `metrics.csv`.
+pub const ITERATION_LOG: &str = "train.jsonl";
+
+/// `train.jsonl`: `{"iteration":N,"loss":..,"loss_obj":..,"loss_pred":..,"wall_s":..}` after
+/// every iteration that trained a scene, `{"iteration":N,"validation":{..},"wall_s":..}` after
+/// every validation. Lines are buffered and reach the disk at [`IterationLog::sync`] (each
+/// checkpoint), so a resumed run rewrites exactly the lines after its checkpoint.
+pub struct IterationLog {
+    path: PathBuf,
+    file: std::io::BufWriter<File>,
+}
+
+impl IterationLog {
+    /// Opens (creating if needed) the log, keeping the lines of iterations up to `keep_through`
+    /// (the resumed checkpoint's iteration) and dropping later ones and a torn last line.
+    pub fn open(path: &Path, keep_through: u64) -> Result<IterationLog> {
+        let io = IoError::at(path);
+        let mut keep_bytes = 0u64;
+        if path.exists() {
+            let mut reader = BufReader::new(File::open(path).map_err(io)?);
+            let mut line = String::new();
+            let mut line_no = 0usize;
+            loop {
+                line.clear();
+                let n = reader.read_line(&mut line).map_err(io)?;
+                if n == 0 || !line.ends_with('\n') {
+                    break;
+                }
+                line_no += 1;
+                let iteration = serde_json::from_str::<serde_json::Value>(&line)
+                    .ok()
+                    .and_then(|v| v.get("iteration").and_then(|i| i.as_u64()))
+                    .ok_or_else(|| RunError::Format {
+                        path: path.into(),
+                        msg: format!("line {line_no}: not a JSON object with an \"iteration\" count"),
+                    })?;
+                if iteration > keep_through {
+                    break;
+                }
+                keep_bytes += n as u64;
+            }
+        }
+        let mut file = OpenOptions::new().create(true).read(true).write(true).truncate(false).open(path).map_err(io)?;
+        file.set_len(keep_bytes).map_err(io)?;
+        file.seek(SeekFrom::End(0)).map_err(io)?;
+        Ok(IterationLog { path: path.into(), file: std::io::BufWriter::new(file) })
+    }
+
+    fn line(&mut self, value: serde_json::Value) -> Result<()> {
+        let mut text = value.to_string();
+        text.push('\n');
+        self.file.write_all(text.as_bytes()).map_err(IoError::at(&self.path))?;
+        Ok(())
+    }
+
+    /// The losses of one iteration (total, object, predicate).
+    pub fn iteration(&mut self, iteration: u64, loss: [f64; 3], wall_s: f64) -> Result<()> {
+        self.line(serde_json::json!({
+            "iteration": iteration, "loss": loss[0], "loss_obj": loss[1], "loss_pred": loss[2], "wall_s": wall_s,
+        }))
+    }
+
+    /// The validation metrics after `iteration`.
+    pub fn validation(&mut self, iteration: u64, metrics: &[(String, f64)], wall_s: f64) -> Result<()> {
+        let metrics: serde_json::Map<String, serde_json::Value> =
+            metrics.iter().map(|(k, v)| (k.clone(), serde_json::json!(v))).collect();
+        self.line(serde_json::json!({ "iteration": iteration, "validation": metrics, "wall_s": wall_s }))
+    }
+
+    /// Writes the buffered lines through to the disk (before a checkpoint names the iteration).
+    pub fn sync(&mut self) -> Result<()> {
+        let io = IoError::at(&self.path);
+        self.file.flush().map_err(io)?;
+        self.file.get_ref().sync_data().map_err(io)?;
         Ok(())
     }
 }

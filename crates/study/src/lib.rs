@@ -78,7 +78,8 @@ pub struct InProcess {
 
 impl Launcher for InProcess {
     fn train(&self, cfg: &TrainConfig) -> Result<()> {
-        ksgn_train::train(cfg, &RunOptions { resume: true, progress: self.progress, extend: true })?;
+        let progress = ksgn_train::Progress::auto(self.progress);
+        ksgn_train::train(cfg, &RunOptions { resume: true, progress, extend: true, stop: None })?;
         Ok(())
     }
 }
@@ -848,7 +849,7 @@ mod tests {
                     lambda_obj: 0.5,
                     class_weighting: ClassWeighting::None,
                 };
-                let v = ValidationConfig { interval: 3, best_metric: "re".into(), patience: None };
+                let v = ValidationConfig { interval: 3, ..ValidationConfig::default() };
                 let validator = EvalValidator { labels, config: Default::default() };
                 train_loop(&run_dir, &o, &v, 1, &train, &test, c, &*factory, None, &validator, &LoopHooks::default())
                     .unwrap();

@@ -111,8 +111,8 @@ impl ksgn_run::checkpoint::OptimizerState for Adam {
 
 #[cfg(test)]
 mod tests {
-    use ksgn_run::checkpoint::OptimizerState;
     use super::*;
+    use ksgn_run::checkpoint::OptimizerState;
     use tch::{nn, Device, Kind};
 
     fn quadratic_loss(vs: &VarStore) -> Tensor {

@@ -10,19 +10,20 @@
 //! other's dropout; the tests below serialise on a lock.
 
 use crate::adam::Adam;
-use ksgn_run::checkpoint::{self, CheckpointKind, TrainState};
-use ksgn_run::config::{ClassWeighting, OptimConfig, ValidationConfig};
 use crate::error::{Result, TrainError};
-use ksgn_run::metrics_log::{MetricsLog, MetricsRow};
 use indicatif::{ProgressBar, ProgressStyle};
 use ksgn_model::{SceneBatch, SceneGraphModel};
+use ksgn_run::checkpoint::{self, CheckpointKind, TrainState};
+use ksgn_run::config::{ClassWeighting, OptimConfig, ValidationConfig};
+use ksgn_run::metrics_log::{IterationLog, MetricsLog, MetricsRow, ITERATION_LOG};
 use ksgn_vocab::SceneSample;
 use rand::seq::SliceRandom;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use std::borrow::Cow;
 use std::path::Path;
-use std::time::Instant;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
 use tch::{nn, Device, Kind, Reduction, Tensor};
 
 /// Builds the model's variables under the given path.
@@ -36,6 +37,33 @@ pub trait Validator {
     fn validate(&self, model: &dyn SceneGraphModel, scans: &[SceneSample]) -> Result<Vec<(String, f64)>>;
 }
 
+/// How a run shows its progress.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub enum Progress {
+    #[default]
+    Hidden,
+    /// A bar on the terminal.
+    Bar,
+    /// Plain lines on stderr, for a log file or a cluster job's output: at every validation and
+    /// at most every [`PROGRESS_LINE_INTERVAL`] in between.
+    Lines,
+}
+
+impl Progress {
+    /// A bar when stderr is a terminal, lines otherwise; hidden unless `show`.
+    pub fn auto(show: bool) -> Progress {
+        use std::io::IsTerminal;
+        match (show, std::io::stderr().is_terminal()) {
+            (false, _) => Progress::Hidden,
+            (true, true) => Progress::Bar,
+            (true, false) => Progress::Lines,
+        }
+    }
+}
+
+/// The longest a log goes without a progress line while training.
+pub const PROGRESS_LINE_INTERVAL: Duration = Duration::from_secs(30);
+
 /// Controls besides the configuration.
 #[derive(Debug, Clone, Default)]
 pub struct LoopHooks {
@@ -44,8 +72,10 @@ pub struct LoopHooks {
     /// Return (as if killed) after this many completed iterations, before any checkpoint of that
     /// iteration: simulates an interruption in tests.
     pub stop_after: Option<u64>,
-    /// Show the progress bar.
-    pub progress: bool,
+    pub progress: Progress,
+    /// Set (by a signal handler, see `ksgn_plumbing::interrupt`) to stop: the loop finishes its
+    /// iteration, saves the last checkpoint and returns as interrupted.
+    pub stop: Option<&'static AtomicBool>,
     /// With `resume`: a run that finished its (smaller) budget continues to `optim.iterations`.
     /// Iterations are seeded by their index, so the result equals a run trained with the larger
     /// budget from the start. A run that stopped early is not extended.
@@ -60,7 +90,8 @@ pub struct LoopHooks {
 pub struct LoopOutcome {
     /// The state of the last checkpoint written (or resumed).
     pub state: TrainState,
-    /// True if `stop_after` interrupted the run.
+    /// True if `stop_after` or `stop` interrupted the run (after `stop`, the last checkpoint
+    /// holds the state).
     pub interrupted: bool,
 }
 
@@ -143,6 +174,16 @@ pub fn scene_losses(
     (total, l_obj, l_pred)
 }
 
+/// `1h 2m`, `3m 4s` or `5s`.
+fn human_duration(secs: f64) -> String {
+    let s = secs.max(0.0).round() as u64;
+    match (s / 3600, (s % 3600) / 60, s % 60) {
+        (0, 0, s) => format!("{s}s"),
+        (0, m, s) => format!("{m}m {s}s"),
+        (h, m, _) => format!("{h}h {m}m"),
+    }
+}
+
 fn metric_higher_is_better(name: &str) -> bool {
     !name.contains("loss")
 }
@@ -181,12 +222,11 @@ pub fn train_loop(
             adam.load(&dir.join(checkpoint::OPTIMIZER_FILE), st.adam_step)?;
             st
         }
-        Some(dir) => {
-            return Err(TrainError::AlreadyTrained { run_dir: run_dir.to_path_buf(), checkpoint: dir })
-        }
+        Some(dir) => return Err(TrainError::AlreadyTrained { run_dir: run_dir.to_path_buf(), checkpoint: dir }),
         None => TrainState::default(),
     };
     let mut log = MetricsLog::open(&run_dir.join("metrics.csv"), state.metrics_rows)?;
+    let mut steps = IterationLog::open(&run_dir.join(ITERATION_LOG), state.iteration)?;
     if state.finished && !state.stopped_early && state.iteration < optim.iterations {
         if !hooks.extend {
             return Err(TrainError::FinishedShort {
@@ -203,21 +243,42 @@ pub fn train_loop(
 
     let object_weights = (optim.class_weighting == ClassWeighting::Reference)
         .then(|| Tensor::from_slice(&object_class_weights(train, n_classes)));
-    let bar = if hooks.progress { ProgressBar::new(optim.iterations) } else { ProgressBar::hidden() };
+    let bar = if hooks.progress == Progress::Bar { ProgressBar::new(optim.iterations) } else { ProgressBar::hidden() };
     bar.set_style(
         ProgressStyle::with_template("{prefix} [{bar:30}] {pos}/{len} {msg} ETA {eta}")
             .expect("static template")
             .progress_chars("=> "),
     );
-    bar.set_prefix(run_dir.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default());
+    let name = run_dir.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    bar.set_prefix(name.clone());
     bar.set_position(state.iteration);
 
     let interval = validation.interval.max(1);
     let mut order_cache = None;
-    let mut sums = [0f64; 3];
-    let mut n_since_row = 0u64;
+    let mut sums = state.loss_sums;
+    let mut n_since_row = state.losses_since_row;
     let started = Instant::now();
     let wall_at_start = state.wall_s;
+    let first_iteration = state.iteration;
+    let mut last_line = Instant::now();
+    // A plain progress line (Progress::Lines), e.g. `[train] sgfn-seed1 1200/4000 (30.0 %) loss
+    // 0.8123 | 41.2 it/s | ETA 1m 8s | last validation re 0.3120`.
+    let progress_line = |iteration: u64, loss: f64, last: &[(String, f64)]| {
+        let secs = started.elapsed().as_secs_f64();
+        let rate = (iteration - first_iteration) as f64 / secs.max(1e-9);
+        let eta = (optim.iterations - iteration) as f64 / rate.max(1e-9);
+        let validated = last
+            .iter()
+            .find(|(k, _)| *k == validation.best_metric)
+            .map_or(String::new(), |(k, v)| format!(" | last validation {k} {v:.4}"));
+        eprintln!(
+            "[train] {name} {iteration}/{} ({:.1} %) loss {loss:.4} | {rate:.1} it/s | ETA {}{validated}",
+            optim.iterations,
+            100.0 * iteration as f64 / optim.iterations as f64,
+            human_duration(eta)
+        );
+    };
+    let wall = |started: &Instant| wall_at_start + started.elapsed().as_secs_f64();
 
     while state.iteration < optim.iterations {
         let it = state.iteration;
@@ -242,10 +303,12 @@ pub fn train_loop(
             adam.zero_grad();
             total.backward();
             adam.step();
-            sums[0] += loss;
-            sums[1] += l_obj.double_value(&[]);
-            sums[2] += l_pred.double_value(&[]);
+            let losses = [loss, l_obj.double_value(&[]), l_pred.double_value(&[])];
+            for (sum, l) in sums.iter_mut().zip(losses) {
+                *sum += l;
+            }
             n_since_row += 1;
+            steps.iteration(it + 1, losses, wall(&started))?;
             if n_since_row % 10 == 1 {
                 bar.set_message(format!("loss {:.4}", sums[0] / n_since_row as f64));
             }
@@ -258,9 +321,28 @@ pub fn train_loop(
         }
 
         let last = state.iteration == optim.iterations;
-        if state.iteration % interval == 0 || last {
+        let validating = state.iteration % interval == 0 || last;
+        let stop = hooks.stop.is_some_and(|f| f.load(Ordering::SeqCst));
+        if !validating && (stop || validation.checkpoint_interval.is_some_and(|c| state.iteration % c.max(1) == 0)) {
+            // A checkpoint between validations: the loss sums make its resume exact.
+            state.adam_step = adam.step;
+            state.wall_s = wall(&started);
+            state.loss_sums = sums;
+            state.losses_since_row = n_since_row;
+            steps.sync()?;
+            checkpoint::save(run_dir, CheckpointKind::Last, &vs, Some(&adam), &state, hooks.identity.as_ref())?;
+        }
+        if hooks.progress == Progress::Lines && !validating && last_line.elapsed() >= PROGRESS_LINE_INTERVAL {
+            progress_line(state.iteration, sums[0] / n_since_row.max(1) as f64, &state.last_metrics);
+            last_line = Instant::now();
+        }
+        if stop && !validating {
+            bar.abandon();
+            return Ok(LoopOutcome { state, interrupted: true });
+        }
+        if validating {
             let metrics = tch::no_grad(|| validator.validate(model.as_ref(), val))?;
-            let wall_s = wall_at_start + started.elapsed().as_secs_f64();
+            let wall_s = wall(&started);
             let denom = n_since_row.max(1) as f64;
             let train_loss = [sums[0] / denom, sums[1] / denom, sums[2] / denom];
             log.append(&MetricsRow {
@@ -270,8 +352,11 @@ pub fn train_loop(
                 metrics: metrics.clone(),
                 wall_s,
             })?;
+            steps.validation(state.iteration, &metrics, wall_s)?;
             sums = [0.0; 3];
             n_since_row = 0;
+            state.loss_sums = sums;
+            state.losses_since_row = 0;
             let value =
                 metrics.iter().find(|(k, _)| *k == validation.best_metric).map(|(_, v)| *v).ok_or_else(|| {
                     TrainError::UnknownMetric {
@@ -301,13 +386,22 @@ pub fn train_loop(
                 }
             }
             state.finished = last || state.stopped_early;
+            steps.sync()?;
             if better {
                 checkpoint::save(run_dir, CheckpointKind::Best, &vs, None, &state, hooks.identity.as_ref())?;
             }
             checkpoint::save(run_dir, CheckpointKind::Last, &vs, Some(&adam), &state, hooks.identity.as_ref())?;
             bar.set_message(format!("loss {:.4} val {} {:.4}", train_loss[0], validation.best_metric, value));
+            if hooks.progress == Progress::Lines {
+                progress_line(state.iteration, train_loss[0], &state.last_metrics);
+                last_line = Instant::now();
+            }
             if state.stopped_early {
                 break;
+            }
+            if stop {
+                bar.abandon();
+                return Ok(LoopOutcome { state, interrupted: true });
             }
         }
     }
@@ -379,7 +473,7 @@ mod tests {
     }
 
     fn validation() -> ValidationConfig {
-        ValidationConfig { interval: 10, best_metric: "re".into(), patience: None }
+        ValidationConfig { interval: 10, ..ValidationConfig::default() }
     }
 
     fn strip_wall(path: &Path) -> Vec<Vec<f64>> {
@@ -444,6 +538,71 @@ mod tests {
         let again = run(&b, &LoopHooks { resume: true, ..Default::default() }).unwrap();
         assert_eq!(again.state, resumed.state);
         assert_eq!(ksgn_run::metrics_log::read_metrics_csv(&b.join("metrics.csv")).unwrap().1.len(), 5);
+    }
+
+    /// `train.jsonl` without its wall-clock times.
+    fn strip_wall_jsonl(path: &Path) -> Vec<serde_json::Value> {
+        std::fs::read_to_string(path)
+            .unwrap()
+            .lines()
+            .map(|l| {
+                let mut v: serde_json::Value = serde_json::from_str(l).unwrap();
+                v.as_object_mut().unwrap().remove("wall_s");
+                v
+            })
+            .collect()
+    }
+
+    /// A stop request (Ctrl-C) saves a checkpoint between validations at once; a kill after a
+    /// `checkpoint_interval` checkpoint loses only the iterations since; both resume to exactly
+    /// the uninterrupted run: metrics.csv, train.jsonl (one line per iteration and validation)
+    /// and the last weights.
+    #[test]
+    fn checkpoints_between_validations_resume_exactly() {
+        let _guard = torch_lock();
+        let (train, val) = data();
+        let f = factory();
+        let dir = tempfile::tempdir().unwrap();
+        let every7 = ValidationConfig { checkpoint_interval: Some(7), ..validation() };
+        let run = |dir: &Path, hooks: &LoopHooks| {
+            train_loop(dir, &optim(25), &every7, 3, &train, &val, C, &*f, None, &SimpleValidator, hooks)
+        };
+        let full_dir = dir.path().join("full");
+        let full = run(&full_dir, &LoopHooks::default()).unwrap();
+        let lines = strip_wall_jsonl(&full_dir.join(ITERATION_LOG));
+        assert_eq!(lines.len(), 25 + 3, "25 iterations and validations at 10, 20, 25");
+        // columns: iteration, epoch, 3 losses, then obj_acc, re, val_loss (6 decimals)
+        let re = strip_wall(&full_dir.join("metrics.csv"))[0][6];
+        assert!((lines[10]["validation"]["re"].as_f64().unwrap() - re).abs() < 1e-6, "{}", lines[10]);
+
+        // Ctrl-C before the first iteration ends: stopped and saved at iteration 1.
+        let stopped = dir.path().join("stopped");
+        let flag: &'static AtomicBool = Box::leak(Box::new(AtomicBool::new(true)));
+        let cut = run(&stopped, &LoopHooks { stop: Some(flag), ..Default::default() }).unwrap();
+        assert!(cut.interrupted);
+        let saved =
+            checkpoint::read_state(&checkpoint::current(&stopped, CheckpointKind::Last).unwrap().unwrap()).unwrap();
+        assert_eq!((saved.iteration, saved.losses_since_row), (1, 1));
+        flag.store(false, Ordering::SeqCst);
+        // Killed at 16: the checkpoint of 14 (every 7) holds it.
+        let killed = run(&stopped, &LoopHooks { resume: true, stop_after: Some(16), ..Default::default() }).unwrap();
+        assert!(killed.interrupted);
+        let saved =
+            checkpoint::read_state(&checkpoint::current(&stopped, CheckpointKind::Last).unwrap().unwrap()).unwrap();
+        assert_eq!(saved.iteration, 14);
+        let resumed = run(&stopped, &LoopHooks { resume: true, ..Default::default() }).unwrap();
+        assert_eq!(resumed.state.last_metrics, full.state.last_metrics);
+        assert_eq!(strip_wall(&stopped.join("metrics.csv")), strip_wall(&full_dir.join("metrics.csv")));
+        assert_eq!(strip_wall_jsonl(&stopped.join(ITERATION_LOG)), lines);
+        let weights = |d: &Path| -> std::collections::BTreeMap<String, Tensor> {
+            let last = checkpoint::current(d, CheckpointKind::Last).unwrap().unwrap();
+            Tensor::read_safetensors(last.join("weights.safetensors")).unwrap().into_iter().collect()
+        };
+        let (a, b) = (weights(&full_dir), weights(&stopped));
+        assert_eq!(a.keys().collect::<Vec<_>>(), b.keys().collect::<Vec<_>>());
+        for (name, t) in &a {
+            assert!(t.equal(&b[name]), "{name}");
+        }
     }
 
     /// A different seed gives a different run (the seed reaches every random choice).
@@ -519,7 +678,12 @@ mod tests {
         let (train, val) = data();
         let f = factory();
         let dir = tempfile::tempdir().unwrap();
-        let v = ValidationConfig { interval: 2, best_metric: "val_loss".into(), patience: Some(1) };
+        let v = ValidationConfig {
+            interval: 2,
+            best_metric: "val_loss".into(),
+            patience: Some(1),
+            checkpoint_interval: None,
+        };
         let o = OptimConfig { learning_rate: 0.5, ..optim(400) };
         let out = train_loop(
             &dir.path().join("es"),

@@ -16,5 +16,6 @@ pub mod run;
 pub mod testing;
 pub mod validate;
 
+pub use engine::Progress;
 pub use error::{Result, TrainError};
 pub use run::{evaluate_checkpoint, train, RunOptions, RunSummary};

@@ -1,6 +1,6 @@
 //! One training run from a [`TrainConfig`], and the evaluation of a finished run's checkpoint.
 
-use crate::engine::{self, LoopHooks, ModelFactory, SceneSampler};
+use crate::engine::{self, LoopHooks, ModelFactory, Progress, SceneSampler};
 use crate::error::Result;
 use crate::validate::{evaluate_scans, EvalValidator};
 use ksgn_eval::{EvalConfig, Metrics};
@@ -17,7 +17,9 @@ use tch::nn;
 #[derive(Debug, Clone, Default)]
 pub struct RunOptions {
     pub resume: bool,
-    pub progress: bool,
+    pub progress: Progress,
+    /// Stops the run at the next iteration, saving its last checkpoint (a signal handler's flag).
+    pub stop: Option<&'static std::sync::atomic::AtomicBool>,
     /// With `resume`: a finished run may be given more iterations (`optim.iterations` larger
     /// than the saved config's; everything else must agree).
     pub extend: bool,
@@ -29,11 +31,20 @@ pub struct RunSummary {
     pub run_dir: PathBuf,
     pub state: TrainState,
     pub parameters: i64,
+    /// Stopped by `RunOptions::stop` before the end of its budget (the last checkpoint holds it).
+    pub interrupted: bool,
 }
 
 impl RunSummary {
     pub fn describe(&self) -> String {
         let s = &self.state;
+        if self.interrupted {
+            return format!(
+                "{}: interrupted at iteration {}; the last checkpoint holds it (resume with --resume)",
+                self.run_dir.display(),
+                s.iteration
+            );
+        }
         format!(
             "{}: {} iterations{}, best validation {} at iteration {} ({} parameters, {:.0} s)",
             self.run_dir.display(),
@@ -70,7 +81,7 @@ pub fn train(cfg: &TrainConfig, opts: &RunOptions) -> Result<RunSummary> {
         }
     }
     cfg.save(&config_path)?;
-    let ds = open_dataset(cfg, opts.progress)?;
+    let ds = open_dataset(cfg, opts.progress != Progress::Hidden)?;
     let train_scans = ds.load_split(Split::Train)?;
     let val_scans = ds.load_split(Split::Validation)?;
     let kg = load_knowledge_graph(cfg, &cfg.out)?;
@@ -86,6 +97,7 @@ pub fn train(cfg: &TrainConfig, opts: &RunOptions) -> Result<RunSummary> {
         resume: opts.resume,
         stop_after: None,
         progress: opts.progress,
+        stop: opts.stop,
         extend: opts.extend,
         identity: Some(identity),
     };
@@ -104,21 +116,31 @@ pub fn train(cfg: &TrainConfig, opts: &RunOptions) -> Result<RunSummary> {
     )?;
     let vs = nn::VarStore::new(tch::Device::Cpu);
     let _m = factory(&vs.root())?;
-    Ok(RunSummary { run_dir: cfg.out.clone(), state: out.state, parameters: ksgn_model::parameter_count(&vs) })
+    Ok(RunSummary {
+        run_dir: cfg.out.clone(),
+        state: out.state,
+        parameters: ksgn_model::parameter_count(&vs),
+        interrupted: out.interrupted,
+    })
 }
 
 /// The first field that a resumed run may not change (`None`: the configs agree). Only the
 /// iteration budget may grow, and only with `extend`.
 fn resume_conflict(saved: &TrainConfig, cfg: &TrainConfig, extend: bool) -> Option<&'static str> {
-    let budget_ok = saved.optim.iterations == cfg.optim.iterations
-        || (extend && cfg.optim.iterations > saved.optim.iterations);
-    let same_optim = ksgn_run::config::OptimConfig { iterations: cfg.optim.iterations, ..saved.optim.clone() } == cfg.optim;
+    let budget_ok =
+        saved.optim.iterations == cfg.optim.iterations || (extend && cfg.optim.iterations > saved.optim.iterations);
+    let same_optim =
+        ksgn_run::config::OptimConfig { iterations: cfg.optim.iterations, ..saved.optim.clone() } == cfg.optim;
     if saved.model != cfg.model {
         Some("model")
     } else if !same_optim {
         Some("optim (learning rate, λ or class weighting)")
     } else if !budget_ok {
-        Some(if extend { "optim.iterations (an extension must add iterations)" } else { "optim.iterations (use --extend to train a finished run further)" })
+        Some(if extend {
+            "optim.iterations (an extension must add iterations)"
+        } else {
+            "optim.iterations (use --extend to train a finished run further)"
+        })
     } else if saved.seed != cfg.seed {
         Some("seed")
     } else if saved.setting != cfg.setting {
