@@ -15,7 +15,9 @@
 //!
 //! Pure Rust over `f32` arrays; no tensors.
 
+pub mod confusion;
 pub mod groups;
+pub mod heatmap;
 pub mod metrics;
 pub mod plot;
 pub mod stats;
@@ -23,6 +25,7 @@ pub mod tables;
 
 mod serde_nan;
 
+pub use confusion::ObjectConfusion;
 pub use groups::{PredicateGroup, GROUP_RE_DEFINITION};
 pub use metrics::{
     evaluate, ClassObjectCounts, ClassRecall, Confusion, Counts, EvalConfig, GroupRe, HitCount, Metrics, RatioMetric,

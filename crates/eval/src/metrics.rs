@@ -42,8 +42,8 @@
 //!   `(none, top-1)` when the top-1 passes the threshold. Sorted by count, ties by index.
 
 use crate::groups::PredicateGroup;
-use ksgn_plumbing::write_atomic;
 use crate::{EvalError, Result};
+use ksgn_plumbing::write_atomic;
 use ksgn_vocab::{LabelSet, Setting};
 use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, HashMap};

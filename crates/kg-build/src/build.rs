@@ -18,8 +18,8 @@ use crate::embedding::{embed_nodes, load_glove, wanted_tokens, NodeFeatures};
 use crate::error::Result;
 use crate::graph::{EdgeSource, EdgeType, KgVariant, KnowledgeGraph, Matrix3};
 use crate::mapping;
-use crate::sources::{file_record, load_wordnet, KgManifest};
 use crate::sources::KgSources;
+use crate::sources::{file_record, load_wordnet, KgManifest};
 use crate::stats::TripletCounts;
 use ksgn_vocab::Setting;
 use std::path::Path;
@@ -267,7 +267,11 @@ mod tests {
         if !wordnet_present() {
             return;
         }
-        let edges = |kg: &KnowledgeGraph| (0..kg.obj_obj.rows * kg.obj_obj.cols).filter(|&i| kg.obj_obj.data[2 * kg.obj_obj.rows * kg.obj_obj.cols + i] > 0.0).count();
+        let edges = |kg: &KnowledgeGraph| {
+            (0..kg.obj_obj.rows * kg.obj_obj.cols)
+                .filter(|&i| kg.obj_obj.data[2 * kg.obj_obj.rows * kg.obj_obj.cols + i] > 0.0)
+                .count()
+        };
         let (with, _, cov) = build_external(Setting::O160R26, &KgSources::default()).unwrap();
         let sources = KgSources { no_wordnet_fallback: true, ..Default::default() };
         let (without, _, cov_without) = build_external(Setting::O160R26, &sources).unwrap();

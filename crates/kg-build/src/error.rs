@@ -6,11 +6,6 @@
 use ksgn_plumbing::IoError;
 use std::path::{Path, PathBuf};
 
-/// What plotters' bitmap backend fails with.
-pub type HeatmapError = plotters::drawing::DrawingAreaErrorKind<
-    <plotters::prelude::BitMapBackend<'static> as plotters::prelude::DrawingBackend>::ErrorType,
->;
-
 #[derive(Debug, thiserror::Error)]
 pub enum KgError {
     /// Opening, reading or writing a file.
@@ -98,12 +93,8 @@ pub enum KgError {
         source: serde_json::Error,
     },
     /// A heatmap PNG that cannot be drawn or encoded.
-    #[error("{}: heatmap", file.display())]
-    Heatmap {
-        file: PathBuf,
-        #[source]
-        source: HeatmapError,
-    },
+    #[error(transparent)]
+    Heatmap(#[from] ksgn_eval::EvalError),
     /// A required source (e.g. the WordNet directory) is not available.
     #[error("missing source: {0}")]
     MissingSource(String),

@@ -37,8 +37,8 @@ pub mod wordnet;
 
 pub use build::{build_external, build_stats, build_stats_with};
 pub use coverage::CoverageReport;
-pub use probe::{build_probe, RuleTriplet};
 pub use error::KgError;
 pub use graph::{EdgeSource, EdgeType, KgVariant, KnowledgeGraph, Matrix3};
+pub use probe::{build_probe, RuleTriplet};
 pub use report::{declaration, write_report};
 pub use sources::{KgManifest, KgSources, SourceRecord};

@@ -49,7 +49,9 @@ pub fn rule_indices(setting: Setting, rules: &[RuleTriplet]) -> Result<Vec<(usiz
     let preds = labels.kg_predicate_names();
     // 3RScan label → class of the setting (identity in O160R26, the RIO27 mapping in O27R7).
     let class = |n: &str| {
-        labels.class_of_label(n).ok_or_else(|| KgError::Invalid(format!("probe rule: '{n}' is not a class of {setting}")))
+        labels
+            .class_of_label(n)
+            .ok_or_else(|| KgError::Invalid(format!("probe rule: '{n}' is not a class of {setting}")))
     };
     for (i, a) in rules.iter().enumerate() {
         for b in &rules[..i] {
@@ -64,11 +66,9 @@ pub fn rule_indices(setting: Setting, rules: &[RuleTriplet]) -> Result<Vec<(usiz
     let mut out = Vec::with_capacity(rules.len());
     for r in rules {
         let (s, o) = (class(&r.subject)?, class(&r.object)?);
-        let p = preds
-            .iter()
-            .position(|x| *x == r.predicate)
-            .filter(|&p| p > 0)
-            .ok_or_else(|| KgError::Invalid(format!("probe rule: '{}' is not a predicate of {setting}", r.predicate)))?;
+        let p = preds.iter().position(|x| *x == r.predicate).filter(|&p| p > 0).ok_or_else(|| {
+            KgError::Invalid(format!("probe rule: '{}' is not a predicate of {setting}", r.predicate))
+        })?;
         out.push((s, p, o));
     }
     Ok(out)
@@ -89,8 +89,7 @@ pub fn build_probe(
     let (c, p) = (class_names.len(), preds.len());
     let (glove, glove_rec) = load_glove(sources, &wanted_tokens(&class_names, &preds))?;
     let features = embed_nodes(&glove, &class_names, &preds);
-    let cov =
-        CoverageReport::of_names(&classes, &preds, &features.missing_class_tokens, &features.missing_pred_tokens);
+    let cov = CoverageReport::of_names(&classes, &preds, &features.missing_class_tokens, &features.missing_pred_tokens);
     let mut counts = TripletCounts::new(c, p);
     for &(s, k, o) in &idx {
         counts.add(s, k, o, 1.0);

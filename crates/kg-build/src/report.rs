@@ -5,7 +5,6 @@ use crate::error::{KgError, Result};
 use crate::graph::{KnowledgeGraph, Matrix3};
 use crate::sources::KgManifest;
 use ksgn_plumbing::write_atomic;
-use plotters::prelude::*;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -20,32 +19,23 @@ pub fn is_symmetric(m: &Matrix3, t: usize) -> bool {
     m.rows == m.cols && (0..m.rows).all(|r| (0..m.cols).all(|c| m.get(t, r, c) == m.get(t, c, r)))
 }
 
-fn heatmap(m: &Matrix3, t: usize, path: &Path) -> Result<()> {
-    let cell = (480 / m.rows.max(m.cols)).max(2) as u32;
-    let (w, h) = (cell * m.cols as u32, cell * m.rows as u32);
-    // Drawn through `write_atomic_via_path`, whose temporary keeps `.png` (plotters picks the
-    // encoder by extension), so a reader never sees half a PNG.
-    ksgn_plumbing::write_atomic_via_path(path, |tmp| {
-        let root = BitMapBackend::new(tmp, (w, h)).into_drawing_area();
-        let err = |source| KgError::Heatmap { file: path.to_path_buf(), source };
-        root.fill(&WHITE).map_err(err)?;
-        for r in 0..m.rows {
-            for c in 0..m.cols {
-                let v = m.get(t, r, c);
-                if v > 0.0 {
-                    // White → dark blue; sqrt so that small statistical weights stay visible.
-                    let s = v.clamp(0.0, 1.0).sqrt() as f64;
-                    let col =
-                        RGBColor((255.0 * (1.0 - s)) as u8, (255.0 * (1.0 - 0.8 * s)) as u8, (255.0 - 100.0 * s) as u8);
-                    let (x, y) = (c as i32 * cell as i32, r as i32 * cell as i32);
-                    root.draw(&Rectangle::new([(x, y), (x + cell as i32, y + cell as i32)], col.filled()))
-                        .map_err(err)?;
-                }
-            }
-        }
-        root.present().map_err(err)?;
-        Ok(())
-    })
+/// Type `t` of block `m` as a labelled heatmap (names on both axes, a colour bar to the
+/// block's largest weight).
+fn heatmap(m: &Matrix3, t: usize, title: &str, names: (&[String], &[String]), path: &Path) -> Result<()> {
+    let n = m.rows * m.cols;
+    let values: Vec<f64> = m.data[t * n..(t + 1) * n].iter().map(|&v| v as f64).collect();
+    let max = values.iter().copied().fold(0.0, f64::max);
+    let map = ksgn_eval::heatmap::Heatmap {
+        title,
+        rows: names.0,
+        cols: names.1,
+        row_axis: "from (subject)",
+        col_axis: "to (object)",
+        values: &values,
+        max: if max > 0.0 { max } else { 1.0 },
+        value_label: "edge weight",
+    };
+    Ok(ksgn_eval::heatmap::write_heatmap(&map, path)?)
 }
 
 /// Writes `report_<setting>_<variant>.md`, `manifest_<setting>_<variant>.json` and
@@ -93,7 +83,10 @@ pub fn write_report(
             let nnz = vals.iter().filter(|x| **x != 0.0).count();
             let max = vals.iter().copied().fold(0.0f32, f32::max);
             let png = out_dir.join(format!("heatmap_{stem}_{name}_{t}_{}.png", ty.name));
-            heatmap(m, t, &png)?;
+            let pred_names: Vec<String> = preds.iter().map(|p| p.to_string()).collect();
+            let axis = |side: &str| if side == "obj" { classes.as_slice() } else { pred_names.as_slice() };
+            let (from, to) = name.split_once('_').expect("blocks are named <from>_<to>");
+            heatmap(m, t, &format!("{stem} {name} type {t} ({})", ty.name), (axis(from), axis(to)), &png)?;
             let _ = writeln!(
                 md,
                 "| {name} | {t} | {} | {:?} | {}×{} | {nnz} | {:.4} | {max:.3} | {} | ![]({}) |",

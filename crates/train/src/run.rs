@@ -2,7 +2,7 @@
 
 use crate::engine::{self, LoopHooks, ModelFactory, Progress, SceneSampler};
 use crate::error::Result;
-use crate::validate::{evaluate_scans, EvalValidator};
+use crate::validate::{predict_scans, EvalValidator};
 use ksgn_eval::{EvalConfig, Metrics};
 use ksgn_kg_build::KnowledgeGraph;
 use ksgn_run::checkpoint::TrainState;
@@ -151,7 +151,8 @@ fn resume_conflict(saved: &TrainConfig, cfg: &TrainConfig, extend: bool) -> Opti
 }
 
 /// Evaluates a run's best checkpoint on whole scans of `split` (all objects of the setting, the
-/// run's candidate-edge rule) and writes `metrics.json`, `metrics.csv` and `per_class.csv` to `out`.
+/// run's candidate-edge rule) and writes `metrics.json`, `metrics.csv`, `per_class.csv` and the
+/// object confusion matrix (`confusion.csv`, `confusion.png`) to `out`.
 /// `data` replaces the run's dataset (a dataset root or prep cache moved or on another machine).
 pub fn evaluate_checkpoint(run_dir: &Path, data: Option<&Path>, split: Split, out: &Path) -> Result<Metrics> {
     let loaded = load_model(run_dir, &Expect::default())?;
@@ -162,10 +163,17 @@ pub fn evaluate_checkpoint(run_dir: &Path, data: Option<&Path>, split: Split, ou
     tch::set_num_threads(cfg.threads.max(1) as i32);
     let ds = open_dataset(&cfg, false)?;
     let scans = ds.load_split(split)?;
-    let m = evaluate_scans(loaded.model.as_ref(), &scans, cfg.setting.labels(), &EvalConfig::default())?;
+    let labels = cfg.setting.labels();
+    let preds = predict_scans(loaded.model.as_ref(), &scans, labels.n_classes())?;
+    let m = ksgn_eval::evaluate(&preds, labels, &EvalConfig::default())?;
     ksgn_plumbing::create_dir_all(out)?;
     m.write_csv(out.join("metrics.csv"))?;
     m.write_per_class_csv(out.join("per_class.csv"))?;
+    let confusion = ksgn_eval::ObjectConfusion::of(&preds, labels.n_classes())?;
+    confusion.write_csv(labels, &out.join("confusion.csv"))?;
+    let run_name = run_dir.file_name().map_or(String::new(), |n| n.to_string_lossy().into_owned());
+    let title = format!("{run_name}, {} split ({}): object confusion", split.name(), cfg.setting);
+    confusion.write_png(labels, &title, &out.join("confusion.png"))?;
     // Last: the study takes metrics.json as the mark of a finished evaluation.
     m.write_json(out.join("metrics.json"))?;
     Ok(m)

@@ -23,6 +23,15 @@ pub fn predict_scene(model: &dyn SceneGraphModel, scan: &SceneSample, n_classes:
     })
 }
 
+/// The model's predictions on whole scans (scans without objects are skipped).
+pub fn predict_scans(
+    model: &dyn SceneGraphModel,
+    scans: &[SceneSample],
+    n_classes: usize,
+) -> Result<Vec<ScenePrediction>> {
+    scans.iter().filter(|s| s.n_objects() > 0).map(|s| predict_scene(model, s, n_classes)).collect()
+}
+
 /// Predicts and evaluates whole scans (scans without objects are skipped).
 pub fn evaluate_scans(
     model: &dyn SceneGraphModel,
@@ -30,11 +39,7 @@ pub fn evaluate_scans(
     labels: &LabelSet,
     cfg: &EvalConfig,
 ) -> Result<Metrics> {
-    let preds = scans
-        .iter()
-        .filter(|s| s.n_objects() > 0)
-        .map(|s| predict_scene(model, s, labels.n_classes()))
-        .collect::<Result<Vec<_>>>()?;
+    let preds = predict_scans(model, scans, labels.n_classes())?;
     Ok(ksgn_eval::evaluate(&preds, labels, cfg)?)
 }
 

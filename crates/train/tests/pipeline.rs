@@ -41,9 +41,17 @@ fn synthetic_dataset_trains_and_evaluates() {
     let m = evaluate_checkpoint(&cfg.out, None, Split::Test, &cfg.out.join("eval-test")).unwrap();
     assert!(m.counts.objects > 0);
     assert!((0.0..=1.0).contains(&m.obj_at_1) && m.obj_at_5 >= m.obj_at_1);
-    for f in ["metrics.json", "metrics.csv", "per_class.csv"] {
+    for f in ["metrics.json", "metrics.csv", "per_class.csv", "confusion.csv", "confusion.png"] {
         assert!(cfg.out.join("eval-test").join(f).exists(), "{f}");
     }
+    // The confusion matrix counts every evaluated object once, its diagonal the Obj@1 hits.
+    let csv = std::fs::read_to_string(cfg.out.join("eval-test/confusion.csv")).unwrap();
+    let rows: Vec<Vec<u64>> =
+        csv.lines().skip(1).map(|l| l.split(',').skip(1).map(|v| v.parse().unwrap()).collect()).collect();
+    let total: u64 = rows.iter().flatten().sum();
+    let diagonal: u64 = rows.iter().enumerate().map(|(i, r)| r[i]).sum();
+    assert_eq!(total, m.counts.objects as u64);
+    assert!((diagonal as f64 / total as f64 - m.obj_at_1).abs() < 1e-9, "{diagonal}/{total} vs {}", m.obj_at_1);
 
     // KSGN without a knowledge graph file is a clear config error
     let mut k = TrainConfig::preset(Preset::Quick, ModelKind::Ksgn, Some(KgMode::External), Setting::O27R7);
