@@ -59,6 +59,10 @@ pub enum KgError {
     /// A file with missing or inconsistent content (a saved graph, an npy header, a dump).
     #[error("{}: {msg}", file.display())]
     Format { file: PathBuf, msg: String },
+    /// A safetensors file whose layout is broken (truncated, header not JSON, offsets outside the
+    /// file): the message names the byte.
+    #[error(transparent)]
+    SafetensorsFile(#[from] ksgn_plumbing::SafetensorsFileError),
     /// A safetensors file that cannot be serialised or read; `what` = the step (`header`,
     /// `tensor 'obj_obj'`, ...).
     #[error("{}: safetensors {what}", file.display())]

@@ -212,6 +212,8 @@ impl KnowledgeGraph {
     /// Loads a file written by [`KnowledgeGraph::save`], checking format, names and shapes.
     pub fn load(path: &Path) -> Result<KnowledgeGraph> {
         let bytes = std::fs::read(path).map_err(|e| KgError::io(path, e))?;
+        // The layout check first: the safetensors reader's own errors give no byte or file.
+        ksgn_plumbing::check_safetensors(path, &bytes)?;
         let bad = |m: String| KgError::Format { file: path.to_path_buf(), msg: m };
         let (_, header) =
             SafeTensors::read_metadata(&bytes).map_err(|source| safetensors_error(path, "header", source))?;

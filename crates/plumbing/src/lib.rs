@@ -4,15 +4,18 @@
 //! * [`write_atomic`] and friends: the one way any ksgn crate writes a file;
 //! * [`lock_run_dir`]: the exclusive lock of a training run directory;
 //! * [`machine`]: the CPU, core count and load average that benchmarks and reports record;
-//! * [`numerics`]: flush-to-zero and the allocator setting every ksgn process starts with.
+//! * [`numerics`]: flush-to-zero and the allocator setting every ksgn process starts with;
+//! * [`check_safetensors_file`]: the one layout check of a safetensors file before it is read.
 
 mod atomic;
 mod lock;
 pub mod machine;
 pub mod numerics;
+mod safetensors_check;
 
 pub use atomic::{write_atomic, write_atomic_if_changed, write_atomic_via_path, write_atomic_with};
 pub use lock::{lock_run_dir, LockError, LOCK_FILE};
+pub use safetensors_check::{check_safetensors, check_safetensors_file, SafetensorsFileError};
 
 use std::path::{Path, PathBuf};
 

@@ -280,25 +280,33 @@ impl Reader<'_> {
     fn err(&self, msg: impl fmt::Display) -> PrepError {
         PrepError::Cache { path: self.path.to_path_buf(), msg: format!("byte offset {}: {msg}", self.pos) }
     }
-    fn take(&mut self, n: usize) -> Result<&[u8], PrepError> {
+    /// The next `n` bytes, which hold `what` (named in the error of a cut file).
+    fn take(&mut self, n: usize, what: &str) -> Result<&[u8], PrepError> {
         if self.b.len() - self.pos < n {
-            return Err(self.err(format!("truncated: {n} bytes needed, {} left", self.b.len() - self.pos)));
+            return Err(self.err(format!(
+                "truncated: expected {n} bytes of {what}, found {} before the end of the file at byte {} \
+                 (incomplete copy? remove the cache folder and rerun `ksgn prep`)",
+                self.b.len() - self.pos,
+                self.b.len()
+            )));
         }
         let s = &self.b[self.pos..self.pos + n];
         self.pos += n;
         Ok(s)
     }
-    fn u64(&mut self) -> Result<usize, PrepError> {
-        let v = u64::from_le_bytes(self.take(8)?.try_into().unwrap());
-        usize::try_from(v).map_err(|_| self.err("count too large"))
+    fn u64(&mut self, what: &str) -> Result<usize, PrepError> {
+        let v = u64::from_le_bytes(self.take(8, what)?.try_into().unwrap());
+        usize::try_from(v).map_err(|_| self.err(format!("{what}: expected a count, found {v}")))
     }
 }
 
 macro_rules! get_vec {
-    ($r:expr, $t:ty) => {{
-        let n = $r.u64()?;
+    ($r:expr, $t:ty, $scan:expr, $field:literal) => {{
+        let what = format!("scan {}'s {}", $scan, $field);
+        let n = $r.u64(&format!("the length of {what}"))?;
         let size = std::mem::size_of::<$t>();
-        let bytes = $r.take(n.checked_mul(size).ok_or_else(|| $r.err("count too large"))?)?;
+        let bytes = $r
+            .take(n.checked_mul(size).ok_or_else(|| $r.err(format!("{what}: expected a length, found {n}")))?, &what)?;
         bytes.chunks_exact(size).map(|c| <$t>::from_le_bytes(c.try_into().unwrap())).collect::<Vec<$t>>()
     }};
 }
@@ -306,29 +314,45 @@ macro_rules! get_vec {
 /// Decodes a `.samples` buffer; `path` names it in errors. Every sample's shapes are checked.
 pub fn decode_samples(bytes: &[u8], path: &Path) -> Result<Vec<SceneSample>, PrepError> {
     let mut r = Reader { b: bytes, pos: 0, path };
-    if r.take(8)? != MAGIC {
-        return Err(PrepError::Cache { path: path.to_path_buf(), msg: "not a ksgn samples file (bad magic)".into() });
+    let magic = r.take(8, "the file's magic number")?;
+    if magic != MAGIC {
+        return Err(PrepError::Cache {
+            path: path.to_path_buf(),
+            msg: format!(
+                "byte offset 0: not a ksgn samples file: expected the magic {:?}, found {:?}",
+                String::from_utf8_lossy(MAGIC),
+                String::from_utf8_lossy(magic)
+            ),
+        });
     }
-    let version = u32::from_le_bytes(r.take(4)?.try_into().unwrap());
+    let version = u32::from_le_bytes(r.take(4, "the format version")?.try_into().unwrap());
     if version != FORMAT_VERSION {
         return Err(r.err(format!("format version {version} (expected {FORMAT_VERSION})")));
     }
-    let count = r.u64()?;
+    let count = r.u64("the sample count")?;
     let mut out = Vec::with_capacity(count.min(1 << 16));
-    for _ in 0..count {
-        let n = r.u64()?;
-        let scan_id = String::from_utf8(r.take(n)?.to_vec()).map_err(|_| r.err("scan id is not UTF-8"))?;
-        let (channels, points_per_object, points_per_union, n_predicates) = (r.u64()?, r.u64()?, r.u64()?, r.u64()?);
-        let object_ids = get_vec!(r, u32);
-        let object_points = get_vec!(r, f32);
-        let object_context = get_vec!(r, f32);
-        let edges_flat = get_vec!(r, u32);
-        let union_points = get_vec!(r, f32);
-        let union_context = get_vec!(r, f32);
-        let edge_descriptor = get_vec!(r, f32);
-        let object_labels = get_vec!(r, i64);
-        let predicate_targets = get_vec!(r, f32);
-        let t_flat = get_vec!(r, u32);
+    for i in 0..count {
+        let sample = format!("sample {i} of {count}");
+        let n = r.u64(&format!("{sample}'s scan id length"))?;
+        let scan_id = String::from_utf8(r.take(n, &format!("{sample}'s scan id"))?.to_vec())
+            .map_err(|_| r.err(format!("{sample}: scan id is not UTF-8")))?;
+        let id = &scan_id;
+        let (channels, points_per_object, points_per_union, n_predicates) = (
+            r.u64(&format!("scan {id}'s channel count"))?,
+            r.u64(&format!("scan {id}'s points per object"))?,
+            r.u64(&format!("scan {id}'s points per union"))?,
+            r.u64(&format!("scan {id}'s predicate count"))?,
+        );
+        let object_ids = get_vec!(r, u32, id, "object ids");
+        let object_points = get_vec!(r, f32, id, "object points");
+        let object_context = get_vec!(r, f32, id, "object context");
+        let edges_flat = get_vec!(r, u32, id, "edges");
+        let union_points = get_vec!(r, f32, id, "union points");
+        let union_context = get_vec!(r, f32, id, "union context");
+        let edge_descriptor = get_vec!(r, f32, id, "edge descriptors");
+        let object_labels = get_vec!(r, i64, id, "object labels");
+        let predicate_targets = get_vec!(r, f32, id, "predicate targets");
+        let t_flat = get_vec!(r, u32, id, "ground-truth triplets");
         if edges_flat.len() % 2 != 0 || t_flat.len() % 3 != 0 {
             return Err(r.err(format!("scan {scan_id}: edge or triplet array of odd length")));
         }
@@ -353,7 +377,10 @@ pub fn decode_samples(bytes: &[u8], path: &Path) -> Result<Vec<SceneSample>, Pre
         out.push(s);
     }
     if r.pos != bytes.len() {
-        return Err(r.err("trailing bytes after the last sample"));
+        return Err(r.err(format!(
+            "expected the end of the file after the last of {count} samples, found {} more bytes",
+            bytes.len() - r.pos
+        )));
     }
     Ok(out)
 }

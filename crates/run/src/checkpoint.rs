@@ -81,7 +81,8 @@ pub fn read_meta(dir: &Path) -> Result<Option<CheckpointMeta>> {
     if !path.exists() {
         return Ok(None);
     }
-    serde_json::from_str(&read_to_string(&path)?).map(Some).map_err(|e| RunError::Format { path, msg: e.to_string() })
+    let text = read_to_string(&path)?;
+    serde_json::from_str(&text).map(Some).map_err(|e| json_error(path, "checkpoint metadata", &e))
 }
 
 /// The first field in which the checkpoint's run differs from the expected one.
@@ -130,6 +131,8 @@ pub fn load_weights(dir: &Path, vs: &mut VarStore, expected: Option<&RunIdentity
         check_shapes(&dir.join(META_FILE), &meta.shapes, &model_shapes)?;
     }
     let path = dir.join(WEIGHTS_FILE);
+    // libtorch's reader says only `MetadataIncompleteBuffer` on a truncated file.
+    ksgn_plumbing::check_safetensors_file(&path)?;
     let tensors: BTreeMap<String, tch::Tensor> = tch::Tensor::read_safetensors(&path)
         .map_err(|e| RunError::torch(format!("reading the weights {}", path.display()), e))?
         .into_iter()
@@ -205,7 +208,7 @@ pub fn current(run_dir: &Path, kind: CheckpointKind) -> Result<Option<PathBuf>> 
         return Ok(None);
     }
     let p: Pointer = serde_json::from_str(&read_to_string(&pointer)?)
-        .map_err(|e| RunError::Format { path: pointer.clone(), msg: e.to_string() })?;
+        .map_err(|e| json_error(pointer.clone(), "checkpoint pointer {\"dir\": \"<checkpoint folder>\"}", &e))?;
     let dir = checkpoints_dir(run_dir).join(p.dir);
     if !dir.join(STATE_FILE).exists() {
         return Err(RunError::Format {
@@ -218,7 +221,24 @@ pub fn current(run_dir: &Path, kind: CheckpointKind) -> Result<Option<PathBuf>> 
 
 pub fn read_state(dir: &Path) -> Result<TrainState> {
     let path = dir.join(STATE_FILE);
-    serde_json::from_str(&read_to_string(&path)?).map_err(|e| RunError::Format { path, msg: e.to_string() })
+    serde_json::from_str(&read_to_string(&path)?).map_err(|e| json_error(path, "training state", &e))
+}
+
+/// A JSON file of a checkpoint that does not parse: where, what was expected and what was found.
+/// A cut file (a copy that stopped, a disk that filled) is the common case, so it is named.
+fn json_error(path: PathBuf, expected: &str, e: &serde_json::Error) -> RunError {
+    let text = e.to_string();
+    // serde_json appends the position; it is given once, in front.
+    let found = text.rsplit_once(" at line ").map_or(text.as_str(), |(m, _)| m);
+    let at = format!("line {} column {}", e.line(), e.column());
+    let msg = match e.classify() {
+        serde_json::error::Category::Eof => {
+            format!("{at}: truncated: the file ends inside its JSON, expected the whole {expected} (incomplete copy?)")
+        }
+        serde_json::error::Category::Data => format!("{at}: expected the {expected}, found: {found}"),
+        _ => format!("{at}: expected JSON (the {expected}), found: {found}"),
+    };
+    RunError::Format { path, msg }
 }
 
 /// An optimizer whose state a checkpoint carries (the trainer's Adam).

@@ -8,6 +8,9 @@ pub enum RunError {
     Io(#[from] ksgn_plumbing::IoError),
     #[error(transparent)]
     Lock(#[from] ksgn_plumbing::LockError),
+    /// A weights or optimizer file whose safetensors layout is broken, named with the byte.
+    #[error(transparent)]
+    Safetensors(#[from] ksgn_plumbing::SafetensorsFileError),
     #[error("{}: {msg}", path.display())]
     Format { path: PathBuf, msg: String },
     #[error("config {}: {msg}", path.display())]

@@ -66,6 +66,8 @@ impl Adam {
 
     /// Restores the moments written by [`Adam::save`] and the step count.
     pub fn load(&mut self, path: &Path, step: u64) -> Result<()> {
+        // The layout check first: libtorch's reader names neither the file nor the byte.
+        ksgn_plumbing::check_safetensors_file(path)?;
         let tensors = Tensor::read_safetensors(path)
             .map_err(|e| RunError::torch(format!("reading optimizer state {}", path.display()), e))?;
         let map: std::collections::HashMap<String, Tensor> = tensors.into_iter().collect();
@@ -111,8 +113,8 @@ impl ksgn_run::checkpoint::OptimizerState for Adam {
 
 #[cfg(test)]
 mod tests {
-    use ksgn_run::checkpoint::OptimizerState;
     use super::*;
+    use ksgn_run::checkpoint::OptimizerState;
     use tch::{nn, Device, Kind};
 
     fn quadratic_loss(vs: &VarStore) -> Tensor {
