@@ -65,6 +65,16 @@ w("relationships/duplicate-scan.json", '{"scans": [{"scan": "scan0", "relationsh
 # Tolerated (counted skips, prep summary): real 3DSSG tuples name objects outside a setting.
 w("relationships/missing-object.json", '{"scans": [{"scan": "scan0", "relationships": [[2, 1, 1, "supported by"], [99, 1, 1, "supported by"]]}]}')
 w("relationships/predicate-id-name-mismatch.json", '{"scans": [{"scan": "scan0", "relationships": [[2, 1, 1, "supported by"], [2, 1, 14, "supported by"]]}]}')
+# Defects named by position under `prep --strict` (each a counted drop without it).
+w("relationships/predicate-id-out-of-range.json", '{"scans": [{"scan": "scan0", "relationships": [[2, 1, 1, "supported by"], [2, 1, 99, "floating"]]}]}')
+w("relationships/self-relationship.json", '{"scans": [{"scan": "scan0", "relationships": [[2, 1, 1, "supported by"], [2, 2, 1, "supported by"]]}]}')
+
+# Split files (replace the one-scan dataset's train_scans.txt; see README)
+w("splits/listed-in-two-splits/train_scans.txt", "scan0\n")
+w("splits/listed-in-two-splits/validation_scans.txt", "scan0\n")
+w("splits/missing-scan/train_scans.txt", "scan0\nscan9\n")
+w("splits/empty-test-split/test_scans.txt", "")
+w("splits/3rscan-listed-twice/3RScan.json", '[{"reference": "scan0", "type": "train", "scans": []},\n {"reference": "r1", "type": "test", "scans": [{"reference": "scan0"}]}]')
 
 # 3DSSG objects.json (read by ksgn_pointcloud::readers::read_objects)
 w("objects/malformed.json", '{"scans": [{"scan": "scan0", "objects": [{"id": "1", "global_id": "6", "label": "floor"}\n')
@@ -113,6 +123,46 @@ w("stats/wrong-type.json", '{"version": "one"}')
 w("checkpoint/state-truncated.json", '{"iteration": 10, "adam_step": 10, "metrics_rows"')
 w("checkpoint/weights-truncated.safetensors", struct.pack("<Q", 120) + b'{"x":{"dtype":"F32","shape":[4,4],"data_offsets":[0,64]}}' + b" " * 62 + b"\x00" * 10)
 w("checkpoint/pointer-dangling.json", '{"dir": "last-000000010-0"}')
+w("checkpoint/meta-truncated.json", '{"run": {"model": "sgpn", "setting": "o160r26", "label_set": "')
+# A checkpoint of another setting: the test's run is SGPN O160R26.
+w("checkpoint/meta-other-setting.json", '{"run": {"model": "sgpn", "setting": "o27r7", "label_set": "0", "knowledge_graph": null}, "shapes": {}}')
+
+def safetensors(tensors, meta=None):
+    """A safetensors file of F32 tensors (name, shape), data back to back."""
+    import json
+    h, at = {}, 0
+    for name, shape in tensors:
+        n = 4
+        for d in shape:
+            n *= d
+        h[name] = {"dtype": "F32", "shape": shape, "data_offsets": [at, at + n]}
+        at += n
+    if meta:
+        h["__metadata__"] = meta
+    t = json.dumps(h, sort_keys=True).encode()
+    t += b" " * (-len(t) % 8)
+    return struct.pack("<Q", len(t)) + t + bytes(at)
+
+opt = safetensors([("m.w", [8, 8]), ("v.w", [8, 8])])
+w("checkpoint/optimizer-truncated.safetensors", opt[: len(opt) - 100])
+# A knowledge graph cut short (an interrupted copy): the last tensor ends past the end of file.
+kg = safetensors(
+    [("obj_obj", [2, 4, 4]), ("obj_pred", [2, 4, 3]), ("pred_obj", [2, 3, 4]), ("pred_pred", [1, 3, 3]),
+     ("obj_embedding", [4, 8]), ("pred_embedding", [3, 8])],
+    {"format": "ksgn-kg", "setting": "o160r26"},
+)
+w("kg/truncated.safetensors", kg[: len(kg) * 2 // 3])
+
+# Prep cache samples files (replace train.samples of a fresh cache): a copy cut inside the first
+# sample's object points, and a file that is not a samples file.
+def samples():
+    b = b"KSGNSMP1" + struct.pack("<I", 2) + struct.pack("<Q", 1)
+    b += struct.pack("<Q", 5) + b"scan0" + struct.pack("<4Q", 3, 32, 32, 26)
+    b += struct.pack("<Q", 2) + struct.pack("<2I", 1, 2)
+    b += struct.pack("<Q", 2 * 32 * 3) + bytes(4 * 2 * 32 * 3)
+    return b
+w("cache/train-truncated.samples", samples()[:200])
+w("cache/not-a-samples-file.samples", "manifest: this is not a samples file\n")
 
 # Found by fuzzing (fuzz target `wordnet`): a synset that is its own hypernym. WordNet::load must
 # reject the cycle; accepted, max_depth / min_depth recurse until the stack overflows.

@@ -12,6 +12,34 @@ fn finish(failures: Vec<String>) {
     assert!(failures.is_empty(), "{} failing case(s):\n\n{}", failures.len(), failures.join("\n\n"));
 }
 
+/// Every file under `dir` with its bytes.
+fn snapshot(dir: &Path) -> Vec<(std::path::PathBuf, Vec<u8>)> {
+    files_under(dir).into_iter().map(|p| (p.clone(), std::fs::read(dir.join(&p)).unwrap())).collect()
+}
+
+/// A refused `--resume` must leave the run's checkpoints, metrics and logs byte-identical (nothing
+/// written or half-written). `config.toml` is left out: `--resume` rewrites it before it reads the
+/// checkpoint.
+fn unchanged(case: &str, dir: &Path, before: &[(std::path::PathBuf, Vec<u8>)], failures: &mut Vec<String>) {
+    let keep = |f: &(std::path::PathBuf, Vec<u8>)| !f.0.ends_with("config.toml");
+    let before: Vec<_> = before.iter().filter(|f| keep(f)).cloned().collect();
+    let after: Vec<_> = snapshot(dir).into_iter().filter(keep).collect();
+    let differs: Vec<_> = after.iter().filter(|f| !before.contains(f)).map(|(p, _)| p.clone()).collect();
+    if !differs.is_empty() || after.len() != before.len() {
+        failures.push(format!("{case}: files changed in {}: {differs:?}", dir.display()));
+    }
+}
+
+/// A refused training run may have written its config and lock, but no checkpoint, metrics or
+/// temporary file.
+fn no_checkpoint(case: &str, run: &Path, failures: &mut Vec<String>) {
+    let left: Vec<_> =
+        files_under(run).into_iter().filter(|p| !(p.ends_with("config.toml") || p.ends_with(".lock"))).collect();
+    if !left.is_empty() {
+        failures.push(format!("{case}: output left in {}: {left:?}", run.display()));
+    }
+}
+
 /// No file may be left in an output location after a rejected run.
 fn no_output(case: &str, dir: &Path, failures: &mut Vec<String>) {
     let left = files_under(dir);
@@ -136,6 +164,59 @@ fn relationships_cases() {
         "relationships whose id disagrees with the name: 1",
         &mut failures,
     );
+    finish(failures);
+}
+
+/// Each relationship defect (a counted drop by default) is refused by `prep --strict` with the
+/// file and the record's position (`scans[0].relationships[1]`), and no cache is written.
+#[test]
+fn relationship_defects_are_named_by_position_under_strict() {
+    let mut failures = Vec::new();
+    for case in ["missing-object", "predicate-id-name-mismatch", "predicate-id-out-of-range", "self-relationship"] {
+        let t = tempfile::tempdir().unwrap();
+        let rels = corpus(&format!("relationships/{case}.json"));
+        let (r, cache) = prep_one_scan(t.path(), None, Some(&rels), &["--strict"]);
+        let case = format!("relationships/{case} (prep --strict)");
+        if let Err(e) = assert_rejected(&case, &r, "relationships.json") {
+            failures.push(e);
+        }
+        if !r.stderr.contains("scans[0].relationships[1]") {
+            failures.push(format!("{case}: the record's position is not named\n{}", r.describe()));
+        }
+        no_output(&case, &cache, &mut failures);
+    }
+    finish(failures);
+}
+
+/// Split files that list a scan twice (in two splits, or twice in `3RScan.json`) or name a scan
+/// without a folder: `prep` refuses them naming the file and the line (or entry), and writes no
+/// cache. Each case replaces the one-scan dataset's `train_scans.txt`.
+#[test]
+fn split_file_cases() {
+    let mut failures = Vec::new();
+    for (case, names) in [
+        ("listed-in-two-splits", "validation_scans.txt"),
+        ("missing-scan", "train_scans.txt:2"),
+        ("3rscan-listed-twice", "3RScan.json"),
+    ] {
+        let t = tempfile::tempdir().unwrap();
+        let data = t.path().join("data");
+        one_scan_dataset(&data, None, None, None);
+        std::fs::remove_file(data.join("train_scans.txt")).unwrap();
+        for f in std::fs::read_dir(corpus(&format!("splits/{case}"))).unwrap().flatten() {
+            std::fs::copy(f.path(), data.join(f.file_name())).unwrap();
+        }
+        let cache = t.path().join("cache");
+        let r = ksgn(&[&"prep", &"--data", &data, &"--cache", &cache, &"--quiet", &"--threads", &"1"]);
+        let case = format!("splits/{case} (prep)");
+        if let Err(e) = assert_rejected(&case, &r, names) {
+            failures.push(e);
+        }
+        if !r.stderr.contains("scan0") && !r.stderr.contains("scan9") {
+            failures.push(format!("{case}: the scan is not named\n{}", r.describe()));
+        }
+        no_output(&case, &cache, &mut failures);
+    }
     finish(failures);
 }
 
@@ -337,38 +418,75 @@ fn checkpoint_and_predict_cases() {
         let _ = std::fs::copy(dir.join("checkpoints/last.json"), dir.join("checkpoints/best.json"));
         dir
     };
-    // (case, run copy, file the message must name). Weights are binary whole-file formats: the
-    // file and the reason are required, no position. best.json is a copy of the broken last.json.
-    let cases: Vec<(&str, std::path::PathBuf, &str)> = vec![
+    // A meta.json whose first tensor shape differs from the model's (a checkpoint of another
+    // layer size): derived from the real file, as the shapes depend on the model.
+    let other_shape = t.path().join("meta-other-shape.json");
+    {
+        let meta = last_checkpoint(&run).join("meta.json");
+        let mut v: serde_json::Value = serde_json::from_slice(&std::fs::read(meta).unwrap()).unwrap();
+        let first = v["shapes"].as_object_mut().unwrap().values_mut().next().unwrap();
+        first[0] = serde_json::json!(first[0].as_i64().unwrap() + 1);
+        std::fs::write(&other_shape, serde_json::to_vec(&v).unwrap()).unwrap();
+    }
+    // (case, run copy, what the message must name, whether a position is required). The
+    // safetensors layout check gives the byte of a cut weights file; a pointer to a missing
+    // folder or a checkpoint of another setting has no position. best.json is a copy of the broken
+    // last.json.
+    let cases: Vec<(&str, std::path::PathBuf, &str, bool)> = vec![
         (
             "checkpoint/weights-truncated (real file cut in half)",
             broken("wt", "weights.safetensors", None),
-            "weights.safetensors",
+            "weights.safetensors: byte ",
+            true,
         ),
         (
             "checkpoint/weights-truncated.safetensors",
             broken("wt2", "weights.safetensors", Some(&corpus("checkpoint/weights-truncated.safetensors"))),
-            "weights.safetensors",
+            "weights.safetensors: byte ",
+            true,
         ),
         (
             "checkpoint/pointer-dangling.json",
             broken("pd", "last.json", Some(&corpus("checkpoint/pointer-dangling.json"))),
             "best.json",
+            false,
+        ),
+        (
+            "checkpoint/meta-truncated.json",
+            broken("mt", "meta.json", Some(&corpus("checkpoint/meta-truncated.json"))),
+            "meta.json: line 1 column",
+            true,
+        ),
+        (
+            "checkpoint/meta-other-setting.json",
+            broken("ms", "meta.json", Some(&corpus("checkpoint/meta-other-setting.json"))),
+            "setting o27r7, the run expects o160r26",
+            false,
+        ),
+        (
+            "checkpoint meta.json of another layer shape",
+            broken("msh", "meta.json", Some(&other_shape)),
+            "the model expects",
+            false,
         ),
     ];
-    for (case, dir, file_name) in &cases {
-        let out = t.path().join(format!("out-{}", file_name));
+    for (case, dir, said, need_position) in &cases {
+        let out = t.path().join(format!("out-{}", dir.file_name().unwrap().to_string_lossy()));
         let r = predict(dir, &scan_ply, &out, &[]);
-        if let Err(e) = assert_rejected_at(&format!("{case} (predict)"), &r, file_name, false) {
+        if let Err(e) = assert_rejected_at(&format!("{case} (predict)"), &r, said, *need_position) {
             failures.push(e);
         }
         no_output(case, &out, &mut failures);
-        let eout = t.path().join(format!("eval-{}", file_name));
+        let eout = t.path().join(format!("eval-{}", dir.file_name().unwrap().to_string_lossy()));
         let r = ksgn(&[&"eval", &"--checkpoint", dir, &"--out", &eout]);
-        if let Err(e) = assert_rejected_at(&format!("{case} (eval)"), &r, file_name, false) {
+        if let Err(e) = assert_rejected_at(&format!("{case} (eval)"), &r, said, *need_position) {
             failures.push(e);
         }
         no_output(case, &eout, &mut failures);
+        // A libtorch message instead of ours (the check was bypassed) would read like this.
+        if r.stderr.contains("MetadataIncompleteBuffer") {
+            failures.push(format!("{case}: libtorch's bare error reached the user\n{}", r.describe()));
+        }
         let _ = std::fs::remove_dir_all(&out);
     }
     // A truncated state.json is what --resume reads (predict and eval need only the weights).
@@ -377,6 +495,70 @@ fn checkpoint_and_predict_cases() {
         let r = ksgn(&[&"train", &"--config", &dir.join("config.toml"), &"--out", &dir, &"--resume", &"--quiet"]);
         if let Err(e) = assert_rejected("checkpoint/state-truncated.json (train --resume)", &r, "state.json") {
             failures.push(e);
+        }
+    }
+    // A cut optimizer state is read by --resume only; the run's files stay as they were.
+    {
+        let dir = broken("opt", "optimizer.safetensors", Some(&corpus("checkpoint/optimizer-truncated.safetensors")));
+        let before = snapshot(&dir);
+        let r = ksgn(&[&"train", &"--config", &dir.join("config.toml"), &"--out", &dir, &"--resume", &"--quiet"]);
+        let case = "checkpoint/optimizer-truncated.safetensors (train --resume)";
+        if let Err(e) = assert_rejected(case, &r, "optimizer.safetensors: byte ") {
+            failures.push(e);
+        }
+        unchanged(case, &dir, &before, &mut failures);
+    }
+    // The empty test split (the corpus' test_scans.txt in a copy of the dataset): eval names it.
+    {
+        let moved = t.path().join("data-empty-test");
+        copy_dir(&data, &moved);
+        std::fs::copy(corpus("splits/empty-test-split/test_scans.txt"), moved.join("test_scans.txt")).unwrap();
+        let eout = t.path().join("eval-empty-test");
+        let r = ksgn(&[&"eval", &"--checkpoint", &run, &"--data", &moved, &"--split", &"test", &"--out", &eout]);
+        let case = "splits/empty-test-split (eval --split test)";
+        if let Err(e) = assert_rejected_at(case, &r, "test_scans.txt: the test split has no usable scan", false) {
+            failures.push(e);
+        }
+        no_output(case, &eout, &mut failures);
+    }
+    // A knowledge graph cut short: a KSGN run refuses it with the byte, before writing anything.
+    {
+        let cfg = t.path().join("tiny-ksgn.toml");
+        let out = t.path().join("run-kg-truncated");
+        tiny_config_of(ksgn_model::ModelKind::Ksgn, ksgn_vocab::Setting::O160R26, &cfg, &data, &out, 4, 4);
+        let kg = corpus("kg/truncated.safetensors");
+        let r = ksgn(&[&"train", &"--config", &cfg, &"--knowledge-graph", &kg, &"--quiet"]);
+        let case = "kg/truncated.safetensors (train)";
+        if let Err(e) = assert_rejected(case, &r, "truncated.safetensors: byte ") {
+            failures.push(e);
+        }
+        if !r.stderr.contains("truncated: tensor") {
+            failures.push(format!("{case}: the cut tensor is not named\n{}", r.describe()));
+        }
+        no_checkpoint(case, &out, &mut failures);
+    }
+    // A prep cache whose train.samples is cut or is not a samples file: train names it and the byte.
+    {
+        let cache = t.path().join("cache");
+        ksgn_ok(&[&"prep", &"--data", &data, &"--cache", &cache, &"--quiet", &"--threads", &"1"]);
+        let prepared = files_under(&cache)
+            .into_iter()
+            .find(|p| p.ends_with("train.samples"))
+            .map(|p| cache.join(p).parent().unwrap().to_path_buf())
+            .expect("a prepared cache with train.samples");
+        for case in ["train-truncated", "not-a-samples-file"] {
+            let copy = t.path().join(format!("cache-{case}"));
+            copy_dir(&prepared, &copy);
+            std::fs::copy(corpus(&format!("cache/{case}.samples")), copy.join("train.samples")).unwrap();
+            let cfg = t.path().join(format!("tiny-{case}.toml"));
+            let out = t.path().join(format!("run-{case}"));
+            tiny_config(&cfg, &copy, &out, 4, 4);
+            let r = ksgn(&[&"train", &"--config", &cfg, &"--quiet"]);
+            let case = format!("cache/{case}.samples (train)");
+            if let Err(e) = assert_rejected(&case, &r, "train.samples: byte offset ") {
+                failures.push(e);
+            }
+            no_checkpoint(&case, &out, &mut failures);
         }
     }
     // "other model": the run's config says SGFN, its weights are SGPN's.

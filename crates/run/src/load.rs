@@ -71,7 +71,11 @@ pub fn load_knowledge_graph(cfg: &TrainConfig, run_dir: &Path) -> Result<Option<
     let Some(path) = knowledge_graph_file(cfg, run_dir)? else {
         return Ok(None);
     };
-    let kg = KnowledgeGraph::load(&path).map_err(|source| RunError::KnowledgeGraph { path: path.clone(), source })?;
+    let kg = KnowledgeGraph::load(&path).map_err(|source| match source {
+        // The layout error names the file and the byte already: say the path once.
+        ksgn_kg_build::KgError::SafetensorsFile(e) => RunError::Safetensors(e),
+        source => RunError::KnowledgeGraph { path: path.clone(), source },
+    })?;
     if kg.setting != cfg.setting {
         return Err(RunError::Mismatch {
             path,
@@ -119,7 +123,11 @@ pub fn open_dataset(cfg: &TrainConfig, progress: bool) -> Result<PreparedDataset
 }
 
 /// Builds the config's model under `vs` (KSGN gets its knowledge graph).
-pub fn build_run_model(cfg: &TrainConfig, kg: Option<&KnowledgeGraph>, vs: &tch::nn::Path) -> Result<Box<dyn SceneGraphModel>> {
+pub fn build_run_model(
+    cfg: &TrainConfig,
+    kg: Option<&KnowledgeGraph>,
+    vs: &tch::nn::Path,
+) -> Result<Box<dyn SceneGraphModel>> {
     let labels = cfg.setting.labels();
     let channels = cfg.prep.prep_config(cfg.setting).channels();
     Ok(build_model(vs, &cfg.model, labels.n_classes() as i64, labels.n_predicates() as i64, channels as i64, kg)?)

@@ -83,7 +83,7 @@ pub fn ksgn_ok(args: &[&dyn AsRef<std::ffi::OsStr>]) -> Run {
 pub fn has_position(s: &str) -> bool {
     let b = s.as_bytes();
     let digit_after = |i: usize| b.get(i).is_some_and(|c| c.is_ascii_digit());
-    for pat in ["line ", "byte offset ", "offset ", "record ", "object ", "objectId ", "id ", "lines "] {
+    for pat in ["line ", "byte offset ", "byte ", "offset ", "record ", "object ", "objectId ", "id ", "lines "] {
         let mut from = 0;
         while let Some(i) = s[from..].find(pat) {
             if digit_after(from + i + pat.len()) {
