@@ -4,7 +4,7 @@
 # (which renames seeds to hashes) so the readable seeds stay committed.
 set -e
 B=../tests/bad-inputs
-mkdir -p corpus/ply corpus/sssg_json corpus/vg corpus/conceptnet corpus/wordnet corpus/glove
+mkdir -p corpus/ply corpus/sssg_json corpus/vg corpus/conceptnet corpus/wordnet corpus/glove corpus/safetensors_header
 cp $B/ply/*.ply corpus/ply/
 python3 - <<'EOF'
 import struct
@@ -52,3 +52,19 @@ printf '/a/[/r/RelatedTo/,/c/en/chair/n/,/c/en/table/]\t/r/RelatedTo\t/c/en/chai
 gzip -n -c corpus/conceptnet/good.csv > corpus/conceptnet/good.csv.gz
 cp $B/glove/*.txt corpus/glove/
 printf 'chair 0.1 0.2 0.3\ntable -0.5 1e-3 2\nkitchen 0 0 1\ncabinet 1 1 1\n' > corpus/glove/good.txt
+cp $B/checkpoint/*.safetensors $B/kg/*.safetensors corpus/safetensors_header/
+python3 - <<'EOF'
+import json, struct
+def st(tensors, meta=None):
+    h, at = {}, 0
+    for name, dtype, shape, size in tensors:
+        n = size
+        for d in shape: n *= d
+        h[name] = {"dtype": dtype, "shape": shape, "data_offsets": [at, at + n]}
+        at += n
+    if meta: h["__metadata__"] = meta
+    t = json.dumps(h).encode(); t += b" " * (-len(t) % 8)
+    return struct.pack("<Q", len(t)) + t + bytes(i % 251 for i in range(at))
+open("corpus/safetensors_header/good", "wb").write(st([("a", "F32", [2, 3], 4), ("b", "I64", [2], 8), ("e", "U8", [0], 1)], {"format": "x"}))
+open("corpus/safetensors_header/good-bf16", "wb").write(st([("w", "BF16", [4], 2)]))
+EOF
