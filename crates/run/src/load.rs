@@ -71,7 +71,11 @@ pub fn load_knowledge_graph(cfg: &TrainConfig, run_dir: &Path) -> Result<Option<
     let Some(path) = knowledge_graph_file(cfg, run_dir)? else {
         return Ok(None);
     };
-    let kg = KnowledgeGraph::load(&path).map_err(|source| RunError::KnowledgeGraph { path: path.clone(), source })?;
+    let kg = KnowledgeGraph::load(&path).map_err(|source| match source {
+        // The layout error names the file and the byte already: say the path once.
+        ksgn_kg_build::KgError::SafetensorsFile(e) => RunError::Safetensors(e),
+        source => RunError::KnowledgeGraph { path: path.clone(), source },
+    })?;
     if kg.setting != cfg.setting {
         return Err(RunError::Mismatch {
             path,
