@@ -103,8 +103,11 @@ pub fn write_vg(path: &Path, images: usize, seed: u64) -> Result<u64, IoError> {
         out.push_str(if i == 0 { "{\"relationships\": [" } else { ", {\"relationships\": [" });
         for k in 0..20 {
             let (s, o, p) = (rng.pick(&WORDS), rng.pick(&WORDS), rng.pick(&preds));
-            let merged =
-                if rng.next().is_multiple_of(3) { format!("\"merged_object_ids\": [{}], ", id + 7) } else { String::new() };
+            let merged = if rng.next().is_multiple_of(3) {
+                format!("\"merged_object_ids\": [{}], ", id + 7)
+            } else {
+                String::new()
+            };
             let _ = write!(
                 out,
                 "{}{{\"predicate\": \"{p}\", \"object\": {{\"h\": {}, \"object_id\": {}, {merged}\"synsets\": [\"{o}.n.01\"], \"w\": 722, \"y\": 308, \"x\": 78, \"names\": [\"{o}\"]}}, \"relationship_id\": {}, \"synsets\": [\"along.r.01\"], \"subject\": {{\"name\": \"{s}\", \"h\": 192, \"synsets\": [\"{s}.n.01\"], \"object_id\": {}, \"w\": 274, \"y\": 338, \"x\": 119}}}}",

@@ -291,27 +291,22 @@ pub fn run(opts: &BenchOptions) -> anyhow::Result<String> {
 /// Draws p50 latency against objects per scene (one line per model, 1 thread). Returns whether
 /// text could be drawn (with the font embedded in `ksgn-eval`; without it the plot has no labels).
 pub fn plot(rows: &[LatencyRow], path: &std::path::Path) -> anyhow::Result<bool> {
-    let err = |e: String| anyhow::anyhow!("plot {}: {e}", path.display());
-    // plotters picks the image format from the extension, which the temporary keeps.
-    let mut with_text = false;
-    ksgn_plumbing::write_atomic_via_path(path, |tmp| -> anyhow::Result<()> {
-        with_text = ksgn_eval::plot::register_font()
-            .and_then(|_| draw(rows, tmp, true))
-            .or_else(|_| draw(rows, tmp, false).map(|_| false))
-            .map_err(err)?;
-        Ok(())
-    })?;
-    Ok(with_text)
+    let text = ksgn_eval::plot::register_font().is_ok();
+    ksgn_eval::plot::write_png(path, (800, 500), |root| draw(rows, root, text))?;
+    Ok(text)
 }
 
-fn draw(rows: &[LatencyRow], path: &std::path::Path, text: bool) -> std::result::Result<bool, String> {
+fn draw(
+    rows: &[LatencyRow],
+    root: plotters::drawing::DrawingArea<plotters::prelude::BitMapBackend<'_>, plotters::coord::Shift>,
+    text: bool,
+) -> std::result::Result<(), String> {
     use plotters::prelude::*;
     let e = |x: &dyn std::fmt::Display| x.to_string();
     let th = rows.iter().map(|r| r.threads).min().unwrap_or(1);
     let sel: Vec<&LatencyRow> = rows.iter().filter(|r| r.threads == th).collect();
     let max_x = sel.iter().map(|r| r.n_objects).max().unwrap_or(1) as f64;
     let max_y = sel.iter().map(|r| r.p50_s * 1e3).fold(0.0, f64::max).max(1e-3) * 1.1;
-    let root = BitMapBackend::new(path, (800, 500)).into_drawing_area();
     root.fill(&WHITE).map_err(|x| e(&x))?;
     let mut b = ChartBuilder::on(&root);
     b.margin(20).x_label_area_size(if text { 40 } else { 10 }).y_label_area_size(if text { 60 } else { 10 });
@@ -339,6 +334,5 @@ fn draw(rows: &[LatencyRow], path: &std::path::Path, text: bool) -> std::result:
     if text {
         chart.configure_series_labels().border_style(BLACK).background_style(WHITE).draw().map_err(|x| e(&x))?;
     }
-    root.present().map_err(|x| e(&x))?;
-    Ok(text)
+    root.present().map_err(|x| e(&x))
 }

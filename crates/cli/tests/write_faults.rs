@@ -64,12 +64,14 @@ fn results_write_past_the_file_size_limit_fails_and_keeps_the_previous_results()
     ksgn_ok(&args);
     let before = snapshot(&out);
     // The limit lets every file but the largest be rewritten (with the same bytes): the write
-    // that fails is the largest one's, metrics.json (written last).
+    // that fails is the largest one's (the confusion matrix), before metrics.json, the mark of
+    // a finished evaluation, is written.
     let (largest, size) = before.1.iter().map(|(f, b)| (f.clone(), b.len())).max_by_key(|(_, n)| *n).unwrap();
-    assert_eq!(largest, Path::new("metrics.json"), "{before:?}");
+    assert!(largest.to_string_lossy().starts_with("confusion."), "{:?}", before.0);
     let r = limited(&mut ksgn_command(&args), size as u64 - 1);
-    assert_write_refused(&r, &out.join("metrics.json").display().to_string());
-    assert!(!r.stderr.contains(".metrics.tmp"), "the message names the temporary:\n{}", r.describe());
+    assert_write_refused(&r, &out.join(&largest).display().to_string());
+    let stem = largest.file_stem().unwrap().to_string_lossy().into_owned();
+    assert!(!r.stderr.contains(&format!(".{stem}.tmp")), "the message names the temporary:\n{}", r.describe());
     assert_eq!(snapshot(&out), before, "the previous results changed (or a temporary was left)");
 }
 

@@ -1,7 +1,7 @@
 //! A labelled heatmap PNG: row and column names on the axes, a title and a colour bar. Used for
 //! the knowledge graph's adjacency blocks (`ksgn kg`) and the object confusion matrix (`ksgn eval`).
 
-use crate::plot::{register_font, FONT_FAMILY};
+use crate::plot::{register_font, write_png, FONT_FAMILY};
 use crate::{EvalError, Result};
 use plotters::prelude::*;
 use std::path::Path;
@@ -43,10 +43,9 @@ pub fn write_heatmap(map: &Heatmap, path: &Path) -> Result<()> {
     register_font().map_err(err)?;
     let cell_w = if nc <= 40 { WIDE_CELL } else { CELL };
     let size = (LABEL_AREA + cell_w * nc as u32 + BAR + 20, 40 + CELL * nr as u32 + LABEL_AREA + 10);
-    ksgn_plumbing::write_atomic_via_path(path, |tmp| {
-        let root = BitMapBackend::new(tmp, size).into_drawing_area();
-        draw(&root, map).map_err(|e| err(e.to_string()))?;
-        root.present().map_err(|e| err(e.to_string()))
+    write_png(path, size, |root| {
+        draw(&root, map).map_err(|e| e.to_string())?;
+        root.present().map_err(|e| e.to_string())
     })
 }
 

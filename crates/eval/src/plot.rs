@@ -76,6 +76,28 @@ pub fn register_font() -> std::result::Result<(), String> {
         .clone()
 }
 
+/// Draws a `size` bitmap with `draw` and writes it to `path` as a PNG, atomically. The image is
+/// encoded in memory and written by `write_atomic`, so a failed write (a full disk, a file-size
+/// limit) is an error naming the file; plotters' own PNG file writer lets a short write pass.
+pub fn write_png(
+    path: &Path,
+    size: (u32, u32),
+    draw: impl FnOnce(DrawingArea<BitMapBackend<'_>, Shift>) -> std::result::Result<(), String>,
+) -> Result<()> {
+    let err = |msg: String| EvalError::Plot { path: path.to_path_buf(), msg };
+    let mut rgb = vec![0u8; 3 * size.0 as usize * size.1 as usize];
+    draw(BitMapBackend::with_buffer(&mut rgb, size).into_drawing_area()).map_err(err)?;
+    let mut bytes = Vec::new();
+    let mut encoder = png::Encoder::new(&mut bytes, size.0, size.1);
+    encoder.set_color(png::ColorType::Rgb);
+    encoder.set_depth(png::BitDepth::Eight);
+    encoder
+        .write_header()
+        .and_then(|mut w| w.write_image_data(&rgb))
+        .map_err(|e| err(format!("encoding the PNG: {e}")))?;
+    Ok(ksgn_plumbing::write_atomic(path, &bytes)?)
+}
+
 fn colour(i: usize) -> RGBColor {
     if i < COLOURS.len() {
         COLOURS[i]
@@ -197,11 +219,7 @@ pub fn convergence_plot(
 ) -> Result<()> {
     register_font().map_err(|msg| EvalError::Plot { path: out_png.to_path_buf(), msg })?;
 
-    // PNG: the bitmap backend encodes by file extension, which the temporary file keeps.
-    let png_err = |msg: String| EvalError::Plot { path: out_png.to_path_buf(), msg };
-    ksgn_plumbing::write_atomic_via_path(out_png, |tmp| {
-        draw(BitMapBackend::new(tmp, SIZE).into_drawing_area(), curves, title, y_label).map_err(png_err)
-    })?;
+    write_png(out_png, SIZE, |root| draw(root, curves, title, y_label))?;
 
     let mut svg = String::new();
     draw(SVGBackend::with_string(&mut svg, SIZE).into_drawing_area(), curves, title, y_label)

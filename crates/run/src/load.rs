@@ -35,14 +35,33 @@ pub struct LoadedModel {
     pub prep: PrepConfig,
 }
 
-/// A path of a run's config: as written when it exists (or is absolute), else relative to the
-/// run directory, so a run directory can be moved together with what it names.
-fn resolve(run_dir: &Path, path: &Path) -> PathBuf {
+/// A path of a run's config: as written when it exists (or is absolute); else relative to where
+/// the run was created — `run_dir` without the config's own relative `out` at its end — so the
+/// committed runs work from any working directory; else relative to the run directory, so a run
+/// directory can be moved together with what it names.
+fn resolve(run_dir: &Path, out: &Path, path: &Path) -> PathBuf {
     if path.is_absolute() || path.exists() {
-        path.to_path_buf()
-    } else {
-        run_dir.join(path)
+        return path.to_path_buf();
     }
+    let created_in = out.is_relative().then(|| strip_suffix(run_dir, out)).flatten();
+    match created_in.map(|base| base.join(path)) {
+        Some(p) if p.exists() => p,
+        _ => run_dir.join(path),
+    }
+}
+
+/// `path` without `suffix` at its end (compared component by component).
+fn strip_suffix(path: &Path, suffix: &Path) -> Option<PathBuf> {
+    let (mut p, mut s): (Vec<_>, Vec<_>) = (path.components().collect(), suffix.components().collect());
+    while let Some(last) = s.pop() {
+        if last == std::path::Component::CurDir {
+            continue;
+        }
+        if p.pop()? != last {
+            return None;
+        }
+    }
+    Some(p.iter().collect())
 }
 
 /// The knowledge-graph file the config's model needs, if any (it must exist). `run_dir`
@@ -58,7 +77,7 @@ fn knowledge_graph_file(cfg: &TrainConfig, run_dir: &Path) -> Result<Option<Path
             "KSGN with kg_mode {mode:?} needs a knowledge graph: `--knowledge-graph <file>` or `knowledge_graph = <file>` in the config (built by `ksgn kg` or `ksgn reproduce`)"
         ),
     })?;
-    let path = resolve(run_dir, path);
+    let path = resolve(run_dir, &cfg.out, path);
     if !path.is_file() {
         return Err(RunError::MissingKnowledgeGraph { path });
     }
@@ -170,4 +189,28 @@ pub fn load_model(run_dir: &Path, expect: &Expect) -> Result<LoadedModel> {
     load_weights(&dir, &mut vs, Some(&identity))?;
     let prep = config.prep.prep_config(config.setting);
     Ok(LoadedModel { model, vs, setting: config.setting, kind, weights, prep, config })
+}
+
+#[cfg(test)]
+mod tests {
+    use std::path::Path;
+
+    /// A run created as `results/runs/x` from `/repo` and opened as `/repo/sub/../results/runs/x`
+    /// from elsewhere finds `/repo`'s files; a run directory whose path does not end in its `out`
+    /// (moved) looks beside itself.
+    #[test]
+    fn relative_paths_resolve_from_where_the_run_was_created() {
+        let t = tempfile::tempdir().unwrap();
+        let repo = t.path().join("repo");
+        std::fs::create_dir_all(repo.join("results/kg")).unwrap();
+        std::fs::create_dir_all(repo.join("sub")).unwrap();
+        std::fs::write(repo.join("results/kg/g.safetensors"), b"").unwrap();
+        let run = repo.join("sub/../results/runs/x");
+        let (out, kg) = (Path::new("results/runs/x"), Path::new("results/kg/g.safetensors"));
+        assert!(super::resolve(&run, out, kg).exists());
+        let moved = t.path().join("elsewhere/run");
+        assert_eq!(super::resolve(&moved, out, kg), moved.join(kg));
+        assert_eq!(super::strip_suffix(Path::new("/a/b/c"), Path::new("./b/c")), Some("/a".into()));
+        assert_eq!(super::strip_suffix(Path::new("/a/b/c"), Path::new("x/c")), None);
+    }
 }
