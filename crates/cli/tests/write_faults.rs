@@ -2,10 +2,10 @@
 //! checkpoint or cache write of `ksgn` must fail with a message naming the file, exit non-zero
 //! (not die of SIGXFSZ) and leave the previous file intact and usable.
 //!
-//! A full small filesystem is the same fault (ENOSPC instead of EFBIG, through the same write
-//! path) but is not tested: mounting a tmpfs needs root or an unprivileged user namespace, which
-//! CI runners do not reliably allow (Ubuntu 24.04 restricts them); the file-size limit needs
-//! neither.
+//!
+//! A full small filesystem (ENOSPC instead of EFBIG) is tested on a 16 MiB tmpfs filled to the
+//! last byte; mounting one needs root (as on this project's machines and CI), so that test says
+//! so and skips where `mount` is refused.
 
 mod common;
 use common::*;
@@ -132,4 +132,84 @@ fn cache_write_past_the_file_size_limit_fails_and_keeps_the_previous_cache() {
     let r = limited(&mut prep("16"), 1024);
     assert_write_refused(&r, &cache.display().to_string());
     assert_eq!(snapshot(&cache), before, "the previous cache changed (or half a new one was left)");
+}
+
+/// A small tmpfs mounted for one test, unmounted when dropped.
+struct SmallFs(PathBuf);
+
+impl SmallFs {
+    /// `None` (the caller skips) where mounting is not allowed.
+    fn mount(dir: &Path, bytes: u64) -> Option<SmallFs> {
+        std::fs::create_dir_all(dir).unwrap();
+        let ok = Command::new("mount")
+            .args(["-t", "tmpfs", "-o", &format!("size={bytes}"), "tmpfs"])
+            .arg(dir)
+            .stderr(std::process::Stdio::null())
+            .status()
+            .is_ok_and(|s| s.success());
+        ok.then(|| SmallFs(dir.to_path_buf()))
+    }
+
+    /// Writes a filler file until the filesystem has no byte left.
+    fn fill(&self) {
+        use std::io::Write;
+        let mut f = std::fs::File::create(self.0.join("filler")).unwrap();
+        let block = vec![0u8; 4096];
+        while f.write_all(&block).is_ok() {}
+        for _ in 0..4096 {
+            if f.write_all(&block[..1]).is_err() {
+                break;
+            }
+        }
+    }
+}
+
+impl Drop for SmallFs {
+    fn drop(&mut self) {
+        let _ = Command::new("umount").arg(&self.0).status();
+    }
+}
+
+/// On a full filesystem (ENOSPC), evaluating again fails naming the file it could not write and
+/// leaves the previous results as they were; a resumed run that cannot write its checkpoint
+/// fails the same way and its previous checkpoint still loads.
+#[test]
+fn writes_on_a_full_filesystem_fail_and_keep_the_previous_files() {
+    let t = tempfile::tempdir().unwrap();
+    let (cfg, run) = trained_run(t.path());
+    let Some(fs) = SmallFs::mount(&t.path().join("small"), 16 << 20) else {
+        eprintln!("SKIPPED: mounting a tmpfs is not allowed here (needs root); the file-size-limit tests cover the same write path");
+        return;
+    };
+    let out = fs.0.join("eval");
+    let eval: [&dyn AsRef<OsStr>; 5] = [&"eval", &"--checkpoint", &run, &"--out", &out];
+    ksgn_ok(&eval);
+    let before = snapshot(&out);
+    // The run, moved onto the small filesystem, to resume there.
+    let moved = fs.0.join("run");
+    copy_dir(&run, &moved);
+    let moved_cfg = fs.0.join("tiny.toml");
+    let mut c = ksgn_run::TrainConfig::load(&cfg).unwrap();
+    c.out = moved.clone();
+    c.save(&moved_cfg).unwrap();
+    let checkpoints = snapshot(&moved.join("checkpoints"));
+    fs.fill();
+
+    let r = ksgn(&eval);
+    assert!(r.code.is_some_and(|c| c != 0 && c != 101), "expected an error exit:\n{}", r.describe());
+    assert!(
+        r.stderr.contains("No space left on device") && r.stderr.contains(&out.display().to_string()),
+        "{}",
+        r.describe()
+    );
+    assert_eq!(snapshot(&out), before, "the previous results changed (or a temporary was left)");
+
+    let r = ksgn(&[&"train", &"--config", &moved_cfg, &"--quiet", &"--resume", &"--extend", &"--iterations", &"8"]);
+    assert!(r.code.is_some_and(|c| c != 0 && c != 101), "expected an error exit:\n{}", r.describe());
+    assert!(r.stderr.contains("No space left on device"), "{}", r.describe());
+    assert_eq!(snapshot(&moved.join("checkpoints")), checkpoints, "the previous checkpoint changed");
+    std::fs::remove_file(fs.0.join("filler")).unwrap();
+    let again = fs.0.join("again");
+    ksgn_ok(&[&"eval", &"--checkpoint", &moved, &"--out", &again]);
+    assert_eq!(std::fs::read(again.join("metrics.json")).unwrap(), std::fs::read(out.join("metrics.json")).unwrap());
 }
