@@ -237,6 +237,9 @@ pub(crate) type StudyJob = (StudyRun, Setting, u64, TrainConfig);
 /// The study up to its runs: the dataset, prep and knowledge graphs made (each skipped when
 /// present), and every run's config.
 pub(crate) struct PreparedStudy {
+    /// Wall time of every stage so far (`stages.json` in the output directory).
+    times: StageTimes,
+    times_path: PathBuf,
     data_root: PathBuf,
     synthetic: bool,
     /// What the external graph's sources cover (the tables' footnote).
@@ -245,18 +248,17 @@ pub(crate) struct PreparedStudy {
 }
 
 /// Stages 1–3 of the study and the list of its runs (stage 4).
-pub(crate) fn prepare_study(
-    opts: &ReproduceOptions,
-    times: &mut StageTimes,
-    times_path: &Path,
-) -> Result<PreparedStudy> {
+pub(crate) fn prepare_study(opts: &ReproduceOptions) -> Result<PreparedStudy> {
+    create_dir_all(&opts.out)?;
+    let times_path = opts.out.join("stages.json");
+    let mut times = StageTimes::load(&times_path);
     // 1. dataset
     let (data_root, synthetic) = match &opts.data {
         Some(d) => (d.clone(), false),
         None => (PathBuf::from(SYNTH_DEFAULT_DIR), true),
     };
     if synthetic {
-        timed(times, times_path, "dataset (synthetic default)", || {
+        timed(&mut times, &times_path, "dataset (synthetic default)", || {
             let cfg = ksgn_synth::SynthConfig::preset("default")?;
             let stats = ksgn_synth::stats::SceneStatistics::embedded();
             ksgn_synth::generate(&data_root, &stats, &cfg, opts.progress)?;
@@ -268,7 +270,7 @@ pub(crate) fn prepare_study(
     let prep_recipe = TrainConfig::preset(opts.preset, ModelKind::Ksgn, None, Setting::O160R26);
     let mut prep_dirs = BTreeMap::new();
     for setting in SETTINGS {
-        let dir = timed(times, times_path, &format!("prep {setting}"), || {
+        let dir = timed(&mut times, &times_path, &format!("prep {setting}"), || {
             let ds = ksgn_pointcloud::cache::prepare(
                 &data_root,
                 &prep_recipe.prep.prep_config(setting),
@@ -285,7 +287,7 @@ pub(crate) fn prepare_study(
     create_dir_all(&kg_dir)?;
     let kg_path = |setting: Setting, variant: &str| kg_dir.join(format!("{setting}-{variant}.safetensors"));
     for setting in SETTINGS {
-        timed(times, times_path, &format!("knowledge graphs {setting}"), || {
+        timed(&mut times, &times_path, &format!("knowledge graphs {setting}"), || {
             let ext_path = kg_path(setting, "external");
             let declared = kg_dir.join(format!("{setting}-external-sources.md"));
             if !ext_path.exists() || !declared.exists() {
@@ -338,16 +340,13 @@ pub(crate) fn prepare_study(
             }
         }
     }
-    Ok(PreparedStudy { data_root, synthetic, knowledge, jobs })
+    Ok(PreparedStudy { times, times_path, data_root, synthetic, knowledge, jobs })
 }
 
 /// Runs the study; returns a short summary.
 pub fn reproduce(opts: &ReproduceOptions, launcher: &dyn Launcher) -> Result<String> {
     let started = Instant::now();
-    create_dir_all(&opts.out)?;
-    let times_path = opts.out.join("stages.json");
-    let mut times = StageTimes::load(&times_path);
-    let PreparedStudy { data_root, synthetic, knowledge, jobs } = prepare_study(opts, &mut times, &times_path)?;
+    let PreparedStudy { times, times_path, data_root, synthetic, knowledge, jobs } = prepare_study(opts)?;
 
     // 5. the runs and their test evaluation, `jobs` at a time through the launcher.
     let named: Vec<(String, TrainConfig)> = jobs

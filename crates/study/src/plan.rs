@@ -5,7 +5,7 @@
 //! split). `ksgn reproduce --collect` ([`Collect`]) then builds the tables from the finished run
 //! directories. Nothing here schedules: SLURM or parallel runs the tasks.
 
-use crate::{create_dir_all, prepare_study, write_atomic, Launcher, ReproduceOptions, Result, StageTimes, StudyError};
+use crate::{create_dir_all, prepare_study, write_atomic, Launcher, ReproduceOptions, Result, StudyError};
 use ksgn_run::TrainConfig;
 use std::fmt::Write as _;
 use std::path::Path;
@@ -18,10 +18,7 @@ pub const REQUESTED_CONFIG: &str = "requested.toml";
 /// `KSGN` environment variable overrides it) and `collect` the command that builds the tables
 /// afterwards. Returns a short summary.
 pub fn write_plan(opts: &ReproduceOptions, dir: &Path, exe: &Path, collect: &str) -> Result<String> {
-    create_dir_all(&opts.out)?;
-    let times_path = opts.out.join("stages.json");
-    let mut times = StageTimes::load(&times_path);
-    let study = prepare_study(opts, &mut times, &times_path)?;
+    let study = prepare_study(opts)?;
     create_dir_all(&dir.join("logs"))?;
     let mut configs = Vec::new();
     for (_, _, _, cfg) in &study.jobs {

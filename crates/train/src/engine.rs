@@ -336,10 +336,6 @@ pub fn train_loop(
             progress_line(state.iteration, sums[0] / n_since_row.max(1) as f64, &state.last_metrics);
             last_line = Instant::now();
         }
-        if stop && !validating {
-            bar.abandon();
-            return Ok(LoopOutcome { state, interrupted: true });
-        }
         if validating {
             let metrics = tch::no_grad(|| validator.validate(model.as_ref(), val))?;
             let wall_s = wall(&started);
@@ -355,7 +351,7 @@ pub fn train_loop(
             steps.validation(state.iteration, &metrics, wall_s)?;
             sums = [0.0; 3];
             n_since_row = 0;
-            state.loss_sums = sums;
+            state.loss_sums = [0.0; 3];
             state.losses_since_row = 0;
             let value =
                 metrics.iter().find(|(k, _)| *k == validation.best_metric).map(|(_, v)| *v).ok_or_else(|| {
@@ -399,10 +395,11 @@ pub fn train_loop(
             if state.stopped_early {
                 break;
             }
-            if stop {
-                bar.abandon();
-                return Ok(LoopOutcome { state, interrupted: true });
-            }
+        }
+        if stop {
+            // Saved above: by the validation's checkpoint or the one between validations.
+            bar.abandon();
+            return Ok(LoopOutcome { state, interrupted: true });
         }
     }
     bar.finish_and_clear();
