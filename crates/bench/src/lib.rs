@@ -9,6 +9,14 @@
 //! * [`resources`]: peak memory of `ksgn prep` and `ksgn predict` children (run from `ksgn`).
 //!
 //! Only the binary calls this crate, so, like the binary, it reports errors with `anyhow`.
+//!
+//! The model section runs each `--threads` count in a fresh `ksgn bench` child (hidden flag
+//! `--child-out`), so one count's warm caches, allocator state and thread pools cannot reach the
+//! next. BENCHMARKS.md is regenerated, on a quiet machine, with the one line
+//!
+//! ```text
+//! cargo run --release -p ksgn -- bench --threads 1,2
+//! ```
 
 pub mod kg;
 pub mod model;
@@ -21,6 +29,9 @@ use anyhow::Context;
 use ksgn_plumbing::machine;
 use std::path::PathBuf;
 use std::time::Instant;
+
+/// The one command that regenerates BENCHMARKS.md (the crate doc and the file's header say it).
+pub const REGENERATE: &str = "cargo run --release -p ksgn -- bench --threads 1,2";
 
 /// The sections in the order BENCHMARKS.md has them.
 pub const SECTIONS: [&str; 6] = ["synth", "pointcloud", "kg", "model", "predict", "resources"];
@@ -40,23 +51,90 @@ pub struct BenchArgs {
     /// Seed of every generated input.
     #[arg(long, default_value_t = 7)]
     pub seed: u64,
+    /// Comma-separated libtorch thread counts; the model section measures each in its own
+    /// process.
+    #[arg(long, value_delimiter = ',', default_value = "1,2")]
+    pub threads: Vec<i32>,
+    /// Model section only at size a with quick widths and 3 timed runs: a smoke test of the
+    /// bench in seconds, not a benchmark.
+    #[arg(long)]
+    pub quick: bool,
+    /// Internal: run as the child that measures the model section at the one `--threads` count
+    /// and writes its JSON here.
+    #[arg(long, hide = true)]
+    pub child_out: Option<PathBuf>,
+}
+
+/// The child of [`model_in_fresh_processes`]: one thread count, set before any tensor exists.
+fn model_child(args: &BenchArgs, out: &std::path::Path) -> anyhow::Result<()> {
+    let &[threads] = args.threads.as_slice() else {
+        anyhow::bail!("a bench child measures one thread count, got --threads {:?}", args.threads);
+    };
+    tch::set_num_threads(threads);
+    let run = model::measure(&model::BenchOptions::new(args.seed as i64, args.quick), threads);
+    ksgn_plumbing::write_atomic(out, &serde_json::to_vec(&run)?)?;
+    Ok(())
+}
+
+/// The model section: one child of this executable per thread count, then one Markdown section.
+fn model_in_fresh_processes(args: &BenchArgs) -> anyhow::Result<String> {
+    let exe = std::env::current_exe().context("locating the ksgn executable")?;
+    let dir = tempfile::tempdir().context("bench scratch folder")?;
+    let mut runs = Vec::new();
+    for &t in &args.threads {
+        let out = dir.path().join(format!("model-{t}-threads.json"));
+        let mut child = std::process::Command::new(&exe);
+        child.args(["bench", "--only", "model", "--threads", &t.to_string(), "--seed", &args.seed.to_string()]);
+        child.arg("--child-out").arg(&out);
+        if args.quick {
+            child.arg("--quick");
+        }
+        eprintln!("[bench] model, {t} thread(s), fresh process ...");
+        let status =
+            child.status().with_context(|| format!("starting {} bench (model, {t} threads)", exe.display()))?;
+        if !status.success() {
+            anyhow::bail!("the model bench child for {t} thread(s) failed ({status})");
+        }
+        let bytes = std::fs::read(&out).with_context(|| format!("reading {}", out.display()))?;
+        runs.push(
+            serde_json::from_slice::<model::ThreadRun>(&bytes).with_context(|| format!("parsing {}", out.display()))?,
+        );
+    }
+    Ok(model::render(&model::BenchOptions::new(args.seed as i64, args.quick), &runs))
 }
 
 /// Runs the wanted sections and writes their Markdown to `args.out`.
 pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
+    if let Some(bad) = args.threads.iter().find(|&&t| t < 1) {
+        anyhow::bail!("--threads {bad}: a thread count is at least 1");
+    }
+    if args.threads.is_empty() {
+        anyhow::bail!("--threads needs at least one thread count");
+    }
+    if let Some(out) = &args.child_out {
+        return model_child(args, out);
+    }
     let wanted: Vec<&str> =
         if args.only.is_empty() { SECTIONS.to_vec() } else { args.only.iter().map(|s| s.as_str()).collect() };
     if let Some(bad) = wanted.iter().find(|s| !SECTIONS.contains(s)) {
         anyhow::bail!("unknown bench section '{bad}' (known: {})", SECTIONS.join(", "));
     }
-    let mut doc = format!(
-        "# ksgn benchmarks\n\nWritten by `ksgn bench{}` (seed {}) on {}. Every figure below was measured in that run; \
-         ratios compare against a baseline measured in the same run. Load average at the start: {}.\n\n",
-        if args.only.is_empty() { String::new() } else { format!(" --only {}", wanted.join(",")) },
-        args.seed,
-        machine::describe(),
-        machine::load_average()
-    );
+    let load_start = machine::load_average();
+    let tuning = ksgn_plumbing::numerics::process_tuning();
+    let on = |v: Option<bool>| match v {
+        Some(true) => "on",
+        Some(false) => "off",
+        None => "not set",
+    };
+    let mut flags = String::new();
+    if !args.only.is_empty() {
+        flags.push_str(&format!(" --only {}", wanted.join(",")));
+    }
+    flags.push_str(&format!(" --threads {}", args.threads.iter().map(|t| t.to_string()).collect::<Vec<_>>().join(",")));
+    if args.quick {
+        flags.push_str(" --quick");
+    }
+    let mut doc = String::new();
     for s in wanted {
         eprintln!("[bench] {s} ...");
         let t = Instant::now();
@@ -71,9 +149,10 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
             "kg" => {
                 kg::run(&kg::BenchConfig { seed: args.seed, ..Default::default() }).context("knowledge-graph bench")?
             }
-            "model" => model::run(&model::BenchOptions { seed: args.seed as i64, ..Default::default() }),
+            "model" => model_in_fresh_processes(args)?,
             "predict" => predict::run(&predict::BenchOptions {
                 seed: args.seed,
+                threads: args.threads.iter().map(|&t| t as usize).collect(),
                 plot: Some(PathBuf::from("results/bench/predict_latency.png")),
                 ..Default::default()
             })
@@ -85,7 +164,20 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
         doc.push_str(section.trim_end());
         doc.push_str("\n\n");
     }
-    doc.push_str(&format!("Load average at the end: {}.\n", machine::load_average()));
+    let header = format!(
+        "# ksgn benchmarks\n\nRegenerate (on a quiet machine): `{REGENERATE}`.\n\nWritten by `ksgn bench{flags}` (seed {}) on {}. Every figure below was measured in that run; \
+         ratios compare against a baseline measured in the same run.\n\n\
+         Settings: flush-to-zero {}, heap-only allocations {} (`ksgn_plumbing::numerics`); precision fp32; \
+         threads {} (the model section: one fresh process per count; the predict section: one process). \
+         Load average at the start {load_start}, at the end {}.\n\n",
+        args.seed,
+        machine::describe(),
+        on(tuning.map(|t| t.flush_denormals)),
+        on(tuning.map(|t| t.heap_only_allocations)),
+        args.threads.iter().map(|t| t.to_string()).collect::<Vec<_>>().join(", "),
+        machine::load_average()
+    );
+    doc.insert_str(0, &header);
     ksgn_plumbing::write_atomic(&args.out, doc.as_bytes())?;
     println!("wrote {}", args.out.display());
     Ok(())
@@ -99,7 +191,15 @@ mod tests {
     fn an_unknown_section_is_refused_before_anything_runs() {
         let dir = tempfile::tempdir().unwrap();
         let out = dir.path().join("BENCHMARKS.md");
-        let args = BenchArgs { only: vec!["synth".into(), "gpu".into()], out: out.clone(), data: None, seed: 7 };
+        let args = BenchArgs {
+            only: vec!["synth".into(), "gpu".into()],
+            out: out.clone(),
+            data: None,
+            seed: 7,
+            threads: vec![1, 2],
+            quick: false,
+            child_out: None,
+        };
         let e = run(&args).unwrap_err().to_string();
         assert!(e.contains("unknown bench section 'gpu'") && e.contains(&SECTIONS.join(", ")), "{e}");
         assert!(!out.exists());

@@ -1,18 +1,21 @@
-//! Timing of the three models of `ksgn-model` (reference widths) on random scenes of three sizes,
-//! 1 and 2 threads, and the achieved GFLOP/s of the PointNet encoders against the CPU's peak.
+//! Timing of the three models of `ksgn-model` on random scenes of three sizes, the achieved
+//! GFLOP/s of the PointNet encoders against the CPU's peak, and the optimizer step (fused Adam
+//! against its tensor-op reference).
 //!
-//! [`run`] returns a Markdown section. Every figure is the
-//! median of several runs after warm-up; baselines of the same run are the `conv1d` PointNet
-//! (the PyTorch reference's formulation) and a large matrix multiply (attainable peak). The
-//! PyTorch reference timings of `reference-timings.md` come from a different run and are only
-//! shown as context.
+//! Each thread count is measured by [`measure`] in its own `ksgn bench` child process (libtorch's
+//! intra-op threads set before any tensor work), which returns a [`ThreadRun`]; [`render`] turns
+//! the runs into the Markdown section. Every cell reports min / median / max of its timed runs
+//! after warm-ups ([`Plan`]). The PyTorch reference figures are from another run and are shown
+//! with their date only, never as a ratio.
 
 use ksgn_kg_build::{EdgeSource, EdgeType, KgVariant, KnowledgeGraph, Matrix3};
 use ksgn_model::{build_model, ksgn, parameter_count, sgpn, ModelConfig, ModelKind, SceneBatch, SceneGraphModel};
 use ksgn_plumbing::machine;
+use ksgn_train::adam::Adam;
+use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
 use std::time::Instant;
-use tch::{nn, nn::OptimizerConfig, Device, Kind, Tensor};
+use tch::{nn, Device, Kind, Tensor};
 
 /// One benchmark scene size.
 #[derive(Debug, Clone, Copy)]
@@ -30,37 +33,6 @@ pub const SIZES: [SceneSize; 3] = [
     SceneSize { name: "b", objects: 30, edges: 300, points: 256, union_points: 512 },
     SceneSize { name: "c", objects: 80, edges: 1500, points: 256, union_points: 512 },
 ];
-
-#[derive(Debug, Clone)]
-pub struct BenchOptions {
-    pub threads: Vec<i32>,
-    pub seed: i64,
-    pub n_classes: i64,
-    pub n_predicates: i64,
-    pub point_channels: i64,
-    /// Keep repeating a measurement until this many seconds have passed (after `min_runs`).
-    pub seconds_per_cell: f64,
-    pub min_runs: usize,
-    pub max_runs: usize,
-    /// Minimum runs for size c (fewer: its SGPN/KSGN steps take seconds).
-    pub min_runs_large: usize,
-}
-
-impl Default for BenchOptions {
-    fn default() -> Self {
-        BenchOptions {
-            threads: vec![1, 2],
-            seed: 2020,
-            n_classes: 160,
-            n_predicates: 26,
-            point_channels: 3,
-            seconds_per_cell: 1.0,
-            min_runs: 3,
-            max_runs: 30,
-            min_runs_large: 1,
-        }
-    }
-}
 
 /// A random scene with the given size (subject ≠ object), seeded by `tch::manual_seed`.
 pub fn random_scene(size: &SceneSize, point_channels: i64, n_classes: i64, n_predicates: i64, seed: i64) -> SceneBatch {
@@ -121,21 +93,6 @@ pub fn random_kg(n_classes: i64, n_predicates: i64, seed: i64) -> KnowledgeGraph
     }
 }
 
-/// Median seconds of `f` after one warm-up call: at least `min_runs` runs, then more until
-/// `budget_s` has passed or `max_runs` is reached. Returns (median, runs).
-fn median_time(min_runs: usize, max_runs: usize, budget_s: f64, mut f: impl FnMut()) -> (f64, usize) {
-    f();
-    let start = Instant::now();
-    let mut times = Vec::new();
-    while times.len() < min_runs || (times.len() < max_runs && start.elapsed().as_secs_f64() < budget_s) {
-        let t = Instant::now();
-        f();
-        times.push(t.elapsed().as_secs_f64());
-    }
-    times.sort_by(|a, b| a.total_cmp(b));
-    (times[times.len() / 2], times.len())
-}
-
 fn training_loss(m: &dyn SceneGraphModel, b: &SceneBatch) -> Tensor {
     let out = m.forward_t(b, true);
     out.object_logits.cross_entropy_for_logits(&b.object_labels)
@@ -147,36 +104,186 @@ fn training_loss(m: &dyn SceneGraphModel, b: &SceneBatch) -> Tensor {
         )
 }
 
-/// Attainable fp32 GFLOP/s: median of a 2048² × 2048² matmul into a preallocated output.
-fn matmul_peak() -> f64 {
-    let a = Tensor::randn([2048i64, 2048], (Kind::Float, Device::Cpu));
-    let b = Tensor::randn([2048i64, 2048], (Kind::Float, Device::Cpu));
-    let out = Tensor::zeros([2048i64, 2048], (Kind::Float, Device::Cpu));
-    let (t, _) = median_time(5, 20, 1.0, || {
-        let _ = a.matmul_out(&out, &b);
-    });
-    2.0 * 2048f64.powi(3) / t / 1e9
+/// How many runs each cell gets, and at which sizes and widths.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq)]
+pub struct Plan {
+    /// Quick: size a only, `ModelConfig::quick` widths, 1 warm-up + 3 timed runs (a smoke test
+    /// of the bench, seconds); otherwise reference widths at a, b, c.
+    pub quick: bool,
+    pub warmups: usize,
+    pub runs: usize,
+    /// Size c's whole-model cells (SGPN and KSGN steps take seconds there).
+    pub warmups_large: usize,
+    pub runs_large: usize,
 }
 
-/// PyTorch reference (reference-timings.md, measured in a different run): per (model, size)
-/// train 1t, train 2t, inference 1t, inference 2t in ms.
-fn pytorch_reference(kind: ModelKind, size: &str) -> Option<[f64; 4]> {
-    Some(match (kind, size) {
-        (ModelKind::Sgfn, "a") => [45.6, 33.4, 8.4, 6.2],
-        (ModelKind::Sgfn, "b") => [115.6, 77.2, 34.4, 22.1],
-        (ModelKind::Sgfn, "c") => [367.9, 212.7, 93.5, 60.4],
-        (ModelKind::Sgpn, "a") => [116.7, 69.7, 42.8, 21.4],
-        (ModelKind::Sgpn, "b") => [1422.6, 845.0, 536.1, 387.7],
-        (ModelKind::Sgpn, "c") => [10044.6, 5043.5, 4498.9, 1862.1],
-        _ => return None,
-    })
+impl Plan {
+    pub fn new(quick: bool) -> Plan {
+        if quick {
+            Plan { quick, warmups: 1, runs: 3, warmups_large: 1, runs_large: 3 }
+        } else {
+            Plan { quick, warmups: 5, runs: 30, warmups_large: 2, runs_large: 5 }
+        }
+    }
+
+    fn sizes(&self) -> &'static [SceneSize] {
+        if self.quick {
+            &SIZES[..1]
+        } else {
+            &SIZES
+        }
+    }
+
+    fn model_config(&self, kind: ModelKind) -> ModelConfig {
+        if self.quick {
+            ModelConfig::quick(kind)
+        } else {
+            ModelConfig::reference(kind)
+        }
+    }
+
+    fn counts(&self, size: &SceneSize) -> (usize, usize) {
+        if size.name == "c" {
+            (self.warmups_large, self.runs_large)
+        } else {
+            (self.warmups, self.runs)
+        }
+    }
+}
+
+/// Fixed inputs of the section.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
+pub struct BenchOptions {
+    pub seed: i64,
+    pub n_classes: i64,
+    pub n_predicates: i64,
+    pub point_channels: i64,
+    pub plan: Plan,
+}
+
+impl BenchOptions {
+    pub fn new(seed: i64, quick: bool) -> BenchOptions {
+        BenchOptions { seed, n_classes: 160, n_predicates: 26, point_channels: 3, plan: Plan::new(quick) }
+    }
+}
+
+/// The timed runs of one cell, in milliseconds, in the order they ran.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Timing {
+    pub warmups: usize,
+    pub ms: Vec<f64>,
+}
+
+impl Timing {
+    /// `f` run `warmups` times untimed, then `runs` times timed.
+    pub fn measure(warmups: usize, runs: usize, mut f: impl FnMut()) -> Timing {
+        for _ in 0..warmups {
+            f();
+        }
+        let ms = (0..runs.max(1))
+            .map(|_| {
+                let t = Instant::now();
+                f();
+                t.elapsed().as_secs_f64() * 1e3
+            })
+            .collect();
+        Timing { warmups, ms }
+    }
+
+    fn sorted(&self) -> Vec<f64> {
+        let mut v = self.ms.clone();
+        v.sort_by(|a, b| a.total_cmp(b));
+        v
+    }
+
+    pub fn min(&self) -> f64 {
+        self.sorted()[0]
+    }
+
+    /// The middle run (the mean of the two middle ones for an even count).
+    pub fn median(&self) -> f64 {
+        let v = self.sorted();
+        let n = v.len();
+        if n % 2 == 1 {
+            v[n / 2]
+        } else {
+            (v[n / 2 - 1] + v[n / 2]) / 2.0
+        }
+    }
+
+    pub fn max(&self) -> f64 {
+        self.sorted()[self.ms.len() - 1]
+    }
+
+    /// `min / median / max (N)` in ms with the given decimals.
+    fn cell(&self, decimals: usize) -> String {
+        format!("{:.d$} / {:.d$} / {:.d$} ({})", self.min(), self.median(), self.max(), self.ms.len(), d = decimals)
+    }
+}
+
+/// One encoder at one size.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct EncoderRow {
+    pub size: String,
+    pub encoder: String,
+    pub gflop: f64,
+    pub matmul: Timing,
+    pub conv1d: Timing,
+}
+
+/// One model at one size.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct ModelRow {
+    pub model: String,
+    pub params: i64,
+    pub size: String,
+    pub train_step: Timing,
+    pub inference: Timing,
+}
+
+/// The optimizer step alone for one model at quick widths.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct OptimizerRow {
+    pub model: String,
+    pub params: i64,
+    pub fused: Timing,
+    pub reference: Timing,
+}
+
+/// Everything one child process measured at one thread count.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct ThreadRun {
+    pub threads: i32,
+    /// The child's own settings (`ksgn_plumbing::numerics`), `None` when it was not tuned.
+    pub flush_denormals: Option<bool>,
+    pub heap_only_allocations: Option<bool>,
+    pub load_start: String,
+    pub load_end: String,
+    /// Median GFLOP/s of an n³ fp32 matmul (n in `peak_n`).
+    pub peak_gflops: f64,
+    pub peak_n: i64,
+    pub encoders: Vec<EncoderRow>,
+    pub models: Vec<ModelRow>,
+    pub optimizer: Vec<OptimizerRow>,
+}
+
+/// Warm-ups and timed runs of each optimizer-step cell, quick or not.
+pub const OPTIMIZER_WARMUPS: usize = 5;
+pub const OPTIMIZER_RUNS: usize = 30;
+
+fn matmul_gflops(n: i64, plan: &Plan) -> f64 {
+    let a = Tensor::randn([n, n], (Kind::Float, Device::Cpu));
+    let b = Tensor::randn([n, n], (Kind::Float, Device::Cpu));
+    let out = Tensor::zeros([n, n], (Kind::Float, Device::Cpu));
+    let t = Timing::measure(plan.warmups, plan.runs.min(10), || {
+        let _ = a.matmul_out(&out, &b);
+    });
+    2.0 * (n as f64).powi(3) / (t.median() / 1e3) / 1e9
 }
 
 struct Built {
-    _vs: nn::VarStore,
+    vs: nn::VarStore,
     model: Box<dyn SceneGraphModel>,
-    opt: nn::Optimizer,
-    params: i64,
 }
 
 fn build(cfg: &ModelConfig, o: &BenchOptions, kg: &KnowledgeGraph) -> Built {
@@ -184,173 +291,314 @@ fn build(cfg: &ModelConfig, o: &BenchOptions, kg: &KnowledgeGraph) -> Built {
     let vs = nn::VarStore::new(Device::Cpu);
     let model = build_model(&vs.root(), cfg, o.n_classes, o.n_predicates, o.point_channels, Some(kg))
         .expect("bench model builds");
-    let opt = nn::Adam::default().build(&vs, 1e-4).expect("Adam");
-    let params = parameter_count(&vs);
-    Built { _vs: vs, model, opt, params }
+    Built { vs, model }
 }
 
-/// Runs the whole benchmark (about 2–3 minutes on 2 cores) and returns its Markdown section.
-pub fn run(o: &BenchOptions) -> String {
-    let old_threads = tch::get_num_threads();
-    let machine::Cpu { model: cpu, mhz, avx512, cores: nproc, .. } = machine::cpu();
+/// Measures every cell at the calling process's thread count, which must be set (and nothing
+/// else timed) before: `ksgn bench` calls it in a fresh child per thread count.
+pub fn measure(o: &BenchOptions, threads: i32) -> ThreadRun {
+    let load_start = machine::load_average();
+    let plan = o.plan;
     let kg = random_kg(o.n_classes, o.n_predicates, o.seed);
-    let mut md = String::new();
-    let _ = writeln!(md, "## Models: SGPN, SGFN, KSGN (`ksgn-model`)\n");
-    let _ = writeln!(
-        md,
-        "Machine: `nproc` = {nproc}, CPU `{cpu}` at {mhz:.0} MHz{}; libtorch (tch 0.26), CPU; seed {}; {} classes, {} predicates, xyz points. \
-         Reference-config widths (KSGN: H = {}, T = {}, external KG of random values with 3+1+1+2 edge types, 300-d features). \
-         Random inputs; each figure is the median of N runs after one warm-up (N ≥ {}, ≥ {} for size c, repeated for up to {:.1} s). \
-         Train step = train-mode forward + CE/BCE loss + backward + Adam step; inference = eval-mode forward under `no_grad`.\n",
-        if avx512 { ", AVX-512" } else { "" },
-        o.seed,
-        o.n_classes,
-        o.n_predicates,
-        ksgn::Config::default().hidden,
-        ksgn::Config::default().steps,
-        o.min_runs,
-        o.min_runs_large,
-        o.seconds_per_cell
-    );
+    let peak_n = if plan.quick { 512 } else { 2048 };
+    let peak_gflops = matmul_gflops(peak_n, &plan);
 
-    // Peak FLOP/s: theoretical (2 FMA units × 16 f32 lanes × 2 FLOP × clock per core, an assumption
-    // for AVX-512 server cores) and attainable (a large matmul, measured now).
-    let lanes = if avx512 { 16.0 } else { 8.0 };
-    let theo_core = 2.0 * lanes * 2.0 * mhz / 1e3;
-    let mut peaks = Vec::new();
-    for &t in &o.threads {
-        tch::set_num_threads(t);
-        peaks.push((t, matmul_peak()));
-    }
-    let _ = writeln!(md, "### CPU peak (fp32)\n");
-    let _ = writeln!(md, "| threads | theoretical GFLOP/s (2 FMA × {lanes} lanes × 2 × clock × threads) | measured 2048³ matmul GFLOP/s |");
-    let _ = writeln!(md, "|---|---|---|");
-    for &(t, p) in &peaks {
-        let _ = writeln!(md, "| {t} | {:.0} | {:.1} |", theo_core * t as f64, p);
-    }
-
-    // PointNet encoders alone (SGPN/KSGN widths: C → 64 → 128 → 256), matmul vs conv1d.
-    let _ = writeln!(md, "\n### PointNet encoders (inference, no grad; widths C→64→128→256)\n");
-    let _ = writeln!(md, "FLOPs = 2 · rows · Σ(d_in · d_out) of the three matmuls (bias/ReLU/max not counted). Baseline in this run: the same layers as `conv1d(k=1)`, the PyTorch reference's formulation.\n");
-    let _ = writeln!(md, "| size | encoder | GFLOP | threads | matmul ms | GFLOP/s | % of measured peak | % of theoretical | conv1d ms | conv1d / matmul |");
-    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|---|");
-    let sgpn_cfg = ModelConfig::reference(ModelKind::Sgpn);
-    for size in &SIZES {
+    // PointNet encoders alone (SGPN widths), matmul vs conv1d.
+    let mut encoders = Vec::new();
+    let ModelConfig::Sgpn(sgpn_cfg) = plan.model_config(ModelKind::Sgpn) else { unreachable!() };
+    for size in plan.sizes() {
         let b = random_scene(size, o.point_channels, o.n_classes, o.n_predicates, o.seed);
         tch::manual_seed(o.seed);
         let vs = nn::VarStore::new(Device::Cpu);
-        let ModelConfig::Sgpn(c) = &sgpn_cfg else { unreachable!() };
-        let sgpn = sgpn::Sgpn::new(&vs.root(), c, o.n_classes, o.n_predicates, o.point_channels);
+        let sgpn = sgpn::Sgpn::new(&vs.root(), &sgpn_cfg, o.n_classes, o.n_predicates, o.point_channels);
         let [enc_obj, enc_union] = sgpn.encoders();
         for (name, enc, input, rows, pts) in [
             ("object", enc_obj, &b.object_points, size.objects, size.points),
             ("union", enc_union, &b.union_points, size.edges, size.union_points),
         ] {
+            let (w, r) = (plan.warmups, plan.runs);
+            let matmul = tch::no_grad(|| Timing::measure(w, r, || drop(enc.forward(input))));
+            let conv1d = tch::no_grad(|| Timing::measure(w, r, || drop(enc.forward_conv1d(input))));
             let gflop = enc.flops(rows, pts) as f64 / 1e9;
-            for (&t, &(_, peak)) in o.threads.iter().zip(&peaks) {
-                tch::set_num_threads(t);
-                let (mm, _) = tch::no_grad(|| {
-                    median_time(o.min_runs, o.max_runs, o.seconds_per_cell / 2.0, || drop(enc.forward(input)))
-                });
-                let (cv, _) = tch::no_grad(|| {
-                    median_time(o.min_runs, o.max_runs, o.seconds_per_cell / 2.0, || drop(enc.forward_conv1d(input)))
-                });
-                let rate = gflop / mm;
-                let _ = writeln!(
-                    md,
-                    "| {} | {name} | {gflop:.3} | {t} | {:.2} | {rate:.1} | {:.0} % | {:.0} % | {:.2} | {:.2} |",
-                    size.name,
-                    mm * 1e3,
-                    100.0 * rate / peak,
-                    100.0 * rate / (theo_core * t as f64),
-                    cv * 1e3,
-                    cv / mm
-                );
-            }
+            encoders.push(EncoderRow { size: size.name.into(), encoder: name.into(), gflop, matmul, conv1d });
         }
     }
 
-    // Whole models.
-    let _ = writeln!(md, "\n### Whole models (reference widths), ms per scene\n");
-    let _ = writeln!(md, "PyTorch columns: reference-timings.md (3DSSG `cvpr21` code, torch 2.13 eager, same machine kind, **measured in a different run**); ratio = PyTorch ms / ours (> 1: ours faster).\n");
-    let _ = writeln!(md, "| model | params | size | threads | train step ms (N) | inference ms (N) | PyTorch train ms | train ratio | PyTorch inference ms | inference ratio |");
-    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|---|");
+    // Whole models: the training's own optimizer (`ksgn_train::Adam`), as `ksgn train` steps.
+    let mut models = Vec::new();
     for kind in ModelKind::ALL {
-        let cfg = ModelConfig::reference(kind);
-        let mut built = build(&cfg, o, &kg);
-        for size in &SIZES {
+        let built = build(&plan.model_config(kind), o, &kg);
+        let mut adam = Adam::new(&built.vs, 1e-4);
+        let params = parameter_count(&built.vs);
+        for size in plan.sizes() {
             let b = random_scene(size, o.point_channels, o.n_classes, o.n_predicates, o.seed + 1);
-            let min_runs = if size.name == "c" { o.min_runs_large } else { o.min_runs };
-            for (ti, &t) in o.threads.iter().enumerate() {
-                tch::set_num_threads(t);
-                let (inf, n_inf) = tch::no_grad(|| {
-                    median_time(min_runs, o.max_runs, o.seconds_per_cell, || drop(built.model.forward_t(&b, false)))
-                });
-                let Built { model, opt, .. } = &mut built;
-                let (train, n_train) = median_time(min_runs, o.max_runs, o.seconds_per_cell, || {
-                    let loss = training_loss(model.as_ref(), &b);
-                    opt.backward_step(&loss);
-                });
-                let (ref_train, ref_inf) = match pytorch_reference(kind, size.name) {
-                    Some(r) => (r[ti.min(1)], r[2 + ti.min(1)]),
-                    None => (f64::NAN, f64::NAN),
-                };
-                let cell = |v: f64| {
-                    if v.is_nan() {
-                        "–".to_string()
-                    } else {
-                        format!("{v:.1}")
-                    }
-                };
-                let ratio = |r: f64, ours: f64| {
-                    if r.is_nan() {
-                        "–".to_string()
-                    } else {
-                        format!("{:.2}", r / (ours * 1e3))
-                    }
-                };
-                let _ = writeln!(
-                    md,
-                    "| {} | {:.2} M | {} | {t} | {:.1} ({n_train}) | {:.1} ({n_inf}) | {} | {} | {} | {} |",
-                    kind.name(),
-                    built.params as f64 / 1e6,
-                    size.name,
-                    train * 1e3,
-                    inf * 1e3,
-                    cell(ref_train),
-                    ratio(ref_train, train),
-                    cell(ref_inf),
-                    ratio(ref_inf, inf)
-                );
-            }
+            let (w, r) = plan.counts(size);
+            let inference = tch::no_grad(|| Timing::measure(w, r, || drop(built.model.forward_t(&b, false))));
+            let train_step = Timing::measure(w, r, || {
+                adam.zero_grad();
+                training_loss(built.model.as_ref(), &b).backward();
+                adam.step();
+            });
+            models.push(ModelRow { model: kind.name().into(), params, size: size.name.into(), train_step, inference });
         }
     }
 
-    // Quick configs at size a (what training experiments on 2 cores use).
-    let _ = writeln!(md, "\n### `ModelConfig::quick` at size a (train step)\n");
-    let _ = writeln!(md, "| model | params | threads | train step ms | 1500 steps (s) |");
-    let _ = writeln!(md, "|---|---|---|---|---|");
-    let size = &SIZES[0];
-    let b = random_scene(size, o.point_channels, o.n_classes, o.n_predicates, o.seed + 2);
+    // The optimizer step alone at quick widths (what the study trains), fused against the
+    // tensor-op chain, on the gradients of one real step.
+    let mut optimizer = Vec::new();
+    let b = random_scene(&SIZES[0], o.point_channels, o.n_classes, o.n_predicates, o.seed + 2);
     for kind in ModelKind::ALL {
-        let mut built = build(&ModelConfig::quick(kind), o, &kg);
-        for &t in &o.threads {
-            tch::set_num_threads(t);
-            let Built { model, opt, .. } = &mut built;
-            let (train, _) = median_time(o.min_runs, o.max_runs, o.seconds_per_cell, || {
-                let loss = training_loss(model.as_ref(), &b);
-                opt.backward_step(&loss);
-            });
+        let built = build(&ModelConfig::quick(kind), o, &kg);
+        let mut adam = Adam::new(&built.vs, 1e-4);
+        adam.zero_grad();
+        training_loss(built.model.as_ref(), &b).backward();
+        // Milliseconds each, so the full counts even under `--quick`.
+        let (w, r) = (OPTIMIZER_WARMUPS, OPTIMIZER_RUNS);
+        let fused = Timing::measure(w, r, || adam.step());
+        let reference = Timing::measure(w, r, || adam.step_reference());
+        let params = parameter_count(&built.vs);
+        optimizer.push(OptimizerRow { model: kind.name().into(), params, fused, reference });
+    }
+
+    let tuning = ksgn_plumbing::numerics::process_tuning();
+    ThreadRun {
+        threads,
+        flush_denormals: tuning.map(|t| t.flush_denormals),
+        heap_only_allocations: tuning.map(|t| t.heap_only_allocations),
+        load_start,
+        load_end: machine::load_average(),
+        peak_gflops,
+        peak_n,
+        encoders,
+        models,
+        optimizer,
+    }
+}
+
+/// PyTorch reference medians (3DSSG `cvpr21` code, torch 2.13 eager, glibc allocator fix as in
+/// `ksgn_plumbing::numerics`), ms, from the performance issue: **another run**, 2026-12-15, same
+/// machine kind. Per (model, size): train 1 thr, train 2 thr, inference 1 thr, inference 2 thr.
+pub const PYTORCH_REFERENCE_DATE: &str = "2026-12-15";
+fn pytorch_reference(model: &str, size: &str) -> Option<[f64; 4]> {
+    Some(match (model, size) {
+        ("SGFN", "a") => [42.3, 31.4, 7.8, 6.3],
+        ("SGFN", "b") => [103.7, 69.3, 29.1, 17.0],
+        ("SGFN", "c") => [338.4, 209.9, 97.4, 54.2],
+        ("SGPN", "a") => [125.6, 67.7, 40.3, 19.9],
+        ("SGPN", "b") => [843.2, 445.9, 293.9, 153.6],
+        ("SGPN", "c") => [4006.7, 2069.5, 1481.6, 717.6],
+        _ => return None,
+    })
+}
+
+fn flag(v: Option<bool>) -> &'static str {
+    match v {
+        Some(true) => "on",
+        Some(false) => "off",
+        None => "not set",
+    }
+}
+
+/// The Markdown section from the runs of [`measure`], one per thread count.
+pub fn render(o: &BenchOptions, runs: &[ThreadRun]) -> String {
+    let plan = o.plan;
+    let machine::Cpu { model: cpu, mhz, avx512, cores: nproc, .. } = machine::cpu();
+    let mut md = String::new();
+    let _ = writeln!(md, "## Models: SGPN, SGFN, KSGN (`ksgn-model`)\n");
+    let _ = writeln!(
+        md,
+        "Machine: `nproc` = {nproc}, CPU `{cpu}` at {mhz:.0} MHz{}; libtorch (tch 0.26), CPU; precision fp32; seed {}; {} classes, {} predicates, xyz points. \
+         {} widths{}. Random inputs. Every cell: min / median / max ms of N timed runs after {} warm-ups \
+         (size c's whole-model cells: {} runs after {} warm-ups), each thread count in a fresh process. \
+         Train step = zero_grad + train-mode forward + CE/BCE loss + backward + `ksgn_train::Adam` step; inference = eval-mode forward under `no_grad`.\n",
+        if avx512 { ", AVX-512" } else { "" },
+        o.seed,
+        o.n_classes,
+        o.n_predicates,
+        if plan.quick { "`ModelConfig::quick`" } else { "Reference-config" },
+        if plan.quick {
+            ", size a only (`--quick`: a smoke test of the bench, not a benchmark)".to_string()
+        } else {
+            format!(
+                " (KSGN: H = {}, T = {}, external KG of random values with 3+1+1+2 edge types, 300-d features)",
+                ksgn::Config::default().hidden,
+                ksgn::Config::default().steps
+            )
+        },
+        plan.warmups,
+        plan.runs_large,
+        plan.warmups_large,
+    );
+    let _ = writeln!(md, "| threads | flush-to-zero | heap-only allocations | load average start → end |");
+    let _ = writeln!(md, "|---|---|---|---|");
+    for r in runs {
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {} → {} |",
+            r.threads,
+            flag(r.flush_denormals),
+            flag(r.heap_only_allocations),
+            r.load_start,
+            r.load_end
+        );
+    }
+
+    // Peak FLOP/s: theoretical (2 FMA units × lanes × 2 FLOP × clock per core, an assumption for
+    // AVX-512 server cores) and attainable (a large matmul, measured now).
+    let lanes = if avx512 { 16.0 } else { 8.0 };
+    let theo_core = 2.0 * lanes * 2.0 * mhz / 1e3;
+    let _ = writeln!(md, "\n### CPU peak (fp32)\n");
+    let _ = writeln!(
+        md,
+        "| threads | theoretical GFLOP/s (2 FMA × {lanes} lanes × 2 × clock × threads) | measured n³ matmul GFLOP/s (median) | n |"
+    );
+    let _ = writeln!(md, "|---|---|---|---|");
+    for r in runs {
+        let _ = writeln!(
+            md,
+            "| {} | {:.0} | {:.1} | {} |",
+            r.threads,
+            theo_core * r.threads as f64,
+            r.peak_gflops,
+            r.peak_n
+        );
+    }
+
+    let _ = writeln!(md, "\n### PointNet encoders (inference, no grad; SGPN widths)\n");
+    let _ = writeln!(md, "FLOPs = 2 · rows · Σ(d_in · d_out) of the three matmuls (bias/ReLU/max not counted); GFLOP/s from the median. Baseline in the same process: the same layers as `conv1d(k=1)`, the PyTorch reference's formulation.\n");
+    let _ = writeln!(md, "| size | encoder | GFLOP | threads | matmul ms (N) | GFLOP/s | % of measured peak | % of theoretical | conv1d ms (N) | conv1d / matmul (medians) |");
+    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|---|");
+    for i in 0..runs.first().map_or(0, |r| r.encoders.len()) {
+        for r in runs {
+            let e = &r.encoders[i];
+            let rate = e.gflop / (e.matmul.median() / 1e3);
             let _ = writeln!(
                 md,
-                "| {} | {:.3} M | {t} | {:.1} | {:.0} |",
-                kind.name(),
-                built.params as f64 / 1e6,
-                train * 1e3,
-                1500.0 * train
+                "| {} | {} | {:.3} | {} | {} | {rate:.1} | {:.0} % | {:.0} % | {} | {:.2} |",
+                e.size,
+                e.encoder,
+                e.gflop,
+                r.threads,
+                e.matmul.cell(2),
+                100.0 * rate / r.peak_gflops,
+                100.0 * rate / (theo_core * r.threads as f64),
+                e.conv1d.cell(2),
+                e.conv1d.median() / e.matmul.median()
             );
         }
     }
-    tch::set_num_threads(old_threads);
+
+    let _ = writeln!(md, "\n### Whole models, ms per scene\n");
+    let _ = writeln!(md, "| model | params | size | threads | train step ms (N) | inference ms (N) |");
+    let _ = writeln!(md, "|---|---|---|---|---|---|");
+    for i in 0..runs.first().map_or(0, |r| r.models.len()) {
+        for r in runs {
+            let m = &r.models[i];
+            let _ = writeln!(
+                md,
+                "| {} | {:.2} M | {} | {} | {} | {} |",
+                m.model,
+                m.params as f64 / 1e6,
+                m.size,
+                r.threads,
+                m.train_step.cell(1),
+                m.inference.cell(1)
+            );
+        }
+    }
+    if !plan.quick {
+        let _ = writeln!(
+            md,
+            "\nPyTorch reference medians, **from another run** ({PYTORCH_REFERENCE_DATE}, the performance issue: 3DSSG `cvpr21` code, torch 2.13 eager, \
+             the same allocator setting, same machine kind). Context only: they were not measured in this window, so no ratio against them is given.\n"
+        );
+        let _ = writeln!(md, "| model | size | train 1 thr | train 2 thr | inference 1 thr | inference 2 thr |");
+        let _ = writeln!(md, "|---|---|---|---|---|---|");
+        for model in ["SGFN", "SGPN"] {
+            for size in &SIZES {
+                if let Some([t1, t2, i1, i2]) = pytorch_reference(model, size.name) {
+                    let _ = writeln!(md, "| {model} | {} | {t1:.1} | {t2:.1} | {i1:.1} | {i2:.1} |", size.name);
+                }
+            }
+        }
+    }
+
+    let _ = writeln!(md, "\n### Optimizer step alone (`ModelConfig::quick`, gradients of one size-a step)\n");
+    let _ = writeln!(md, "Fused: `Adam::step` (one pass per variable); reference: `Adam::step_reference` (the tensor-op chain it replaced), in the same process; {OPTIMIZER_RUNS} runs after {OPTIMIZER_WARMUPS} warm-ups.\n");
+    let _ =
+        writeln!(md, "| model | params | threads | fused ms (N) | tensor-op ms (N) | tensor-op / fused (medians) |");
+    let _ = writeln!(md, "|---|---|---|---|---|---|");
+    for i in 0..runs.first().map_or(0, |r| r.optimizer.len()) {
+        for r in runs {
+            let a = &r.optimizer[i];
+            let _ = writeln!(
+                md,
+                "| {} | {:.3} M | {} | {} | {} | {:.2} |",
+                a.model,
+                a.params as f64 / 1e6,
+                r.threads,
+                a.fused.cell(3),
+                a.reference.cell(3),
+                a.reference.median() / a.fused.median()
+            );
+        }
+    }
     md
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn timing_statistics_are_min_median_max_of_the_runs() {
+        let t = Timing { warmups: 0, ms: vec![3.0, 1.0, 2.0, 10.0] };
+        assert_eq!((t.min(), t.median(), t.max()), (1.0, 2.5, 10.0));
+        let t = Timing { warmups: 0, ms: vec![5.0, 1.0, 2.0] };
+        assert_eq!((t.min(), t.median(), t.max()), (1.0, 2.0, 5.0));
+        assert_eq!(t.cell(1), "1.0 / 2.0 / 5.0 (3)");
+    }
+
+    /// The PyTorch figures appear with their date and the other-run note, and no column of the
+    /// section sets them against this run's times.
+    #[test]
+    fn reference_figures_are_dated_context_without_ratios() {
+        let t = |ms: f64| Timing { warmups: 5, ms: vec![ms, ms * 1.1, ms * 0.9] };
+        let models = ["SGPN", "SGFN"]
+            .iter()
+            .flat_map(|m| {
+                SIZES.iter().map(move |s| ModelRow {
+                    model: m.to_string(),
+                    params: 1000,
+                    size: s.name.into(),
+                    train_step: t(10.0),
+                    inference: t(2.0),
+                })
+            })
+            .collect();
+        let run = ThreadRun {
+            threads: 1,
+            flush_denormals: Some(true),
+            heap_only_allocations: Some(false),
+            load_start: "0.10".into(),
+            load_end: "0.20".into(),
+            peak_gflops: 100.0,
+            peak_n: 2048,
+            encoders: vec![],
+            models,
+            optimizer: vec![OptimizerRow { model: "SGFN".into(), params: 10, fused: t(1.0), reference: t(2.0) }],
+        };
+        let md = render(&BenchOptions::new(7, false), &[run]);
+        assert!(md.contains(&format!("**from another run** ({PYTORCH_REFERENCE_DATE}")), "{md}");
+        assert!(md.contains("| SGPN | c | 4006.7 | 2069.5 | 1481.6 | 717.6 |"), "{md}");
+        assert!(md.contains("| 1 | on | off | 0.10 → 0.20 |"), "{md}");
+        // Only same-process comparisons are ratios: neither the whole-model table nor the
+        // reference table has a column that divides one by the other.
+        assert!(md.contains("\n| model | params | size | threads | train step ms (N) | inference ms (N) |\n"), "{md}");
+        assert!(
+            md.contains("\n| model | size | train 1 thr | train 2 thr | inference 1 thr | inference 2 thr |\n"),
+            "{md}"
+        );
+        assert!(md.contains("| SGFN | 0.00 M | a | 1 | 9.0 / 10.0 / 11.0 (3) | 1.8 / 2.0 / 2.2 (3) |"), "{md}");
+    }
 }

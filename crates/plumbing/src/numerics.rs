@@ -53,6 +53,13 @@ pub fn denormals_flushed() -> bool {
     std::hint::black_box(tiny * 0.5) == 0.0
 }
 
+/// What [`tune_process`] set in this process, for reports written later (`None`: not called).
+pub fn process_tuning() -> Option<ProcessTuning> {
+    TUNING.get().copied()
+}
+
+static TUNING: std::sync::OnceLock<ProcessTuning> = std::sync::OnceLock::new();
+
 /// Both settings of the module doc; call first thing in `main`.
 pub fn tune_process() -> ProcessTuning {
     #[cfg(target_env = "gnu")]
@@ -62,7 +69,9 @@ pub fn tune_process() -> ProcessTuning {
     };
     #[cfg(not(target_env = "gnu"))]
     let heap_only_allocations = false;
-    ProcessTuning { flush_denormals: flush_denormals(), heap_only_allocations }
+    let tuning = ProcessTuning { flush_denormals: flush_denormals(), heap_only_allocations };
+    let _ = TUNING.set(tuning);
+    tuning
 }
 
 #[cfg(test)]
