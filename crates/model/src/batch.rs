@@ -47,6 +47,21 @@ impl SceneBatch {
         }
     }
 
+    /// The same scene with its float inputs (points, contexts, edge descriptors) in `kind`, for
+    /// a model whose weights are in `kind` ([`crate::AtPrecision`]); labels and targets stay.
+    pub fn to_float_kind(&self, kind: Kind) -> SceneBatch {
+        SceneBatch {
+            object_points: self.object_points.to_kind(kind),
+            object_context: self.object_context.to_kind(kind),
+            edge_index: self.edge_index.shallow_clone(),
+            union_points: self.union_points.to_kind(kind),
+            union_context: self.union_context.to_kind(kind),
+            edge_descriptor: self.edge_descriptor.to_kind(kind),
+            object_labels: self.object_labels.shallow_clone(),
+            predicate_targets: self.predicate_targets.shallow_clone(),
+        }
+    }
+
     pub fn n_objects(&self) -> i64 {
         self.object_points.size()[0]
     }

@@ -20,7 +20,11 @@ fn to_vec(t: &Tensor) -> Vec<f32> {
 
 /// Runs `model` in eval mode without gradients on the whole scene `sample` and checks the output
 /// shapes against `n_classes` and the sample's predicate count.
-pub fn infer(model: &dyn SceneGraphModel, sample: &SceneSample, n_classes: usize) -> Result<SceneProbabilities, ModelError> {
+pub fn infer(
+    model: &dyn SceneGraphModel,
+    sample: &SceneSample,
+    n_classes: usize,
+) -> Result<SceneProbabilities, ModelError> {
     sample.check_shapes().map_err(|msg| ModelError::Sample { scan: sample.scan_id.clone(), msg })?;
     let batch = SceneBatch::from_sample(sample, Device::Cpu);
     let out = tch::no_grad(|| model.forward_t(&batch, false));

@@ -91,12 +91,7 @@ impl Config {
     /// Small widths for CPU experiments: ~1500 training steps on 9-object / 72-edge sub-graphs
     /// take a few minutes on 2 cores (see the benchmark's "quick" rows).
     pub fn quick() -> Self {
-        Config {
-            point_widths: vec![32, 64],
-            point_dim: 128,
-            hidden: 128,
-            ..Config::default()
-        }
+        Config { point_widths: vec![32, 64], point_dim: 128, hidden: 128, ..Config::default() }
     }
 }
 
@@ -156,11 +151,30 @@ impl KgBlock {
 
     /// GB-Net §4: `Â_k[:, j] = A_k[:, j] / max(Σ_i A_k[i, j], 1)`.
     fn normalise(a: &Tensor) -> Tensor {
-        a / a.sum_dim_intlist([1i64].as_slice(), true, Kind::Float).clamp_min(1.0)
+        a / a.sum_dim_intlist([1i64].as_slice(), true, a.kind()).clamp_min(1.0)
     }
 
-    /// `m_src [N_src, h]` → `[N_dst, K·h]`: per type the weighted sum `Â_kᵀ m_src`, concatenated.
-    fn messages(&self, m_src: &Tensor) -> Option<Tensor> {
+    /// `Â_kᵀ` `[K, N_dst, N_src]` in `kind` (learnable blocks normalised), contiguous so that every
+    /// step's [`KgBlock::messages`] is one GEMM; `None` for a block without types.
+    fn prepared(&self, kind: Kind) -> Option<Tensor> {
+        if self.k() == 0 {
+            return None;
+        }
+        let a = if self.learnable { Self::normalise(&self.adjacency) } else { self.adjacency.shallow_clone() };
+        Some(a.to_kind(kind).transpose(1, 2).contiguous())
+    }
+
+    /// `m_src [N_src, h]` → `[N_dst, K·h]`: per type the weighted sum `Â_kᵀ m_src`, concatenated;
+    /// `a_t` is [`KgBlock::prepared`].
+    fn messages(a_t: &Option<Tensor>, m_src: &Tensor) -> Option<Tensor> {
+        let a_t = a_t.as_ref()?;
+        let n_dst = a_t.size()[1];
+        Some(a_t.matmul(m_src).permute([1i64, 0, 2]).reshape([n_dst, -1]))
+    }
+
+    /// [`KgBlock::messages`] with the adjacency prepared at every call, as before: the reference.
+    #[cfg(test)]
+    fn messages_unprepared(&self, m_src: &Tensor) -> Option<Tensor> {
         let k = self.k();
         if k == 0 {
             return None;
@@ -319,7 +333,7 @@ fn top_k_rows(q: &Tensor, k: i64) -> Tensor {
 
 /// `B̂[:, c] = B[:, c] / max(Σ_i B[i, c], 1)`.
 fn column_normalise(b: &Tensor) -> Tensor {
-    b / b.sum_dim_intlist([0i64].as_slice(), true, Kind::Float).clamp_min(1.0)
+    b / b.sum_dim_intlist([0i64].as_slice(), true, b.kind()).clamp_min(1.0)
 }
 
 /// Checks one adjacency block against its expected `[*, rows, cols]` and type list, and
@@ -488,15 +502,147 @@ impl Ksgn {
     }
 
     /// Runs all T steps and returns the logits after each step. With T = 0 the readout of the
-    /// initial states is returned as the single entry.
+    /// initial states is returned as the single entry. Tensors made here and the fixed buffers
+    /// take the kind of the weights (f32, or bf16 through [`crate::AtPrecision`]).
     pub fn forward_steps(&self, batch: &SceneBatch, train: bool) -> KsgnSteps {
         let subj = batch.edge_index.get(0);
         let obj = batch.edge_index.get(1);
         let (n, e) = (batch.n_objects(), batch.n_edges());
+        let kind = self.se_proj.ws.kind();
+        let device = self.se_proj.ws.device();
         let se_in =
             Tensor::cat(&[self.object_encoder.forward(&batch.object_points), batch.object_context.shallow_clone()], 1);
         let sp_in =
             Tensor::cat(&[self.union_encoder.forward(&batch.union_points), batch.union_context.shallow_clone()], 1);
+        let mut x_se = se_in.apply(&self.se_proj).dropout(self.dropout, train);
+        let mut x_sp = sp_in.apply(&self.sp_proj).dropout(self.dropout, train);
+        let ones = Tensor::ones([e, 1], (kind, device));
+        // SE receives the mean over its edges (as subject, as object): in-degree floored at 1.
+        let deg_s = scatter_add(&ones, &subj, n).clamp_min(1.0);
+        let deg_o = scatter_add(&ones, &obj, n).clamp_min(1.0);
+        let cs = self.commonsense.as_ref();
+        // The scene-independent part of the graph, once per forward: the (normalised) adjacencies.
+        let adj = cs.map(|c| [&c.obj_obj, &c.obj_pred, &c.pred_obj, &c.pred_pred].map(|b| b.prepared(kind)));
+        let (mut x_ce, mut x_cp) = match cs {
+            Some(c) => {
+                (c.obj_embedding.to_kind(kind).apply(&c.obj_proj), c.pred_embedding.to_kind(kind).apply(&c.pred_proj))
+            }
+            None => (Tensor::zeros([0i64], (kind, device)), Tensor::zeros([0i64], (kind, device))),
+        };
+        // Seeds the first entity bridge (unused without commonsense nodes).
+        let mut l_e = match cs {
+            Some(_) => self.heads.objects(&x_se, Some(&x_ce)),
+            None => Tensor::zeros([0i64], (kind, device)),
+        };
+        let mut b_p: Option<Tensor> = None;
+        let mut out = KsgnSteps { object_logits: Vec::new(), predicate_logits: Vec::new() };
+        for step in 0..self.steps {
+            let [m_se, m_sp, m_ce, m_cp] = self.send_all(&x_se, &x_sp, cs.map(|_| (&x_ce, &x_cp)));
+            let mut se_parts = vec![scatter_add(&m_sp, &subj, n) / &deg_s, scatter_add(&m_sp, &obj, n) / &deg_o];
+            let mut sp_parts = vec![m_se.index_select(0, &subj), m_se.index_select(0, &obj)];
+            if let (Some(c), Some([oo, op, po, pp])) = (cs, &adj) {
+                let b_e = top_k_rows(&l_e.softmax(1, kind), self.top_k); // [N, C]
+                se_parts.push(b_e.matmul(&m_ce));
+                // No predicate bridge before the first predicate scores (GB-Net).
+                sp_parts.push(match &b_p {
+                    Some(b) => b.matmul(&m_cp),
+                    None => Tensor::zeros([e, m_cp.size()[1]], (kind, device)),
+                });
+                // The MLP heads never read the CE/CP states after the last step.
+                let last = step + 1 == self.steps;
+                if !(last && matches!(self.heads, Heads::Mlp { .. })) {
+                    let mut ce_parts: Vec<Tensor> =
+                        [KgBlock::messages(oo, &m_ce), KgBlock::messages(po, &m_cp)].into_iter().flatten().collect();
+                    ce_parts.push(column_normalise(&b_e).tr().matmul(&m_se));
+                    let mut cp_parts: Vec<Tensor> =
+                        [KgBlock::messages(op, &m_ce), KgBlock::messages(pp, &m_cp)].into_iter().flatten().collect();
+                    cp_parts.push(match &b_p {
+                        Some(b) => column_normalise(b).tr().matmul(&m_sp),
+                        None => m_cp.zeros_like(),
+                    });
+                    let a_ce = c.ce_receive.forward(&Tensor::cat(&ce_parts, 1));
+                    let a_cp = c.cp_receive.forward(&Tensor::cat(&cp_parts, 1));
+                    x_ce = c.ce_gru.forward(&a_ce, &x_ce);
+                    x_cp = c.cp_gru.forward(&a_cp, &x_cp);
+                }
+            }
+            let a_se = self.se_receive.forward(&Tensor::cat(&se_parts, 1));
+            let a_sp = self.sp_receive.forward(&Tensor::cat(&sp_parts, 1));
+            x_se = self.se_gru.forward(&a_se, &x_se);
+            x_sp = self.sp_gru.forward(&a_sp, &x_sp);
+            let (x_ce, x_cp) = (cs.map(|_| &x_ce), cs.map(|_| &x_cp));
+            l_e = self.heads.objects(&x_se, x_ce);
+            let l_p = self.heads.predicates(&x_sp, x_cp);
+            if cs.is_some() {
+                // Bridge: softmax over the foreground predicates, zero `none` column, top-k.
+                let q = top_k_rows(&l_p.softmax(1, kind), self.top_k);
+                b_p = Some(Tensor::cat(&[Tensor::zeros([e, 1], (kind, device)), q], 1));
+            }
+            out.object_logits.push(l_e.shallow_clone());
+            out.predicate_logits.push(l_p);
+        }
+        if out.object_logits.is_empty() {
+            let (x_ce, x_cp) = (cs.map(|_| &x_ce), cs.map(|_| &x_cp));
+            out.object_logits.push(self.heads.objects(&x_se, x_ce));
+            out.predicate_logits.push(self.heads.predicates(&x_sp, x_cp));
+        }
+        out
+    }
+
+    /// The messages `[m_se, m_sp, m_ce, m_cp]` of one step (the last two empty without
+    /// commonsense nodes). A shared send MLP runs once over the rows of every node type, so each
+    /// of its weights is one GEMM forward and one weight-gradient GEMM backward per step, not four.
+    fn send_all(&self, x_se: &Tensor, x_sp: &Tensor, x_kg: Option<(&Tensor, &Tensor)>) -> [Tensor; 4] {
+        let empty = || x_se.narrow(0, 0, 0);
+        if self.send.len() > 1 {
+            let (m_ce, m_cp) = match x_kg {
+                Some((x_ce, x_cp)) => (self.send_mlp(CE).forward(x_ce), self.send_mlp(CP).forward(x_cp)),
+                None => (empty(), empty()),
+            };
+            return [self.send_mlp(SE).forward(x_se), self.send_mlp(SP).forward(x_sp), m_ce, m_cp];
+        }
+        let mut states = vec![x_se, x_sp];
+        if let Some((x_ce, x_cp)) = x_kg {
+            states.extend([x_ce, x_cp]);
+        }
+        let rows: Vec<i64> = states.iter().map(|x| x.size()[0]).collect();
+        let m = self.send[0].forward(&Tensor::cat(&states, 0)).split_with_sizes(&rows, 0);
+        let mut m = m.into_iter();
+        let mut next = || m.next().unwrap_or_else(|| empty());
+        [next(), next(), next(), next()]
+    }
+
+    /// The learnable adjacencies of `internal` mode (`[obj_obj, obj_pred, pred_obj, pred_pred]`),
+    /// empty otherwise.
+    pub fn learnable_adjacencies(&self) -> Vec<Tensor> {
+        match &self.commonsense {
+            Some(c) => [&c.obj_obj, &c.obj_pred, &c.pred_obj, &c.pred_pred]
+                .iter()
+                .filter(|b| b.learnable)
+                .map(|b| b.adjacency.shallow_clone())
+                .collect(),
+            None => Vec::new(),
+        }
+    }
+}
+
+#[cfg(test)]
+impl Ksgn {
+    /// `forward_steps` as it was before the send MLP ran once over all node types, the
+    /// adjacencies were prepared once per forward and the encoders took the max before their
+    /// last ReLU: the reference of `batched_forward_matches_the_unbatched_one`.
+    pub(crate) fn forward_steps_unbatched(&self, batch: &SceneBatch, train: bool) -> KsgnSteps {
+        let subj = batch.edge_index.get(0);
+        let obj = batch.edge_index.get(1);
+        let (n, e) = (batch.n_objects(), batch.n_edges());
+        let se_in = Tensor::cat(
+            &[self.object_encoder.forward_unfused(&batch.object_points), batch.object_context.shallow_clone()],
+            1,
+        );
+        let sp_in = Tensor::cat(
+            &[self.union_encoder.forward_unfused(&batch.union_points), batch.union_context.shallow_clone()],
+            1,
+        );
         let mut x_se = se_in.apply(&self.se_proj).dropout(self.dropout, train);
         let mut x_sp = sp_in.apply(&self.sp_proj).dropout(self.dropout, train);
         let ones = Tensor::ones([e, 1], (Kind::Float, x_se.device()));
@@ -537,10 +683,16 @@ impl Ksgn {
                 let last = step + 1 == self.steps;
                 if !(last && matches!(self.heads, Heads::Mlp { .. })) {
                     let mut ce_parts: Vec<Tensor> =
-                        [c.obj_obj.messages(&m_ce), c.pred_obj.messages(&m_cp)].into_iter().flatten().collect();
+                        [c.obj_obj.messages_unprepared(&m_ce), c.pred_obj.messages_unprepared(&m_cp)]
+                            .into_iter()
+                            .flatten()
+                            .collect();
                     ce_parts.push(column_normalise(&b_e).tr().matmul(&m_se));
                     let mut cp_parts: Vec<Tensor> =
-                        [c.obj_pred.messages(&m_ce), c.pred_pred.messages(&m_cp)].into_iter().flatten().collect();
+                        [c.obj_pred.messages_unprepared(&m_ce), c.pred_pred.messages_unprepared(&m_cp)]
+                            .into_iter()
+                            .flatten()
+                            .collect();
                     cp_parts.push(match &b_p {
                         Some(b) => column_normalise(b).tr().matmul(&m_sp),
                         None => m_cp.zeros_like(),
@@ -572,19 +724,6 @@ impl Ksgn {
             out.predicate_logits.push(self.heads.predicates(&x_sp, x_cp));
         }
         out
-    }
-
-    /// The learnable adjacencies of `internal` mode (`[obj_obj, obj_pred, pred_obj, pred_pred]`),
-    /// empty otherwise.
-    pub fn learnable_adjacencies(&self) -> Vec<Tensor> {
-        match &self.commonsense {
-            Some(c) => [&c.obj_obj, &c.obj_pred, &c.pred_obj, &c.pred_pred]
-                .iter()
-                .filter(|b| b.learnable)
-                .map(|b| b.adjacency.shallow_clone())
-                .collect(),
-            None => Vec::new(),
-        }
     }
 }
 
@@ -654,6 +793,108 @@ mod tests {
     }
     model_contract_tests!(contract_cases());
 
+    /// One send GEMM over all node types, adjacencies prepared once per forward and the
+    /// encoders' max before their last ReLU give the old forward's per-step logits and parameter
+    /// gradients to f32 rounding (1e-5 of each tensor's scale), in every KG mode, both readouts and
+    /// with per-type send MLPs.
+    #[test]
+    fn batched_forward_matches_the_unbatched_one() {
+        let _rng = rng_lock();
+        let mut cases = contract_cases();
+        cases.push((cfg_per_type_send(), kg_for(KgMode::External)));
+        for (c, kg) in cases {
+            let (vs, m) = make(&c, kg.as_ref(), 9);
+            let ksgn = m.as_ksgn().unwrap();
+            let b = random_batch(7, 24, 16, 16, 31);
+            let run = |new: bool| {
+                zero_grads(&vs);
+                let s = if new { ksgn.forward_steps(&b, false) } else { ksgn.forward_steps_unbatched(&b, false) };
+                let logits: Vec<Tensor> =
+                    s.object_logits.iter().chain(&s.predicate_logits).map(|t| t.detach()).collect();
+                let total = s.object_logits.iter().chain(&s.predicate_logits).map(|t| (t * t).mean(tch::Kind::Float));
+                total.reduce(|a, b| a + b).unwrap().backward();
+                let mut grads: Vec<(String, Tensor)> =
+                    vs.variables().into_iter().map(|(n, t)| (n, t.grad().copy())).collect();
+                grads.sort_by(|a, b| a.0.cmp(&b.0));
+                (logits, grads)
+            };
+            let (new_logits, new_grads) = run(true);
+            let (old_logits, old_grads) = run(false);
+            let close = |what: &str, a: &Tensor, b: &Tensor| {
+                let scale = 1.0 + b.abs().max().double_value(&[]);
+                let d = (a - b).abs().max().double_value(&[]);
+                assert!(d <= 1e-5 * scale, "{c:?}: {what} differs by {d} (scale {scale})");
+            };
+            for (i, (a, b)) in new_logits.iter().zip(&old_logits).enumerate() {
+                close(&format!("step logits {i}"), a, b);
+            }
+            assert_eq!(new_grads.len(), old_grads.len());
+            for ((name, a), (_, b)) in new_grads.iter().zip(&old_grads) {
+                close(&format!("gradient of {name}"), a, b);
+            }
+        }
+    }
+
+    fn cfg_per_type_send() -> ModelConfig {
+        ModelConfig::Ksgn(Config { steps: 3, shared_send_mlp: false, ..config(KgMode::External) })
+    }
+
+    /// Forward and forward + backward time of the old and the new KSGN forward, interleaved, at
+    /// quick and reference widths on the study's sizes a (9 objects, 72 edges, 128 + 256 points)
+    /// and b (30, 300, 256 + 512), 160 classes, 26 predicates, a random paper-shaped graph.
+    /// Prints medians and new ÷ old; asserts nothing, not part of `cargo test`:
+    /// `[KSGN_PROBE_REPS=5] [KSGN_PROBE_THREADS=1] cargo test -p ksgn-model --lib ksgn_batching_timing -- --ignored --nocapture`.
+    #[test]
+    #[ignore]
+    fn ksgn_batching_timing() {
+        let env = |k: &str, d: i64| std::env::var(k).ok().map_or(d, |v| v.parse().unwrap());
+        let reps = env("KSGN_PROBE_REPS", 5) as usize;
+        tch::set_num_threads(env("KSGN_PROBE_THREADS", 1) as i32);
+        let kg = sized_kg(KgVariant::External, 160, 26, 300, 0.05, 1);
+        for (widths, c) in [("quick", Config::quick()), ("reference", Config::default())] {
+            for (size, n, e, p, pu) in [("a", 9, 72, 128, 256), ("b", 30, 300, 256, 512)] {
+                tch::manual_seed(1);
+                let vs = nn::VarStore::new(Device::Cpu);
+                let m = super::Ksgn::new(&vs.root(), &c, 160, 26, 3, Some(&kg)).unwrap();
+                let b = random_batch(n, e, p, pu, 2);
+                let targets = tch::Tensor::randint(160, [n], (tch::Kind::Int64, Device::Cpu));
+                let step = |new: bool, backward: bool| {
+                    let t = std::time::Instant::now();
+                    let run =
+                        || if new { m.forward_steps(&b, backward) } else { m.forward_steps_unbatched(&b, backward) };
+                    if backward {
+                        zero_grads(&vs);
+                        let s = run();
+                        let l = s.object_logits.last().unwrap().cross_entropy_for_logits(&targets)
+                            + s.predicate_logits.last().unwrap().sigmoid().mean(tch::Kind::Float);
+                        l.backward();
+                    } else {
+                        tch::no_grad(|| run());
+                    }
+                    t.elapsed().as_secs_f64()
+                };
+                for backward in [false, true] {
+                    let (mut old, mut new) = (Vec::new(), Vec::new());
+                    step(false, backward);
+                    step(true, backward);
+                    for _ in 0..reps {
+                        old.push(step(false, backward));
+                        new.push(step(true, backward));
+                    }
+                    let median = |v: &mut Vec<f64>| {
+                        v.sort_by(|a, b| a.total_cmp(b));
+                        v[v.len() / 2] * 1e3
+                    };
+                    let (o, w) = (median(&mut old), median(&mut new));
+                    let what = if backward { "forward+backward" } else { "forward (no grad)" };
+                    eprintln!(
+                        "{widths} {size} {what}: old {o:.1} ms, new {w:.1} ms, new/old {:.3} ({reps} reps)",
+                        w / o
+                    );
+                }
+            }
+        }
+    }
 
     /// Names and shapes of the parameters under the given top-level names.
     fn parameters_under(vs: &nn::VarStore, prefixes: &[&str]) -> Vec<(String, Vec<i64>)> {
@@ -987,7 +1228,10 @@ mod knowledge_path {
         ] {
             let acc: Vec<String> =
                 (1..=seeds).map(|s| format!("{:.3}", twin_accuracy(mode, readout, iterations, s))).collect();
-            eprintln!("{mode:?} {readout:?}, {iterations} iterations, seeds 1..={seeds}: twin accuracy {}", acc.join(" "));
+            eprintln!(
+                "{mode:?} {readout:?}, {iterations} iterations, seeds 1..={seeds}: twin accuracy {}",
+                acc.join(" ")
+            );
         }
     }
 }

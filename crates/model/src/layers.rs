@@ -68,7 +68,10 @@ pub const POINTNET_CHUNK_ROWS: i64 = 1 << 16;
 
 /// PointNetfeat without transforms: a per-point MLP `C_in → w1 → w2 → D_out` with ReLU after
 /// every layer, then max over points. The 1×1 convolutions are matrix multiplies on
-/// `[N·P, C]` (twice as fast as `conv1d` on CPU, reference-timings.md).
+/// `[N·P, C]` (twice as fast as `conv1d` on CPU, reference-timings.md). The max is taken on the
+/// last layer's product before its bias and ReLU: adding a per-channel constant and ReLU are
+/// monotone (in floating point too), so `relu(max_p(x_p W) + b) = max_p relu(x_p W + b)`, and
+/// the bias, the ReLU and their backward run on `[N, D]` instead of `[N·P, D]`.
 #[derive(Debug)]
 pub struct PointNet {
     mlp: Mlp,
@@ -93,16 +96,39 @@ impl PointNet {
             return Tensor::zeros([n, self.d_out], (points.kind(), points.device()));
         }
         let sets_per_chunk = (POINTNET_CHUNK_ROWS / p).max(1);
+        let (hidden, last) = self.mlp.layers.split_at(self.mlp.layers.len() - 1);
+        let last = &last[0];
         let encode = |x: &Tensor| {
             let m = x.size()[0];
-            let rows = x.transpose(1, 2).reshape([m * p, c]);
-            self.mlp.forward(&rows).reshape([m, p, self.d_out]).amax(1i64, false)
+            let mut rows = x.transpose(1, 2).reshape([m * p, c]);
+            for l in hidden {
+                rows = rows.apply(l).relu();
+            }
+            // `max_dim` keeps the arg-max, so its backward is one scatter into [M, P, D]; `amax`'s
+            // backward compares every entry with the max and divides among ties.
+            let (max, _) = rows.matmul(&last.ws.tr()).reshape([m, p, self.d_out]).max_dim(1, false);
+            match &last.bs {
+                Some(b) => (max + b).relu(),
+                None => max.relu(),
+            }
         };
         if n <= sets_per_chunk {
             return encode(points);
         }
         let chunks: Vec<Tensor> = points.split(sets_per_chunk, 0).iter().map(encode).collect();
         Tensor::cat(&chunks, 0)
+    }
+
+    /// The encoder as it was before the max moved ahead of the last bias and ReLU (`amax` of the
+    /// full MLP's output), unchunked: the reference of the tests.
+    #[cfg(test)]
+    pub(crate) fn forward_unfused(&self, points: &Tensor) -> Tensor {
+        let (n, c, p) = points.size3().expect("PointNet input must be [N, C, P]");
+        if n == 0 || p == 0 {
+            return Tensor::zeros([n, self.d_out], (points.kind(), points.device()));
+        }
+        let rows = points.transpose(1, 2).reshape([n * p, c]);
+        self.mlp.forward(&rows).reshape([n, p, self.d_out]).amax(1i64, false)
     }
 
     /// Matmul FLOPs of one forward pass on `n` sets of `p` points.
@@ -186,5 +212,36 @@ mod tests {
         assert_eq!(chunked.size(), [n, 24]);
         let diff = (&chunked - &whole).abs().max().double_value(&[]);
         assert!(diff < 1e-4, "max difference {diff}");
+    }
+
+    /// The max ahead of the last bias and ReLU gives the encoder's old output (relu, then `amax`)
+    /// and the same weight gradients, to f32 rounding. Duplicated points (as the sampler makes for
+    /// small objects) tie exactly: `amax` splits their gradient, `max_dim` gives it to one, and
+    /// the weight gradient is the same sum.
+    #[test]
+    fn max_before_the_last_relu_changes_nothing() {
+        let _rng = crate::test_util::rng_lock();
+        tch::manual_seed(6);
+        let vs = nn::VarStore::new(tch::Device::Cpu);
+        let net = PointNet::new(&vs.root(), 3, &[16, 32], 24);
+        let x = Tensor::randn([7, 3, 40], (tch::Kind::Float, tch::Device::Cpu));
+        let x = Tensor::cat(&[&x, &x.narrow(2, 0, 8)], 2); // 8 duplicated points per set
+        let grads = |out: Tensor| {
+            crate::test_util::zero_grads(&vs);
+            (&out * &out).sum(tch::Kind::Float).backward();
+            let mut g: Vec<(String, Tensor)> =
+                vs.variables().into_iter().map(|(name, t)| (name, t.grad().copy())).collect();
+            g.sort_by(|a, b| a.0.cmp(&b.0));
+            (out.detach(), g)
+        };
+        let (new, new_grads) = grads(net.forward(&x));
+        let (old, old_grads) = grads(net.forward_unfused(&x));
+        let diff = (&new - &old).abs().max().double_value(&[]);
+        assert!(diff <= 1e-5 * (1.0 + old.abs().max().double_value(&[])), "outputs differ by {diff}");
+        for ((name, g_new), (_, g_old)) in new_grads.iter().zip(&old_grads) {
+            let scale = 1.0 + g_old.abs().max().double_value(&[]);
+            let d = (g_new - g_old).abs().max().double_value(&[]);
+            assert!(d <= 1e-5 * scale, "{name}: gradients differ by {d} (scale {scale})");
+        }
     }
 }

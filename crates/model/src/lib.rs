@@ -9,10 +9,12 @@ pub mod batch;
 mod infer;
 pub mod ksgn;
 pub mod layers;
+mod precision;
 pub mod sgfn;
 pub mod sgpn;
 pub use batch::{SceneBatch, SceneGraphModel, SceneOutput};
 pub use infer::{infer, SceneProbabilities};
+pub use precision::{AtPrecision, Precision};
 
 use ksgn_kg_build::{KgVariant, KnowledgeGraph};
 use serde::{Deserialize, Serialize};

@@ -246,7 +246,6 @@ mod tests {
         })
     }
 
-
     /// The reference widths give the reference's 2.94 M parameters (160 classes, 26 predicates).
     #[test]
     fn reference_parameter_count() {

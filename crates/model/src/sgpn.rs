@@ -178,7 +178,6 @@ mod tests {
         })
     }
 
-
     /// The reference widths give the reference's 3.55 M parameters (160 classes, 26 predicates).
     #[test]
     fn reference_parameter_count() {

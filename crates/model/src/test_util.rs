@@ -85,17 +85,23 @@ fn et(name: &str, source: EdgeSource) -> EdgeType {
 
 /// A small random knowledge graph for `N_CLASSES` / `N_PRED` (seeded).
 pub fn test_kg(variant: KgVariant, seed: i64) -> KnowledgeGraph {
+    sized_kg(variant, N_CLASSES as usize, N_PRED as usize, 6, 0.5, seed)
+}
+
+/// A random knowledge graph for `c` classes and `r` predicates with `d`-wide features, the
+/// paper graph's edge types, `density` of the adjacency entries non-zero (seeded).
+pub fn sized_kg(variant: KgVariant, c: usize, r: usize, d: usize, density: f32, seed: i64) -> KnowledgeGraph {
     let mut rng = LocalRng(seed as u64);
-    let (c, r1, d) = (N_CLASSES as usize, N_PRED as usize + 1, 6);
+    let r1 = r + 1;
     let mut pred_embedding = rng.vec(r1 * d);
     pred_embedding[..d].iter_mut().for_each(|v| *v = 0.0); // `none` = zero row
     KnowledgeGraph {
         setting: ksgn_vocab::Setting::O27R7,
         variant,
-        obj_obj: rng.matrix(3, c, c, 0.5),
-        obj_pred: rng.matrix(1, c, r1, 0.5),
-        pred_obj: rng.matrix(1, r1, c, 0.5),
-        pred_pred: rng.matrix(2, r1, r1, 0.5),
+        obj_obj: rng.matrix(3, c, c, density),
+        obj_pred: rng.matrix(1, c, r1, density),
+        pred_obj: rng.matrix(1, r1, c, density),
+        pred_pred: rng.matrix(2, r1, r1, density),
         obj_obj_types: vec![
             et("vg_subject_object", EdgeSource::VisualGenome),
             et("vg_object_subject", EdgeSource::VisualGenome),
@@ -312,3 +318,13 @@ macro_rules! model_contract_tests {
     };
 }
 pub(crate) use model_contract_tests;
+
+/// Zeroes the accumulated gradient of every trainable variable of `vs`.
+pub fn zero_grads(vs: &nn::VarStore) {
+    for t in vs.trainable_variables() {
+        let mut g = t.grad();
+        if g.defined() {
+            let _ = g.zero_();
+        }
+    }
+}
