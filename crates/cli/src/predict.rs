@@ -42,6 +42,10 @@ pub struct PredictArgs {
     /// libtorch threads.
     #[arg(long, default_value_t = 2)]
     pub threads: usize,
+    /// Inference precision: fp32, or bf16 weights and activations (fast only on CPUs with a bf16
+    /// GEMM: AVX-512-BF16 or AMX; elsewhere libtorch's fallback is far slower than fp32).
+    #[arg(long, value_enum, default_value_t = ksgn_model::Precision::Fp32)]
+    pub precision: ksgn_model::Precision,
     #[command(flatten)]
     pub limits: crate::limits::LimitArgs,
     /// Do not print the triplets on stdout.
@@ -61,6 +65,7 @@ pub fn run(args: &PredictArgs) -> anyhow::Result<()> {
         dot_binary: args.dot_binary,
         expect: ksgn_run::Expect { setting: args.setting, model: args.model },
         threads: args.threads,
+        precision: args.precision,
     };
     let summary = ksgn_predict::pipeline::run_request(&req, |line| {
         if !args.quiet {

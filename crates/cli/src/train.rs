@@ -152,11 +152,15 @@ pub struct EvalArgs {
     /// dataset moved, or a run trained on another machine).
     #[arg(long)]
     pub data: Option<PathBuf>,
+    /// Inference precision: fp32, or bf16 weights and activations (fast only on CPUs with a bf16
+    /// GEMM: AVX-512-BF16 or AMX; elsewhere libtorch's fallback is far slower than fp32).
+    #[arg(long, value_enum, default_value_t = ksgn_model::Precision::Fp32)]
+    pub precision: ksgn_model::Precision,
 }
 
 pub fn run_eval(args: &EvalArgs) -> anyhow::Result<()> {
     let out = args.out.clone().unwrap_or_else(|| args.checkpoint.join(format!("eval-{}", args.split.name())));
-    let m = ksgn_train::evaluate_checkpoint(&args.checkpoint, args.data.as_deref(), args.split, &out)
+    let m = ksgn_train::evaluate_checkpoint(&args.checkpoint, args.data.as_deref(), args.split, args.precision, &out)
         .with_context(|| format!("evaluating {}", args.checkpoint.display()))?;
     for (k, v) in m.scalars() {
         println!("{k:<34} {v:.4}");

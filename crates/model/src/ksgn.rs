@@ -608,7 +608,7 @@ impl Ksgn {
         let rows: Vec<i64> = states.iter().map(|x| x.size()[0]).collect();
         let m = self.send[0].forward(&Tensor::cat(&states, 0)).split_with_sizes(&rows, 0);
         let mut m = m.into_iter();
-        let mut next = || m.next().unwrap_or_else(|| empty());
+        let mut next = || m.next().unwrap_or_else(&empty);
         [next(), next(), next(), next()]
     }
 
@@ -869,7 +869,7 @@ mod tests {
                             + s.predicate_logits.last().unwrap().sigmoid().mean(tch::Kind::Float);
                         l.backward();
                     } else {
-                        tch::no_grad(|| run());
+                        tch::no_grad(run);
                     }
                     t.elapsed().as_secs_f64()
                 };

@@ -4,7 +4,7 @@ use crate::checkpoint::{current, label_set_hash, load_weights, CheckpointKind, R
 use crate::config::TrainConfig;
 use crate::error::{Result, RunError};
 use ksgn_kg_build::KnowledgeGraph;
-use ksgn_model::{build_model, KgMode, ModelConfig, ModelKind, SceneGraphModel};
+use ksgn_model::{build_model, AtPrecision, KgMode, ModelConfig, ModelKind, Precision, SceneGraphModel};
 use ksgn_pointcloud::cache::PreparedDataset;
 use ksgn_pointcloud::config::PrepConfig;
 use ksgn_vocab::Setting;
@@ -33,6 +33,22 @@ pub struct LoadedModel {
     pub weights: PathBuf,
     /// The training preprocessing (its resource limits and instance property are the defaults).
     pub prep: PrepConfig,
+    /// What the weights and the forward pass compute in (fp32 as loaded).
+    pub precision: Precision,
+}
+
+impl LoadedModel {
+    /// The model for inference at `precision` (`ksgn predict`, `ksgn eval`): its weights cast in
+    /// place and its forward wrapped to take f32 batches and return f32 logits
+    /// ([`AtPrecision::cast`]). Not for training or saving: the weights are no longer the run's.
+    /// A model already cast stays as it is (the fp32 weights are gone).
+    pub fn at_precision(mut self, precision: Precision) -> LoadedModel {
+        if self.precision == Precision::Fp32 && precision != Precision::Fp32 {
+            self.model = AtPrecision::cast(&mut self.vs, self.model, precision);
+            self.precision = precision;
+        }
+        self
+    }
 }
 
 /// A path of a run's config: as written when it exists (or is absolute), else relative to the
@@ -161,5 +177,5 @@ pub fn load_model(run_dir: &Path, expect: &Expect) -> Result<LoadedModel> {
     let model = build_run_model(&config, kg.as_ref(), &vs.root())?;
     load_weights(&dir, &mut vs, Some(&identity))?;
     let prep = config.prep.prep_config(config.setting);
-    Ok(LoadedModel { model, vs, setting: config.setting, kind, weights, prep, config })
+    Ok(LoadedModel { model, vs, setting: config.setting, kind, weights, prep, config, precision: Precision::Fp32 })
 }

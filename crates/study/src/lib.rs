@@ -473,7 +473,7 @@ fn run_job(
         .map_err(|e| StudyError::Run { run: format!("train {name}"), source: Box::new(e) })?;
     record(format!("train {name}"), t.elapsed().as_secs_f64())?;
     let t = Instant::now();
-    evaluate_checkpoint(run_dir, None, Split::Test, &eval_dir)?;
+    evaluate_checkpoint(run_dir, None, Split::Test, ksgn_model::Precision::Fp32, &eval_dir)?;
     record(format!("eval {name}"), t.elapsed().as_secs_f64())?;
     eprintln!("[reproduce] finished {}", run_dir.display());
     Ok(())

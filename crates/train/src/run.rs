@@ -5,6 +5,7 @@ use crate::error::Result;
 use crate::validate::{evaluate_scans, EvalValidator};
 use ksgn_eval::{EvalConfig, Metrics};
 use ksgn_kg_build::KnowledgeGraph;
+use ksgn_model::Precision;
 use ksgn_run::checkpoint::TrainState;
 use ksgn_run::{build_run_model, load_knowledge_graph, load_model, open_dataset, run_identity, Expect, TrainConfig};
 use ksgn_vocab::formats::Split;
@@ -130,9 +131,16 @@ fn resume_conflict(saved: &TrainConfig, cfg: &TrainConfig, extend: bool) -> Opti
 
 /// Evaluates a run's best checkpoint on whole scans of `split` (all objects of the setting, the
 /// run's candidate-edge rule) and writes `metrics.json`, `metrics.csv` and `per_class.csv` to `out`.
-/// `data` replaces the run's dataset (a dataset root or prep cache moved or on another machine).
-pub fn evaluate_checkpoint(run_dir: &Path, data: Option<&Path>, split: Split, out: &Path) -> Result<Metrics> {
-    let loaded = load_model(run_dir, &Expect::default())?;
+/// `data` replaces the run's dataset (a dataset root or prep cache moved or on another machine);
+/// `precision` is what the model computes in (`ksgn_run::LoadedModel::at_precision`).
+pub fn evaluate_checkpoint(
+    run_dir: &Path,
+    data: Option<&Path>,
+    split: Split,
+    precision: Precision,
+    out: &Path,
+) -> Result<Metrics> {
+    let loaded = load_model(run_dir, &Expect::default())?.at_precision(precision);
     let mut cfg = loaded.config.clone();
     if let Some(data) = data {
         cfg.data = data.to_path_buf();
