@@ -380,3 +380,34 @@ fn checkpoint_loads_and_rejects_another_setting_model_or_a_missing_knowledge_gra
     // Not a run directory.
     assert!(matches!(load_run(tmp.path(), &Expect::default()).err().unwrap(), RunError::Format { .. }));
 }
+
+/// A run loaded at bf16 (`--precision bf16`) predicts what it predicts at fp32, to bf16's
+/// rounding (probabilities within 0.02), one-shot and in the online mode; its weights are bf16.
+#[test]
+fn bf16_loaded_run_predicts_like_fp32_one_shot_and_online() {
+    let tmp = tempfile::tempdir().unwrap();
+    let run = tmp.path().join("run-sgfn");
+    write_run(&run, ModelKind::Sgfn, Setting::O27R7, None);
+    let fp32 = load_run(&run, &Expect::default()).unwrap();
+    let bf16 = load_run(&run, &Expect::default()).unwrap().at_precision(ksgn_model::Precision::Bf16);
+    assert_eq!(bf16.precision, ksgn_model::Precision::Bf16);
+    assert!(bf16.vs.trainable_variables().iter().all(|t| t.kind() == tch::Kind::BFloat16));
+    let scan = small_synth_scan(5, 3000, 5);
+    let dir = write_scan_folder(tmp.path(), &scan);
+    let labels = Setting::O27R7.labels();
+    let prepared = one_shot(&scan.scan_id, &read_scan(&dir, &tiny_prep()).unwrap(), &fp32.prep).unwrap();
+    let (a, b) = (
+        run_model(fp32.model.as_ref(), &prepared.sample, labels).unwrap(),
+        run_model(bf16.model.as_ref(), &prepared.sample, labels).unwrap(),
+    );
+    let worst = |x: &[f32], y: &[f32]| x.iter().zip(y).map(|(p, q)| (p - q).abs()).fold(0f32, f32::max);
+    assert!(worst(&a.objects, &b.objects) <= 0.02, "objects differ by {}", worst(&a.objects, &b.objects));
+    assert!(worst(&a.predicates, &b.predicates) <= 0.02, "predicates differ by {}", worst(&a.predicates, &b.predicates));
+    ksgn_synth::write_sweep(tmp.path(), &scan, 2, PlyFormat::Ascii).unwrap();
+    let frames = list_frames(&dir.join("sweep")).unwrap();
+    let cfg = PredictConfig::default();
+    let online = |m: &dyn SceneGraphModel| run_online(m, &frames, &scan.scan_id, labels, &fp32.prep, &cfg, |_, _| {});
+    let (g32, g16) = (online(fp32.model.as_ref()).unwrap().last_graph, online(bf16.model.as_ref()).unwrap().last_graph);
+    assert_eq!(g32.objects.len(), g16.objects.len());
+    assert!(!g16.objects.is_empty());
+}
