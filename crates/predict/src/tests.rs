@@ -402,7 +402,11 @@ fn bf16_loaded_run_predicts_like_fp32_one_shot_and_online() {
     );
     let worst = |x: &[f32], y: &[f32]| x.iter().zip(y).map(|(p, q)| (p - q).abs()).fold(0f32, f32::max);
     assert!(worst(&a.objects, &b.objects) <= 0.02, "objects differ by {}", worst(&a.objects, &b.objects));
-    assert!(worst(&a.predicates, &b.predicates) <= 0.02, "predicates differ by {}", worst(&a.predicates, &b.predicates));
+    assert!(
+        worst(&a.predicates, &b.predicates) <= 0.02,
+        "predicates differ by {}",
+        worst(&a.predicates, &b.predicates)
+    );
     ksgn_synth::write_sweep(tmp.path(), &scan, 2, PlyFormat::Ascii).unwrap();
     let frames = list_frames(&dir.join("sweep")).unwrap();
     let cfg = PredictConfig::default();
