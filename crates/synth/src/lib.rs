@@ -5,14 +5,20 @@
 //!   [`SceneStatistics::embedded`]).
 //! * [`generate_scan`] samples one indoor room: objects (classes from the statistics, or a real
 //!   graph with `blueprints`), metric sizes and shapes from `data/class_shapes.tsv`, placement
-//!   without interpenetration so that each support tuple holds, the geometric predicates from
-//!   the rules of [`rules`], and ~`target_vertices` points on the visible surfaces.
+//!   without interpenetration so that each support tuple holds (objects turn freely about the
+//!   vertical axis), the geometric predicates from the rules of [`rules`], then observes the
+//!   room with a simulated handheld RGB-D scan ([`scanner`]: a walk through the room, a pinhole
+//!   depth camera whose rays stop at the nearest surface, range-dependent Kinect noise after
+//!   Nguyen et al. 2012, dropout at grazing angles, holes, voxel fusion to ~`target_vertices`
+//!   vertices). Only what the scan saw is annotated, as in 3RScan: an object with fewer than
+//!   [`scanner::MIN_ANNOTATED_VERTICES`] fused vertices is left out of the scan with its tuples.
 //! * [`generate`] writes a whole dataset in the 3RScan + 3DSSG layout (see [`write`]).
-//! * [`camera_sweep`] / [`write_sweep`]: growing point sets of a camera moving through a room.
+//! * [`camera_sweep`] / [`write_sweep`]: the growing point sets of the scan's walk.
 
 pub mod probe;
 pub mod rules;
 pub mod sample;
+pub mod scanner;
 pub mod scene;
 pub mod shapes;
 pub mod stats;
@@ -101,9 +107,12 @@ impl SynthConfig {
         };
         match name {
             "default" => Ok(base),
-            "small" => {
-                Ok(SynthConfig { scans: 24, target_vertices: 20_000, split_fractions: THREE_DSSG_SPLIT_FRACTIONS, ..base })
-            }
+            "small" => Ok(SynthConfig {
+                scans: 24,
+                target_vertices: 20_000,
+                split_fractions: THREE_DSSG_SPLIT_FRACTIONS,
+                ..base
+            }),
             "full" => {
                 Ok(SynthConfig { scans: 1335, max_objects: 80, split_fractions: THREE_DSSG_SPLIT_FRACTIONS, ..base })
             }
@@ -141,6 +150,9 @@ pub struct SyntheticScan {
     pub relationships: Vec<RelationshipTuple>,
     /// `[V]` labelled vertices, grouped by object.
     pub vertices: Vec<LabeledVertex>,
+    /// `[V]` the frame of the scanner's walk that first measured each vertex (empty when the
+    /// points did not come from the scanner: the knowledge probe).
+    pub first_seen: Vec<u16>,
 }
 
 /// Statistics match of a generated dataset against its source statistics.
@@ -309,7 +321,7 @@ pub(crate) fn layout_scan(
         }
     }
     let relationships = relationships_of(&objects, &support);
-    Ok(SyntheticScan { scan_id, split, room, objects, relationships, vertices: Vec::new() })
+    Ok(SyntheticScan { scan_id, split, room, objects, relationships, vertices: Vec::new(), first_seen: Vec::new() })
 }
 
 /// All tuples of a scan: the given support tuples plus the rule-derived geometric tuples.
@@ -354,16 +366,40 @@ pub fn generate_scan(
 
 /// The layouts (objects and tuples, no points) of scans `0..cfg.scans` of the dataset seeded
 /// with `seed`, sampled from the statistics (`cfg.blueprints` is not read): what
-/// [`stats_match`] needs, at a fraction of the cost of [`generate_scan`]. One thread.
+/// [`stats_match`] needs, at a fraction of the cost of [`generate_scan`]. One thread. A layout
+/// holds every placed object; the generated scan keeps those its scanner saw
+/// ([`generate_scan`]'s objects and tuples are a subset of the layout's).
 pub fn layout_scans(stats: &SceneStatistics, seed: u64, cfg: &SynthConfig) -> Result<Vec<SyntheticScan>, SynthError> {
     let sampler = scene::Sampler::new(stats);
     let splits = assign_splits(cfg.scans, cfg.split_fractions, seed);
     (0..cfg.scans).map(|i| layout_scan(stats, &sampler, None, i, seed, cfg, splits[i])).collect()
 }
 
+/// Scans the room ([`scanner::observe`]) and keeps what a 3RScan annotation would hold: an
+/// instance is annotated on the mesh, so objects with fewer than
+/// [`scanner::MIN_ANNOTATED_VERTICES`] fused vertices (never seen, or only a speck) leave the
+/// scan with their vertices and every tuple that names them. The tuples left are exactly the
+/// layout's among the kept objects (a geometric tuple depends only on its pair).
 pub(crate) fn add_points(scan: &mut SyntheticScan, seed: u64, index: usize, cfg: &SynthConfig) {
     let mut rng = ChaCha8Rng::seed_from_u64(scan_seed(seed, index) ^ 0x0070_1275);
-    scan.vertices = sample::sample_points(&mut rng, &scan.objects, cfg.target_vertices);
+    let obs = scanner::observe(&mut rng, &scan.objects, scan.room, cfg.target_vertices);
+    let mut count: BTreeMap<u16, usize> = BTreeMap::new();
+    for v in &obs.vertices {
+        *count.entry(v.object_id).or_default() += 1;
+    }
+    let kept: std::collections::BTreeSet<u32> =
+        count.into_iter().filter(|&(_, n)| n >= scanner::MIN_ANNOTATED_VERTICES).map(|(id, _)| id as u32).collect();
+    keep_objects(scan, &kept);
+    let (vertices, first_seen) =
+        obs.vertices.into_iter().zip(obs.first_seen).filter(|(v, _)| kept.contains(&(v.object_id as u32))).unzip();
+    scan.vertices = vertices;
+    scan.first_seen = first_seen;
+}
+
+/// Restricts a scan's objects and tuples to the ids in `kept`.
+pub(crate) fn keep_objects(scan: &mut SyntheticScan, kept: &std::collections::BTreeSet<u32>) {
+    scan.objects.retain(|o| kept.contains(&o.id));
+    scan.relationships.retain(|t| kept.contains(&t.0) && kept.contains(&t.1));
 }
 
 fn pearson(a: &[f64], b: &[f64]) -> f64 {
@@ -462,6 +498,9 @@ pub fn generate(
                 points = scan.vertices.len();
                 scan.vertices = Vec::new();
             } else {
+                // The written scan holds the objects its scanner saw: the layout is cut to them.
+                let kept = write::semseg_object_ids(&dir)?;
+                keep_objects(&mut scan, &kept);
                 points = write::ply_vertex_count(&dir).unwrap_or(0);
             }
             bar.inc(1);

@@ -25,7 +25,7 @@
 
 use crate::rules::support_kind;
 use crate::scene::{self, collides, jitter_color, make_shaped_object, Planned};
-use crate::shapes::{rotate_xy, rotated_extent, shape_table, top_surface};
+use crate::shapes::{quarter_yaw, rotate_xy, rotated_extent, shape_table, top_surface};
 use crate::{assign_splits, relationships_of, scan_seed, uuid_like, write, PlyFormat, SynthError, SyntheticScan};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -169,12 +169,14 @@ fn place_on_floor(
 ) -> Option<scene::SynthObject> {
     let row = shape_table().get(label)?;
     for _ in 0..40 {
-        let q: u8 = rng.gen_range(0..4);
+        // Quarter turns only: the twins' observations must not depend on anything but the class.
+        let q = quarter_yaw(rng.gen_range(0..4));
         let e = rotated_extent(size, q);
         if e[0] > room[0] || e[1] > room[1] {
             return None;
         }
-        let base = [rng.gen_range(0.5 * e[0]..=room[0] - 0.5 * e[0]), rng.gen_range(0.5 * e[1]..=room[1] - 0.5 * e[1]), 0.0];
+        let base =
+            [rng.gen_range(0.5 * e[0]..=room[0] - 0.5 * e[0]), rng.gen_range(0.5 * e[1]..=room[1] - 0.5 * e[1]), 0.0];
         let o = make_shaped_object(id, label, row.shape, size, q, base, jitter_color(rng, row.color));
         if !collides(&o, objects) {
             return Some(o);
@@ -198,11 +200,11 @@ fn place_on(
     let size = row.size.map(|v| v * rng.gen_range(0.85..1.15));
     let (fx, fy, fz) = top_surface(parent.shape);
     let c = [0.5 * (parent.min[0] + parent.max[0]), 0.5 * (parent.min[1] + parent.max[1])];
-    let (ax, ay) = rotate_xy(parent.quarter, fx[0] * parent.size[0], fy[0] * parent.size[1]);
-    let (bx, by) = rotate_xy(parent.quarter, fx[1] * parent.size[0], fy[1] * parent.size[1]);
+    let (ax, ay) = rotate_xy(parent.yaw, fx[0] * parent.size[0], fy[0] * parent.size[1]);
+    let (bx, by) = rotate_xy(parent.yaw, fx[1] * parent.size[0], fy[1] * parent.size[1]);
     let z = parent.min[2] + fz * parent.size[2];
     for _ in 0..40 {
-        let q: u8 = rng.gen_range(0..4);
+        let q = quarter_yaw(rng.gen_range(0..4));
         let base = [c[0] + rng.gen_range(ax.min(bx)..=ax.max(bx)), c[1] + rng.gen_range(ay.min(by)..=ay.max(by)), z];
         let o = make_shaped_object(id, label, row.shape, size, q, base, jitter_color(rng, row.color));
         if !collides(&o, objects) && crate::rules::support_holds(predicate, &o.rule_object(), &parent.rule_object()) {
@@ -252,7 +254,8 @@ pub(crate) fn layout_probe_scan(
             let n = rng.gen_range(1..=pair.max_twins);
             for _ in 0..n {
                 let id = next_id(&objects);
-                if let Some(mut t) = place_on(&mut rng, &objects, &parent, id, rule.twin, pair.template, rule.predicate) {
+                if let Some(mut t) = place_on(&mut rng, &objects, &parent, id, rule.twin, pair.template, rule.predicate)
+                {
                     t.support = Some((parent.id, rule.predicate, true));
                     objects.push(t);
                 }
@@ -274,7 +277,15 @@ pub(crate) fn layout_probe_scan(
         objects.iter().filter_map(|o| o.support.filter(|s| s.2).map(|(p, pred, _)| (o.id, p, pred))).collect();
     debug_assert!(support.iter().all(|t| support_kind(t.2).is_some()));
     let relationships = relationships_of(&objects, &support);
-    SyntheticScan { scan_id: uuid_like(s ^ 0x9b0b_e000), split, room, objects, relationships, vertices: Vec::new() }
+    SyntheticScan {
+        scan_id: uuid_like(s ^ 0x9b0b_e000),
+        split,
+        room,
+        objects,
+        relationships,
+        vertices: Vec::new(),
+        first_seen: Vec::new(),
+    }
 }
 
 /// Probe scan `index` in memory, points included.
@@ -373,7 +384,7 @@ mod tests {
             assert_eq!(a.objects.len(), b.objects.len());
             for (x, y) in a.objects.iter().zip(&b.objects) {
                 assert_eq!(swap(&x.label), y.label);
-                assert_eq!((x.shape, x.size, x.quarter, x.min, x.max), (y.shape, y.size, y.quarter, y.min, y.max));
+                assert_eq!((x.shape, x.size, x.yaw, x.min, x.max), (y.shape, y.size, y.yaw, y.min, y.max));
                 assert_eq!((&x.parts, x.support, x.color), (&y.parts, y.support, y.color));
                 n_twins += usize::from(twin_classes().contains(&x.label.as_str()));
             }
@@ -388,12 +399,14 @@ mod tests {
     #[test]
     fn twins_share_shape_size_and_height_distributions() {
         let c = cfg(400);
-        let scans: Vec<SyntheticScan> = (0..c.scans).map(|i| layout_probe_scan(&TWIN_PAIRS, &c, i, Split::Train)).collect();
+        let scans: Vec<SyntheticScan> =
+            (0..c.scans).map(|i| layout_probe_scan(&TWIN_PAIRS, &c, i, Split::Train)).collect();
         for pair in &TWIN_PAIRS {
             let stats = |twin: &str| {
                 let objs: Vec<_> = scans.iter().flat_map(|s| &s.objects).filter(|o| o.label == twin).collect();
                 let n = objs.len() as f64;
-                let shapes: std::collections::BTreeSet<String> = objs.iter().map(|o| format!("{:?}", o.shape)).collect();
+                let shapes: std::collections::BTreeSet<String> =
+                    objs.iter().map(|o| format!("{:?}", o.shape)).collect();
                 let mean = |f: &dyn Fn(&&scene::SynthObject) -> f64| objs.iter().map(f).sum::<f64>() / n;
                 let vol = mean(&|o| o.size.iter().product());
                 let z = mean(&|o| o.min[2]);

@@ -1,8 +1,10 @@
 //! Geometric predicates computed from the generated geometry, and the geometric meaning of the
 //! support predicates that come from the construction.
 //!
-//! Every rule reads only the objects' axis-aligned boxes (the construction boxes, also written as
-//! the `obb` of `semseg.v2.json`: centroid, axesLengths, normalizedAxes). Conventions:
+//! Every rule reads only the objects' construction boxes, written as the `obb` of
+//! `semseg.v2.json` (centroid, axesLengths = the object-frame size, normalizedAxes = the object's
+//! axes turned by its yaw about z). A box is its **footprint** (an oriented rectangle in the
+//! horizontal plane) times its z range. Conventions:
 //! * **Viewpoint.** The viewer stands outside the room at y → −∞ looking along +y, z up; so
 //!   +x is the viewer's right. `A left B` ⟺ `c_B.x − c_A.x > 0.10 m`; `A right B` ⟺
 //!   `c_A.x − c_B.x > 0.10 m`; `A front B` (A nearer the viewer) ⟺ `c_B.y − c_A.y > 0.20 m`;
@@ -12,7 +14,11 @@
 //!   [`NEIGHBOUR_GAP`] = 0.5 m (the 3DSSG neighbour radius) and that have no support-like tuple
 //!   between them in either direction (as in 3DSSG, where "standing on" edges carry no spatial
 //!   labels).
-//! * `close by` ⟺ box gap ≤ 0.20 m (gap = Euclidean norm of the per-axis separations).
+//!   Centres are the box centres (the centre of the box's world axis-aligned bounds).
+//! * **Gap** of two boxes = √(g_xy² + g_z²): g_xy the distance between the two oriented footprints
+//!   in the plane, g_z the separation of the z ranges (0 when they touch or overlap; for
+//!   axis-aligned boxes the Euclidean norm of the per-axis separations).
+//! * `close by` ⟺ box gap ≤ 0.20 m.
 //! * Comparisons are annotated between objects of the **same class** only (as in 3DSSG, where
 //!   all bigger/higher tuples join instances of one class): `bigger than` ⟺ volume ratio ≥ 1.5,
 //!   `smaller than` ⟺ ≤ 1/1.5; `higher than` ⟺ `c_A.z − c_B.z > 0.20 m`, `lower than` inverse;
@@ -20,7 +26,7 @@
 //! * `same symmetry as` ⟺ both shapes are rotationally symmetric about z (cylinder, stool, lamp,
 //!   plant templates) and the pair is not `same as`.
 
-use crate::shapes::ShapeKind;
+use crate::shapes::{Footprint, ShapeKind};
 
 pub const NEIGHBOUR_GAP: f64 = 0.5;
 pub const LEFT_RIGHT_MARGIN: f64 = 0.10;
@@ -40,6 +46,9 @@ pub struct RuleObject {
     pub shape: ShapeKind,
     /// Object-frame size `[w, d, h]`.
     pub size: [f64; 3],
+    /// Turn about z (radians) of the object frame.
+    pub yaw: f64,
+    /// World axis-aligned bounds of the turned box.
     pub min: [f64; 3],
     pub max: [f64; 3],
 }
@@ -51,16 +60,37 @@ impl RuleObject {
     pub fn volume(&self) -> f64 {
         self.size.iter().product()
     }
+    /// The box's oriented footprint and z range.
+    pub fn footprint(&self) -> Footprint {
+        let c = self.centre();
+        Footprint {
+            c: [c[0], c[1]],
+            h: [0.5 * self.size[0], 0.5 * self.size[1]],
+            yaw: self.yaw,
+            z: [self.min[2], self.max[2]],
+        }
+    }
 }
 
-/// Euclidean gap between two boxes (0 when they touch or overlap).
+/// Gap between two boxes (module doc; 0 when they touch or overlap).
 pub fn gap(a: &RuleObject, b: &RuleObject) -> f64 {
-    (0..3).map(|k| (b.min[k] - a.max[k]).max(a.min[k] - b.max[k]).max(0.0).powi(2)).sum::<f64>().sqrt()
+    let gz = (b.min[2] - a.max[2]).max(a.min[2] - b.max[2]).max(0.0);
+    a.footprint().plane_gap(&b.footprint()).hypot(gz)
 }
 
-/// Overlap lengths of two boxes per axis (negative = separated).
-pub fn overlap(a: &RuleObject, b: &RuleObject) -> [f64; 3] {
-    [0, 1, 2].map(|k| a.max[k].min(b.max[k]) - a.min[k].max(b.min[k]))
+/// Overlap of two boxes: `[in the plane (separating-axis overlap of the footprints), in z]`
+/// (negative = separated).
+pub fn overlap(a: &RuleObject, b: &RuleObject) -> [f64; 2] {
+    [a.footprint().plane_overlap(&b.footprint()), a.max[2].min(b.max[2]) - a.min[2].max(b.min[2])]
+}
+
+/// Whether `child`'s box lies inside `parent`'s (every footprint corner within the parent's
+/// footprint and the z range within the parent's, all up to `tol`).
+pub fn box_inside(child: &RuleObject, parent: &RuleObject, tol: f64) -> bool {
+    let pf = parent.footprint();
+    child.footprint().corners().iter().all(|&p| pf.contains_xy(p, tol))
+        && child.min[2] >= parent.min[2] - tol
+        && child.max[2] <= parent.max[2] + tol
 }
 
 fn sorted(s: [f64; 3]) -> [f64; 3] {
@@ -165,14 +195,9 @@ pub fn support_holds(predicate: u8, child: &RuleObject, parent: &RuleObject) -> 
     };
     match kind {
         SupportKind::On => {
-            o[0] > 0.0
-                && o[1] > 0.0
-                && child.min[2] >= parent.min[2] - CONTACT_TOL
-                && child.min[2] <= parent.max[2] + CONTACT_TOL
+            o[0] > 0.0 && child.min[2] >= parent.min[2] - CONTACT_TOL && child.min[2] <= parent.max[2] + CONTACT_TOL
         }
-        SupportKind::Inside => {
-            (0..3).all(|k| child.min[k] >= parent.min[k] - CONTACT_TOL && child.max[k] <= parent.max[k] + CONTACT_TOL)
-        }
+        SupportKind::Inside => box_inside(child, parent, CONTACT_TOL),
         SupportKind::Contact => gap(child, parent) <= CONTACT_TOL,
         SupportKind::BuildIn => o.iter().all(|&v| v > 0.0),
     }

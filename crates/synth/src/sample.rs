@@ -1,9 +1,11 @@
-//! Points on the visible surfaces: area-proportional sampling of every part, removal of points
-//! hidden inside other parts (surfaces that touch: the floor under a cabinet, the back of a
-//! picture, the bottom of a box on a table), sensor noise, holes, shading and colour variation.
+//! Complete surface sampling, the knowledge probe's observation (its twins must look the same
+//! whatever their parent, so nothing may hide them): area-proportional sampling of every part,
+//! removal of points hidden inside other parts (surfaces that touch: the floor under a cabinet,
+//! the back of a picture, the bottom of a box on a table), Gaussian noise, holes, shading and
+//! colour variation. The default generator observes its scans with [`crate::scanner`] instead.
 
 use crate::scene::SynthObject;
-use crate::shapes::Primitive;
+use crate::shapes::{normalized, Primitive};
 use ksgn_pointcloud::ply::LabeledVertex;
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
@@ -13,18 +15,20 @@ pub const NOISE_SIGMA: f64 = 0.003;
 /// Every object gets at least this many points (sparse, but present, as in real scans).
 pub const MIN_POINTS: usize = 12;
 
-fn gauss(rng: &mut ChaCha8Rng) -> f64 {
+pub(crate) fn gauss(rng: &mut ChaCha8Rng) -> f64 {
     let u1: f64 = rng.gen_range(1e-12..1.0);
     let u2: f64 = rng.gen();
     (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
 }
 
-/// Point and outward normal on a part (for room surfaces only the face along `inner`).
-fn surface_point(rng: &mut ChaCha8Rng, p: &Primitive, inner: Option<[f64; 3]>) -> ([f64; 3], [f64; 3]) {
-    match *p {
-        Primitive::Cuboid { min, max } => {
-            let e = [max[0] - min[0], max[1] - min[1], max[2] - min[2]];
+/// Point and outward normal on a part (for room surfaces only the face along `inner`), sampled
+/// in the part's own frame and turned into the world.
+pub(crate) fn surface_point(rng: &mut ChaCha8Rng, p: &Primitive, inner: Option<[f64; 3]>) -> ([f64; 3], [f64; 3]) {
+    let (q, n) = match *p {
+        Primitive::Cuboid { h, .. } => {
+            let e = h.map(|v| 2.0 * v);
             let (axis, positive) = if let Some(n) = inner {
+                // Room surfaces are never turned: the inner normal is along a part axis.
                 let a = (0..3).find(|&k| n[k] != 0.0).unwrap_or(2);
                 (a, n[a] > 0.0)
             } else {
@@ -41,54 +45,72 @@ fn surface_point(rng: &mut ChaCha8Rng, p: &Primitive, inner: Option<[f64; 3]>) -
             };
             let mut q = [0.0; 3];
             for k in 0..3 {
-                q[k] = min[k] + rng.gen::<f64>() * e[k];
+                q[k] = -h[k] + rng.gen::<f64>() * e[k];
             }
-            q[axis] = if positive { max[axis] } else { min[axis] };
+            q[axis] = if positive { h[axis] } else { -h[axis] };
             let mut n = [0.0; 3];
             n[axis] = if positive { 1.0 } else { -1.0 };
             (q, n)
         }
-        Primitive::Cylinder { c, r, z } => {
-            let side = std::f64::consts::PI * (r[0] + r[1]) * (z[1] - z[0]);
+        Primitive::Cylinder { r, z, .. } => {
+            let hz = z[1] - z[0];
+            let side = std::f64::consts::PI * (r[0] + r[1]) * hz;
             let cap = std::f64::consts::PI * r[0] * r[1];
             let t = rng.gen::<f64>() * (side + 2.0 * cap);
             if t < side {
                 let a = rng.gen::<f64>() * std::f64::consts::TAU;
                 let (s, co) = a.sin_cos();
-                let n = [co / r[0], s / r[1], 0.0];
-                let l = (n[0] * n[0] + n[1] * n[1]).sqrt();
-                ([c[0] + r[0] * co, c[1] + r[1] * s, rng.gen_range(z[0]..=z[1])], [n[0] / l, n[1] / l, 0.0])
+                ([r[0] * co, r[1] * s, rng.gen_range(0.0..=hz)], normalized([co / r[0], s / r[1], 0.0]))
             } else {
                 let top = t < side + cap;
                 let a = rng.gen::<f64>() * std::f64::consts::TAU;
                 let rr = rng.gen::<f64>().sqrt();
                 (
-                    [c[0] + rr * r[0] * a.cos(), c[1] + rr * r[1] * a.sin(), if top { z[1] } else { z[0] }],
+                    [rr * r[0] * a.cos(), rr * r[1] * a.sin(), if top { hz } else { 0.0 }],
                     [0.0, 0.0, if top { 1.0 } else { -1.0 }],
                 )
             }
         }
-        Primitive::Ellipsoid { c, r } => {
-            let mut u = [gauss(rng), gauss(rng), gauss(rng)];
-            let l = (u[0] * u[0] + u[1] * u[1] + u[2] * u[2]).sqrt().max(1e-9);
-            u = u.map(|v| v / l);
-            let mut n = [u[0] / r[0], u[1] / r[1], u[2] / r[2]];
-            let nl = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
-            n = n.map(|v| v / nl);
-            ([c[0] + r[0] * u[0], c[1] + r[1] * u[1], c[2] + r[2] * u[2]], n)
+        Primitive::Ellipsoid { r, .. } => {
+            let u = normalized([gauss(rng), gauss(rng), gauss(rng)]);
+            ([r[0] * u[0], r[1] * u[1], r[2] * u[2]], normalized([u[0] / r[0], u[1] / r[1], u[2] / r[2]]))
         }
-    }
+    };
+    let o = p.local_to_world([0.0; 3]);
+    let w = p.local_to_world(n);
+    (p.local_to_world(q), [w[0] - o[0], w[1] - o[1], w[2] - o[2]])
 }
 
 fn part_area(p: &Primitive, inner: Option<[f64; 3]>) -> f64 {
     match (p, inner) {
-        (Primitive::Cuboid { min, max }, Some(n)) => {
+        (Primitive::Cuboid { h, .. }, Some(n)) => {
             let a = (0..3).find(|&k| n[k] != 0.0).unwrap_or(2);
-            let e = [max[0] - min[0], max[1] - min[1], max[2] - min[2]];
-            e.iter().enumerate().filter(|&(k, _)| k != a).map(|(_, v)| v).product()
+            (0..3).filter(|&k| k != a).map(|k| 2.0 * h[k]).product()
         }
         _ => p.area(),
     }
+}
+
+/// Hole patches of an object (spheres: centre on its surface, radius): 2–5 of 0.1–0.5 m on room
+/// surfaces, 0–2 of 5–20 % of the object's largest size on objects.
+pub(crate) fn holes(rng: &mut ChaCha8Rng, o: &SynthObject) -> Vec<([f64; 3], f64)> {
+    let scale = o.size.iter().cloned().fold(0.0, f64::max);
+    let n_holes = if o.shape.is_structural() { rng.gen_range(2..6) } else { rng.gen_range(0..3) };
+    (0..n_holes)
+        .map(|_| {
+            let part = &o.parts[rng.gen_range(0..o.parts.len())];
+            let (c, _) = surface_point(rng, part, o.inner_normal);
+            let r = if o.shape.is_structural() { rng.gen_range(0.1..0.5) } else { rng.gen_range(0.05..0.2) * scale };
+            (c, r)
+        })
+        .collect()
+}
+
+/// Vertex colour of an object's colour under a fixed light from the surface normal, with noise.
+pub(crate) fn shade(rng: &mut ChaCha8Rng, color: [u8; 3], n: [f64; 3]) -> [u8; 3] {
+    const LIGHT: [f64; 3] = [0.3, -0.4, 0.87];
+    let s = 0.65 + 0.35 * (n[0] * LIGHT[0] + n[1] * LIGHT[1] + n[2] * LIGHT[2]).max(0.0);
+    color.map(|c| (c as f64 * s + rng.gen_range(-6.0..6.0)).clamp(0.0, 255.0) as u8)
 }
 
 /// Labels of a 3RScan class from the mapping table: `(globalId, NYU40, Eigen13, RIO27)`.
@@ -103,7 +125,6 @@ pub fn sample_points(rng: &mut ChaCha8Rng, objects: &[SynthObject], target: usiz
     let total: f64 = objects.iter().map(|o| o.parts.iter().map(|p| part_area(p, o.inner_normal)).sum::<f64>()).sum();
     // About a fifth of the sampled points are hidden or fall into holes.
     let density = target as f64 / (0.8 * total.max(1e-6));
-    let light = [0.3f64, -0.4, 0.87];
     let mut out = Vec::with_capacity(target + target / 8);
     for o in objects {
         // Objects whose boxes come near this one: the only ones that can hide its points.
@@ -112,17 +133,7 @@ pub fn sample_points(rng: &mut ChaCha8Rng, objects: &[SynthObject], target: usiz
             .filter(|b| b.id != o.id && !o.containers.contains(&b.id))
             .filter(|b| (0..3).all(|k| b.min[k] <= o.max[k] + 0.01 && o.min[k] <= b.max[k] + 0.01))
             .collect();
-        let scale = o.size.iter().cloned().fold(0.0, f64::max);
-        let n_holes = if o.shape.is_structural() { rng.gen_range(2..6) } else { rng.gen_range(0..3) };
-        let holes: Vec<([f64; 3], f64)> = (0..n_holes)
-            .map(|_| {
-                let part = &o.parts[rng.gen_range(0..o.parts.len())];
-                let (c, _) = surface_point(rng, part, o.inner_normal);
-                let r =
-                    if o.shape.is_structural() { rng.gen_range(0.1..0.5) } else { rng.gen_range(0.05..0.2) * scale };
-                (c, r)
-            })
-            .collect();
+        let holes = holes(rng, o);
         let (gid, nyu, eig, rio) = label_ids(&o.label);
         let start = out.len();
         let mut boost = 1.0;
@@ -147,8 +158,7 @@ pub fn sample_points(rng: &mut ChaCha8Rng, objects: &[SynthObject], target: usiz
                         }
                     }
                     let pos = [0, 1, 2].map(|k| p[k] + NOISE_SIGMA * gauss(rng));
-                    let shade = 0.65 + 0.35 * (nrm[0] * light[0] + nrm[1] * light[1] + nrm[2] * light[2]).max(0.0);
-                    let color = o.color.map(|c| (c as f64 * shade + rng.gen_range(-6.0..6.0)).clamp(0.0, 255.0) as u8);
+                    let color = shade(rng, o.color, nrm);
                     out.push(LabeledVertex {
                         // Rounded to 0.1 mm: far below the noise, and keeps ascii files compact.
                         position: pos.map(|v| ((v * 1e4).round() / 1e4) as f32),

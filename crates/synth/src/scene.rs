@@ -3,7 +3,7 @@
 //! support tuple holds geometrically.
 
 use crate::rules::{self, support_kind, RuleObject, SupportKind};
-use crate::shapes::{self, primitives, rotate_xy, rotated_extent, shape_table, Primitive, ShapeKind};
+use crate::shapes::{self, primitives, quarter_yaw, rotate_xy, rotated_extent, shape_table, Primitive, ShapeKind};
 use crate::stats::SceneStatistics;
 use crate::SynthError;
 use rand::Rng;
@@ -19,9 +19,9 @@ pub struct SynthObject {
     pub shape: ShapeKind,
     /// Object-frame size `[w, d, h]` (metres).
     pub size: [f64; 3],
-    /// Rotation about z in quarter turns.
-    pub quarter: u8,
-    /// World axis-aligned box.
+    /// Turn about z (radians, counter-clockwise from above) of the object frame.
+    pub yaw: f64,
+    /// World axis-aligned bounds of the turned construction box.
     pub min: [f64; 3],
     pub max: [f64; 3],
     /// The parts, world coordinates.
@@ -44,6 +44,7 @@ impl SynthObject {
             label: self.label.clone(),
             shape: self.shape,
             size: self.size,
+            yaw: self.yaw,
             min: self.min,
             max: self.max,
         }
@@ -308,9 +309,19 @@ pub(crate) fn jitter_color(rng: &mut ChaCha8Rng, c: [u8; 3]) -> [u8; 3] {
     c.map(|v| (v as i32 + d + rng.gen_range(-8..=8)).clamp(0, 255) as u8)
 }
 
-fn make_object(id: u32, label: &str, size: [f64; 3], quarter: u8, base: [f64; 3], color: [u8; 3]) -> SynthObject {
+fn make_object(id: u32, label: &str, size: [f64; 3], yaw: f64, base: [f64; 3], color: [u8; 3]) -> SynthObject {
     let row = shape_table().get(label).expect("labels are checked against the shape table");
-    make_shaped_object(id, label, row.shape, size, quarter, base, color)
+    make_shaped_object(id, label, row.shape, size, yaw, base, color)
+}
+
+/// Yaw of an object standing free (not against a wall): half of them parallel to the walls up to
+/// ±5° (rooms are mostly furnished along their walls), half at any angle.
+pub(crate) fn free_yaw(rng: &mut ChaCha8Rng) -> f64 {
+    if rng.gen::<bool>() {
+        quarter_yaw(rng.gen_range(0..4)) + rng.gen_range(-0.087..0.087)
+    } else {
+        rng.gen_range(0.0..std::f64::consts::TAU)
+    }
 }
 
 /// An object of class `label` built from the template `shape` (the probe gives twin classes
@@ -320,26 +331,21 @@ pub(crate) fn make_shaped_object(
     label: &str,
     shape: ShapeKind,
     size: [f64; 3],
-    quarter: u8,
+    yaw: f64,
     base: [f64; 3],
     color: [u8; 3],
 ) -> SynthObject {
-    let parts = primitives(shape, size, base, quarter);
-    let mut min = [f64::INFINITY; 3];
-    let mut max = [f64::NEG_INFINITY; 3];
-    for p in &parts {
-        let (a, b) = p.bounds();
-        for k in 0..3 {
-            min[k] = min[k].min(a[k]);
-            max[k] = max[k].max(b[k]);
-        }
-    }
+    let parts = primitives(shape, size, base, yaw);
+    // The construction box (every template fills it), turned: its world bounds.
+    let e = rotated_extent(size, yaw);
+    let min = [base[0] - 0.5 * e[0], base[1] - 0.5 * e[1], base[2]];
+    let max = [base[0] + 0.5 * e[0], base[1] + 0.5 * e[1], base[2] + e[2]];
     SynthObject {
         id,
         label: label.to_string(),
         shape,
         size,
-        quarter,
+        yaw,
         min,
         max,
         parts,
@@ -382,7 +388,7 @@ pub(crate) fn place(rng: &mut ChaCha8Rng, plan: &[Planned], room: [f64; 3]) -> V
                 plan[i].id,
                 "wall",
                 [max[0] - min[0], max[1] - min[1], h],
-                0,
+                0.0,
                 [0.5 * (min[0] + max[0]), 0.5 * (min[1] + max[1]), 0.0],
                 color,
             );
@@ -398,7 +404,7 @@ pub(crate) fn place(rng: &mut ChaCha8Rng, plan: &[Planned], room: [f64; 3]) -> V
             _ => continue,
         };
         let color = jitter_color(rng, table.get(label).unwrap().color);
-        let mut o = make_object(p.id, label, [w, d, FLOOR_T], 0, [0.5 * w, 0.5 * d, z0], color);
+        let mut o = make_object(p.id, label, [w, d, FLOOR_T], 0.0, [0.5 * w, 0.5 * d, z0], color);
         o.inner_normal = Some(normal);
         placed[i] = Some(objects.len());
         objects.push(o);
@@ -460,7 +466,7 @@ fn try_place(
     let [w, d, h] = room;
     let row = shape_table().get(label)?;
     for _ in 0..40 {
-        let mut q: u8 = rng.gen_range(0..4);
+        let mut yaw = free_yaw(rng);
         let mut base;
         let mut contained: Vec<u32> = Vec::new();
         let mut allow_outside = false;
@@ -473,13 +479,13 @@ fn try_place(
                     ShapeKind::Wall => {
                         let n = par.inner_normal?;
                         // Back (+y local) towards the wall: quarter from the inward normal.
-                        q = match (n[0] as i32, n[1] as i32) {
+                        yaw = quarter_yaw(match (n[0] as i32, n[1] as i32) {
                             (0, -1) => 0,
                             (1, 0) => 1,
                             (0, 1) => 2,
                             _ => 3,
-                        };
-                        let e = rotated_extent(size, q);
+                        });
+                        let e = rotated_extent(size, yaw);
                         let along = if n[1] != 0.0 { 0 } else { 1 };
                         let (lo, hi) = (par.min[along] + 0.5 * e[along], par.max[along] - 0.5 * e[along]);
                         if lo > hi {
@@ -500,7 +506,7 @@ fn try_place(
                         }
                     }
                     ShapeKind::Ceiling => {
-                        let e = rotated_extent(size, q);
+                        let e = rotated_extent(size, yaw);
                         if e[0] > w || e[1] > d {
                             continue;
                         }
@@ -517,37 +523,51 @@ fn try_place(
                                 return None;
                             }
                             let (fx, fy, fz) = levels[rng.gen_range(0..levels.len())];
-                            let (lmin, lmax) = local_box_world(par, fx, fy, fz);
-                            let e = rotated_extent(size, q);
-                            if (0..3).any(|k| e[k] > lmax[k] - lmin[k]) {
+                            // Things inside a container are mostly squared to it: a quarter turn
+                            // relative to the parent, ±15°.
+                            let rel = quarter_yaw(rng.gen_range(0..4)) + rng.gen_range(-0.26..0.26);
+                            yaw = par.yaw + rel;
+                            let e = rotated_extent(size, rel);
+                            let (lx, ly) = (
+                                [fx[0] * par.size[0], fx[1] * par.size[0]],
+                                [fy[0] * par.size[1], fy[1] * par.size[1]],
+                            );
+                            if e[0] > lx[1] - lx[0] || e[1] > ly[1] - ly[0] || e[2] > (fz[1] - fz[0]) * par.size[2] {
                                 continue;
                             }
-                            base = [
-                                rng.gen_range(lmin[0] + 0.5 * e[0]..=lmax[0] - 0.5 * e[0]),
-                                rng.gen_range(lmin[1] + 0.5 * e[1]..=lmax[1] - 0.5 * e[1]),
-                                lmin[2],
-                            ];
+                            let (x, y) = (
+                                rng.gen_range(lx[0] + 0.5 * e[0]..=lx[1] - 0.5 * e[0]),
+                                rng.gen_range(ly[0] + 0.5 * e[1]..=ly[1] - 0.5 * e[1]),
+                            );
+                            base = parent_point(par, x, y, fz[0]);
                             contained.push(par.id);
                         } else if kind == SupportKind::Contact
                             && par.shape == ShapeKind::Panel
                             && (0..3).all(|k| size[k] <= par.size[k])
                         {
                             // A panel inside a panel (door belonging to its doorframe): nested, touching.
-                            q = par.quarter;
-                            base = [0.5 * (par.min[0] + par.max[0]), 0.5 * (par.min[1] + par.max[1]), par.min[2]];
+                            yaw = par.yaw;
+                            base = parent_point(par, 0.0, 0.0, 0.0);
                             contained.push(par.id);
                         } else {
                             let (fx, fy, fz) = shapes::top_surface(par.shape);
-                            let (smin, smax) = local_box_world(par, fx, fy, [fz, fz]);
-                            let e = rotated_extent(size, q);
+                            let e = rotated_extent(size, yaw);
+                            let top = parent_point(par, 0.0, 0.0, fz);
                             let (cx, cy) = if par.shape == ShapeKind::Floor {
                                 if e[0] > w || e[1] > d {
                                     continue;
                                 }
                                 (rng.gen_range(0.5 * e[0]..=w - 0.5 * e[0]), rng.gen_range(0.5 * e[1]..=d - 0.5 * e[1]))
                             } else {
-                                (rng.gen_range(smin[0]..=smax[0]), rng.gen_range(smin[1]..=smax[1]))
+                                let p = parent_point(
+                                    par,
+                                    rng.gen_range(fx[0]..=fx[1]) * par.size[0],
+                                    rng.gen_range(fy[0]..=fy[1]) * par.size[1],
+                                    fz,
+                                );
+                                (p[0], p[1])
                             };
+                            let smin = top;
                             let sink = if kind == SupportKind::BuildIn {
                                 if par.shape == ShapeKind::Floor {
                                     FLOOR_T.min(0.1 * size[2]) * 0.8
@@ -567,7 +587,7 @@ fn try_place(
                 }
             }
             None => {
-                let e = rotated_extent(size, q);
+                let e = rotated_extent(size, yaw);
                 if e[0] > w || e[1] > d {
                     continue;
                 }
@@ -577,8 +597,8 @@ fn try_place(
         // Free floor objects are pushed against a wall half of the time (back to the wall).
         if matches!(support, Some((pi, 15)) if objects[pi].shape == ShapeKind::Floor) && rng.gen::<f64>() < 0.5 {
             let side: u8 = rng.gen_range(0..4);
-            q = [2, 3, 0, 1][side as usize];
-            let e = rotated_extent(size, q);
+            yaw = quarter_yaw([2, 3, 0, 1][side as usize]);
+            let e = rotated_extent(size, yaw);
             if e[0] <= w && e[1] <= d {
                 match side {
                     0 => base[1] = 0.5 * e[1],
@@ -590,7 +610,7 @@ fn try_place(
                 base[1] = base[1].clamp(0.5 * e[1], d - 0.5 * e[1]);
             }
         }
-        let mut o = make_object(id, label, size, q, base, color);
+        let mut o = make_object(id, label, size, yaw, base, color);
         o.containers = contained;
         let inside_room = o.min[0] >= -1e-9
             && o.min[1] >= -1e-9
@@ -614,18 +634,15 @@ fn try_place(
     None
 }
 
-/// World box of a local fraction box of an object.
-fn local_box_world(o: &SynthObject, fx: [f64; 2], fy: [f64; 2], fz: [f64; 2]) -> ([f64; 3], [f64; 3]) {
-    let base = [0.5 * (o.min[0] + o.max[0]), 0.5 * (o.min[1] + o.max[1]), o.min[2]];
-    let (ax, ay) = rotate_xy(o.quarter, fx[0] * o.size[0], fy[0] * o.size[1]);
-    let (bx, by) = rotate_xy(o.quarter, fx[1] * o.size[0], fy[1] * o.size[1]);
-    (
-        [base[0] + ax.min(bx), base[1] + ay.min(by), base[2] + fz[0] * o.size[2]],
-        [base[0] + ax.max(bx), base[1] + ay.max(by), base[2] + fz[1] * o.size[2]],
-    )
+/// World point of the object-frame offset `(x, y)` from the box's bottom centre at height
+/// fraction `fz`.
+pub(crate) fn parent_point(o: &SynthObject, x: f64, y: f64, fz: f64) -> [f64; 3] {
+    let (dx, dy) = rotate_xy(o.yaw, x, y);
+    [0.5 * (o.min[0] + o.max[0]) + dx, 0.5 * (o.min[1] + o.max[1]) + dy, o.min[2] + fz * o.size[2]]
 }
 
-/// Interpenetration test on the parts' boxes (touching is allowed; 2 mm tolerance).
+/// Interpenetration test on the parts' oriented boxes (cylinders and ellipsoids by their
+/// bounding boxes; touching is allowed; 2 mm tolerance).
 pub(crate) fn collides(o: &SynthObject, objects: &[SynthObject]) -> bool {
     const TOL: f64 = 0.002;
     for other in objects {
@@ -636,10 +653,10 @@ pub(crate) fn collides(o: &SynthObject, objects: &[SynthObject]) -> bool {
             continue;
         }
         for a in &o.parts {
-            let (amin, amax) = a.bounds();
+            let fa = a.footprint();
             for b in &other.parts {
-                let (bmin, bmax) = b.bounds();
-                if (0..3).all(|k| amin[k] < bmax[k] - TOL && bmin[k] < amax[k] - TOL) {
+                let fb = b.footprint();
+                if fa.z[0] < fb.z[1] - TOL && fb.z[0] < fa.z[1] - TOL && fa.plane_overlap(&fb) > TOL {
                     return true;
                 }
             }

@@ -2,7 +2,8 @@
 //! composite templates (boxes, vertical cylinders, ellipsoids) each shape is built from.
 //!
 //! Object frame: x ∈ [−w/2, w/2], y ∈ [−d/2, d/2] (local −y = front, +y = back), z ∈ [0, h];
-//! objects are rotated about z by multiples of 90° only, so every part stays axis-aligned.
+//! objects turn freely about z (`yaw`), and every part carries the object's yaw
+//! ([`Primitive`]), so placement, collision, ray casting and the rules see the turned geometry.
 
 use crate::SynthError;
 use std::collections::HashMap;
@@ -174,50 +175,131 @@ pub fn shape_table() -> &'static ShapeTable {
     })
 }
 
-/// A solid part of an object, in world coordinates (axis-aligned).
+/// A solid part of an object in world coordinates, turned about the vertical axis through its
+/// centre by `yaw` (radians, counter-clockwise seen from above; every part of an object has the
+/// object's yaw). Sizes are along the part's own axes.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Primitive {
-    /// `[min, max]`.
-    Cuboid { min: [f64; 3], max: [f64; 3] },
+    /// Box: centre `c`, half sizes `h`.
+    Cuboid { c: [f64; 3], h: [f64; 3], yaw: f64 },
     /// Vertical elliptic cylinder: centre (x, y), radii (rx, ry), z range.
-    Cylinder { c: [f64; 2], r: [f64; 2], z: [f64; 2] },
+    Cylinder { c: [f64; 2], r: [f64; 2], z: [f64; 2], yaw: f64 },
     /// Ellipsoid: centre and radii.
-    Ellipsoid { c: [f64; 3], r: [f64; 3] },
+    Ellipsoid { c: [f64; 3], r: [f64; 3], yaw: f64 },
 }
 
+/// `(cos, sin)` of a yaw, with values within 1e-12 of 0 or ±1 snapped, so that quarter turns
+/// (walls, objects against walls) stay exactly axis-aligned.
+pub fn yaw_cos_sin(yaw: f64) -> (f64, f64) {
+    let snap = |v: f64| {
+        if v.abs() < 1e-12 {
+            0.0
+        } else if (v.abs() - 1.0).abs() < 1e-12 {
+            v.signum()
+        } else {
+            v
+        }
+    };
+    let (s, c) = yaw.sin_cos();
+    (snap(c), snap(s))
+}
+
+/// Nearest ray parameter above this counts as a hit (metres along a unit ray).
+const RAY_EPS: f64 = 1e-9;
+
 impl Primitive {
-    /// Axis-aligned bounds `[min, max]`.
-    pub fn bounds(&self) -> ([f64; 3], [f64; 3]) {
+    fn yaw(&self) -> f64 {
         match *self {
-            Primitive::Cuboid { min, max } => (min, max),
-            Primitive::Cylinder { c, r, z } => ([c[0] - r[0], c[1] - r[1], z[0]], [c[0] + r[0], c[1] + r[1], z[1]]),
-            Primitive::Ellipsoid { c, r } => {
-                ([c[0] - r[0], c[1] - r[1], c[2] - r[2]], [c[0] + r[0], c[1] + r[1], c[2] + r[2]])
-            }
+            Primitive::Cuboid { yaw, .. } | Primitive::Cylinder { yaw, .. } | Primitive::Ellipsoid { yaw, .. } => yaw,
         }
     }
 
-    /// Whether `p` lies inside the solid grown by `eps` (metres).
-    pub fn contains(&self, p: [f64; 3], eps: f64) -> bool {
+    /// Centre of the part (cylinder: of its axis, z = bottom).
+    fn origin(&self) -> [f64; 3] {
         match *self {
-            Primitive::Cuboid { min, max } => (0..3).all(|k| p[k] >= min[k] - eps && p[k] <= max[k] + eps),
-            Primitive::Cylinder { c, r, z } => {
-                if p[2] < z[0] - eps || p[2] > z[1] + eps {
+            Primitive::Cuboid { c, .. } | Primitive::Ellipsoid { c, .. } => c,
+            Primitive::Cylinder { c, z, .. } => [c[0], c[1], z[0]],
+        }
+    }
+
+    /// World point → part frame (origin at [`Self::origin`], axes of the part).
+    fn world_to_local(&self, p: [f64; 3]) -> [f64; 3] {
+        let o = self.origin();
+        let (c, s) = yaw_cos_sin(self.yaw());
+        let (dx, dy) = (p[0] - o[0], p[1] - o[1]);
+        [c * dx + s * dy, -s * dx + c * dy, p[2] - o[2]]
+    }
+
+    fn dir_to_local(&self, d: [f64; 3]) -> [f64; 3] {
+        let (c, s) = yaw_cos_sin(self.yaw());
+        [c * d[0] + s * d[1], -s * d[0] + c * d[1], d[2]]
+    }
+
+    fn dir_to_world(&self, d: [f64; 3]) -> [f64; 3] {
+        let (c, s) = yaw_cos_sin(self.yaw());
+        [c * d[0] - s * d[1], s * d[0] + c * d[1], d[2]]
+    }
+
+    /// Part frame → world.
+    pub fn local_to_world(&self, p: [f64; 3]) -> [f64; 3] {
+        let o = self.origin();
+        let d = self.dir_to_world(p);
+        [o[0] + d[0], o[1] + d[1], o[2] + d[2]]
+    }
+
+    /// The part's bounding box in its own frame: `(half sizes x, y; z range)` about its origin.
+    pub fn local_box(&self) -> ([f64; 2], [f64; 2]) {
+        match *self {
+            Primitive::Cuboid { h, .. } => ([h[0], h[1]], [-h[2], h[2]]),
+            Primitive::Cylinder { r, z, .. } => (r, [0.0, z[1] - z[0]]),
+            Primitive::Ellipsoid { r, .. } => ([r[0], r[1]], [-r[2], r[2]]),
+        }
+    }
+
+    /// The part's oriented footprint: centre (x, y), half sizes along its axes, yaw, z range.
+    pub fn footprint(&self) -> Footprint {
+        let o = self.origin();
+        let (h, z) = self.local_box();
+        Footprint { c: [o[0], o[1]], h, yaw: self.yaw(), z: [o[2] + z[0], o[2] + z[1]] }
+    }
+
+    /// World axis-aligned bounds `[min, max]`.
+    pub fn bounds(&self) -> ([f64; 3], [f64; 3]) {
+        let (c, s) = yaw_cos_sin(self.yaw());
+        let o = self.origin();
+        let (ex, ey) = match *self {
+            // An ellipse's extent along a world axis: sqrt((rx cos)^2 + (ry sin)^2).
+            Primitive::Cylinder { r: [rx, ry], .. } | Primitive::Ellipsoid { r: [rx, ry, _], .. } => {
+                ((rx * c).hypot(ry * s), (rx * s).hypot(ry * c))
+            }
+            Primitive::Cuboid { h, .. } => (c.abs() * h[0] + s.abs() * h[1], s.abs() * h[0] + c.abs() * h[1]),
+        };
+        let (_, z) = self.local_box();
+        ([o[0] - ex, o[1] - ey, o[2] + z[0]], [o[0] + ex, o[1] + ey, o[2] + z[1]])
+    }
+
+    /// Whether `p` lies inside the solid grown by `eps` (metres; negative shrinks).
+    pub fn contains(&self, p: [f64; 3], eps: f64) -> bool {
+        let q = self.world_to_local(p);
+        match *self {
+            Primitive::Cuboid { h, .. } => (0..3).all(|k| q[k].abs() <= h[k] + eps),
+            Primitive::Cylinder { r, z, .. } => {
+                if q[2] < -eps || q[2] > z[1] - z[0] + eps {
                     return false;
                 }
-                let dx = (p[0] - c[0]) / (r[0] + eps);
-                let dy = (p[1] - c[1]) / (r[1] + eps);
+                let dx = q[0] / (r[0] + eps);
+                let dy = q[1] / (r[1] + eps);
                 dx * dx + dy * dy <= 1.0
             }
-            Primitive::Ellipsoid { c, r } => (0..3).map(|k| ((p[k] - c[k]) / (r[k] + eps)).powi(2)).sum::<f64>() <= 1.0,
+            Primitive::Ellipsoid { r, .. } => (0..3).map(|k| (q[k] / (r[k] + eps)).powi(2)).sum::<f64>() <= 1.0,
         }
     }
 
     /// Surface area (ellipsoid: Thomsen's approximation).
     pub fn area(&self) -> f64 {
         match *self {
-            Primitive::Cuboid { min, max } => {
-                let (a, b, c) = (max[0] - min[0], max[1] - min[1], max[2] - min[2]);
+            Primitive::Cuboid { h, .. } => {
+                let (a, b, c) = (2.0 * h[0], 2.0 * h[1], 2.0 * h[2]);
                 2.0 * (a * b + b * c + a * c)
             }
             Primitive::Cylinder { r, z, .. } => {
@@ -233,50 +315,225 @@ impl Primitive {
             }
         }
     }
-}
 
-/// Rotation about z by `quarter` × 90°: the local offset `(x, y)` in world axes.
-pub fn rotate_xy(quarter: u8, x: f64, y: f64) -> (f64, f64) {
-    match quarter % 4 {
-        0 => (x, y),
-        1 => (-y, x),
-        2 => (-x, -y),
-        _ => (y, -x),
+    /// Nearest entry of the ray `o + t d` (t > 0, `d` any length) into the solid: `(t, outward
+    /// unit normal in world axes)`. A ray starting inside the solid does not hit it.
+    pub fn ray_hit(&self, o: [f64; 3], d: [f64; 3]) -> Option<(f64, [f64; 3])> {
+        let lo = self.world_to_local(o);
+        let ld = self.dir_to_local(d);
+        let (t, n) = match *self {
+            Primitive::Cuboid { h, .. } => {
+                let (mut t0, mut t1, mut axis) = (f64::NEG_INFINITY, f64::INFINITY, 0);
+                for k in 0..3 {
+                    if ld[k].abs() < 1e-15 {
+                        if lo[k].abs() > h[k] {
+                            return None;
+                        }
+                        continue;
+                    }
+                    let (a, b) = ((-h[k] - lo[k]) / ld[k], (h[k] - lo[k]) / ld[k]);
+                    let (a, b) = if a < b { (a, b) } else { (b, a) };
+                    if a > t0 {
+                        t0 = a;
+                        axis = k;
+                    }
+                    t1 = t1.min(b);
+                }
+                if t0 > t1 || t0 <= RAY_EPS {
+                    return None;
+                }
+                let mut n = [0.0; 3];
+                n[axis] = -ld[axis].signum();
+                (t0, n)
+            }
+            Primitive::Cylinder { r, z, .. } => {
+                let hz = z[1] - z[0];
+                let (ox, oy, dx, dy) = (lo[0] / r[0], lo[1] / r[1], ld[0] / r[0], ld[1] / r[1]);
+                let mut best: Option<(f64, [f64; 3])> = None;
+                let a = dx * dx + dy * dy;
+                if a > 1e-18 {
+                    let b = ox * dx + oy * dy;
+                    let c = ox * ox + oy * oy - 1.0;
+                    let disc = b * b - a * c;
+                    if disc >= 0.0 {
+                        let t = (-b - disc.sqrt()) / a;
+                        let zt = lo[2] + t * ld[2];
+                        if t > RAY_EPS && (0.0..=hz).contains(&zt) {
+                            let (px, py) = (ox + t * dx, oy + t * dy);
+                            best = Some((t, normalized([px / r[0], py / r[1], 0.0])));
+                        }
+                    }
+                }
+                if ld[2].abs() > 1e-15 {
+                    for (zc, nz) in [(0.0, -1.0), (hz, 1.0)] {
+                        let t = (zc - lo[2]) / ld[2];
+                        let (px, py) = (ox + t * dx, oy + t * dy);
+                        if t > RAY_EPS && px * px + py * py <= 1.0 && best.is_none_or(|b| t < b.0) {
+                            best = Some((t, [0.0, 0.0, nz]));
+                        }
+                    }
+                }
+                best?
+            }
+            Primitive::Ellipsoid { r, .. } => {
+                let so = [lo[0] / r[0], lo[1] / r[1], lo[2] / r[2]];
+                let sd = [ld[0] / r[0], ld[1] / r[1], ld[2] / r[2]];
+                let a = dot(sd, sd);
+                let b = dot(so, sd);
+                let c = dot(so, so) - 1.0;
+                let disc = b * b - a * c;
+                if disc < 0.0 || a <= 0.0 {
+                    return None;
+                }
+                let t = (-b - disc.sqrt()) / a;
+                if t <= RAY_EPS {
+                    return None;
+                }
+                let p = [0, 1, 2].map(|k| (so[k] + t * sd[k]) / r[k]);
+                (t, normalized(p))
+            }
+        };
+        Some((t, self.dir_to_world(n)))
     }
 }
 
-/// World-axis extents of a local size rotated by `quarter`.
-pub fn rotated_extent(size: [f64; 3], quarter: u8) -> [f64; 3] {
-    if quarter % 2 == 1 {
-        [size[1], size[0], size[2]]
-    } else {
-        size
+pub(crate) fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+pub(crate) fn normalized(v: [f64; 3]) -> [f64; 3] {
+    let l = dot(v, v).sqrt().max(1e-300);
+    v.map(|x| x / l)
+}
+
+/// An oriented rectangle in the horizontal plane with a z range: the footprint of a box turned
+/// about the vertical axis (parts, and objects' construction boxes in [`crate::rules`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Footprint {
+    /// Centre (x, y).
+    pub c: [f64; 2],
+    /// Half sizes along the rectangle's own axes.
+    pub h: [f64; 2],
+    pub yaw: f64,
+    pub z: [f64; 2],
+}
+
+impl Footprint {
+    /// The four corners, counter-clockwise.
+    pub fn corners(&self) -> [[f64; 2]; 4] {
+        let (c, s) = yaw_cos_sin(self.yaw);
+        [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)].map(|(sx, sy)| {
+            let (x, y) = (sx * self.h[0], sy * self.h[1]);
+            [self.c[0] + c * x - s * y, self.c[1] + s * x + c * y]
+        })
     }
+
+    /// Unit axes of the rectangle.
+    fn axes(&self) -> [[f64; 2]; 2] {
+        let (c, s) = yaw_cos_sin(self.yaw);
+        [[c, s], [-s, c]]
+    }
+
+    /// Separating-axis overlap of the two rectangles in the plane: the smallest overlap of their
+    /// projections over the four edge normals (positive = interpenetrating by that much,
+    /// negative = separated).
+    pub fn plane_overlap(&self, other: &Footprint) -> f64 {
+        let (ca, cb) = (self.corners(), other.corners());
+        let mut m = f64::INFINITY;
+        for ax in self.axes().into_iter().chain(other.axes()) {
+            let proj = |cs: &[[f64; 2]; 4]| {
+                cs.iter()
+                    .map(|p| p[0] * ax[0] + p[1] * ax[1])
+                    .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| (lo.min(v), hi.max(v)))
+            };
+            let ((a0, a1), (b0, b1)) = (proj(&ca), proj(&cb));
+            m = m.min(a1.min(b1) - a0.max(b0));
+        }
+        m
+    }
+
+    /// Distance between the two rectangles in the plane (0 when they touch or overlap).
+    pub fn plane_gap(&self, other: &Footprint) -> f64 {
+        if self.plane_overlap(other) >= 0.0 {
+            return 0.0;
+        }
+        let (ca, cb) = (self.corners(), other.corners());
+        let mut g = f64::INFINITY;
+        for (p, q) in [(&ca, &cb), (&cb, &ca)] {
+            for v in p.iter() {
+                for i in 0..4 {
+                    g = g.min(point_segment_distance(*v, q[i], q[(i + 1) % 4]));
+                }
+            }
+        }
+        g
+    }
+
+    /// Whether `p` (x, y) lies in the rectangle grown by `tol`.
+    pub fn contains_xy(&self, p: [f64; 2], tol: f64) -> bool {
+        let (c, s) = yaw_cos_sin(self.yaw);
+        let (dx, dy) = (p[0] - self.c[0], p[1] - self.c[1]);
+        (c * dx + s * dy).abs() <= self.h[0] + tol && (-s * dx + c * dy).abs() <= self.h[1] + tol
+    }
+}
+
+fn point_segment_distance(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
+    let (ab, ap) = ([b[0] - a[0], b[1] - a[1]], [p[0] - a[0], p[1] - a[1]]);
+    let l2 = ab[0] * ab[0] + ab[1] * ab[1];
+    let t = if l2 > 0.0 { ((ap[0] * ab[0] + ap[1] * ab[1]) / l2).clamp(0.0, 1.0) } else { 0.0 };
+    (ap[0] - t * ab[0]).hypot(ap[1] - t * ab[1])
+}
+
+/// Rotation about z by `yaw`: the local offset `(x, y)` in world axes.
+pub fn rotate_xy(yaw: f64, x: f64, y: f64) -> (f64, f64) {
+    let (c, s) = yaw_cos_sin(yaw);
+    (c * x - s * y, s * x + c * y)
+}
+
+/// World-axis extents of a local box `size` turned by `yaw`.
+pub fn rotated_extent(size: [f64; 3], yaw: f64) -> [f64; 3] {
+    let (c, s) = yaw_cos_sin(yaw);
+    let (c, s) = (c.abs(), s.abs());
+    [c * size[0] + s * size[1], s * size[0] + c * size[1], size[2]]
+}
+
+/// The yaw of `quarter` quarter turns.
+pub fn quarter_yaw(quarter: u8) -> f64 {
+    quarter as f64 * std::f64::consts::FRAC_PI_2
 }
 
 /// A local box `[x0, x1] × [y0, y1] × [z0, z1]` given as fractions of the size (x, y in [−0.5, 0.5],
-/// z in [0, 1]) placed at `base` (bottom centre) with rotation `quarter`.
-fn frac_box(base: [f64; 3], size: [f64; 3], q: u8, x: [f64; 2], y: [f64; 2], z: [f64; 2]) -> Primitive {
-    let (ax, ay) = rotate_xy(q, x[0] * size[0], y[0] * size[1]);
-    let (bx, by) = rotate_xy(q, x[1] * size[0], y[1] * size[1]);
+/// z in [0, 1]) placed at `base` (bottom centre) with rotation `q` (yaw, radians).
+fn frac_box(base: [f64; 3], size: [f64; 3], q: f64, x: [f64; 2], y: [f64; 2], z: [f64; 2]) -> Primitive {
+    let (cx, cy) = rotate_xy(q, 0.5 * (x[0] + x[1]) * size[0], 0.5 * (y[0] + y[1]) * size[1]);
     Primitive::Cuboid {
-        min: [base[0] + ax.min(bx), base[1] + ay.min(by), base[2] + z[0] * size[2]],
-        max: [base[0] + ax.max(bx), base[1] + ay.max(by), base[2] + z[1] * size[2]],
+        c: [base[0] + cx, base[1] + cy, base[2] + 0.5 * (z[0] + z[1]) * size[2]],
+        h: [0.5 * (x[1] - x[0]) * size[0], 0.5 * (y[1] - y[0]) * size[1], 0.5 * (z[1] - z[0]) * size[2]],
+        yaw: q,
     }
 }
 
-fn frac_cyl(base: [f64; 3], size: [f64; 3], q: u8, c: [f64; 2], r: [f64; 2], z: [f64; 2]) -> Primitive {
+fn frac_cyl(base: [f64; 3], size: [f64; 3], q: f64, c: [f64; 2], r: [f64; 2], z: [f64; 2]) -> Primitive {
     let (cx, cy) = rotate_xy(q, c[0] * size[0], c[1] * size[1]);
-    let ext = rotated_extent([r[0] * size[0], r[1] * size[1], 0.0], q);
     Primitive::Cylinder {
         c: [base[0] + cx, base[1] + cy],
-        r: [ext[0], ext[1]],
+        r: [r[0] * size[0], r[1] * size[1]],
         z: [base[2] + z[0] * size[2], base[2] + z[1] * size[2]],
+        yaw: q,
     }
 }
 
-/// The parts of an object of `shape` with local `size`, bottom centre `base`, rotation `quarter`.
-pub fn primitives(shape: ShapeKind, size: [f64; 3], base: [f64; 3], q: u8) -> Vec<Primitive> {
+/// An ellipsoid centred on the object's axis at height fraction `cz`, radii as fractions of the size.
+fn frac_ellipsoid(base: [f64; 3], size: [f64; 3], q: f64, cz: f64, r: [f64; 3]) -> Primitive {
+    Primitive::Ellipsoid {
+        c: [base[0], base[1], base[2] + cz * size[2]],
+        r: [r[0] * size[0], r[1] * size[1], r[2] * size[2]],
+        yaw: q,
+    }
+}
+
+/// The parts of an object of `shape` with local `size`, bottom centre `base`, yaw `q` (radians).
+pub fn primitives(shape: ShapeKind, size: [f64; 3], base: [f64; 3], q: f64) -> Vec<Primitive> {
     use ShapeKind::*;
     let full = [-0.5, 0.5];
     let b = |x: [f64; 2], y: [f64; 2], z: [f64; 2]| frac_box(base, size, q, x, y, z);
@@ -334,15 +591,9 @@ pub fn primitives(shape: ShapeKind, size: [f64; 3], base: [f64; 3], q: u8) -> Ve
         ],
         Plant => vec![
             frac_cyl(base, size, q, [0.0, 0.0], [0.32, 0.32], [0.0, 0.35]),
-            Primitive::Ellipsoid {
-                c: [base[0], base[1], base[2] + 0.675 * size[2]],
-                r: rotated_extent([0.5 * size[0], 0.5 * size[1], 0.325 * size[2]], q),
-            },
+            frac_ellipsoid(base, size, q, 0.675, [0.5, 0.5, 0.325]),
         ],
-        Ellipsoid => vec![Primitive::Ellipsoid {
-            c: [base[0], base[1], base[2] + 0.5 * size[2]],
-            r: rotated_extent([0.5 * size[0], 0.5 * size[1], 0.5 * size[2]], q),
-        }],
+        Ellipsoid => vec![frac_ellipsoid(base, size, q, 0.5, [0.5, 0.5, 0.5])],
         Basin => {
             let tx = (0.03 / size[0]).min(0.15);
             let ty = (0.03 / size[1]).min(0.15);

@@ -6,6 +6,8 @@ use crate::shapes::shape_table;
 use ksgn_pointcloud::ply::{read_labeled_ply, PlyReadOptions};
 use ksgn_pointcloud::readers;
 use ksgn_vocab::formats::*;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 use std::collections::{BTreeMap, BTreeSet, HashMap};
 
 fn tiny_cfg(scans: usize, seed: u64) -> SynthConfig {
@@ -113,15 +115,68 @@ fn s_ok() -> SceneStatistics {
     SceneStatistics::embedded()
 }
 
+/// A written object: label, centre, world extent (of the turned box), object-frame size, yaw.
+type Geo = (String, [f64; 3], [f64; 3], [f64; 3], f64);
+
+/// Footprint corners of a written box (counter-clockwise), independent of `shapes::Footprint`.
+fn corners(o: &Geo) -> [[f64; 2]; 4] {
+    let (s, c) = o.4.sin_cos();
+    let (hx, hy) = (0.5 * o.3[0], 0.5 * o.3[1]);
+    [(-hx, -hy), (hx, -hy), (hx, hy), (-hx, hy)].map(|(x, y)| [o.1[0] + c * x - s * y, o.1[1] + s * x + c * y])
+}
+
+fn cross(o: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
+    (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+}
+
+/// Whether `p` lies in the convex polygon `q` (counter-clockwise) grown by `tol`.
+fn in_polygon(p: [f64; 2], q: &[[f64; 2]; 4], tol: f64) -> bool {
+    (0..4).all(|i| {
+        let (a, b) = (q[i], q[(i + 1) % 4]);
+        cross(a, b, p) / (b[0] - a[0]).hypot(b[1] - a[1]) >= -tol
+    })
+}
+
+fn segments_cross(a: [f64; 2], b: [f64; 2], c: [f64; 2], d: [f64; 2]) -> bool {
+    cross(a, b, c) * cross(a, b, d) < 0.0 && cross(c, d, a) * cross(c, d, b) < 0.0
+}
+
+fn seg_dist(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
+    let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+    let t = (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / (dx * dx + dy * dy)).clamp(0.0, 1.0);
+    (p[0] - a[0] - t * dx).hypot(p[1] - a[1] - t * dy)
+}
+
+/// Distance of two footprints in the plane by edge crossings and vertex-edge distances.
+fn plane_distance(a: &Geo, b: &Geo) -> f64 {
+    let (ca, cb) = (corners(a), corners(b));
+    let meet = ca.iter().any(|&p| in_polygon(p, &cb, 0.0))
+        || cb.iter().any(|&p| in_polygon(p, &ca, 0.0))
+        || (0..4).any(|i| (0..4).any(|j| segments_cross(ca[i], ca[(i + 1) % 4], cb[j], cb[(j + 1) % 4])));
+    if meet {
+        return 0.0;
+    }
+    let mut d = f64::INFINITY;
+    for i in 0..4 {
+        for j in 0..4 {
+            d = d.min(seg_dist(ca[i], cb[j], cb[(j + 1) % 4])).min(seg_dist(cb[j], ca[i], ca[(i + 1) % 4]));
+        }
+    }
+    d
+}
+
+fn box_gap(a: &Geo, b: &Geo) -> f64 {
+    let gz = ((b.1[2] - a.1[2]).abs() - 0.5 * (a.2[2] + b.2[2])).max(0.0);
+    plane_distance(a, b).hypot(gz)
+}
+
 /// Independent re-implementation of the documented geometric rules on the written OBBs.
-fn expected_geometric(
-    objs: &BTreeMap<u32, (String, [f64; 3], [f64; 3], [f64; 3])>,
-    support_pairs: &BTreeSet<(u32, u32)>,
-) -> BTreeSet<(u32, u32, u8)> {
+fn expected_geometric(objs: &BTreeMap<u32, Geo>, support_pairs: &BTreeSet<(u32, u32)>) -> BTreeSet<(u32, u32, u8)> {
     let sym = |l: &str| shape_table().get(l).unwrap().shape.is_rotationally_symmetric();
     let mut out = BTreeSet::new();
-    for (&a, (la, ca, ea, sa)) in objs {
-        for (&b, (lb, cb, eb, sb)) in objs {
+    for (&a, ga) in objs {
+        for (&b, gb) in objs {
+            let ((la, ca, _, sa, _), (lb, cb, _, sb, _)) = (ga, gb);
             let structural = |l: &str| matches!(l, "floor" | "wall" | "ceiling");
             if a == b
                 || structural(la)
@@ -131,8 +186,7 @@ fn expected_geometric(
             {
                 continue;
             }
-            let g: f64 =
-                (0..3).map(|k| ((cb[k] - ca[k]).abs() - 0.5 * (ea[k] + eb[k])).max(0.0).powi(2)).sum::<f64>().sqrt();
+            let g = box_gap(ga, gb);
             if g > 0.5 + 1e-9 {
                 continue;
             }
@@ -264,15 +318,16 @@ fn dataset_formats_roundtrip_and_tuples_hold() {
             assert_eq!(seg[&id].label, o.label);
             assert_eq!(omap[&o.id], o.label);
         }
-        // geometry from the OBBs: (label, centre, world extent, object-frame size)
-        let geo: BTreeMap<u32, (String, [f64; 3], [f64; 3], [f64; 3])> = semseg
+        // geometry from the OBBs: (label, centre, world extent, object-frame size, yaw)
+        let geo: BTreeMap<u32, Geo> = semseg
             .seg_groups
             .iter()
             .map(|g| {
                 let obb = g.obb.as_ref().unwrap();
                 let ax = &obb.normalized_axes;
+                assert_eq!((ax[2], ax[5], ax[8]), (0.0, 0.0, 1.0), "turns about z only");
                 let ext = [0, 1, 2].map(|k| (0..3).map(|r| (ax[3 * r + k] * obb.axes_lengths[r]).abs()).sum::<f64>());
-                (g.object_id, (g.label.clone(), obb.centroid, ext, obb.axes_lengths))
+                (g.object_id, (g.label.clone(), obb.centroid, ext, obb.axes_lengths, ax[1].atan2(ax[0])))
             })
             .collect();
         let mut support_pairs = BTreeSet::new();
@@ -283,19 +338,23 @@ fn dataset_formats_roundtrip_and_tuples_hold() {
             if let Some(kind) = support_kind(t.2) {
                 support_pairs.insert((t.0, t.1));
                 let (c, p) = (&geo[&t.0], &geo[&t.1]);
-                let lo = |o: &(String, [f64; 3], [f64; 3], [f64; 3]), k: usize| o.1[k] - 0.5 * o.2[k];
-                let hi = |o: &(String, [f64; 3], [f64; 3], [f64; 3]), k: usize| o.1[k] + 0.5 * o.2[k];
-                let ov = |k: usize| hi(c, k).min(hi(p, k)) - lo(c, k).max(lo(p, k));
-                let gap: f64 = (0..3).map(|k| (-ov(k)).max(0.0).powi(2)).sum::<f64>().sqrt();
+                let lo = |o: &Geo| o.1[2] - 0.5 * o.2[2];
+                let hi = |o: &Geo| o.1[2] + 0.5 * o.2[2];
+                let z_overlap = hi(c).min(hi(p)) - lo(c).max(lo(p));
+                // Footprints that share area: one's corner strictly inside the other or crossing edges.
+                let (cc, cp) = (corners(c), corners(p));
+                let share = cc.iter().any(|&q| in_polygon(q, &cp, -1e-6))
+                    || cp.iter().any(|&q| in_polygon(q, &cc, -1e-6))
+                    || (0..4).any(|i| (0..4).any(|j| segments_cross(cc[i], cc[(i + 1) % 4], cp[j], cp[(j + 1) % 4])));
                 let room_surface = matches!(p.0.as_str(), "wall" | "ceiling");
                 let ok = match (kind, room_surface) {
-                    (SupportKind::BuildIn, _) => (0..3).all(|k| ov(k) > 0.0),
-                    (_, true) | (SupportKind::Contact, _) => gap <= 0.011,
-                    (SupportKind::On, _) => {
-                        ov(0) > 0.0 && ov(1) > 0.0 && lo(c, 2) >= lo(p, 2) - 0.011 && lo(c, 2) <= hi(p, 2) + 0.011
-                    }
+                    (SupportKind::BuildIn, _) => share && z_overlap > 0.0,
+                    (_, true) | (SupportKind::Contact, _) => box_gap(c, p) <= 0.011,
+                    (SupportKind::On, _) => share && lo(c) >= lo(p) - 0.011 && lo(c) <= hi(p) + 0.011,
                     (SupportKind::Inside, _) => {
-                        (0..3).all(|k| lo(c, k) >= lo(p, k) - 0.011 && hi(c, k) <= hi(p, k) + 0.011)
+                        cc.iter().all(|&q| in_polygon(q, &cp, 0.011))
+                            && lo(c) >= lo(p) - 0.011
+                            && hi(c) <= hi(p) + 0.011
                     }
                 };
                 assert!(ok, "support tuple {t:?} does not hold: child {c:?} parent {p:?}");
@@ -368,6 +427,8 @@ fn deterministic_resumable_and_binary() {
 fn objects_do_not_interpenetrate_and_points_are_realistic() {
     let stats = s_ok();
     let cfg = SynthConfig { target_vertices: 20_000, ..tiny_cfg(4, 3) };
+    let mut rng = ChaCha8Rng::seed_from_u64(1);
+    let mut turned = 0;
     for i in 0..4 {
         let s = generate_scan(&stats, i, 3, &cfg).unwrap();
         assert!(s.objects.len() >= 5, "{} objects", s.objects.len());
@@ -378,32 +439,57 @@ fn objects_do_not_interpenetrate_and_points_are_realistic() {
                 if a.id >= b.id || a.containers.contains(&b.id) || b.containers.contains(&a.id) {
                     continue;
                 }
+                // Points inside a part of one object must not lie deeper than 2 mm inside a part of
+                // the other (points drawn in the part's world bounds, kept when inside the part).
                 for pa in &a.parts {
+                    let (lo, hi) = pa.bounds();
                     for pb in &b.parts {
-                        let ((amin, amax), (bmin, bmax)) = (pa.bounds(), pb.bounds());
-                        let pen =
-                            (0..3).map(|k| amax[k].min(bmax[k]) - amin[k].max(bmin[k])).fold(f64::INFINITY, f64::min);
-                        assert!(pen <= 0.0021, "{} {} and {} {} interpenetrate by {pen}", a.label, a.id, b.label, b.id);
+                        let (blo, bhi) = pb.bounds();
+                        if (0..3).any(|k| lo[k] > bhi[k] || blo[k] > hi[k]) {
+                            continue;
+                        }
+                        for _ in 0..200 {
+                            let p = [0, 1, 2].map(|k| lo[k] + rng.gen::<f64>() * (hi[k] - lo[k]));
+                            assert!(
+                                !(pa.contains(p, 0.0) && pb.contains(p, -0.0021)),
+                                "{} {} and {} {} interpenetrate at {p:?}",
+                                a.label,
+                                a.id,
+                                b.label,
+                                b.id
+                            );
+                        }
                     }
                 }
             }
         }
-        // Points lie near their object's box; every object has points; small objects are sparse.
+        // Objects turn freely: some yaw is not a quarter turn.
+        turned += s.objects.iter().filter(|o| (o.yaw / std::f64::consts::FRAC_PI_2).fract().abs() > 0.01).count();
+        // Points lie near their object's box (noise is up to ~3 cm at 4 m, 3σ); every object has
+        // at least MIN_ANNOTATED_VERTICES points; small objects are sparse.
         let mut count: HashMap<u32, usize> = HashMap::new();
         for v in &s.vertices {
             let o = s.objects.iter().find(|o| o.id == v.object_id as u32).unwrap();
             assert!(
-                (0..3).all(|k| (v.position[k] as f64) >= o.min[k] - 0.03 && (v.position[k] as f64) <= o.max[k] + 0.03)
+                (0..3).all(|k| (v.position[k] as f64) >= o.min[k] - 0.1 && (v.position[k] as f64) <= o.max[k] + 0.1),
+                "{} {}: vertex {:?} far from box {:?}..{:?}",
+                o.label,
+                o.id,
+                v.position,
+                o.min,
+                o.max
             );
             *count.entry(o.id).or_default() += 1;
         }
         assert_eq!(count.len(), s.objects.len());
+        assert!(count.values().all(|&n| n >= scanner::MIN_ANNOTATED_VERTICES), "{count:?}");
         let floor = s.objects.iter().find(|o| o.label == "floor");
         let small = s.objects.iter().filter(|o| o.size.iter().product::<f64>() < 0.01).map(|o| count[&o.id]).max();
         if let (Some(f), Some(sm)) = (floor, small) {
             assert!(count[&f.id] > 10 * sm);
         }
     }
+    assert!(turned > 0);
 }
 
 #[test]
@@ -461,9 +547,16 @@ fn layout_scans_are_the_generated_scans_without_points() {
     let (stats, cfg) = (SceneStatistics::embedded(), tiny_cfg(3, 5));
     let layouts = layout_scans(&stats, 5, &cfg).unwrap();
     assert_eq!(layouts.len(), 3);
+    let mut dropped = 0;
     for (i, layout) in layouts.iter().enumerate() {
         let scan = generate_scan(&stats, i, 5, &cfg).unwrap();
         assert!(layout.vertices.is_empty() && !scan.vertices.is_empty());
-        assert_eq!(layout, &SyntheticScan { vertices: Vec::new(), ..scan });
+        // The scan keeps the objects its scanner saw, and exactly the layout's tuples among them.
+        let kept: BTreeSet<u32> = scan.objects.iter().map(|o| o.id).collect();
+        let mut cut = layout.clone();
+        keep_objects(&mut cut, &kept);
+        dropped += layout.objects.len() - cut.objects.len();
+        assert_eq!(cut, SyntheticScan { vertices: Vec::new(), first_seen: Vec::new(), ..scan });
     }
+    eprintln!("objects placed but not annotated (too few points seen): {dropped}");
 }

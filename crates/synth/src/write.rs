@@ -10,9 +10,9 @@
 //! Every file is written atomically (`ksgn_plumbing`).
 
 use crate::{SynthError, SyntheticScan};
+use ksgn_plumbing::write_atomic_with;
 use ksgn_pointcloud::ply::{write_labeled_ply, PlyFormat};
 use ksgn_vocab::formats::*;
-use ksgn_plumbing::write_atomic_with;
 use std::path::Path;
 
 /// Writes through `ksgn_plumbing::write_atomic_if_changed`: a rerun of `ksgn synth` (or of the
@@ -35,8 +35,8 @@ pub fn semseg_of(scan: &SyntheticScan) -> SemSeg {
         .objects
         .iter()
         .map(|o| {
-            let (ax, ay) = crate::shapes::rotate_xy(o.quarter, 1.0, 0.0);
-            let (bx, by) = crate::shapes::rotate_xy(o.quarter, 0.0, 1.0);
+            let (ax, ay) = crate::shapes::rotate_xy(o.yaw, 1.0, 0.0);
+            let (bx, by) = crate::shapes::rotate_xy(o.yaw, 0.0, 1.0);
             SegGroup {
                 id: o.id,
                 object_id: o.id,
@@ -56,6 +56,20 @@ pub fn semseg_of(scan: &SyntheticScan) -> SemSeg {
 /// Whether a scan folder already holds a complete scan (the semseg is written last).
 pub fn scan_complete(dir: &Path) -> bool {
     dir.join(PLY_FILE).is_file() && dir.join(SEMSEG_FILE).is_file()
+}
+
+/// The object ids of a written scan's `semseg.v2.json`.
+pub fn semseg_object_ids(dir: &Path) -> Result<std::collections::BTreeSet<u32>, SynthError> {
+    let path = dir.join(SEMSEG_FILE);
+    let text =
+        std::fs::read_to_string(&path).map_err(|e| SynthError::Io { path: path.display().to_string(), source: e })?;
+    let semseg: SemSeg = serde_json::from_str(&text).map_err(|e| SynthError::Json {
+        file: path.display().to_string(),
+        line: e.line(),
+        column: e.column(),
+        msg: e.to_string(),
+    })?;
+    Ok(semseg.seg_groups.iter().map(|g| g.object_id).collect())
 }
 
 /// Vertex count from a PLY header.
