@@ -560,3 +560,108 @@ fn layout_scans_are_the_generated_scans_without_points() {
     }
     eprintln!("objects placed but not annotated (too few points seen): {dropped}");
 }
+
+/// A room of `room` with a floor and four walls, plus `extra` objects `(label, size, yaw, base)`.
+fn tiny_room(room: [f64; 3], extra: &[(&str, [f64; 3], f64, [f64; 3])]) -> Vec<SynthObject> {
+    let mut rng = ChaCha8Rng::seed_from_u64(0);
+    let surfaces: Vec<scene::Planned> = ["floor", "wall", "wall", "wall", "wall"]
+        .iter()
+        .enumerate()
+        .map(|(i, l)| scene::Planned { id: i as u32 + 1, label: l.to_string(), support: None })
+        .collect();
+    let mut objects = scene::place(&mut rng, &surfaces, room);
+    for (i, &(label, size, yaw, base)) in extra.iter().enumerate() {
+        let shape = shape_table().get(label).unwrap().shape;
+        objects.push(scene::make_shaped_object(10 + i as u32, label, shape, size, yaw, base, [128; 3]));
+    }
+    objects
+}
+
+/// Cameras at x = 1 m looking along +x over a spread of heights, sideways offsets and pitches.
+fn poses_looking_east() -> Vec<scanner::Pose> {
+    let mut v = Vec::new();
+    for y in [0.8, 1.6, 2.4, 3.2] {
+        for z in [1.2, 1.45, 1.7] {
+            for (yaw, pitch) in [(0.0, -0.6), (0.0, -0.2), (0.3, 0.1), (-0.3, -0.4)] {
+                v.push(scanner::Pose { eye: [1.0, y, z], yaw, pitch });
+            }
+        }
+    }
+    v
+}
+
+#[test]
+fn a_box_hidden_behind_an_occluder_gets_no_points() {
+    let room = [6.0, 4.0, 2.6];
+    let target = ("box", [0.4, 0.4, 0.4], 0.7, [4.0, 2.0, 0.0]);
+    // A full-height partition across the room between the cameras and the box.
+    let partition = ("cabinet", [0.2, 4.0, 2.6], 0.0, [2.5, 2.0, 0.0]);
+    let measured = |objects: &[SynthObject]| -> usize {
+        let id = objects.iter().position(|o| o.label == "box").unwrap();
+        let scene = scanner::RayScene::new(objects, room, None);
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        poses_looking_east()
+            .iter()
+            .enumerate()
+            .map(|(t, p)| scene.scan_frame(&mut rng, p, t as u16, 4000).iter().filter(|m| m.object == id).count())
+            .sum()
+    };
+    assert!(measured(&tiny_room(room, &[target])) > 100, "the box in view is measured");
+    assert_eq!(measured(&tiny_room(room, &[partition, target])), 0);
+    // Behind a wall (outside the room): nothing from the whole walk, and not annotated.
+    let outside = ("box", [0.4, 0.4, 0.4], 0.3, [6.5, 2.0, 0.0]);
+    let objects = tiny_room(room, &[outside, ("box", [0.4, 0.4, 0.4], 0.0, [3.0, 2.0, 0.0])]);
+    let mut rng = ChaCha8Rng::seed_from_u64(4);
+    let obs = scanner::observe(&mut rng, &objects, room, 20_000);
+    let ids: BTreeSet<u16> = obs.vertices.iter().map(|v| v.object_id).collect();
+    assert!(!ids.contains(&10) && ids.contains(&11), "{ids:?}");
+}
+
+#[test]
+fn undersides_and_faces_against_the_floor_are_never_measured() {
+    let room = [5.0, 4.0, 2.6];
+    let objects = tiny_room(
+        room,
+        &[("box", [0.6, 0.5, 0.5], 0.4, [2.0, 2.0, 0.0]), ("table", [1.2, 0.8, 0.75], 2.0, [3.2, 2.2, 0.0])],
+    );
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let poses = scanner::trajectory(&mut rng, room, &objects);
+    assert!(poses.len() > scanner::FRAMES / 2, "{} poses", poses.len());
+    let scene = scanner::RayScene::new(&objects, room, None);
+    let mut seen = [0usize; 2];
+    for (t, p) in poses.iter().enumerate() {
+        for m in scene.scan_frame(&mut rng, p, t as u16, 3000) {
+            let o = &objects[m.object];
+            if o.id >= 10 {
+                seen[(o.id - 10) as usize] += 1;
+                assert!(m.normal[2] > -0.5, "{} {}: downward face measured at {:?}", o.label, o.id, m.point);
+            }
+        }
+    }
+    assert!(seen.iter().all(|&n| n > 50), "{seen:?}");
+}
+
+#[test]
+fn depth_noise_grows_with_range_as_the_sensor_model() {
+    let room = [6.0, 4.0, 2.6];
+    let objects = tiny_room(room, &[]);
+    let scene = scanner::RayScene::new(&objects, room, None);
+    let mut rng = ChaCha8Rng::seed_from_u64(6);
+    // Residual off the east wall (x = 6) of cameras looking straight at it from `range`.
+    let spread = |range: f64, rng: &mut ChaCha8Rng| -> f64 {
+        let pose = scanner::Pose { eye: [6.0 - range, 2.0, 1.3], yaw: 0.0, pitch: 0.0 };
+        let r: Vec<f64> = (0..20)
+            .flat_map(|t| scene.scan_frame(rng, &pose, t, 3000))
+            .filter(|m| (m.normal[0] + 1.0).abs() < 1e-9)
+            .map(|m| m.point[0] - 6.0)
+            .collect();
+        assert!(r.len() > 1000, "{} wall points at {range} m", r.len());
+        (r.iter().map(|x| x * x).sum::<f64>() / r.len() as f64).sqrt()
+    };
+    let (near, far) = (spread(1.0, &mut rng), spread(3.5, &mut rng));
+    // The model at normal incidence (pixels off the axis add a little incidence noise).
+    let (mn, mf) = (scanner::axial_sigma(1.0, 0.0), scanner::axial_sigma(3.5, 0.0));
+    assert!((0.9 * mn..1.4 * mn).contains(&near), "σ at 1 m {near} vs model {mn}");
+    assert!((0.9 * mf..1.4 * mf).contains(&far), "σ at 3.5 m {far} vs model {mf}");
+    assert!(far > 5.0 * near);
+}
