@@ -181,8 +181,11 @@ pub fn support_kind(predicate: u8) -> Option<SupportKind> {
     })
 }
 
-/// Whether `child predicate parent` holds on the boxes. On a wall or ceiling every support
-/// predicate means contact (a picture "standing on" a wall touches it).
+/// Whether `child predicate parent` holds on the (turned) boxes: on = the footprints share area
+/// and the child's bottom lies within the parent's z range; inside = the child's box within the
+/// parent's; contact = gap ≤ [`CONTACT_TOL`]; build in = footprints and z ranges interpenetrate.
+/// All up to [`CONTACT_TOL`]. On a wall or ceiling every support predicate means contact (a
+/// picture "standing on" a wall touches it).
 pub fn support_holds(predicate: u8, child: &RuleObject, parent: &RuleObject) -> bool {
     let Some(kind) = support_kind(predicate) else {
         return false;

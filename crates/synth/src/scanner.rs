@@ -9,9 +9,11 @@
 //! object is skipped (nobody stands in a wardrobe).
 //!
 //! **Camera.** A pinhole depth camera of [`DEPTH_WIDTH`] × [`DEPTH_HEIGHT`] px with focal length
-//! [`FOCAL_PX`] (horizontal field of view 64.6°, vertical 51.8°): the resolution of the Tango
-//! time-of-flight depth camera that recorded 3RScan (Lenovo Phab 2 Pro; Wald et al., ICCV 2019),
-//! focal length chosen for a typical ~65° ToF field of view. For speed every frame casts rays
+//! [`FOCAL_PX`] (horizontal field of view 64.6°, vertical 51.8°). 224 × 172 is the depth
+//! resolution of the pmd time-of-flight camera of Tango phones such as the Lenovo Phab 2 Pro with
+//! which 3RScan was recorded (Wald et al., ICCV 2019; not checked against 3RScan's own sequence
+//! files, which are not available here); the focal length is this model's choice for a typical
+//! ~65° ToF field of view. For speed every frame casts rays
 //! through a jittered subset of its pixels ([`RAYS_PER_VERTEX`] × `target_vertices` rays per
 //! scan in all). A pixel's point is the **nearest hit** of its ray against every part of every
 //! object and the room's shell (walls, floor, ceiling, whether annotated or not), so surfaces
@@ -34,7 +36,7 @@
 //! weighted mean of its measurements, so a surface seen often and near is smooth and one seen once
 //! from afar stays noisy. v is chosen per scan so that the cloud has about `target_vertices`
 //! vertices (3RScan v2 meshes have ~80k): three passes, each v ← v √(n / target), typically
-//! 3–5 cm on the default preset. Each vertex keeps the first frame that measured it (the online
+//! 2.4–4.4 cm on the first eight scans of the default preset. Each vertex keeps the first frame that measured it (the online
 //! sweep). Objects with fewer than [`MIN_ANNOTATED_VERTICES`] vertices are not annotated (see
 //! [`crate::add_points`]).
 
@@ -271,6 +273,8 @@ impl<'a> RayScene<'a> {
 pub struct Observation {
     pub vertices: Vec<LabeledVertex>,
     pub first_seen: Vec<u16>,
+    /// Edge of the fusion voxels (metres).
+    pub voxel: f64,
 }
 
 /// Scans `objects` in `room` from the walk and fuses about `target` vertices (module doc).
@@ -319,7 +323,7 @@ pub fn fuse(
     target: usize,
 ) -> Observation {
     if m.is_empty() {
-        return Observation { vertices: Vec::new(), first_seen: Vec::new() };
+        return Observation { vertices: Vec::new(), first_seen: Vec::new(), voxel: 0.0 };
     }
     // First guess: about 60 % of the room shell and the objects' surfaces seen.
     let [w, d, h] = room;
@@ -365,5 +369,5 @@ pub fn fuse(
         first_seen.push(first);
         g = e;
     }
-    Observation { vertices, first_seen }
+    Observation { vertices, first_seen, voxel: v }
 }
