@@ -35,10 +35,10 @@
 //! of edge v keeps one vertex per (object, occupied voxel), the inverse-variance (1/σ_z²)
 //! weighted mean of its measurements, so a surface seen often and near is smooth and one seen once
 //! from afar stays noisy. v is chosen per scan so that the cloud has about `target_vertices`
-//! vertices (3RScan v2 meshes have ~80k): three passes, each v ← v √(n / target), typically
-//! 2.4–4.4 cm on the first eight scans of the default preset. Each vertex keeps the first frame that measured it (the online
-//! sweep). Objects with fewer than [`MIN_ANNOTATED_VERTICES`] vertices are not annotated (see
-//! [`crate::add_points`]).
+//! vertices (3RScan v2 meshes have ~80k): three passes, each v ← v √(n / target); 2.4–4.4 cm on
+//! the first eight scans of the default preset. Each vertex keeps the first frame that measured
+//! it (the online sweep). Objects with fewer than [`MIN_ANNOTATED_VERTICES`] vertices are not
+//! annotated (see [`crate::add_points`]).
 
 use crate::sample::{gauss, holes, label_ids, shade};
 use crate::scene::SynthObject;
