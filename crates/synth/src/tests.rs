@@ -299,6 +299,12 @@ fn dataset_formats_roundtrip_and_tuples_hold() {
         let seg: HashMap<u32, &SegGroup> = semseg.seg_groups.iter().map(|g| (g.object_id, g)).collect();
         let in_ply: BTreeSet<u32> = cloud.instances.iter().copied().collect();
         assert_eq!(in_ply, seg.keys().copied().collect::<BTreeSet<u32>>(), "PLY objectIds vs semseg in {}", sr.scan);
+        // Only what the scan saw is annotated: every annotated object has enough vertices.
+        let mut per_object: BTreeMap<u32, usize> = BTreeMap::new();
+        for &i in &cloud.instances {
+            *per_object.entry(i).or_default() += 1;
+        }
+        assert!(per_object.values().all(|&n| n >= scanner::MIN_ANNOTATED_VERTICES), "{per_object:?}");
         let gid = cloud.global_id.as_ref().unwrap();
         let (nyu, eig, rio) =
             (cloud.nyu40.as_ref().unwrap(), cloud.eigen13.as_ref().unwrap(), cloud.rio27.as_ref().unwrap());
@@ -561,8 +567,12 @@ fn layout_scans_are_the_generated_scans_without_points() {
     eprintln!("objects placed but not annotated (too few points seen): {dropped}");
 }
 
-/// A room of `room` with a floor and four walls, plus `extra` objects `(label, size, yaw, base)`.
-fn tiny_room(room: [f64; 3], extra: &[(&str, [f64; 3], f64, [f64; 3])]) -> Vec<SynthObject> {
+/// An extra object of [`tiny_room`]: label, template (given, so that the tests do not depend on
+/// the shape table's templates), size, yaw, bottom centre.
+type Extra<'a> = (&'a str, shapes::ShapeKind, [f64; 3], f64, [f64; 3]);
+
+/// A room of `room` with a floor and four walls, plus `extra` objects.
+fn tiny_room(room: [f64; 3], extra: &[Extra]) -> Vec<SynthObject> {
     let mut rng = ChaCha8Rng::seed_from_u64(0);
     let surfaces: Vec<scene::Planned> = ["floor", "wall", "wall", "wall", "wall"]
         .iter()
@@ -570,12 +580,13 @@ fn tiny_room(room: [f64; 3], extra: &[(&str, [f64; 3], f64, [f64; 3])]) -> Vec<S
         .map(|(i, l)| scene::Planned { id: i as u32 + 1, label: l.to_string(), support: None })
         .collect();
     let mut objects = scene::place(&mut rng, &surfaces, room);
-    for (i, &(label, size, yaw, base)) in extra.iter().enumerate() {
-        let shape = shape_table().get(label).unwrap().shape;
+    for (i, &(label, shape, size, yaw, base)) in extra.iter().enumerate() {
         objects.push(scene::make_shaped_object(10 + i as u32, label, shape, size, yaw, base, [128; 3]));
     }
     objects
 }
+
+const BOX: shapes::ShapeKind = shapes::ShapeKind::Box;
 
 /// Cameras at x = 1 m looking along +x over a spread of heights, sideways offsets and pitches.
 fn poses_looking_east() -> Vec<scanner::Pose> {
@@ -593,9 +604,9 @@ fn poses_looking_east() -> Vec<scanner::Pose> {
 #[test]
 fn a_box_hidden_behind_an_occluder_gets_no_points() {
     let room = [6.0, 4.0, 2.6];
-    let target = ("box", [0.4, 0.4, 0.4], 0.7, [4.0, 2.0, 0.0]);
+    let target = ("box", BOX, [0.4, 0.4, 0.4], 0.7, [4.0, 2.0, 0.0]);
     // A full-height partition across the room between the cameras and the box.
-    let partition = ("cabinet", [0.2, 4.0, 2.6], 0.0, [2.5, 2.0, 0.0]);
+    let partition = ("cabinet", BOX, [0.2, 4.0, 2.6], 0.0, [2.5, 2.0, 0.0]);
     let measured = |objects: &[SynthObject]| -> usize {
         let id = objects.iter().position(|o| o.label == "box").unwrap();
         let scene = scanner::RayScene::new(objects, room, None);
@@ -609,8 +620,8 @@ fn a_box_hidden_behind_an_occluder_gets_no_points() {
     assert!(measured(&tiny_room(room, &[target])) > 100, "the box in view is measured");
     assert_eq!(measured(&tiny_room(room, &[partition, target])), 0);
     // Behind a wall (outside the room): nothing from the whole walk, and not annotated.
-    let outside = ("box", [0.4, 0.4, 0.4], 0.3, [6.5, 2.0, 0.0]);
-    let objects = tiny_room(room, &[outside, ("box", [0.4, 0.4, 0.4], 0.0, [3.0, 2.0, 0.0])]);
+    let outside = ("box", BOX, [0.4, 0.4, 0.4], 0.3, [6.5, 2.0, 0.0]);
+    let objects = tiny_room(room, &[outside, ("box", BOX, [0.4, 0.4, 0.4], 0.0, [3.0, 2.0, 0.0])]);
     let mut rng = ChaCha8Rng::seed_from_u64(4);
     let obs = scanner::observe(&mut rng, &objects, room, 20_000);
     let ids: BTreeSet<u16> = obs.vertices.iter().map(|v| v.object_id).collect();
@@ -622,7 +633,10 @@ fn undersides_and_faces_against_the_floor_are_never_measured() {
     let room = [5.0, 4.0, 2.6];
     let objects = tiny_room(
         room,
-        &[("box", [0.6, 0.5, 0.5], 0.4, [2.0, 2.0, 0.0]), ("table", [1.2, 0.8, 0.75], 2.0, [3.2, 2.2, 0.0])],
+        &[
+            ("box", BOX, [0.6, 0.5, 0.5], 0.4, [2.0, 2.0, 0.0]),
+            ("table", shapes::ShapeKind::Table, [1.2, 0.8, 0.75], 2.0, [3.2, 2.2, 0.0]),
+        ],
     );
     let mut rng = ChaCha8Rng::seed_from_u64(5);
     let poses = scanner::trajectory(&mut rng, room, &objects);
