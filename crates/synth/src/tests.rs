@@ -6,6 +6,8 @@ use crate::shapes::shape_table;
 use ksgn_pointcloud::ply::{read_labeled_ply, PlyReadOptions};
 use ksgn_pointcloud::readers;
 use ksgn_vocab::formats::*;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 use std::collections::{BTreeMap, BTreeSet, HashMap};
 
 fn tiny_cfg(scans: usize, seed: u64) -> SynthConfig {
@@ -113,15 +115,68 @@ fn s_ok() -> SceneStatistics {
     SceneStatistics::embedded()
 }
 
+/// A written object: label, centre, world extent (of the turned box), object-frame size, yaw.
+type Geo = (String, [f64; 3], [f64; 3], [f64; 3], f64);
+
+/// Footprint corners of a written box (counter-clockwise), independent of `shapes::Footprint`.
+fn corners(o: &Geo) -> [[f64; 2]; 4] {
+    let (s, c) = o.4.sin_cos();
+    let (hx, hy) = (0.5 * o.3[0], 0.5 * o.3[1]);
+    [(-hx, -hy), (hx, -hy), (hx, hy), (-hx, hy)].map(|(x, y)| [o.1[0] + c * x - s * y, o.1[1] + s * x + c * y])
+}
+
+fn cross(o: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
+    (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+}
+
+/// Whether `p` lies in the convex polygon `q` (counter-clockwise) grown by `tol`.
+fn in_polygon(p: [f64; 2], q: &[[f64; 2]; 4], tol: f64) -> bool {
+    (0..4).all(|i| {
+        let (a, b) = (q[i], q[(i + 1) % 4]);
+        cross(a, b, p) / (b[0] - a[0]).hypot(b[1] - a[1]) >= -tol
+    })
+}
+
+fn segments_cross(a: [f64; 2], b: [f64; 2], c: [f64; 2], d: [f64; 2]) -> bool {
+    cross(a, b, c) * cross(a, b, d) < 0.0 && cross(c, d, a) * cross(c, d, b) < 0.0
+}
+
+fn seg_dist(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
+    let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+    let t = (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / (dx * dx + dy * dy)).clamp(0.0, 1.0);
+    (p[0] - a[0] - t * dx).hypot(p[1] - a[1] - t * dy)
+}
+
+/// Distance of two footprints in the plane by edge crossings and vertex-edge distances.
+fn plane_distance(a: &Geo, b: &Geo) -> f64 {
+    let (ca, cb) = (corners(a), corners(b));
+    let meet = ca.iter().any(|&p| in_polygon(p, &cb, 0.0))
+        || cb.iter().any(|&p| in_polygon(p, &ca, 0.0))
+        || (0..4).any(|i| (0..4).any(|j| segments_cross(ca[i], ca[(i + 1) % 4], cb[j], cb[(j + 1) % 4])));
+    if meet {
+        return 0.0;
+    }
+    let mut d = f64::INFINITY;
+    for i in 0..4 {
+        for j in 0..4 {
+            d = d.min(seg_dist(ca[i], cb[j], cb[(j + 1) % 4])).min(seg_dist(cb[j], ca[i], ca[(i + 1) % 4]));
+        }
+    }
+    d
+}
+
+fn box_gap(a: &Geo, b: &Geo) -> f64 {
+    let gz = ((b.1[2] - a.1[2]).abs() - 0.5 * (a.2[2] + b.2[2])).max(0.0);
+    plane_distance(a, b).hypot(gz)
+}
+
 /// Independent re-implementation of the documented geometric rules on the written OBBs.
-fn expected_geometric(
-    objs: &BTreeMap<u32, (String, [f64; 3], [f64; 3], [f64; 3])>,
-    support_pairs: &BTreeSet<(u32, u32)>,
-) -> BTreeSet<(u32, u32, u8)> {
+fn expected_geometric(objs: &BTreeMap<u32, Geo>, support_pairs: &BTreeSet<(u32, u32)>) -> BTreeSet<(u32, u32, u8)> {
     let sym = |l: &str| shape_table().get(l).unwrap().shape.is_rotationally_symmetric();
     let mut out = BTreeSet::new();
-    for (&a, (la, ca, ea, sa)) in objs {
-        for (&b, (lb, cb, eb, sb)) in objs {
+    for (&a, ga) in objs {
+        for (&b, gb) in objs {
+            let ((la, ca, _, sa, _), (lb, cb, _, sb, _)) = (ga, gb);
             let structural = |l: &str| matches!(l, "floor" | "wall" | "ceiling");
             if a == b
                 || structural(la)
@@ -131,8 +186,7 @@ fn expected_geometric(
             {
                 continue;
             }
-            let g: f64 =
-                (0..3).map(|k| ((cb[k] - ca[k]).abs() - 0.5 * (ea[k] + eb[k])).max(0.0).powi(2)).sum::<f64>().sqrt();
+            let g = box_gap(ga, gb);
             if g > 0.5 + 1e-9 {
                 continue;
             }
@@ -245,6 +299,12 @@ fn dataset_formats_roundtrip_and_tuples_hold() {
         let seg: HashMap<u32, &SegGroup> = semseg.seg_groups.iter().map(|g| (g.object_id, g)).collect();
         let in_ply: BTreeSet<u32> = cloud.instances.iter().copied().collect();
         assert_eq!(in_ply, seg.keys().copied().collect::<BTreeSet<u32>>(), "PLY objectIds vs semseg in {}", sr.scan);
+        // Only what the scan saw is annotated: every annotated object has enough vertices.
+        let mut per_object: BTreeMap<u32, usize> = BTreeMap::new();
+        for &i in &cloud.instances {
+            *per_object.entry(i).or_default() += 1;
+        }
+        assert!(per_object.values().all(|&n| n >= scanner::MIN_ANNOTATED_VERTICES), "{per_object:?}");
         let gid = cloud.global_id.as_ref().unwrap();
         let (nyu, eig, rio) =
             (cloud.nyu40.as_ref().unwrap(), cloud.eigen13.as_ref().unwrap(), cloud.rio27.as_ref().unwrap());
@@ -264,15 +324,16 @@ fn dataset_formats_roundtrip_and_tuples_hold() {
             assert_eq!(seg[&id].label, o.label);
             assert_eq!(omap[&o.id], o.label);
         }
-        // geometry from the OBBs: (label, centre, world extent, object-frame size)
-        let geo: BTreeMap<u32, (String, [f64; 3], [f64; 3], [f64; 3])> = semseg
+        // geometry from the OBBs: (label, centre, world extent, object-frame size, yaw)
+        let geo: BTreeMap<u32, Geo> = semseg
             .seg_groups
             .iter()
             .map(|g| {
                 let obb = g.obb.as_ref().unwrap();
                 let ax = &obb.normalized_axes;
+                assert_eq!((ax[2], ax[5], ax[8]), (0.0, 0.0, 1.0), "turns about z only");
                 let ext = [0, 1, 2].map(|k| (0..3).map(|r| (ax[3 * r + k] * obb.axes_lengths[r]).abs()).sum::<f64>());
-                (g.object_id, (g.label.clone(), obb.centroid, ext, obb.axes_lengths))
+                (g.object_id, (g.label.clone(), obb.centroid, ext, obb.axes_lengths, ax[1].atan2(ax[0])))
             })
             .collect();
         let mut support_pairs = BTreeSet::new();
@@ -283,19 +344,23 @@ fn dataset_formats_roundtrip_and_tuples_hold() {
             if let Some(kind) = support_kind(t.2) {
                 support_pairs.insert((t.0, t.1));
                 let (c, p) = (&geo[&t.0], &geo[&t.1]);
-                let lo = |o: &(String, [f64; 3], [f64; 3], [f64; 3]), k: usize| o.1[k] - 0.5 * o.2[k];
-                let hi = |o: &(String, [f64; 3], [f64; 3], [f64; 3]), k: usize| o.1[k] + 0.5 * o.2[k];
-                let ov = |k: usize| hi(c, k).min(hi(p, k)) - lo(c, k).max(lo(p, k));
-                let gap: f64 = (0..3).map(|k| (-ov(k)).max(0.0).powi(2)).sum::<f64>().sqrt();
+                let lo = |o: &Geo| o.1[2] - 0.5 * o.2[2];
+                let hi = |o: &Geo| o.1[2] + 0.5 * o.2[2];
+                let z_overlap = hi(c).min(hi(p)) - lo(c).max(lo(p));
+                // Footprints that share area: one's corner strictly inside the other or crossing edges.
+                let (cc, cp) = (corners(c), corners(p));
+                let share = cc.iter().any(|&q| in_polygon(q, &cp, -1e-6))
+                    || cp.iter().any(|&q| in_polygon(q, &cc, -1e-6))
+                    || (0..4).any(|i| (0..4).any(|j| segments_cross(cc[i], cc[(i + 1) % 4], cp[j], cp[(j + 1) % 4])));
                 let room_surface = matches!(p.0.as_str(), "wall" | "ceiling");
                 let ok = match (kind, room_surface) {
-                    (SupportKind::BuildIn, _) => (0..3).all(|k| ov(k) > 0.0),
-                    (_, true) | (SupportKind::Contact, _) => gap <= 0.011,
-                    (SupportKind::On, _) => {
-                        ov(0) > 0.0 && ov(1) > 0.0 && lo(c, 2) >= lo(p, 2) - 0.011 && lo(c, 2) <= hi(p, 2) + 0.011
-                    }
+                    (SupportKind::BuildIn, _) => share && z_overlap > 0.0,
+                    (_, true) | (SupportKind::Contact, _) => box_gap(c, p) <= 0.011,
+                    (SupportKind::On, _) => share && lo(c) >= lo(p) - 0.011 && lo(c) <= hi(p) + 0.011,
                     (SupportKind::Inside, _) => {
-                        (0..3).all(|k| lo(c, k) >= lo(p, k) - 0.011 && hi(c, k) <= hi(p, k) + 0.011)
+                        cc.iter().all(|&q| in_polygon(q, &cp, 0.011))
+                            && lo(c) >= lo(p) - 0.011
+                            && hi(c) <= hi(p) + 0.011
                     }
                 };
                 assert!(ok, "support tuple {t:?} does not hold: child {c:?} parent {p:?}");
@@ -368,6 +433,8 @@ fn deterministic_resumable_and_binary() {
 fn objects_do_not_interpenetrate_and_points_are_realistic() {
     let stats = s_ok();
     let cfg = SynthConfig { target_vertices: 20_000, ..tiny_cfg(4, 3) };
+    let mut rng = ChaCha8Rng::seed_from_u64(1);
+    let mut turned = 0;
     for i in 0..4 {
         let s = generate_scan(&stats, i, 3, &cfg).unwrap();
         assert!(s.objects.len() >= 5, "{} objects", s.objects.len());
@@ -378,32 +445,57 @@ fn objects_do_not_interpenetrate_and_points_are_realistic() {
                 if a.id >= b.id || a.containers.contains(&b.id) || b.containers.contains(&a.id) {
                     continue;
                 }
+                // Points inside a part of one object must not lie deeper than 2 mm inside a part of
+                // the other (points drawn in the part's world bounds, kept when inside the part).
                 for pa in &a.parts {
+                    let (lo, hi) = pa.bounds();
                     for pb in &b.parts {
-                        let ((amin, amax), (bmin, bmax)) = (pa.bounds(), pb.bounds());
-                        let pen =
-                            (0..3).map(|k| amax[k].min(bmax[k]) - amin[k].max(bmin[k])).fold(f64::INFINITY, f64::min);
-                        assert!(pen <= 0.0021, "{} {} and {} {} interpenetrate by {pen}", a.label, a.id, b.label, b.id);
+                        let (blo, bhi) = pb.bounds();
+                        if (0..3).any(|k| lo[k] > bhi[k] || blo[k] > hi[k]) {
+                            continue;
+                        }
+                        for _ in 0..200 {
+                            let p = [0, 1, 2].map(|k| lo[k] + rng.gen::<f64>() * (hi[k] - lo[k]));
+                            assert!(
+                                !(pa.contains(p, 0.0) && pb.contains(p, -0.0021)),
+                                "{} {} and {} {} interpenetrate at {p:?}",
+                                a.label,
+                                a.id,
+                                b.label,
+                                b.id
+                            );
+                        }
                     }
                 }
             }
         }
-        // Points lie near their object's box; every object has points; small objects are sparse.
+        // Objects turn freely: some yaw is not a quarter turn.
+        turned += s.objects.iter().filter(|o| (o.yaw / std::f64::consts::FRAC_PI_2).fract().abs() > 0.01).count();
+        // Points lie near their object's box (noise is up to ~3 cm at 4 m, 3σ); every object has
+        // at least MIN_ANNOTATED_VERTICES points; small objects are sparse.
         let mut count: HashMap<u32, usize> = HashMap::new();
         for v in &s.vertices {
             let o = s.objects.iter().find(|o| o.id == v.object_id as u32).unwrap();
             assert!(
-                (0..3).all(|k| (v.position[k] as f64) >= o.min[k] - 0.03 && (v.position[k] as f64) <= o.max[k] + 0.03)
+                (0..3).all(|k| (v.position[k] as f64) >= o.min[k] - 0.1 && (v.position[k] as f64) <= o.max[k] + 0.1),
+                "{} {}: vertex {:?} far from box {:?}..{:?}",
+                o.label,
+                o.id,
+                v.position,
+                o.min,
+                o.max
             );
             *count.entry(o.id).or_default() += 1;
         }
         assert_eq!(count.len(), s.objects.len());
+        assert!(count.values().all(|&n| n >= scanner::MIN_ANNOTATED_VERTICES), "{count:?}");
         let floor = s.objects.iter().find(|o| o.label == "floor");
         let small = s.objects.iter().filter(|o| o.size.iter().product::<f64>() < 0.01).map(|o| count[&o.id]).max();
         if let (Some(f), Some(sm)) = (floor, small) {
             assert!(count[&f.id] > 10 * sm);
         }
     }
+    assert!(turned > 0);
 }
 
 #[test]
@@ -461,9 +553,129 @@ fn layout_scans_are_the_generated_scans_without_points() {
     let (stats, cfg) = (SceneStatistics::embedded(), tiny_cfg(3, 5));
     let layouts = layout_scans(&stats, 5, &cfg).unwrap();
     assert_eq!(layouts.len(), 3);
+    let mut dropped = 0;
     for (i, layout) in layouts.iter().enumerate() {
         let scan = generate_scan(&stats, i, 5, &cfg).unwrap();
         assert!(layout.vertices.is_empty() && !scan.vertices.is_empty());
-        assert_eq!(layout, &SyntheticScan { vertices: Vec::new(), ..scan });
+        // The scan keeps the objects its scanner saw, and exactly the layout's tuples among them.
+        let kept: BTreeSet<u32> = scan.objects.iter().map(|o| o.id).collect();
+        let mut cut = layout.clone();
+        keep_objects(&mut cut, &kept);
+        dropped += layout.objects.len() - cut.objects.len();
+        assert_eq!(cut, SyntheticScan { vertices: Vec::new(), first_seen: Vec::new(), ..scan });
     }
+    eprintln!("objects placed but not annotated (too few points seen): {dropped}");
+}
+
+/// An extra object of [`tiny_room`]: label, template (given, so that the tests do not depend on
+/// the shape table's templates), size, yaw, bottom centre.
+type Extra<'a> = (&'a str, shapes::ShapeKind, [f64; 3], f64, [f64; 3]);
+
+/// A room of `room` with a floor and four walls, plus `extra` objects.
+fn tiny_room(room: [f64; 3], extra: &[Extra]) -> Vec<SynthObject> {
+    let mut rng = ChaCha8Rng::seed_from_u64(0);
+    let surfaces: Vec<scene::Planned> = ["floor", "wall", "wall", "wall", "wall"]
+        .iter()
+        .enumerate()
+        .map(|(i, l)| scene::Planned { id: i as u32 + 1, label: l.to_string(), support: None })
+        .collect();
+    let mut objects = scene::place(&mut rng, &surfaces, room);
+    for (i, &(label, shape, size, yaw, base)) in extra.iter().enumerate() {
+        objects.push(scene::make_shaped_object(10 + i as u32, label, shape, size, yaw, base, [128; 3]));
+    }
+    objects
+}
+
+const BOX: shapes::ShapeKind = shapes::ShapeKind::Box;
+
+/// Cameras at x = 1 m looking along +x over a spread of heights, sideways offsets and pitches.
+fn poses_looking_east() -> Vec<scanner::Pose> {
+    let mut v = Vec::new();
+    for y in [0.8, 1.6, 2.4, 3.2] {
+        for z in [1.2, 1.45, 1.7] {
+            for (yaw, pitch) in [(0.0, -0.6), (0.0, -0.2), (0.3, 0.1), (-0.3, -0.4)] {
+                v.push(scanner::Pose { eye: [1.0, y, z], yaw, pitch });
+            }
+        }
+    }
+    v
+}
+
+#[test]
+fn a_box_hidden_behind_an_occluder_gets_no_points() {
+    let room = [6.0, 4.0, 2.6];
+    let target = ("box", BOX, [0.4, 0.4, 0.4], 0.7, [4.0, 2.0, 0.0]);
+    // A full-height partition across the room between the cameras and the box.
+    let partition = ("cabinet", BOX, [0.2, 4.0, 2.6], 0.0, [2.5, 2.0, 0.0]);
+    let measured = |objects: &[SynthObject]| -> usize {
+        let id = objects.iter().position(|o| o.label == "box").unwrap();
+        let scene = scanner::RayScene::new(objects, room, None);
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        poses_looking_east()
+            .iter()
+            .enumerate()
+            .map(|(t, p)| scene.scan_frame(&mut rng, p, t as u16, 4000).iter().filter(|m| m.object == id).count())
+            .sum()
+    };
+    assert!(measured(&tiny_room(room, &[target])) > 100, "the box in view is measured");
+    assert_eq!(measured(&tiny_room(room, &[partition, target])), 0);
+    // Behind a wall (outside the room): nothing from the whole walk, and not annotated.
+    let outside = ("box", BOX, [0.4, 0.4, 0.4], 0.3, [6.5, 2.0, 0.0]);
+    let objects = tiny_room(room, &[outside, ("box", BOX, [0.4, 0.4, 0.4], 0.0, [3.0, 2.0, 0.0])]);
+    let mut rng = ChaCha8Rng::seed_from_u64(4);
+    let obs = scanner::observe(&mut rng, &objects, room, 20_000);
+    let ids: BTreeSet<u16> = obs.vertices.iter().map(|v| v.object_id).collect();
+    assert!(!ids.contains(&10) && ids.contains(&11), "{ids:?}");
+}
+
+#[test]
+fn undersides_and_faces_against_the_floor_are_never_measured() {
+    let room = [5.0, 4.0, 2.6];
+    let objects = tiny_room(
+        room,
+        &[
+            ("box", BOX, [0.6, 0.5, 0.5], 0.4, [2.0, 2.0, 0.0]),
+            ("table", shapes::ShapeKind::Table, [1.2, 0.8, 0.75], 2.0, [3.2, 2.2, 0.0]),
+        ],
+    );
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let poses = scanner::trajectory(&mut rng, room, &objects);
+    assert!(poses.len() > scanner::FRAMES / 2, "{} poses", poses.len());
+    let scene = scanner::RayScene::new(&objects, room, None);
+    let mut seen = [0usize; 2];
+    for (t, p) in poses.iter().enumerate() {
+        for m in scene.scan_frame(&mut rng, p, t as u16, 3000) {
+            let o = &objects[m.object];
+            if o.id >= 10 {
+                seen[(o.id - 10) as usize] += 1;
+                assert!(m.normal[2] > -0.5, "{} {}: downward face measured at {:?}", o.label, o.id, m.point);
+            }
+        }
+    }
+    assert!(seen.iter().all(|&n| n > 50), "{seen:?}");
+}
+
+#[test]
+fn depth_noise_grows_with_range_as_the_sensor_model() {
+    let room = [6.0, 4.0, 2.6];
+    let objects = tiny_room(room, &[]);
+    let scene = scanner::RayScene::new(&objects, room, None);
+    let mut rng = ChaCha8Rng::seed_from_u64(6);
+    // Residual off the east wall (x = 6) of cameras looking straight at it from `range`.
+    let spread = |range: f64, rng: &mut ChaCha8Rng| -> f64 {
+        let pose = scanner::Pose { eye: [6.0 - range, 2.0, 1.3], yaw: 0.0, pitch: 0.0 };
+        let r: Vec<f64> = (0..20)
+            .flat_map(|t| scene.scan_frame(rng, &pose, t, 3000))
+            .filter(|m| (m.normal[0] + 1.0).abs() < 1e-9)
+            .map(|m| m.point[0] - 6.0)
+            .collect();
+        assert!(r.len() > 1000, "{} wall points at {range} m", r.len());
+        (r.iter().map(|x| x * x).sum::<f64>() / r.len() as f64).sqrt()
+    };
+    let (near, far) = (spread(1.0, &mut rng), spread(3.5, &mut rng));
+    // The model at normal incidence (pixels off the axis add a little incidence noise).
+    let (mn, mf) = (scanner::axial_sigma(1.0, 0.0), scanner::axial_sigma(3.5, 0.0));
+    assert!((0.9 * mn..1.4 * mn).contains(&near), "σ at 1 m {near} vs model {mn}");
+    assert!((0.9 * mf..1.4 * mf).contains(&far), "σ at 3.5 m {far} vs model {mf}");
+    assert!(far > 5.0 * near);
 }
