@@ -1,5 +1,6 @@
 //! `ksgn synth` (write a synthetic 3RScan/3DSSG dataset) and `ksgn synth-stats` (fit the scene
-//! statistics to a 3DSSG relationships file). All work is in `ksgn-synth`.
+//! statistics to a 3DSSG relationships file, or `--baselines`: how hard a prepared dataset is).
+//! All work is in `ksgn-synth`.
 
 use anyhow::Context;
 use std::path::PathBuf;
@@ -110,16 +111,34 @@ fn run_probe(args: &SynthArgs) -> anyhow::Result<()> {
 #[derive(clap::Args, Debug)]
 pub struct SynthStatsArgs {
     /// 3DSSG relationships*.json with per-scan objects (e.g. relationships_train.json)
-    #[arg(long)]
-    pub relationships: PathBuf,
-    /// Statistics file to write (compact JSON)
+    #[arg(long, required_unless_present = "baselines", conflicts_with = "baselines")]
+    pub relationships: Option<PathBuf>,
+    /// Statistics file to write (compact JSON); with --baselines the folder that gets
+    /// baselines.md and baselines.csv
     #[arg(long)]
     pub out: PathBuf,
+    /// Instead: how hard a prepared dataset is (box-size 1-NN, class-prior and geometry-only
+    /// predicate baselines, trained on its train split, scored on its test split)
+    #[arg(long, requires = "data")]
+    pub baselines: bool,
+    /// With --baselines: the prep cache folder (`ksgn prep`'s output, with manifest.json)
+    #[arg(long)]
+    pub data: Option<PathBuf>,
 }
 
 pub fn run_stats(args: &SynthStatsArgs) -> anyhow::Result<()> {
-    let s = ksgn_synth::fit_statistics(&args.relationships)
-        .with_context(|| format!("fitting statistics to {}", args.relationships.display()))?;
+    if args.baselines {
+        let data = args.data.as_ref().expect("clap requires --data with --baselines");
+        let b = ksgn_synth::baselines::prepared_baselines(data)
+            .with_context(|| format!("computing the baselines of {}", data.display()))?;
+        b.write(&args.out, &data.display().to_string())
+            .with_context(|| format!("writing the baselines to {}", args.out.display()))?;
+        print!("{}", b.markdown(&data.display().to_string()));
+        println!("written to {}", args.out.display());
+        return Ok(());
+    }
+    let rel = args.relationships.as_ref().expect("clap requires --relationships without --baselines");
+    let s = ksgn_synth::fit_statistics(rel).with_context(|| format!("fitting statistics to {}", rel.display()))?;
     s.save(&args.out).with_context(|| format!("writing {}", args.out.display()))?;
     print!("{}", s.summary());
     println!("written to {}", args.out.display());

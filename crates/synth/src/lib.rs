@@ -9,7 +9,10 @@
 //!   the rules of [`rules`], and ~`target_vertices` points on the visible surfaces.
 //! * [`generate`] writes a whole dataset in the 3RScan + 3DSSG layout (see [`write`]).
 //! * [`camera_sweep`] / [`write_sweep`]: growing point sets of a camera moving through a room.
+//! * [`baselines`]: how hard a prepared dataset is (box-size 1-NN, class-prior and
+//!   geometry-only predicate baselines), `ksgn synth-stats --baselines`.
 
+pub mod baselines;
 pub mod probe;
 pub mod rules;
 pub mod sample;
@@ -48,6 +51,10 @@ pub enum SynthError {
     ShapeTable { file: String, line: usize, msg: String },
     #[error("invalid configuration: {0}")]
     Config(String),
+    #[error(transparent)]
+    Prep(#[from] ksgn_pointcloud::PrepError),
+    #[error(transparent)]
+    Eval(#[from] ksgn_eval::EvalError),
 }
 
 /// Generation settings.
