@@ -263,9 +263,7 @@ pub fn dataset_baselines(
     let prior_scenes: Vec<ScenePrediction> = test
         .iter()
         .map(|s| {
-            let q = edge_probs(s, |a, b| {
-                *prior.get(&(s.object_labels[a], s.object_labels[b])).unwrap_or(&fallback)
-            });
+            let q = edge_probs(s, |a, b| *prior.get(&(s.object_labels[a], s.object_labels[b])).unwrap_or(&fallback));
             scene(s, labels, one_hot_objects(s, c), q)
         })
         .collect();
@@ -419,10 +417,8 @@ mod tests {
             assert_eq!(pts.len(), p);
             let ctx = ksgn_pointcloud::geometry::context_vector(pts.iter().copied());
             let mean = [ctx[0], ctx[1], ctx[2]];
-            let radius = pts
-                .iter()
-                .map(|q| (0..3).map(|k| (q[k] - mean[k]).powi(2)).sum::<f32>().sqrt())
-                .fold(0f32, f32::max);
+            let radius =
+                pts.iter().map(|q| (0..3).map(|k| (q[k] - mean[k]).powi(2)).sum::<f32>().sqrt()).fold(0f32, f32::max);
             for k in 0..3 {
                 object_points.extend(pts.iter().map(|q| (q[k] - mean[k]) / radius));
             }
@@ -455,9 +451,7 @@ mod tests {
 
     /// The 8 corners of a box.
     fn corners(min: [f32; 3], max: [f32; 3]) -> Vec<[f32; 3]> {
-        (0..8)
-            .map(|i| [0, 1, 2].map(|k| if i >> k & 1 == 1 { max[k] } else { min[k] }))
-            .collect()
+        (0..8).map(|i| [0, 1, 2].map(|k| if i >> k & 1 == 1 { max[k] } else { min[k] })).collect()
     }
 
     #[test]
@@ -477,7 +471,8 @@ mod tests {
             labels.class_of_label("table").unwrap() as i64,
             labels.class_of_label("lamp").unwrap() as i64,
         );
-        let (left, standing_on) = (labels.predicate_index(2).unwrap() as u32, labels.predicate_index(15).unwrap() as u32);
+        let (left, standing_on) =
+            (labels.predicate_index(2).unwrap() as u32, labels.predicate_index(15).unwrap() as u32);
         // Train: a chair left of a table, a lamp standing on the table.
         let train = sample(
             &[

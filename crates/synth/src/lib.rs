@@ -108,9 +108,12 @@ impl SynthConfig {
         };
         match name {
             "default" => Ok(base),
-            "small" => {
-                Ok(SynthConfig { scans: 24, target_vertices: 20_000, split_fractions: THREE_DSSG_SPLIT_FRACTIONS, ..base })
-            }
+            "small" => Ok(SynthConfig {
+                scans: 24,
+                target_vertices: 20_000,
+                split_fractions: THREE_DSSG_SPLIT_FRACTIONS,
+                ..base
+            }),
             "full" => {
                 Ok(SynthConfig { scans: 1335, max_objects: 80, split_fractions: THREE_DSSG_SPLIT_FRACTIONS, ..base })
             }

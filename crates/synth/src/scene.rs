@@ -406,33 +406,33 @@ pub(crate) fn place(rng: &mut ChaCha8Rng, plan: &[Planned], room: [f64; 3]) -> V
     // Room-surface tuples: an option of the planned support is not known here, so surfaces get
     // the contacts the construction gives: handled by `structural_tuples`.
     let floor = objects.iter().position(|o| o.label == "floor");
-    let mut model_size: HashMap<String, [f64; 3]> = HashMap::new();
+    let mut model_size: HashMap<String, shapes::Instance> = HashMap::new();
     for (i, p) in plan.iter().enumerate() {
         if structural(&p.label) {
             continue;
         }
         let row = table.get(&p.label).expect("checked");
-        let size = match model_size.get(&p.label) {
+        let model = match model_size.get(&p.label) {
             // Instances of a class often share one model (a set of chairs): `same as`.
             Some(&s) if rng.gen::<f64>() < 0.6 => s,
             _ => {
-                let s = row.size.map(|v| v * rng.gen_range(0.85..1.15));
+                let s = row.sample_instance(rng);
                 model_size.entry(p.label.clone()).or_insert(s);
                 s
             }
         };
-        let color = jitter_color(rng, row.color);
+        let color = jitter_color(rng, model.color);
         let parent = p.support.and_then(|(pi, pred, emit)| placed[pi].map(|oi| (oi, pred, emit)));
         let mut done = None;
         if let Some((oi, pred, emit)) = parent {
-            done = try_place(rng, &objects, p.id, &p.label, size, color, Some((oi, pred)), room)
+            done = try_place(rng, &objects, p.id, &p.label, model, color, Some((oi, pred)), room)
                 .map(|o| (o, Some((objects[oi].id, pred, emit))));
         }
         if done.is_none() {
             // Fallback: on the floor (emitted only if the plan had an emitted support and a floor exists).
             let emit = parent.is_some_and(|(_, _, e)| e) && floor.is_some();
             let sup = floor.map(|f| (f, 15u8));
-            done = try_place(rng, &objects, p.id, &p.label, size, color, sup, room)
+            done = try_place(rng, &objects, p.id, &p.label, model, color, sup, room)
                 .map(|o| (o, if emit { floor.map(|f| (objects[f].id, 15, true)) } else { None }));
         }
         if let Some((mut o, sup)) = done {
@@ -452,13 +452,13 @@ fn try_place(
     objects: &[SynthObject],
     id: u32,
     label: &str,
-    size: [f64; 3],
+    model: shapes::Instance,
     color: [u8; 3],
     support: Option<(usize, u8)>,
     room: [f64; 3],
 ) -> Option<SynthObject> {
     let [w, d, h] = room;
-    let row = shape_table().get(label)?;
+    let size = model.size;
     for _ in 0..40 {
         let mut q: u8 = rng.gen_range(0..4);
         let mut base;
@@ -489,7 +489,7 @@ fn try_place(
                         let inset = if kind == SupportKind::BuildIn { 0.5 * WALL_T.min(e[1 - along]) } else { 0.0 };
                         let face = if n[0] + n[1] > 0.0 { par.max[1 - along] } else { par.min[1 - along] };
                         let c = face + (n[0] + n[1]) * (0.5 * e[1 - along] - inset);
-                        let z = match row.wall_z {
+                        let z = match model.wall_z {
                             Some(z) if pred != 19 => (z + rng.gen_range(-0.1..0.1)).clamp(0.0, (h - size[2]).max(0.0)),
                             _ => 0.0,
                         };
@@ -590,7 +590,7 @@ fn try_place(
                 base[1] = base[1].clamp(0.5 * e[1], d - 0.5 * e[1]);
             }
         }
-        let mut o = make_object(id, label, size, q, base, color);
+        let mut o = make_shaped_object(id, label, model.shape, size, q, base, color);
         o.containers = contained;
         let inside_room = o.min[0] >= -1e-9
             && o.min[1] >= -1e-9

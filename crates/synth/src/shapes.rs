@@ -1,5 +1,7 @@
-//! The per-class size/shape table (`data/class_shapes.tsv`, all 160 3DSSG classes) and the
-//! composite templates (boxes, vertical cylinders, ellipsoids) each shape is built from.
+//! The per-class shape table (`data/class_shapes.tsv`, all 160 3DSSG classes: one or more
+//! templates per class, each a shape and a per-axis log-normal size distribution; the
+//! [`CONFUSABLE_PAIRS`] whose distributions overlap) and the composite templates (boxes,
+//! vertical cylinders, ellipsoids) each shape is built from.
 //!
 //! Object frame: x ∈ [−w/2, w/2], y ∈ [−d/2, d/2] (local −y = front, +y = back), z ∈ [0, h];
 //! objects are rotated about z by multiples of 90° only, so every part stays axis-aligned.
@@ -75,17 +77,106 @@ impl ShapeKind {
     }
 }
 
-/// One row of the table.
+/// One shape template of a class: a shape and a per-axis log-normal size distribution.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Template {
+    pub shape: ShapeKind,
+    /// Median `[width x, depth y, height z]` in metres.
+    pub size: [f64; 3],
+    /// Per-axis log-normal spread: an instance's size is `size · exp(spread · z)`, z standard
+    /// normal clamped to `[−SIZE_Z_CLAMP, SIZE_Z_CLAMP]`.
+    pub spread: [f64; 3],
+    /// Typical bottom height above the floor when wall-mounted.
+    pub wall_z: Option<f64>,
+    pub color: [u8; 3],
+    /// Relative frequency within the class.
+    pub weight: f64,
+}
+
+impl Template {
+    /// The largest size the distribution gives (at `+SIZE_Z_CLAMP` on every axis).
+    pub fn max_size(&self) -> [f64; 3] {
+        [0, 1, 2].map(|k| self.size[k] * (self.spread[k] * SIZE_Z_CLAMP).exp())
+    }
+}
+
+/// Size draws are clamped to ±2 standard deviations: no absurd furniture from the tails.
+pub const SIZE_Z_CLAMP: f64 = 2.0;
+
+/// What one object instance is made of: its template's shape, a drawn size, the template's
+/// wall height and colour.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Instance {
+    pub shape: ShapeKind,
+    pub size: [f64; 3],
+    pub wall_z: Option<f64>,
+    pub color: [u8; 3],
+}
+
+/// The rows of one class. `shape`, `size`, `wall_z` and `color` are those of the primary (first)
+/// template: what needs one figure per class (the knowledge probe's twins, `objects.json`'s
+/// colour, container and symmetry tests, which all templates of a class agree on).
 #[derive(Debug, Clone, PartialEq)]
 pub struct ClassShape {
     pub label: String,
     pub shape: ShapeKind,
-    /// Typical `[width x, depth y, height z]` in metres.
+    /// Median `[width x, depth y, height z]` of the primary template, in metres.
     pub size: [f64; 3],
     /// Typical bottom height above the floor when wall-mounted.
     pub wall_z: Option<f64>,
     pub color: [u8; 3],
+    /// At least one; the first is the primary.
+    pub templates: Vec<Template>,
 }
+
+impl ClassShape {
+    /// Draws an instance: a template by weight, then each axis from its log-normal.
+    pub fn sample_instance<R: rand::Rng + ?Sized>(&self, rng: &mut R) -> Instance {
+        let total: f64 = self.templates.iter().map(|t| t.weight).sum();
+        let mut x = rng.gen::<f64>() * total;
+        let mut t = &self.templates[self.templates.len() - 1];
+        for c in &self.templates {
+            if x < c.weight {
+                t = c;
+                break;
+            }
+            x -= c.weight;
+        }
+        let size = [0, 1, 2]
+            .map(|k| t.size[k] * (t.spread[k] * standard_normal(rng).clamp(-SIZE_Z_CLAMP, SIZE_Z_CLAMP)).exp());
+        Instance { shape: t.shape, size, wall_z: t.wall_z, color: t.color }
+    }
+}
+
+/// A standard normal draw (Box–Muller).
+fn standard_normal<R: rand::Rng + ?Sized>(rng: &mut R) -> f64 {
+    let u1: f64 = rng.gen_range(1e-12..1.0);
+    let u2: f64 = rng.gen();
+    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+}
+
+/// Classes that real scans confuse (the paper's error analysis: pillow/cushion; issue 14:
+/// chair/stool/side table, cabinet/wardrobe/shelf, curtain/blinds, box/basket) and other
+/// neighbours of one furniture family, whose size distributions are declared to overlap (a test
+/// checks it). Not here: the paper's chair/side table (real chairs are 0.2–0.4 m taller than
+/// side tables, so only a chair seen without its back looks like one), wall/curtain,
+/// wall/wardrobe and wall/blinds (they depend on how much of a wall a scan sees): both are the
+/// observation model's, not the size table's.
+pub const CONFUSABLE_PAIRS: [(&str, &str); 13] = [
+    ("pillow", "cushion"),
+    ("chair", "stool"),
+    ("stool", "side table"),
+    ("cabinet", "wardrobe"),
+    ("cabinet", "shelf"),
+    ("curtain", "blinds"),
+    ("box", "basket"),
+    ("table", "desk"),
+    ("side table", "nightstand"),
+    ("nightstand", "bedside table"),
+    ("sofa", "couch"),
+    ("trash can", "bin"),
+    ("cabinet", "commode"),
+];
 
 /// The parsed table, by label.
 #[derive(Debug, Clone)]
@@ -94,64 +185,115 @@ pub struct ShapeTable {
     by_label: HashMap<String, usize>,
 }
 
+/// Number of tab-separated fields of a row.
+const FIELDS: usize = 11;
+
 impl ShapeTable {
-    /// Parses the TSV; `file` names the source in errors (line numbers are 1-based).
+    /// Parses the TSV (one row per template, the rows of a class consecutive); `file` names the
+    /// source in errors (line numbers are 1-based).
     pub fn parse(text: &str, file: &Path) -> Result<Self, SynthError> {
-        let mut rows = Vec::new();
+        let mut rows: Vec<ClassShape> = Vec::new();
+        let mut by_label: HashMap<String, usize> = HashMap::new();
         for (i, line) in text.lines().enumerate() {
             if line.starts_with('#') || line.trim().is_empty() {
                 continue;
             }
             let err = |msg: String| SynthError::ShapeTable { file: file.display().to_string(), line: i + 1, msg };
             let f: Vec<&str> = line.split('\t').map(str::trim).collect();
-            if f.len() != 7 {
-                return Err(err(format!("expected 7 tab-separated fields, found {}", f.len())));
+            if f.len() != FIELDS {
+                return Err(err(format!("expected {FIELDS} tab-separated fields, found {}", f.len())));
             }
             let label = f[0].to_string();
             if ksgn_vocab::class160_index(&label).is_none() {
                 return Err(err(format!("unknown class name '{label}' (not one of the 160 3DSSG classes)")));
             }
             let shape = ShapeKind::parse(f[1]).ok_or_else(|| err(format!("unknown shape '{}' for '{label}'", f[1])))?;
-            let mut size = [0.0; 3];
-            for k in 0..3 {
-                let v: f64 = f[2 + k]
-                    .parse()
-                    .map_err(|_| err(format!("size field {} ('{}') of '{label}' is not a number", k + 1, f[2 + k])))?;
-                if !(v.is_finite() && v > 0.0 && v <= 10.0) {
-                    return Err(err(format!("impossible size {v} m for '{label}' (must be in (0, 10])")));
-                }
-                size[k] = v;
-            }
-            let wall_z = match f[5] {
-                "-" => None,
-                s => {
-                    let v: f64 = s.parse().map_err(|_| err(format!("wall_z '{s}' of '{label}' is not a number")))?;
-                    if !(v.is_finite() && v >= 0.0 && v + size[2] <= 3.2) {
-                        return Err(err(format!(
-                            "impossible wall height {v} m for '{label}' (bottom + height must fit a 3.2 m room)"
-                        )));
-                    }
-                    Some(v)
-                }
+            let number = |k: usize, what: &str| -> Result<f64, SynthError> {
+                f[k].parse::<f64>()
+                    .ok()
+                    .filter(|v| v.is_finite())
+                    .ok_or_else(|| err(format!("{what} ('{}') of '{label}' is not a number", f[k])))
             };
-            let hex = f[6]
+            let mut size = [0.0; 3];
+            let mut spread = [0.0; 3];
+            for k in 0..3 {
+                size[k] = number(2 + k, &format!("size field {}", k + 1))?;
+                spread[k] = number(5 + k, &format!("spread field {}", k + 1))?;
+                if !(0.0..=0.5).contains(&spread[k]) {
+                    return Err(err(format!("spread {} of '{label}' outside [0, 0.5]", spread[k])));
+                }
+                if shape.is_structural() && spread[k] != 0.0 {
+                    return Err(err(format!(
+                        "room surface '{label}' has spread {} (its size is the room's)",
+                        spread[k]
+                    )));
+                }
+            }
+            let wall_z = match f[8] {
+                "-" => None,
+                s => Some(
+                    s.parse::<f64>()
+                        .ok()
+                        .filter(|v| v.is_finite())
+                        .ok_or_else(|| err(format!("wall_z '{s}' of '{label}' is not a number")))?,
+                ),
+            };
+            let hex = f[9]
                 .strip_prefix('#')
                 .filter(|h| h.len() == 6)
-                .ok_or_else(|| err(format!("colour '{}' is not #rrggbb", f[6])))?;
+                .ok_or_else(|| err(format!("colour '{}' is not #rrggbb", f[9])))?;
             let mut color = [0u8; 3];
             for k in 0..3 {
                 color[k] = u8::from_str_radix(&hex[2 * k..2 * k + 2], 16)
-                    .map_err(|_| err(format!("colour '{}' is not #rrggbb", f[6])))?;
+                    .map_err(|_| err(format!("colour '{}' is not #rrggbb", f[9])))?;
             }
-            rows.push(ClassShape { label, shape, size, wall_z, color });
-        }
-        let by_label: HashMap<String, usize> = rows.iter().enumerate().map(|(i, r)| (r.label.clone(), i)).collect();
-        if by_label.len() != rows.len() {
-            return Err(SynthError::ShapeTable {
-                file: file.display().to_string(),
-                line: 0,
-                msg: "duplicate class rows".into(),
-            });
+            let weight = number(10, "weight")?;
+            if weight <= 0.0 {
+                return Err(err(format!("weight {weight} of '{label}' is not positive")));
+            }
+            let t = Template { shape, size, spread, wall_z, color, weight };
+            let max = t.max_size();
+            for k in 0..3 {
+                if !(size[k] > 0.0 && max[k] <= 10.0) {
+                    return Err(err(format!(
+                        "impossible size {} m for '{label}' (median and median·exp(2·spread) must be in (0, 10])",
+                        size[k]
+                    )));
+                }
+            }
+            if let Some(z) = wall_z {
+                if !(z >= 0.0 && z + max[2] <= 3.2) {
+                    return Err(err(format!(
+                        "impossible wall height {z} m for '{label}' (bottom + largest height {:.2} m must fit a 3.2 m room)",
+                        max[2]
+                    )));
+                }
+            }
+            match by_label.get(&label) {
+                Some(&j) if j + 1 == rows.len() => {
+                    let primary = &rows[j].templates[0];
+                    let agree = |a: ShapeKind, b: ShapeKind| {
+                        a.is_structural() == b.is_structural()
+                            && a.is_container() == b.is_container()
+                            && a.is_rotationally_symmetric() == b.is_rotationally_symmetric()
+                    };
+                    if !agree(primary.shape, shape) {
+                        return Err(err(format!(
+                            "template shape '{}' of '{label}' disagrees with its first template's {:?} on being a room \
+                             surface, a container or rotationally symmetric",
+                            f[1], primary.shape
+                        )));
+                    }
+                    rows[j].templates.push(t);
+                }
+                Some(_) => {
+                    return Err(err(format!("rows of '{label}' are not consecutive (it already has rows above)")));
+                }
+                None => {
+                    by_label.insert(label.clone(), rows.len());
+                    rows.push(ClassShape { label, shape, size, wall_z, color, templates: vec![t] });
+                }
+            }
         }
         Ok(Self { rows, by_label })
     }
@@ -160,6 +302,7 @@ impl ShapeTable {
         self.by_label.get(label).map(|&i| &self.rows[i])
     }
 
+    /// One entry per class, in file order.
     pub fn rows(&self) -> &[ClassShape] {
         &self.rows
     }
@@ -401,5 +544,143 @@ pub fn interiors(shape: ShapeKind, size: [f64; 3]) -> Vec<([f64; 2], [f64; 2], [
         }
         Box => vec![([-0.45, 0.45], [-0.45, 0.45], [0.05, 0.95])],
         _ => Vec::new(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::baselines::NearestNeighbour;
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+
+    fn parse_err(text: &str) -> String {
+        ShapeTable::parse(text, Path::new("t.tsv")).unwrap_err().to_string()
+    }
+
+    const CHAIR: &str = "chair\tchair\t0.5\t0.5\t0.9\t0.1\t0.1\t0.1\t-\t#000000\t1\n";
+
+    #[test]
+    fn the_loader_rejects_a_bad_row_naming_its_line() {
+        let cases = [
+            ("# c\nchair\tchair\t0.5\t0.5\t0.9\t-\t#000000\n", "t.tsv:2:", "expected 11"),
+            ("chair\tchair\t0.5\t-1\t0.9\t0.1\t0.1\t0.1\t-\t#000000\t1\n", "t.tsv:1:", "impossible size"),
+            ("chair\tchair\t0.5\t0.5\t0.9\t0.1\t0.7\t0.1\t-\t#000000\t1\n", "t.tsv:1:", "spread 0.7"),
+            ("chair\tchair\t0.5\t0.5\t0.9\t0.1\t0.1\t0.1\t-\t#000000\t0\n", "t.tsv:1:", "weight 0"),
+            ("picture\tpanel\t0.5\t0.03\t0.9\t0.1\t0.1\t0.3\t2.0\t#000000\t1\n", "t.tsv:1:", "wall height"),
+            ("wall\twall\t1\t0.1\t2.6\t0.1\t0\t0\t-\t#000000\t1\n", "t.tsv:1:", "room surface"),
+            // a second template that is a container where the first is not
+            (&format!("{CHAIR}chair\tbox\t0.5\t0.5\t0.9\t0.1\t0.1\t0.1\t-\t#000000\t1\n"), "t.tsv:2:", "disagrees"),
+            (
+                &format!("{CHAIR}table\ttable\t1\t1\t0.7\t0.1\t0.1\t0.1\t-\t#000000\t1\n{CHAIR}"),
+                "t.tsv:3:",
+                "consecutive",
+            ),
+            ("unicorn\tbox\t1\t1\t1\t0.1\t0.1\t0.1\t-\t#000000\t1\n", "t.tsv:1:", "unicorn"),
+        ];
+        for (text, at, what) in cases {
+            let e = parse_err(text);
+            assert!(e.starts_with(at) && e.contains(what), "{text:?}: {e}");
+        }
+        let t = ShapeTable::parse(
+            &format!("{CHAIR}chair\tstool\t0.4\t0.4\t0.7\t0.1\t0.1\t0.1\t-\t#000000\t2\n"),
+            Path::new("t"),
+        );
+        // stool is rotationally symmetric, chair is not: refused as well
+        assert!(t.unwrap_err().to_string().contains("disagrees"));
+    }
+
+    #[test]
+    fn every_class_has_a_template_and_the_common_ones_several() {
+        let t = shape_table();
+        let stats = crate::SceneStatistics::embedded();
+        let mut by_count: Vec<_> =
+            stats.classes.iter().filter(|c| !t.get(&c.label).unwrap().shape.is_structural()).collect();
+        by_count.sort_by_key(|c| std::cmp::Reverse(c.n_objects));
+        for (rank, c) in by_count.iter().enumerate() {
+            let n = t.get(&c.label).unwrap().templates.len();
+            assert!(n >= 1);
+            // The 40 most frequent non-structural classes of real 3DSSG: 2–4 templates each.
+            if rank < 40 {
+                assert!((2..=4).contains(&n), "{} (rank {}) has {n} templates", c.label, rank + 1);
+            }
+        }
+        for r in t.rows() {
+            assert_eq!((r.shape, r.size, r.wall_z, r.color), {
+                let p = &r.templates[0];
+                (p.shape, p.size, p.wall_z, p.color)
+            });
+        }
+    }
+
+    #[test]
+    fn instances_follow_their_templates() {
+        let row = shape_table().get("chair").unwrap();
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        let n = 6000;
+        let mut counts = vec![0usize; row.templates.len()];
+        for _ in 0..n {
+            let inst = row.sample_instance(&mut rng);
+            let k = row
+                .templates
+                .iter()
+                .position(|t| {
+                    t.color == inst.color
+                        && (0..3).all(|a| inst.size[a] >= t.size[a] / (t.spread[a] * SIZE_Z_CLAMP).exp() - 1e-12)
+                        && (0..3).all(|a| inst.size[a] <= t.max_size()[a] + 1e-12)
+                })
+                .expect("an instance comes from one of its class's templates, within the clamp");
+            counts[k] += 1;
+        }
+        let total: f64 = row.templates.iter().map(|t| t.weight).sum();
+        for (t, &c) in row.templates.iter().zip(&counts) {
+            // 4.5 binomial standard deviations: a fair draw fails this once in ~10^5 runs.
+            let p = t.weight / total;
+            let sd = (n as f64 * p * (1.0 - p)).sqrt();
+            assert!((c as f64 - n as f64 * p).abs() < 4.5 * sd, "{counts:?}");
+        }
+    }
+
+    /// Two-class 1-NN error on size alone (sorted ln extents, as the box-size baseline) between
+    /// `a` and `b`: both trained and tested on `n` fresh instances each.
+    fn size_only_confusion(a: &str, b: &str, n: usize, seed: u64) -> f64 {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let mut draw = |label: &str, class: usize| -> Vec<([f64; 3], usize)> {
+            let row = shape_table().get(label).unwrap();
+            (0..n)
+                .map(|_| {
+                    let mut x = row.sample_instance(&mut rng).size.map(f64::ln);
+                    x.sort_by(f64::total_cmp);
+                    (x, class)
+                })
+                .collect()
+        };
+        let mut train = draw(a, 0);
+        train.extend(draw(b, 1));
+        let mut test = draw(a, 0);
+        test.extend(draw(b, 1));
+        let nn = NearestNeighbour::new(train);
+        let wrong = test.iter().filter(|(x, c)| nn.ranked_classes(x)[0] != *c).count();
+        wrong as f64 / test.len() as f64
+    }
+
+    /// Declared confusable pairs really overlap. For two equally frequent classes the 1-NN
+    /// error R bounds the Bayes error R* (the error of the best possible size-only classifier):
+    /// R ≤ 2R*(1 − R*) (Cover & Hart 1967), so R ≥ 0.2 means R* ≥ (1 − √0.6)/2 ≈ 11 %: at least
+    /// one instance in nine cannot be told from its neighbour class by its size at all.
+    /// (Identical distributions give R = 50 %; separable ones R → 0.)
+    #[test]
+    fn confusable_pairs_overlap_in_size() {
+        let mut worst = (1.0, "", "");
+        for (i, &(a, b)) in CONFUSABLE_PAIRS.iter().enumerate() {
+            let r = size_only_confusion(a, b, 1500, 100 + i as u64);
+            eprintln!("size-only 1-NN error {a} / {b}: {:.1} %", 100.0 * r);
+            if r < worst.0 {
+                worst = (r, a, b);
+            }
+        }
+        assert!(worst.0 >= 0.2, "{} / {}: 1-NN error {:.3} < 0.2", worst.1, worst.2, worst.0);
+        // The measure can fail: two classes of different sizes are told apart.
+        assert!(size_only_confusion("pillow", "wardrobe", 300, 1) < 0.01);
     }
 }

@@ -98,13 +98,19 @@ fn bad_inputs_name_file_and_entry() {
     let e = generate_scan(&s_ok(), 0, 0, &cfg).unwrap_err().to_string();
     assert!(e.contains("bp2.json") && e.contains("scans[0]"), "{e}");
     // shape table: impossible size, unknown class
-    let e = shapes::ShapeTable::parse("chair\tchair\t0.5\t-1\t0.9\t-\t#000000\n", std::path::Path::new("t.tsv"))
-        .unwrap_err()
-        .to_string();
+    let e = shapes::ShapeTable::parse(
+        "chair\tchair\t0.5\t-1\t0.9\t0.1\t0.1\t0.1\t-\t#000000\t1\n",
+        std::path::Path::new("t.tsv"),
+    )
+    .unwrap_err()
+    .to_string();
     assert!(e.starts_with("t.tsv:1:") && e.contains("impossible size"), "{e}");
-    let e = shapes::ShapeTable::parse("# c\nunicorn\tbox\t1\t1\t1\t-\t#000000\n", std::path::Path::new("t.tsv"))
-        .unwrap_err()
-        .to_string();
+    let e = shapes::ShapeTable::parse(
+        "# c\nunicorn\tbox\t1\t1\t1\t0.1\t0.1\t0.1\t-\t#000000\t1\n",
+        std::path::Path::new("t.tsv"),
+    )
+    .unwrap_err()
+    .to_string();
     assert!(e.starts_with("t.tsv:2:") && e.contains("unicorn"), "{e}");
     assert!(SynthConfig::preset("huge").is_err());
 }
