@@ -511,4 +511,36 @@ mod tests {
         assert!(md.contains("| box-size 1-NN |") && md.contains("| 100.0 | 100.0 | – | – | – |"), "{md}");
         assert_eq!(b.csv().lines().count(), 4);
     }
+
+    /// The whole path on the `small` preset: generate, prepare, compute, write.
+    #[test]
+    fn small_preset_baselines_are_consistent() {
+        let dir = tempfile::tempdir().unwrap();
+        let data = dir.path().join("data");
+        let cfg = crate::SynthConfig::preset("small").unwrap();
+        crate::generate(&data, &crate::SceneStatistics::embedded(), &cfg, false).unwrap();
+        let ds = ksgn_pointcloud::cache::prepare(
+            &data,
+            &ksgn_pointcloud::config::PrepConfig::default(),
+            &dir.path().join("cache"),
+            false,
+        )
+        .unwrap();
+        let b = prepared_baselines(&ds.dir).unwrap();
+        assert!(b.train_scans > 0 && b.test_scans > 0 && b.test_gt_pairs > 0);
+        let [knn, prior, geo] = [0, 1, 2].map(|i| b.rows[i].clone());
+        let (o1, o5) = (knn.obj_at_1.unwrap(), knn.obj_at_5.unwrap());
+        assert!(0.0 < o1 && o1 <= o5 && o5 <= 1.0, "{knn:?}");
+        for r in [&prior, &geo] {
+            let (re, single, triplets) = (r.re.unwrap(), r.re_single.unwrap(), r.triplet_recall.unwrap());
+            assert!(0.0 < re && re <= single && single <= 1.0 && triplets <= 1.0, "{r:?}");
+        }
+        let out = dir.path().join("out");
+        b.write(&out, "small").unwrap();
+        let csv = std::fs::read_to_string(out.join("baselines.csv")).unwrap();
+        assert_eq!(csv, b.csv());
+        assert!(std::fs::read_to_string(out.join("baselines.md")).unwrap().contains("| geometry only |"));
+        // Deterministic: the same cache gives the same table.
+        assert_eq!(prepared_baselines(&ds.dir).unwrap(), b);
+    }
 }
