@@ -129,6 +129,13 @@ pub struct SynthStatsArgs {
 pub fn run_stats(args: &SynthStatsArgs) -> anyhow::Result<()> {
     if args.baselines {
         let data = args.data.as_ref().expect("clap requires --data with --baselines");
+        if !data.join("manifest.json").is_file() {
+            anyhow::bail!(
+                "{}: not a prep cache folder (no manifest.json); run `ksgn prep --data <dataset>` and pass the \
+                 cache folder it prints",
+                data.display()
+            );
+        }
         let b = ksgn_synth::baselines::prepared_baselines(data)
             .with_context(|| format!("computing the baselines of {}", data.display()))?;
         b.write(&args.out, &data.display().to_string())
