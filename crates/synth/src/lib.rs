@@ -14,7 +14,10 @@
 //!   [`scanner::MIN_ANNOTATED_VERTICES`] fused vertices is left out of the scan with its tuples.
 //! * [`generate`] writes a whole dataset in the 3RScan + 3DSSG layout (see [`write`]).
 //! * [`camera_sweep`] / [`write_sweep`]: the growing point sets of the scan's walk.
+//! * [`baselines`]: how hard a prepared dataset is (box-size 1-NN, class-prior and
+//!   geometry-only predicate baselines), `ksgn synth-stats --baselines`.
 
+pub mod baselines;
 pub mod probe;
 pub mod rules;
 pub mod sample;
@@ -54,6 +57,10 @@ pub enum SynthError {
     ShapeTable { file: String, line: usize, msg: String },
     #[error("invalid configuration: {0}")]
     Config(String),
+    #[error(transparent)]
+    Prep(#[from] ksgn_pointcloud::PrepError),
+    #[error(transparent)]
+    Eval(#[from] ksgn_eval::EvalError),
 }
 
 /// Generation settings.
