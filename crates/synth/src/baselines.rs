@@ -183,8 +183,8 @@ fn class_free(id: usize, (min, max): ([f64; 3], [f64; 3])) -> RuleObject {
 
 /// Whether `a` rests on `b`'s top (module doc).
 fn rests_on(a: &RuleObject, b: &RuleObject) -> bool {
-    let o = rules::overlap(a, b);
-    o[0] > 0.0 && o[1] > 0.0 && (a.min[2] - b.max[2]).abs() <= ON_TOP_TOL
+    // overlap = [footprint overlap in the plane, z overlap]: the footprints must overlap.
+    rules::overlap(a, b)[0] > 0.0 && (a.min[2] - b.max[2]).abs() <= ON_TOP_TOL
 }
 
 /// The geometry-only predicate set of the ordered pair, as output indices of `labels`.
