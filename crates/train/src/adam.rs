@@ -279,6 +279,7 @@ mod tests {
     /// Matches the closed form of the first Adam step (|Δ| = lr for every coordinate) and converges.
     #[test]
     fn adam_first_step_and_convergence() {
+        let _guard = crate::testing::torch_lock(); // libtorch's RNG is process-global
         let vs = VarStore::new(Device::Cpu);
         let _w = vs.root().zeros("w", &[4]);
         let mut opt = Adam::new(&vs, 0.1);
@@ -300,6 +301,7 @@ mod tests {
     /// Save + load of the moments continues bit-identically.
     #[test]
     fn adam_state_round_trip_is_exact() {
+        let _guard = crate::testing::torch_lock(); // libtorch's RNG is process-global
         let dir = tempfile::tempdir().unwrap();
         let run = |split: Option<usize>| -> Vec<f32> {
             let mut vs = VarStore::new(Device::Cpu);
@@ -343,6 +345,7 @@ mod tests {
     /// that never gets a gradient (non-zero moments, so its update is not trivially zero).
     #[test]
     fn fused_update_matches_the_tensor_op_reference_over_100_steps() {
+        let _guard = crate::testing::torch_lock(); // libtorch's RNG is process-global
         let build = || {
             tch::manual_seed(11);
             let vs = VarStore::new(Device::Cpu);
@@ -395,6 +398,7 @@ mod tests {
     /// Splitting a variable among threads changes nothing (each element is updated alone).
     #[test]
     fn fused_update_does_not_depend_on_the_thread_split() {
+        let _guard = crate::testing::torch_lock(); // libtorch's RNG is process-global
         let n = 3 * PARALLEL_MIN_ELEMENTS + 5;
         let s = StepScalars::new(0.9, 0.999, 1e-2, 1e-8, 3);
         let g: Vec<f32> = (0..n).map(|i| ((i * 7919 % 1000) as f32 - 500.0) * 1e-3).collect();
@@ -411,6 +415,7 @@ mod tests {
     /// A tensor the loop cannot read as CPU f32 contiguous goes to the tensor-op chain.
     #[test]
     fn non_contiguous_or_non_f32_variables_are_not_fused() {
+        let _guard = crate::testing::torch_lock(); // libtorch's RNG is process-global
         let mut p = Tensor::zeros([4, 6], (Kind::Float, Device::Cpu)).transpose(0, 1);
         let (mut m, mut v) = (p.zeros_like(), p.zeros_like());
         assert!(!with_cpu_f32_buffers(&mut p, &Tensor::new(), &mut m, &mut v, |_, _, _, _| {}));
