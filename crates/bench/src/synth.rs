@@ -88,5 +88,9 @@ pub fn run(timed_scans: usize, seed: u64) -> anyhow::Result<String> {
         "| tuples per scan | {:.1} | {:.1} |\n",
         m.tuples_per_scan_generated, m.tuples_per_scan_source
     ));
+    for ((name, g), (_, src)) in m.predicate_mix_generated.entries().iter().zip(m.predicate_mix_source.entries()) {
+        s.push_str(&format!("| {name}, share of tuples (pairs) | {:.1} % | {:.1} % |\n", 100.0 * g, 100.0 * src));
+    }
+    s.push_str("\nLayouts hold every placed object; `ksgn synth` reports the same figures on the written scans (objects the scanner saw).\n");
     Ok(s)
 }

@@ -73,6 +73,15 @@ pub fn run(args: &SynthArgs) -> anyhow::Result<()> {
         m.mean_objects_generated,
         m.mean_objects_source
     );
+    println!("tuples per scan {:.1} (source {:.1})", m.tuples_per_scan_generated, m.tuples_per_scan_source);
+    let mix: Vec<String> = m
+        .predicate_mix_generated
+        .entries()
+        .iter()
+        .zip(m.predicate_mix_source.entries())
+        .map(|((name, g), (_, s))| format!("{name} {:.1} % (source {:.1} %)", 100.0 * g, 100.0 * s))
+        .collect();
+    println!("predicate mix: {}", mix.join(", "));
     Ok(())
 }
 

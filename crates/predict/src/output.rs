@@ -1,10 +1,10 @@
 //! Every output file of one prediction, each written atomically into the output directory.
 
-use ksgn_plumbing::write_atomic;
 use crate::error::Result;
 use crate::graph::SceneGraph;
 use crate::ply_io::write_colored_ply;
 use crate::render::{write_dot_and_svg, DotBinary, SvgRenderer};
+use ksgn_plumbing::write_atomic;
 use ksgn_pointcloud::PointCloud;
 use std::path::{Path, PathBuf};
 

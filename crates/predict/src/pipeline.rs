@@ -1,12 +1,12 @@
 //! The whole `ksgn predict` job as one library call (the CLI only parses flags).
 
-use ksgn_plumbing::write_atomic;
 use crate::error::{PredictError, Result};
 use crate::infer::{predict_prepared, PredictConfig};
 use crate::input::{read_scan, scan_id_of};
 use crate::online::{list_frames, run_online};
 use crate::output::write_outputs;
 use crate::render::DotBinary;
+use ksgn_plumbing::write_atomic;
 use ksgn_pointcloud::config::{PrepConfig, ResourceLimits};
 use ksgn_pointcloud::prep::{GroundTruth, SampleBuilder, TooFewPoints};
 use ksgn_run::{load_model, Expect};

@@ -4,10 +4,10 @@
 //! Only the `vertex` element is decoded; other elements (faces, …) before it are skipped and
 //! after it are ignored.
 
-use ksgn_plumbing::write_atomic;
 use crate::error::Result;
 #[cfg(test)]
 use crate::error::{io_err, PredictError};
+use ksgn_plumbing::write_atomic;
 use ksgn_pointcloud::PointCloud;
 use std::path::Path;
 

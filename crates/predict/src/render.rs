@@ -1,10 +1,10 @@
 //! Pictures of a scene graph: Graphviz DOT, and SVG drawn by our own code (objects on a circle,
 //! in id order, so the layout is deterministic) or through `dot -Tsvg` when asked and available.
 
-use ksgn_plumbing::write_atomic;
 use crate::error::{io_err, PredictError, Result};
 use crate::graph::SceneGraph;
 use crate::ply_io::class_color;
+use ksgn_plumbing::write_atomic;
 use std::path::Path;
 
 /// Whether to render the SVG through Graphviz.

@@ -1,7 +1,6 @@
 //! End-to-end tests on small synthetic scans with randomly initialised tiny models (no
 //! training): schema, vocabulary, well-formed outputs, online = one-shot, bad input.
 
-use ksgn_run::{load_model as load_run, Expect, RunError};
 use crate::error::PredictError;
 use crate::infer::{predict_prepared, run_model, PredictConfig};
 use crate::input::{read_scan, scan_id_of};
@@ -16,6 +15,7 @@ use ksgn_pointcloud::config::PrepConfig;
 use ksgn_pointcloud::ply::PlyFormat;
 use ksgn_pointcloud::prep::{GroundTruth, PreparedScan, SampleBuilder, TooFewPoints};
 use ksgn_pointcloud::{PointCloud, PrepError};
+use ksgn_run::{load_model as load_run, Expect, RunError};
 use ksgn_synth::{generate_scan, SceneStatistics, SynthConfig, SyntheticScan};
 use ksgn_vocab::Setting;
 use std::path::Path;
@@ -322,8 +322,7 @@ fn write_run(
     std::fs::create_dir_all(dir).unwrap();
     cfg.save(&dir.join("config.toml")).unwrap();
     let (vs, m) = tiny_model(kind, setting);
-    let state =
-        ksgn_run::checkpoint::TrainState { iteration: 1, adam_step: 1, finished: true, ..Default::default() };
+    let state = ksgn_run::checkpoint::TrainState { iteration: 1, adam_step: 1, finished: true, ..Default::default() };
     // no identity where the run has none (a knowledge graph that does not exist)
     let identity = ksgn_run::run_identity(&cfg, dir).ok();
     ksgn_run::checkpoint::save(dir, ksgn_run::checkpoint::CheckpointKind::Last, &vs, None, &state, identity.as_ref())
@@ -373,10 +372,7 @@ fn checkpoint_loads_and_rejects_another_setting_model_or_a_missing_knowledge_gra
     let ksgn = tmp.path().join("run-ksgn");
     write_run(&ksgn, ModelKind::Ksgn, Setting::O27R7, Some(&tmp.path().join("no-such-kg.json")));
     let e = load_run(&ksgn, &Expect::default()).err().unwrap();
-    assert!(
-        matches!(e, RunError::MissingKnowledgeGraph { .. }) && e.to_string().contains("no-such-kg.json"),
-        "{e}"
-    );
+    assert!(matches!(e, RunError::MissingKnowledgeGraph { .. }) && e.to_string().contains("no-such-kg.json"), "{e}");
     // Not a run directory.
     assert!(matches!(load_run(tmp.path(), &Expect::default()).err().unwrap(), RunError::Format { .. }));
 }

@@ -196,7 +196,7 @@ fn geometry_set(a: &RuleObject, b: &RuleObject, labels: &LabelSet) -> u64 {
     if rests_on(b, a) {
         return 0;
     }
-    rules::pair_predicates(a, b, false).map_or(0, |ps| ps.into_iter().fold(0, |m, p| m | out(p)))
+    rules::pair_predicates(a, b, false, true).map_or(0, |ps| ps.into_iter().fold(0, |m, p| m | out(p)))
 }
 
 /// Computes the three baselines (module doc) of `test` against `train`, in the setting `labels`.
@@ -485,12 +485,12 @@ mod tests {
             vec![[0, 1], [2, 1]],
             vec![[0, 1, left], [2, 1, standing_on]],
         );
-        // Test: the same classes with slightly other sizes, the chair now 0.15 m left of the table
+        // Test: the same classes with slightly other sizes, the chair now 0.10 m left of the table
         // (left and close by under the rules), and a lamp that stands on the table.
         let test = sample(
             &[
                 (chair, corners([0.0, 0.0, 0.0], [0.48, 0.52, 0.92])),
-                (table, corners([0.63, 0.0, 0.0], [1.83, 0.9, 0.74])),
+                (table, corners([0.58, 0.0, 0.0], [1.78, 0.9, 0.74])),
                 (lamp, corners([0.9, 0.3, 0.74], [1.2, 0.6, 1.15])),
             ],
             vec![[0, 1], [1, 0], [2, 1], [1, 2]],
@@ -505,7 +505,7 @@ mod tests {
         // The class prior reproduces both training sets.
         assert_eq!(row("class prior").re, Some(1.0));
         // Geometry: the lamp rests on the table top (standing on, exact), the chair is left of
-        // the table but also within 0.2 m, so `close by` makes its set wrong for RE while
+        // the table but also within 0.15 m, so `close by` makes its set wrong for RE while
         // RE_single and triplet recall count it.
         let g = row("geometry only");
         assert_eq!((g.re, g.re_single, g.triplet_recall), (Some(0.5), Some(1.0), Some(1.0)));

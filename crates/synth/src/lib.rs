@@ -173,7 +173,62 @@ pub struct StatsMatch {
     pub mean_objects_source: f64,
     pub tuples_per_scan_generated: f64,
     pub tuples_per_scan_source: f64,
+    pub predicate_mix_generated: PredicateMix,
+    pub predicate_mix_source: PredicateMix,
 }
+
+/// Shares of a dataset's tuples by kind of predicate, and of its related pairs that carry more
+/// than one predicate (issue 14's targets: within ±5 points of the real 3DSSG training split).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct PredicateMix {
+    /// Left, right, front, behind, close by.
+    pub viewpoint: f64,
+    /// Every "on" and "in" predicate, attached to, supported by ([`ksgn_eval::PredicateGroup::Support`]).
+    pub support: f64,
+    /// Bigger, smaller, higher, lower than, same symmetry as.
+    pub comparative: f64,
+    pub same_as: f64,
+    /// The other semantic predicates: part of, belonging to, build in, connected to, cover,
+    /// leaning against.
+    pub other_semantic: f64,
+    /// Related ordered pairs with more than one predicate.
+    pub multilabel_pairs: f64,
+}
+
+impl PredicateMix {
+    /// From tuple counts per predicate id (length 27) and the related / multi-label pair counts.
+    pub fn from_counts(per_predicate: &[f64], related_pairs: f64, multilabel_pairs: f64) -> Self {
+        use ksgn_eval::PredicateGroup as G;
+        let total = per_predicate.iter().sum::<f64>().max(1.0);
+        let share = |keep: &dyn Fn(u8) -> bool| {
+            (1..per_predicate.len()).filter(|&p| keep(p as u8)).map(|p| per_predicate[p]).sum::<f64>() / total
+        };
+        let group = |p: u8| ksgn_vocab::predicate_name(p).and_then(G::of);
+        PredicateMix {
+            viewpoint: share(&|p| group(p) == Some(G::Viewpoint)),
+            support: share(&|p| group(p) == Some(G::Support)),
+            comparative: share(&|p| group(p) == Some(G::Comparative)),
+            same_as: share(&|p| p == SAME_AS),
+            other_semantic: share(&|p| group(p) == Some(G::Semantic) && p != SAME_AS),
+            multilabel_pairs: multilabel_pairs / related_pairs.max(1.0),
+        }
+    }
+
+    /// `(name, share)` of the five kinds and the multi-label share, in reporting order.
+    pub fn entries(&self) -> [(&'static str, f64); 6] {
+        [
+            ("viewpoint", self.viewpoint),
+            ("support", self.support),
+            ("comparative", self.comparative),
+            ("same as", self.same_as),
+            ("other semantic", self.other_semantic),
+            ("multi-label pairs", self.multilabel_pairs),
+        ]
+    }
+}
+
+/// 3DSSG id of `same as`.
+const SAME_AS: u8 = 13;
 
 /// What [`generate`] did.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
@@ -310,7 +365,11 @@ pub(crate) fn layout_scan(
     let mut support: Vec<(u32, u32, u8)> =
         objects.iter().filter_map(|o| o.support.filter(|s| s.2).map(|(p, pred, _)| (o.id, p, pred))).collect();
     match blueprint {
-        None => support.extend(scene::structural_tuples(&mut rng, stats, &objects)),
+        None => {
+            let extra = scene::extra_supports(&mut rng, stats, &objects, &support);
+            support.extend(extra);
+            support.extend(scene::structural_tuples(&mut rng, stats, &objects));
+        }
         Some((_, (_, _, tuples))) => {
             // Room-surface tuples of the blueprint that hold on the generated room.
             let by_id: BTreeMap<u32, &SynthObject> = objects.iter().map(|o| (o.id, o)).collect();
@@ -335,11 +394,19 @@ pub(crate) fn layout_scan(
 pub fn relationships_of(objects: &[SynthObject], support: &[(u32, u32, u8)]) -> Vec<RelationshipTuple> {
     let linked: std::collections::HashSet<(u32, u32)> =
         support.iter().flat_map(|&(a, b, _)| [(a, b), (b, a)]).collect();
+    let mut parents: BTreeMap<u32, std::collections::BTreeSet<u32>> = BTreeMap::new();
+    for &(child, parent, _) in support {
+        parents.entry(child).or_default().insert(parent);
+    }
+    let same_support = |a: u32, b: u32| match (parents.get(&a), parents.get(&b)) {
+        (Some(pa), Some(pb)) => !pa.is_disjoint(pb),
+        _ => true,
+    };
     let mut t: Vec<(u32, u32, u8)> = support.to_vec();
     let ro: Vec<_> = objects.iter().map(|o| o.rule_object()).collect();
     for a in &ro {
         for b in &ro {
-            if let Some(ps) = rules::pair_predicates(a, b, linked.contains(&(a.id, b.id))) {
+            if let Some(ps) = rules::pair_predicates(a, b, linked.contains(&(a.id, b.id)), same_support(a.id, b.id)) {
                 t.extend(ps.into_iter().map(|p| (a.id, b.id, p)));
             }
         }
@@ -385,8 +452,7 @@ pub fn layout_scans(stats: &SceneStatistics, seed: u64, cfg: &SynthConfig) -> Re
 /// Scans the room ([`scanner::observe`]) and keeps what a 3RScan annotation would hold: an
 /// instance is annotated on the mesh, so objects with fewer than
 /// [`scanner::MIN_ANNOTATED_VERTICES`] fused vertices (never seen, or only a speck) leave the
-/// scan with their vertices and every tuple that names them. The tuples left are exactly the
-/// layout's among the kept objects (a geometric tuple depends only on its pair).
+/// scan with their vertices and every tuple that names them ([`keep_objects`]).
 pub(crate) fn add_points(scan: &mut SyntheticScan, seed: u64, index: usize, cfg: &SynthConfig) {
     let mut rng = ChaCha8Rng::seed_from_u64(scan_seed(seed, index) ^ 0x0070_1275);
     let obs = scanner::observe(&mut rng, &scan.objects, scan.room, cfg.target_vertices);
@@ -403,10 +469,18 @@ pub(crate) fn add_points(scan: &mut SyntheticScan, seed: u64, index: usize, cfg:
     scan.first_seen = first_seen;
 }
 
-/// Restricts a scan's objects and tuples to the ids in `kept`.
+/// Restricts a scan's objects to the ids in `kept`: their support tuples stay, the geometric
+/// tuples are derived again (a viewpoint pair depends on the members' support parents, and a
+/// parent may have left the scan).
 pub(crate) fn keep_objects(scan: &mut SyntheticScan, kept: &std::collections::BTreeSet<u32>) {
     scan.objects.retain(|o| kept.contains(&o.id));
-    scan.relationships.retain(|t| kept.contains(&t.0) && kept.contains(&t.1));
+    let support: Vec<(u32, u32, u8)> = scan
+        .relationships
+        .iter()
+        .filter(|t| kept.contains(&t.0) && kept.contains(&t.1) && stats::SUPPORT_LIKE_PREDICATES.contains(&t.2))
+        .map(|t| (t.0, t.1, t.2))
+        .collect();
+    scan.relationships = relationships_of(&scan.objects, &support);
 }
 
 fn pearson(a: &[f64], b: &[f64]) -> f64 {
@@ -431,9 +505,15 @@ pub fn stats_match(stats: &SceneStatistics, scans: &[SyntheticScan]) -> StatsMat
     let mut preds = vec![0.0; ksgn_vocab::N_PREDICATE_IDS];
     let mut n_obj = 0usize;
     let mut n_tup = 0usize;
+    let (mut related, mut multilabel) = (0.0, 0.0);
     for s in scans {
         n_obj += s.objects.len();
         n_tup += s.relationships.len();
+        // Tuples are sorted, so one pair's predicates are adjacent.
+        for pair in s.relationships.chunk_by(|a, b| (a.0, a.1) == (b.0, b.1)) {
+            related += 1.0;
+            multilabel += f64::from(u8::from(pair.len() > 1));
+        }
         for o in &s.objects {
             if let Some(i) = ksgn_vocab::class160_index(&o.label) {
                 classes[i] += 1.0;
@@ -452,6 +532,12 @@ pub fn stats_match(stats: &SceneStatistics, scans: &[SyntheticScan]) -> StatsMat
         mean_objects_source: stats.mean_objects_per_scan(),
         tuples_per_scan_generated: n_tup as f64 / n,
         tuples_per_scan_source: stats.n_tuples as f64 / stats.n_scans.max(1) as f64,
+        predicate_mix_generated: PredicateMix::from_counts(&preds, related, multilabel),
+        predicate_mix_source: PredicateMix::from_counts(
+            &src_p,
+            stats.n_related_pairs as f64,
+            stats.n_multilabel_pairs as f64,
+        ),
     }
 }
 

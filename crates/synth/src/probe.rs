@@ -228,7 +228,7 @@ pub(crate) fn layout_probe_scan(
     let surfaces: Vec<Planned> = ["floor", "wall", "wall", "wall", "wall"]
         .iter()
         .enumerate()
-        .map(|(i, l)| Planned { id: i as u32 + 1, label: l.to_string(), support: None })
+        .map(|(i, l)| Planned { id: i as u32 + 1, label: l.to_string(), support: None, same_model: 0.0 })
         .collect();
     let mut objects = scene::place(&mut rng, &surfaces, room);
     let floor_id = 1;

@@ -6,34 +6,47 @@
 //! axes turned by its yaw about z). A box is its **footprint** (an oriented rectangle in the
 //! horizontal plane) times its z range. Conventions:
 //! * **Viewpoint.** The viewer stands outside the room at y → −∞ looking along +y, z up; so
-//!   +x is the viewer's right. `A left B` ⟺ `c_B.x − c_A.x > 0.10 m`; `A right B` ⟺
-//!   `c_A.x − c_B.x > 0.10 m`; `A front B` (A nearer the viewer) ⟺ `c_B.y − c_A.y > 0.20 m`;
-//!   `A behind B` ⟺ `c_A.y − c_B.y > 0.20 m` (c = box centre).
-//! * **Candidate pairs.** Geometric predicates are annotated only for ordered pairs of distinct
-//!   non-structural objects (not floor, wall, ceiling) whose boxes are within
-//!   [`NEIGHBOUR_GAP`] = 0.5 m (the 3DSSG neighbour radius) and that have no support-like tuple
-//!   between them in either direction (as in 3DSSG, where "standing on" edges carry no spatial
-//!   labels).
+//!   +x is the viewer's right. `A left B` ⟺ `c_B.x − c_A.x > 0.25 m`; `A right B` ⟺
+//!   `c_A.x − c_B.x > 0.25 m`; `A front B` (A nearer the viewer) ⟺ `c_B.y − c_A.y > 0.60 m`;
+//!   `A behind B` ⟺ `c_A.y − c_B.y > 0.60 m` (c = box centre).
+//! * **Candidate pairs.** Geometric predicates join only ordered pairs of distinct
+//!   non-structural objects (not floor, wall, ceiling) with no support-like tuple between them
+//!   in either direction (as in 3DSSG, where "standing on" edges carry no spatial labels).
+//! * **Viewpoint pairs** (left, right, front, behind, close by, and same symmetry as): boxes
+//!   within [`NEIGHBOUR_GAP`] = 0.5 m (the 3DSSG neighbour radius) that **share a support
+//!   parent, or one of them has none**. In the real 3DSSG training annotations 85 % of the pairs
+//!   with a viewpoint predicate share a parent (both standing on the floor, both lying on the
+//!   bed), 14 % have an unsupported member and 1 % different parents: the annotation compares
+//!   neighbours on one surface, not a cup on a table with the chair beside it.
 //!   Centres are the box centres (the centre of the box's world axis-aligned bounds).
+//! * **Same-class pairs** (comparisons, same as): any two instances of one class, at any
+//!   distance (every comparative tuple of the real annotations, and 98 % of `same as`, join
+//!   instances of one class; most are not neighbours).
 //! * **Gap** of two boxes = √(g_xy² + g_z²): g_xy the distance between the two oriented footprints
 //!   in the plane, g_z the separation of the z ranges (0 when they touch or overlap; for
 //!   axis-aligned boxes the Euclidean norm of the per-axis separations).
-//! * `close by` ⟺ box gap ≤ 0.20 m.
-//! * Comparisons are annotated between objects of the **same class** only (as in 3DSSG, where
-//!   all bigger/higher tuples join instances of one class): `bigger than` ⟺ volume ratio ≥ 1.5,
-//!   `smaller than` ⟺ ≤ 1/1.5; `higher than` ⟺ `c_A.z − c_B.z > 0.20 m`, `lower than` inverse;
-//!   `same as` ⟺ same class and every sorted object-frame size within 5 % (relative).
-//! * `same symmetry as` ⟺ both shapes are rotationally symmetric about z (cylinder, stool, lamp,
-//!   plant templates) and the pair is not `same as`.
+//! * `close by` ⟺ box gap ≤ 0.15 m.
+//! * Comparisons: `bigger than` ⟺ volume ratio ≥ 1.8, `smaller than` ⟺ ≤ 1/1.8; `higher than`
+//!   ⟺ `c_A.z − c_B.z > 0.30 m`, `lower than` inverse; `same as` ⟺ every sorted object-frame
+//!   size within 5 % (relative): two instances of one model (the generator copies a model with
+//!   its class's real `same as` rate).
+//! * `same symmetry as` ⟺ a viewpoint pair whose shapes are both rotationally symmetric about
+//!   z (cylinder, stool, lamp, plant templates) and that is not `same as`.
+
+//! * **Calibration.** The margins, the close-by gap and the comparison thresholds were chosen so
+//!   that the generated tuples follow the real 3DSSG training mix (shares of viewpoint, support,
+//!   comparative, `same as` and the other semantic predicates within ±5 points, multi-label
+//!   pairs near the real 33 %; `ksgn synth` prints both, and a test checks them); they are fitted
+//!   to the annotation statistics, never to a model's score.
 
 use crate::shapes::{Footprint, ShapeKind};
 
 pub const NEIGHBOUR_GAP: f64 = 0.5;
-pub const LEFT_RIGHT_MARGIN: f64 = 0.10;
-pub const FRONT_BEHIND_MARGIN: f64 = 0.20;
-pub const CLOSE_BY_GAP: f64 = 0.20;
-pub const BIGGER_RATIO: f64 = 1.5;
-pub const HIGHER_MARGIN: f64 = 0.20;
+pub const LEFT_RIGHT_MARGIN: f64 = 0.25;
+pub const FRONT_BEHIND_MARGIN: f64 = 0.60;
+pub const CLOSE_BY_GAP: f64 = 0.15;
+pub const BIGGER_RATIO: f64 = 1.8;
+pub const HIGHER_MARGIN: f64 = 0.30;
 pub const SAME_AS_TOLERANCE: f64 = 0.05;
 /// Contact tolerance of the support checks (metres).
 pub const CONTACT_TOL: f64 = 0.01;
@@ -106,34 +119,38 @@ pub fn same_size(a: &RuleObject, b: &RuleObject) -> bool {
 }
 
 /// The geometric predicate ids of the ordered pair (a, b) under the rules above, ascending;
-/// `None` when the pair is not a candidate pair. `supported` says whether a support-like tuple
-/// joins them in either direction.
-pub fn pair_predicates(a: &RuleObject, b: &RuleObject, supported: bool) -> Option<Vec<u8>> {
+/// `None` when the pair is neither a viewpoint nor a same-class pair. `supported` says whether a
+/// support-like tuple joins them in either direction, `same_support` whether they share a
+/// support parent or one of them has none.
+pub fn pair_predicates(a: &RuleObject, b: &RuleObject, supported: bool, same_support: bool) -> Option<Vec<u8>> {
     if a.id == b.id || a.shape.is_structural() || b.shape.is_structural() || supported {
         return None;
     }
     let g = gap(a, b);
-    if g > NEIGHBOUR_GAP {
+    let viewpoint = same_support && g <= NEIGHBOUR_GAP;
+    let same_class = a.label == b.label;
+    if !viewpoint && !same_class {
         return None;
     }
     let (ca, cb) = (a.centre(), b.centre());
     let mut p = Vec::new();
-    if cb[0] - ca[0] > LEFT_RIGHT_MARGIN {
-        p.push(2);
+    if viewpoint {
+        if cb[0] - ca[0] > LEFT_RIGHT_MARGIN {
+            p.push(2);
+        }
+        if ca[0] - cb[0] > LEFT_RIGHT_MARGIN {
+            p.push(3);
+        }
+        if cb[1] - ca[1] > FRONT_BEHIND_MARGIN {
+            p.push(4);
+        }
+        if ca[1] - cb[1] > FRONT_BEHIND_MARGIN {
+            p.push(5);
+        }
+        if g <= CLOSE_BY_GAP {
+            p.push(6);
+        }
     }
-    if ca[0] - cb[0] > LEFT_RIGHT_MARGIN {
-        p.push(3);
-    }
-    if cb[1] - ca[1] > FRONT_BEHIND_MARGIN {
-        p.push(4);
-    }
-    if ca[1] - cb[1] > FRONT_BEHIND_MARGIN {
-        p.push(5);
-    }
-    if g <= CLOSE_BY_GAP {
-        p.push(6);
-    }
-    let same_class = a.label == b.label;
     if same_class {
         if a.volume() >= BIGGER_RATIO * b.volume() {
             p.push(8);
@@ -149,7 +166,7 @@ pub fn pair_predicates(a: &RuleObject, b: &RuleObject, supported: bool) -> Optio
         }
     }
     let same = same_class && same_size(a, b);
-    if a.shape.is_rotationally_symmetric() && b.shape.is_rotationally_symmetric() && !same {
+    if viewpoint && a.shape.is_rotationally_symmetric() && b.shape.is_rotationally_symmetric() && !same {
         p.push(12);
     }
     if same {

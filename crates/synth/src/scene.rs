@@ -58,6 +58,9 @@ pub(crate) struct Planned {
     pub label: String,
     /// `(index into the plan, predicate, emitted)`; the parent precedes the child.
     pub support: Option<(usize, u8, bool)>,
+    /// Probability that the object takes its class's shared model (size and template) when an
+    /// earlier instance made one: two instances of one model are `same as`.
+    pub same_model: f64,
 }
 
 fn structural(label: &str) -> bool {
@@ -118,7 +121,7 @@ impl<'a> Sampler<'a> {
         let mut plan: Vec<Planned> = Vec::new();
         let push = |plan: &mut Vec<Planned>, label: &str, support| {
             let id = plan.len() as u32 + 1;
-            plan.push(Planned { id, label: label.to_string(), support });
+            plan.push(Planned { id, label: label.to_string(), support, same_model: 0.0 });
         };
         let (_, floor_scans) = self.class_count("floor");
         if rng.gen::<f64>() < floor_scans / n_scans {
@@ -210,7 +213,10 @@ impl<'a> Sampler<'a> {
             options[k].1 = 0.0;
         }
         let id = plan.len() as u32 + 1;
-        plan.push(Planned { id, label: cs.label.clone(), support });
+        // Two instances are one model when both took the shared model (probability q², or q for
+        // the instance that made it): q = √(real same-as rate of the class's instance pairs).
+        let same_model = (cs.n_same_as as f64 / cs.n_same_class_pairs.max(1) as f64).sqrt();
+        plan.push(Planned { id, label: cs.label.clone(), support, same_model });
         plan.len() - 1
     }
 }
@@ -234,6 +240,8 @@ pub(crate) fn plan_from_blueprint(
         }
     }
     let mut parent: HashMap<u32, (u32, u8)> = HashMap::new();
+    let same_as: std::collections::HashSet<u32> =
+        tuples.iter().filter(|t| t.2 == 13 && t.0 != t.1).flat_map(|t| [t.0, t.1]).collect();
     for &(s, o, p) in tuples {
         if s != o
             && objects.contains_key(&s)
@@ -288,7 +296,9 @@ pub(crate) fn plan_from_blueprint(
                 };
                 (pos[&p], pred, true)
             });
-            Planned { id, label: objects[&id].clone(), support }
+            // The blueprint says which instances are one model.
+            let same_model = if same_as.contains(&id) { 1.0 } else { 0.0 };
+            Planned { id, label: objects[&id].clone(), support, same_model }
         })
         .collect())
 }
@@ -420,7 +430,7 @@ pub(crate) fn place(rng: &mut ChaCha8Rng, plan: &[Planned], room: [f64; 3]) -> V
         let row = table.get(&p.label).expect("checked");
         let model = match model_size.get(&p.label) {
             // Instances of a class often share one model (a set of chairs): `same as`.
-            Some(&s) if rng.gen::<f64>() < 0.6 => s,
+            Some(&s) if rng.gen::<f64>() < p.same_model => s,
             _ => {
                 let s = row.sample_instance(rng);
                 model_size.entry(p.label.clone()).or_insert(s);
@@ -663,6 +673,44 @@ pub(crate) fn collides(o: &SynthObject, objects: &[SynthObject]) -> bool {
         }
     }
     false
+}
+
+/// Second support parents among the room surfaces (a doorframe attached to the wall and standing
+/// on the floor): for each object already held, every other option of its class with a room
+/// surface as parent, where the geometry holds on some surface of that class, is emitted with
+/// the option's share of the class's instances.
+pub(crate) fn extra_supports(
+    rng: &mut ChaCha8Rng,
+    stats: &SceneStatistics,
+    objects: &[SynthObject],
+    support: &[(u32, u32, u8)],
+) -> Vec<(u32, u32, u8)> {
+    let mut out = Vec::new();
+    for o in objects.iter().filter(|o| !o.shape.is_structural()) {
+        let Some(&(_, first_parent, _)) = support.iter().find(|t| t.0 == o.id) else {
+            continue;
+        };
+        let Some(cs) = stats.classes.iter().find(|c| c.label == o.label) else {
+            continue;
+        };
+        let ro = o.rule_object();
+        for opt in cs.supports.iter().filter(|s| structural(&s.parent)) {
+            if rng.gen::<f64>() >= opt.count as f64 / cs.n_objects.max(1) as f64 {
+                continue;
+            }
+            let holds = objects.iter().find(|p| {
+                p.id != first_parent
+                    && p.label == opt.parent
+                    && rules::support_holds(opt.predicate, &ro, &p.rule_object())
+            });
+            if let Some(p) = holds {
+                if !out.iter().chain(support).any(|t: &(u32, u32, u8)| t.0 == o.id && t.1 == p.id) {
+                    out.push((o.id, p.id, opt.predicate));
+                }
+            }
+        }
+    }
+    out
 }
 
 /// Support tuples of the room surfaces, from the statistics' options of floor/wall/ceiling

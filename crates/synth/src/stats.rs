@@ -23,7 +23,7 @@ use std::path::Path;
 pub const SUPPORT_LIKE_PREDICATES: [u8; 15] = [1, 7, 14, 15, 16, 17, 18, 19, 20, 21, 22, 23, 24, 25, 26];
 
 /// Version of the statistics file layout.
-pub const STATS_VERSION: u32 = 1;
+pub const STATS_VERSION: u32 = 2;
 
 /// One way an object of a class is held: `predicate` to an object of class `parent`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -45,6 +45,10 @@ pub struct ClassStatistics {
     pub n_unsupported: u32,
     /// Support options, most frequent first.
     pub supports: Vec<SupportOption>,
+    /// Ordered pairs of two instances of this class in one scan, and those joined by `same as`
+    /// (the generator's rate of instances that copy an earlier one's model).
+    pub n_same_class_pairs: u32,
+    pub n_same_as: u32,
 }
 
 /// A multi-label predicate pattern of one directed edge and how many edges carry exactly it.
@@ -65,6 +69,9 @@ pub struct SceneStatistics {
     pub n_objects: u32,
     /// Distinct tuples after merging sub-graphs.
     pub n_tuples: u32,
+    /// Ordered object pairs with at least one tuple, and those with more than one predicate.
+    pub n_related_pairs: u32,
+    pub n_multilabel_pairs: u32,
     /// `[objects in a scan, number of scans]`, ascending.
     pub objects_per_scan: Vec<[u32; 2]>,
     /// Classes sorted by label.
@@ -113,12 +120,15 @@ pub fn fit_statistics(relationships_json: &Path) -> Result<SceneStatistics, Synt
         return Err(stats_err(relationships_json, "scans", "no scans"));
     }
     let mut hist: BTreeMap<u32, u32> = BTreeMap::new();
-    let mut per_class: BTreeMap<String, (u32, u32, u32, BTreeMap<(u8, String), u32>)> = BTreeMap::new();
+    // label -> (instances, scans, unsupported, support options, same-class pairs, same as)
+    #[allow(clippy::type_complexity)]
+    let mut per_class: BTreeMap<String, (u32, u32, u32, BTreeMap<(u8, String), u32>, u32, u32)> = BTreeMap::new();
     let mut cooc: HashMap<(String, String), u32> = HashMap::new();
     let mut pred_counts = vec![0u32; ksgn_vocab::N_PREDICATE_IDS];
     let mut patterns: BTreeMap<Vec<u8>, u32> = BTreeMap::new();
     let mut n_objects = 0;
     let mut n_tuples = 0;
+    let (mut n_related_pairs, mut n_multilabel_pairs) = (0, 0);
     for (objects, tuples) in scans.values() {
         *hist.entry(objects.len() as u32).or_default() += 1;
         n_objects += objects.len() as u32;
@@ -127,9 +137,12 @@ pub fn fit_statistics(relationships_json: &Path) -> Result<SceneStatistics, Synt
         for &(s, o, p) in tuples {
             // Tuples naming objects outside the scan's object maps occur (a handful in the real
             // file); they cannot be attributed to classes and are skipped.
-            let (Some(_), Some(parent)) = (objects.get(&s), objects.get(&o)) else {
+            let (Some(subject), Some(parent)) = (objects.get(&s), objects.get(&o)) else {
                 continue;
             };
+            if p == 13 && subject == parent {
+                per_class.entry(subject.clone()).or_default().5 += 1;
+            }
             n_tuples += 1;
             pred_counts[p as usize] += 1;
             edge.entry((s, o)).or_default().push(p);
@@ -140,20 +153,25 @@ pub fn fit_statistics(relationships_json: &Path) -> Result<SceneStatistics, Synt
             }
         }
         for ps in edge.into_values() {
+            n_related_pairs += 1;
+            n_multilabel_pairs += u32::from(ps.len() > 1);
             *patterns.entry(ps).or_default() += 1;
         }
-        let mut present: BTreeSet<&String> = BTreeSet::new();
+        let mut present: BTreeMap<&String, u32> = BTreeMap::new();
         for (id, label) in objects {
             let c = per_class.entry(label.clone()).or_default();
             c.0 += 1;
             if !supported.contains(id) {
                 c.2 += 1;
             }
-            present.insert(label);
+            *present.entry(label).or_default() += 1;
         }
-        for l in &present {
-            per_class.get_mut(*l).unwrap().1 += 1;
+        for (l, &k) in &present {
+            let c = per_class.get_mut(*l).unwrap();
+            c.1 += 1;
+            c.4 += k * (k - 1);
         }
+        let present: BTreeSet<&String> = present.into_keys().collect();
         let present: Vec<&String> = present.into_iter().collect();
         for a in 0..present.len() {
             for b in a + 1..present.len() {
@@ -163,7 +181,7 @@ pub fn fit_statistics(relationships_json: &Path) -> Result<SceneStatistics, Synt
     }
     let classes: Vec<ClassStatistics> = per_class
         .into_iter()
-        .map(|(label, (n_objects, n_scans, n_unsupported, sup))| {
+        .map(|(label, (n_objects, n_scans, n_unsupported, sup, n_same_class_pairs, n_same_as))| {
             let mut supports: Vec<SupportOption> = sup
                 .into_iter()
                 .map(|((predicate, parent), count)| SupportOption { predicate, parent, count })
@@ -171,7 +189,7 @@ pub fn fit_statistics(relationships_json: &Path) -> Result<SceneStatistics, Synt
             supports.sort_by(|a, b| {
                 b.count.cmp(&a.count).then(a.parent.cmp(&b.parent)).then(a.predicate.cmp(&b.predicate))
             });
-            ClassStatistics { label, n_objects, n_scans, n_unsupported, supports }
+            ClassStatistics { label, n_objects, n_scans, n_unsupported, supports, n_same_class_pairs, n_same_as }
         })
         .collect();
     let index: HashMap<&str, u32> = classes.iter().enumerate().map(|(i, c)| (c.label.as_str(), i as u32)).collect();
@@ -195,6 +213,8 @@ pub fn fit_statistics(relationships_json: &Path) -> Result<SceneStatistics, Synt
         n_subgraphs: file.scans.len() as u32,
         n_objects,
         n_tuples,
+        n_related_pairs,
+        n_multilabel_pairs,
         objects_per_scan: hist.into_iter().map(|(k, v)| [k, v]).collect(),
         classes,
         cooccurrence,
@@ -250,6 +270,8 @@ impl SceneStatistics {
         field(&mut out, "n_subgraphs", js(&self.n_subgraphs), false);
         field(&mut out, "n_objects", js(&self.n_objects), false);
         field(&mut out, "n_tuples", js(&self.n_tuples), false);
+        field(&mut out, "n_related_pairs", js(&self.n_related_pairs), false);
+        field(&mut out, "n_multilabel_pairs", js(&self.n_multilabel_pairs), false);
         field(&mut out, "objects_per_scan", js(&self.objects_per_scan), false);
         let classes: Vec<String> = self.classes.iter().map(|c| serde_json::to_string(c).unwrap()).collect();
         field(&mut out, "classes", format!("[\n{}\n]", classes.join(",\n")), false);
@@ -289,8 +311,11 @@ impl SceneStatistics {
             if table.get(&c.label).is_none() {
                 return Err(err(entry, "unknown class name (not one of the 160 3DSSG classes)".into()));
             }
-            if c.n_scans > c.n_objects || c.n_unsupported > c.n_objects {
-                return Err(err(entry, "inconsistent counts (n_scans/n_unsupported > n_objects)".into()));
+            if c.n_scans > c.n_objects || c.n_unsupported > c.n_objects || c.n_same_as > c.n_same_class_pairs {
+                return Err(err(
+                    entry,
+                    "inconsistent counts (n_scans/n_unsupported > n_objects or n_same_as > n_same_class_pairs)".into(),
+                ));
             }
             for s in &c.supports {
                 if !SUPPORT_LIKE_PREDICATES.contains(&s.predicate) {

@@ -176,43 +176,41 @@ fn box_gap(a: &Geo, b: &Geo) -> f64 {
     plane_distance(a, b).hypot(gz)
 }
 
-/// Independent re-implementation of the documented geometric rules on the written OBBs.
-fn expected_geometric(objs: &BTreeMap<u32, Geo>, support_pairs: &BTreeSet<(u32, u32)>) -> BTreeSet<(u32, u32, u8)> {
+/// Independent re-implementation of the documented geometric rules on the written OBBs;
+/// `support` holds the written support-like tuples `(child, parent)`.
+fn expected_geometric(objs: &BTreeMap<u32, Geo>, support: &BTreeSet<(u32, u32)>) -> BTreeSet<(u32, u32, u8)> {
     let sym = |l: &str| shape_table().get(l).unwrap().shape.is_rotationally_symmetric();
+    let parents = |id: u32| support.iter().filter(|t| t.0 == id).map(|t| t.1).collect::<BTreeSet<u32>>();
     let mut out = BTreeSet::new();
     for (&a, ga) in objs {
         for (&b, gb) in objs {
             let ((la, ca, _, sa, _), (lb, cb, _, sb, _)) = (ga, gb);
             let structural = |l: &str| matches!(l, "floor" | "wall" | "ceiling");
-            if a == b
-                || structural(la)
-                || structural(lb)
-                || support_pairs.contains(&(a, b))
-                || support_pairs.contains(&(b, a))
-            {
+            if a == b || structural(la) || structural(lb) || support.contains(&(a, b)) || support.contains(&(b, a)) {
                 continue;
             }
             let g = box_gap(ga, gb);
-            if g > 0.5 + 1e-9 {
-                continue;
-            }
+            let (pa, pb) = (parents(a), parents(b));
+            let viewpoint = g <= 0.5 + 1e-9 && (pa.is_empty() || pb.is_empty() || !pa.is_disjoint(&pb));
             let mut add = |p| {
                 out.insert((a, b, p));
             };
-            if cb[0] - ca[0] > 0.1 {
-                add(2)
-            }
-            if ca[0] - cb[0] > 0.1 {
-                add(3)
-            }
-            if cb[1] - ca[1] > 0.2 {
-                add(4)
-            }
-            if ca[1] - cb[1] > 0.2 {
-                add(5)
-            }
-            if g <= 0.2 {
-                add(6)
+            if viewpoint {
+                if cb[0] - ca[0] > 0.25 {
+                    add(2)
+                }
+                if ca[0] - cb[0] > 0.25 {
+                    add(3)
+                }
+                if cb[1] - ca[1] > 0.6 {
+                    add(4)
+                }
+                if ca[1] - cb[1] > 0.6 {
+                    add(5)
+                }
+                if g <= 0.15 {
+                    add(6)
+                }
             }
             let va: f64 = sa.iter().product();
             let vb: f64 = sb.iter().product();
@@ -222,20 +220,20 @@ fn expected_geometric(objs: &BTreeMap<u32, Geo>, support_pairs: &BTreeSet<(u32, 
             xb.sort_by(|x, y| x.partial_cmp(y).unwrap());
             let same = la == lb && (0..3).all(|k| (xa[k] - xb[k]).abs() <= 0.05 * xa[k].max(xb[k]));
             if la == lb {
-                if va >= 1.5 * vb {
+                if va >= 1.8 * vb {
                     add(8)
                 }
-                if vb >= 1.5 * va {
+                if vb >= 1.8 * va {
                     add(9)
                 }
-                if ca[2] - cb[2] > 0.2 {
+                if ca[2] - cb[2] > 0.3 {
                     add(10)
                 }
-                if cb[2] - ca[2] > 0.2 {
+                if cb[2] - ca[2] > 0.3 {
                     add(11)
                 }
             }
-            if sym(la) && sym(lb) && !same {
+            if viewpoint && sym(la) && sym(lb) && !same {
                 add(12)
             }
             if same {
@@ -244,6 +242,22 @@ fn expected_geometric(objs: &BTreeMap<u32, Geo>, support_pairs: &BTreeSet<(u32, 
         }
     }
     out
+}
+
+/// The generated tuples follow the real 3DSSG training mix (issue 14): each kind's share and the
+/// multi-label share of related pairs within 5 points (layouts of the default preset).
+#[test]
+fn predicate_mix_is_within_five_points_of_the_real_annotations() {
+    let stats = SceneStatistics::embedded();
+    let cfg = SynthConfig::preset("default").unwrap();
+    let m = crate::stats_match(&stats, &crate::layout_scans(&stats, 0, &cfg).unwrap());
+    for ((name, got), (_, real)) in
+        m.predicate_mix_generated.entries().into_iter().zip(m.predicate_mix_source.entries())
+    {
+        assert!((got - real).abs() <= 0.05, "{name}: generated {got:.3}, real {real:.3}");
+    }
+    assert!((m.predicate_mix_source.multilabel_pairs - 0.327).abs() < 0.001, "{:?}", m.predicate_mix_source);
+    assert!((m.tuples_per_scan_generated / m.tuples_per_scan_source - 1.0).abs() < 0.2, "{m:?}");
 }
 
 #[test]
@@ -477,13 +491,14 @@ fn objects_do_not_interpenetrate_and_points_are_realistic() {
         }
         // Objects turn freely: some yaw is not a quarter turn.
         turned += s.objects.iter().filter(|o| (o.yaw / std::f64::consts::FRAC_PI_2).fract().abs() > 0.01).count();
-        // Points lie near their object's box (noise is up to ~3 cm at 4 m, 3σ); every object has
+        // Points lie near their object's box (depth noise σ is 2.6 cm at 4 m: 0.15 m is about 6σ,
+        // never reached among a dataset's vertices; 4σ is, in a few); every object has
         // at least MIN_ANNOTATED_VERTICES points; small objects are sparse.
         let mut count: HashMap<u32, usize> = HashMap::new();
         for v in &s.vertices {
             let o = s.objects.iter().find(|o| o.id == v.object_id as u32).unwrap();
             assert!(
-                (0..3).all(|k| (v.position[k] as f64) >= o.min[k] - 0.1 && (v.position[k] as f64) <= o.max[k] + 0.1),
+                (0..3).all(|k| (v.position[k] as f64) >= o.min[k] - 0.15 && (v.position[k] as f64) <= o.max[k] + 0.15),
                 "{} {}: vertex {:?} far from box {:?}..{:?}",
                 o.label,
                 o.id,
@@ -583,7 +598,7 @@ fn tiny_room(room: [f64; 3], extra: &[Extra]) -> Vec<SynthObject> {
     let surfaces: Vec<scene::Planned> = ["floor", "wall", "wall", "wall", "wall"]
         .iter()
         .enumerate()
-        .map(|(i, l)| scene::Planned { id: i as u32 + 1, label: l.to_string(), support: None })
+        .map(|(i, l)| scene::Planned { id: i as u32 + 1, label: l.to_string(), support: None, same_model: 0.0 })
         .collect();
     let mut objects = scene::place(&mut rng, &surfaces, room);
     for (i, &(label, shape, size, yaw, base)) in extra.iter().enumerate() {
