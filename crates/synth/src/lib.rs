@@ -5,14 +5,23 @@
 //!   [`SceneStatistics::embedded`]).
 //! * [`generate_scan`] samples one indoor room: objects (classes from the statistics, or a real
 //!   graph with `blueprints`), metric sizes and shapes from `data/class_shapes.tsv`, placement
-//!   without interpenetration so that each support tuple holds, the geometric predicates from
-//!   the rules of [`rules`], and ~`target_vertices` points on the visible surfaces.
+//!   without interpenetration so that each support tuple holds (objects turn freely about the
+//!   vertical axis), the geometric predicates from the rules of [`rules`], then observes the
+//!   room with a simulated handheld RGB-D scan ([`scanner`]: a walk through the room, a pinhole
+//!   depth camera whose rays stop at the nearest surface, range-dependent Kinect noise after
+//!   Nguyen et al. 2012, dropout at grazing angles, holes, voxel fusion to ~`target_vertices`
+//!   vertices). Only what the scan saw is annotated, as in 3RScan: an object with fewer than
+//!   [`scanner::MIN_ANNOTATED_VERTICES`] fused vertices is left out of the scan with its tuples.
 //! * [`generate`] writes a whole dataset in the 3RScan + 3DSSG layout (see [`write`]).
-//! * [`camera_sweep`] / [`write_sweep`]: growing point sets of a camera moving through a room.
+//! * [`camera_sweep`] / [`write_sweep`]: the growing point sets of the scan's walk.
+//! * [`baselines`]: how hard a prepared dataset is (box-size 1-NN, class-prior and
+//!   geometry-only predicate baselines), `ksgn synth-stats --baselines`.
 
+pub mod baselines;
 pub mod probe;
 pub mod rules;
 pub mod sample;
+pub mod scanner;
 pub mod scene;
 pub mod shapes;
 pub mod stats;
@@ -48,6 +57,10 @@ pub enum SynthError {
     ShapeTable { file: String, line: usize, msg: String },
     #[error("invalid configuration: {0}")]
     Config(String),
+    #[error(transparent)]
+    Prep(#[from] ksgn_pointcloud::PrepError),
+    #[error(transparent)]
+    Eval(#[from] ksgn_eval::EvalError),
 }
 
 /// Generation settings.
@@ -101,9 +114,12 @@ impl SynthConfig {
         };
         match name {
             "default" => Ok(base),
-            "small" => {
-                Ok(SynthConfig { scans: 24, target_vertices: 20_000, split_fractions: THREE_DSSG_SPLIT_FRACTIONS, ..base })
-            }
+            "small" => Ok(SynthConfig {
+                scans: 24,
+                target_vertices: 20_000,
+                split_fractions: THREE_DSSG_SPLIT_FRACTIONS,
+                ..base
+            }),
             "full" => {
                 Ok(SynthConfig { scans: 1335, max_objects: 80, split_fractions: THREE_DSSG_SPLIT_FRACTIONS, ..base })
             }
@@ -141,6 +157,9 @@ pub struct SyntheticScan {
     pub relationships: Vec<RelationshipTuple>,
     /// `[V]` labelled vertices, grouped by object.
     pub vertices: Vec<LabeledVertex>,
+    /// `[V]` the frame of the scanner's walk that first measured each vertex (empty when the
+    /// points did not come from the scanner: the knowledge probe).
+    pub first_seen: Vec<u16>,
 }
 
 /// Statistics match of a generated dataset against its source statistics.
@@ -154,7 +173,62 @@ pub struct StatsMatch {
     pub mean_objects_source: f64,
     pub tuples_per_scan_generated: f64,
     pub tuples_per_scan_source: f64,
+    pub predicate_mix_generated: PredicateMix,
+    pub predicate_mix_source: PredicateMix,
 }
+
+/// Shares of a dataset's tuples by kind of predicate, and of its related pairs that carry more
+/// than one predicate (issue 14's targets: within ±5 points of the real 3DSSG training split).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct PredicateMix {
+    /// Left, right, front, behind, close by.
+    pub viewpoint: f64,
+    /// Every "on" and "in" predicate, attached to, supported by ([`ksgn_eval::PredicateGroup::Support`]).
+    pub support: f64,
+    /// Bigger, smaller, higher, lower than, same symmetry as.
+    pub comparative: f64,
+    pub same_as: f64,
+    /// The other semantic predicates: part of, belonging to, build in, connected to, cover,
+    /// leaning against.
+    pub other_semantic: f64,
+    /// Related ordered pairs with more than one predicate.
+    pub multilabel_pairs: f64,
+}
+
+impl PredicateMix {
+    /// From tuple counts per predicate id (length 27) and the related / multi-label pair counts.
+    pub fn from_counts(per_predicate: &[f64], related_pairs: f64, multilabel_pairs: f64) -> Self {
+        use ksgn_eval::PredicateGroup as G;
+        let total = per_predicate.iter().sum::<f64>().max(1.0);
+        let share = |keep: &dyn Fn(u8) -> bool| {
+            (1..per_predicate.len()).filter(|&p| keep(p as u8)).map(|p| per_predicate[p]).sum::<f64>() / total
+        };
+        let group = |p: u8| ksgn_vocab::predicate_name(p).and_then(G::of);
+        PredicateMix {
+            viewpoint: share(&|p| group(p) == Some(G::Viewpoint)),
+            support: share(&|p| group(p) == Some(G::Support)),
+            comparative: share(&|p| group(p) == Some(G::Comparative)),
+            same_as: share(&|p| p == SAME_AS),
+            other_semantic: share(&|p| group(p) == Some(G::Semantic) && p != SAME_AS),
+            multilabel_pairs: multilabel_pairs / related_pairs.max(1.0),
+        }
+    }
+
+    /// `(name, share)` of the five kinds and the multi-label share, in reporting order.
+    pub fn entries(&self) -> [(&'static str, f64); 6] {
+        [
+            ("viewpoint", self.viewpoint),
+            ("support", self.support),
+            ("comparative", self.comparative),
+            ("same as", self.same_as),
+            ("other semantic", self.other_semantic),
+            ("multi-label pairs", self.multilabel_pairs),
+        ]
+    }
+}
+
+/// 3DSSG id of `same as`.
+const SAME_AS: u8 = 13;
 
 /// What [`generate`] did.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
@@ -291,7 +365,11 @@ pub(crate) fn layout_scan(
     let mut support: Vec<(u32, u32, u8)> =
         objects.iter().filter_map(|o| o.support.filter(|s| s.2).map(|(p, pred, _)| (o.id, p, pred))).collect();
     match blueprint {
-        None => support.extend(scene::structural_tuples(&mut rng, stats, &objects)),
+        None => {
+            let extra = scene::extra_supports(&mut rng, stats, &objects, &support);
+            support.extend(extra);
+            support.extend(scene::structural_tuples(&mut rng, stats, &objects));
+        }
         Some((_, (_, _, tuples))) => {
             // Room-surface tuples of the blueprint that hold on the generated room.
             let by_id: BTreeMap<u32, &SynthObject> = objects.iter().map(|o| (o.id, o)).collect();
@@ -309,18 +387,26 @@ pub(crate) fn layout_scan(
         }
     }
     let relationships = relationships_of(&objects, &support);
-    Ok(SyntheticScan { scan_id, split, room, objects, relationships, vertices: Vec::new() })
+    Ok(SyntheticScan { scan_id, split, room, objects, relationships, vertices: Vec::new(), first_seen: Vec::new() })
 }
 
 /// All tuples of a scan: the given support tuples plus the rule-derived geometric tuples.
 pub fn relationships_of(objects: &[SynthObject], support: &[(u32, u32, u8)]) -> Vec<RelationshipTuple> {
     let linked: std::collections::HashSet<(u32, u32)> =
         support.iter().flat_map(|&(a, b, _)| [(a, b), (b, a)]).collect();
+    let mut parents: BTreeMap<u32, std::collections::BTreeSet<u32>> = BTreeMap::new();
+    for &(child, parent, _) in support {
+        parents.entry(child).or_default().insert(parent);
+    }
+    let same_support = |a: u32, b: u32| match (parents.get(&a), parents.get(&b)) {
+        (Some(pa), Some(pb)) => !pa.is_disjoint(pb),
+        _ => true,
+    };
     let mut t: Vec<(u32, u32, u8)> = support.to_vec();
     let ro: Vec<_> = objects.iter().map(|o| o.rule_object()).collect();
     for a in &ro {
         for b in &ro {
-            if let Some(ps) = rules::pair_predicates(a, b, linked.contains(&(a.id, b.id))) {
+            if let Some(ps) = rules::pair_predicates(a, b, linked.contains(&(a.id, b.id)), same_support(a.id, b.id)) {
                 t.extend(ps.into_iter().map(|p| (a.id, b.id, p)));
             }
         }
@@ -354,16 +440,47 @@ pub fn generate_scan(
 
 /// The layouts (objects and tuples, no points) of scans `0..cfg.scans` of the dataset seeded
 /// with `seed`, sampled from the statistics (`cfg.blueprints` is not read): what
-/// [`stats_match`] needs, at a fraction of the cost of [`generate_scan`]. One thread.
+/// [`stats_match`] needs, at a fraction of the cost of [`generate_scan`]. One thread. A layout
+/// holds every placed object; the generated scan keeps those its scanner saw
+/// ([`generate_scan`]'s objects and tuples are a subset of the layout's).
 pub fn layout_scans(stats: &SceneStatistics, seed: u64, cfg: &SynthConfig) -> Result<Vec<SyntheticScan>, SynthError> {
     let sampler = scene::Sampler::new(stats);
     let splits = assign_splits(cfg.scans, cfg.split_fractions, seed);
     (0..cfg.scans).map(|i| layout_scan(stats, &sampler, None, i, seed, cfg, splits[i])).collect()
 }
 
+/// Scans the room ([`scanner::observe`]) and keeps what a 3RScan annotation would hold: an
+/// instance is annotated on the mesh, so objects with fewer than
+/// [`scanner::MIN_ANNOTATED_VERTICES`] fused vertices (never seen, or only a speck) leave the
+/// scan with their vertices and every tuple that names them ([`keep_objects`]).
 pub(crate) fn add_points(scan: &mut SyntheticScan, seed: u64, index: usize, cfg: &SynthConfig) {
     let mut rng = ChaCha8Rng::seed_from_u64(scan_seed(seed, index) ^ 0x0070_1275);
-    scan.vertices = sample::sample_points(&mut rng, &scan.objects, cfg.target_vertices);
+    let obs = scanner::observe(&mut rng, &scan.objects, scan.room, cfg.target_vertices);
+    let mut count: BTreeMap<u16, usize> = BTreeMap::new();
+    for v in &obs.vertices {
+        *count.entry(v.object_id).or_default() += 1;
+    }
+    let kept: std::collections::BTreeSet<u32> =
+        count.into_iter().filter(|&(_, n)| n >= scanner::MIN_ANNOTATED_VERTICES).map(|(id, _)| id as u32).collect();
+    keep_objects(scan, &kept);
+    let (vertices, first_seen) =
+        obs.vertices.into_iter().zip(obs.first_seen).filter(|(v, _)| kept.contains(&(v.object_id as u32))).unzip();
+    scan.vertices = vertices;
+    scan.first_seen = first_seen;
+}
+
+/// Restricts a scan's objects to the ids in `kept`: their support tuples stay, the geometric
+/// tuples are derived again (a viewpoint pair depends on the members' support parents, and a
+/// parent may have left the scan).
+pub(crate) fn keep_objects(scan: &mut SyntheticScan, kept: &std::collections::BTreeSet<u32>) {
+    scan.objects.retain(|o| kept.contains(&o.id));
+    let support: Vec<(u32, u32, u8)> = scan
+        .relationships
+        .iter()
+        .filter(|t| kept.contains(&t.0) && kept.contains(&t.1) && stats::SUPPORT_LIKE_PREDICATES.contains(&t.2))
+        .map(|t| (t.0, t.1, t.2))
+        .collect();
+    scan.relationships = relationships_of(&scan.objects, &support);
 }
 
 fn pearson(a: &[f64], b: &[f64]) -> f64 {
@@ -388,9 +505,15 @@ pub fn stats_match(stats: &SceneStatistics, scans: &[SyntheticScan]) -> StatsMat
     let mut preds = vec![0.0; ksgn_vocab::N_PREDICATE_IDS];
     let mut n_obj = 0usize;
     let mut n_tup = 0usize;
+    let (mut related, mut multilabel) = (0.0, 0.0);
     for s in scans {
         n_obj += s.objects.len();
         n_tup += s.relationships.len();
+        // Tuples are sorted, so one pair's predicates are adjacent.
+        for pair in s.relationships.chunk_by(|a, b| (a.0, a.1) == (b.0, b.1)) {
+            related += 1.0;
+            multilabel += f64::from(u8::from(pair.len() > 1));
+        }
         for o in &s.objects {
             if let Some(i) = ksgn_vocab::class160_index(&o.label) {
                 classes[i] += 1.0;
@@ -409,6 +532,12 @@ pub fn stats_match(stats: &SceneStatistics, scans: &[SyntheticScan]) -> StatsMat
         mean_objects_source: stats.mean_objects_per_scan(),
         tuples_per_scan_generated: n_tup as f64 / n,
         tuples_per_scan_source: stats.n_tuples as f64 / stats.n_scans.max(1) as f64,
+        predicate_mix_generated: PredicateMix::from_counts(&preds, related, multilabel),
+        predicate_mix_source: PredicateMix::from_counts(
+            &src_p,
+            stats.n_related_pairs as f64,
+            stats.n_multilabel_pairs as f64,
+        ),
     }
 }
 
@@ -462,6 +591,9 @@ pub fn generate(
                 points = scan.vertices.len();
                 scan.vertices = Vec::new();
             } else {
+                // The written scan holds the objects its scanner saw: the layout is cut to them.
+                let kept = write::semseg_object_ids(&dir)?;
+                keep_objects(&mut scan, &kept);
                 points = write::ply_vertex_count(&dir).unwrap_or(0);
             }
             bar.inc(1);
