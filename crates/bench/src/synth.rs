@@ -88,6 +88,7 @@ pub fn run(timed_scans: usize, seed: u64) -> anyhow::Result<String> {
         "| tuples per scan | {:.1} | {:.1} |\n",
         m.tuples_per_scan_generated, m.tuples_per_scan_source
     ));
+    s.push_str(&format!("| close-by pairs per class pair, Pearson r | {:.3} | 1 |\n", m.proximity_r));
     for ((name, g), (_, src)) in m.predicate_mix_generated.entries().iter().zip(m.predicate_mix_source.entries()) {
         s.push_str(&format!("| {name}, share of tuples (pairs) | {:.1} % | {:.1} % |\n", 100.0 * g, 100.0 * src));
     }

@@ -175,6 +175,9 @@ pub struct StatsMatch {
     pub tuples_per_scan_source: f64,
     pub predicate_mix_generated: PredicateMix,
     pub predicate_mix_source: PredicateMix,
+    /// Pearson r of the close-by pair counts per class pair (what stands near what), over the
+    /// class pairs close by in the source or the generated scans.
+    pub proximity_r: f64,
 }
 
 /// Shares of a dataset's tuples by kind of predicate, and of its related pairs that carry more
@@ -361,7 +364,7 @@ pub(crate) fn layout_scan(
     };
     let n_free = plan.iter().filter(|p| !matches!(p.label.as_str(), "floor" | "wall" | "ceiling")).count();
     let room = scene::room_size(&mut rng, n_free);
-    let objects = scene::place(&mut rng, &plan, room);
+    let objects = scene::place(&mut rng, &plan, room, Some(&sampler.near));
     let mut support: Vec<(u32, u32, u8)> =
         objects.iter().filter_map(|o| o.support.filter(|s| s.2).map(|(p, pred, _)| (o.id, p, pred))).collect();
     match blueprint {
@@ -506,7 +509,18 @@ pub fn stats_match(stats: &SceneStatistics, scans: &[SyntheticScan]) -> StatsMat
     let mut n_obj = 0usize;
     let mut n_tup = 0usize;
     let (mut related, mut multilabel) = (0.0, 0.0);
+    let class_index: BTreeMap<&str, u32> =
+        stats.classes.iter().enumerate().map(|(i, c)| (c.label.as_str(), i as u32)).collect();
+    let mut near: BTreeMap<(u32, u32), [f64; 2]> =
+        stats.proximity.iter().map(|&[a, b, n]| ((a, b), [0.0, n as f64])).collect();
     for s in scans {
+        let label: BTreeMap<u32, &str> = s.objects.iter().map(|o| (o.id, o.label.as_str())).collect();
+        for t in s.relationships.iter().filter(|t| t.2 == 6 && t.0 < t.1) {
+            // close by is symmetric: each unordered pair once.
+            if let (Some(&a), Some(&b)) = (class_index.get(label[&t.0]), class_index.get(label[&t.1])) {
+                near.entry((a.min(b), a.max(b))).or_default()[0] += 1.0;
+            }
+        }
         n_obj += s.objects.len();
         n_tup += s.relationships.len();
         // Tuples are sorted, so one pair's predicates are adjacent.
@@ -538,6 +552,10 @@ pub fn stats_match(stats: &SceneStatistics, scans: &[SyntheticScan]) -> StatsMat
             stats.n_related_pairs as f64,
             stats.n_multilabel_pairs as f64,
         ),
+        proximity_r: {
+            let (g, r): (Vec<f64>, Vec<f64>) = near.values().map(|v| (v[0], v[1])).unzip();
+            pearson(&g, &r)
+        },
     }
 }
 

@@ -230,7 +230,7 @@ pub(crate) fn layout_probe_scan(
         .enumerate()
         .map(|(i, l)| Planned { id: i as u32 + 1, label: l.to_string(), support: None, same_model: 0.0 })
         .collect();
-    let mut objects = scene::place(&mut rng, &surfaces, room);
+    let mut objects = scene::place(&mut rng, &surfaces, room, None);
     let floor_id = 1;
     let next_id = |objects: &[scene::SynthObject]| objects.iter().map(|o| o.id).max().unwrap_or(0) + 1;
     for pair in pairs {

@@ -83,6 +83,57 @@ fn pick(rng: &mut ChaCha8Rng, w: &[f64]) -> Option<usize> {
     w.iter().rposition(|&v| v > 0.0)
 }
 
+/// What stands near what: close-by object pairs per scan containing both classes, from the
+/// statistics' proximity and co-occurrence counts.
+pub(crate) struct Proximity<'a> {
+    index: HashMap<&'a str, usize>,
+    /// `[C × C]`, symmetric.
+    rate: Vec<f64>,
+    n: usize,
+}
+
+impl<'a> Proximity<'a> {
+    pub fn new(stats: &'a SceneStatistics) -> Self {
+        let n = stats.classes.len();
+        let index = stats.classes.iter().enumerate().map(|(i, c)| (c.label.as_str(), i)).collect();
+        let mut both = vec![0.0; n * n];
+        for &[a, b, k] in &stats.cooccurrence {
+            both[a as usize * n + b as usize] = k as f64;
+        }
+        let mut rate = vec![0.0; n * n];
+        for &[a, b, k] in &stats.proximity {
+            let (a, b) = (a as usize, b as usize);
+            let scans = if a == b { stats.classes[a].n_scans as f64 } else { both[a * n + b] };
+            let r = k as f64 / scans.max(1.0);
+            rate[a * n + b] = r;
+            rate[b * n + a] = r;
+        }
+        Self { index, rate, n }
+    }
+
+    fn rate(&self, a: &str, b: &str) -> f64 {
+        match (self.index.get(a), self.index.get(b)) {
+            (Some(&i), Some(&j)) => self.rate[i * self.n + j],
+            _ => 0.0,
+        }
+    }
+
+    /// Weight of a candidate position of `o` among the objects placed so far: a base of 0.25
+    /// (a place near nothing in particular) plus the rate of every neighbour within the 3DSSG
+    /// neighbour radius.
+    fn weight(&self, o: &SynthObject, objects: &[SynthObject]) -> f64 {
+        let ro = o.rule_object();
+        0.25 + objects
+            .iter()
+            .filter(|p| !p.shape.is_structural() && rules::gap(&ro, &p.rule_object()) <= rules::NEIGHBOUR_GAP)
+            .map(|p| self.rate(&o.label, &p.label))
+            .sum::<f64>()
+    }
+}
+
+/// Candidate positions [`try_place`] weighs against each other when placing by proximity.
+const PROXIMITY_CANDIDATES: usize = 6;
+
 /// Pre-computed sampling tables of a statistics file.
 pub(crate) struct Sampler<'a> {
     stats: &'a SceneStatistics,
@@ -90,6 +141,7 @@ pub(crate) struct Sampler<'a> {
     /// `[C × C]` conditional P(b present | a present).
     cond: Vec<f64>,
     n_classes: usize,
+    pub near: Proximity<'a>,
 }
 
 impl<'a> Sampler<'a> {
@@ -102,7 +154,7 @@ impl<'a> Sampler<'a> {
             cond[a * n + b] = k as f64 / stats.classes[a].n_scans.max(1) as f64;
             cond[b * n + a] = k as f64 / stats.classes[b].n_scans.max(1) as f64;
         }
-        Self { stats, index, cond, n_classes: n }
+        Self { stats, index, cond, n_classes: n, near: Proximity::new(stats) }
     }
 
     fn class_count(&self, label: &str) -> (f64, f64) {
@@ -367,8 +419,14 @@ pub(crate) fn make_shaped_object(
 }
 
 /// Places the room surfaces and all planned objects. Objects that cannot be placed on their
-/// parent fall back to standing on the floor; objects that fit nowhere are dropped.
-pub(crate) fn place(rng: &mut ChaCha8Rng, plan: &[Planned], room: [f64; 3]) -> Vec<SynthObject> {
+/// parent fall back to standing on the floor; objects that fit nowhere are dropped. With
+/// `near`, each object's position is drawn among a few valid ones by what stands near what.
+pub(crate) fn place(
+    rng: &mut ChaCha8Rng,
+    plan: &[Planned],
+    room: [f64; 3],
+    near: Option<&Proximity>,
+) -> Vec<SynthObject> {
     let [w, d, h] = room;
     let mut placed: Vec<Option<usize>> = vec![None; plan.len()]; // plan index -> objects index
     let mut objects: Vec<SynthObject> = Vec::new();
@@ -441,14 +499,14 @@ pub(crate) fn place(rng: &mut ChaCha8Rng, plan: &[Planned], room: [f64; 3]) -> V
         let parent = p.support.and_then(|(pi, pred, emit)| placed[pi].map(|oi| (oi, pred, emit)));
         let mut done = None;
         if let Some((oi, pred, emit)) = parent {
-            done = try_place(rng, &objects, p.id, &p.label, model, color, Some((oi, pred)), room)
+            done = try_place(rng, &objects, p.id, &p.label, model, color, Some((oi, pred)), room, near)
                 .map(|o| (o, Some((objects[oi].id, pred, emit))));
         }
         if done.is_none() {
             // Fallback: on the floor (emitted only if the plan had an emitted support and a floor exists).
             let emit = parent.is_some_and(|(_, _, e)| e) && floor.is_some();
             let sup = floor.map(|f| (f, 15u8));
-            done = try_place(rng, &objects, p.id, &p.label, model, color, sup, room)
+            done = try_place(rng, &objects, p.id, &p.label, model, color, sup, room, near)
                 .map(|o| (o, if emit { floor.map(|f| (objects[f].id, 15, true)) } else { None }));
         }
         if let Some((mut o, sup)) = done {
@@ -461,7 +519,8 @@ pub(crate) fn place(rng: &mut ChaCha8Rng, plan: &[Planned], room: [f64; 3]) -> V
 }
 
 /// Tries up to 40 positions for one object held by `support = (parent object index, predicate)`
-/// (`None` = free on the floor plane without a floor object).
+/// (`None` = free on the floor plane without a floor object): the first valid one, or with
+/// `near` one of the first [`PROXIMITY_CANDIDATES`] valid ones drawn by [`Proximity::weight`].
 #[allow(clippy::too_many_arguments)]
 fn try_place(
     rng: &mut ChaCha8Rng,
@@ -472,10 +531,16 @@ fn try_place(
     color: [u8; 3],
     support: Option<(usize, u8)>,
     room: [f64; 3],
+    near: Option<&Proximity>,
 ) -> Option<SynthObject> {
     let [w, d, h] = room;
     let size = model.size;
+    let wanted = if near.is_some() { PROXIMITY_CANDIDATES } else { 1 };
+    let mut valid: Vec<SynthObject> = Vec::new();
     for _ in 0..40 {
+        if valid.len() == wanted {
+            break;
+        }
         let mut yaw = free_yaw(rng);
         let mut base;
         let mut contained: Vec<u32> = Vec::new();
@@ -639,9 +704,16 @@ fn try_place(
                 continue;
             }
         }
-        return Some(o);
+        valid.push(o);
     }
-    None
+    match near {
+        Some(near) if valid.len() > 1 => {
+            let w: Vec<f64> = valid.iter().map(|o| near.weight(o, objects)).collect();
+            let k = pick(rng, &w).unwrap_or(0);
+            Some(valid.swap_remove(k))
+        }
+        _ => valid.pop(),
+    }
 }
 
 /// World point of the object-frame offset `(x, y)` from the box's bottom centre at height

@@ -8,6 +8,7 @@
 //!   support options `(predicate, parent class, count)` — which predicates of
 //!   [`SUPPORT_LIKE_PREDICATES`] it has with which parent (standing on floor, lying on bed, …),
 //! * class co-occurrence (number of scans containing both classes, pairs seen in ≥ 2 scans),
+//! * class proximity (object pairs joined by `close by`, class pairs seen so in ≥ 2 scans),
 //! * tuple counts per predicate id, and the most frequent multi-label predicate patterns per edge.
 
 use crate::SynthError;
@@ -78,6 +79,9 @@ pub struct SceneStatistics {
     pub classes: Vec<ClassStatistics>,
     /// `[class index a, class index b, scans containing both]` with a < b (indices into `classes`).
     pub cooccurrence: Vec<[u32; 3]>,
+    /// `[class index a, class index b, object pairs joined by close by]` with a ≤ b, pairs seen in
+    /// ≥ 2 scans (what stands near what; an unordered pair counts once however many tuples).
+    pub proximity: Vec<[u32; 3]>,
     /// Tuples per predicate id, length 27 (index = 3DSSG predicate id).
     pub predicate_counts: Vec<u32>,
     /// The most frequent multi-label patterns (predicate ids ascending), most frequent first.
@@ -124,6 +128,8 @@ pub fn fit_statistics(relationships_json: &Path) -> Result<SceneStatistics, Synt
     #[allow(clippy::type_complexity)]
     let mut per_class: BTreeMap<String, (u32, u32, u32, BTreeMap<(u8, String), u32>, u32, u32)> = BTreeMap::new();
     let mut cooc: HashMap<(String, String), u32> = HashMap::new();
+    // class pair -> (close-by object pairs, scans with one)
+    let mut near: HashMap<(String, String), (u32, u32)> = HashMap::new();
     let mut pred_counts = vec![0u32; ksgn_vocab::N_PREDICATE_IDS];
     let mut patterns: BTreeMap<Vec<u8>, u32> = BTreeMap::new();
     let mut n_objects = 0;
@@ -151,6 +157,18 @@ pub fn fit_statistics(relationships_json: &Path) -> Result<SceneStatistics, Synt
                 let c = per_class.entry(objects[&s].clone()).or_default();
                 *c.3.entry((p, parent.clone())).or_default() += 1;
             }
+        }
+        let mut near_here: BTreeMap<(String, String), u32> = BTreeMap::new();
+        for (&(s, o), ps) in &edge {
+            if ps.contains(&6) && (s < o || !edge.get(&(o, s)).is_some_and(|q| q.contains(&6))) {
+                let (a, b) = (objects[&s].clone(), objects[&o].clone());
+                *near_here.entry(if a <= b { (a, b) } else { (b, a) }).or_default() += 1;
+            }
+        }
+        for (k, n) in near_here {
+            let e = near.entry(k).or_default();
+            e.0 += n;
+            e.1 += 1;
         }
         for ps in edge.into_values() {
             n_related_pairs += 1;
@@ -199,6 +217,15 @@ pub fn fit_statistics(relationships_json: &Path) -> Result<SceneStatistics, Synt
         .map(|((a, b), n)| [index[a.as_str()], index[b.as_str()], n])
         .collect();
     cooccurrence.sort();
+    let mut proximity: Vec<[u32; 3]> = near
+        .into_iter()
+        .filter(|&(_, (_, scans))| scans >= 2)
+        .map(|((a, b), (n, _))| {
+            let (i, j) = (index[a.as_str()], index[b.as_str()]);
+            [i.min(j), i.max(j), n]
+        })
+        .collect();
+    proximity.sort();
     let mut predicate_patterns: Vec<PredicatePattern> =
         patterns.into_iter().map(|(predicates, count)| PredicatePattern { predicates, count }).collect();
     predicate_patterns.sort_by(|a, b| b.count.cmp(&a.count).then(a.predicates.cmp(&b.predicates)));
@@ -218,6 +245,7 @@ pub fn fit_statistics(relationships_json: &Path) -> Result<SceneStatistics, Synt
         objects_per_scan: hist.into_iter().map(|(k, v)| [k, v]).collect(),
         classes,
         cooccurrence,
+        proximity,
         predicate_counts: pred_counts,
         predicate_patterns,
     };
@@ -276,6 +304,7 @@ impl SceneStatistics {
         let classes: Vec<String> = self.classes.iter().map(|c| serde_json::to_string(c).unwrap()).collect();
         field(&mut out, "classes", format!("[\n{}\n]", classes.join(",\n")), false);
         field(&mut out, "cooccurrence", js(&self.cooccurrence), false);
+        field(&mut out, "proximity", js(&self.proximity), false);
         field(&mut out, "predicate_counts", js(&self.predicate_counts), false);
         field(&mut out, "predicate_patterns", js(&self.predicate_patterns), true);
         out.push_str("}\n");
@@ -329,6 +358,11 @@ impl SceneStatistics {
         for (i, c) in self.cooccurrence.iter().enumerate() {
             if c[0] as usize >= self.classes.len() || c[1] as usize >= self.classes.len() {
                 return Err(err(format!("cooccurrence[{i}]"), "class index out of range".into()));
+            }
+        }
+        for (i, c) in self.proximity.iter().enumerate() {
+            if c[0] as usize >= self.classes.len() || c[1] as usize >= self.classes.len() {
+                return Err(err(format!("proximity[{i}]"), "class index out of range".into()));
             }
         }
         Ok(())

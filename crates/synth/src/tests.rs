@@ -247,7 +247,7 @@ fn expected_geometric(objs: &BTreeMap<u32, Geo>, support: &BTreeSet<(u32, u32)>)
 /// The generated tuples follow the real 3DSSG training mix (issue 14): each kind's share and the
 /// multi-label share of related pairs within 5 points (layouts of the default preset).
 #[test]
-fn predicate_mix_is_within_five_points_of_the_real_annotations() {
+fn predicate_mix_and_proximity_follow_the_real_annotations() {
     let stats = SceneStatistics::embedded();
     let cfg = SynthConfig::preset("default").unwrap();
     let m = crate::stats_match(&stats, &crate::layout_scans(&stats, 0, &cfg).unwrap());
@@ -258,6 +258,9 @@ fn predicate_mix_is_within_five_points_of_the_real_annotations() {
     }
     assert!((m.predicate_mix_source.multilabel_pairs - 0.327).abs() < 0.001, "{:?}", m.predicate_mix_source);
     assert!((m.tuples_per_scan_generated / m.tuples_per_scan_source - 1.0).abs() < 0.2, "{m:?}");
+    // What stands near what follows the real close-by pairs per class pair (measured r 0.478;
+    // 0.317 when positions ignore the proximity statistics).
+    assert!(m.proximity_r >= 0.4, "close-by pairs per class pair: r = {:.3}", m.proximity_r);
 }
 
 #[test]
@@ -600,7 +603,7 @@ fn tiny_room(room: [f64; 3], extra: &[Extra]) -> Vec<SynthObject> {
         .enumerate()
         .map(|(i, l)| scene::Planned { id: i as u32 + 1, label: l.to_string(), support: None, same_model: 0.0 })
         .collect();
-    let mut objects = scene::place(&mut rng, &surfaces, room);
+    let mut objects = scene::place(&mut rng, &surfaces, room, None);
     for (i, &(label, shape, size, yaw, base)) in extra.iter().enumerate() {
         objects.push(scene::make_shaped_object(10 + i as u32, label, shape, size, yaw, base, [128; 3]));
     }
