@@ -73,7 +73,10 @@ pub fn run(args: &SynthArgs) -> anyhow::Result<()> {
         m.mean_objects_generated,
         m.mean_objects_source
     );
-    println!("tuples per scan {:.1} (source {:.1})", m.tuples_per_scan_generated, m.tuples_per_scan_source);
+    println!(
+        "tuples per scan {:.1} (source {:.1}); what stands near what: close-by pairs per class pair r = {:.3}",
+        m.tuples_per_scan_generated, m.tuples_per_scan_source, m.proximity_r
+    );
     let mix: Vec<String> = m
         .predicate_mix_generated
         .entries()

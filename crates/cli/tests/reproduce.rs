@@ -1,6 +1,7 @@
 //! `ksgn reproduce` on a tiny dataset. `--plateau-check`: the doubled runs continue the study's
 //! runs (their first validations are the study's, row for row), reach twice the budget, and
-//! `plateau.md` reports every Table II row of both settings; `ksgn train --resume --extend`
+//! `plateau.md` reports every Table II row of both settings, and the baselines of both settings
+//! are written and shown in the README; `ksgn train --resume --extend`
 //! refuses to shrink a budget and names the field. `--plan` / `--collect`: the SLURM array's
 //! tasks give the in-process study's Table II.
 
@@ -54,6 +55,13 @@ fn plateau_check_extends_seed_one_of_every_table_ii_run() {
             assert!(b[3].starts_with("40,"), "{}", b[3]);
             assert!(long.join("eval-test/metrics.json").exists());
         }
+    }
+    // How hard the data is: the baselines of both settings, in the results README too.
+    let readme = std::fs::read_to_string(out.join("README.md")).unwrap();
+    for setting in ["o160r26", "o27r7"] {
+        let md = std::fs::read_to_string(out.join("baselines").join(setting).join("baselines.md")).unwrap();
+        assert!(md.contains("| box-size 1-NN |") && md.contains("| class prior |"), "{md}");
+        assert!(readme.contains(&format!("## How hard the data is: baselines, {setting}")), "{readme}");
     }
     // A rerun finds everything done and trains nothing (the files stay as they are).
     let before = std::fs::read(out.join("plateau/o27r7/sgfn-seed1-x2/metrics.csv")).unwrap();

@@ -280,6 +280,19 @@ pub(crate) fn prepare_study(
         prep_dirs.insert(setting, dir);
     }
 
+    // 2b. how hard the data is (baselines/<setting>/): box-size 1-NN, class prior, geometry only.
+    for setting in SETTINGS {
+        let dir = opts.out.join("baselines").join(setting.name());
+        if !dir.join("baselines.md").exists() {
+            timed(times, times_path, &format!("baselines {setting}"), || {
+                let b = ksgn_synth::baselines::prepared_baselines(&prep_dirs[&setting])?;
+                create_dir_all(&dir)?;
+                b.write(&dir, &format!("{} ({setting})", data_root.display()))?;
+                Ok(())
+            })?;
+        }
+    }
+
     // 3. knowledge graphs, and what their knowledge is (kg/<setting>-external-sources.md)
     let kg_dir = opts.out.join("kg");
     create_dir_all(&kg_dir)?;
@@ -760,7 +773,15 @@ fn results_readme(
         opts.threads, opts.jobs
     );
     let _ = writeln!(s, "- Wall time of this invocation: {total:.0} s\n");
-    let _ = writeln!(s, "Files: `table2.md` / `table2.tex` / `table2.csv` (Table II with the paper's reference rows), `comparison.md` (each row's difference to SGFN with a 95 % scene-level bootstrap interval, RE per predicate group, triplet recall), `plots/` (convergence), `error_analysis.md`, `runs/<setting>/<run>/` (config.toml, metrics.csv, eval-test/), `kg/` (the graphs and what their sources cover){}{}.\n", if opts.ablate { ", `ablation.md`" } else { "" }, if opts.plateau_check { ", `plateau.md` (the budget against twice it)" } else { "" });
+    let _ = writeln!(s, "Files: `table2.md` / `table2.tex` / `table2.csv` (Table II with the paper's reference rows), `comparison.md` (each row's difference to SGFN with a 95 % scene-level bootstrap interval, RE per predicate group, triplet recall), `plots/` (convergence), `error_analysis.md`, `runs/<setting>/<run>/` (config.toml, metrics.csv, eval-test/), `kg/` (the graphs and what their sources cover), `baselines/<setting>/` (how hard the data is){}{}.\n", if opts.ablate { ", `ablation.md`" } else { "" }, if opts.plateau_check { ", `plateau.md` (the budget against twice it)" } else { "" });
+    // The baselines beside the models: how much of Table II the boxes or the classes alone give.
+    for setting in SETTINGS {
+        let path = opts.out.join("baselines").join(setting.name()).join("baselines.md");
+        if let Ok(text) = std::fs::read_to_string(&path) {
+            let body = text.split_once('\n').map_or("", |(_, rest)| rest).trim();
+            let _ = writeln!(s, "## How hard the data is: baselines, {setting}\n\n{body}\n");
+        }
+    }
     let _ = writeln!(s, "## Wall time per stage (seconds, summed over invocations; a stage that was already done, e.g. an existing dataset, takes ~0 s; training runs overlap when several run at once)\n\n| stage | seconds |\n|---|---:|");
     let mut sum = 0.0;
     for k in &times.order {

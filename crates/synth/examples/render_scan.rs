@@ -40,10 +40,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         }
         let to_px = |x: f64, y: f64| (30 + (x * px_per_m) as i32, 60 + ((d - y) * px_per_m) as i32);
         // Boxes, lowest top first; the floor as an outline only.
-        let mut objects: Vec<_> = layout.objects.iter().filter(|o| o.label != "floor" && o.label != "ceiling").collect();
+        let mut objects: Vec<_> =
+            layout.objects.iter().filter(|o| o.label != "floor" && o.label != "ceiling").collect();
         objects.sort_by(|a, b| a.max[2].total_cmp(&b.max[2]));
         for o in objects {
-            let corners: Vec<(i32, i32)> = o.rule_object().footprint().corners().iter().map(|c| to_px(c[0], c[1])).collect();
+            let corners: Vec<(i32, i32)> =
+                o.rule_object().footprint().corners().iter().map(|c| to_px(c[0], c[1])).collect();
             let [r, g, b] = o.color;
             left.draw(&Polygon::new(corners.clone(), RGBColor(r, g, b).mix(0.85).filled())).map_err(e)?;
             let mut ring = corners.clone();
