@@ -17,13 +17,10 @@ fn snapshot(dir: &Path) -> Vec<(std::path::PathBuf, Vec<u8>)> {
     files_under(dir).into_iter().map(|p| (p.clone(), std::fs::read(dir.join(&p)).unwrap())).collect()
 }
 
-/// A refused `--resume` must leave the run's checkpoints, metrics and logs byte-identical (nothing
-/// written or half-written). `config.toml` is left out: `--resume` rewrites it before it reads the
-/// checkpoint.
+/// A refused `--resume` must leave the run's files byte-identical (nothing written or
+/// half-written), `config.toml` included.
 fn unchanged(case: &str, dir: &Path, before: &[(std::path::PathBuf, Vec<u8>)], failures: &mut Vec<String>) {
-    let keep = |f: &(std::path::PathBuf, Vec<u8>)| !f.0.ends_with("config.toml");
-    let before: Vec<_> = before.iter().filter(|f| keep(f)).cloned().collect();
-    let after: Vec<_> = snapshot(dir).into_iter().filter(keep).collect();
+    let after = snapshot(dir);
     let differs: Vec<_> = after.iter().filter(|f| !before.contains(f)).map(|(p, _)| p.clone()).collect();
     if !differs.is_empty() || after.len() != before.len() {
         failures.push(format!("{case}: files changed in {}: {differs:?}", dir.display()));
@@ -497,16 +494,27 @@ fn checkpoint_and_predict_cases() {
             failures.push(e);
         }
     }
-    // A cut optimizer state is read by --resume only; the run's files stay as they were.
-    {
-        let dir = broken("opt", "optimizer.safetensors", Some(&corpus("checkpoint/optimizer-truncated.safetensors")));
+    // A cut optimizer state is read by --resume only; the run's files stay as they were, its
+    // config.toml too when the resume would have extended the budget.
+    for extend in [false, true] {
+        let name = if extend { "opt-extend" } else { "opt" };
+        let dir = broken(name, "optimizer.safetensors", Some(&corpus("checkpoint/optimizer-truncated.safetensors")));
         let before = snapshot(&dir);
-        let r = ksgn(&[&"train", &"--config", &dir.join("config.toml"), &"--out", &dir, &"--resume", &"--quiet"]);
-        let case = "checkpoint/optimizer-truncated.safetensors (train --resume)";
-        if let Err(e) = assert_rejected(case, &r, "optimizer.safetensors: byte ") {
+        let cfg = dir.join("config.toml");
+        let mut args: Vec<&dyn AsRef<std::ffi::OsStr>> =
+            vec![&"train", &"--config", &cfg, &"--out", &dir, &"--resume", &"--quiet"];
+        if extend {
+            args.extend([&"--extend" as &dyn AsRef<std::ffi::OsStr>, &"--iterations", &"400"]);
+        }
+        let r = ksgn(&args);
+        let case = format!(
+            "checkpoint/optimizer-truncated.safetensors (train --resume{})",
+            if extend { " --extend" } else { "" }
+        );
+        if let Err(e) = assert_rejected(&case, &r, "optimizer.safetensors: byte ") {
             failures.push(e);
         }
-        unchanged(case, &dir, &before, &mut failures);
+        unchanged(&case, &dir, &before, &mut failures);
     }
     // The empty test split (the corpus' test_scans.txt in a copy of the dataset): eval names it.
     {

@@ -81,7 +81,12 @@ pub fn train(cfg: &TrainConfig, opts: &RunOptions) -> Result<RunSummary> {
             .into());
         }
     }
-    cfg.save(&config_path)?;
+    // A resumed run's config.toml is rewritten (an extended budget) only once the loop has read
+    // its checkpoint: a resume refused for a bad checkpoint leaves the run as it was.
+    let resuming = opts.resume && config_path.exists();
+    if !resuming {
+        cfg.save(&config_path)?;
+    }
     let ds = open_dataset(cfg, opts.progress != Progress::Hidden)?;
     let train_scans = ds.load_split(Split::Train)?;
     let val_scans = ds.load_split(Split::Validation)?;
@@ -115,6 +120,9 @@ pub fn train(cfg: &TrainConfig, opts: &RunOptions) -> Result<RunSummary> {
         &validator,
         &hooks,
     )?;
+    if resuming {
+        cfg.save(&config_path)?;
+    }
     let vs = nn::VarStore::new(tch::Device::Cpu);
     let _m = factory(&vs.root())?;
     Ok(RunSummary {
