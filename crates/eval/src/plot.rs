@@ -28,6 +28,11 @@ impl CurvePoint {
     pub fn new(iteration: u64, value: f64) -> CurvePoint {
         CurvePoint { iteration, value, low: value, high: value }
     }
+
+    /// The point with its value and band multiplied by `factor` (fractions to percent).
+    pub fn scaled(self, factor: f64) -> CurvePoint {
+        CurvePoint { value: factor * self.value, low: factor * self.low, high: factor * self.high, ..self }
+    }
 }
 
 /// The mean over seeds with its min–max band, at the iterations every seed's curve has (runs of

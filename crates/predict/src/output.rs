@@ -13,6 +13,8 @@ pub const JSON_FILE: &str = "scene_graph.json";
 pub const TRIPLETS_FILE: &str = "triplets.txt";
 pub const GRAPH_STEM: &str = "scene_graph";
 pub const COLORED_PLY_FILE: &str = "scan_by_class.ply";
+/// The coloured PLY's legend: which colour is which class.
+pub const COLORED_PLY_LEGEND_FILE: &str = "scan_by_class.legend.csv";
 
 /// What [`write_outputs`] wrote.
 #[derive(Debug, Clone, PartialEq)]
@@ -23,6 +25,7 @@ pub struct OutputFiles {
     pub svg: PathBuf,
     pub svg_renderer: SvgRenderer,
     pub colored_ply: PathBuf,
+    pub colored_ply_legend: PathBuf,
 }
 
 /// Writes the JSON graph, the triplet list, DOT, SVG and the class-coloured PLY of `scan`.
@@ -40,6 +43,8 @@ pub fn write_outputs(
     let class_of: std::collections::HashMap<u32, usize> = graph.objects.iter().map(|o| (o.id, o.class_index)).collect();
     let colored_ply = out_dir.join(COLORED_PLY_FILE);
     write_colored_ply(&colored_ply, scan, &class_of)?;
+    let colored_ply_legend = out_dir.join(COLORED_PLY_LEGEND_FILE);
+    write_atomic(&colored_ply_legend, ply_legend(graph).as_bytes())?;
     Ok(OutputFiles {
         json,
         triplets,
@@ -47,5 +52,25 @@ pub fn write_outputs(
         svg: out_dir.join(format!("{GRAPH_STEM}.svg")),
         svg_renderer,
         colored_ply,
+        colored_ply_legend,
     })
+}
+
+/// `class,colour,r,g,b,objects`: every predicted class of the graph (most objects first), then
+/// the grey of points whose object has no prediction.
+fn ply_legend(graph: &SceneGraph) -> String {
+    let mut classes: std::collections::BTreeMap<(usize, &str), usize> = std::collections::BTreeMap::new();
+    for o in &graph.objects {
+        *classes.entry((o.class_index, o.class.as_str())).or_default() += 1;
+    }
+    let mut rows: Vec<_> = classes.into_iter().collect();
+    rows.sort_by(|a, b| b.1.cmp(&a.1).then(a.0.cmp(&b.0)));
+    let line = |name: &str, [r, g, b]: [u8; 3], n: usize| format!("{name},#{r:02x}{g:02x}{b:02x},{r},{g},{b},{n}\n");
+    let mut s = String::from("class,colour,r,g,b,objects\n");
+    for ((index, name), n) in rows {
+        // Class names hold no commas or quotes (the 3DSSG vocabularies).
+        s.push_str(&line(name, crate::ply_io::class_color(index), n));
+    }
+    s.push_str(&line("(no prediction)", crate::ply_io::UNPREDICTED_COLOR, 0));
+    s
 }

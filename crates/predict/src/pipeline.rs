@@ -98,7 +98,7 @@ pub fn run_request(req: &PredictRequest, mut print: impl FnMut(&str)) -> Result<
     print(&graph.triplet_lines());
     let files = write_outputs(&graph, &scan, &req.out, req.dot_binary)?;
     Ok(format!(
-        "{}: {} objects, {} candidate edges, {} triplets ≥ {} -> {}, {}, {}, {} ({:?} renderer), {}",
+        "{}: {} objects, {} candidate edges, {} triplets ≥ {} -> {}, {}, {}, {} ({:?} renderer), {} (legend {})",
         graph.scan_id,
         graph.objects.len(),
         graph.metadata.n_candidate_edges,
@@ -109,6 +109,7 @@ pub fn run_request(req: &PredictRequest, mut print: impl FnMut(&str)) -> Result<
         files.dot.display(),
         files.svg.display(),
         files.svg_renderer,
-        files.colored_ply.display()
+        files.colored_ply.display(),
+        files.colored_ply_legend.display()
     ))
 }

@@ -161,6 +161,18 @@ fn dot_svg_and_ply_outputs_parse_back() {
         let i = points.instances.iter().position(|&id| id == o.id).unwrap();
         assert_eq!(colors[i], class_color(o.class_index));
     }
+    // The legend names every predicted class with the colour its points carry.
+    let legend = std::fs::read_to_string(&files.colored_ply_legend).unwrap();
+    assert_eq!(legend.lines().next(), Some("class,colour,r,g,b,objects"));
+    for o in &graph.objects {
+        let [r, g, b] = class_color(o.class_index);
+        assert!(
+            legend.lines().any(|l| l.starts_with(&format!("{},", o.class)) && l.contains(&format!(",{r},{g},{b},"))),
+            "{legend}"
+        );
+    }
+    let counted: usize = legend.lines().skip(1).map(|l| l.rsplit(',').next().unwrap().parse::<usize>().unwrap()).sum();
+    assert_eq!(counted, graph.objects.len());
     // JSON round trip.
     let json: crate::SceneGraph = serde_json::from_str(&std::fs::read_to_string(&files.json).unwrap()).unwrap();
     assert_eq!(json, graph);

@@ -692,7 +692,9 @@ fn write_plots(out: &Path, results: &[(StudyRun, RunResult, PathBuf)]) -> Result
                 Ok(ksgn_eval::seed_band(&curves))
             };
             let name = if seeds > 1 { format!("{label} ({seeds} seeds)") } else { label.to_string() };
-            re_curves.push((name.clone(), band("re")?));
+            // Percent, as in the tables (metrics.csv keeps fractions).
+            let percent = |c: Vec<CurvePoint>| c.into_iter().map(|p| p.scaled(100.0)).collect::<Vec<_>>();
+            re_curves.push((name.clone(), percent(band("re")?)));
             loss_curves.push((name, band("train_loss")?));
         }
         if re_curves.is_empty() {
@@ -702,7 +704,7 @@ fn write_plots(out: &Path, results: &[(StudyRun, RunResult, PathBuf)]) -> Result
         ksgn_eval::convergence_plot(
             &re_curves,
             &format!("Validation RE, {s} (mean over seeds, band: min–max)"),
-            "RE",
+            "RE (%)",
             &plots.join(format!("{s}-val-re.png")),
             &plots.join(format!("{s}-val-re.svg")),
         )?;
@@ -725,9 +727,12 @@ fn error_analysis(results: &[(StudyRun, RunResult, PathBuf)]) -> String {
         for (title, list) in
             [("objects", &res.metrics.object_confusions), ("predicates", &res.metrics.predicate_confusions)]
         {
-            let _ = writeln!(s, "| {title}: ground truth | predicted | count | fraction |\n|---|---|---:|---:|");
+            let _ = writeln!(
+                s,
+                "| {title}: ground truth | predicted | count | share of the ground truth (%) |\n|---|---|---:|---:|"
+            );
             for c in list {
-                let _ = writeln!(s, "| {} | {} | {} | {:.3} |", c.gt, c.predicted, c.count, c.fraction);
+                let _ = writeln!(s, "| {} | {} | {} | {:.1} |", c.gt, c.predicted, c.count, 100.0 * c.fraction);
             }
             s.push('\n');
         }
