@@ -72,6 +72,10 @@ pub struct TrainArgs {
     /// default): iteration, loss, it/s, ETA and the last validation.
     #[arg(long, conflicts_with = "quiet")]
     pub progress_lines: bool,
+    /// Print the run's config (the preset's, or --config's, with the flags applied) as a
+    /// commented TOML template, every key with its value, and exit without training.
+    #[arg(long, conflicts_with_all = ["resume", "extend"])]
+    pub print_config: bool,
 }
 
 /// A run stopped by Ctrl-C or SIGTERM after saving its state (the binary exits with 130).
@@ -125,6 +129,10 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<()> {
     }
     if let Some(i) = args.iterations {
         cfg.optim.iterations = i;
+    }
+    if args.print_config {
+        print!("{}", ksgn_run::template::commented(&cfg).context("a config key has no comment (a bug)")?);
+        return Ok(());
     }
     let progress =
         if args.progress_lines { ksgn_train::Progress::Lines } else { ksgn_train::Progress::auto(!args.quiet) };

@@ -18,6 +18,7 @@ pub mod config;
 pub mod error;
 mod load;
 pub mod metrics_log;
+pub mod template;
 
 pub use config::{Preset, TrainConfig};
 pub use error::{Result, RunError};
