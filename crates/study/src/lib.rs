@@ -286,7 +286,7 @@ pub(crate) fn prepare_study(opts: &ReproduceOptions) -> Result<PreparedStudy> {
     for setting in SETTINGS {
         let dir = opts.out.join("baselines").join(setting.name());
         if !dir.join("baselines.md").exists() {
-            timed(times, times_path, &format!("baselines {setting}"), || {
+            timed(&mut times, &times_path, &format!("baselines {setting}"), || {
                 let b = ksgn_synth::baselines::prepared_baselines(&prep_dirs[&setting])?;
                 create_dir_all(&dir)?;
                 b.write(&dir, &format!("{} ({setting})", data_root.display()))?;
