@@ -1,18 +1,20 @@
 //! The committed study ships the best checkpoint of seed 1 of every Table II run, so that a fresh
 //! clone predicts without training: each of them loads and predicts a scene graph of a
-//! generated scan, and a seed-1 run without one is noticed.
+//! generated scan, and a seed-1 Table II run without one is noticed.
 
 mod common;
 use common::*;
 use std::path::{Path, PathBuf};
 
+/// Seed 1 of the Table II runs (the ablation rows' runs ship no checkpoint).
 fn seed_one_runs() -> Vec<PathBuf> {
     let runs = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../results/runs");
+    let table_ii: Vec<String> = ksgn_study::study_runs(false).iter().map(|r| format!("{}-seed1", r.name)).collect();
     let mut found = Vec::new();
     for setting in std::fs::read_dir(&runs).unwrap() {
         for run in std::fs::read_dir(setting.unwrap().path()).unwrap() {
             let run = run.unwrap().path();
-            if run.file_name().unwrap().to_string_lossy().ends_with("-seed1") {
+            if table_ii.iter().any(|n| run.file_name().unwrap().to_string_lossy() == n.as_str()) {
                 found.push(run);
             }
         }
