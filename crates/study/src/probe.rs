@@ -263,7 +263,12 @@ impl ProbeReport {
         };
         let _ = writeln!(s, "\nVerdict: {verdict}.\n");
         let stages: Vec<String> = self.stage_seconds.iter().map(|(k, v)| format!("{k} {v:.0} s")).collect();
-        let _ = writeln!(s, "Wall time: {:.0} s ({}; runs as in the table).", self.total_seconds, stages.join(", "));
+        let _ = writeln!(
+            s,
+            "Time: {:.0} s of stages ({}; the runs' training and evaluation as in the table, each counted though they run `jobs` at a time; summed over invocations).",
+            self.total_seconds,
+            stages.join(", ")
+        );
         s
     }
 }
@@ -272,9 +277,11 @@ impl ProbeReport {
 /// evaluates on the test split and writes `probe.md` and `probe.json` into `opts.out`.
 /// Finished stages (dataset, graphs, evaluated runs) are kept on a rerun.
 pub fn run_probe(opts: &ProbeOptions, launcher: &dyn Launcher) -> Result<ProbeReport> {
-    let started = Instant::now();
     create_dir_all(&opts.out)?;
-    let mut stages = Vec::new();
+    // Stage times are summed over invocations (`stages.json`), so a rerun that finds the probe
+    // done reports what it cost, not the seconds of finding it done.
+    let times_path = opts.out.join("stages.json");
+    let mut times = crate::StageTimes::load(&times_path);
 
     let t = Instant::now();
     let data = opts.out.join("data");
@@ -283,7 +290,7 @@ pub fn run_probe(opts: &ProbeOptions, launcher: &dyn Launcher) -> Result<ProbeRe
     if !data.join(Split::Test.scans_file()).exists() {
         ksgn_synth::probe::generate_probe(&data, &synth, opts.progress)?;
     }
-    stages.push(("data".to_string(), t.elapsed().as_secs_f64()));
+    times.add("data", t.elapsed().as_secs_f64(), &times_path)?;
 
     let t = Instant::now();
     let base = opts.run_config(KgMode::None, 1, &data, None);
@@ -293,7 +300,7 @@ pub fn run_probe(opts: &ProbeOptions, launcher: &dyn Launcher) -> Result<ProbeRe
         &data.join(".ksgn-cache"),
         opts.progress,
     )?;
-    stages.push(("prep".to_string(), t.elapsed().as_secs_f64()));
+    times.add("prep", t.elapsed().as_secs_f64(), &times_path)?;
 
     let t = Instant::now();
     let kg_dir = opts.out.join("kg");
@@ -305,10 +312,9 @@ pub fn run_probe(opts: &ProbeOptions, launcher: &dyn Launcher) -> Result<ProbeRe
         KnowledgeGraph::internal(PROBE_SETTING, &ext)?.save(&int_path)?;
         ext.save(&ext_path)?;
     }
-    stages.push(("graphs".to_string(), t.elapsed().as_secs_f64()));
+    times.add("graphs", t.elapsed().as_secs_f64(), &times_path)?;
 
     // Every run first, `jobs` at a time; the loop below reads their test metrics.
-    let t = Instant::now();
     let mut jobs = Vec::new();
     for &mode in &opts.modes {
         let kg = match mode {
@@ -325,9 +331,15 @@ pub fn run_probe(opts: &ProbeOptions, launcher: &dyn Launcher) -> Result<ProbeRe
         }
     }
     let seeds = opts.seeds.max(1) as usize;
-    let times = crate::StageTimes::load(&opts.out.join("stages.json"));
-    let times = crate::run_all(launcher, &jobs, opts.jobs, times, &opts.out.join("stages.json"))?;
-    stages.push(("runs".to_string(), t.elapsed().as_secs_f64()));
+    let times = crate::run_all(launcher, &jobs, opts.jobs, times, &times_path)?;
+    let stage = |name: &str| times.stages.get(name).copied().unwrap_or(0.0);
+    let runs: f64 =
+        jobs.iter().flat_map(|(name, _)| [format!("train {name}"), format!("eval {name}")]).map(|s| stage(&s)).sum();
+    let stages: Vec<(String, f64)> = ["data", "prep", "graphs"]
+        .iter()
+        .map(|&k| (k.to_string(), stage(k)))
+        .chain([("runs".to_string(), runs)])
+        .collect();
 
     let twins = twin_class_indices();
     let mut modes = Vec::new();
@@ -397,8 +409,8 @@ pub fn run_probe(opts: &ProbeOptions, launcher: &dyn Launcher) -> Result<ProbeRe
         modes,
         differences,
         bootstrap: opts.bootstrap,
+        total_seconds: stages.iter().map(|s| s.1).sum(),
         stage_seconds: stages,
-        total_seconds: started.elapsed().as_secs_f64(),
     };
     write_atomic(&opts.out.join("probe.md"), report.markdown().as_bytes())?;
     let json = serde_json::to_string_pretty(&report).expect("the report serialises");

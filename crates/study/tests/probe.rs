@@ -46,6 +46,20 @@ fn probe_runs_every_mode_and_compares_them() {
             assert!(d.lower.is_finite() && d.upper.is_finite() && d.lower <= d.upper, "{a} − {b} {metric}: {d:?}");
         }
     }
+    // A rerun finds every run done: same results, and the stage times still say what the probe
+    // cost (they are summed over invocations, not those of finding it done).
+    let again = run_probe(&ProbeOptions::small(dir.path()), &InProcess { progress: false }).unwrap();
+    assert_eq!(
+        again.modes.iter().map(|m| m.re).collect::<Vec<_>>(),
+        report.modes.iter().map(|m| m.re).collect::<Vec<_>>()
+    );
+    let runs = |r: &ProbeReport| r.stage_seconds.iter().find(|s| s.0 == "runs").unwrap().1;
+    assert!(
+        runs(&report) > 1.0 && runs(&again) >= runs(&report),
+        "{:?} then {:?}",
+        report.stage_seconds,
+        again.stage_seconds
+    );
 }
 
 #[test]
