@@ -86,6 +86,7 @@ fn pick(rng: &mut ChaCha8Rng, w: &[f64]) -> Option<usize> {
 /// What stands near what: close-by object pairs per scan containing both classes, from the
 /// statistics' proximity and co-occurrence counts.
 pub(crate) struct Proximity<'a> {
+    /// Class label → index into the statistics' classes (the sampler's lookup too).
     index: HashMap<&'a str, usize>,
     /// `[C × C]`, symmetric.
     rate: Vec<f64>,
@@ -137,7 +138,6 @@ const PROXIMITY_CANDIDATES: usize = 6;
 /// Pre-computed sampling tables of a statistics file.
 pub(crate) struct Sampler<'a> {
     stats: &'a SceneStatistics,
-    index: HashMap<&'a str, usize>,
     /// `[C × C]` conditional P(b present | a present).
     cond: Vec<f64>,
     n_classes: usize,
@@ -147,18 +147,18 @@ pub(crate) struct Sampler<'a> {
 impl<'a> Sampler<'a> {
     pub fn new(stats: &'a SceneStatistics) -> Self {
         let n = stats.classes.len();
-        let index = stats.classes.iter().enumerate().map(|(i, c)| (c.label.as_str(), i)).collect();
         let mut cond = vec![0.0; n * n];
         for &[a, b, k] in &stats.cooccurrence {
             let (a, b) = (a as usize, b as usize);
             cond[a * n + b] = k as f64 / stats.classes[a].n_scans.max(1) as f64;
             cond[b * n + a] = k as f64 / stats.classes[b].n_scans.max(1) as f64;
         }
-        Self { stats, index, cond, n_classes: n, near: Proximity::new(stats) }
+        Self { stats, cond, n_classes: n, near: Proximity::new(stats) }
     }
 
     fn class_count(&self, label: &str) -> (f64, f64) {
-        self.index
+        self.near
+            .index
             .get(label)
             .map_or((0.0, 0.0), |&i| (self.stats.classes[i].n_objects as f64, self.stats.classes[i].n_scans as f64))
     }
@@ -256,7 +256,7 @@ impl<'a> Sampler<'a> {
                 break;
             }
             if !structural(parent) && budget >= 2 && depth < 2 {
-                if let Some(&pc) = self.index.get(parent) {
+                if let Some(&pc) = self.near.index.get(parent) {
                     let p = self.add_object(rng, plan, pc, budget - 1, depth + 1);
                     support = Some((p, pred, true));
                     break;
