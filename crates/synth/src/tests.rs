@@ -259,7 +259,8 @@ fn predicate_mix_and_proximity_follow_the_real_annotations() {
     assert!((m.predicate_mix_source.multilabel_pairs - 0.327).abs() < 0.001, "{:?}", m.predicate_mix_source);
     assert!((m.tuples_per_scan_generated / m.tuples_per_scan_source - 1.0).abs() < 0.2, "{m:?}");
     // What stands near what follows the real close-by pairs per class pair (measured r 0.478;
-    // 0.317 when positions ignore the proximity statistics).
+    // 0.317 when positions ignore the proximity statistics, measured once with `place` given no
+    // proximity table).
     assert!(m.proximity_r >= 0.4, "close-by pairs per class pair: r = {:.3}", m.proximity_r);
 }
 
