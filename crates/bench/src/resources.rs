@@ -8,6 +8,7 @@
 
 use anyhow::{bail, Context};
 use ksgn_model::{KgMode, ModelKind};
+use ksgn_plumbing::numerics::ALLOCATOR_ENV;
 use ksgn_pointcloud::fixture::{line_of_cubes, write_one_scan_dataset};
 use ksgn_run::{Preset, TrainConfig};
 use ksgn_vocab::Setting;
@@ -43,6 +44,11 @@ struct Measured {
 }
 
 fn measure(args: &[&dyn AsRef<std::ffi::OsStr>]) -> anyhow::Result<Measured> {
+    measure_with(args, &[])
+}
+
+/// [`measure`] with extra environment variables for the child.
+fn measure_with(args: &[&dyn AsRef<std::ffi::OsStr>], envs: &[(&str, &str)]) -> anyhow::Result<Measured> {
     let exe = std::env::current_exe().context("locating the ksgn executable")?;
     let dir = tempfile::tempdir().context("creating a temporary folder")?;
     let (err_path, rss_path) = (dir.path().join("stderr"), dir.path().join("peak-rss"));
@@ -51,6 +57,7 @@ fn measure(args: &[&dyn AsRef<std::ffi::OsStr>]) -> anyhow::Result<Measured> {
     let status = Command::new(&exe)
         .args(args.iter().map(|a| a.as_ref()))
         .env(PEAK_RSS_ENV, &rss_path)
+        .envs(envs.iter().copied())
         .stdout(Stdio::null())
         .stderr(err_file)
         .status()
@@ -66,10 +73,14 @@ fn measure(args: &[&dyn AsRef<std::ffi::OsStr>]) -> anyhow::Result<Measured> {
 
 /// Runs a command that must succeed `PREDICT_REPEATS` times: the peak varies from run to run by up
 /// to 2× (where libtorch's and the allocator's memory lands), so the range is reported.
-fn measure_repeated(what: &str, args: &[&dyn AsRef<std::ffi::OsStr>]) -> anyhow::Result<Measured> {
+fn measure_repeated(
+    what: &str,
+    args: &[&dyn AsRef<std::ffi::OsStr>],
+    envs: &[(&str, &str)],
+) -> anyhow::Result<Measured> {
     let mut all = Vec::new();
     for _ in 0..PREDICT_REPEATS {
-        all.push(ok(what, measure(args)?)?);
+        all.push(ok(what, measure_with(args, envs)?)?);
     }
     let mut m = all.pop().expect("at least one run");
     for o in all {
@@ -180,28 +191,102 @@ pub fn run(seed: u64) -> anyhow::Result<String> {
         bail!("prep --max-edges 5000 was not refused:\n{}", refused.stderr);
     }
     row("`ksgn prep --max-edges 5000`", "refused: 5310 directed candidate edges exceed the cap", &refused);
+    let mut predictions = Vec::new();
     for kind in ModelKind::ALL {
         let run = tiny_run(tmp.path(), &small, kind, seed)?;
         let out = tmp.path().join(format!("pred-{}", kind.name()));
-        let args: [&dyn AsRef<std::ffi::OsStr>; 12] = [
-            &"predict",
-            &"--checkpoint",
-            &run,
-            &"--scan",
-            &ply,
-            &"--out",
-            &out,
-            &"--quiet",
-            &"--dot-binary",
-            &"never",
-            &"--threads",
-            &"1",
-        ];
-        let m = measure_repeated("predict on the stress scene", &args)?;
+        let predict = |envs: &[(&str, &str)]| {
+            let args: [&dyn AsRef<std::ffi::OsStr>; 12] = [
+                &"predict",
+                &"--checkpoint",
+                &run,
+                &"--scan",
+                &ply,
+                &"--out",
+                &out,
+                &"--quiet",
+                &"--dot-binary",
+                &"never",
+                &"--threads",
+                &"1",
+            ];
+            measure_repeated("predict on the stress scene", &args, envs)
+        };
+        let m = predict(&[])?;
         let graph: serde_json::Value =
             serde_json::from_str(&std::fs::read_to_string(out.join(ksgn_predict::output::JSON_FILE))?)?;
         let n = graph["objects"].as_array().map_or(0, |a| a.len());
         row(&format!("`ksgn predict` {}", kind.name()), &format!("scene graph of {n} objects"), &m);
+        predictions.push((kind, m, predict(&[(ALLOCATOR_ENV, "glibc")])?));
     }
+    allocator_section(&mut md, tmp.path(), &small, seed, predictions)?;
     Ok(md)
+}
+
+/// Training iterations of the allocator comparison's `ksgn train` rows.
+const ALLOCATOR_TRAIN_ITERATIONS: u64 = 40;
+
+/// What the allocator setting buys (the performance issue, item 1): the same commands with the
+/// setting (`tuned`, every ksgn process's default) and without it (`KSGN_ALLOCATOR=glibc`), on
+/// time and peak RSS: the predictions on the stress scene measured above, and a short quick
+/// training run of each model on the small dataset's whole scans.
+fn allocator_section(
+    md: &mut String,
+    tmp: &Path,
+    small: &Path,
+    seed: u64,
+    predictions: Vec<(ModelKind, Measured, Measured)>,
+) -> anyhow::Result<()> {
+    let _ = writeln!(
+        md,
+        "\n### The allocator setting on and off\n\n`tuned` is every ksgn process's start-up setting \
+         (`M_MMAP_MAX = 0`, `M_TRIM_THRESHOLD = 1 GiB`, `ksgn_plumbing::numerics`); `glibc` is glibc's own \
+         parameters (`{ALLOCATOR_ENV}=glibc`). Same children as above, run in this window: predict as above \
+         ({PREDICT_REPEATS} runs each, fastest time, largest peak); train is `ksgn train` of the quick preset for \
+         {ALLOCATOR_TRAIN_ITERATIONS} iterations on the whole scans of the 6-scan dataset (no sub-graph sampling), \
+         1 thread, one run each (its seconds include start-up and one validation pass).\n"
+    );
+    let _ = writeln!(
+        md,
+        "| command | peak RSS tuned (MiB) | peak RSS glibc (MiB) | seconds tuned | seconds glibc | glibc / tuned time |\n|---|---:|---:|---:|---:|---:|"
+    );
+    let mut row = |cmd: String, tuned: &Measured, glibc: &Measured| {
+        let _ = writeln!(
+            md,
+            "| {cmd} | {:.0} | {:.0} | {:.2} | {:.2} | {:.2}× |",
+            tuned.rss_mib,
+            glibc.rss_mib,
+            tuned.secs,
+            glibc.secs,
+            glibc.secs / tuned.secs
+        );
+    };
+    for (kind, tuned, glibc) in &predictions {
+        row(format!("`ksgn predict` {} (stress scene)", kind.name()), tuned, glibc);
+    }
+    for kind in ModelKind::ALL {
+        let kg = (kind == ModelKind::Ksgn).then_some(KgMode::External);
+        let mut cfg = TrainConfig::preset(Preset::Quick, kind, kg, Setting::O160R26);
+        cfg.data = small.to_path_buf();
+        cfg.seed = seed;
+        cfg.threads = 1;
+        // Whole scans: steps large enough for buffers over glibc's mmap threshold.
+        cfg.subgraph.enabled = false;
+        cfg.optim.iterations = ALLOCATOR_TRAIN_ITERATIONS;
+        cfg.validation.interval = ALLOCATOR_TRAIN_ITERATIONS;
+        cfg.knowledge_graph = kg.map(|_| tmp.join("kg.safetensors")); // written by `tiny_run`
+        let mut train = |allocator: &str| -> anyhow::Result<Measured> {
+            cfg.out = tmp.join(format!("alloc-{}-{allocator}", kind.name()));
+            let config = tmp.join(format!("alloc-{}-{allocator}.toml", kind.name()));
+            cfg.save(&config)?;
+            ok(
+                "the allocator comparison's training run",
+                measure_with(&[&"train", &"--config", &config, &"--quiet"], &[(ALLOCATOR_ENV, allocator)])?,
+            )
+        };
+        let tuned = train("tuned")?;
+        let glibc = train("glibc")?;
+        row(format!("`ksgn train` {}, {ALLOCATOR_TRAIN_ITERATIONS} iterations", kind.name()), &tuned, &glibc);
+    }
+    Ok(())
 }

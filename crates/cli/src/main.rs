@@ -77,7 +77,13 @@ fn run(cli: Cli) -> anyhow::Result<()> {
 
 fn main() -> ExitCode {
     // Before any thread exists, so libtorch's and rayon's workers inherit it.
-    let tuning = ksgn_plumbing::numerics::tune_process();
+    let tuning = match ksgn_plumbing::numerics::tune_process() {
+        Ok(t) => t,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::from(2);
+        }
+    };
     // A write past `ulimit -f` then fails with EFBIG, which the error path reports with the file,
     // instead of SIGXFSZ killing the process without a word.
     // SAFETY: installs no handler; SIG_IGN only changes this process's (and children's) disposition.

@@ -53,7 +53,8 @@ fn knowledge_graph_flag_reaches_the_run_config() {
 }
 
 /// The binary starts with flush-to-zero and glibc's heap-only allocation (the performance
-/// settings of `ksgn_plumbing::numerics`), whatever the subcommand.
+/// settings of `ksgn_plumbing::numerics`), whatever the subcommand; `KSGN_ALLOCATOR=glibc` turns
+/// the allocator setting off and any other value is refused.
 #[test]
 fn the_binary_runs_with_flush_to_zero_and_heap_only_allocations() {
     let out = std::process::Command::new(common::KSGN)
@@ -68,6 +69,23 @@ fn the_binary_runs_with_flush_to_zero_and_heap_only_allocations() {
     } else {
         assert!(stderr.contains("ksgn process tuning:"), "{stderr}");
     }
+    // The opt-out the benchmark measures with, and a typo'd value refused before any work.
+    let with = |value: &str| {
+        std::process::Command::new(common::KSGN)
+            .args(["vocab", "--help"])
+            .env("KSGN_REPORT_TUNING", "1")
+            .env(ksgn_plumbing::numerics::ALLOCATOR_ENV, value)
+            .output()
+            .unwrap()
+    };
+    let glibc = with("glibc");
+    let stderr = String::from_utf8_lossy(&glibc.stderr);
+    assert!(glibc.status.success() && stderr.contains("heap_only_allocations=false"), "{stderr}");
+    let typo = with("glbc");
+    let stderr = String::from_utf8_lossy(&typo.stderr);
+    assert_eq!(typo.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("KSGN_ALLOCATOR=\"glbc\"") && stderr.contains("\"glibc\""), "{stderr}");
+    assert!(typo.stdout.is_empty(), "a refused start printed its help");
 }
 
 /// `ksgn eval --data` evaluates on a dataset that moved since training (the saved config's path

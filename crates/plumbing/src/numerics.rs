@@ -10,10 +10,23 @@
 //!   (32 MiB at most) afresh and unmaps it on free, so a training step pays the page faults of
 //!   its activations every time (36 % of an SGPN step in kernel page-fault handling, measured
 //!   with `perf`). `M_MMAP_MAX = 0` keeps them on the heap and a large `M_TRIM_THRESHOLD` keeps
-//!   freed memory mapped for the next step.
+//!   freed memory mapped for the next step. `KSGN_ALLOCATOR=glibc` ([`ALLOCATOR_ENV`]) keeps
+//!   glibc's defaults instead, so the benchmark can measure what the setting buys (time and
+//!   peak RSS, `ksgn bench --only resources`).
 
 /// Heap memory glibc keeps after a free before returning it to the OS.
 const TRIM_THRESHOLD_BYTES: i32 = 1 << 30;
+
+/// The environment variable that chooses the allocator parameters: `tuned` (the default, the
+/// module doc) or `glibc` (glibc's own, for measurements).
+pub const ALLOCATOR_ENV: &str = "KSGN_ALLOCATOR";
+
+/// A value of [`ALLOCATOR_ENV`] that is neither `tuned` nor `glibc`.
+#[derive(Debug, thiserror::Error)]
+#[error("{ALLOCATOR_ENV}={value:?}: expected \"tuned\" (the default) or \"glibc\" (glibc's own allocator parameters)")]
+pub struct AllocatorEnvError {
+    pub value: String,
+}
 
 /// What [`tune_process`] changed, for logs and benchmark reports.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -60,18 +73,28 @@ pub fn process_tuning() -> Option<ProcessTuning> {
 
 static TUNING: std::sync::OnceLock<ProcessTuning> = std::sync::OnceLock::new();
 
-/// Both settings of the module doc; call first thing in `main`.
-pub fn tune_process() -> ProcessTuning {
+/// Both settings of the module doc (the allocator's unless [`ALLOCATOR_ENV`] says `glibc`); call
+/// first thing in `main`. An unknown [`ALLOCATOR_ENV`] value changes nothing and is an error.
+pub fn tune_process() -> Result<ProcessTuning, AllocatorEnvError> {
+    let tune_allocator = match std::env::var(ALLOCATOR_ENV).ok().as_deref() {
+        None | Some("tuned") => true,
+        Some("glibc") => false,
+        Some(other) => return Err(AllocatorEnvError { value: other.to_string() }),
+    };
     #[cfg(target_env = "gnu")]
     // SAFETY: mallopt only changes glibc's allocator parameters; called before other threads.
-    let heap_only_allocations = unsafe {
-        libc::mallopt(libc::M_MMAP_MAX, 0) == 1 && libc::mallopt(libc::M_TRIM_THRESHOLD, TRIM_THRESHOLD_BYTES) == 1
-    };
+    let heap_only_allocations = tune_allocator
+        && unsafe {
+            libc::mallopt(libc::M_MMAP_MAX, 0) == 1 && libc::mallopt(libc::M_TRIM_THRESHOLD, TRIM_THRESHOLD_BYTES) == 1
+        };
     #[cfg(not(target_env = "gnu"))]
-    let heap_only_allocations = false;
+    let heap_only_allocations = {
+        let _ = tune_allocator;
+        false
+    };
     let tuning = ProcessTuning { flush_denormals: flush_denormals(), heap_only_allocations };
     let _ = TUNING.set(tuning);
-    tuning
+    Ok(tuning)
 }
 
 #[cfg(test)]
