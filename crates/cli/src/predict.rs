@@ -46,6 +46,10 @@ pub struct PredictArgs {
     /// GEMM: AVX-512-BF16 or AMX; elsewhere libtorch's fallback is far slower than fp32).
     #[arg(long, value_enum, default_value_t = ksgn_model::Precision::Fp32)]
     pub precision: ksgn_model::Precision,
+    /// Device: cpu (default: the committed results and every bit-for-bit check are CPU runs),
+    /// cuda or cuda:N (an error when libtorch sees no such GPU), or auto (the first GPU if any).
+    #[arg(long, default_value = "cpu")]
+    pub device: ksgn_model::DeviceChoice,
     #[command(flatten)]
     pub limits: crate::limits::LimitArgs,
     /// Do not print the triplets on stdout.
@@ -66,6 +70,7 @@ pub fn run(args: &PredictArgs) -> anyhow::Result<()> {
         expect: ksgn_run::Expect { setting: args.setting, model: args.model },
         threads: args.threads,
         precision: args.precision,
+        device: args.device,
     };
     let summary = ksgn_predict::pipeline::run_request(&req, |line| {
         if !args.quiet {

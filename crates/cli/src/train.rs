@@ -47,6 +47,10 @@ pub struct TrainArgs {
     /// libtorch threads.
     #[arg(long)]
     pub threads: Option<usize>,
+    /// Device: cpu (default: the committed results and every bit-for-bit check are CPU runs),
+    /// cuda or cuda:N (an error when libtorch sees no such GPU), or auto (the first GPU if any).
+    #[arg(long, default_value = "cpu")]
+    pub device: ksgn_model::DeviceChoice,
     /// Run directory (config.toml, metrics.csv, checkpoints/).
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -141,6 +145,7 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<()> {
         progress,
         stop: Some(ksgn_plumbing::interrupt::flag()),
         extend: args.extend,
+        device: args.device,
     };
     let summary = ksgn_train::train(&cfg, &opts).with_context(|| format!("training in {}", cfg.out.display()))?;
     if summary.interrupted {
@@ -192,12 +197,23 @@ pub struct EvalArgs {
     /// GEMM: AVX-512-BF16 or AMX; elsewhere libtorch's fallback is far slower than fp32).
     #[arg(long, value_enum, default_value_t = ksgn_model::Precision::Fp32)]
     pub precision: ksgn_model::Precision,
+    /// Device: cpu (default: the committed results and every bit-for-bit check are CPU runs),
+    /// cuda or cuda:N (an error when libtorch sees no such GPU), or auto (the first GPU if any).
+    #[arg(long, default_value = "cpu")]
+    pub device: ksgn_model::DeviceChoice,
 }
 
 pub fn run_eval(args: &EvalArgs) -> anyhow::Result<()> {
     let out = args.out.clone().unwrap_or_else(|| args.checkpoint.join(format!("eval-{}", args.split.name())));
-    let m = ksgn_train::evaluate_checkpoint(&args.checkpoint, args.data.as_deref(), args.split, args.precision, &out)
-        .with_context(|| format!("evaluating {}", args.checkpoint.display()))?;
+    let m = ksgn_train::evaluate_checkpoint(
+        &args.checkpoint,
+        args.data.as_deref(),
+        args.split,
+        args.precision,
+        args.device,
+        &out,
+    )
+    .with_context(|| format!("evaluating {}", args.checkpoint.display()))?;
     for (k, v) in m.scalars() {
         println!("{k:<34} {v:.4}");
     }
@@ -224,6 +240,10 @@ pub struct ReproduceArgs {
     /// second OpenMP thread slows the quick runs down), so the default is 1 with `--jobs` runs at once.
     #[arg(long, default_value_t = 1)]
     pub threads: usize,
+    /// Device of every run's training and evaluation (and of a `--plan`'s tasks): cpu (default,
+    /// as the committed study), cuda, cuda:N or auto. With a GPU, keep `--jobs` at 1 per GPU.
+    #[arg(long, default_value = "cpu")]
+    pub device: ksgn_model::DeviceChoice,
     /// Runs trained at once, each in its own `ksgn train` process (default: the number of cores).
     #[arg(long)]
     pub jobs: Option<usize>,
@@ -290,6 +310,7 @@ pub fn run_reproduce(args: &ReproduceArgs) -> anyhow::Result<()> {
         kg_sources: args.kg_sources.to_sources(!args.quiet),
         plateau_check: args.plateau_check,
         probe: args.probe,
+        device: args.device,
     };
     let exe = std::env::current_exe().context("locating the ksgn executable")?;
     let report = if let Some(dir) = &args.plan {
@@ -310,7 +331,7 @@ pub fn run_reproduce(args: &ReproduceArgs) -> anyhow::Result<()> {
     } else if args.collect {
         ksgn_study::reproduce(&opts, &ksgn_study::plan::Collect).context("collecting the study")?
     } else {
-        let launcher = ChildTrainer { exe, progress: !args.quiet };
+        let launcher = ChildTrainer { exe, progress: !args.quiet, device: args.device };
         match ksgn_study::reproduce(&opts, &launcher) {
             Err(_) if ksgn_plumbing::interrupt::requested() => {
                 return Err(Interrupted(
@@ -331,9 +352,14 @@ struct ChildTrainer {
     exe: PathBuf,
     /// Progress lines from every child (several children share one terminal, so no bars).
     progress: bool,
+    device: ksgn_model::DeviceChoice,
 }
 
 impl ksgn_study::Launcher for ChildTrainer {
+    fn device(&self) -> ksgn_model::DeviceChoice {
+        self.device
+    }
+
     fn train(&self, cfg: &TrainConfig) -> ksgn_study::Result<()> {
         let failed = |msg: String| ksgn_study::StudyError::Launch { msg };
         if ksgn_plumbing::interrupt::requested() {
@@ -349,6 +375,8 @@ impl ksgn_study::Launcher for ChildTrainer {
                 "--resume",
                 "--extend",
                 if self.progress { "--progress-lines" } else { "--quiet" },
+                "--device",
+                &self.device.to_string(),
                 "--config",
             ])
             .arg(&requested)

@@ -104,7 +104,8 @@ fn plateau_check_extends_seed_one_of_every_table_ii_run() {
 
 /// `reproduce --plan`: the SLURM array's tasks, run here one by one as SLURM would (by
 /// `SLURM_ARRAY_TASK_ID`), train and evaluate every run; `--collect` then builds a Table II
-/// identical to the in-process study's, and refuses while a run is unfinished.
+/// identical to the in-process study's, and refuses while a run is unfinished. A `--device cuda`
+/// plan names the GPU in its tasks and asks SLURM for one.
 #[test]
 fn planned_tasks_collect_to_the_in_process_table() {
     let (data, study) = tiny_study();
@@ -124,6 +125,17 @@ fn planned_tasks_collect_to_the_in_process_table() {
     let sbatch = std::fs::read_to_string(plan.join("study.sbatch")).unwrap();
     assert!(sbatch.contains("#SBATCH --array=0-7"), "{sbatch}");
     assert!(!out.join("table2.csv").exists(), "planning trained nothing");
+    let task = std::fs::read_to_string(plan.join("task.sh")).unwrap();
+    assert!(task.contains("train --resume --extend --device cpu") && task.contains("--device cpu --out"), "{task}");
+    assert!(!sbatch.contains("--gres"), "a CPU plan asks for no GPU:\n{sbatch}");
+    // A GPU plan (written where no GPU is needed: a login node) names the device in every task.
+    let gpu_plan = t.path().join("gpu-plan");
+    let r = with(&[&"--plan", &gpu_plan, &"--device", &"cuda"]);
+    assert_eq!(r.code, Some(0), "{}", r.describe());
+    let task = std::fs::read_to_string(gpu_plan.join("task.sh")).unwrap();
+    assert_eq!(task.matches("--device cuda:0").count(), 2, "train and eval on the GPU:\n{task}");
+    let sbatch = std::fs::read_to_string(gpu_plan.join("study.sbatch")).unwrap();
+    assert!(sbatch.contains("#SBATCH --gres=gpu:1\nexec bash"), "{sbatch}");
 
     // Collecting before the tasks ran names an unfinished run.
     let r = with(&[&"--collect"]);

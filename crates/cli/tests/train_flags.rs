@@ -109,3 +109,51 @@ fn eval_data_flag_replaces_the_runs_dataset() {
     let json = |d: &std::path::Path| std::fs::read(d.join("metrics.json")).unwrap();
     assert_eq!(json(&after), json(&before));
 }
+
+/// `--device` selects where train, eval and predict run: `cpu` trains as before; `cuda` on a
+/// machine without a GPU is refused before the run directory is written, naming the device
+/// (with a GPU the device check script compares it with the CPU); a typo lists the spellings.
+#[test]
+fn device_flag_selects_the_device_or_says_why_not() {
+    let t = tempfile::tempdir().unwrap();
+    let data = t.path().join("data");
+    synth_dataset(&data, 8, 4);
+    let (cfg, run) = (t.path().join("tiny.toml"), t.path().join("run"));
+    tiny_config(&cfg, &data, &run, 2, 2);
+    ksgn_ok(&[&"train", &"--config", &cfg, &"--device", &"cpu", &"--quiet"]);
+    let r = ksgn(&[&"eval", &"--checkpoint", &run, &"--split", &"val", &"--device", &"auto"]);
+    assert_eq!(r.code, Some(0), "{}", r.describe());
+
+    let typo = ksgn(&[&"train", &"--config", &cfg, &"--device", &"gpu"]);
+    assert_eq!(typo.code, Some(2), "{}", typo.describe());
+    assert!(typo.stderr.contains("unknown device 'gpu'") && typo.stderr.contains("cuda:N"), "{}", typo.describe());
+    if tch::Cuda::is_available() {
+        eprintln!("a CUDA device is present: scripts/device-check.sh compares it with the CPU");
+        return;
+    }
+    let gpu_run = t.path().join("gpu-run");
+    tiny_config(&cfg, &data, &gpu_run, 2, 2);
+    let r = ksgn(&[&"train", &"--config", &cfg, &"--device", &"cuda", &"--quiet"]);
+    assert_ne!(r.code, Some(0), "{}", r.describe());
+    assert!(r.stderr.contains("--device cuda:0") && r.stderr.contains("no CUDA device"), "{}", r.describe());
+    assert!(!gpu_run.exists(), "a refused device wrote the run directory");
+    for cmd in [
+        vec!["eval", "--checkpoint", run.to_str().unwrap(), "--device", "cuda:1"],
+        vec![
+            "predict",
+            "--checkpoint",
+            run.to_str().unwrap(),
+            "--scan",
+            data.to_str().unwrap(),
+            "--out",
+            "x",
+            "--device",
+            "cuda",
+        ],
+    ] {
+        let args: Vec<&dyn AsRef<std::ffi::OsStr>> = cmd.iter().map(|a| a as &dyn AsRef<std::ffi::OsStr>).collect();
+        let r = ksgn(&args);
+        assert_ne!(r.code, Some(0), "{}", r.describe());
+        assert!(r.stderr.contains("--device cuda") && r.stderr.contains("no CUDA device"), "{}", r.describe());
+    }
+}

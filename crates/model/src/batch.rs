@@ -134,6 +134,9 @@ pub trait SceneGraphModel {
     /// `train` switches dropout on. Expects a batch that passes [`SceneBatch::check`].
     fn forward_t(&self, batch: &SceneBatch, train: bool) -> SceneOutput;
 
+    /// Where the weights are: batches for [`SceneGraphModel::forward_t`] go there.
+    fn device(&self) -> tch::Device;
+
     /// The KSGN model behind this trait object, for its per-step logits
     /// ([`crate::ksgn::Ksgn::forward_steps`]); `None` for SGPN and SGFN.
     fn as_ksgn(&self) -> Option<&crate::ksgn::Ksgn> {

@@ -15,7 +15,8 @@ pub struct SceneProbabilities {
 }
 
 fn to_vec(t: &Tensor) -> Vec<f32> {
-    Vec::<f32>::try_from(t.to_kind(Kind::Float).contiguous().view(-1)).expect("float tensor converts")
+    Vec::<f32>::try_from(t.to_kind(Kind::Float).to_device(Device::Cpu).contiguous().view(-1))
+        .expect("float tensor converts")
 }
 
 /// Runs `model` in eval mode without gradients on the whole scene `sample` and checks the output
@@ -26,7 +27,7 @@ pub fn infer(
     n_classes: usize,
 ) -> Result<SceneProbabilities, ModelError> {
     sample.check_shapes().map_err(|msg| ModelError::Sample { scan: sample.scan_id.clone(), msg })?;
-    let batch = SceneBatch::from_sample(sample, Device::Cpu);
+    let batch = SceneBatch::from_sample(sample, model.device());
     let out = tch::no_grad(|| model.forward_t(&batch, false));
     let (n, e) = (sample.n_objects() as i64, sample.n_edges() as i64);
     let (c, r) = (n_classes as i64, sample.n_predicates as i64);

@@ -728,6 +728,10 @@ impl Ksgn {
 }
 
 impl SceneGraphModel for Ksgn {
+    fn device(&self) -> tch::Device {
+        self.object_encoder.device()
+    }
+
     fn forward_t(&self, batch: &SceneBatch, train: bool) -> SceneOutput {
         let mut s = self.forward_steps(batch, train);
         SceneOutput {

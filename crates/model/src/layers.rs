@@ -35,6 +35,11 @@ pub struct Mlp {
 
 impl Mlp {
     /// `xavier` picks the init: Xavier-normal (true) or PyTorch default (false).
+    /// The device of the weights.
+    pub fn device(&self) -> tch::Device {
+        self.layers.first().map_or(tch::Device::Cpu, |l| l.ws.device())
+    }
+
     pub fn new(p: &nn::Path, dims: &[i64], relu_last: bool, xavier: bool) -> Self {
         let layers = dims
             .windows(2)
@@ -80,6 +85,11 @@ pub struct PointNet {
 
 impl PointNet {
     /// `widths` = hidden widths (reference `[64, 128]`). Parameters `p/mlp/{0,1,2}`.
+    /// The device of the weights.
+    pub fn device(&self) -> tch::Device {
+        self.mlp.device()
+    }
+
     pub fn new(p: &nn::Path, c_in: i64, widths: &[i64], d_out: i64) -> Self {
         let mut dims = vec![c_in];
         dims.extend_from_slice(widths);
@@ -184,7 +194,10 @@ pub fn scatter_max(src: &Tensor, index: &Tensor, n: i64) -> Tensor {
         return out;
     }
     // include_self = false: rows that receive messages take their max alone; the rest stay 0.
-    out.index_reduce(0, index, src, "amax", false)
+    // `scatter_reduce` (tch names torch's `scatter_reduce.two` `internal_scatter_reduce`), not
+    // `index_reduce`: the same values and gradients, tested, without libtorch's "index_reduce()
+    // is in beta" warning on every run.
+    out.internal_scatter_reduce(0, &index.unsqueeze(1).expand([src.size()[0], d], false), src, "amax", false)
 }
 
 /// Sum of `src [E, D]` into `n` rows by `index [E]`.
@@ -196,6 +209,31 @@ pub fn scatter_add(src: &Tensor, index: &Tensor, n: i64) -> Tensor {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// `scatter_max` through `scatter_reduce` gives `index_reduce`'s values and gradients bit for
+    /// bit (what the committed study was trained with), ties included: post-ReLU messages tie at
+    /// 0 and the gradient is shared among the tied entries.
+    #[test]
+    fn scatter_max_matches_index_reduce_bit_for_bit() {
+        tch::manual_seed(3);
+        let (e, d, n) = (300i64, 16i64, 40i64);
+        let index = Tensor::randint(n - 5, [e], (tch::Kind::Int64, tch::Device::Cpu)); // rows 35.. get nothing
+        let base = (Tensor::randn([e, d], (tch::Kind::Float, tch::Device::Cpu)) * 4.0).round() / 4.0; // ties
+        let upstream = Tensor::randn([n, d], (tch::Kind::Float, tch::Device::Cpu));
+        let run = |f: &dyn Fn(&Tensor) -> Tensor| {
+            let src = base.relu().set_requires_grad(true);
+            let out = f(&src);
+            (out * &upstream).sum(tch::Kind::Float).backward();
+            (f(&src.detach()), src.grad())
+        };
+        let (new, new_grad) = run(&|src| scatter_max(src, &index, n));
+        let (old, old_grad) = run(&|src| {
+            Tensor::zeros([n, d], (src.kind(), src.device())).index_reduce(0, &index, src, "amax", false)
+        });
+        assert!(new.equal(&old), "values differ");
+        assert!(new_grad.equal(&old_grad), "gradients differ");
+        assert!(base.relu().eq(0.0).sum(tch::Kind::Int64).int64_value(&[]) > 1000, "the data has ties at 0");
+    }
 
     /// A scene large enough to be encoded in chunks gives what the unchunked `conv1d` evaluation
     /// of the same layers gives.

@@ -6,6 +6,7 @@
 //! [`ModelConfig`] on the device of the given `nn::Path`.
 
 pub mod batch;
+mod device;
 mod infer;
 pub mod ksgn;
 pub mod layers;
@@ -13,6 +14,7 @@ mod precision;
 pub mod sgfn;
 pub mod sgpn;
 pub use batch::{SceneBatch, SceneGraphModel, SceneOutput};
+pub use device::DeviceChoice;
 pub use infer::{infer, SceneProbabilities};
 pub use precision::{AtPrecision, Precision};
 
@@ -132,6 +134,8 @@ impl ModelConfig {
 pub enum ModelError {
     #[error("invalid model config: {0}")]
     Config(String),
+    #[error("--device {requested}: {reason}")]
+    Device { requested: DeviceChoice, reason: String },
     #[error("invalid scene batch: {0}")]
     Batch(String),
     #[error("{scan}: bad scene sample: {msg}")]

@@ -66,6 +66,10 @@ impl AtPrecision {
 }
 
 impl SceneGraphModel for AtPrecision {
+    fn device(&self) -> tch::Device {
+        self.model.device()
+    }
+
     fn forward_t(&self, batch: &SceneBatch, train: bool) -> SceneOutput {
         let out = self.model.forward_t(&batch.to_float_kind(self.precision.kind()), train);
         SceneOutput {

@@ -200,6 +200,10 @@ pub fn spatial_features(context: &Tensor) -> Tensor {
 }
 
 impl SceneGraphModel for Sgfn {
+    fn device(&self) -> tch::Device {
+        self.object_encoder.device()
+    }
+
     fn forward_t(&self, batch: &SceneBatch, train: bool) -> SceneOutput {
         let subj = batch.edge_index.get(0);
         let obj = batch.edge_index.get(1);

@@ -141,6 +141,10 @@ impl Sgpn {
 }
 
 impl SceneGraphModel for Sgpn {
+    fn device(&self) -> tch::Device {
+        self.object_encoder.device()
+    }
+
     fn forward_t(&self, batch: &SceneBatch, train: bool) -> SceneOutput {
         let subj = batch.edge_index.get(0);
         let obj = batch.edge_index.get(1);

@@ -30,6 +30,7 @@ pub struct PredictRequest {
     pub threads: usize,
     /// What the model computes in (`ksgn_run::LoadedModel::at_precision`), online mode included.
     pub precision: ksgn_model::Precision,
+    pub device: ksgn_model::DeviceChoice,
 }
 
 /// The sample builder of a one-shot prediction: the training preprocessing without its
@@ -46,7 +47,7 @@ pub const ONLINE_TIMINGS_FILE: &str = "online_frames.tsv";
 /// summary of what was written.
 pub fn run_request(req: &PredictRequest, mut print: impl FnMut(&str)) -> Result<String> {
     tch::set_num_threads(req.threads.max(1) as i32);
-    let loaded = load_model(&req.run_dir, &req.expect)?.at_precision(req.precision);
+    let loaded = load_model(&req.run_dir, &req.expect, req.device.resolve()?)?.at_precision(req.precision);
     let labels = loaded.setting.labels();
     let cfg = PredictConfig {
         model_name: loaded.kind.id().into(),

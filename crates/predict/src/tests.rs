@@ -347,7 +347,9 @@ fn checkpoint_loads_and_rejects_another_setting_model_or_a_missing_knowledge_gra
     let tmp = tempfile::tempdir().unwrap();
     let run = tmp.path().join("run-sgfn");
     let (_vs, saved) = write_run(&run, ModelKind::Sgfn, Setting::O27R7, None);
-    let loaded = load_run(&run, &Expect { setting: Some(Setting::O27R7), model: Some(ModelKind::Sgfn) }).unwrap();
+    let loaded =
+        load_run(&run, &Expect { setting: Some(Setting::O27R7), model: Some(ModelKind::Sgfn) }, tch::Device::Cpu)
+            .unwrap();
     assert_eq!((loaded.setting, loaded.kind), (Setting::O27R7, ModelKind::Sgfn));
     assert_eq!(loaded.prep.points_per_object, 32);
     // The loaded weights are the saved ones: same predictions as the saving model.
@@ -360,16 +362,16 @@ fn checkpoint_loads_and_rejects_another_setting_model_or_a_missing_knowledge_gra
     let b = run_model(saved.as_ref(), &prepared.sample, labels).unwrap();
     assert_eq!(a, b);
     // Another setting or model than asked for.
-    let e = load_run(&run, &Expect { setting: Some(Setting::O160R26), model: None }).err().unwrap();
+    let e = load_run(&run, &Expect { setting: Some(Setting::O160R26), model: None }, tch::Device::Cpu).err().unwrap();
     assert!(matches!(e, RunError::Mismatch { .. }) && e.to_string().contains("o160r26"), "{e}");
-    let e = load_run(&run, &Expect { setting: None, model: Some(ModelKind::Ksgn) }).err().unwrap();
+    let e = load_run(&run, &Expect { setting: None, model: Some(ModelKind::Ksgn) }, tch::Device::Cpu).err().unwrap();
     assert!(e.to_string().contains("model ksgn") && e.to_string().contains("model sgfn"), "{e}");
     // Weights of another model under this config.
     let other = tmp.path().join("run-sgpn");
     write_run(&other, ModelKind::Sgpn, Setting::O27R7, None);
     std::fs::copy(other.join("config.toml"), tmp.path().join("sgpn.toml")).unwrap();
     std::fs::copy(run.join("config.toml"), other.join("config.toml")).unwrap();
-    let e = load_run(&other, &Expect::default()).err().unwrap();
+    let e = load_run(&other, &Expect::default(), tch::Device::Cpu).err().unwrap();
     assert!(
         matches!(e, RunError::CheckpointMismatch { field: "model", .. })
             && e.to_string().contains("model sgpn, the run expects sgfn"),
@@ -378,15 +380,18 @@ fn checkpoint_loads_and_rejects_another_setting_model_or_a_missing_knowledge_gra
     // The same weights without meta.json (a checkpoint of an older version): the tensor check.
     let last = ksgn_run::checkpoint::current(&other, ksgn_run::checkpoint::CheckpointKind::Last).unwrap().unwrap();
     std::fs::remove_file(last.join(ksgn_run::checkpoint::META_FILE)).unwrap();
-    let e = load_run(&other, &Expect::default()).err().unwrap().to_string();
+    let e = load_run(&other, &Expect::default(), tch::Device::Cpu).err().unwrap().to_string();
     assert!(e.contains("weights.safetensors") && e.matches("tensor ").count() == 1, "{e}");
     // KSGN whose knowledge-graph file is missing.
     let ksgn = tmp.path().join("run-ksgn");
     write_run(&ksgn, ModelKind::Ksgn, Setting::O27R7, Some(&tmp.path().join("no-such-kg.json")));
-    let e = load_run(&ksgn, &Expect::default()).err().unwrap();
+    let e = load_run(&ksgn, &Expect::default(), tch::Device::Cpu).err().unwrap();
     assert!(matches!(e, RunError::MissingKnowledgeGraph { .. }) && e.to_string().contains("no-such-kg.json"), "{e}");
     // Not a run directory.
-    assert!(matches!(load_run(tmp.path(), &Expect::default()).err().unwrap(), RunError::Format { .. }));
+    assert!(matches!(
+        load_run(tmp.path(), &Expect::default(), tch::Device::Cpu).err().unwrap(),
+        RunError::Format { .. }
+    ));
 }
 
 /// A run loaded at bf16 (`--precision bf16`) predicts what it predicts at fp32, to bf16's
@@ -396,8 +401,8 @@ fn bf16_loaded_run_predicts_like_fp32_one_shot_and_online() {
     let tmp = tempfile::tempdir().unwrap();
     let run = tmp.path().join("run-sgfn");
     write_run(&run, ModelKind::Sgfn, Setting::O27R7, None);
-    let fp32 = load_run(&run, &Expect::default()).unwrap();
-    let bf16 = load_run(&run, &Expect::default()).unwrap().at_precision(ksgn_model::Precision::Bf16);
+    let fp32 = load_run(&run, &Expect::default(), tch::Device::Cpu).unwrap();
+    let bf16 = load_run(&run, &Expect::default(), tch::Device::Cpu).unwrap().at_precision(ksgn_model::Precision::Bf16);
     assert_eq!(bf16.precision, ksgn_model::Precision::Bf16);
     assert!(bf16.vs.trainable_variables().iter().all(|t| t.kind() == tch::Kind::BFloat16));
     let scan = small_synth_scan(5, 3000, 5);

@@ -169,8 +169,10 @@ pub fn build_run_model(
 }
 
 /// Loads the best checkpoint of a run (the last one when the run never validated) into a fresh
-/// model of its saved config, refusing a checkpoint of another run ([`load_weights`]).
-pub fn load_model(run_dir: &Path, expect: &Expect) -> Result<LoadedModel> {
+/// model of its saved config on `device`, refusing a checkpoint of another run ([`load_weights`]).
+/// The model is built there (KSGN's fixed graph buffers are not VarStore variables, so a later
+/// move of the VarStore would leave them behind).
+pub fn load_model(run_dir: &Path, expect: &Expect, device: tch::Device) -> Result<LoadedModel> {
     let bad = |msg: String| RunError::Format { path: run_dir.to_path_buf(), msg };
     let config_path = run_dir.join(CONFIG_FILE);
     if !config_path.is_file() {
@@ -200,7 +202,7 @@ pub fn load_model(run_dir: &Path, expect: &Expect) -> Result<LoadedModel> {
     let weights = dir.join(WEIGHTS_FILE);
     let kg = load_knowledge_graph(&config, run_dir)?;
     let identity = run_identity(&config, run_dir)?;
-    let mut vs = tch::nn::VarStore::new(tch::Device::Cpu);
+    let mut vs = tch::nn::VarStore::new(device);
     let model = build_run_model(&config, kg.as_ref(), &vs.root())?;
     load_weights(&dir, &mut vs, Some(&identity))?;
     let prep = config.prep.prep_config(config.setting);

@@ -60,6 +60,9 @@ pub struct ReproduceOptions {
     pub plateau_check: bool,
     /// Also run the knowledge probe at full size (`probe/`, `probe.md`).
     pub probe: bool,
+    /// Where the planned tasks train and evaluate (`--plan`); the launcher of an in-place study
+    /// carries its own ([`Launcher::device`]).
+    pub device: ksgn_model::DeviceChoice,
 }
 
 /// How the study trains one run. The binary launches each run as its own `ksgn train` process
@@ -69,9 +72,14 @@ pub trait Launcher: Sync {
     /// Trains the run of `cfg` (its directory is `cfg.out`) to the end of its budget, resuming
     /// whatever the directory holds and extending a finished run whose budget was smaller.
     fn train(&self, cfg: &TrainConfig) -> Result<()>;
+
+    /// Where its runs train; the study evaluates them there too.
+    fn device(&self) -> ksgn_model::DeviceChoice {
+        ksgn_model::DeviceChoice::Cpu
+    }
 }
 
-/// Trains in this process (deterministic with `jobs = 1`).
+/// Trains in this process (deterministic with `jobs = 1`), on the CPU.
 pub struct InProcess {
     pub progress: bool,
 }
@@ -79,7 +87,7 @@ pub struct InProcess {
 impl Launcher for InProcess {
     fn train(&self, cfg: &TrainConfig) -> Result<()> {
         let progress = ksgn_train::Progress::auto(self.progress);
-        ksgn_train::train(cfg, &RunOptions { resume: true, progress, extend: true, stop: None })?;
+        ksgn_train::train(cfg, &RunOptions { resume: true, progress, extend: true, ..Default::default() })?;
         Ok(())
     }
 }
@@ -510,7 +518,7 @@ fn run_job(
     launcher.train(cfg).map_err(|e| StudyError::Run { run: format!("train {name}"), source: Box::new(e) })?;
     record(format!("train {name}"), t.elapsed().as_secs_f64())?;
     let t = Instant::now();
-    evaluate_checkpoint(run_dir, None, Split::Test, ksgn_model::Precision::Fp32, &eval_dir)?;
+    evaluate_checkpoint(run_dir, None, Split::Test, ksgn_model::Precision::Fp32, launcher.device(), &eval_dir)?;
     record(format!("eval {name}"), t.elapsed().as_secs_f64())?;
     eprintln!("[reproduce] finished {}", run_dir.display());
     Ok(())

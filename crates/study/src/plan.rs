@@ -51,12 +51,13 @@ pub fn write_plan(opts: &ReproduceOptions, dir: &Path, exe: &Path, collect: &str
         let _ = writeln!(task, "  {}", quote(c));
     }
     task.push_str(
-        ")\n\
+        &")\n\
          n=\"${1:?usage: task.sh N (a task number)}\"\n\
          cfg=\"${configs[$n]:?no task $n in this plan}\"\n\
          run=\"$(dirname \"$cfg\")\"\n\
-         \"$KSGN\" train --resume --extend --config \"$cfg\"\n\
-         \"$KSGN\" eval --checkpoint \"$run\" --split test --out \"$run/eval-test\"\n",
+         \"$KSGN\" train --resume --extend --device {device} --config \"$cfg\"\n\
+         \"$KSGN\" eval --checkpoint \"$run\" --split test --device {device} --out \"$run/eval-test\"\n"
+            .replace("{device}", &opts.device.to_string()),
     );
     let sbatch = format!(
         "#!/usr/bin/env bash\n\
@@ -65,13 +66,15 @@ pub fn write_plan(opts: &ReproduceOptions, dir: &Path, exe: &Path, collect: &str
          #SBATCH --job-name=ksgn-study\n\
          #SBATCH --array=0-{last}\n\
          #SBATCH --cpus-per-task={threads}\n\
-         #SBATCH --output={logs}/%A_%a.log\n\
+         #SBATCH --output={logs}/%A_%a.log\n{gres}\
          exec bash {task_sh} \"${{SLURM_ARRAY_TASK_ID:?not a SLURM array task}}\"\n",
         script = dir.join("study.sbatch").display(),
         collect_sh = dir.join("collect.sh").display(),
         last = n.saturating_sub(1),
         threads = opts.threads.max(1),
         logs = dir.join("logs").display(),
+        // A CUDA plan asks SLURM for one GPU per task (the task uses the device it names).
+        gres = if matches!(opts.device, ksgn_model::DeviceChoice::Cpu) { "" } else { "#SBATCH --gres=gpu:1\n" },
         task_sh = quote(&dir.join("task.sh")),
     );
     let jobs: String = (0..n).map(|i| format!("bash {} {i}\n", quote(&dir.join("task.sh")))).collect();

@@ -65,7 +65,7 @@ impl Progress {
 pub const PROGRESS_LINE_INTERVAL: Duration = Duration::from_secs(30);
 
 /// Controls besides the configuration.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone)]
 pub struct LoopHooks {
     /// Continue from the run directory's last checkpoint instead of refusing a non-empty run.
     pub resume: bool,
@@ -83,6 +83,22 @@ pub struct LoopHooks {
     /// What the run is: written into every checkpoint, and a resumed checkpoint must match it.
     /// `None` in tests of the loop alone (checkpoints then record only their layer shapes).
     pub identity: Option<checkpoint::RunIdentity>,
+    /// Where the weights, optimizer state and batches live (the CPU by default).
+    pub device: Device,
+}
+
+impl Default for LoopHooks {
+    fn default() -> Self {
+        LoopHooks {
+            resume: false,
+            stop_after: None,
+            progress: Progress::default(),
+            stop: None,
+            extend: false,
+            identity: None,
+            device: Device::Cpu,
+        }
+    }
 }
 
 /// How a call of [`train_loop`] ended.
@@ -159,7 +175,7 @@ pub fn scene_losses(
         0.0,
     );
     let l_pred = if batch.n_edges() == 0 {
-        Tensor::zeros([], (Kind::Float, Device::Cpu))
+        Tensor::zeros([], (Kind::Float, batch.object_labels.device()))
     } else {
         let w = (weighting == ClassWeighting::Reference)
             .then(|| dynamic_predicate_weights(&batch.predicate_targets).unsqueeze(0));
@@ -210,7 +226,7 @@ pub fn train_loop(
     }
     ksgn_plumbing::create_dir_all(run_dir)?;
     tch::manual_seed(derive_seed(seed, STREAM_INIT, 0) as i64);
-    let mut vs = nn::VarStore::new(Device::Cpu);
+    let mut vs = nn::VarStore::new(hooks.device);
     let model = factory(&vs.root())?;
     let mut adam = Adam::new(&vs, optim.learning_rate);
 
@@ -242,7 +258,7 @@ pub fn train_loop(
     }
 
     let object_weights = (optim.class_weighting == ClassWeighting::Reference)
-        .then(|| Tensor::from_slice(&object_class_weights(train, n_classes)));
+        .then(|| Tensor::from_slice(&object_class_weights(train, n_classes)).to_device(hooks.device));
     let bar = if hooks.progress == Progress::Bar { ProgressBar::new(optim.iterations) } else { ProgressBar::hidden() };
     bar.set_style(
         ProgressStyle::with_template("{prefix} [{bar:30}] {pos}/{len} {msg} ETA {eta}")
@@ -291,7 +307,7 @@ pub fn train_loop(
         if sample.n_objects() > 0 {
             sample.check_shapes().map_err(|msg| TrainError::BadSample { scan_id: sample.scan_id.clone(), msg })?;
             tch::manual_seed(derive_seed(seed, STREAM_TORCH, it) as i64);
-            let batch = SceneBatch::from_sample(&sample, Device::Cpu);
+            let batch = SceneBatch::from_sample(&sample, hooks.device);
             let out = model.forward_t(&batch, true);
             let (total, l_obj, l_pred) =
                 scene_losses(&out, &batch, optim.lambda_obj, optim.class_weighting, object_weights.as_ref());

@@ -24,6 +24,8 @@ pub struct RunOptions {
     /// With `resume`: a finished run may be given more iterations (`optim.iterations` larger
     /// than the saved config's; everything else must agree).
     pub extend: bool,
+    /// Where to train (not part of the config: a run moves between machines; the CPU by default).
+    pub device: ksgn_model::DeviceChoice,
 }
 
 /// What a finished (or already finished) run reports.
@@ -66,6 +68,8 @@ fn model_factory<'a>(cfg: &'a TrainConfig, kg: Option<&'a KnowledgeGraph>) -> Bo
 /// Trains one run: writes `config.toml`, `metrics.csv` and `checkpoints/` into `cfg.out`. A
 /// finished run is returned as is; an unfinished one needs `resume`.
 pub fn train(cfg: &TrainConfig, opts: &RunOptions) -> Result<RunSummary> {
+    // First: a device this machine lacks is refused before the run directory is touched.
+    let device = opts.device.resolve()?;
     tch::set_num_threads(cfg.threads.max(1) as i32);
     ksgn_plumbing::create_dir_all(&cfg.out)?;
     let _lock = ksgn_plumbing::lock_run_dir(&cfg.out).map_err(ksgn_run::RunError::from)?;
@@ -106,6 +110,7 @@ pub fn train(cfg: &TrainConfig, opts: &RunOptions) -> Result<RunSummary> {
         stop: opts.stop,
         extend: opts.extend,
         identity: Some(identity),
+        device,
     };
     let out = engine::train_loop(
         &cfg.out,
@@ -163,15 +168,16 @@ fn resume_conflict(saved: &TrainConfig, cfg: &TrainConfig, extend: bool) -> Opti
 /// run's candidate-edge rule) and writes `metrics.json`, `metrics.csv`, `per_class.csv` and the
 /// object confusion matrix (`confusion.csv`, `confusion.png`) to `out`.
 /// `data` replaces the run's dataset (a dataset root or prep cache moved or on another machine);
-/// `precision` is what the model computes in (`ksgn_run::LoadedModel::at_precision`).
+/// `precision` is what the model computes in (`ksgn_run::LoadedModel::at_precision`), on `device`.
 pub fn evaluate_checkpoint(
     run_dir: &Path,
     data: Option<&Path>,
     split: Split,
     precision: Precision,
+    device: ksgn_model::DeviceChoice,
     out: &Path,
 ) -> Result<Metrics> {
-    let loaded = load_model(run_dir, &Expect::default())?.at_precision(precision);
+    let loaded = load_model(run_dir, &Expect::default(), device.resolve()?)?.at_precision(precision);
     let mut cfg = loaded.config.clone();
     if let Some(data) = data {
         cfg.data = data.to_path_buf();

@@ -82,6 +82,10 @@ impl TinyModel {
 }
 
 impl SceneGraphModel for TinyModel {
+    fn device(&self) -> tch::Device {
+        self.obj_embed.ws.device()
+    }
+
     fn forward_t(&self, batch: &SceneBatch, train: bool) -> SceneOutput {
         let h = self.obj_embed.forward(&batch.object_context).relu().dropout(0.2, train);
         let object_logits = self.obj_head.forward(&h);

@@ -38,8 +38,15 @@ fn synthetic_dataset_trains_and_evaluates() {
     let again = train(&cfg, &RunOptions { resume: true, ..Default::default() }).unwrap();
     assert_eq!(again.state, summary.state);
 
-    let m = evaluate_checkpoint(&cfg.out, None, Split::Test, ksgn_model::Precision::Fp32, &cfg.out.join("eval-test"))
-        .unwrap();
+    let m = evaluate_checkpoint(
+        &cfg.out,
+        None,
+        Split::Test,
+        ksgn_model::Precision::Fp32,
+        ksgn_model::DeviceChoice::Cpu,
+        &cfg.out.join("eval-test"),
+    )
+    .unwrap();
     assert!(m.counts.objects > 0);
     assert!((0.0..=1.0).contains(&m.obj_at_1) && m.obj_at_5 >= m.obj_at_1);
     for f in ["metrics.json", "metrics.csv", "per_class.csv", "confusion.csv", "confusion.png"] {
