@@ -157,3 +157,33 @@ fn device_flag_selects_the_device_or_says_why_not() {
         assert!(r.stderr.contains("--device cuda") && r.stderr.contains("no CUDA device"), "{}", r.describe());
     }
 }
+
+/// `scripts/device-check.sh`: CPU against CPU its comparison passes with identical losses (the
+/// script's own check), and without a GPU `cuda` reports that nothing was compared and exits 0.
+#[test]
+fn device_check_script_compares_losses_and_reports_a_missing_gpu() {
+    let script = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scripts/device-check.sh");
+    let run = |device: &str| {
+        let out = std::process::Command::new("bash")
+            .arg(&script)
+            .args([device, "2"])
+            .env("KSGN", common::KSGN)
+            .output()
+            .unwrap();
+        let text = format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+        (out.status.success(), text)
+    };
+    let (ok, text) = run("cpu");
+    assert!(ok && text.contains("all models agree between cpu and cpu"), "{text}");
+    for model in ["sgpn", "sgfn", "ksgn"] {
+        assert!(
+            text.contains(&format!("{model} iteration 2:")) && text.contains(&format!("{model}: losses agree")),
+            "{text}"
+        );
+    }
+    assert!(text.contains("(relative 0.00e+00"), "{text}");
+    if !tch::Cuda::is_available() {
+        let (ok, text) = run("cuda");
+        assert!(ok && text.contains("no GPU available here") && text.contains("nothing compared"), "{text}");
+    }
+}
