@@ -6,6 +6,7 @@ mod limits;
 mod predict;
 mod prep;
 mod synth;
+mod table;
 mod train;
 
 use clap::{Parser, Subcommand};
@@ -38,6 +39,8 @@ enum Command {
     Eval(train::EvalArgs),
     /// Run the whole Table II study: data, prep, knowledge graphs, 8 runs, tables, plots.
     Reproduce(train::ReproduceArgs),
+    /// Table II and the ablation table from any evaluated runs (yours, a study's, several machines').
+    Table(table::TableArgs),
     /// Predict the scene graph of a scan (one-shot or online over growing frames).
     Predict(predict::PredictArgs),
     /// Run the benchmarks and write BENCHMARKS.md.
@@ -63,6 +66,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Train(a) => train::run(&a),
         Command::Eval(a) => train::run_eval(&a),
         Command::Reproduce(a) => train::run_reproduce(&a),
+        Command::Table(a) => table::run(&a),
         Command::Predict(a) => predict::run(&a),
         Command::Bench(a) => ksgn_bench::run(&a),
         Command::Vocab { setting } => {

@@ -10,7 +10,7 @@ use std::path::PathBuf;
 
 /// A split by name; `val` is accepted for `validation` (3DSSG reports on its validation split
 /// and names it so).
-fn parse_split(s: &str) -> Result<Split, String> {
+pub(crate) fn parse_split(s: &str) -> Result<Split, String> {
     let s = if s == "val" { "validation" } else { s };
     Split::ALL
         .into_iter()

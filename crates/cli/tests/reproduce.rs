@@ -159,3 +159,45 @@ fn planned_tasks_collect_to_the_in_process_table() {
     assert_eq!(r.code, Some(0), "{}", r.describe());
     assert!(r.stdout.contains(": identical"), "{}", r.describe());
 }
+
+/// `ksgn table --runs`: from a study's run directories it builds the study's own Table II (CSV
+/// byte for byte); runs copied anywhere tabulate the same; an unevaluated run and a seed given
+/// twice are errors naming the runs; `--reference none` drops the paper rows.
+#[test]
+fn table_from_runs_rebuilds_the_studys_table() {
+    let (_, study) = tiny_study();
+    let t = tempfile::tempdir().unwrap();
+    let out = t.path().join("tables");
+    let r = ksgn(&[&"table", &"--runs", &study.join("runs"), &"--out", &out]);
+    assert_eq!(r.code, Some(0), "{}", r.describe());
+    let csv = |p: &std::path::Path| std::fs::read_to_string(p.join("table2.csv")).unwrap();
+    assert_eq!(csv(&out), csv(study), "ksgn table and the study disagree");
+    assert!(r.stdout.contains("KSGN (external KG)") && r.stdout.contains("*Paper:*"), "{}", r.describe());
+    assert!(out.join("ablation.md").exists() && out.join("table2.tex").exists());
+
+    // Hand-made: two runs copied elsewhere, listed one by one.
+    let (a, b) = (t.path().join("mine/sgfn-a"), t.path().join("mine/sgpn-b"));
+    copy_dir(&study.join("runs/o160r26/sgfn-seed1"), &a);
+    copy_dir(&study.join("runs/o160r26/sgpn-seed1"), &b);
+    let r = ksgn(&[&"table", &"--runs", &a, &b, &"--reference", &"none"]);
+    assert_eq!(r.code, Some(0), "{}", r.describe());
+    assert!(
+        r.stdout.contains("| SGFN") && r.stdout.contains("| SGPN") && !r.stdout.contains("*Paper:*"),
+        "{}",
+        r.describe()
+    );
+
+    let twice = t.path().join("mine/sgfn-again");
+    copy_dir(&a, &twice);
+    let r = ksgn(&[&"table", &"--runs", &t.path().join("mine")]);
+    assert_ne!(r.code, Some(0), "{}", r.describe());
+    assert!(r.stderr.contains("sgfn-again") && r.stderr.contains("seed 1 twice"), "{}", r.describe());
+    std::fs::remove_dir_all(twice.join("eval-test")).unwrap();
+    let r = ksgn(&[&"table", &"--runs", &twice]);
+    assert_ne!(r.code, Some(0), "{}", r.describe());
+    assert!(
+        r.stderr.contains("not evaluated on the test split") && r.stderr.contains("ksgn eval --checkpoint"),
+        "{}",
+        r.describe()
+    );
+}

@@ -29,6 +29,9 @@ pub enum StudyError {
     /// The knowledge probe was asked for something it does not have.
     #[error("knowledge probe: {0}")]
     Probe(String),
+    /// `ksgn table` was given runs it cannot tabulate.
+    #[error("ksgn table: {0}")]
+    Table(String),
     /// A launched training process failed.
     #[error("{msg}")]
     Launch { msg: String },

@@ -9,6 +9,7 @@ mod error;
 pub mod plan;
 pub mod probe;
 pub mod significance;
+pub mod table;
 
 pub use compare::{compare_tables, describe as describe_differences, CellDiff};
 
