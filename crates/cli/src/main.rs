@@ -31,6 +31,8 @@ enum Command {
     SynthStats(synth::SynthStatsArgs),
     /// Preprocess a 3RScan/3DSSG dataset into cached training samples.
     Prep(prep::PrepArgs),
+    /// Check a 3RScan + 3DSSG download (files, splits, annotations) before anything trains.
+    CheckData(prep::CheckDataArgs),
     /// Build the commonsense knowledge graph (external, internal or dataset statistics).
     Kg(kg::KgArgs),
     /// Train SGPN, SGFN or KSGN.
@@ -62,6 +64,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Synth(a) => synth::run(&a),
         Command::SynthStats(a) => synth::run_stats(&a),
         Command::Prep(a) => prep::run(&a),
+        Command::CheckData(a) => prep::run_check(&a),
         Command::Kg(a) => kg::run(&a),
         Command::Train(a) => train::run(&a),
         Command::Eval(a) => train::run_eval(&a),

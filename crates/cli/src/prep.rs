@@ -9,10 +9,14 @@ use std::path::PathBuf;
 
 #[derive(clap::Args, Debug)]
 pub struct PrepArgs {
-    /// Dataset root: `<root>/<scan_id>/labels.instances.annotated.v2.ply` + `semseg.v2.json`, and
-    /// `relationships.json`, split files or `3RScan.json` at the root.
-    #[arg(long)]
+    /// The 3RScan root (`--scans` is the same flag): `<root>/<scan_id>/labels.instances.annotated.v2.ply`,
+    /// `semseg.v2.json` and `3RScan.json`; also the 3DSSG files (`relationships.json` or
+    /// `relationships_{train,validation}.json`, split lists) unless --annotations names their folder.
+    #[arg(long, visible_alias = "scans")]
     pub data: PathBuf,
+    /// The 3DSSG root, when it is not the 3RScan root (the downloads unpack separately).
+    #[arg(long)]
+    pub annotations: Option<PathBuf>,
     /// Label setting: o160r26, o27r7 or scannet20.
     #[arg(long, default_value = "o160r26")]
     pub setting: ksgn_vocab::Setting,
@@ -71,10 +75,39 @@ pub fn run(args: &PrepArgs) -> anyhow::Result<()> {
     };
     let cache = args.cache.clone().unwrap_or_else(|| args.data.join(".ksgn-cache"));
     let policy = DropPolicy { strict: args.strict, allow_lossy: args.allow_lossy };
-    let ds = prepare_with_threads(&args.data, &cfg, &cache, !args.quiet, args.threads, policy)
+    let roots = ksgn_pointcloud::cache::DatasetRoots::new(&args.data, args.annotations.as_deref());
+    let ds = prepare_with_threads(&roots, &cfg, &cache, !args.quiet, args.threads, policy)
         .with_context(|| format!("preprocessing {}", args.data.display()))?;
     print!("{}", ds.summary);
     println!("cache: {}", ds.dir.display());
+    Ok(())
+}
+
+/// `ksgn check-data`: verify a download before anything trains (`ksgn_pointcloud::check`).
+#[derive(clap::Args, Debug)]
+pub struct CheckDataArgs {
+    /// The 3RScan root (scan folders, `3RScan.json`); `--data` is the same flag.
+    #[arg(long, visible_alias = "data")]
+    pub scans: PathBuf,
+    /// The 3DSSG root (relationships files, split lists), when it is not the 3RScan root.
+    #[arg(long)]
+    pub annotations: Option<PathBuf>,
+    /// Also write the check as JSON here.
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+}
+
+pub fn run_check(args: &CheckDataArgs) -> anyhow::Result<()> {
+    let roots = ksgn_pointcloud::cache::DatasetRoots::new(&args.scans, args.annotations.as_deref());
+    let check = ksgn_pointcloud::check::check_data(&roots)
+        .with_context(|| format!("checking the dataset in {}", args.scans.display()))?;
+    print!("{check}");
+    if let Some(path) = &args.json {
+        ksgn_plumbing::write_atomic(path, serde_json::to_string_pretty(&check)?.as_bytes())?;
+    }
+    if !check.problems.is_empty() {
+        anyhow::bail!("{} problem(s) in the dataset (listed above)", check.problems.len());
+    }
     Ok(())
 }
 

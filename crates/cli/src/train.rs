@@ -227,9 +227,16 @@ pub struct ReproduceArgs {
     /// 8 rows × 3 seeds on 2 cores, measured in results/README.md) or paper.
     #[arg(long, default_value = "quick")]
     pub preset: Preset,
-    /// Real 3RScan + 3DSSG root; without it the embedded synthetic default dataset is generated.
-    #[arg(long)]
+    /// Real 3RScan root (`--scans` is the same flag; also the 3DSSG files unless --annotations
+    /// names their folder); without it the embedded synthetic default dataset is generated.
+    #[arg(long, visible_alias = "scans")]
     pub data: Option<PathBuf>,
+    /// The 3DSSG root, when it is not the 3RScan root.
+    #[arg(long, requires = "data")]
+    pub annotations: Option<PathBuf>,
+    /// Where the prepared samples go (default `<data>/.ksgn-cache`, inside the dataset).
+    #[arg(long)]
+    pub cache: Option<PathBuf>,
     /// Number of seeds per run (tables report mean ± SD; differences pool the seeds).
     #[arg(long, default_value_t = 3)]
     pub seeds: u64,
@@ -311,6 +318,8 @@ pub fn run_reproduce(args: &ReproduceArgs) -> anyhow::Result<()> {
         plateau_check: args.plateau_check,
         probe: args.probe,
         device: args.device,
+        annotations: args.annotations.clone(),
+        cache: args.cache.clone(),
     };
     let exe = std::env::current_exe().context("locating the ksgn executable")?;
     let report = if let Some(dir) = &args.plan {

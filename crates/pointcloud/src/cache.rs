@@ -35,7 +35,7 @@ const MAGIC: &[u8; 8] = b"KSGNSMP1";
 const FORMAT_VERSION: u32 = 2;
 const MANIFEST: &str = "manifest.json";
 /// 3DSSG_subset files used when the full `relationships.json` is absent (sub-graphs merged per scan).
-const SUBSET_FILES: [&str; 2] = ["relationships_train.json", "relationships_validation.json"];
+pub(crate) const SUBSET_FILES: [&str; 2] = ["relationships_train.json", "relationships_validation.json"];
 const MAX_EXAMPLES: usize = 20;
 /// Dropped records listed in the summary; the report file has them all.
 const MAX_DROPPED_LISTED: usize = 5;
@@ -387,6 +387,57 @@ pub fn decode_samples(bytes: &[u8], path: &Path) -> Result<Vec<SceneSample>, Pre
 
 // ---------------------------------------------------------------- dataset
 
+/// Where a dataset's files are. The 3RScan download holds the scan folders
+/// (`<scans>/<scan_id>/labels.instances.annotated.v2.ply`, `semseg.v2.json`) and `3RScan.json`;
+/// the 3DSSG download holds the annotations (`relationships.json` or
+/// `relationships_{train,validation}.json`, and the split lists `*_scans.txt` where present).
+/// Both may be one folder (what `ksgn synth` writes): `From<&Path>` gives that.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct DatasetRoots {
+    pub scans: PathBuf,
+    pub annotations: PathBuf,
+}
+
+impl DatasetRoots {
+    /// Separate roots; `annotations = None` means both in `scans`.
+    pub fn new(scans: &Path, annotations: Option<&Path>) -> DatasetRoots {
+        DatasetRoots { scans: scans.to_path_buf(), annotations: annotations.unwrap_or(scans).to_path_buf() }
+    }
+
+    /// `3RScan.json`: in the scans root (3RScan's own file), else beside the annotations.
+    pub fn scenes_file(&self) -> PathBuf {
+        let in_scans = self.scans.join(SCENES_FILE);
+        if in_scans.exists() || self.annotations == self.scans {
+            in_scans
+        } else {
+            self.annotations.join(SCENES_FILE)
+        }
+    }
+
+    /// The folder named in errors about the dataset as a whole.
+    fn describe(&self) -> PathBuf {
+        self.scans.clone()
+    }
+}
+
+impl From<&Path> for DatasetRoots {
+    fn from(root: &Path) -> DatasetRoots {
+        DatasetRoots::new(root, None)
+    }
+}
+
+impl From<&PathBuf> for DatasetRoots {
+    fn from(root: &PathBuf) -> DatasetRoots {
+        DatasetRoots::new(root, None)
+    }
+}
+
+impl From<&DatasetRoots> for DatasetRoots {
+    fn from(roots: &DatasetRoots) -> DatasetRoots {
+        roots.clone()
+    }
+}
+
 /// Where the splits of a dataset root come from.
 enum SplitSource {
     /// The split files of this root (those that exist; an absent one is an empty split).
@@ -396,16 +447,25 @@ enum SplitSource {
 }
 
 impl SplitSource {
-    /// The split files if any exists, else `3RScan.json`.
-    fn of(root: &Path) -> Result<SplitSource, PrepError> {
+    /// The split files (in the annotations root) if any exists, else `3RScan.json`.
+    fn of(roots: &DatasetRoots) -> Result<SplitSource, PrepError> {
+        let root = &roots.annotations;
         if Split::ALL.iter().any(|s| root.join(s.scans_file()).exists()) {
             Ok(SplitSource::Files(root.to_path_buf()))
-        } else if root.join(SCENES_FILE).exists() {
-            Ok(SplitSource::Scenes(root.join(SCENES_FILE)))
+        } else if roots.scenes_file().exists() {
+            Ok(SplitSource::Scenes(roots.scenes_file()))
         } else {
             Err(PrepError::Dataset {
-                root: root.to_path_buf(),
-                msg: format!("no split files ({}, …) and no {SCENES_FILE}", Split::Train.scans_file()),
+                root: roots.describe(),
+                msg: if roots.annotations == roots.scans {
+                    format!("no split files ({}, …) and no {SCENES_FILE}", Split::Train.scans_file())
+                } else {
+                    format!(
+                        "no split files ({}, …) in {} and no {SCENES_FILE} in either root",
+                        Split::Train.scans_file(),
+                        root.display()
+                    )
+                },
             })
         }
     }
@@ -425,8 +485,10 @@ impl SplitSource {
 /// so is a split file naming a scan without a folder. A `3RScan.json` scan without a folder is
 /// not: that file indexes all of 3RScan, of which a dataset root may hold a part; prep counts it
 /// as a skipped scan.
-pub fn list_scans(root: &Path) -> Result<Vec<(Split, String)>, PrepError> {
-    let source = SplitSource::of(root)?;
+pub fn list_scans(roots: impl Into<DatasetRoots>) -> Result<Vec<(Split, String)>, PrepError> {
+    let roots: DatasetRoots = roots.into();
+    let root = &roots.scans;
+    let source = SplitSource::of(&roots)?;
     let listed: Vec<(Split, ListedScan)> = match &source {
         SplitSource::Files(_) => {
             let mut listed = Vec::new();
@@ -469,8 +531,10 @@ struct Relationships {
     by_scan: HashMap<String, (ScanRelationships, Vec<TupleOrigin>)>,
 }
 
-/// Relationships per scan: the full `relationships.json`, else the 3DSSG_subset files merged.
-fn load_relationships(root: &Path) -> Result<Relationships, PrepError> {
+/// Relationships per scan: the full `relationships.json`, else the 3DSSG_subset files merged
+/// (in the annotations root).
+fn load_relationships(roots: &DatasetRoots) -> Result<Relationships, PrepError> {
+    let root = &roots.annotations;
     let full = root.join(RELATIONSHIPS_FILE);
     let files: Vec<PathBuf> = if full.exists() {
         vec![full]
@@ -517,8 +581,11 @@ fn file_fingerprint(h: &mut Sha256, path: &Path) {
     }
 }
 
-/// Cache key of a dataset under a config (hex SHA-256).
-pub fn cache_key(root: &Path, cfg: &PrepConfig, scans: &[(Split, String)]) -> String {
+/// Cache key of a dataset under a config (hex SHA-256). Files are fingerprinted by name, size and
+/// modification time wherever they are, so one root and the same files in two roots key alike.
+pub fn cache_key(roots: impl Into<DatasetRoots>, cfg: &PrepConfig, scans: &[(Split, String)]) -> String {
+    let roots: DatasetRoots = roots.into();
+    let root = &roots.scans;
     let mut h = Sha256::new();
     h.update(FORMAT_VERSION.to_le_bytes());
     h.update(cfg.hash().as_bytes());
@@ -529,7 +596,8 @@ pub fn cache_key(root: &Path, cfg: &PrepConfig, scans: &[(Split, String)]) -> St
         .collect();
     root_files.extend(SUBSET_FILES.iter().map(|s| s.to_string()));
     for f in root_files {
-        file_fingerprint(&mut h, &root.join(f));
+        let path = if f == SCENES_FILE { roots.scenes_file() } else { roots.annotations.join(f) };
+        file_fingerprint(&mut h, &path);
     }
     for (split, id) in scans {
         h.update(split.name().as_bytes());
@@ -632,7 +700,7 @@ fn name_drops(
 /// Scans are processed in parallel on the current rayon pool; scans that cannot be used are
 /// counted by reason in the summary (with the first error messages), never silently dropped.
 pub fn prepare(
-    data_root: &Path,
+    data_root: impl Into<DatasetRoots>,
     cfg: &PrepConfig,
     cache_root: &Path,
     progress: bool,
@@ -643,17 +711,18 @@ pub fn prepare(
 /// [`prepare`] under `policy`: a refused drop is an error before anything is written, and a
 /// reused cache is checked again (the policy is not part of the key).
 pub fn prepare_with(
-    data_root: &Path,
+    data_root: impl Into<DatasetRoots>,
     cfg: &PrepConfig,
     cache_root: &Path,
     progress: bool,
     policy: DropPolicy,
 ) -> Result<PreparedDataset, PrepError> {
     cfg.validate()?;
+    let roots: DatasetRoots = data_root.into();
     let start = std::time::Instant::now();
-    let scans = list_scans(data_root)?;
-    let source = SplitSource::of(data_root)?;
-    let key = cache_key(data_root, cfg, &scans);
+    let scans = list_scans(&roots)?;
+    let source = SplitSource::of(&roots)?;
+    let key = cache_key(&roots, cfg, &scans);
     let dir = cache_root.join(format!("{}-{}", cfg.setting.name(), &key[..16]));
     if let Ok((m, _)) = read_manifest(&dir) {
         if m.key == key && m.config == *cfg {
@@ -664,7 +733,7 @@ pub fn prepare_with(
             return Ok(PreparedDataset { dir, config: m.config, summary });
         }
     }
-    let rels = load_relationships(data_root)?;
+    let rels = load_relationships(&roots)?;
 
     let bar = if progress { ProgressBar::new(scans.len() as u64) } else { ProgressBar::hidden() };
     bar.set_style(
@@ -674,7 +743,7 @@ pub fn prepare_with(
     let results: Vec<(Split, Result<ScanOutcome, ScanFailure>)> = scans
         .par_iter()
         .map(|(split, id)| {
-            let r = process_scan(data_root, id, &rels, cfg);
+            let r = process_scan(&roots.scans, id, &rels, cfg);
             bar.inc(1);
             (*split, r)
         })
@@ -725,7 +794,7 @@ pub fn prepare_with(
         let listed: usize = summary.splits.values().map(|s| s.scans_listed).sum();
         let first = summary.skip_examples.first().map(String::as_str).unwrap_or("no scan listed");
         return Err(PrepError::Dataset {
-            root: data_root.to_path_buf(),
+            root: roots.describe(),
             msg: format!("no usable scan ({listed} listed); first skip: {first}"),
         });
     }
@@ -763,19 +832,20 @@ pub fn prepare_with(
 
 /// [`prepare_with`] on a dedicated rayon pool of `threads` threads (`None` = the global pool).
 pub fn prepare_with_threads(
-    data_root: &Path,
+    data_root: impl Into<DatasetRoots>,
     cfg: &PrepConfig,
     cache_root: &Path,
     progress: bool,
     threads: Option<usize>,
     policy: DropPolicy,
 ) -> Result<PreparedDataset, PrepError> {
+    let data_root: DatasetRoots = data_root.into();
     match threads {
-        None => prepare_with(data_root, cfg, cache_root, progress, policy),
+        None => prepare_with(&data_root, cfg, cache_root, progress, policy),
         Some(n) => rayon::ThreadPoolBuilder::new()
             .num_threads(n.max(1))
             .build()
             .map_err(|e| PrepError::Config(format!("thread pool: {e}")))?
-            .install(|| prepare_with(data_root, cfg, cache_root, progress, policy)),
+            .install(|| prepare_with(&data_root, cfg, cache_root, progress, policy)),
     }
 }

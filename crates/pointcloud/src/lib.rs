@@ -15,6 +15,7 @@
 //!   benchmarks).
 
 pub mod cache;
+pub mod check;
 mod cloud;
 pub mod config;
 pub mod drops;

@@ -61,6 +61,10 @@ pub struct ReproduceOptions {
     pub plateau_check: bool,
     /// Also run the knowledge probe at full size (`probe/`, `probe.md`).
     pub probe: bool,
+    /// The 3DSSG annotations' folder when it is not `data` (the real downloads unpack separately).
+    pub annotations: Option<PathBuf>,
+    /// Where the prepared samples go (default `<data>/.ksgn-cache`, inside the dataset).
+    pub cache: Option<PathBuf>,
     /// Where the planned tasks train and evaluate (`--plan`); the launcher of an in-place study
     /// carries its own ([`Launcher::device`]).
     pub device: ksgn_model::DeviceChoice,
@@ -275,17 +279,15 @@ pub(crate) fn prepare_study(opts: &ReproduceOptions) -> Result<PreparedStudy> {
         })?;
     }
 
+    let roots = ksgn_pointcloud::cache::DatasetRoots::new(&data_root, opts.annotations.as_deref());
+    let cache = opts.cache.clone().unwrap_or_else(|| data_root.join(".ksgn-cache"));
     // 2. prep, both settings
     let prep_recipe = TrainConfig::preset(opts.preset, ModelKind::Ksgn, None, Setting::O160R26);
     let mut prep_dirs = BTreeMap::new();
     for setting in SETTINGS {
         let dir = timed(&mut times, &times_path, &format!("prep {setting}"), || {
-            let ds = ksgn_pointcloud::cache::prepare(
-                &data_root,
-                &prep_recipe.prep.prep_config(setting),
-                &data_root.join(".ksgn-cache"),
-                opts.progress,
-            )?;
+            let ds =
+                ksgn_pointcloud::cache::prepare(&roots, &prep_recipe.prep.prep_config(setting), &cache, opts.progress)?;
             Ok(ds.dir)
         })?;
         prep_dirs.insert(setting, dir);
@@ -330,8 +332,9 @@ pub(crate) fn prepare_study(opts: &ReproduceOptions) -> Result<PreparedStudy> {
                 ksgn_kg_build::build_external(setting, &sources)?.0.save(&no_fallback)?;
             }
             let stats_path = kg_path(setting, "stats");
-            if opts.ablate && !stats_path.exists() && data_root.join(ksgn_vocab::formats::RELATIONSHIPS_FILE).exists() {
-                stats_graph(setting, &data_root)?.save(&stats_path)?;
+            let relationships = roots.annotations.join(ksgn_vocab::formats::RELATIONSHIPS_FILE);
+            if opts.ablate && !stats_path.exists() && relationships.exists() {
+                stats_graph(setting, &roots)?.save(&stats_path)?;
             }
             Ok(())
         })?;
@@ -429,7 +432,7 @@ pub fn reproduce(opts: &ReproduceOptions, launcher: &dyn Launcher) -> Result<Str
         write_reports(&opts.out, &results, note, opts.ablate, &knowledge)
     })?;
     let total = started.elapsed().as_secs_f64();
-    let splits = split_sizes(&data_root)?;
+    let splits = split_sizes(&ksgn_pointcloud::cache::DatasetRoots::new(&data_root, opts.annotations.as_deref()))?;
     let readme = results_readme(opts, &data_root, synthetic, note, &splits, &times, total);
     write_atomic(&opts.out.join("README.md"), readme.as_bytes())?;
     let mut summary = format!(
@@ -454,13 +457,14 @@ pub fn reproduce(opts: &ReproduceOptions, launcher: &dyn Launcher) -> Result<Str
 
 /// The dataset-statistics knowledge graph of `data_root`, counted from its training split only:
 /// nothing derived from validation or test annotations reaches a model.
-pub fn stats_graph(setting: Setting, data_root: &Path) -> Result<KnowledgeGraph> {
-    let train: std::collections::HashSet<String> = ksgn_pointcloud::cache::list_scans(data_root)?
+pub fn stats_graph(setting: Setting, data: impl Into<ksgn_pointcloud::cache::DatasetRoots>) -> Result<KnowledgeGraph> {
+    let roots = data.into();
+    let train: std::collections::HashSet<String> = ksgn_pointcloud::cache::list_scans(&roots)?
         .into_iter()
         .filter(|(split, _)| *split == Split::Train)
         .map(|(_, id)| id)
         .collect();
-    let rel = data_root.join(ksgn_vocab::formats::RELATIONSHIPS_FILE);
+    let rel = roots.annotations.join(ksgn_vocab::formats::RELATIONSHIPS_FILE);
     let sources = ksgn_kg_build::KgSources::default();
     Ok(ksgn_kg_build::build_stats_with(setting, &rel, Some(&train), &sources)?.0)
 }
@@ -553,7 +557,7 @@ fn copy_run(from: &Path, to: &Path) -> Result<()> {
 }
 
 /// Scans per split of the dataset, in split order (train, validation, test).
-fn split_sizes(data_root: &Path) -> Result<Vec<(Split, usize)>> {
+fn split_sizes(data_root: &ksgn_pointcloud::cache::DatasetRoots) -> Result<Vec<(Split, usize)>> {
     let scans = ksgn_pointcloud::cache::list_scans(data_root)?;
     Ok([Split::Train, Split::Validation, Split::Test]
         .into_iter()
