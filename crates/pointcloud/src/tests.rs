@@ -855,3 +855,33 @@ fn dropped_records_of_merged_subset_files_name_their_file_and_entry() {
     assert_eq!(r.file, second);
     assert_eq!(r.position, RecordPosition::Relationship { entry: 1, index: 1 });
 }
+
+/// The annotation files moved to a separate root (`DatasetRoots`) key the cache as they did in
+/// the one root (renames keep name, size and time), so the samples are found again; and they
+/// are the same samples.
+#[test]
+fn separate_annotation_root_keys_and_prepares_as_one_root() {
+    use crate::cache::{cache_key, list_scans, DatasetRoots};
+    let t = tempfile::tempdir().unwrap();
+    let root = t.path().join("one");
+    write_dataset(&root, 5, 500, crate::ply::PlyFormat::Ascii, 4).unwrap();
+    let cfg = PrepConfig { points_per_object: 16, points_per_union: 16, ..PrepConfig::default() };
+    let one = prepare(&root, &cfg, &t.path().join("cache"), false).unwrap();
+    let key = cache_key(&root, &cfg, &list_scans(&root).unwrap());
+    let annotations = t.path().join("3DSSG");
+    std::fs::create_dir_all(&annotations).unwrap();
+    for split in Split::ALL {
+        std::fs::rename(root.join(split.scans_file()), annotations.join(split.scans_file())).unwrap();
+    }
+    let rel = ksgn_vocab::formats::RELATIONSHIPS_FILE;
+    std::fs::rename(root.join(rel), annotations.join(rel)).unwrap();
+    assert!(list_scans(&root).is_err(), "the scans root alone has no splits any more");
+    let roots = DatasetRoots::new(&root, Some(&annotations));
+    assert_eq!(cache_key(&roots, &cfg, &list_scans(&roots).unwrap()), key);
+    let two = prepare(&roots, &cfg, &t.path().join("cache"), false).unwrap();
+    assert!(two.summary.from_cache && two.dir == one.dir, "{:?}", two.summary);
+    let fresh = prepare(&roots, &cfg, &t.path().join("cache-2"), false).unwrap();
+    for split in Split::ALL {
+        assert_eq!(fresh.load_split(split).unwrap(), one.load_split(split).unwrap());
+    }
+}
