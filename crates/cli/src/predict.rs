@@ -17,7 +17,8 @@ pub struct PredictArgs {
     /// Name of the per-vertex instance-id property of the PLY.
     #[arg(long, default_value = "objectId")]
     pub instance_property: String,
-    /// Output directory (scene_graph.json, triplets.txt, scene_graph.dot/.svg, scan_by_class.ply).
+    /// Output directory (scene_graph.json, triplets.txt, scene_graph.dot/.svg/.png, scan_by_class.ply
+    /// and its legend).
     #[arg(long)]
     pub out: PathBuf,
     /// A triplet is reported iff its predicate score is at least this.

@@ -55,7 +55,7 @@ pub fn seed_band(seeds: &[Vec<CurvePoint>]) -> Vec<CurvePoint> {
 }
 
 const FONT: &[u8] = include_bytes!("../data/DejaVuSans.ttf");
-pub(crate) const FONT_FAMILY: &str = "sans-serif";
+pub const FONT_FAMILY: &str = "sans-serif";
 const SIZE: (u32, u32) = (900, 560);
 /// Colour-blind-safe palette (Okabe–Ito), then plotters' palette for more curves.
 const COLOURS: [RGBColor; 8] = [

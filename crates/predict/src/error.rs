@@ -38,6 +38,8 @@ pub enum PredictError {
     NoFrames { dir: PathBuf },
     #[error("`dot` failed on {path}: {msg}")]
     Dot { path: PathBuf, msg: String },
+    #[error("drawing {path}: {msg}")]
+    Plot { path: PathBuf, msg: String },
     #[error("{what}: {msg}")]
     Other { what: String, msg: String },
 }

@@ -15,6 +15,7 @@ pub mod error;
 pub mod graph;
 pub mod infer;
 pub mod input;
+pub mod layout;
 pub mod online;
 pub mod output;
 pub mod pipeline;

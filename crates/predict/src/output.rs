@@ -24,11 +24,13 @@ pub struct OutputFiles {
     pub dot: PathBuf,
     pub svg: PathBuf,
     pub svg_renderer: SvgRenderer,
+    /// The built-in picture as PNG (the same layout as the built-in SVG).
+    pub png: PathBuf,
     pub colored_ply: PathBuf,
     pub colored_ply_legend: PathBuf,
 }
 
-/// Writes the JSON graph, the triplet list, DOT, SVG and the class-coloured PLY of `scan`.
+/// Writes the JSON graph, the triplet list, DOT, SVG, PNG and the class-coloured PLY of `scan`.
 pub fn write_outputs(
     graph: &SceneGraph,
     scan: &PointCloud,
@@ -40,6 +42,8 @@ pub fn write_outputs(
     let triplets = out_dir.join(TRIPLETS_FILE);
     write_atomic(&triplets, graph.triplet_lines().as_bytes())?;
     let svg_renderer = write_dot_and_svg(graph, out_dir, GRAPH_STEM, dot_binary)?;
+    let png = out_dir.join(format!("{GRAPH_STEM}.png"));
+    crate::render::write_png(graph, &png)?;
     let class_of: std::collections::HashMap<u32, usize> = graph.objects.iter().map(|o| (o.id, o.class_index)).collect();
     let colored_ply = out_dir.join(COLORED_PLY_FILE);
     write_colored_ply(&colored_ply, scan, &class_of)?;
@@ -51,6 +55,7 @@ pub fn write_outputs(
         dot: out_dir.join(format!("{GRAPH_STEM}.dot")),
         svg: out_dir.join(format!("{GRAPH_STEM}.svg")),
         svg_renderer,
+        png,
         colored_ply,
         colored_ply_legend,
     })

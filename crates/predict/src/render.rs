@@ -1,10 +1,14 @@
-//! Pictures of a scene graph: Graphviz DOT, and SVG drawn by our own code (objects on a circle,
-//! in id order, so the layout is deterministic) or through `dot -Tsvg` when asked and available.
+//! Pictures of a scene graph: Graphviz DOT, and the built-in layout ([`crate::layout`]) as SVG
+//! and PNG, or the SVG through `dot -Tsvg` when asked and available.
 
 use crate::error::{io_err, PredictError, Result};
 use crate::graph::SceneGraph;
+use crate::layout::GraphLayout;
 use crate::ply_io::class_color;
 use ksgn_plumbing::write_atomic;
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
 use std::path::Path;
 
 /// Whether to render the SVG through Graphviz.
@@ -85,64 +89,136 @@ pub fn to_dot(g: &SceneGraph) -> String {
     s
 }
 
-/// The built-in SVG drawing: objects evenly on a circle in node order, relationships as arrows
-/// (a pair related both ways gets two arcs bent to opposite sides), labels escaped.
+/// The built-in SVG drawing of [`GraphLayout::of`]: support layers with coloured arrows, the other
+/// relationships listed beside the graph, labels escaped.
 pub fn to_svg(g: &SceneGraph) -> String {
-    let n = g.objects.len().max(1);
-    let radius = (60.0 * n as f64 / std::f64::consts::TAU).max(160.0);
-    let margin = 140.0;
-    let size = 2.0 * (radius + margin);
-    let c = size / 2.0;
-    let pos: Vec<(f64, f64)> = (0..g.objects.len())
-        .map(|i| {
-            let a = std::f64::consts::TAU * i as f64 / n as f64 - std::f64::consts::FRAC_PI_2;
-            (c + radius * a.cos(), c + radius * a.sin())
-        })
-        .collect();
-    let index: std::collections::HashMap<u32, usize> = g.objects.iter().enumerate().map(|(i, o)| (o.id, i)).collect();
+    let l = GraphLayout::of(g);
     let mut s = format!(
-        "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{size:.0}\" height=\"{size:.0}\" viewBox=\"0 0 {size:.0} {size:.0}\" font-family=\"Helvetica, Arial, sans-serif\">\n\
-         <title>{}</title>\n<defs><marker id=\"arrow\" viewBox=\"0 0 10 10\" refX=\"10\" refY=\"5\" markerWidth=\"7\" markerHeight=\"7\" orient=\"auto-start-reverse\"><path d=\"M 0 0 L 10 5 L 0 10 z\" fill=\"#444\"/></marker></defs>\n\
+        "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w:.0}\" height=\"{h:.0}\" viewBox=\"0 0 {w:.0} {h:.0}\" font-family=\"DejaVu Sans, Helvetica, Arial, sans-serif\">\n\
+         <title>{}</title>\n<defs><marker id=\"arrow\" viewBox=\"0 0 10 10\" refX=\"10\" refY=\"5\" markerWidth=\"7\" markerHeight=\"7\" orient=\"auto-start-reverse\"><path d=\"M 0 0 L 10 5 L 0 10 z\" fill=\"context-stroke\"/></marker></defs>\n\
          <rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n",
-        xml_escape(&format!("scene graph of {}", g.scan_id))
+        xml_escape(&format!("scene graph of {}", g.scan_id)),
+        w = l.width,
+        h = l.height,
     );
-    let node_r = 22.0;
-    s.push_str("<g class=\"relationships\">\n");
-    for r in &g.relationships {
-        let (Some(&a), Some(&b)) = (index.get(&r.subject), index.get(&r.object)) else {
-            continue;
-        };
-        let ((x1, y1), (x2, y2)) = (pos[a], pos[b]);
-        let (dx, dy) = (x2 - x1, y2 - y1);
-        let len = (dx * dx + dy * dy).sqrt().max(1e-6);
-        let (ux, uy) = (dx / len, dy / len);
-        // Bend every arc to its left so the two directions of a pair do not overlap.
-        let bend = 0.15 * len;
-        let (mx, my) = ((x1 + x2) / 2.0 - uy * bend, (y1 + y2) / 2.0 + ux * bend);
-        let (sx, sy) = (x1 + ux * node_r, y1 + uy * node_r);
-        let (ex, ey) = (x2 - ux * node_r, y2 - uy * node_r);
-        let (lx, ly) = ((sx + 2.0 * mx + ex) / 4.0, (sy + 2.0 * my + ey) / 4.0);
+    s.push_str("<g class=\"support\">\n");
+    for a in &l.arrows {
         s.push_str(&format!(
-            "<path d=\"M {sx:.1} {sy:.1} Q {mx:.1} {my:.1} {ex:.1} {ey:.1}\" fill=\"none\" stroke=\"#444\" stroke-width=\"1.2\" marker-end=\"url(#arrow)\"/>\n\
-             <text x=\"{lx:.1}\" y=\"{ly:.1}\" font-size=\"10\" text-anchor=\"middle\" fill=\"#222\">{}</text>\n",
-            xml_escape(&format!("{} ({:.2})", r.predicate, r.score))
+            "<line x1=\"{:.1}\" y1=\"{:.1}\" x2=\"{:.1}\" y2=\"{:.1}\" stroke=\"{}\" stroke-width=\"1.4\" marker-end=\"url(#arrow)\"/>\n",
+            a.from.0,
+            a.from.1,
+            a.to.0,
+            a.to.1,
+            hex(a.color)
         ));
     }
     s.push_str("</g>\n<g class=\"objects\">\n");
-    for (o, &(x, y)) in g.objects.iter().zip(&pos) {
+    for n in &l.nodes {
+        let r = n.rect;
         s.push_str(&format!(
-            "<circle cx=\"{x:.1}\" cy=\"{y:.1}\" r=\"{node_r}\" fill=\"{}\" stroke=\"#222\"/>\n\
-             <text x=\"{x:.1}\" y=\"{:.1}\" font-size=\"11\" text-anchor=\"middle\">{}</text>\n\
-             <text x=\"{x:.1}\" y=\"{:.1}\" font-size=\"12\" text-anchor=\"middle\" font-weight=\"bold\">{}</text>\n",
-            hex(class_color(o.class_index)),
-            y + 4.0,
-            o.id,
-            y + node_r + 14.0,
-            xml_escape(&o.class)
+            "<rect x=\"{:.1}\" y=\"{:.1}\" width=\"{:.1}\" height=\"{:.1}\" rx=\"4\" fill=\"{}\" stroke=\"#222\"/>\n",
+            r.x,
+            r.y,
+            r.w,
+            r.h,
+            hex(n.fill)
+        ));
+    }
+    for w in &l.swatches {
+        let r = w.rect;
+        s.push_str(&format!(
+            "<rect x=\"{:.1}\" y=\"{:.1}\" width=\"{:.1}\" height=\"{:.1}\" fill=\"{}\"/>\n",
+            r.x,
+            r.y,
+            r.w,
+            r.h,
+            hex(w.color)
+        ));
+    }
+    s.push_str("</g>\n<g class=\"labels\">\n");
+    for t in &l.labels {
+        s.push_str(&format!(
+            "<text x=\"{:.1}\" y=\"{:.1}\" font-size=\"{}\"{}>{}</text>\n",
+            t.rect.x,
+            t.rect.y + t.rect.h * 0.78,
+            t.size,
+            if t.bold { " font-weight=\"bold\"" } else { "" },
+            xml_escape(&t.text)
         ));
     }
     s.push_str("</g>\n</svg>\n");
     s
+}
+
+/// Which parts of the layout [`draw_layout`] paints.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Parts {
+    pub shapes: bool,
+    pub text: bool,
+}
+
+/// Paints `l` on `area` (white background) with the embedded font; the PNG of the scene graph.
+pub fn draw_layout(
+    area: &DrawingArea<BitMapBackend<'_>, Shift>,
+    l: &GraphLayout,
+    parts: Parts,
+) -> std::result::Result<(), String> {
+    let e = |e: plotters::drawing::DrawingAreaErrorKind<_>| e.to_string();
+    area.fill(&WHITE).map_err(e)?;
+    let rgb = |c: [u8; 3]| RGBColor(c[0], c[1], c[2]);
+    let px = |x: f64| x.round() as i32;
+    if parts.shapes {
+        for a in &l.arrows {
+            let c = rgb(a.color);
+            area.draw(&PathElement::new(
+                vec![(px(a.from.0), px(a.from.1)), (px(a.to.0), px(a.to.1))],
+                c.stroke_width(1),
+            ))
+            .map_err(e)?;
+            // The head: a small triangle at `to`, pointing along the arrow.
+            let (dx, dy) = (a.to.0 - a.from.0, a.to.1 - a.from.1);
+            let len = (dx * dx + dy * dy).sqrt().max(1e-6);
+            let (ux, uy) = (dx / len, dy / len);
+            let back = (a.to.0 - 7.0 * ux, a.to.1 - 7.0 * uy);
+            let head = vec![
+                (px(a.to.0), px(a.to.1)),
+                (px(back.0 - 3.5 * uy), px(back.1 + 3.5 * ux)),
+                (px(back.0 + 3.5 * uy), px(back.1 - 3.5 * ux)),
+            ];
+            area.draw(&Polygon::new(head, c.filled())).map_err(e)?;
+        }
+        for n in &l.nodes {
+            let r = n.rect;
+            let corners = [(px(r.x), px(r.y)), (px(r.x + r.w), px(r.y + r.h))];
+            area.draw(&Rectangle::new(corners, rgb(n.fill).filled())).map_err(e)?;
+            area.draw(&Rectangle::new(corners, RGBColor(34, 34, 34))).map_err(e)?;
+        }
+        for w in &l.swatches {
+            let r = w.rect;
+            area.draw(&Rectangle::new([(px(r.x), px(r.y)), (px(r.x + r.w), px(r.y + r.h))], rgb(w.color).filled()))
+                .map_err(e)?;
+        }
+    }
+    if parts.text {
+        for t in &l.labels {
+            // One embedded face (regular): the PNG draws bold labels regular, the SVG bold.
+            let font = (ksgn_eval::plot::FONT_FAMILY, t.size).into_font().color(&BLACK);
+            let pos = Pos::new(HPos::Left, VPos::Center);
+            area.draw(&Text::new(t.text.clone(), (px(t.rect.x), px(t.rect.y + t.rect.h / 2.0)), font.pos(pos)))
+                .map_err(e)?;
+        }
+    }
+    Ok(())
+}
+
+/// Writes the built-in picture of `g` as a PNG (the layout of [`to_svg`]).
+pub fn write_png(g: &SceneGraph, path: &Path) -> Result<()> {
+    let l = GraphLayout::of(g);
+    ksgn_eval::plot::register_font().map_err(|msg| PredictError::Plot { path: path.to_path_buf(), msg })?;
+    ksgn_eval::plot::write_png(path, (l.width as u32, l.height as u32), |area| {
+        draw_layout(&area, &l, Parts { shapes: true, text: true })
+    })
+    .map_err(|e| PredictError::Plot { path: path.to_path_buf(), msg: e.to_string() })
 }
 
 /// Is an executable named `dot` on PATH?

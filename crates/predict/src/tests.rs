@@ -146,11 +146,25 @@ fn dot_svg_and_ply_outputs_parse_back() {
         assert!(e.2.starts_with(&r.predicate));
     }
     assert!(parse_dot("digraph g {\n  a -> b [label=\"x];\n}\n").is_err());
-    // SVG: well-formed XML with one circle per object and one path per relationship.
+    // SVG: well-formed XML with one box per object (and the background and legend swatches), one
+    // arrow per support relationship, every object's label.
     let svg = std::fs::read_to_string(&files.svg).unwrap();
     let elements = check_xml(&svg).unwrap();
-    assert_eq!(elements.iter().filter(|e| *e == "circle").count(), graph.objects.len());
-    assert_eq!(elements.iter().filter(|e| *e == "path").count(), graph.relationships.len() + 1); // + arrow head
+    let layout = crate::layout::GraphLayout::of(&graph);
+    assert_eq!(elements.iter().filter(|e| *e == "rect").count(), graph.objects.len() + layout.swatches.len() + 1);
+    let support = graph
+        .relationships
+        .iter()
+        .filter(|r| ksgn_eval::PredicateGroup::of(&r.predicate) == Some(ksgn_eval::PredicateGroup::Support))
+        .count();
+    assert_eq!(elements.iter().filter(|e| *e == "line").count(), support);
+    for o in &graph.objects {
+        assert!(
+            svg.contains(&format!(">{} {} (", o.id, crate::render::xml_escape(&o.class))),
+            "object {} unlabelled",
+            o.id
+        );
+    }
     assert!(svg.contains("scan &lt;&quot;a&quot; &amp; &apos;b&apos;&gt;"));
     assert!(check_xml("<svg><g></svg>").is_err() && check_xml("<svg a=\"<\"/>").is_err());
     // PLY: every point, coloured by its object's predicted class.
@@ -427,4 +441,163 @@ fn bf16_loaded_run_predicts_like_fp32_one_shot_and_online() {
     let (g32, g16) = (online(fp32.model.as_ref()).unwrap().last_graph, online(bf16.model.as_ref()).unwrap().last_graph);
     assert_eq!(g32.objects.len(), g16.objects.len());
     assert!(!g16.objects.is_empty());
+}
+
+/// A hand-made 50-object scene graph: floor and walls, furniture standing on the floor, things
+/// on the furniture, pictures on the walls, and many viewpoint and comparative relationships.
+fn fifty_object_graph() -> crate::graph::SceneGraph {
+    use crate::graph::*;
+    let labels = Setting::O160R26.labels();
+    let class = |name: &str| labels.classes.iter().position(|c| c == name).unwrap();
+    let mut objects = Vec::new();
+    let mut relationships = Vec::new();
+    let mut add = |id: u32, name: &str| {
+        objects.push(GraphObject {
+            id,
+            class: name.to_string(),
+            class_index: class(name),
+            probability: 0.5 + (id % 50) as f32 / 100.0,
+            top5: Vec::new(),
+            centroid: [id as f32, 0.0, 0.0],
+            aabb: Aabb { min: [0.0; 3], max: [1.0; 3] },
+            n_points: 100,
+        });
+    };
+    let rel = |s: u32, p: &str, o: u32, score: f32| GraphRelationship {
+        subject: s,
+        predicate: p.to_string(),
+        predicate_id: 0,
+        object: o,
+        score,
+    };
+    add(1, "floor");
+    for w in 2..=5 {
+        add(w, "wall");
+    }
+    let furniture = [
+        "table",
+        "chair",
+        "sofa",
+        "bed",
+        "cabinet",
+        "shelf",
+        "desk",
+        "chair",
+        "chair",
+        "wardrobe",
+        "tv stand",
+        "nightstand",
+    ];
+    for (k, f) in furniture.iter().enumerate() {
+        let id = 6 + k as u32;
+        add(id, f);
+        relationships.push(rel(id, "standing on", 1, 0.9));
+    }
+    let small =
+        ["pillow", "cushion", "lamp", "book", "box", "plant", "cup", "bottle", "monitor", "tv", "basket", "bag"];
+    for k in 0..25u32 {
+        let id = 18 + k;
+        add(id, small[k as usize % small.len()]);
+        relationships.push(rel(id, if k % 3 == 0 { "lying on" } else { "standing on" }, 6 + k % 12, 0.7));
+    }
+    for k in 0..8u32 {
+        let id = 43 + k;
+        add(id, if k % 2 == 0 { "picture" } else { "curtain" });
+        relationships.push(rel(id, if k % 2 == 0 { "hanging on" } else { "attached to" }, 2 + k % 4, 0.8));
+    }
+    for s in 6..43u32 {
+        for o in [s + 1, s + 3] {
+            if o <= 50 {
+                relationships.push(rel(
+                    s,
+                    ["left", "right", "front", "behind", "close by", "bigger than"][(s + o) as usize % 6],
+                    o,
+                    0.6,
+                ));
+            }
+        }
+    }
+    crate::graph::SceneGraph {
+        schema: "test".into(),
+        scan_id: "fifty-objects".into(),
+        metadata: GraphMetadata {
+            model: "test".into(),
+            setting: Setting::O160R26,
+            checkpoint: None,
+            predicate_threshold: 0.5,
+            top_k: 5,
+            min_points_per_object: 1,
+            n_candidate_edges: 0,
+        },
+        objects,
+        relationships,
+    }
+}
+
+/// The built-in picture stays readable at 50 objects: no two labels overlap, everything lies on
+/// the canvas, the support structure is layered (carriers above what they carry), and drawn to
+/// PNG with the embedded font every text pixel lies inside its own label's box, so no text in
+/// the PNG overlaps other text. `KSGN_KEEP_SCENE_GRAPH_PNG=file` keeps the picture.
+#[test]
+fn scene_graph_picture_of_fifty_objects_has_no_overlapping_labels() {
+    use crate::layout::GraphLayout;
+    use crate::render::{draw_layout, Parts};
+    use plotters::prelude::*;
+    let g = fifty_object_graph();
+    assert_eq!(g.objects.len(), 50);
+    let l = GraphLayout::of(&g);
+    assert_eq!(l.overlapping_labels(), Vec::<(usize, usize)>::new());
+    let inside = |r: &crate::layout::Rect| r.x >= 0.0 && r.y >= 0.0 && r.x + r.w <= l.width && r.y + r.h <= l.height;
+    assert!(l.labels.iter().all(|t| inside(&t.rect)) && l.nodes.iter().all(|n| inside(&n.rect)));
+    let y_of = |id: u32| l.nodes.iter().find(|n| n.id == id).unwrap().rect.y;
+    assert!(y_of(1) < y_of(6) && y_of(6) < y_of(18) && y_of(2) < y_of(43), "layers follow the support chain");
+    assert_eq!(l.arrows.len(), 12 + 25 + 8);
+
+    ksgn_eval::plot::register_font().unwrap();
+    let (w, h) = (l.width as u32, l.height as u32);
+    let mut text_only = vec![0u8; 3 * (w * h) as usize];
+    {
+        let area = BitMapBackend::with_buffer(&mut text_only, (w, h)).into_drawing_area();
+        draw_layout(&area, &l, Parts { shapes: false, text: true }).unwrap();
+        area.present().unwrap();
+    }
+    let slack = 2.0;
+    let mut outside = Vec::new();
+    let mut inked = vec![false; l.labels.len()];
+    for y in 0..h {
+        for x in 0..w {
+            let p = 3 * (y * w + x) as usize;
+            if text_only[p..p + 3].iter().all(|&c| c > 200) {
+                continue;
+            }
+            let (fx, fy) = (x as f64 + 0.5, y as f64 + 0.5);
+            match l.labels.iter().position(|t| {
+                fx >= t.rect.x - slack
+                    && fx <= t.rect.x + t.rect.w + slack
+                    && fy >= t.rect.y - slack
+                    && fy <= t.rect.y + t.rect.h + slack
+            }) {
+                Some(i) => inked[i] = true,
+                None => outside.push((x, y)),
+            }
+        }
+    }
+    assert!(
+        outside.is_empty(),
+        "{} text pixels outside every label box, first {:?}",
+        outside.len(),
+        &outside[..outside.len().min(5)]
+    );
+    let blank: Vec<&str> = l.labels.iter().zip(&inked).filter(|(_, &k)| !k).map(|(t, _)| t.text.as_str()).collect();
+    assert!(blank.is_empty(), "labels drawn nowhere: {blank:?}");
+
+    let tmp = tempfile::tempdir().unwrap();
+    let png = tmp.path().join("scene_graph.png");
+    crate::render::write_png(&g, &png).unwrap();
+    let bytes = std::fs::read(&png).unwrap();
+    assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n");
+    assert_eq!(u32::from_be_bytes(bytes[16..20].try_into().unwrap()), w);
+    if let Some(keep) = std::env::var_os("KSGN_KEEP_SCENE_GRAPH_PNG") {
+        std::fs::copy(&png, keep).unwrap();
+    }
 }
