@@ -515,6 +515,19 @@ pub fn list_scans(roots: impl Into<DatasetRoots>) -> Result<Vec<(Split, String)>
     Ok(out)
 }
 
+/// The rescan-to-reference transforms of `3RScan.json` by rescan id (empty without the file):
+/// prep moves every rescan into its reference scan's frame ([`crate::prep::align_to_reference`]).
+fn rescan_alignments(roots: &DatasetRoots) -> Result<HashMap<String, [f64; 16]>, PrepError> {
+    let path = roots.scenes_file();
+    if !path.exists() {
+        return Ok(HashMap::new());
+    }
+    Ok(read_scenes(&path)?
+        .iter()
+        .flat_map(|s| s.scans.iter().filter_map(|r| r.transform.map(|t| (r.reference.clone(), t))))
+        .collect())
+}
+
 /// Where one tuple of a merged [`ScanRelationships`] is: `files[file]`, `scans[entry]`,
 /// `relationships[index]`.
 #[derive(Debug, Clone, Copy)]
@@ -623,7 +636,13 @@ struct ScanOutcome {
     lossy: Option<LossyScan>,
 }
 
-fn process_scan(root: &Path, id: &str, rels: &Relationships, cfg: &PrepConfig) -> Result<ScanOutcome, ScanFailure> {
+fn process_scan(
+    root: &Path,
+    id: &str,
+    rels: &Relationships,
+    cfg: &PrepConfig,
+    alignment: Option<&[f64; 16]>,
+) -> Result<ScanOutcome, ScanFailure> {
     let dir = root.join(id);
     let fail = |reason, message: String| Err(ScanFailure { reason, message, dropped: Vec::new() });
     if !dir.is_dir() {
@@ -636,7 +655,7 @@ fn process_scan(root: &Path, id: &str, rels: &Relationships, cfg: &PrepConfig) -
         return fail("missing semseg.v2.json", dir.join(SEMSEG_FILE).display().to_string());
     }
     let scan_rels = rels.by_scan.get(id);
-    match sample_scan_with_drops(&dir, scan_rels.map(|r| &r.0), cfg) {
+    match sample_scan_with_drops(&dir, scan_rels.map(|r| &r.0), cfg, alignment) {
         Ok((s, _, drops)) if s.n_objects() < 2 => Err(ScanFailure {
             reason: "fewer than 2 objects",
             message: format!(
@@ -734,6 +753,7 @@ pub fn prepare_with(
         }
     }
     let rels = load_relationships(&roots)?;
+    let alignments = rescan_alignments(&roots)?;
 
     let bar = if progress { ProgressBar::new(scans.len() as u64) } else { ProgressBar::hidden() };
     bar.set_style(
@@ -743,7 +763,7 @@ pub fn prepare_with(
     let results: Vec<(Split, Result<ScanOutcome, ScanFailure>)> = scans
         .par_iter()
         .map(|(split, id)| {
-            let r = process_scan(&roots.scans, id, &rels, cfg);
+            let r = process_scan(&roots.scans, id, &rels, cfg, alignments.get(id));
             bar.inc(1);
             (*split, r)
         })

@@ -483,19 +483,30 @@ pub fn sample_scan(
     scan_relationships: Option<&ScanRelationships>,
     cfg: &PrepConfig,
 ) -> Result<(SceneSample, ScanSkips), PrepError> {
-    sample_scan_with_drops(scan_dir, scan_relationships, cfg).map(|(sample, skips, _)| (sample, skips))
+    sample_scan_with_drops(scan_dir, scan_relationships, cfg, None).map(|(sample, skips, _)| (sample, skips))
 }
 
 /// [`sample_scan`] and the scan's defects: its non-finite vertices and the relationship tuples
 /// left out (indices into `scan_relationships`).
+/// A rescan's vertices into its reference scan's frame with `3RScan.json`'s transform, as the
+/// 3DSSG scripts do (`transform_ply.py`, reference §2.1): `M` is the 16 floats read row-major and
+/// each vertex the row vector `[x y z 1] · M` (no mm → m scaling, as in their code).
+pub fn align_to_reference(positions: &mut [[f32; 3]], m: &[f64; 16]) {
+    for p in positions {
+        let (x, y, z) = (p[0] as f64, p[1] as f64, p[2] as f64);
+        *p = [0, 1, 2].map(|j| (x * m[j] + y * m[4 + j] + z * m[8 + j] + m[12 + j]) as f32);
+    }
+}
+
 pub fn sample_scan_with_drops(
     scan_dir: &Path,
     scan_relationships: Option<&ScanRelationships>,
     cfg: &PrepConfig,
+    alignment: Option<&[f64; 16]>,
 ) -> Result<(SceneSample, ScanSkips, ScanDrops), PrepError> {
     let scan_id = scan_dir.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
     let ply = scan_dir.join(PLY_FILE);
-    let read = read_labeled_ply(
+    let mut read = read_labeled_ply(
         &ply,
         &PlyReadOptions {
             instance_property: cfg.instance_property.clone(),
@@ -512,6 +523,9 @@ pub fn sample_scan_with_drops(
                 n => format!("no usable vertex: all {n} have a NaN / infinite coordinate"),
             },
         }));
+    }
+    if let Some(m) = alignment {
+        align_to_reference(&mut read.cloud.positions, m);
     }
     let semseg_path = scan_dir.join(SEMSEG_FILE);
     let labels: Option<HashMap<u32, String>> = if semseg_path.exists() {

@@ -885,3 +885,61 @@ fn separate_annotation_root_keys_and_prepares_as_one_root() {
         assert_eq!(fresh.load_split(split).unwrap(), one.load_split(split).unwrap());
     }
 }
+
+/// A rescan listed in `3RScan.json` with its transform is prepared in its reference scan's frame:
+/// a copy of a scan as its rescan, translated by `3RScan.json` by (10, −20, 5) m, has its
+/// objects' centroids (context slots 0–2) moved by that much and its sizes unchanged; prep
+/// without the transform leaves the copy where the reference is.
+#[test]
+fn rescans_are_moved_into_their_reference_frame() {
+    use ksgn_vocab::formats::{RelationshipsFile, Rescan, SceneEntry, SCENES_FILE};
+    let t = tempfile::tempdir().unwrap();
+    let root = t.path().join("data");
+    let ids = write_dataset(&root, 5, 800, crate::ply::PlyFormat::Ascii, 6).unwrap();
+    let (reference, rescan) = (ids[0].clone(), "fixture-rescan".to_string());
+    std::fs::create_dir_all(root.join(&rescan)).unwrap();
+    for f in [PLY_FILE, ksgn_vocab::formats::SEMSEG_FILE] {
+        std::fs::copy(root.join(&reference).join(f), root.join(&rescan).join(f)).unwrap();
+    }
+    let train = root.join(Split::Train.scans_file());
+    let listed = std::fs::read_to_string(&train).unwrap();
+    std::fs::write(&train, format!("{listed}{rescan}\n")).unwrap();
+    let rel_path = root.join(ksgn_vocab::formats::RELATIONSHIPS_FILE);
+    let mut rels: RelationshipsFile = serde_json::from_slice(&std::fs::read(&rel_path).unwrap()).unwrap();
+    let mut copy = rels.scans.iter().find(|s| s.scan == reference).unwrap().clone();
+    copy.scan = rescan.clone();
+    rels.scans.push(copy);
+    std::fs::write(&rel_path, serde_json::to_vec(&rels).unwrap()).unwrap();
+    let shift = [10.0f32, -20.0, 5.0];
+    let mut m = [0.0f64; 16];
+    (0..4).for_each(|i| m[5 * i] = 1.0);
+    m[12..15].copy_from_slice(&shift.map(f64::from));
+    let scenes = |transform| {
+        vec![SceneEntry {
+            reference: reference.clone(),
+            split: "train".into(),
+            scans: vec![Rescan { reference: rescan.clone(), transform }],
+        }]
+    };
+    let cfg = PrepConfig { points_per_object: 64, points_per_union: 16, ..PrepConfig::default() };
+    let contexts = |transform: Option<[f64; 16]>, cache: &str| {
+        std::fs::write(root.join(SCENES_FILE), serde_json::to_vec(&scenes(transform)).unwrap()).unwrap();
+        let ds = prepare(&root, &cfg, &t.path().join(cache), false).unwrap();
+        let samples = ds.load_split(Split::Train).unwrap();
+        let of = |id: &str| samples.iter().find(|s| s.scan_id == id).unwrap().object_context.clone();
+        (of(&reference), of(&rescan))
+    };
+    for (transform, cache, expected) in [(Some(m), "aligned", shift), (None, "as-is", [0.0; 3])] {
+        let (a, b) = contexts(transform, cache);
+        assert_eq!(a.len(), b.len());
+        for (o, (ca, cb)) in a.chunks(CONTEXT_DIM).zip(b.chunks(CONTEXT_DIM)).enumerate() {
+            for k in 0..3 {
+                let moved = cb[k] - ca[k];
+                assert!((moved - expected[k]).abs() < 0.5, "{cache}: object {o} centroid axis {k} moved {moved}");
+            }
+            for k in 6..9 {
+                assert!((cb[k] - ca[k]).abs() < 0.5, "{cache}: object {o} size axis {k} changed");
+            }
+        }
+    }
+}
