@@ -173,7 +173,7 @@ pub fn run(seed: u64) -> anyhow::Result<String> {
         "prep of the stress scene",
         measure(&[&"prep", &"--data", &big, &"--cache", &cache, &"--quiet", &"--threads", &"1"])?,
     )?;
-    let summary = std::fs::read_dir(&cache)?.flatten().count();
+    let summary = std::fs::read_dir(&cache)?.flatten().filter(|e| e.path().is_dir()).count();
     row("`ksgn prep` (1 thread)", &format!("prepared ({summary} cache folder)"), &prep);
     let refused = measure(&[
         &"prep",

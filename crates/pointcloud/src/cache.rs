@@ -2,8 +2,10 @@
 //!
 //! Layout: `<cache_root>/<setting>-<key16>/` with `train.samples`, `validation.samples`,
 //! `test.samples` and `manifest.json` (key, config, summary). The key is the SHA-256 of the cache
-//! format version, [`PrepConfig::hash`] and the dataset's file list (name, size, mtime of every
-//! root file and every scan's PLY and semseg). Writing is atomic: everything goes to a temporary
+//! format version, [`PrepConfig::hash`] and the dataset's files (name and content hash of every
+//! annotation file and every scan's PLY and semseg; [`ContentHashes`] remembers the hashes in
+//! `<cache_root>/fingerprints.tsv` by path, size and modification time, so only new or changed
+//! files are read). Writing is atomic: everything goes to a temporary
 //! sibling folder, `manifest.json` last (the completion marker), then the folder is renamed.
 //!
 //! `.samples` format (all little endian): magic `KSGNSMP1`, u32 version, u64 sample count, then per
@@ -582,21 +584,86 @@ fn load_relationships(roots: &DatasetRoots) -> Result<Relationships, PrepError> 
     Ok(Relationships { files, by_scan })
 }
 
-fn file_fingerprint(h: &mut Sha256, path: &Path) {
-    h.update(path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default().as_bytes());
-    match std::fs::metadata(path) {
-        Ok(m) => {
-            h.update(m.len().to_le_bytes());
-            let t = m.modified().ok().and_then(|t| t.duration_since(std::time::UNIX_EPOCH).ok());
-            h.update(t.map(|d| d.as_nanos()).unwrap_or(0).to_le_bytes());
+/// Content hashes of input files, remembered by (path, size, modification time) in
+/// `<cache root>/fingerprints.tsv`, so a key costs one read of each file only when it is new or
+/// changed, while the key itself depends on contents alone: a dataset copied, moved or cloned
+/// afresh (new modification times) keys as before and finds its prepared samples.
+#[derive(Debug, Default)]
+pub struct ContentHashes {
+    known: HashMap<PathBuf, (u64, u128, String)>,
+    changed: bool,
+}
+
+/// The memo file of [`ContentHashes`] in a cache root.
+pub const FINGERPRINTS_FILE: &str = "fingerprints.tsv";
+
+impl ContentHashes {
+    /// The memo of `cache_root` (empty when absent or unreadable: it is only a shortcut).
+    pub fn load(cache_root: &Path) -> ContentHashes {
+        let text = std::fs::read_to_string(cache_root.join(FINGERPRINTS_FILE)).unwrap_or_default();
+        let known = text
+            .lines()
+            .filter_map(|l| {
+                let mut f = l.split('\t');
+                let (path, len, mtime, hash) = (f.next()?, f.next()?.parse().ok()?, f.next()?.parse().ok()?, f.next()?);
+                Some((PathBuf::from(path), (len, mtime, hash.to_string())))
+            })
+            .collect();
+        ContentHashes { known, changed: false }
+    }
+
+    /// Writes the memo back when it learnt something (atomically; a failure only costs rehashing).
+    pub fn save(&self, cache_root: &Path) {
+        if !self.changed || std::fs::create_dir_all(cache_root).is_err() {
+            return;
         }
-        Err(_) => h.update(b"absent"),
+        let mut lines: Vec<String> = self
+            .known
+            .iter()
+            .map(|(p, (len, mtime, hash))| format!("{}\t{len}\t{mtime}\t{hash}", p.display()))
+            .collect();
+        lines.sort();
+        let _ = ksgn_plumbing::write_atomic(&cache_root.join(FINGERPRINTS_FILE), (lines.join("\n") + "\n").as_bytes());
+    }
+
+    /// The SHA-256 of `path`'s content (hex), `None` when it does not exist.
+    fn of(&mut self, path: &Path) -> Option<String> {
+        let m = std::fs::metadata(path).ok()?;
+        let mtime =
+            m.modified().ok().and_then(|t| t.duration_since(std::time::UNIX_EPOCH).ok()).map_or(0, |d| d.as_nanos());
+        let abs = std::fs::canonicalize(path).unwrap_or_else(|_| path.to_path_buf());
+        if let Some((len, t, hash)) = self.known.get(&abs) {
+            if *len == m.len() && *t == mtime {
+                return Some(hash.clone());
+            }
+        }
+        let mut h = Sha256::new();
+        let mut file = std::fs::File::open(path).ok()?;
+        std::io::copy(&mut file, &mut h).ok()?;
+        let hash = hex::encode(h.finalize());
+        self.known.insert(abs, (m.len(), mtime, hash.clone()));
+        self.changed = true;
+        Some(hash)
     }
 }
 
-/// Cache key of a dataset under a config (hex SHA-256). Files are fingerprinted by name, size and
-/// modification time wherever they are, so one root and the same files in two roots key alike.
-pub fn cache_key(roots: impl Into<DatasetRoots>, cfg: &PrepConfig, scans: &[(Split, String)]) -> String {
+fn file_fingerprint(h: &mut Sha256, path: &Path, hashes: &mut ContentHashes) {
+    h.update(path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default().as_bytes());
+    match hashes.of(path) {
+        Some(content) => h.update(content.as_bytes()),
+        None => h.update(b"absent"),
+    }
+}
+
+/// Cache key of a dataset under a config (hex SHA-256): the file names and contents of every
+/// input file ([`ContentHashes`]) wherever they are, so one root and the same files in two roots
+/// key alike, and so does a copy of the dataset elsewhere.
+pub fn cache_key(
+    roots: impl Into<DatasetRoots>,
+    cfg: &PrepConfig,
+    scans: &[(Split, String)],
+    hashes: &mut ContentHashes,
+) -> String {
     let roots: DatasetRoots = roots.into();
     let root = &roots.scans;
     let mut h = Sha256::new();
@@ -610,13 +677,13 @@ pub fn cache_key(roots: impl Into<DatasetRoots>, cfg: &PrepConfig, scans: &[(Spl
     root_files.extend(SUBSET_FILES.iter().map(|s| s.to_string()));
     for f in root_files {
         let path = if f == SCENES_FILE { roots.scenes_file() } else { roots.annotations.join(f) };
-        file_fingerprint(&mut h, &path);
+        file_fingerprint(&mut h, &path, hashes);
     }
     for (split, id) in scans {
         h.update(split.name().as_bytes());
         h.update(id.as_bytes());
-        file_fingerprint(&mut h, &root.join(id).join(PLY_FILE));
-        file_fingerprint(&mut h, &root.join(id).join(SEMSEG_FILE));
+        file_fingerprint(&mut h, &root.join(id).join(PLY_FILE), hashes);
+        file_fingerprint(&mut h, &root.join(id).join(SEMSEG_FILE), hashes);
     }
     hex::encode(h.finalize())
 }
@@ -741,7 +808,8 @@ pub fn prepare_with(
     let start = std::time::Instant::now();
     let scans = list_scans(&roots)?;
     let source = SplitSource::of(&roots)?;
-    let key = cache_key(&roots, cfg, &scans);
+    let mut hashes = ContentHashes::load(cache_root);
+    let key = cache_key(&roots, cfg, &scans, &mut hashes);
     let dir = cache_root.join(format!("{}-{}", cfg.setting.name(), &key[..16]));
     if let Ok((m, _)) = read_manifest(&dir) {
         if m.key == key && m.config == *cfg {
@@ -749,6 +817,7 @@ pub fn prepare_with(
             summary.from_cache = true;
             summary.report = Some(dir.join(REPORT_FILE));
             summary.check(policy)?;
+            hashes.save(cache_root);
             return Ok(PreparedDataset { dir, config: m.config, summary });
         }
     }
@@ -847,6 +916,8 @@ pub fn prepare_with(
         std::fs::remove_dir_all(&dir).map_err(io_err(&dir))?;
     }
     std::fs::rename(&tmp, &dir).map_err(io_err(&dir))?;
+    // Only beside a cache that exists: a refused run writes nothing.
+    hashes.save(cache_root);
     Ok(PreparedDataset { dir, config: cfg.clone(), summary })
 }
 

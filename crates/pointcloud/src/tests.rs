@@ -867,7 +867,7 @@ fn separate_annotation_root_keys_and_prepares_as_one_root() {
     write_dataset(&root, 5, 500, crate::ply::PlyFormat::Ascii, 4).unwrap();
     let cfg = PrepConfig { points_per_object: 16, points_per_union: 16, ..PrepConfig::default() };
     let one = prepare(&root, &cfg, &t.path().join("cache"), false).unwrap();
-    let key = cache_key(&root, &cfg, &list_scans(&root).unwrap());
+    let key = cache_key(&root, &cfg, &list_scans(&root).unwrap(), &mut Default::default());
     let annotations = t.path().join("3DSSG");
     std::fs::create_dir_all(&annotations).unwrap();
     for split in Split::ALL {
@@ -877,7 +877,7 @@ fn separate_annotation_root_keys_and_prepares_as_one_root() {
     std::fs::rename(root.join(rel), annotations.join(rel)).unwrap();
     assert!(list_scans(&root).is_err(), "the scans root alone has no splits any more");
     let roots = DatasetRoots::new(&root, Some(&annotations));
-    assert_eq!(cache_key(&roots, &cfg, &list_scans(&roots).unwrap()), key);
+    assert_eq!(cache_key(&roots, &cfg, &list_scans(&roots).unwrap(), &mut Default::default()), key);
     let two = prepare(&roots, &cfg, &t.path().join("cache"), false).unwrap();
     assert!(two.summary.from_cache && two.dir == one.dir, "{:?}", two.summary);
     let fresh = prepare(&roots, &cfg, &t.path().join("cache-2"), false).unwrap();
@@ -942,4 +942,43 @@ fn rescans_are_moved_into_their_reference_frame() {
             }
         }
     }
+}
+
+/// The cache key is the inputs' content: a copy of the dataset elsewhere (new modification
+/// times) finds the same prepared samples, and an edited file does not. (An edit that keeps both
+/// size and modification time is not seen, as with make or cargo: the memo trusts them.)
+#[test]
+fn cache_key_follows_content_not_modification_times() {
+    fn copy(from: &Path, to: &Path) {
+        std::fs::create_dir_all(to).unwrap();
+        for e in std::fs::read_dir(from).unwrap().flatten() {
+            let p = e.path();
+            if p.is_dir() {
+                copy(&p, &to.join(e.file_name()));
+            } else {
+                std::fs::copy(&p, to.join(e.file_name())).unwrap();
+            }
+        }
+    }
+    let t = tempfile::tempdir().unwrap();
+    let root = t.path().join("a");
+    let ids = write_dataset(&root, 5, 400, crate::ply::PlyFormat::Ascii, 8).unwrap();
+    let cfg = PrepConfig { points_per_object: 16, points_per_union: 16, ..PrepConfig::default() };
+    let cache = t.path().join("cache");
+    let first = prepare(&root, &cfg, &cache, false).unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(20));
+    let copied = t.path().join("b");
+    copy(&root, &copied);
+    let again = prepare(&copied, &cfg, &cache, false).unwrap();
+    assert!(again.summary.from_cache && again.dir == first.dir, "a copy keys as the original");
+    assert!(cache.join(crate::cache::FINGERPRINTS_FILE).exists());
+    // One byte changed in place (same size): the content differs, so does the key.
+    let ply = copied.join(&ids[0]).join(PLY_FILE);
+    let mut bytes = std::fs::read(&ply).unwrap();
+    let last = bytes.len() - 2;
+    bytes[last] = if bytes[last] == b'1' { b'2' } else { b'1' };
+    std::thread::sleep(std::time::Duration::from_millis(20));
+    std::fs::write(&ply, &bytes).unwrap();
+    let edited = prepare(&copied, &cfg, &cache, false).unwrap();
+    assert_ne!(edited.dir, first.dir, "edited content: a new key");
 }

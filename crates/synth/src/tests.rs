@@ -433,7 +433,7 @@ fn deterministic_resumable_and_binary() {
     assert_eq!(fa.len(), 3 * 2 + 8);
     assert_eq!(fa, files(b.path()));
     // Resume: everything present is skipped and the files are unchanged, the root files not even
-    // rewritten (their mtimes are part of the prep cache key).
+    // rewritten (a rewrite costs the prep cache's hashing of them again).
     let rel = a.path().join(ksgn_vocab::formats::RELATIONSHIPS_FILE);
     let mtime = std::fs::metadata(&rel).unwrap().modified().unwrap();
     let r = generate(a.path(), &stats, &cfg, false).unwrap();
