@@ -63,6 +63,10 @@ pub struct BenchArgs {
     /// and writes its JSON here.
     #[arg(long, hide = true)]
     pub child_out: Option<PathBuf>,
+    /// Device of the model section's whole-model rows: cpu (default), cuda, cuda:N or auto. The
+    /// other sections and rows measure the CPU (their figures are against its measured peak).
+    #[arg(long, default_value = "cpu")]
+    pub device: ksgn_model::DeviceChoice,
 }
 
 /// The child of [`model_in_fresh_processes`]: one thread count, set before any tensor exists.
@@ -71,9 +75,19 @@ fn model_child(args: &BenchArgs, out: &std::path::Path) -> anyhow::Result<()> {
         anyhow::bail!("a bench child measures one thread count, got --threads {:?}", args.threads);
     };
     tch::set_num_threads(threads);
-    let run = model::measure(&model::BenchOptions::new(args.seed as i64, args.quick), threads);
+    let run = model::measure(&model_options(args)?, threads);
     ksgn_plumbing::write_atomic(out, &serde_json::to_vec(&run)?)?;
     Ok(())
+}
+
+/// The model section's options: seed, quick, and the resolved `--device` (a GPU this machine
+/// lacks is an error before anything is measured).
+fn model_options(args: &BenchArgs) -> anyhow::Result<model::BenchOptions> {
+    let cuda = match args.device.resolve()? {
+        tch::Device::Cuda(i) => Some(i),
+        _ => None,
+    };
+    Ok(model::BenchOptions { cuda, ..model::BenchOptions::new(args.seed as i64, args.quick) })
 }
 
 /// The model section: one child of this executable per thread count, then one Markdown section.
@@ -85,7 +99,7 @@ fn model_in_fresh_processes(args: &BenchArgs) -> anyhow::Result<String> {
         let out = dir.path().join(format!("model-{t}-threads.json"));
         let mut child = std::process::Command::new(&exe);
         child.args(["bench", "--only", "model", "--threads", &t.to_string(), "--seed", &args.seed.to_string()]);
-        child.arg("--child-out").arg(&out);
+        child.arg("--child-out").arg(&out).arg("--device").arg(args.device.to_string());
         if args.quick {
             child.arg("--quick");
         }
@@ -100,7 +114,7 @@ fn model_in_fresh_processes(args: &BenchArgs) -> anyhow::Result<String> {
             serde_json::from_slice::<model::ThreadRun>(&bytes).with_context(|| format!("parsing {}", out.display()))?,
         );
     }
-    Ok(model::render(&model::BenchOptions::new(args.seed as i64, args.quick), &runs))
+    Ok(model::render(&model_options(args)?, &runs))
 }
 
 /// Runs the wanted sections and writes their Markdown to `args.out`.
@@ -111,6 +125,7 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
     if args.threads.is_empty() {
         anyhow::bail!("--threads needs at least one thread count");
     }
+    args.device.resolve()?;
     if let Some(out) = &args.child_out {
         return model_child(args, out);
     }
@@ -199,9 +214,17 @@ mod tests {
             threads: vec![1, 2],
             quick: false,
             child_out: None,
+            device: Default::default(),
         };
         let e = run(&args).unwrap_err().to_string();
         assert!(e.contains("unknown bench section 'gpu'") && e.contains(&SECTIONS.join(", ")), "{e}");
+        // A GPU this machine lacks is refused before any section runs.
+        if !tch::Cuda::is_available() {
+            let gpu = BenchArgs { only: vec!["model".into()], device: ksgn_model::DeviceChoice::Cuda(0), ..args };
+            let e = run(&gpu).unwrap_err().to_string();
+            assert!(e.contains("--device cuda:0") && e.contains("no CUDA device"), "{e}");
+        }
+        assert!(!out.exists());
         assert!(!out.exists());
     }
 }

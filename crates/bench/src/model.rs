@@ -154,6 +154,9 @@ impl Plan {
 /// Fixed inputs of the section.
 #[derive(Debug, Clone, Copy, Serialize, Deserialize)]
 pub struct BenchOptions {
+    /// The whole-model rows run on CUDA device `N` (`--device cuda:N`); `None`: the CPU. The
+    /// encoder, optimizer and peak rows are CPU rows either way.
+    pub cuda: Option<usize>,
     pub seed: i64,
     pub n_classes: i64,
     pub n_predicates: i64,
@@ -163,7 +166,12 @@ pub struct BenchOptions {
 
 impl BenchOptions {
     pub fn new(seed: i64, quick: bool) -> BenchOptions {
-        BenchOptions { seed, n_classes: 160, n_predicates: 26, point_channels: 3, plan: Plan::new(quick) }
+        BenchOptions { cuda: None, seed, n_classes: 160, n_predicates: 26, point_channels: 3, plan: Plan::new(quick) }
+    }
+
+    /// Where the whole-model rows run.
+    pub fn device(&self) -> Device {
+        self.cuda.map_or(Device::Cpu, Device::Cuda)
     }
 }
 
@@ -286,9 +294,9 @@ struct Built {
     model: Box<dyn SceneGraphModel>,
 }
 
-fn build(cfg: &ModelConfig, o: &BenchOptions, kg: &KnowledgeGraph) -> Built {
+fn build(cfg: &ModelConfig, o: &BenchOptions, kg: &KnowledgeGraph, device: Device) -> Built {
     tch::manual_seed(o.seed);
-    let vs = nn::VarStore::new(Device::Cpu);
+    let vs = nn::VarStore::new(device);
     let model = build_model(&vs.root(), cfg, o.n_classes, o.n_predicates, o.point_channels, Some(kg))
         .expect("bench model builds");
     Built { vs, model }
@@ -326,18 +334,29 @@ pub fn measure(o: &BenchOptions, threads: i32) -> ThreadRun {
 
     // Whole models: the training's own optimizer (`ksgn_train::Adam`), as `ksgn train` steps.
     let mut models = Vec::new();
+    let device = o.device();
+    // A GPU runs asynchronously: each timed call ends when the device is done.
+    let synced = |f: &mut dyn FnMut()| {
+        f();
+        if let Device::Cuda(i) = device {
+            tch::Cuda::synchronize(i as i64);
+        }
+    };
     for kind in ModelKind::ALL {
-        let built = build(&plan.model_config(kind), o, &kg);
+        let built = build(&plan.model_config(kind), o, &kg, device);
         let mut adam = Adam::new(&built.vs, 1e-4);
         let params = parameter_count(&built.vs);
         for size in plan.sizes() {
-            let b = random_scene(size, o.point_channels, o.n_classes, o.n_predicates, o.seed + 1);
+            let b = random_scene(size, o.point_channels, o.n_classes, o.n_predicates, o.seed + 1).to_device(device);
             let (w, r) = plan.counts(size);
-            let inference = tch::no_grad(|| Timing::measure(w, r, || drop(built.model.forward_t(&b, false))));
+            let inference =
+                tch::no_grad(|| Timing::measure(w, r, || synced(&mut || drop(built.model.forward_t(&b, false)))));
             let train_step = Timing::measure(w, r, || {
-                adam.zero_grad();
-                training_loss(built.model.as_ref(), &b).backward();
-                adam.step();
+                synced(&mut || {
+                    adam.zero_grad();
+                    training_loss(built.model.as_ref(), &b).backward();
+                    adam.step();
+                })
             });
             models.push(ModelRow { model: kind.name().into(), params, size: size.name.into(), train_step, inference });
         }
@@ -348,7 +367,7 @@ pub fn measure(o: &BenchOptions, threads: i32) -> ThreadRun {
     let mut optimizer = Vec::new();
     let b = random_scene(&SIZES[0], o.point_channels, o.n_classes, o.n_predicates, o.seed + 2);
     for kind in ModelKind::ALL {
-        let built = build(&ModelConfig::quick(kind), o, &kg);
+        let built = build(&ModelConfig::quick(kind), o, &kg, Device::Cpu);
         let mut adam = Adam::new(&built.vs, 1e-4);
         adam.zero_grad();
         training_loss(built.model.as_ref(), &b).backward();
@@ -407,11 +426,15 @@ pub fn render(o: &BenchOptions, runs: &[ThreadRun]) -> String {
     let _ = writeln!(md, "## Models: SGPN, SGFN, KSGN (`ksgn-model`)\n");
     let _ = writeln!(
         md,
-        "Machine: `nproc` = {nproc}, CPU `{cpu}` at {mhz:.0} MHz{}; libtorch (tch 0.26), CPU; precision fp32; seed {}; {} classes, {} predicates, xyz points. \
+        "Machine: `nproc` = {nproc}, CPU `{cpu}` at {mhz:.0} MHz{}; libtorch (tch 0.26); whole-model rows on {}, every other row on the CPU; precision fp32; seed {}; {} classes, {} predicates, xyz points. \
          {} widths{}. Random inputs. Every cell: min / median / max ms of N timed runs after {} warm-ups \
          (size c's whole-model cells: {} runs after {} warm-ups), each thread count in a fresh process. \
          Train step = zero_grad + train-mode forward + CE/BCE loss + backward + `ksgn_train::Adam` step; inference = eval-mode forward under `no_grad`.\n",
         if avx512 { ", AVX-512" } else { "" },
+        match o.cuda {
+            None => "the CPU".to_string(),
+            Some(i) => format!("CUDA device {i} (each timed call synchronised)"),
+        },
         o.seed,
         o.n_classes,
         o.n_predicates,

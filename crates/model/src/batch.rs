@@ -47,6 +47,20 @@ impl SceneBatch {
         }
     }
 
+    /// The same scene on `device` (every tensor moved; a no-op on the device it is on).
+    pub fn to_device(&self, device: Device) -> SceneBatch {
+        SceneBatch {
+            object_points: self.object_points.to_device(device),
+            object_context: self.object_context.to_device(device),
+            edge_index: self.edge_index.to_device(device),
+            union_points: self.union_points.to_device(device),
+            union_context: self.union_context.to_device(device),
+            edge_descriptor: self.edge_descriptor.to_device(device),
+            object_labels: self.object_labels.to_device(device),
+            predicate_targets: self.predicate_targets.to_device(device),
+        }
+    }
+
     /// The same scene with its float inputs (points, contexts, edge descriptors) in `kind`, for
     /// a model whose weights are in `kind` ([`crate::AtPrecision`]); labels and targets stay.
     pub fn to_float_kind(&self, kind: Kind) -> SceneBatch {
