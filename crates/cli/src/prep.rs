@@ -92,7 +92,7 @@ pub struct CheckDataArgs {
     /// The 3DSSG root (relationships files, split lists), when it is not the 3RScan root.
     #[arg(long)]
     pub annotations: Option<PathBuf>,
-    /// Also write the check as JSON here.
+    /// Also write the check as JSON here (per split, and per scan: files, rescan, relationship count).
     #[arg(long)]
     pub json: Option<PathBuf>,
 }

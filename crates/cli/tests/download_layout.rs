@@ -29,7 +29,12 @@ fn download_layout(root: &Path) -> (std::path::PathBuf, std::path::PathBuf) {
 fn download_layout_goes_through_the_readme_commands() {
     let t = tempfile::tempdir().unwrap();
     let (scans, annotations) = download_layout(t.path());
-    let r = ksgn_ok(&[&"check-data", &"--scans", &scans, &"--annotations", &annotations]);
+    let json = t.path().join("check.json");
+    let r = ksgn_ok(&[&"check-data", &"--scans", &scans, &"--annotations", &annotations, &"--json", &json]);
+    let check: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
+    let per_scan = check["scans"].as_array().unwrap();
+    assert_eq!(per_scan.len(), 8, "one entry per listed scan");
+    assert!(per_scan.iter().all(|s| s["files"] == true && s["relationships"].as_u64().unwrap() > 0), "{per_scan:?}");
     assert!(
         r.stdout.contains("ok: every listed scan") && r.stdout.contains("published 3DSSG split has 1178"),
         "{}",

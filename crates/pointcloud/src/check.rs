@@ -51,6 +51,18 @@ pub struct DataCheck {
     pub problems: Vec<String>,
     /// Differences from the published 3DSSG sizes (information).
     pub notes: Vec<String>,
+    /// Per listed scan: its split, whether its files are there, its relationship count.
+    pub scans: Vec<ScanCheck>,
+}
+
+/// One listed scan of the check (`--json` carries them all).
+#[derive(Debug, Clone, Serialize)]
+pub struct ScanCheck {
+    pub scan: String,
+    pub split: String,
+    pub files: bool,
+    pub rescan: bool,
+    pub relationships: usize,
 }
 
 /// Checks the download under `roots`. Unreadable or malformed listing and relationships files
@@ -91,6 +103,7 @@ pub fn check_data(roots: &DatasetRoots) -> Result<DataCheck, PrepError> {
     let mut splits: BTreeMap<String, SplitCheck> = BTreeMap::new();
     let mut missing: BTreeMap<&'static str, Vec<String>> = BTreeMap::new();
     let listed: BTreeSet<&str> = scans.iter().map(|(_, id)| id.as_str()).collect();
+    let mut per_scan_checks = Vec::with_capacity(scans.len());
     for (split, id) in &scans {
         let c = splits.entry(split.name().to_string()).or_default();
         c.listed += 1;
@@ -114,6 +127,13 @@ pub fn check_data(roots: &DatasetRoots) -> Result<DataCheck, PrepError> {
         if rescans.contains(id) {
             c.rescans += 1;
         }
+        per_scan_checks.push(ScanCheck {
+            scan: id.clone(),
+            split: split.name().to_string(),
+            files: dir.join(PLY_FILE).is_file() && dir.join(SEMSEG_FILE).is_file(),
+            rescan: rescans.contains(id),
+            relationships: per_scan.get(id).copied().unwrap_or(0),
+        });
     }
     for (what, ids) in &missing {
         problems.push(format!(
@@ -162,6 +182,7 @@ pub fn check_data(roots: &DatasetRoots) -> Result<DataCheck, PrepError> {
         annotated_unlisted: unlisted.len(),
         problems,
         notes,
+        scans: per_scan_checks,
     })
 }
 
