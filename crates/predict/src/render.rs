@@ -113,27 +113,21 @@ pub fn to_svg(g: &SceneGraph) -> String {
         ));
     }
     s.push_str("</g>\n<g class=\"objects\">\n");
-    for n in &l.nodes {
-        let r = n.rect;
-        s.push_str(&format!(
-            "<rect x=\"{:.1}\" y=\"{:.1}\" width=\"{:.1}\" height=\"{:.1}\" rx=\"4\" fill=\"{}\" stroke=\"#222\"/>\n",
+    let rect = |r: crate::layout::Rect, fill: [u8; 3], extra: &str| {
+        format!(
+            "<rect x=\"{:.1}\" y=\"{:.1}\" width=\"{:.1}\" height=\"{:.1}\" fill=\"{}\"{extra}/>\n",
             r.x,
             r.y,
             r.w,
             r.h,
-            hex(n.fill)
-        ));
+            hex(fill)
+        )
+    };
+    for n in &l.nodes {
+        s.push_str(&rect(n.rect, n.fill, " rx=\"4\" stroke=\"#222\""));
     }
     for w in &l.swatches {
-        let r = w.rect;
-        s.push_str(&format!(
-            "<rect x=\"{:.1}\" y=\"{:.1}\" width=\"{:.1}\" height=\"{:.1}\" fill=\"{}\"/>\n",
-            r.x,
-            r.y,
-            r.w,
-            r.h,
-            hex(w.color)
-        ));
+        s.push_str(&rect(w.rect, w.color, ""));
     }
     s.push_str("</g>\n<g class=\"labels\">\n");
     for t in &l.labels {
