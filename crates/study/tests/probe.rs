@@ -15,7 +15,11 @@
 //! reaches the object head only as the entity bridge's mixture of class-node messages, 50/50
 //! between the twins while a twin is ambiguous, at the last of the three steps. In the probe the
 //! twin rests on its parent, so the scene graph's own edge (one step) already holds the answer;
-//! the knowledge path competes with it and, at this budget, costs more than it brings.
+//! the knowledge path competes with it and, at this budget, costs more than it brings. At three
+//! times the budget (6,000 iterations, full size, 3 seeds; `results/probe-6000-iterations.md`)
+//! both modes are near the ceiling and the sign turns: external − none twin Obj@1 +1.3
+//! [+0.3, +2.6], RE +1.0 [−0.1, +2.1]. So the knowledge slows the early learning of the twins
+//! rather than speeding it.
 
 use ksgn_study::probe::{run_probe, ProbeOptions, ProbeReport};
 use ksgn_study::InProcess;
