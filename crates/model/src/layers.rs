@@ -227,9 +227,8 @@ mod tests {
             (f(&src.detach()), src.grad())
         };
         let (new, new_grad) = run(&|src| scatter_max(src, &index, n));
-        let (old, old_grad) = run(&|src| {
-            Tensor::zeros([n, d], (src.kind(), src.device())).index_reduce(0, &index, src, "amax", false)
-        });
+        let (old, old_grad) =
+            run(&|src| Tensor::zeros([n, d], (src.kind(), src.device())).index_reduce(0, &index, src, "amax", false));
         assert!(new.equal(&old), "values differ");
         assert!(new_grad.equal(&old_grad), "gradients differ");
         assert!(base.relu().eq(0.0).sum(tch::Kind::Int64).int64_value(&[]) > 1000, "the data has ties at 0");
