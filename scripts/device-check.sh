@@ -2,9 +2,9 @@
 # The GPU check of `--device` (the tool issue, item 3): trains SGPN, SGFN and KSGN (quick widths,
 # external graph for KSGN) for a few iterations on the CPU and on CUDA from the same seed and
 # compares the per-iteration losses of train.jsonl, then evaluates each CUDA run on the CUDA
-# device. The first loss is computed from identical weights (initialisation and data do not
-# depend on the device); later losses drift apart by floating-point order only, so they get a
-# looser tolerance. On a machine where libtorch sees no GPU it says so and exits 0, having
+# device. Dropout is set to 0 and the initial weights are drawn on the CPU whatever the device,
+# so the first loss is computed from identical weights on identical data; later losses drift
+# apart by floating-point order only, so they get a looser tolerance. On a machine where libtorch sees no GPU it says so and exits 0, having
 # compared nothing.
 #
 #   scripts/device-check.sh [cuda:N] [iterations]        (default cuda:0, 5 iterations)
@@ -26,11 +26,17 @@ say() { printf '[device-check] %s\n' "$*"; }
 "$KSGN" synth --preset small --scans 8 --seed 3 --out "$WORK/data" --quiet >/dev/null
 "$KSGN" kg --variant external --setting o160r26 --out "$WORK/kg" --quiet >/dev/null
 
+# One config per model with every dropout at 0: the initial weights are drawn on the CPU on any
+# device (the engine copies them over), but a GPU draws other dropout masks than the CPU.
+for model in sgpn sgfn ksgn; do
+    extra=()
+    [ "$model" = ksgn ] && extra=(--kg external --knowledge-graph "$WORK/kg/kg_o160r26_external.safetensors")
+    "$KSGN" train --model "$model" "${extra[@]}" --preset quick --data "$WORK/data" --seed 1 --threads 1 \
+        --iterations "$ITERATIONS" --print-config | sed -E 's/^([a-z_]*dropout) = .*/\1 = 0.0/' > "$WORK/$model.toml"
+done
+
 train() { # model device run-dir
-    local extra=()
-    [ "$1" = ksgn ] && extra=(--kg external --knowledge-graph "$WORK/kg/kg_o160r26_external.safetensors")
-    "$KSGN" train --model "$1" "${extra[@]}" --preset quick --data "$WORK/data" --seed 1 --threads 1 \
-        --iterations "$ITERATIONS" --device "$2" --out "$3" --quiet >/dev/null
+    "$KSGN" train --config "$WORK/$1.toml" --device "$2" --out "$3" --quiet >/dev/null
 }
 
 # Does libtorch see the device? A refusal here is the answer, not a failure.

@@ -228,6 +228,15 @@ pub fn train_loop(
     tch::manual_seed(derive_seed(seed, STREAM_INIT, 0) as i64);
     let mut vs = nn::VarStore::new(hooks.device);
     let model = factory(&vs.root())?;
+    if hooks.device != Device::Cpu {
+        // The initial weights as a CPU run draws them (a GPU's generator draws other numbers), so
+        // a run starts from the same weights on every device (`scripts/device-check.sh`).
+        tch::manual_seed(derive_seed(seed, STREAM_INIT, 0) as i64);
+        let cpu = nn::VarStore::new(Device::Cpu);
+        let _ = factory(&cpu.root())?;
+        tch::no_grad(|| vs.copy(&cpu))
+            .map_err(|e| ksgn_run::RunError::torch("copying the CPU-initialised weights to the device", e))?;
+    }
     let mut adam = Adam::new(&vs, optim.learning_rate);
 
     let existing = checkpoint::current(run_dir, CheckpointKind::Last)?;
