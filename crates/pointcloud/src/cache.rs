@@ -415,11 +415,6 @@ impl DatasetRoots {
             self.annotations.join(SCENES_FILE)
         }
     }
-
-    /// The folder named in errors about the dataset as a whole.
-    fn describe(&self) -> PathBuf {
-        self.scans.clone()
-    }
 }
 
 impl From<&Path> for DatasetRoots {
@@ -458,7 +453,7 @@ impl SplitSource {
             Ok(SplitSource::Scenes(roots.scenes_file()))
         } else {
             Err(PrepError::Dataset {
-                root: roots.describe(),
+                root: roots.scans.clone(),
                 msg: if roots.annotations == roots.scans {
                     format!("no split files ({}, …) and no {SCENES_FILE}", Split::Train.scans_file())
                 } else {
@@ -517,17 +512,15 @@ pub fn list_scans(roots: impl Into<DatasetRoots>) -> Result<Vec<(Split, String)>
     Ok(out)
 }
 
-/// The rescan-to-reference transforms of `3RScan.json` by rescan id (empty without the file):
-/// prep moves every rescan into its reference scan's frame ([`crate::prep::align_to_reference`]).
-fn rescan_alignments(roots: &DatasetRoots) -> Result<HashMap<String, [f64; 16]>, PrepError> {
+/// Every rescan of `3RScan.json` by id, with its rescan-to-reference transform where the file
+/// gives one (empty without the file): prep moves each rescan into its reference scan's frame
+/// ([`crate::prep::align_to_reference`]), `ksgn check-data` counts them.
+pub(crate) fn rescans(roots: &DatasetRoots) -> Result<HashMap<String, Option<[f64; 16]>>, PrepError> {
     let path = roots.scenes_file();
     if !path.exists() {
         return Ok(HashMap::new());
     }
-    Ok(read_scenes(&path)?
-        .iter()
-        .flat_map(|s| s.scans.iter().filter_map(|r| r.transform.map(|t| (r.reference.clone(), t))))
-        .collect())
+    Ok(read_scenes(&path)?.iter().flat_map(|s| s.scans.iter().map(|r| (r.reference.clone(), r.transform))).collect())
 }
 
 /// Where one tuple of a merged [`ScanRelationships`] is: `files[file]`, `scans[entry]`,
@@ -546,19 +539,24 @@ struct Relationships {
     by_scan: HashMap<String, (ScanRelationships, Vec<TupleOrigin>)>,
 }
 
-/// Relationships per scan: the full `relationships.json`, else the 3DSSG_subset files merged
-/// (in the annotations root).
-fn load_relationships(roots: &DatasetRoots) -> Result<Relationships, PrepError> {
-    let root = &roots.annotations;
-    let full = root.join(RELATIONSHIPS_FILE);
-    let files: Vec<PathBuf> = if full.exists() {
+/// The relationships files of the annotations root: the full `relationships.json`, else the
+/// 3DSSG_subset files that exist (none: empty).
+pub(crate) fn relationships_files(roots: &DatasetRoots) -> Vec<PathBuf> {
+    let full = roots.annotations.join(RELATIONSHIPS_FILE);
+    if full.exists() {
         vec![full]
     } else {
-        SUBSET_FILES.iter().map(|f| root.join(f)).filter(|p| p.exists()).collect()
-    };
+        SUBSET_FILES.iter().map(|f| roots.annotations.join(f)).filter(|p| p.exists()).collect()
+    }
+}
+
+/// Relationships per scan: the full `relationships.json`, else the 3DSSG_subset files merged
+/// ([`relationships_files`]).
+fn load_relationships(roots: &DatasetRoots) -> Result<Relationships, PrepError> {
+    let files = relationships_files(roots);
     if files.is_empty() {
         return Err(PrepError::Dataset {
-            root: root.to_path_buf(),
+            root: roots.annotations.clone(),
             msg: format!("no {RELATIONSHIPS_FILE} (nor {})", SUBSET_FILES.join(", ")),
         });
     }
@@ -822,7 +820,7 @@ pub fn prepare_with(
         }
     }
     let rels = load_relationships(&roots)?;
-    let alignments = rescan_alignments(&roots)?;
+    let rescans = rescans(&roots)?;
 
     let bar = if progress { ProgressBar::new(scans.len() as u64) } else { ProgressBar::hidden() };
     bar.set_style(
@@ -832,7 +830,7 @@ pub fn prepare_with(
     let results: Vec<(Split, Result<ScanOutcome, ScanFailure>)> = scans
         .par_iter()
         .map(|(split, id)| {
-            let r = process_scan(&roots.scans, id, &rels, cfg, alignments.get(id));
+            let r = process_scan(&roots.scans, id, &rels, cfg, rescans.get(id).and_then(Option::as_ref));
             bar.inc(1);
             (*split, r)
         })
@@ -883,7 +881,7 @@ pub fn prepare_with(
         let listed: usize = summary.splits.values().map(|s| s.scans_listed).sum();
         let first = summary.skip_examples.first().map(String::as_str).unwrap_or("no scan listed");
         return Err(PrepError::Dataset {
-            root: roots.describe(),
+            root: roots.scans.clone(),
             msg: format!("no usable scan ({listed} listed); first skip: {first}"),
         });
     }

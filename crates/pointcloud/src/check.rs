@@ -8,8 +8,8 @@
 //! partial download or another dataset differs from: said, not an error. 3RScan publishes no
 //! per-file checksums, so none are checked.
 
-use crate::cache::{list_scans, DatasetRoots, SUBSET_FILES};
-use crate::readers::{read_relationships, read_scenes};
+use crate::cache::{list_scans, relationships_files, rescans, DatasetRoots, SUBSET_FILES};
+use crate::readers::read_relationships;
 use crate::PrepError;
 use ksgn_vocab::formats::{Split, PLY_FILE, RELATIONSHIPS_FILE, SEMSEG_FILE};
 use serde::Serialize;
@@ -71,19 +71,11 @@ pub fn check_data(roots: &DatasetRoots) -> Result<DataCheck, PrepError> {
     let scans = list_scans(roots)?;
     let mut files: Vec<PathBuf> =
         Split::ALL.iter().map(|s| roots.annotations.join(s.scans_file())).filter(|p| p.exists()).collect();
-    let scenes_path = roots.scenes_file();
-    let rescans: BTreeSet<String> = if scenes_path.exists() {
-        files.push(scenes_path.clone());
-        read_scenes(&scenes_path)?.iter().flat_map(|s| s.scans.iter().map(|r| r.reference.clone())).collect()
-    } else {
-        BTreeSet::new()
-    };
-    let full = roots.annotations.join(RELATIONSHIPS_FILE);
-    let rel_files: Vec<PathBuf> = if full.exists() {
-        vec![full]
-    } else {
-        SUBSET_FILES.iter().map(|f| roots.annotations.join(f)).filter(|p| p.exists()).collect()
-    };
+    if roots.scenes_file().exists() {
+        files.push(roots.scenes_file());
+    }
+    let rescans = rescans(roots)?;
+    let rel_files = relationships_files(roots);
     let mut problems = Vec::new();
     if rel_files.is_empty() {
         problems.push(format!(
@@ -124,14 +116,14 @@ pub fn check_data(roots: &DatasetRoots) -> Result<DataCheck, PrepError> {
             c.annotated += 1;
             c.relationships += n;
         }
-        if rescans.contains(id) {
+        if rescans.contains_key(id) {
             c.rescans += 1;
         }
         per_scan_checks.push(ScanCheck {
             scan: id.clone(),
             split: split.name().to_string(),
             files: dir.join(PLY_FILE).is_file() && dir.join(SEMSEG_FILE).is_file(),
-            rescan: rescans.contains(id),
+            rescan: rescans.contains_key(id),
             relationships: per_scan.get(id).copied().unwrap_or(0),
         });
     }

@@ -486,8 +486,6 @@ pub fn sample_scan(
     sample_scan_with_drops(scan_dir, scan_relationships, cfg, None).map(|(sample, skips, _)| (sample, skips))
 }
 
-/// [`sample_scan`] and the scan's defects: its non-finite vertices and the relationship tuples
-/// left out (indices into `scan_relationships`).
 /// A rescan's vertices into its reference scan's frame with `3RScan.json`'s transform, as the
 /// 3DSSG scripts do (`transform_ply.py`, reference §2.1): `M` is the 16 floats read row-major and
 /// each vertex the row vector `[x y z 1] · M` (no mm → m scaling, as in their code).
@@ -498,6 +496,9 @@ pub fn align_to_reference(positions: &mut [[f32; 3]], m: &[f64; 16]) {
     }
 }
 
+/// [`sample_scan`] and the scan's defects: its non-finite vertices and the relationship tuples
+/// left out (indices into `scan_relationships`). `alignment`: a rescan's transform into its
+/// reference frame ([`align_to_reference`]), applied before sampling.
 pub fn sample_scan_with_drops(
     scan_dir: &Path,
     scan_relationships: Option<&ScanRelationships>,

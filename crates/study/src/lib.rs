@@ -253,7 +253,8 @@ pub(crate) struct PreparedStudy {
     /// Wall time of every stage so far (`stages.json` in the output directory).
     times: StageTimes,
     times_path: PathBuf,
-    data_root: PathBuf,
+    /// The dataset's scan and annotation folders.
+    roots: ksgn_pointcloud::cache::DatasetRoots,
     synthetic: bool,
     /// What the external graph's sources cover (the tables' footnote).
     knowledge: String,
@@ -365,13 +366,13 @@ pub(crate) fn prepare_study(opts: &ReproduceOptions) -> Result<PreparedStudy> {
             }
         }
     }
-    Ok(PreparedStudy { times, times_path, data_root, synthetic, knowledge, jobs })
+    Ok(PreparedStudy { times, times_path, roots, synthetic, knowledge, jobs })
 }
 
 /// Runs the study; returns a short summary.
 pub fn reproduce(opts: &ReproduceOptions, launcher: &dyn Launcher) -> Result<String> {
     let started = Instant::now();
-    let PreparedStudy { times, times_path, data_root, synthetic, knowledge, jobs } = prepare_study(opts)?;
+    let PreparedStudy { times, times_path, roots, synthetic, knowledge, jobs } = prepare_study(opts)?;
 
     // 5. the runs and their test evaluation, `jobs` at a time through the launcher.
     let named: Vec<(String, TrainConfig)> = jobs
@@ -432,8 +433,8 @@ pub fn reproduce(opts: &ReproduceOptions, launcher: &dyn Launcher) -> Result<Str
         write_reports(&opts.out, &results, note, opts.ablate, &knowledge)
     })?;
     let total = started.elapsed().as_secs_f64();
-    let splits = split_sizes(&ksgn_pointcloud::cache::DatasetRoots::new(&data_root, opts.annotations.as_deref()))?;
-    let readme = results_readme(opts, &data_root, synthetic, note, &splits, &times, total);
+    let splits = split_sizes(&roots)?;
+    let readme = results_readme(opts, &roots.scans, synthetic, note, &splits, &times, total);
     write_atomic(&opts.out.join("README.md"), readme.as_bytes())?;
     let mut summary = format!(
         "{} runs; tables, plots and README.md in {} ({total:.0} s this invocation)",
