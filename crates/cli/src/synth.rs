@@ -31,12 +31,16 @@ pub struct SynthArgs {
     /// Also write N camera-sweep frames per scan (<scan>/sweep/frame-000NNN.ply)
     #[arg(long)]
     pub sweep_frames: Option<usize>,
+    /// Write each room turned by a random angle about the vertical, as a real capture's frame
+    /// lies (walls off the axes: axis-aligned boxes depend on the turn); default: walls on the axes
+    #[arg(long)]
+    pub turn_rooms: bool,
     /// Hide the progress bar
     #[arg(long)]
     pub quiet: bool,
     /// Write the knowledge probe instead: twin classes that only their parent tells apart
     /// (ksgn_synth::probe; --preset small or full, `default` = small; --scans and --seed apply)
-    #[arg(long, conflicts_with_all = ["stats", "blueprints", "sweep_frames"])]
+    #[arg(long, conflicts_with_all = ["stats", "blueprints", "sweep_frames", "turn_rooms"])]
     pub probe: bool,
 }
 
@@ -52,6 +56,7 @@ pub fn run(args: &SynthArgs) -> anyhow::Result<()> {
     cfg.ply_format = ply_format(&args.format)?;
     cfg.blueprints = args.blueprints.clone();
     cfg.sweep_frames = args.sweep_frames;
+    cfg.turn_rooms = args.turn_rooms;
     let stats = match &args.stats {
         Some(p) => {
             ksgn_synth::SceneStatistics::load(p).with_context(|| format!("loading scene statistics {}", p.display()))?
@@ -126,7 +131,7 @@ pub struct SynthStatsArgs {
     #[arg(long, required_unless_present = "baselines", conflicts_with = "baselines")]
     pub relationships: Option<PathBuf>,
     /// Statistics file to write (compact JSON); with --baselines the folder that gets
-    /// baselines.md and baselines.csv
+    /// baselines.md, baselines.csv and box_nn_per_class.csv (the 1-NN's hits per class)
     #[arg(long)]
     pub out: PathBuf,
     /// Instead: how hard a prepared dataset is (box-size 1-NN, class-prior and geometry-only

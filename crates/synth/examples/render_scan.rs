@@ -63,7 +63,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         points.sort_by(|a, b| a.position[2].total_cmp(&b.position[2]));
         for v in points {
             let [r, g, b] = v.color;
-            let p = to_px(v.position[0] as f64, v.position[1] as f64);
+            // The scan is written turned (ScanFrame); drawn in the room frame beside its layout.
+            let q = scan.frame.to_room(v.position.map(f64::from));
+            let p = to_px(q[0], q[1]);
             right.draw(&Rectangle::new([p, (p.0 + 1, p.1 + 1)], RGBColor(r, g, b).filled())).map_err(e)?;
         }
         Ok(())

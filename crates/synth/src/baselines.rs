@@ -115,6 +115,43 @@ pub struct Baselines {
     /// Share of those whose class pair was seen related in training (the class prior's cover).
     pub class_pairs_seen: f64,
     pub rows: Vec<BaselineRow>,
+    /// The box-size 1-NN per test class, most frequent first: where box sizes alone decide.
+    pub box_nn_per_class: Vec<ClassHits>,
+}
+
+/// One class of the box-size 1-NN's test objects.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct ClassHits {
+    pub class: String,
+    pub objects: usize,
+    /// Objects whose nearest training box is of their own class.
+    pub hits: usize,
+    /// The class most often named instead, with its count (ties: the lower class index).
+    pub confused_with: Option<(String, usize)>,
+}
+
+/// Per-class hits of (ground truth, first-ranked class) pairs, most frequent class first (ties:
+/// the lower class index).
+fn class_hits(pairs: &[(usize, usize)], labels: &LabelSet) -> Vec<ClassHits> {
+    let c = labels.n_classes();
+    let mut counts = vec![vec![0usize; c]; c];
+    for &(gt, pred) in pairs {
+        counts[gt][pred] += 1;
+    }
+    let mut rows: Vec<(usize, ClassHits)> = (0..c)
+        .filter_map(|gt| {
+            let objects: usize = counts[gt].iter().sum();
+            let confused_with = (0..c)
+                .filter(|&k| k != gt && counts[gt][k] > 0)
+                .max_by(|&a, &b| counts[gt][a].cmp(&counts[gt][b]).then(b.cmp(&a)))
+                .map(|k| (labels.classes[k].clone(), counts[gt][k]));
+            (objects > 0).then(|| {
+                (gt, ClassHits { class: labels.classes[gt].clone(), objects, hits: counts[gt][gt], confused_with })
+            })
+        })
+        .collect();
+    rows.sort_by(|a, b| b.1.objects.cmp(&a.1.objects).then(a.0.cmp(&b.0)));
+    rows.into_iter().map(|(_, r)| r).collect()
 }
 
 /// Ground-truth predicate set (a bit mask over the setting's outputs) of every related directed pair of a sample (self-pairs left out).
@@ -224,6 +261,7 @@ pub fn dataset_baselines(
         }
     }
     let nn = NearestNeighbour::new(points);
+    let mut first_ranked: Vec<(usize, usize)> = Vec::new();
     let knn_scenes: Vec<ScenePrediction> = test
         .iter()
         .map(|s| {
@@ -231,6 +269,9 @@ pub fn dataset_baselines(
             for i in 0..s.n_objects() {
                 let (min, max) = observed_box(s, i);
                 let ranked = nn.ranked_classes(&box_features(min, max));
+                if let (Ok(gt), Some(&top)) = (usize::try_from(s.object_labels[i]), ranked.first()) {
+                    first_ranked.push((gt, top));
+                }
                 // Strictly decreasing scores in rank order: the eval rank is the position.
                 let norm = (ranked.len() * (ranked.len() + 1) / 2).max(1) as f32;
                 for (pos, &k) in ranked.iter().enumerate() {
@@ -308,6 +349,7 @@ pub fn dataset_baselines(
             pred_row("class prior", "GT classes of the pair: most frequent training predicate set", &class_prior),
             pred_row("geometry only", "rules.rs on the observed boxes, no classes", &geometry),
         ],
+        box_nn_per_class: class_hits(&first_ranked, labels),
     })
 }
 
@@ -364,10 +406,21 @@ impl Baselines {
         s
     }
 
-    /// Writes `baselines.md` and `baselines.csv` into `dir` (atomically).
+    /// The box-size 1-NN per test class as CSV (`class,objects,hits,obj_at_1,confused_with,confused_count`).
+    pub fn per_class_csv(&self) -> String {
+        let mut s = String::from("class,objects,hits,obj_at_1,confused_with,confused_count\n");
+        for r in &self.box_nn_per_class {
+            let (with, n) = r.confused_with.as_ref().map_or((String::new(), String::new()), |(c, n)| (c.clone(), n.to_string()));
+            let _ = writeln!(s, "{},{},{},{:.6},{with},{n}", r.class, r.objects, r.hits, r.hits as f64 / r.objects as f64);
+        }
+        s
+    }
+
+    /// Writes `baselines.md`, `baselines.csv` and `box_nn_per_class.csv` into `dir` (atomically).
     pub fn write(&self, dir: &Path, dataset: &str) -> Result<(), SynthError> {
         ksgn_plumbing::write_atomic(&dir.join("baselines.md"), self.markdown(dataset).as_bytes())?;
         ksgn_plumbing::write_atomic(&dir.join("baselines.csv"), self.csv().as_bytes())?;
+        ksgn_plumbing::write_atomic(&dir.join("box_nn_per_class.csv"), self.per_class_csv().as_bytes())?;
         Ok(())
     }
 }
@@ -399,6 +452,22 @@ mod tests {
         assert_eq!(nn.ranked_classes(&[1.0, 0.0]), vec![2, 0, 1]);
         assert_eq!(nn.ranked_classes(&[2.9, 0.0]), vec![1, 2, 0]);
         assert!(NearestNeighbour::<2>::default().ranked_classes(&[0.0, 0.0]).is_empty());
+    }
+
+    #[test]
+    fn class_hits_count_each_class_and_its_most_frequent_confusion() {
+        let labels = ksgn_vocab::Setting::O27R7.labels();
+        // Class 3: 4 objects, 1 right, 2 named 5, 1 named 1; class 0: 1 object, named 3.
+        let pairs = [(3, 3), (3, 5), (0, 3), (3, 1), (3, 5)];
+        let rows = class_hits(&pairs, labels);
+        let name = |k: usize| labels.classes[k].clone();
+        assert_eq!(
+            rows,
+            vec![
+                ClassHits { class: name(3), objects: 4, hits: 1, confused_with: Some((name(5), 2)) },
+                ClassHits { class: name(0), objects: 1, hits: 0, confused_with: Some((name(3), 1)) },
+            ]
+        );
     }
 
     #[test]
@@ -502,6 +571,8 @@ mod tests {
         let row = |n: &str| b.rows.iter().find(|r| r.name == n).unwrap().clone();
         // Every test object's nearest training object is its own class: Obj@1 = 1.
         assert_eq!(row("box-size 1-NN").obj_at_1, Some(1.0));
+        assert_eq!(b.box_nn_per_class.len(), 3);
+        assert!(b.box_nn_per_class.iter().all(|r| r.objects == 1 && r.hits == 1 && r.confused_with.is_none()));
         // The class prior reproduces both training sets.
         assert_eq!(row("class prior").re, Some(1.0));
         // Geometry: the lamp rests on the table top (standing on, exact), the chair is left of

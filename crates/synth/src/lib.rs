@@ -84,6 +84,9 @@ pub struct SynthConfig {
     /// Clamp of the sampled objects per scan (source histogram: 2..113, mean 25.9).
     pub min_objects: usize,
     pub max_objects: usize,
+    /// Write each room turned by a random angle about the vertical ([`ScanFrame`]), as a real
+    /// capture's frame lies; off: walls on the axes (the committed study's data).
+    pub turn_rooms: bool,
 }
 
 /// 3DSSG's split fractions (1061 / 117 / 157 scans).
@@ -111,6 +114,7 @@ impl SynthConfig {
             sweep_frames: None,
             min_objects: 8,
             max_objects: 45,
+            turn_rooms: false,
         };
         match name {
             "default" => Ok(base),
@@ -160,6 +164,67 @@ pub struct SyntheticScan {
     /// `[V]` the frame of the scanner's walk that first measured each vertex (empty when the
     /// points did not come from the scanner: the knowledge probe).
     pub first_seen: Vec<u16>,
+    /// From the room frame, where the room is built and scanned with its walls on the axes
+    /// (`objects` are in it), to the scan frame that is written (`vertices`, the OBBs and the
+    /// viewpoint predicates are in it).
+    pub frame: ScanFrame,
+}
+
+/// A turn about the vertical axis through the room's centre: the scan frame of a 3RScan scan is
+/// the device's frame at the start of the capture, gravity-aligned (z up) but at any angle to the
+/// walls, so that axis-aligned boxes (the 11-d descriptor's dims, the box-size baseline) of
+/// everything, walls included, depend on how the room lies in the frame.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ScanFrame {
+    /// Room centre `(x, y)` in the room frame (the turn keeps it in place).
+    pub centre: [f64; 2],
+    /// Turn (radians, counter-clockwise from above).
+    pub yaw: f64,
+}
+
+impl ScanFrame {
+    /// The frame of a room of size `room` turned by `yaw`.
+    pub fn turned(room: [f64; 3], yaw: f64) -> Self {
+        Self { centre: [0.5 * room[0], 0.5 * room[1]], yaw }
+    }
+
+    /// A room-frame point in the scan frame (exactly `p` when the room is not turned).
+    pub fn to_scan(&self, p: [f64; 3]) -> [f64; 3] {
+        if self.yaw == 0.0 {
+            return p;
+        }
+        let (x, y) = shapes::rotate_xy(self.yaw, p[0] - self.centre[0], p[1] - self.centre[1]);
+        [x + self.centre[0], y + self.centre[1], p[2]]
+    }
+
+    /// A scan-frame point in the room frame.
+    pub fn to_room(&self, p: [f64; 3]) -> [f64; 3] {
+        if self.yaw == 0.0 {
+            return p;
+        }
+        let (x, y) = shapes::rotate_xy(-self.yaw, p[0] - self.centre[0], p[1] - self.centre[1]);
+        [x + self.centre[0], y + self.centre[1], p[2]]
+    }
+
+    /// The rule box of a room-frame object, in the scan frame: its construction box turned with
+    /// the room, and the world bounds of that box.
+    pub fn rule_object(&self, o: &SynthObject) -> rules::RuleObject {
+        if self.yaw == 0.0 {
+            return o.rule_object();
+        }
+        let c = self.to_scan([0.5 * (o.min[0] + o.max[0]), 0.5 * (o.min[1] + o.max[1]), 0.0]);
+        let yaw = o.yaw + self.yaw;
+        let e = shapes::rotated_extent(o.size, yaw);
+        rules::RuleObject {
+            id: o.id,
+            label: o.label.clone(),
+            shape: o.shape,
+            size: o.size,
+            yaw,
+            min: [c[0] - 0.5 * e[0], c[1] - 0.5 * e[1], o.min[2]],
+            max: [c[0] + 0.5 * e[0], c[1] + 0.5 * e[1], o.max[2]],
+        }
+    }
 }
 
 /// Statistics match of a generated dataset against its source statistics.
@@ -389,12 +454,23 @@ pub(crate) fn layout_scan(
             }
         }
     }
-    let relationships = relationships_of(&objects, &support);
-    Ok(SyntheticScan { scan_id, split, room, objects, relationships, vertices: Vec::new(), first_seen: Vec::new() })
+    // Its own stream: the turn changes no other draw of the layout.
+    let frame = if cfg.turn_rooms {
+        ScanFrame::turned(room, ChaCha8Rng::seed_from_u64(s ^ 0x7a3e_f4a2).gen_range(0.0..std::f64::consts::TAU))
+    } else {
+        ScanFrame::default()
+    };
+    let relationships = relationships_of(&objects, &support, &frame);
+    Ok(SyntheticScan { scan_id, split, room, objects, relationships, vertices: Vec::new(), first_seen: Vec::new(), frame })
 }
 
-/// All tuples of a scan: the given support tuples plus the rule-derived geometric tuples.
-pub fn relationships_of(objects: &[SynthObject], support: &[(u32, u32, u8)]) -> Vec<RelationshipTuple> {
+/// All tuples of a scan: the given support tuples plus the tuples the rules derive from the
+/// objects' boxes in the scan frame `frame` (the viewpoint predicates depend on it).
+pub fn relationships_of(
+    objects: &[SynthObject],
+    support: &[(u32, u32, u8)],
+    frame: &ScanFrame,
+) -> Vec<RelationshipTuple> {
     let linked: std::collections::HashSet<(u32, u32)> =
         support.iter().flat_map(|&(a, b, _)| [(a, b), (b, a)]).collect();
     let mut parents: BTreeMap<u32, std::collections::BTreeSet<u32>> = BTreeMap::new();
@@ -406,7 +482,7 @@ pub fn relationships_of(objects: &[SynthObject], support: &[(u32, u32, u8)]) -> 
         _ => true,
     };
     let mut t: Vec<(u32, u32, u8)> = support.to_vec();
-    let ro: Vec<_> = objects.iter().map(|o| o.rule_object()).collect();
+    let ro: Vec<_> = objects.iter().map(|o| frame.rule_object(o)).collect();
     for a in &ro {
         for b in &ro {
             if let Some(ps) = rules::pair_predicates(a, b, linked.contains(&(a.id, b.id)), same_support(a.id, b.id)) {
@@ -470,6 +546,18 @@ pub(crate) fn add_points(scan: &mut SyntheticScan, seed: u64, index: usize, cfg:
         obs.vertices.into_iter().zip(obs.first_seen).filter(|(v, _)| kept.contains(&(v.object_id as u32))).unzip();
     scan.vertices = vertices;
     scan.first_seen = first_seen;
+    to_scan_frame(&mut scan.vertices, &scan.frame);
+}
+
+/// Room-frame vertices (the scanner's) into the scan frame.
+pub(crate) fn to_scan_frame(vertices: &mut [LabeledVertex], frame: &ScanFrame) {
+    if frame.yaw == 0.0 {
+        return;
+    }
+    for v in vertices {
+        let p = frame.to_scan(v.position.map(f64::from));
+        v.position = p.map(|x| x as f32);
+    }
 }
 
 /// Restricts a scan's objects to the ids in `kept`: their support tuples stay, the geometric
@@ -483,7 +571,7 @@ pub(crate) fn keep_objects(scan: &mut SyntheticScan, kept: &std::collections::BT
         .filter(|t| kept.contains(&t.0) && kept.contains(&t.1) && stats::SUPPORT_LIKE_PREDICATES.contains(&t.2))
         .map(|t| (t.0, t.1, t.2))
         .collect();
-    scan.relationships = relationships_of(&scan.objects, &support);
+    scan.relationships = relationships_of(&scan.objects, &support, &scan.frame);
 }
 
 fn pearson(a: &[f64], b: &[f64]) -> f64 {

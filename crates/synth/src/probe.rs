@@ -276,7 +276,9 @@ pub(crate) fn layout_probe_scan(
     let support: Vec<(u32, u32, u8)> =
         objects.iter().filter_map(|o| o.support.filter(|s| s.2).map(|(p, pred, _)| (o.id, p, pred))).collect();
     debug_assert!(support.iter().all(|t| support_kind(t.2).is_some()));
-    let relationships = relationships_of(&objects, &support);
+    // The probe's rooms are written as built: its twins differ in context only.
+    let frame = crate::ScanFrame::default();
+    let relationships = relationships_of(&objects, &support, &frame);
     SyntheticScan {
         scan_id: uuid_like(s ^ 0x9b0b_e000),
         split,
@@ -285,6 +287,7 @@ pub(crate) fn layout_probe_scan(
         relationships,
         vertices: Vec::new(),
         first_seen: Vec::new(),
+        frame,
     }
 }
 

@@ -248,8 +248,17 @@ fn expected_geometric(objs: &BTreeMap<u32, Geo>, support: &BTreeSet<(u32, u32)>)
 /// multi-label share of related pairs within 5 points (layouts of the default preset).
 #[test]
 fn predicate_mix_and_proximity_follow_the_real_annotations() {
+    predicate_mix_and_proximity_follow(false);
+}
+
+#[test]
+fn turned_rooms_keep_the_predicate_mix_and_proximity() {
+    predicate_mix_and_proximity_follow(true);
+}
+
+fn predicate_mix_and_proximity_follow(turn_rooms: bool) {
     let stats = SceneStatistics::embedded();
-    let cfg = SynthConfig::preset("default").unwrap();
+    let cfg = SynthConfig { turn_rooms, ..SynthConfig::preset("default").unwrap() };
     let m = crate::stats_match(&stats, &crate::layout_scans(&stats, 0, &cfg).unwrap());
     for ((name, got), (_, real)) in
         m.predicate_mix_generated.entries().into_iter().zip(m.predicate_mix_source.entries())
@@ -266,8 +275,18 @@ fn predicate_mix_and_proximity_follow_the_real_annotations() {
 
 #[test]
 fn dataset_formats_roundtrip_and_tuples_hold() {
+    formats_roundtrip_and_tuples_hold(false);
+}
+
+/// The same checks on rooms written turned: every tuple re-derived from the turned OBBs.
+#[test]
+fn turned_rooms_roundtrip_and_tuples_hold_in_the_scan_frame() {
+    formats_roundtrip_and_tuples_hold(true);
+}
+
+fn formats_roundtrip_and_tuples_hold(turn_rooms: bool) {
     let dir = tempfile::tempdir().unwrap();
-    let cfg = tiny_cfg(5, 7);
+    let cfg = SynthConfig { turn_rooms, ..tiny_cfg(5, 7) };
     let stats = s_ok();
     let rep = generate(dir.path(), &stats, &cfg, false).unwrap();
     assert_eq!((rep.scans, rep.scans_skipped), (5, 0));
@@ -360,6 +379,10 @@ fn dataset_formats_roundtrip_and_tuples_hold() {
                 (g.object_id, (g.label.clone(), obb.centroid, ext, obb.axes_lengths, ax[1].atan2(ax[0])))
             })
             .collect();
+        // Walls lie on the axes of the written frame unless the room is turned.
+        let walls: Vec<f64> = geo.values().filter(|g| g.0 == "wall").map(|g| g.4).collect();
+        let on_axes = walls.iter().all(|y| (y.sin() * y.cos()).abs() < 1e-9);
+        assert!(walls.is_empty() || on_axes != turn_rooms, "scan {}: wall yaws {walls:?}", sr.scan);
         let mut support_pairs = BTreeSet::new();
         let mut got_geo = BTreeSet::new();
         for t in &sr.relationships {
@@ -703,4 +726,57 @@ fn depth_noise_grows_with_range_as_the_sensor_model() {
     assert!((0.9 * mn..1.4 * mn).contains(&near), "σ at 1 m {near} vs model {mn}");
     assert!((0.9 * mf..1.4 * mf).contains(&far), "σ at 3.5 m {far} vs model {mf}");
     assert!(far > 5.0 * near);
+}
+
+#[test]
+fn scan_frame_turns_about_the_room_centre_and_keeps_the_boxes() {
+    let room = [4.0, 3.0, 2.5];
+    let frame = ScanFrame::turned(room, 0.7);
+    let p = [1.0, 2.5, 0.3];
+    let q = frame.to_scan(p);
+    assert!((0..3).all(|k| (frame.to_room(q)[k] - p[k]).abs() < 1e-12), "{q:?}");
+    assert_eq!(frame.to_scan([2.0, 1.5, 1.0]), [2.0, 1.5, 1.0], "the centre stays");
+    // Distances to the centre and heights are kept.
+    let r = |a: [f64; 3]| (a[0] - 2.0).hypot(a[1] - 1.5);
+    assert!((r(p) - r(q)).abs() < 1e-12 && q[2] == p[2]);
+    // An object's rule box turns with the room: its footprint corners are the turned corners.
+    let o = scene::make_shaped_object(1, "box", shapes::ShapeKind::Box, [0.6, 0.4, 0.5], 0.2, [1.0, 1.0, 0.0], [0; 3]);
+    let (turned, built) = (frame.rule_object(&o), o.rule_object());
+    assert!((turned.yaw - 0.9).abs() < 1e-12 && turned.size == built.size);
+    assert_eq!((turned.min[2], turned.max[2]), (built.min[2], built.max[2]));
+    for (a, b) in turned.footprint().corners().iter().zip(built.footprint().corners()) {
+        let b = frame.to_scan([b[0], b[1], 0.0]);
+        assert!((a[0] - b[0]).abs() < 1e-9 && (a[1] - b[1]).abs() < 1e-9, "{a:?} vs {b:?}");
+    }
+    // Not turned: exactly the built geometry.
+    assert_eq!(ScanFrame::default().rule_object(&o), built);
+}
+
+/// Real data (`../shared/data/scannet_s3dis`, absent on users' machines: skipped visibly): a
+/// handheld capture's frame is not aligned with its walls, which is why `turn_rooms` exists.
+/// The smallest axis-aligned footprint of ScanNet scene0000_00's raw points is at a turn far
+/// from any multiple of 90° (measured: 69°, 50.6 m² against 73.6 m² unturned).
+#[test]
+fn a_real_capture_frame_is_not_aligned_with_its_walls() {
+    let src = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../../shared/data/scannet_s3dis/scannet_scene0000_00_demo_40684pts_xyzrgb_f32.bin");
+    let Ok(bytes) = std::fs::read(&src) else {
+        eprintln!("SKIPPED a_real_capture_frame_is_not_aligned_with_its_walls: {} absent", src.display());
+        return;
+    };
+    let f: Vec<f32> = bytes.chunks_exact(4).map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect();
+    let xy: Vec<(f64, f64)> = f.chunks_exact(6).map(|p| (p[0] as f64, p[1] as f64)).collect();
+    assert_eq!(xy.len(), 40_684);
+    let area = |deg: u32| {
+        let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+        for &(x, y) in &xy {
+            let (u, v) = shapes::rotate_xy((deg as f64).to_radians(), x, y);
+            lo = [lo[0].min(u), lo[1].min(v)];
+            hi = [hi[0].max(u), hi[1].max(v)];
+        }
+        (hi[0] - lo[0]) * (hi[1] - lo[1])
+    };
+    let best = (0..90).min_by(|&a, &b| area(a).total_cmp(&area(b))).unwrap();
+    assert!((10..=80).contains(&best), "smallest footprint at {best}°: {:.1} m² (unturned {:.1})", area(best), area(0));
+    assert!(area(best) < 0.8 * area(0));
 }

@@ -28,22 +28,23 @@ fn json<T: serde::Serialize>(v: &T) -> Vec<u8> {
     s
 }
 
-/// The semseg record of a scan (obb = construction box; normalizedAxes = the object's rotated
-/// x, y, z axes, row after row).
+/// The semseg record of a scan (obb = construction box in the scan frame; normalizedAxes = the
+/// object's rotated x, y, z axes, row after row).
 pub fn semseg_of(scan: &SyntheticScan) -> SemSeg {
     let seg_groups = scan
         .objects
         .iter()
         .map(|o| {
-            let (ax, ay) = crate::shapes::rotate_xy(o.yaw, 1.0, 0.0);
-            let (bx, by) = crate::shapes::rotate_xy(o.yaw, 0.0, 1.0);
+            let r = scan.frame.rule_object(o);
+            let (ax, ay) = crate::shapes::rotate_xy(r.yaw, 1.0, 0.0);
+            let (bx, by) = crate::shapes::rotate_xy(r.yaw, 0.0, 1.0);
             SegGroup {
                 id: o.id,
                 object_id: o.id,
                 label: o.label.clone(),
                 segments: vec![o.id],
                 obb: Some(Obb {
-                    centroid: [0, 1, 2].map(|k| 0.5 * (o.min[k] + o.max[k])),
+                    centroid: [0, 1, 2].map(|k| 0.5 * (r.min[k] + r.max[k])),
                     axes_lengths: o.size,
                     normalized_axes: [ax, ay, 0.0, bx, by, 0.0, 0.0, 0.0, 1.0],
                 }),
