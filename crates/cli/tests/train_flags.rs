@@ -187,3 +187,45 @@ fn device_check_script_compares_losses_and_reports_a_missing_gpu() {
         assert!(ok && text.contains("no GPU available here") && text.contains("nothing compared"), "{text}");
     }
 }
+
+/// `scripts/precision-check.sh` on a run folder made here: it evaluates every run with a
+/// checkpoint at fp32 and bf16, writes the table, and refuses when the fp32 evaluation is not the
+/// run's recorded `eval-test/metrics.json`.
+#[test]
+fn precision_check_script_tabulates_bf16_against_fp32_and_checks_the_record() {
+    let t = tempfile::tempdir().unwrap();
+    let data = t.path().join("data");
+    synth_dataset(&data, 12, 3); // 12 scans: one of them in the test split
+    let runs = t.path().join("runs");
+    let run = runs.join("o27r7").join("sgfn-seed1");
+    let cfg = t.path().join("sgfn.toml");
+    common::tiny_config_of(ksgn_model::ModelKind::Sgfn, ksgn_vocab::Setting::O27R7, &cfg, &data, &run, 3, 3);
+    ksgn_ok(&[&"train", &"--config", &cfg, &"--quiet"]);
+    ksgn_ok(&[&"eval", &"--checkpoint", &run]);
+    let script = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scripts/precision-check.sh");
+    let md = t.path().join("precision.md");
+    let check = || {
+        let out = std::process::Command::new("bash")
+            .arg(&script)
+            .arg(&data)
+            .arg(&md)
+            .env("KSGN", common::KSGN)
+            .env("RUNS", &runs)
+            .output()
+            .unwrap();
+        let text = format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+        (out.status.success(), text)
+    };
+    let (ok, text) = check();
+    assert!(ok && text.contains("o27r7/sgfn-seed1 evaluated at fp32 (as committed) and bf16"), "{text}");
+    let table = std::fs::read_to_string(&md).unwrap();
+    assert!(table.contains("| o27r7/sgfn-seed1 | ") && table.contains("Largest |Δ| of Obj@1 and RE"), "{table}");
+    // A record that the fp32 evaluation does not reproduce is refused, naming the run.
+    let recorded = run.join("eval-test").join("metrics.json");
+    let text = std::fs::read_to_string(&recorded).unwrap().replacen("\"obj_at_1\": ", "\"obj_at_1\": 1e-9 + ", 1);
+    std::fs::write(&recorded, text).unwrap();
+    std::fs::remove_file(&md).unwrap();
+    let (ok, text) = check();
+    assert!(!ok && text.contains("o27r7/sgfn-seed1: the fp32 evaluation differs from the committed"), "{text}");
+    assert!(!md.exists(), "a refused check wrote {}", md.display());
+}
