@@ -95,6 +95,11 @@ fn main() -> ExitCode {
     // instead of SIGXFSZ killing the process without a word.
     // SAFETY: installs no handler; SIG_IGN only changes this process's (and children's) disposition.
     unsafe { libc::signal(libc::SIGXFSZ, libc::SIG_IGN) };
+    // Output piped into a reader that stops (`ksgn vocab | head -1`) ends ksgn quietly, as it
+    // ends any Unix tool, instead of a panic in `println!`; files are written atomically, so
+    // nothing is left half-written.
+    // SAFETY: as above, the default disposition, no handler.
+    unsafe { libc::signal(libc::SIGPIPE, libc::SIG_DFL) };
     if std::env::var_os("KSGN_REPORT_TUNING").is_some() {
         // For tests and benchmark logs: what this process runs with.
         eprintln!(

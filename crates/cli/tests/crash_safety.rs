@@ -441,3 +441,21 @@ fn ctrl_c_saves_where_it_stopped_and_resume_matches_uninterrupted_run() {
     assert_eq!(metrics(&run), metrics(&reference), "resumed metrics differ from the uninterrupted run");
     assert_eq!(final_state(&run), final_state(&reference), "final checkpoint state differs");
 }
+
+/// Output into a pipe whose reader is gone (`ksgn vocab | head -c 0`) ends ksgn by SIGPIPE, as
+/// any Unix tool, without a panic message (Rust ignores SIGPIPE by default, and `println!` then
+/// panics on EPIPE).
+#[test]
+fn output_into_a_closed_pipe_ends_quietly() {
+    use std::os::fd::{FromRawFd, OwnedFd};
+    use std::os::unix::process::ExitStatusExt;
+    let mut fds = [0; 2];
+    // SAFETY: pipe(2) fills both descriptors, each owned exactly once below.
+    assert_eq!(unsafe { libc::pipe(fds.as_mut_ptr()) }, 0);
+    let (read, write) = unsafe { (OwnedFd::from_raw_fd(fds[0]), OwnedFd::from_raw_fd(fds[1])) };
+    drop(read); // the reader is gone before ksgn writes
+    let out = Command::new(KSGN).args(["vocab", "--setting", "o160r26"]).stdout(Stdio::from(write)).output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    assert_eq!(out.status.signal(), Some(libc::SIGPIPE), "{:?}: {stderr}", out.status);
+}
