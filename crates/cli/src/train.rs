@@ -59,7 +59,8 @@ pub struct TrainArgs {
     /// --model, --setting and --preset must agree with it (a conflict is an error).
     #[arg(long)]
     pub config: Option<PathBuf>,
-    /// Continue the run in --out from its last checkpoint.
+    /// Continue the run in --out from its last checkpoint; without --config the run's own saved
+    /// config.toml is the recipe (flags as with --config).
     #[arg(long)]
     pub resume: bool,
     /// With --resume: train a finished run further, to a larger --iterations (the result equals
@@ -95,7 +96,12 @@ impl std::fmt::Display for Interrupted {
 impl std::error::Error for Interrupted {}
 
 pub fn run(args: &TrainArgs) -> anyhow::Result<()> {
-    let mut cfg = match &args.config {
+    // `--resume --out DIR` without --config continues DIR's own run: its saved config is the recipe.
+    let saved = match (&args.out, args.resume && args.config.is_none()) {
+        (Some(dir), true) => Some(dir.join("config.toml")).filter(|p| p.is_file()),
+        _ => None,
+    };
+    let mut cfg = match args.config.as_ref().or(saved.as_ref()) {
         Some(p) => {
             let cfg = TrainConfig::load(p).with_context(|| format!("reading config {}", p.display()))?;
             check_agrees_with_config(args, &cfg, p)?;
@@ -108,7 +114,7 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<()> {
             args.setting.unwrap_or(Setting::O160R26),
         ),
     };
-    if args.config.is_some() {
+    if args.config.is_some() || saved.is_some() {
         // explicit flags still win over the file for the run-specific fields
         if let Some(kg) = args.kg {
             if let ksgn_model::ModelConfig::Ksgn(c) = &mut cfg.model {
@@ -149,9 +155,12 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<()> {
     };
     let summary = ksgn_train::train(&cfg, &opts).with_context(|| format!("training in {}", cfg.out.display()))?;
     if summary.interrupted {
-        return Err(
-            Interrupted(format!("{}\n(the same command with --resume continues it)", summary.describe())).into()
-        );
+        return Err(Interrupted(format!(
+            "{}\n(`ksgn train --resume --out {}` continues it)",
+            summary.describe(),
+            cfg.out.display()
+        ))
+        .into());
     }
     println!("{}", summary.describe());
     Ok(())

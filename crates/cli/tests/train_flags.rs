@@ -229,3 +229,30 @@ fn precision_check_script_tabulates_bf16_against_fp32_and_checks_the_record() {
     assert!(!ok && text.contains("o27r7/sgfn-seed1: the fp32 evaluation differs from the committed"), "{text}");
     assert!(!md.exists(), "a refused check wrote {}", md.display());
 }
+
+/// `ksgn train --resume --out DIR` without --config continues DIR's own run (its saved
+/// config.toml is the recipe): a finished run is extended with --iterations and --extend alone,
+/// and a recipe flag that names another run is refused naming the saved config.
+#[test]
+fn resume_out_dir_reads_the_runs_own_config() {
+    let t = tempfile::tempdir().unwrap();
+    let data = t.path().join("data");
+    synth_dataset(&data, 6, 3);
+    let run = t.path().join("run");
+    let cfg = t.path().join("sgfn.toml");
+    common::tiny_config_of(ksgn_model::ModelKind::Sgfn, ksgn_vocab::Setting::O27R7, &cfg, &data, &run, 2, 2);
+    ksgn_ok(&[&"train", &"--config", &cfg, &"--quiet"]);
+    let r = ksgn(&[&"train", &"--resume", &"--out", &run, &"--model", &"sgpn", &"--quiet"]);
+    assert_eq!(r.code, Some(2), "{}", r.describe());
+    let saved = run.join("config.toml");
+    let expected = format!("--model sgpn conflicts with {}, which trains model sgfn", saved.display());
+    assert!(r.stderr.contains(&expected), "expected «{expected}»:\n{}", r.describe());
+    ksgn_ok(&[&"train", &"--resume", &"--out", &run, &"--iterations", &"4", &"--extend", &"--quiet"]);
+    let extended = ksgn_run::TrainConfig::load(&saved).unwrap();
+    assert_eq!(
+        (extended.model.kind(), extended.setting, extended.optim.iterations),
+        (ksgn_model::ModelKind::Sgfn, ksgn_vocab::Setting::O27R7, 4)
+    );
+    let metrics = std::fs::read_to_string(run.join("metrics.csv")).unwrap();
+    assert!(metrics.lines().last().unwrap().starts_with("4,"), "{metrics}");
+}

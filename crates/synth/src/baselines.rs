@@ -410,8 +410,10 @@ impl Baselines {
     pub fn per_class_csv(&self) -> String {
         let mut s = String::from("class,objects,hits,obj_at_1,confused_with,confused_count\n");
         for r in &self.box_nn_per_class {
-            let (with, n) = r.confused_with.as_ref().map_or((String::new(), String::new()), |(c, n)| (c.clone(), n.to_string()));
-            let _ = writeln!(s, "{},{},{},{:.6},{with},{n}", r.class, r.objects, r.hits, r.hits as f64 / r.objects as f64);
+            let (with, n) =
+                r.confused_with.as_ref().map_or((String::new(), String::new()), |(c, n)| (c.clone(), n.to_string()));
+            let _ =
+                writeln!(s, "{},{},{},{:.6},{with},{n}", r.class, r.objects, r.hits, r.hits as f64 / r.objects as f64);
         }
         s
     }

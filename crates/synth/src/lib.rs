@@ -461,7 +461,16 @@ pub(crate) fn layout_scan(
         ScanFrame::default()
     };
     let relationships = relationships_of(&objects, &support, &frame);
-    Ok(SyntheticScan { scan_id, split, room, objects, relationships, vertices: Vec::new(), first_seen: Vec::new(), frame })
+    Ok(SyntheticScan {
+        scan_id,
+        split,
+        room,
+        objects,
+        relationships,
+        vertices: Vec::new(),
+        first_seen: Vec::new(),
+        frame,
+    })
 }
 
 /// All tuples of a scan: the given support tuples plus the tuples the rules derive from the
