@@ -170,10 +170,11 @@ pub struct SyntheticScan {
     pub frame: ScanFrame,
 }
 
-/// A turn about the vertical axis through the room's centre: the scan frame of a 3RScan scan is
-/// the device's frame at the start of the capture, gravity-aligned (z up) but at any angle to the
-/// walls, so that axis-aligned boxes (the 11-d descriptor's dims, the box-size baseline) of
-/// everything, walls included, depend on how the room lies in the frame.
+/// A turn about the vertical axis through the room's centre. A handheld capture's frame is
+/// gravity-aligned (z up) but at any angle to the walls (real ScanNet points: the test
+/// `a_real_capture_frame_is_not_aligned_with_its_walls`), so that axis-aligned boxes (the 11-d
+/// descriptor's dims, the box-size baseline) of everything, walls included, depend on how the
+/// room lies in the frame.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct ScanFrame {
     /// Room centre `(x, y)` in the room frame (the turn keeps it in place).
