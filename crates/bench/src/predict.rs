@@ -285,8 +285,28 @@ pub fn run(opts: &BenchOptions) -> anyhow::Result<String> {
         reused.1,
         fps / fps_scratch
     ));
+    let reference_2_threads = one_shot.iter().find(|r| r.0 == "reference" && r.1 == 2).map(|r| r.3);
+    s.push_str(&targets_markdown(reference_2_threads, fps));
     Ok(s)
 }
+
+/// The performance issue's targets of this section, each against this run's figure: `reference`
+/// = p50 seconds of the reference-width KSGN one-shot on the 30-object scan at 2 threads (`None`:
+/// not measured at 2 threads), `online_fps` = the online mode's frame rate (quick widths).
+pub fn targets_markdown(reference: Option<f64>, online_fps: f64) -> String {
+    let met = |ok: bool| if ok { "yes" } else { "no" };
+    let (frame, frame_met) = match reference {
+        Some(t) => (format!("{:.1} ms", t * 1e3), met(t <= 0.100)),
+        None => ("not measured (no 2-thread run)".to_string(), "–"),
+    };
+    format!(
+        "\n**Against the performance issue's targets** (this run's figures):\n\n| target | figure | met |\n|---|---|---|\n\
+         | KSGN at reference widths, 30-object scan, 2 threads, preprocessing included: ≤ 100 ms per frame (the paper's 10 frames/s) | {frame} | {frame_met} |\n\
+         | online mode, quick widths: ≥ 50 frames per second | {online_fps:.1} frames/s | {} |\n",
+        met(online_fps >= 50.0)
+    )
+}
+
 
 /// Draws p50 latency against objects per scene (one line per model, 1 thread). Returns whether
 /// text could be drawn (with the font embedded in `ksgn-eval`; without it the plot has no labels).
@@ -335,4 +355,19 @@ fn draw(
         chart.configure_series_labels().border_style(BLACK).background_style(WHITE).draw().map_err(|x| e(&x))?;
     }
     root.present().map_err(|x| e(&x))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn targets_are_stated_with_their_figures_met_or_not() {
+        let missed = targets_markdown(Some(0.2889), 24.6);
+        assert!(missed.contains("| 288.9 ms | no |") && missed.contains("| 24.6 frames/s | no |"), "{missed}");
+        let met = targets_markdown(Some(0.1), 50.0);
+        assert!(met.contains("| 100.0 ms | yes |") && met.contains("| 50.0 frames/s | yes |"), "{met}");
+        let one_thread = targets_markdown(None, 51.0);
+        assert!(one_thread.contains("| not measured (no 2-thread run) | – |"), "{one_thread}");
+    }
 }
