@@ -307,7 +307,6 @@ pub fn targets_markdown(reference: Option<f64>, online_fps: f64) -> String {
     )
 }
 
-
 /// Draws p50 latency against objects per scene (one line per model, 1 thread). Returns whether
 /// text could be drawn (with the font embedded in `ksgn-eval`; without it the plot has no labels).
 pub fn plot(rows: &[LatencyRow], path: &std::path::Path) -> anyhow::Result<bool> {

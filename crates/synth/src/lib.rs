@@ -170,6 +170,31 @@ pub struct SyntheticScan {
     pub frame: ScanFrame,
 }
 
+impl SyntheticScan {
+    /// A scan's layout, without points: the objects (room frame), the support tuples and the
+    /// tuples the rules derive in `frame` ([`relationships_of`]).
+    pub(crate) fn layout(
+        scan_id: String,
+        split: Split,
+        room: [f64; 3],
+        objects: Vec<SynthObject>,
+        support: &[(u32, u32, u8)],
+        frame: ScanFrame,
+    ) -> Self {
+        let relationships = relationships_of(&objects, support, &frame);
+        SyntheticScan {
+            scan_id,
+            split,
+            room,
+            objects,
+            relationships,
+            vertices: Vec::new(),
+            first_seen: Vec::new(),
+            frame,
+        }
+    }
+}
+
 /// A turn about the vertical axis through the room's centre. A handheld capture's frame is
 /// gravity-aligned (z up) but at any angle to the walls (real ScanNet points: the test
 /// `a_real_capture_frame_is_not_aligned_with_its_walls`), so that axis-aligned boxes (the 11-d
@@ -198,13 +223,9 @@ impl ScanFrame {
         [x + self.centre[0], y + self.centre[1], p[2]]
     }
 
-    /// A scan-frame point in the room frame.
+    /// A scan-frame point in the room frame (the turn back).
     pub fn to_room(&self, p: [f64; 3]) -> [f64; 3] {
-        if self.yaw == 0.0 {
-            return p;
-        }
-        let (x, y) = shapes::rotate_xy(-self.yaw, p[0] - self.centre[0], p[1] - self.centre[1]);
-        [x + self.centre[0], y + self.centre[1], p[2]]
+        ScanFrame { yaw: -self.yaw, ..*self }.to_scan(p)
     }
 
     /// The rule box of a room-frame object, in the scan frame: its construction box turned with
@@ -461,17 +482,7 @@ pub(crate) fn layout_scan(
     } else {
         ScanFrame::default()
     };
-    let relationships = relationships_of(&objects, &support, &frame);
-    Ok(SyntheticScan {
-        scan_id,
-        split,
-        room,
-        objects,
-        relationships,
-        vertices: Vec::new(),
-        first_seen: Vec::new(),
-        frame,
-    })
+    Ok(SyntheticScan::layout(scan_id, split, room, objects, &support, frame))
 }
 
 /// All tuples of a scan: the given support tuples plus the tuples the rules derive from the
@@ -561,9 +572,6 @@ pub(crate) fn add_points(scan: &mut SyntheticScan, seed: u64, index: usize, cfg:
 
 /// Room-frame vertices (the scanner's) into the scan frame.
 pub(crate) fn to_scan_frame(vertices: &mut [LabeledVertex], frame: &ScanFrame) {
-    if frame.yaw == 0.0 {
-        return;
-    }
     for v in vertices {
         let p = frame.to_scan(v.position.map(f64::from));
         v.position = p.map(|x| x as f32);

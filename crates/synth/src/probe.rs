@@ -26,7 +26,7 @@
 use crate::rules::support_kind;
 use crate::scene::{self, collides, jitter_color, make_shaped_object, Planned};
 use crate::shapes::{quarter_yaw, rotate_xy, rotated_extent, shape_table, top_surface};
-use crate::{assign_splits, relationships_of, scan_seed, uuid_like, write, PlyFormat, SynthError, SyntheticScan};
+use crate::{assign_splits, scan_seed, uuid_like, write, PlyFormat, SynthError, SyntheticScan};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::path::Path;
@@ -277,18 +277,7 @@ pub(crate) fn layout_probe_scan(
         objects.iter().filter_map(|o| o.support.filter(|s| s.2).map(|(p, pred, _)| (o.id, p, pred))).collect();
     debug_assert!(support.iter().all(|t| support_kind(t.2).is_some()));
     // The probe's rooms are written as built: its twins differ in context only.
-    let frame = crate::ScanFrame::default();
-    let relationships = relationships_of(&objects, &support, &frame);
-    SyntheticScan {
-        scan_id: uuid_like(s ^ 0x9b0b_e000),
-        split,
-        room,
-        objects,
-        relationships,
-        vertices: Vec::new(),
-        first_seen: Vec::new(),
-        frame,
-    }
+    SyntheticScan::layout(uuid_like(s ^ 0x9b0b_e000), split, room, objects, &support, crate::ScanFrame::default())
 }
 
 /// Probe scan `index` in memory, points included.

@@ -44,7 +44,7 @@ pub fn semseg_of(scan: &SyntheticScan) -> SemSeg {
                 label: o.label.clone(),
                 segments: vec![o.id],
                 obb: Some(Obb {
-                    centroid: [0, 1, 2].map(|k| 0.5 * (r.min[k] + r.max[k])),
+                    centroid: r.centre(),
                     axes_lengths: o.size,
                     normalized_axes: [ax, ay, 0.0, bx, by, 0.0, 0.0, 0.0, 1.0],
                 }),
