@@ -302,10 +302,20 @@ pub fn targets_markdown(reference: Option<f64>, online_fps: f64) -> String {
     format!(
         "\n**Against the performance issue's targets** (this run's figures):\n\n| target | figure | met |\n|---|---|---|\n\
          | KSGN at reference widths, 30-object scan, 2 threads, preprocessing included: ≤ 100 ms per frame (the paper's 10 frames/s) | {frame} | {frame_met} |\n\
-         | online mode, quick widths: ≥ 50 frames per second | {online_fps:.1} frames/s | {} |\n",
+         | online mode, quick widths: ≥ 50 frames per second | {online_fps:.1} frames/s | {} |\n\
+         | training step ≥ 1.5× the PyTorch reference at every cell (≥ 2× at size a), same allocator setting | {UNMEASURED} | – |\n\
+         | inference ≥ 2× the PyTorch reference at every cell | {UNMEASURED} | – |\n\
+         | the quick study ≥ 1.8× faster than its 713 s of 2026-12-15 (8 runs) | not comparable: the study issue made the \
+         quick study 24 runs at equal budgets on larger splits; its stage times are in `results/stages.json` | – |\n",
         met(online_fps >= 50.0)
     )
 }
+
+/// Why the reference-relative targets have no figure: a ratio needs the reference timed in the
+/// same window, and its code is not on this machine (the dated medians are context only).
+const UNMEASURED: &str = "not measured: the PyTorch reference (3DSSG `cvpr21` code) is not on this machine, so no \
+     same-window ratio exists (this run's whole-model rows are in the model section, the dated reference medians \
+     beside them as context)";
 
 /// Draws p50 latency against objects per scene (one line per model, 1 thread). Returns whether
 /// text could be drawn (with the font embedded in `ksgn-eval`; without it the plot has no labels).
@@ -368,5 +378,8 @@ mod tests {
         assert!(met.contains("| 100.0 ms | yes |") && met.contains("| 50.0 frames/s | yes |"), "{met}");
         let one_thread = targets_markdown(None, 51.0);
         assert!(one_thread.contains("| not measured (no 2-thread run) | – |"), "{one_thread}");
+        // The reference-relative targets are listed, never with a ratio against another run.
+        assert_eq!(missed.matches(UNMEASURED).count(), 2, "{missed}");
+        assert!(missed.contains("the quick study ≥ 1.8× faster") && missed.contains("not comparable"), "{missed}");
     }
 }

@@ -479,7 +479,8 @@ fn deterministic_resumable_and_binary() {
 #[test]
 fn objects_do_not_interpenetrate_and_points_are_realistic() {
     let stats = s_ok();
-    let cfg = SynthConfig { target_vertices: 20_000, ..tiny_cfg(4, 3) };
+    // Rooms written turned: the vertices must map back onto the room-frame boxes.
+    let cfg = SynthConfig { target_vertices: 20_000, turn_rooms: true, ..tiny_cfg(4, 3) };
     let mut rng = ChaCha8Rng::seed_from_u64(1);
     let mut turned = 0;
     for i in 0..4 {
@@ -524,12 +525,13 @@ fn objects_do_not_interpenetrate_and_points_are_realistic() {
         let mut count: HashMap<u32, usize> = HashMap::new();
         for v in &s.vertices {
             let o = s.objects.iter().find(|o| o.id == v.object_id as u32).unwrap();
+            // Vertices are written in the scan frame, the objects' boxes are in the room frame.
+            let p = s.frame.to_room(v.position.map(f64::from));
             assert!(
-                (0..3).all(|k| (v.position[k] as f64) >= o.min[k] - 0.15 && (v.position[k] as f64) <= o.max[k] + 0.15),
-                "{} {}: vertex {:?} far from box {:?}..{:?}",
+                (0..3).all(|k| p[k] >= o.min[k] - 0.15 && p[k] <= o.max[k] + 0.15),
+                "{} {}: vertex {p:?} (room frame) far from box {:?}..{:?}",
                 o.label,
                 o.id,
-                v.position,
                 o.min,
                 o.max
             );
