@@ -39,6 +39,16 @@
 //! - The predicate bridge is GB-Net's: softmax over the R foreground logits, a zero `none`
 //!   column, top-k per row (a differentiable 0/1 mask product), SP→CP column-normalised.
 //! - `KgMode::None` (GB-Net `my_ggnn_17`): no CE/CP nodes and no bridges.
+//!
+//! Deep supervision ([`Config::deep_supervision`], off by default; a decision, neither paper
+//! specifies it): GB-Net supervises only the last step, but its entity bridge is seeded by a
+//! trained detector (or the ground truth), so every bridge it builds comes from meaningful
+//! logits. KSGN has no detector: the bridges come from the readout of the initial states and of
+//! each step, which only the output's loss trains indirectly. With the option on, training adds
+//! the output's losses on every readout that builds a bridge: `λ·L_obj` on the initial readout
+//! and `λ·L_obj + L_pred` after each step before the last ([`KsgnSteps`]). In `none` mode the
+//! same readouts are supervised (they build no bridge there), so `none` and a graph mode still
+//! differ only in the knowledge path.
 
 use crate::layers::{scatter_add, Mlp, PointNet};
 use crate::{KgMode, ModelError, SceneBatch, SceneGraphModel, SceneOutput, CONTEXT_DIM};
@@ -74,6 +84,11 @@ pub struct Config {
     /// key existed; [`Config::readout`] resolves it to what those runs were trained with.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub readout: Option<Readout>,
+    /// Supervise every readout that builds a bridge, not only the output (module doc, "Deep
+    /// supervision"). Off by default and written only when on, so saved configs keep their
+    /// meaning.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub deep_supervision: bool,
 }
 
 /// The triplet readout of the final (and every intermediate) scene-node states.
@@ -108,6 +123,7 @@ impl Default for Config {
             drop_sources: Vec::new(),
             dropout: 0.0,
             readout: Some(Readout::Mlp),
+            deep_supervision: false,
         }
     }
 }
@@ -292,6 +308,9 @@ pub struct KsgnSteps {
     pub object_logits: Vec<Tensor>,
     /// `T × [E, R]` (foreground columns, sigmoid head).
     pub predicate_logits: Vec<Tensor>,
+    /// `[N, C]`: the readout of the initial states, which seeds the first entity bridge; present
+    /// with commonsense nodes or with deep supervision (it is then supervised too).
+    pub initial_object_logits: Option<Tensor>,
 }
 
 /// The KSGN network.
@@ -312,6 +331,7 @@ pub struct Ksgn {
     steps: usize,
     top_k: i64,
     dropout: f64,
+    deep_supervision: bool,
 }
 
 const CE: usize = 0;
@@ -485,7 +505,13 @@ impl Ksgn {
             steps: cfg.steps,
             top_k: cfg.top_k,
             dropout: cfg.dropout,
+            deep_supervision: cfg.deep_supervision,
         })
+    }
+
+    /// Whether training supervises every bridge-building readout ([`Config::deep_supervision`]).
+    pub fn deep_supervision(&self) -> bool {
+        self.deep_supervision
     }
 
     /// The two PointNet encoders (for the benchmark's FLOP counts).
@@ -530,12 +556,12 @@ impl Ksgn {
             None => (Tensor::zeros([0i64], (kind, device)), Tensor::zeros([0i64], (kind, device))),
         };
         // Seeds the first entity bridge (unused without commonsense nodes).
-        let mut l_e = match cs {
-            Some(_) => self.heads.objects(&x_se, Some(&x_ce)),
-            None => Tensor::zeros([0i64], (kind, device)),
-        };
+        let initial_object_logits =
+            (cs.is_some() || self.deep_supervision).then(|| self.heads.objects(&x_se, cs.map(|_| &x_ce)));
+        let mut l_e =
+            initial_object_logits.as_ref().map_or_else(|| Tensor::zeros([0i64], (kind, device)), |l| l.shallow_clone());
         let mut b_p: Option<Tensor> = None;
-        let mut out = KsgnSteps { object_logits: Vec::new(), predicate_logits: Vec::new() };
+        let mut out = KsgnSteps { object_logits: Vec::new(), predicate_logits: Vec::new(), initial_object_logits };
         for step in 0..self.steps {
             let [m_se, m_sp, m_ce, m_cp] = self.send_all(&x_se, &x_sp, cs.map(|_| (&x_ce, &x_cp)));
             let mut se_parts = vec![scatter_add(&m_sp, &subj, n) / &deg_s, scatter_add(&m_sp, &obj, n) / &deg_o];
@@ -663,7 +689,8 @@ impl Ksgn {
             None => Tensor::zeros([0i64], (Kind::Float, x_se.device())),
         };
         let mut b_p: Option<Tensor> = None;
-        let mut out = KsgnSteps { object_logits: Vec::new(), predicate_logits: Vec::new() };
+        let mut out =
+            KsgnSteps { object_logits: Vec::new(), predicate_logits: Vec::new(), initial_object_logits: None };
         for step in 0..self.steps {
             let m_se = self.send_mlp(SE).forward(&x_se);
             let m_sp = self.send_mlp(SP).forward(&x_sp);
@@ -1090,6 +1117,30 @@ mod tests {
             let out = tch::no_grad(|| m.forward_t(&b, false));
             assert!(out.predicate_logits.equal(&steps.predicate_logits[1]));
             assert!(!steps.object_logits[0].equal(&steps.object_logits[1]));
+        }
+    }
+
+    /// Deep supervision is off by default and for a config without the key, written only when on;
+    /// the initial readout is kept when it is supervised (also without a graph) or seeds a bridge.
+    #[test]
+    fn deep_supervision_keeps_the_initial_readout() {
+        let _rng = rng_lock();
+        let legacy: Config = serde_json::from_str(r#"{"hidden":64}"#).unwrap();
+        assert!(!legacy.deep_supervision);
+        assert!(!serde_json::to_string(&Config::default()).unwrap().contains("deep_supervision"));
+        let on = Config { deep_supervision: true, ..Config::default() };
+        let back: Config = serde_json::from_str(&serde_json::to_string(&on).unwrap()).unwrap();
+        assert!(back.deep_supervision);
+        let b = random_batch(4, 8, 16, 16, 25);
+        for (mode, deep, kept) in
+            [(KgMode::None, false, false), (KgMode::None, true, true), (KgMode::External, false, true)]
+        {
+            let kg = kg_for(mode);
+            let (_vs, m) = make(&ModelConfig::Ksgn(Config { deep_supervision: deep, ..config(mode) }), kg.as_ref(), 8);
+            let k = m.as_ksgn().unwrap();
+            assert_eq!(k.deep_supervision(), deep);
+            let steps = tch::no_grad(|| k.forward_steps(&b, false));
+            assert_eq!(steps.initial_object_logits.map(|l| l.size()), kept.then(|| vec![4, N_CLASSES]));
         }
     }
 

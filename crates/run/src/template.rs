@@ -39,6 +39,10 @@ const KEY_DOCS: &[(&str, &str)] = &[
     ),
     ("model.dropout", "dropout on the initial scene node states"),
     ("model.readout", "mlp (the paper: two-layer MLP heads on the scene states) or dot (GB-Net)"),
+    (
+        "model.deep_supervision",
+        "KSGN: also supervise every readout that builds a bridge (the initial one, each step before the last)",
+    ),
     ("optim.iterations", "training iterations (one scene each)"),
     ("optim.learning_rate", "Adam learning rate"),
     ("optim.lambda_obj", "weight of the object loss against the predicate loss (the paper's lambda)"),

@@ -11,6 +11,8 @@
 //!
 //! The probe is O160R26-only (RIO27 maps cushion onto pillow). What makes knowledge matter is
 //! stated, not hidden: a small training split (half the scans) and a short budget.
+//! [`ProbeOptions::deep_supervision`] trains every mode with KSGN's deep supervision; the
+//! external graph beats none only with it (`tests/probe.rs` says what was measured).
 
 use crate::significance::pooled_over_seeds;
 use crate::{Launcher, Result};
@@ -71,6 +73,9 @@ pub struct ProbeOptions {
     /// KSGN's readout for every mode (`None` = the preset's, the paper's MLP heads); runs of
     /// another readout go to `<mode>-<readout>-…`. `dot` needs a graph, so `none` keeps `mlp`.
     pub readout: Option<ksgn_model::ksgn::Readout>,
+    /// KSGN's deep supervision for every mode, `none` included (`ksgn_model::ksgn::Config::
+    /// deep_supervision`); runs go to `<mode>-deep-…`.
+    pub deep_supervision: bool,
 }
 
 impl ProbeOptions {
@@ -90,6 +95,7 @@ impl ProbeOptions {
             progress: false,
             drop_sources: Vec::new(),
             readout: None,
+            deep_supervision: false,
         }
     }
 
@@ -112,6 +118,12 @@ impl ProbeOptions {
         cfg.seed = seed;
         cfg.threads = self.threads;
         let mut name = mode_name(mode).to_string();
+        if let ksgn_model::ModelConfig::Ksgn(c) = &mut cfg.model {
+            c.deep_supervision = self.deep_supervision;
+            if self.deep_supervision {
+                name.push_str("-deep");
+            }
+        }
         if let (ksgn_model::ModelConfig::Ksgn(c), false) = (&mut cfg.model, mode == KgMode::None) {
             c.drop_sources = self.drop_sources.clone();
             for s in &self.drop_sources {
@@ -174,6 +186,8 @@ pub struct ProbeReport {
     /// Ground-truth pairs in the test scans (the RE denominator per seed).
     pub test_pairs: u64,
     pub iterations: u64,
+    /// Every mode trained with KSGN's deep supervision ([`ProbeOptions::deep_supervision`]).
+    pub deep_supervision: bool,
     pub seeds: u64,
     pub rules: Vec<RuleTriplet>,
     pub modes: Vec<ModeResult>,
@@ -202,9 +216,16 @@ impl ProbeReport {
             s,
             "Twin classes share one geometry (shape, size, height above the floor) and differ only in what they rest \
              on; the external graph holds exactly the generator's rules. Size `{}`: {} / {} / {} train / validation / \
-             test scans, {} twin objects and {} ground-truth pairs in the test scans; KSGN quick preset, {} iterations, \
+             test scans, {} twin objects and {} ground-truth pairs in the test scans; KSGN quick preset{}, {} iterations, \
              seeds 1..={}. Knowledge is made to matter by a small training split and a short budget.\n",
-            self.size, self.scans[0], self.scans[1], self.scans[2], self.test_twins, self.test_pairs, self.iterations,
+            self.size,
+            self.scans[0],
+            self.scans[1],
+            self.scans[2],
+            self.test_twins,
+            self.test_pairs,
+            if self.deep_supervision { " with deep supervision in every mode" } else { "" },
+            self.iterations,
             self.seeds
         );
         s.push_str("Rules (twin, predicate, parent):\n\n");
@@ -404,6 +425,7 @@ pub fn run_probe(opts: &ProbeOptions, launcher: &dyn Launcher) -> Result<ProbeRe
         test_twins,
         test_pairs,
         iterations: opts.iterations,
+        deep_supervision: opts.deep_supervision,
         seeds: opts.seeds.max(1),
         rules: rule_triplets(),
         modes,

@@ -1,28 +1,29 @@
-//! The knowledge probe at its CI size (issue 18, item 10). KSGN with the probe's external graph
-//! should beat KSGN without a graph on the twin classes' Obj@1 and on RE, with a scene-level
-//! paired bootstrap interval above 0; a failure means the knowledge path is broken or too weak.
+//! The knowledge probe (issue 18, item 10). KSGN with the probe's external graph should beat
+//! KSGN without a graph on the twin classes' Obj@1 and on RE, with a scene-level paired
+//! bootstrap interval above 0; a failure means the knowledge path is broken or too weak.
 //!
-//! It fails today (measured: small size external − none RE +0.5 [−2.5, +3.5], twin Obj@1 +7.7
-//! [−4.0, +20.3]; full size, 3 seeds, −5.1 [−6.4, −3.8] and −9.5 [−12.6, −6.5], while the
-//! learned `internal` graph gains +10.3 [+6.3, +14.4] on twin Obj@1). So the assertion is
-//! `#[ignore]`d with that reason, and CI runs the probe's machinery at the same size.
+//! Two tests: the probe's machinery at its small size (three modes, every comparison defined, a
+//! rerun finds the runs done), and the verdict at the study's data size with one seed.
 //!
-//! What is known of the cause. The path itself carries knowledge: with the twin cut off from
-//! its parent in the scene graph, so that only the commonsense graph can tell the twins apart,
-//! the fixed edges take the twins from chance to 97–100 % (the model crate's
-//! `ksgn::knowledge_path` tests; in CI at one seed). But it is slow and seed-dependent to learn
-//! (3 of 5 seeds by 600 iterations; GB-Net's dot readout: 5 of 5), because with the paper's MLP readout the class knowledge
-//! reaches the object head only as the entity bridge's mixture of class-node messages, 50/50
-//! between the twins while a twin is ambiguous, at the last of the three steps. In the probe the
-//! twin rests on its parent, so the scene graph's own edge (one step) already holds the answer;
-//! the knowledge path competes with it and, at this budget, costs more than it brings. At three
-//! times the budget (6,000 iterations, full size, 3 seeds; `results/probe-6000-iterations.md`)
-//! both modes are near the ceiling and the sign turns: external − none twin Obj@1 +1.3
-//! [+0.3, +2.6], RE +1.0 [−0.1, +2.1]. So the knowledge slows the early learning of the twins
-//! rather than speeding it.
+//! What the verdict needs: deep supervision (`ksgn_model::ksgn::Config::deep_supervision`, in
+//! both modes). Trained as the study trains KSGN (only the output supervised), the external
+//! graph does not beat no graph (full size, 3 seeds, 2,000 iterations, `results/probe.md`: twin
+//! Obj@1 −14.7 [−17.4, −12.1], RE −6.5), nor with GB-Net's dot readout (−25.2, RE −18.5), nor
+//! with the rule edges left out (−13.4) or the predicate categories left out (−10.1): every fixed
+//! edge slows the learning, and the rules carry nothing measurable. The bridges are built from
+//! the readout of the initial states and of each step, which only the output's loss trains;
+//! GB-Net seeds its entity bridge from a trained detector. With every bridge-building readout
+//! supervised, the same comparison (3 seeds, `results/probe-deep-supervision.md`) gives twin
+//! Obj@1 +29.7 [+25.4, +34.5] and RE +4.7 [+2.7, +6.7], and the learned internal graph closes
+//! part of the gap on the twins (+20.3 [+16.6, +24.1] over none). At the small size (600
+//! iterations) no mode learns the twins, so the verdict runs at the full data size.
 
+use ksgn_model::KgMode;
 use ksgn_study::probe::{run_probe, ProbeOptions, ProbeReport};
 use ksgn_study::InProcess;
+
+/// In-process runs share libtorch's global RNG: the probes of this file run one at a time.
+static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
 fn small_probe(dir: &std::path::Path) -> ProbeReport {
     let report = run_probe(&ProbeOptions::small(dir), &InProcess { progress: false }).unwrap();
@@ -38,6 +39,7 @@ fn small_probe(dir: &std::path::Path) -> ProbeReport {
 /// every comparison defined.
 #[test]
 fn probe_runs_every_mode_and_compares_them() {
+    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let dir = tempfile::tempdir().unwrap();
     let report = small_probe(dir.path());
     assert!(report.test_twins >= 20, "too few twins in the test scans: {}", report.test_twins);
@@ -66,13 +68,24 @@ fn probe_runs_every_mode_and_compares_them() {
     );
 }
 
+/// The verdict, at the study's data size with one seed and 2,000 iterations (about two minutes):
+/// with deep supervision in both modes the external graph beats no graph on twin Obj@1 and on
+/// RE, intervals above 0 (measured, seed 1: twin Obj@1 98.4 against 57.1, RE 63.4 against
+/// 60.4). Without deep supervision it does not (module doc), and this test would fail.
 #[test]
-#[ignore = "fails today: the fixed knowledge-graph edges do not help on the probe (module doc, issue 18)"]
 fn external_knowledge_beats_no_knowledge_on_the_probe() {
+    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let dir = tempfile::tempdir().unwrap();
-    let report = small_probe(dir.path());
+    let opts = ProbeOptions {
+        seeds: 1,
+        modes: vec![KgMode::None, KgMode::External],
+        deep_supervision: true,
+        ..ProbeOptions::full(dir.path())
+    };
+    let report = run_probe(&opts, &InProcess { progress: false }).unwrap();
     let md = report.markdown();
-    assert!(report.test_twins >= 20, "too few twins in the test scans: {}", report.test_twins);
+    eprintln!("{md}");
+    assert!(md.contains("with deep supervision in every mode"), "{md}");
     for metric in ["twin_obj_at_1", "re"] {
         let d = report.difference("external", "none", metric).unwrap();
         assert!(
@@ -83,11 +96,12 @@ fn external_knowledge_beats_no_knowledge_on_the_probe() {
             d.upper
         );
     }
+    assert!(report.external_beats_none());
 }
 
 /// The probe at another size, for the study and for investigation (not part of `cargo test`):
 /// `KSGN_PROBE_OUT=dir [KSGN_PROBE_SIZE=full] [KSGN_PROBE_SEEDS=3] [KSGN_PROBE_ITERATIONS=2000]
-/// [KSGN_PROBE_MODES=none,external] [KSGN_PROBE_DROP=manual] [KSGN_PROBE_READOUT=dot] [KSGN_PROBE_JOBS=2] cargo test --release -p ksgn-study --test probe -- --ignored --nocapture`. Reports, does not assert.
+/// [KSGN_PROBE_MODES=none,external] [KSGN_PROBE_DROP=manual] [KSGN_PROBE_READOUT=dot] [KSGN_PROBE_DEEP=1] [KSGN_PROBE_JOBS=2] cargo test --release -p ksgn-study --test probe -- --ignored --nocapture`. Reports, does not assert.
 /// In-process runs share libtorch's global RNG, so `KSGN_PROBE_JOBS` above 1 is not deterministic
 /// (`ksgn reproduce --probe` runs each in its own process).
 #[test]
@@ -118,6 +132,7 @@ fn probe_at_a_chosen_size() {
     if let Some(r) = env("KSGN_PROBE_READOUT") {
         opts.readout = Some(serde_json::from_str(&format!("\"{r}\"")).unwrap());
     }
+    opts.deep_supervision = env("KSGN_PROBE_DEEP").is_some_and(|v| v == "1");
     opts.progress = true;
     let report = run_probe(&opts, &InProcess { progress: false }).unwrap();
     eprintln!("{}", report.markdown());

@@ -167,27 +167,52 @@ pub fn scene_losses(
     weighting: ClassWeighting,
     object_weights: Option<&Tensor>,
 ) -> (Tensor, Tensor, Tensor) {
-    let l_obj = out.object_logits.cross_entropy_loss::<&Tensor>(
-        &batch.object_labels,
-        if weighting == ClassWeighting::Reference { object_weights } else { None },
-        Reduction::Mean,
-        -100,
-        0.0,
-    );
-    let l_pred = if batch.n_edges() == 0 {
-        Tensor::zeros([], (Kind::Float, batch.object_labels.device()))
-    } else {
-        let w = (weighting == ClassWeighting::Reference)
-            .then(|| dynamic_predicate_weights(&batch.predicate_targets).unsqueeze(0));
-        out.predicate_logits.binary_cross_entropy_with_logits::<Tensor>(
-            &batch.predicate_targets,
-            w,
-            None,
-            Reduction::Mean,
-        )
-    };
+    let l_obj = object_loss(&out.object_logits, batch, weighting, object_weights);
+    let l_pred = predicate_loss(&out.predicate_logits, batch, weighting);
     let total = &l_obj * lambda_obj + &l_pred;
     (total, l_obj, l_pred)
+}
+
+/// L_obj of object logits `[N, C]`.
+fn object_loss(logits: &Tensor, batch: &SceneBatch, weighting: ClassWeighting, weights: Option<&Tensor>) -> Tensor {
+    let weights = if weighting == ClassWeighting::Reference { weights } else { None };
+    logits.cross_entropy_loss::<&Tensor>(&batch.object_labels, weights, Reduction::Mean, -100, 0.0)
+}
+
+/// L_pred of predicate logits `[E, R]`.
+fn predicate_loss(logits: &Tensor, batch: &SceneBatch, weighting: ClassWeighting) -> Tensor {
+    if batch.n_edges() == 0 {
+        return Tensor::zeros([], (Kind::Float, batch.object_labels.device()));
+    }
+    let w = (weighting == ClassWeighting::Reference)
+        .then(|| dynamic_predicate_weights(&batch.predicate_targets).unsqueeze(0));
+    logits.binary_cross_entropy_with_logits::<Tensor>(&batch.predicate_targets, w, None, Reduction::Mean)
+}
+
+/// The training forward pass: the output and, for KSGN with deep supervision
+/// (`ksgn_model::ksgn::Config::deep_supervision`), the loss of its other supervised readouts:
+/// `λ·L_obj` of the initial readout plus `λ·L_obj + L_pred` of each step before the last.
+pub fn training_forward(
+    model: &dyn SceneGraphModel,
+    batch: &SceneBatch,
+    lambda_obj: f64,
+    weighting: ClassWeighting,
+    object_weights: Option<&Tensor>,
+) -> (ksgn_model::SceneOutput, Option<Tensor>) {
+    let Some(ksgn) = model.as_ksgn().filter(|k| k.deep_supervision()) else {
+        return (model.forward_t(batch, true), None);
+    };
+    let mut steps = ksgn.forward_steps(batch, true);
+    let out = ksgn_model::SceneOutput {
+        object_logits: steps.object_logits.pop().expect("at least one readout"),
+        predicate_logits: steps.predicate_logits.pop().expect("at least one readout"),
+    };
+    let initial = steps.initial_object_logits.expect("deep supervision keeps the initial readout");
+    let seed = object_loss(&initial, batch, weighting, object_weights) * lambda_obj;
+    let extra = steps.object_logits.iter().zip(&steps.predicate_logits).fold(seed, |sum, (o, p)| {
+        sum + object_loss(o, batch, weighting, object_weights) * lambda_obj + predicate_loss(p, batch, weighting)
+    });
+    (out, Some(extra))
 }
 
 /// `1h 2m`, `3m 4s` or `5s`.
@@ -317,9 +342,13 @@ pub fn train_loop(
             sample.check_shapes().map_err(|msg| TrainError::BadSample { scan_id: sample.scan_id.clone(), msg })?;
             tch::manual_seed(derive_seed(seed, STREAM_TORCH, it) as i64);
             let batch = SceneBatch::from_sample(&sample, hooks.device);
-            let out = model.forward_t(&batch, true);
-            let (total, l_obj, l_pred) =
-                scene_losses(&out, &batch, optim.lambda_obj, optim.class_weighting, object_weights.as_ref());
+            let (lambda, weighting, weights) = (optim.lambda_obj, optim.class_weighting, object_weights.as_ref());
+            let (out, deep) = training_forward(model.as_ref(), &batch, lambda, weighting, weights);
+            let (total, l_obj, l_pred) = scene_losses(&out, &batch, lambda, weighting, weights);
+            let total = match deep {
+                Some(deep) => total + deep,
+                None => total,
+            };
             let loss = total.double_value(&[]);
             if !loss.is_finite() {
                 bar.abandon();
@@ -440,6 +469,52 @@ mod tests {
 
     const C: usize = 5;
     const R: usize = 4;
+
+    /// KSGN with deep supervision: the training loss is the output's plus `λ·L_obj` of the
+    /// initial readout plus `λ·L_obj + L_pred` of every step before the last, computed here by
+    /// hand from `forward_steps`; without it (and for other models) there is no extra term.
+    #[test]
+    fn deep_supervision_adds_the_loss_of_every_bridge_readout() {
+        use ksgn_model::ksgn::Config;
+        let _g = torch_lock();
+        let sample = random_scene("deep", 5, C, R, 3);
+        let batch = SceneBatch::from_sample(&sample, Device::Cpu);
+        let (lambda, w) = (0.5, ClassWeighting::None);
+        for deep in [false, true] {
+            tch::manual_seed(4);
+            let vs = nn::VarStore::new(Device::Cpu);
+            let cfg = Config {
+                point_widths: vec![8, 16],
+                point_dim: 16,
+                hidden: 16,
+                steps: 3,
+                kg_mode: ksgn_model::KgMode::None,
+                deep_supervision: deep,
+                ..Config::default()
+            };
+            let m =
+                ksgn_model::build_model(&vs.root(), &ksgn_model::ModelConfig::Ksgn(cfg), C as i64, R as i64, 3, None)
+                    .unwrap();
+            // No dropout: the forward passes below see the same network.
+            let (out, extra) = training_forward(m.as_ref(), &batch, lambda, w, None);
+            let plain = m.forward_t(&batch, true);
+            assert!(out.object_logits.allclose(&plain.object_logits, 1e-6, 1e-6, false));
+            assert_eq!(extra.is_some(), deep);
+            let Some(extra) = extra else { continue };
+            let steps = m.as_ksgn().unwrap().forward_steps(&batch, true);
+            let mut by_hand = object_loss(steps.initial_object_logits.as_ref().unwrap(), &batch, w, None) * lambda;
+            for t in 0..2 {
+                let o = object_loss(&steps.object_logits[t], &batch, w, None);
+                by_hand = by_hand + o * lambda + predicate_loss(&steps.predicate_logits[t], &batch, w);
+            }
+            let (a, b) = (extra.double_value(&[]), by_hand.double_value(&[]));
+            assert!(a > 0.0 && (a - b).abs() < 1e-6, "{a} vs {b}");
+        }
+        // Other models have no deep supervision.
+        let vs = nn::VarStore::new(Device::Cpu);
+        let tiny = TinyModel::new(&vs.root(), C, R);
+        assert!(training_forward(&tiny, &batch, lambda, w, None).1.is_none());
+    }
 
     /// Object accuracy and exact-set edge accuracy, enough to compare runs.
     struct SimpleValidator;
