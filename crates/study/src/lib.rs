@@ -113,6 +113,8 @@ pub struct StudyRun {
     /// KSGN's readout instead of the preset's (the paper's MLP heads).
     pub readout: Option<ksgn_model::ksgn::Readout>,
     pub drop_sources: Vec<EdgeSource>,
+    /// KSGN's deep supervision (`ksgn_model::ksgn::Config::deep_supervision`).
+    pub deep_supervision: bool,
     /// The knowledge-graph file's variant (`kg/<setting>-<graph>.safetensors`): `external`,
     /// `internal`, `stats` or `external-no-fallback`; empty without a graph.
     pub graph: &'static str,
@@ -129,6 +131,7 @@ pub fn study_runs(ablate: bool) -> Vec<StudyRun> {
         steps: None,
         readout: None,
         drop_sources: Vec::new(),
+        deep_supervision: false,
         graph: match kg {
             Some(KgMode::External) => "external",
             Some(KgMode::Internal) => "internal",
@@ -172,6 +175,17 @@ pub fn study_runs(ablate: bool) -> Vec<StudyRun> {
         );
         r.graph = "external-no-fallback";
         runs.push(r);
+        // Deep supervision, with and without knowledge: the training under which the knowledge
+        // probe finds the knowledge path working (crates/study/tests/probe.rs).
+        for (name, label, kg) in [
+            ("ksgn-deep-external", "KSGN (external KG, deep supervision)", KgMode::External),
+            ("ksgn-deep-internal", "KSGN (internal KG, deep supervision)", KgMode::Internal),
+            ("ksgn-deep-none", "KSGN (no KG, deep supervision)", KgMode::None),
+        ] {
+            let mut r = run(name, label, ModelKind::Ksgn, Some(kg), true);
+            r.deep_supervision = true;
+            runs.push(r);
+        }
         // T = 3 is the external row itself (the preset's steps).
         for (name, t) in [("ksgn-t1", 1usize), ("ksgn-t2", 2)] {
             let mut r = run(name, &format!("KSGN (external, T = {t})"), ModelKind::Ksgn, Some(KgMode::External), true);
@@ -229,6 +243,7 @@ pub fn run_config(
         if let Some(r) = run.readout {
             c.readout = Some(r);
         }
+        c.deep_supervision = run.deep_supervision;
     }
     cfg.data = prep_dir.to_path_buf();
     cfg.seed = seed;
@@ -615,10 +630,25 @@ fn validation_curve(run_dir: &Path, column: &str) -> Result<Vec<CurvePoint>> {
     Ok(rows.iter().map(|r| CurvePoint::new(r[it] as u64, r[c])).collect())
 }
 
-/// The iteration of a run's best checkpoint (the one the test split evaluates).
+/// The iteration of a run's best checkpoint (the one the test split evaluates): from the
+/// checkpoint's state, or for a run whose checkpoints are not there (the repository keeps only
+/// seed 1's of the Table II rows) the validation of `metrics.csv` the trainer picked: the first
+/// with the best value of the config's `best_metric` (RE unless set; losses lower, others higher).
 pub(crate) fn best_iteration(run_dir: &Path) -> Option<u64> {
-    let dir = ksgn_run::checkpoint::current(run_dir, ksgn_run::checkpoint::CheckpointKind::Best).ok()??;
-    ksgn_run::checkpoint::read_state(&dir).ok()?.best_iteration
+    let kept = ksgn_run::checkpoint::current(run_dir, ksgn_run::checkpoint::CheckpointKind::Best).ok().flatten();
+    if let Some(state) = kept.and_then(|dir| ksgn_run::checkpoint::read_state(&dir).ok()) {
+        return state.best_iteration;
+    }
+    let metric = TrainConfig::load(&run_dir.join("config.toml")).map_or("re".to_string(), |c| c.validation.best_metric);
+    let sign = if metric.contains("loss") { -1.0 } else { 1.0 };
+    let curve = validation_curve(run_dir, &metric).ok()?;
+    let mut best: Option<&CurvePoint> = None;
+    for p in curve.iter().filter(|p| p.value.is_finite()) {
+        if best.is_none_or(|b| sign * p.value > sign * b.value) {
+            best = Some(p);
+        }
+    }
+    best.map(|p| p.iteration)
 }
 
 /// Per Table II row (mean over seeds, then each seed): the budget, the iteration of the best
@@ -790,7 +820,11 @@ fn results_readme(
         "- Machine: {cpu}, nproc {nproc}, libtorch threads {} per run, {} runs at once",
         opts.threads, opts.jobs
     );
-    let _ = writeln!(s, "- Wall time of this invocation: {total:.0} s\n");
+    let _ = writeln!(
+        s,
+        "- Wall time of this invocation: {total:.0} s (it trains only the runs not yet done; the stages \
+         below are summed over every invocation that built this directory)\n"
+    );
     let _ = writeln!(s, "Files: `table2.md` / `table2.tex` / `table2.csv` (Table II with the paper's reference rows), `comparison.md` (each row's difference to SGFN with a 95 % scene-level bootstrap interval, RE per predicate group, triplet recall), `plots/` (convergence), `error_analysis.md`, `runs/<setting>/<run>/` (config.toml, metrics.csv, eval-test/), `kg/` (the graphs and what their sources cover), `baselines/<setting>/` (how hard the data is){}{}.\n", if opts.ablate { ", `ablation.md`" } else { "" }, if opts.plateau_check { ", `plateau.md` (the budget against twice it)" } else { "" });
     // The baselines beside the models: how much of Table II the boxes or the classes alone give.
     for setting in SETTINGS {
@@ -867,6 +901,20 @@ mod tests {
 
     /// The report stage on tiny real runs: tables, plots and error analysis are written and
     /// name every Table II model of both settings.
+    /// Without its checkpoints a run's best iteration comes from metrics.csv: the first validation
+    /// with the best RE, as the trainer keeps it (a later tie is no new best).
+    #[test]
+    fn best_iteration_without_checkpoints_reads_the_validations() {
+        let dir = tempfile::tempdir().unwrap();
+        assert_eq!(best_iteration(dir.path()), None);
+        std::fs::write(
+            dir.path().join("metrics.csv"),
+            "iteration,train_loss,re\n1000,2.0,0.10\n2000,1.5,0.30\n3000,1.2,0.30\n4000,1.1,0.20\n",
+        )
+        .unwrap();
+        assert_eq!(best_iteration(dir.path()), Some(2000));
+    }
+
     #[test]
     fn reports_from_tiny_runs() {
         let _guard = ksgn_train::testing::torch_lock();

@@ -15,8 +15,12 @@ use std::fmt::Write as _;
 pub const BOOTSTRAP: BootstrapConfig = BootstrapConfig { resamples: 10_000, seed: 0, confidence: 0.95 };
 
 /// The pairs that ask whether knowledge helps (left − right), where both were run.
-pub const KNOWLEDGE_PAIRS: [(&str, &str); 2] =
-    [("KSGN (external KG)", "KSGN (internal KG)"), ("KSGN (external KG)", "KSGN (no KG)")];
+pub const KNOWLEDGE_PAIRS: [(&str, &str); 4] = [
+    ("KSGN (external KG)", "KSGN (internal KG)"),
+    ("KSGN (external KG)", "KSGN (no KG)"),
+    ("KSGN (external KG, deep supervision)", "KSGN (internal KG, deep supervision)"),
+    ("KSGN (external KG, deep supervision)", "KSGN (no KG, deep supervision)"),
+];
 
 /// The reference row every other row is compared with.
 pub const BASELINE_LABEL: &str = "SGFN";
