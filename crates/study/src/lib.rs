@@ -899,8 +899,6 @@ mod tests {
         assert_ne!(graph_bytes(), before, "the check cannot fail: a training scan's relationships are not counted");
     }
 
-    /// The report stage on tiny real runs: tables, plots and error analysis are written and
-    /// name every Table II model of both settings.
     /// Without its checkpoints a run's best iteration comes from metrics.csv: the first validation
     /// with the best RE, as the trainer keeps it (a later tie is no new best).
     #[test]
@@ -915,6 +913,8 @@ mod tests {
         assert_eq!(best_iteration(dir.path()), Some(2000));
     }
 
+    /// The report stage on tiny real runs: tables, plots and error analysis are written and
+    /// name every Table II model of both settings.
     #[test]
     fn reports_from_tiny_runs() {
         let _guard = ksgn_train::testing::torch_lock();
