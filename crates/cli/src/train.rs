@@ -287,8 +287,9 @@ pub struct ReproduceArgs {
     /// whether that moves any row beyond its bootstrap interval.
     #[arg(long)]
     pub plateau_check: bool,
-    /// Also run the knowledge probe at full size (probe/, probe.md): KSGN with the probe's
-    /// external graph against internal and no graph where only knowledge can decide.
+    /// Also run the knowledge probe at full size: KSGN with the probe's external graph against
+    /// internal and no graph where only knowledge can decide, trained as the study trains KSGN
+    /// (probe/, probe.md) and with deep supervision (probe-deep/, probe-deep-supervision.md).
     #[arg(long)]
     pub probe: bool,
     /// Write the study's runs as independent tasks into DIR instead of training them: a SLURM

@@ -59,7 +59,8 @@ pub struct ReproduceOptions {
     /// Also train every Table II run of seed 1 on to twice its budget (a copy, in `plateau/`)
     /// and report how far that moves each row (`plateau.md`).
     pub plateau_check: bool,
-    /// Also run the knowledge probe at full size (`probe/`, `probe.md`).
+    /// Also run the knowledge probe at full size, as the study trains KSGN (`probe/`, `probe.md`)
+    /// and with deep supervision (`probe-deep/`, `probe-deep-supervision.md`).
     pub probe: bool,
     /// The 3DSSG annotations' folder when it is not `data` (the real downloads unpack separately).
     pub annotations: Option<PathBuf>,
@@ -424,18 +425,25 @@ pub fn reproduce(opts: &ReproduceOptions, launcher: &dyn Launcher) -> Result<Str
         write_atomic(&opts.out.join("plateau.md"), significance::plateau_markdown(&pairs).as_bytes())?;
     }
 
-    // 5c. the knowledge probe, where only knowledge can decide (probe.md).
-    let mut probe_verdict = None;
+    // 5c. the knowledge probe, where only knowledge can decide: trained as the study trains KSGN
+    // (probe.md) and with deep supervision in every mode (probe-deep-supervision.md).
+    let mut probe_verdicts = Vec::new();
     if opts.probe {
-        let probe_opts = probe::ProbeOptions {
-            jobs: opts.jobs,
-            threads: opts.threads,
-            progress: opts.progress,
-            ..probe::ProbeOptions::full(&opts.out.join("probe"))
-        };
-        let report = timed(&mut times, &times_path, "knowledge probe", || probe::run_probe(&probe_opts, launcher))?;
-        write_atomic(&opts.out.join("probe.md"), report.markdown().as_bytes())?;
-        probe_verdict = Some(report.external_beats_none());
+        for (deep, dir, stage, file) in [
+            (false, "probe", "knowledge probe", "probe.md"),
+            (true, "probe-deep", "knowledge probe, deep supervision", "probe-deep-supervision.md"),
+        ] {
+            let probe_opts = probe::ProbeOptions {
+                jobs: opts.jobs,
+                threads: opts.threads,
+                progress: opts.progress,
+                deep_supervision: deep,
+                ..probe::ProbeOptions::full(&opts.out.join(dir))
+            };
+            let report = timed(&mut times, &times_path, stage, || probe::run_probe(&probe_opts, launcher))?;
+            write_atomic(&opts.out.join(file), report.markdown().as_bytes())?;
+            probe_verdicts.push((if deep { " with deep supervision" } else { "" }, report.external_beats_none(), file));
+        }
     }
 
     // 6. tables, plots, error analysis, README
@@ -456,9 +464,9 @@ pub fn reproduce(opts: &ReproduceOptions, launcher: &dyn Launcher) -> Result<Str
         results.len(),
         opts.out.display()
     );
-    if let Some(beats) = probe_verdict {
+    for (training, beats, file) in probe_verdicts {
         summary.push_str(&format!(
-            "\nknowledge probe: external KG {} no KG (probe.md)",
+            "\nknowledge probe{training}: external KG {} no KG ({file})",
             if beats { "beats" } else { "does NOT beat" }
         ));
     }
