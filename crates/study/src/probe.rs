@@ -123,15 +123,19 @@ impl ProbeOptions {
             if self.deep_supervision {
                 name.push_str("-deep");
             }
-        }
-        if let (ksgn_model::ModelConfig::Ksgn(c), false) = (&mut cfg.model, mode == KgMode::None) {
-            c.drop_sources = self.drop_sources.clone();
-            for s in &self.drop_sources {
-                name.push_str(&format!("-drop-{}", serde_json::to_string(s).expect("serialises").trim_matches('"')));
-            }
-            if let Some(r) = self.readout.filter(|r| Some(*r) != c.readout) {
-                c.readout = Some(r);
-                name.push_str(&format!("-{}", serde_json::to_string(&r).expect("serialises").trim_matches('"')));
+            // Graph edges and the dot readout exist only with a graph.
+            if mode != KgMode::None {
+                c.drop_sources = self.drop_sources.clone();
+                for s in &self.drop_sources {
+                    name.push_str(&format!(
+                        "-drop-{}",
+                        serde_json::to_string(s).expect("serialises").trim_matches('"')
+                    ));
+                }
+                if let Some(r) = self.readout.filter(|r| Some(*r) != c.readout) {
+                    c.readout = Some(r);
+                    name.push_str(&format!("-{}", serde_json::to_string(&r).expect("serialises").trim_matches('"')));
+                }
             }
         }
         cfg.out = self.out.join("runs").join(format!("{name}-seed{seed}"));
