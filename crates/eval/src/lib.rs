@@ -6,8 +6,10 @@
 //!   `none` edges, mean recall over classes, per-class recall and the top confusions; RE per
 //!   predicate group ([`groups`]), a recall-style triplet recall, and the per-scene hits and
 //!   totals ([`SceneCounts`]) every ratio metric ([`RatioMetric`]) is recomputed from.
-//! * [`stats`]: mean ± SD over seeds and the paired scene-level bootstrap of a metric's
-//!   difference between two models.
+//! * [`stats`]: mean ± SD over seeds and the paired bootstrap of a metric's difference between
+//!   two models, over test scenes, or over training seeds and test scenes.
+//! * [`calibration`]: whether the predicate scores depend on the pair (mean score of positive
+//!   and negative edges, recall at the threshold, ROC AUC per predicate).
 //! * [`tables`]: Table II (Markdown, LaTeX booktabs, CSV) and the ablation table from
 //!   [`RunResult`]s, with the paper's published numbers as reference rows.
 //! * [`plot`]: convergence curves (validation RE / training loss against iteration) as PNG and SVG,
@@ -15,6 +17,7 @@
 //!
 //! Pure Rust over `f32` arrays; no tensors.
 
+pub mod calibration;
 pub mod confusion;
 pub mod groups;
 pub mod heatmap;
@@ -32,7 +35,10 @@ pub use metrics::{
     SceneCounts, ScenePrediction,
 };
 pub use plot::{convergence_plot, seed_band, CurvePoint};
-pub use stats::{bootstrap_se, mean_sd, paired_bootstrap, percentile, BootstrapConfig, MeanSd, PairedDifference};
+pub use stats::{
+    bootstrap_se, mean_sd, paired_bootstrap, percentile, seeded_paired_bootstrap, BootstrapConfig, MeanSd,
+    PairedDifference,
+};
 pub use tables::{
     ablation_markdown, paper_reference_rows, parse_paper_table2, table2_csv, table2_latex, table2_markdown,
     ReferenceRow, RunResult, PAPER_TABLE2_CSV,

@@ -11,8 +11,18 @@
 //!   differences A − B ([`percentile`]: the inverse of their empirical distribution function).
 //!   The generator is ChaCha8 seeded from a `u64`, and indices are drawn by rejection from its
 //!   64-bit outputs, so a seed gives the same interval on every machine.
+//! * [`seeded_paired_bootstrap`]: the same for two models trained with several seeds each, with
+//!   the training seed as a second source of noise (a two-level bootstrap, Davison & Hinkley,
+//!   *Bootstrap Methods and their Application*, 1997, §3.8). A resample first draws, **within
+//!   each model**, as many runs as it has seeds, uniformly with replacement, then draws the test
+//!   scenes as above, the same scenes for both models; each model's metric is the ratio of the
+//!   hits summed over its drawn runs and drawn scenes to the totals summed the same way. With
+//!   Where the seed-to-seed spread is as large as
+//!   the scene noise, this interval is the wider one, and it is the one to read a claimed
+//!   difference between models against. With one seed per model it draws exactly what
+//!   [`paired_bootstrap`] draws.
 
-use crate::metrics::{RatioMetric, SceneCounts};
+use crate::metrics::{HitCount, RatioMetric, SceneCounts};
 use crate::{EvalError, Result};
 use rand_chacha::rand_core::{RngCore, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -84,6 +94,14 @@ pub struct PairedDifference {
     /// the drawn scenes, e.g. a predicate group that only a few scenes have).
     pub undefined_resamples: usize,
     pub seed: u64,
+    /// Training seeds (runs) of A and of B that the resamples drew from: (1, 1) for
+    /// [`paired_bootstrap`] of one run each (or of counts pooled over seeds).
+    #[serde(default = "one_run_each")]
+    pub runs: (usize, usize),
+}
+
+fn one_run_each() -> (usize, usize) {
+    (1, 1)
 }
 
 /// The `q`-quantile (`0 < q ≤ 1`) of `sorted` (ascending, non-empty) as the inverse of the
@@ -147,11 +165,7 @@ pub fn paired_bootstrap(
     metric: RatioMetric,
     cfg: &BootstrapConfig,
 ) -> Result<PairedDifference> {
-    if cfg.resamples == 0 || !(cfg.confidence > 0.0 && cfg.confidence < 1.0) {
-        return Err(EvalError::Bootstrap {
-            msg: format!("{} resamples at confidence {}: need ≥ 1 and (0, 1)", cfg.resamples, cfg.confidence),
-        });
-    }
+    check_config(cfg)?;
     let pairing = pair_scenes(a, b)?;
     let n = a.len();
     let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
@@ -184,6 +198,100 @@ pub fn paired_bootstrap(
         resamples: cfg.resamples,
         undefined_resamples: cfg.resamples - differences.len(),
         seed: cfg.seed,
+        runs: (1, 1),
+    })
+}
+
+fn check_config(cfg: &BootstrapConfig) -> Result<()> {
+    if cfg.resamples == 0 || !(cfg.confidence > 0.0 && cfg.confidence < 1.0) {
+        return Err(EvalError::Bootstrap {
+            msg: format!("{} resamples at confidence {}: need ≥ 1 and (0, 1)", cfg.resamples, cfg.confidence),
+        });
+    }
+    Ok(())
+}
+
+/// One model's runs as a `[run][scene]` table of one metric's counts, the scenes in the order
+/// of `order` (the scan ids of the first run of A).
+fn count_table(runs: &[&[SceneCounts]], metric: RatioMetric, order: &[SceneCounts]) -> Result<Vec<Vec<HitCount>>> {
+    runs.iter()
+        .map(|scenes| {
+            let pairing = pair_scenes(order, scenes)?;
+            Ok(pairing.iter().map(|&j| metric.count(&scenes[j])).collect())
+        })
+        .collect()
+}
+
+/// Σ over the drawn runs and the drawn scenes of a `[run][scene]` count table, as a ratio.
+fn drawn_ratio(table: &[Vec<HitCount>], runs: &[usize], scenes: &[usize]) -> f64 {
+    let (mut hits, mut total) = (0u64, 0u64);
+    for &r in runs {
+        for &i in scenes {
+            hits += table[r][i].hits;
+            total += table[r][i].total;
+        }
+    }
+    HitCount { hits, total }.ratio()
+}
+
+/// Two-level paired bootstrap of `metric(A) − metric(B)` over training seeds and test scenes
+/// (module doc). `a[k]` is the per-scene statistics of A's run with its k-th seed (likewise `b`);
+/// every run must cover the same test scenes (paired by `scan_id`). The point estimate is the
+/// ratio of sums over all runs and scenes of each model.
+///
+/// Errors when a model has no run, the runs do not cover the same scenes, or `cfg` is bad.
+pub fn seeded_paired_bootstrap(
+    a: &[&[SceneCounts]],
+    b: &[&[SceneCounts]],
+    metric: RatioMetric,
+    cfg: &BootstrapConfig,
+) -> Result<PairedDifference> {
+    check_config(cfg)?;
+    let (Some(order), false) = (a.first(), b.is_empty()) else {
+        return Err(EvalError::Bootstrap { msg: format!("{} runs against {}: need ≥ 1 each", a.len(), b.len()) });
+    };
+    let (ta, tb) = (count_table(a, metric, order)?, count_table(b, metric, order)?);
+    let n = order.len();
+    let all_scenes: Vec<usize> = (0..n).collect();
+    let (all_a, all_b): (Vec<usize>, Vec<usize>) = ((0..a.len()).collect(), (0..b.len()).collect());
+    let (va, vb) = (drawn_ratio(&ta, &all_a, &all_scenes), drawn_ratio(&tb, &all_b, &all_scenes));
+    let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
+    let (mut runs_a, mut runs_b, mut scenes) = (vec![0usize; a.len()], vec![0usize; b.len()], vec![0usize; n]);
+    let mut differences = Vec::with_capacity(cfg.resamples);
+    for _ in 0..cfg.resamples {
+        // A model with one run draws nothing, so one run each gives paired_bootstrap's draws.
+        for runs in [&mut runs_a, &mut runs_b] {
+            let k = runs.len();
+            if k > 1 {
+                runs.iter_mut().for_each(|r| *r = uniform_index(&mut rng, k));
+            }
+        }
+        scenes.iter_mut().for_each(|i| *i = uniform_index(&mut rng, n));
+        let d = drawn_ratio(&ta, &runs_a, &scenes) - drawn_ratio(&tb, &runs_b, &scenes);
+        if d.is_finite() {
+            differences.push(d);
+        }
+    }
+    differences.sort_by(f64::total_cmp);
+    let alpha = 1.0 - cfg.confidence;
+    let (lower, upper) = if differences.is_empty() {
+        (f64::NAN, f64::NAN)
+    } else {
+        (percentile(&differences, alpha / 2.0), percentile(&differences, 1.0 - alpha / 2.0))
+    };
+    Ok(PairedDifference {
+        metric,
+        a: va,
+        b: vb,
+        difference: va - vb,
+        lower,
+        upper,
+        confidence: cfg.confidence,
+        scenes: n,
+        resamples: cfg.resamples,
+        undefined_resamples: cfg.resamples - differences.len(),
+        seed: cfg.seed,
+        runs: (a.len(), b.len()),
     })
 }
 

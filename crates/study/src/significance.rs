@@ -1,10 +1,11 @@
 //! Whether a row differs from SGFN beyond the noise: per (model, setting), the metric's mean ±
 //! SD over seeds, and the paired difference to SGFN on the same test scenes with a 95 %
-//! scene-level bootstrap interval; RE per predicate group and triplet recall beside them.
+//! two-level bootstrap interval (training seeds within each model, then test scenes:
+//! [`ksgn_eval::seeded_paired_bootstrap`]); RE per predicate group and triplet recall beside them.
 
 use crate::StudyRun;
 use ksgn_eval::{
-    mean_sd, paired_bootstrap, BootstrapConfig, HitCount, PredicateGroup, RatioMetric, RunResult, SceneCounts,
+    mean_sd, seeded_paired_bootstrap, BootstrapConfig, HitCount, PredicateGroup, RatioMetric, RunResult, SceneCounts,
     GROUP_RE_DEFINITION,
 };
 use ksgn_vocab::Setting;
@@ -56,9 +57,14 @@ pub fn pooled_over_seeds(runs: &[&RunResult]) -> Vec<SceneCounts> {
     by_scan.into_values().collect()
 }
 
-/// `a − b` in points with its bootstrap interval, bold when the interval excludes 0.
-fn difference(a: &[SceneCounts], b: &[SceneCounts], metric: RatioMetric) -> String {
-    match paired_bootstrap(a, b, metric, &BOOTSTRAP) {
+/// `a − b` in points with its two-level (seeds, then scenes) bootstrap interval, bold when the
+/// interval excludes 0.
+fn difference(a: &[&RunResult], b: &[&RunResult], metric: RatioMetric) -> String {
+    let (a, b): (Vec<&[SceneCounts]>, Vec<&[SceneCounts]>) = (
+        a.iter().map(|r| r.metrics.per_scene.as_slice()).collect(),
+        b.iter().map(|r| r.metrics.per_scene.as_slice()).collect(),
+    );
+    match seeded_paired_bootstrap(&a, &b, metric, &BOOTSTRAP) {
         Ok(d) => {
             let diff = format!("{:+.1} [{:+.1}, {:+.1}]", 100.0 * d.difference, 100.0 * d.lower, 100.0 * d.upper);
             if d.lower > 0.0 || d.upper < 0.0 {
@@ -86,8 +92,10 @@ pub fn comparison_markdown(results: &[(StudyRun, RunResult, std::path::PathBuf)]
     let _ = writeln!(
         s,
         "Each cell: the metric in percent as mean ± SD over seeds, then the pooled difference to {BASELINE_LABEL} \
-         (ratio of sums over seeds and scenes) with its 95 % percentile interval from {} resamples of test scenes \
-         (seed {}); **bold** when the interval excludes 0.\n",
+         (ratio of sums over seeds and scenes) with its 95 % percentile interval from {} two-level resamples \
+         (seed {}): each resample draws each model's runs from its seeds, then the test scenes, both with \
+         replacement, so the interval holds seed noise as well as the choice of test scenes; **bold** when \
+         it excludes 0.\n",
         BOOTSTRAP.resamples, BOOTSTRAP.seed
     );
     for setting in [Setting::O160R26, Setting::O27R7] {
@@ -118,7 +126,7 @@ pub fn comparison_markdown(results: &[(StudyRun, RunResult, std::path::PathBuf)]
                     None => "–".into(),
                 };
                 if let Some(b) = base.filter(|&b| b != i) {
-                    let _ = write!(cell, "; Δ {}", difference(&pooled[i], &pooled[b], m));
+                    let _ = write!(cell, "; Δ {}", difference(runs, &rows[b].1, m));
                 }
                 cells.push(cell);
             }
@@ -142,7 +150,7 @@ pub fn comparison_markdown(results: &[(StudyRun, RunResult, std::path::PathBuf)]
             results.iter().filter(|(r, x, _)| r.label == label && x.setting == setting).map(|(_, x, _)| x).collect()
         };
         for (a_label, b_label) in KNOWLEDGE_PAIRS {
-            let (a, b) = (pooled_over_seeds(&runs_of(a_label)), pooled_over_seeds(&runs_of(b_label)));
+            let (a, b) = (runs_of(a_label), runs_of(b_label));
             if a.is_empty() || b.is_empty() {
                 continue;
             }
@@ -214,7 +222,7 @@ pub fn plateau_markdown(pairs: &[(String, RunResult, RunResult, std::path::PathB
     for (label, x1, x2, dir) in pairs {
         let (a, b) = (&x2.metrics.per_scene, &x1.metrics.per_scene);
         let mut cell = |m: RatioMetric| {
-            let d = difference(a, b, m);
+            let d = difference(&[x2], &[x1], m);
             if d.starts_with("**") {
                 moved += 1;
             }

@@ -165,8 +165,9 @@ fn resume_conflict(saved: &TrainConfig, cfg: &TrainConfig, extend: bool) -> Opti
 }
 
 /// Evaluates a run's best checkpoint on whole scans of `split` (all objects of the setting, the
-/// run's candidate-edge rule) and writes `metrics.json`, `metrics.csv`, `per_class.csv` and the
-/// object confusion matrix (`confusion.csv`, `confusion.png`) to `out`.
+/// run's candidate-edge rule) and writes `metrics.json`, `metrics.csv`, `per_class.csv`,
+/// `predicate_scores.csv` (how the predicate scores depend on the pair) and the object confusion
+/// matrix (`confusion.csv`, `confusion.png`) to `out`.
 /// `data` replaces the run's dataset (a dataset root or prep cache moved or on another machine);
 /// `precision` is what the model computes in (`ksgn_run::LoadedModel::at_precision`), on `device`.
 pub fn evaluate_checkpoint(
@@ -191,6 +192,12 @@ pub fn evaluate_checkpoint(
     ksgn_plumbing::create_dir_all(out)?;
     m.write_csv(out.join("metrics.csv"))?;
     m.write_per_class_csv(out.join("per_class.csv"))?;
+    ksgn_eval::calibration::write_predicate_scores(
+        &preds,
+        labels,
+        m.config.threshold,
+        &out.join("predicate_scores.csv"),
+    )?;
     let confusion = ksgn_eval::ObjectConfusion::of(&preds, labels.n_classes())?;
     confusion.write_csv(labels, &out.join("confusion.csv"))?;
     let run_name = run_dir.file_name().map_or(String::new(), |n| n.to_string_lossy().into_owned());

@@ -147,3 +147,97 @@ fn bootstrap_se_approaches_the_enumerated_sd() {
     // One scene: every resample is the same, SE 0.
     assert_eq!(bootstrap_se(&a[..1], RatioMetric::Re, &cfg), 0.0);
 }
+
+/// Two models with two seeds each on two scenes: seed 1 and seed 2 of A, seed 1 and seed 2 of B.
+const SEEDED: [[[(u64, u64); 2]; 2]; 2] = [[[(3, 4), (1, 4)], [(1, 4), (2, 4)]], [[(1, 4), (0, 4)], [(2, 4), (2, 4)]]];
+
+fn seeded_runs(model: usize) -> Vec<Vec<SceneCounts>> {
+    SEEDED[model]
+        .iter()
+        .map(|run| run.iter().enumerate().map(|(i, &(h, n))| scene(&format!("s{i}"), h, n)).collect())
+        .collect()
+}
+
+/// All 64 equally likely two-level resamples (2 runs of A, 2 runs of B, 2 scenes, each drawn
+/// with replacement), each difference computed from the raw counts.
+fn enumerated_seeded_differences() -> Vec<f64> {
+    let pairs = [[0usize, 0], [0, 1], [1, 0], [1, 1]];
+    let ratio = |model: usize, runs: &[usize; 2], scenes: &[usize; 2]| {
+        let (mut h, mut n) = (0, 0);
+        for &r in runs {
+            for &s in scenes {
+                h += SEEDED[model][r][s].0;
+                n += SEEDED[model][r][s].1;
+            }
+        }
+        h as f64 / n as f64
+    };
+    let mut d = Vec::new();
+    for ra in &pairs {
+        for rb in &pairs {
+            for sc in &pairs {
+                d.push(ratio(0, ra, sc) - ratio(1, rb, sc));
+            }
+        }
+    }
+    d
+}
+
+#[test]
+fn seeded_bootstrap_matches_the_enumerated_distribution() {
+    let (a, b) = (seeded_runs(0), seeded_runs(1));
+    let (ra, rb): (Vec<&[SceneCounts]>, Vec<&[SceneCounts]>) =
+        (a.iter().map(Vec::as_slice).collect(), b.iter().map(Vec::as_slice).collect());
+    let outcomes = enumerated_seeded_differences();
+    let cfg = BootstrapConfig { resamples: 200_000, seed: 3, confidence: 0.95 };
+    let r = seeded_paired_bootstrap(&ra, &rb, RatioMetric::Re, &cfg).unwrap();
+    // Point estimate: ratio of sums over both runs and both scenes (A 7/16, B 5/16).
+    assert_eq!((r.a, r.b, r.difference), (7.0 / 16.0, 5.0 / 16.0, 0.125));
+    assert_eq!((r.scenes, r.runs, r.undefined_resamples), (2, (2, 2), 0));
+    // 0.6: its quantiles (0.2, 0.8) are no jump points of the 64 outcomes of mass 1/64.
+    for confidence in [0.95, 0.6] {
+        let r = seeded_paired_bootstrap(&ra, &rb, RatioMetric::Re, &BootstrapConfig { confidence, ..cfg }).unwrap();
+        let alpha = 1.0 - confidence;
+        let exact = (exact_quantile(&outcomes, alpha / 2.0), exact_quantile(&outcomes, 1.0 - alpha / 2.0));
+        assert_eq!((r.lower, r.upper), exact, "confidence {confidence}");
+    }
+    // The scene-only bootstrap of the pooled counts ignores the seed spread: narrower here.
+    let pooled = |runs: &[Vec<SceneCounts>]| -> Vec<SceneCounts> {
+        (0..2)
+            .map(|i| {
+                let (h, n) = runs.iter().fold((0, 0), |(h, n), run| (h + run[i].re.hits, n + run[i].re.total));
+                scene(&format!("s{i}"), h, n)
+            })
+            .collect()
+    };
+    let flat = paired_bootstrap(&pooled(&a), &pooled(&b), RatioMetric::Re, &cfg).unwrap();
+    assert_eq!(flat.difference, r.difference);
+    assert!(flat.upper - flat.lower < r.upper - r.lower, "{flat:?} against {r:?}");
+}
+
+#[test]
+fn seeded_bootstrap_is_deterministic_and_checked() {
+    let (a, b) = (seeded_runs(0), seeded_runs(1));
+    let (ra, rb): (Vec<&[SceneCounts]>, Vec<&[SceneCounts]>) =
+        (a.iter().map(Vec::as_slice).collect(), b.iter().map(Vec::as_slice).collect());
+    let cfg = BootstrapConfig { resamples: 1_000, seed: 9, confidence: 0.95 };
+    let r = seeded_paired_bootstrap(&ra, &rb, RatioMetric::Re, &cfg).unwrap();
+    assert_eq!(seeded_paired_bootstrap(&ra, &rb, RatioMetric::Re, &cfg).unwrap(), r);
+    // A model against itself: every resample draws the same scenes but other runs, so the
+    // interval straddles 0 and the point estimate is exactly 0.
+    let same = seeded_paired_bootstrap(&ra, &ra, RatioMetric::Re, &cfg).unwrap();
+    assert_eq!(same.difference, 0.0);
+    assert!(same.lower < 0.0 && same.upper > 0.0, "{same:?}");
+    assert!(seeded_paired_bootstrap(&[], &rb, RatioMetric::Re, &cfg).is_err());
+    let other = vec![scene("s0", 1, 4), scene("elsewhere", 1, 4)];
+    assert!(seeded_paired_bootstrap(&ra, &[other.as_slice()], RatioMetric::Re, &cfg).is_err());
+    assert!(seeded_paired_bootstrap(&ra, &rb, RatioMetric::Re, &BootstrapConfig { resamples: 0, ..cfg }).is_err());
+}
+
+#[test]
+fn seeded_bootstrap_of_one_run_each_is_the_scene_bootstrap() {
+    let (a, b) = models();
+    let cfg = BootstrapConfig { resamples: 5_000, seed: 11, confidence: 0.9 };
+    let one = seeded_paired_bootstrap(&[a.as_slice()], &[b.as_slice()], RatioMetric::Re, &cfg).unwrap();
+    assert_eq!(one, paired_bootstrap(&a, &b, RatioMetric::Re, &cfg).unwrap());
+}
