@@ -17,7 +17,9 @@ pub struct TableArgs {
     /// CSV file in the format of `crates/eval/data/paper_table2.csv`.
     #[arg(long, default_value = "paper")]
     pub reference: String,
-    /// Also write table2.md, table2.csv, table2.tex and (with KSGN runs) ablation.md here.
+    /// Also write table2.md, table2.csv, table2.tex, variants.md (every row side by side, the
+    /// validation-selected row of each model marked, differences to SGFN's selected row) and
+    /// (with KSGN runs) ablation.md here.
     #[arg(long)]
     pub out: Option<PathBuf>,
 }
@@ -47,6 +49,7 @@ pub fn run(args: &TableArgs) -> anyhow::Result<()> {
         if let Some(abl) = &t.ablation_md {
             ksgn_plumbing::write_atomic(&out.join("ablation.md"), abl.as_bytes())?;
         }
+        ksgn_plumbing::write_atomic(&out.join("variants.md"), t.variants_md.as_bytes())?;
         eprintln!("[table] wrote {}", out.display());
     }
     Ok(())

@@ -4,9 +4,15 @@
 //! a random positive edge scores above a random negative one, ties counting half). A head that
 //! outputs the predicate's prior whatever the pair has an AUC near 0.5 and, for a predicate on
 //! fewer than half the edges, a recall of 0 at 0.5; a low recall with a high AUC is a threshold
-//! (calibration) problem, not a missing signal. Written by `ksgn eval` as `predicate_scores.csv`.
+//! (calibration) problem, not a missing signal. Most negatives are pairs with nothing in common
+//! with the predicate, so the AUC mostly says "this pair is of the kind that carries it"; the
+//! **group AUC** takes as negatives only the edges that carry another predicate of the same
+//! group ([`crate::PredicateGroup`]) and not this one (for `left`: the pairs that are right,
+//! front, behind or close by only), so it says whether the score tells the predicate from its
+//! siblings, e.g. `left` from `right`. Written by `ksgn eval` as `predicate_scores.csv`.
 
 use crate::metrics::ScenePrediction;
+use crate::PredicateGroup;
 use crate::Result;
 use ksgn_plumbing::write_atomic;
 use ksgn_vocab::LabelSet;
@@ -26,6 +32,9 @@ pub struct PredicateScores {
     pub recall: f64,
     /// ROC AUC of the scores (NaN without positives or negatives).
     pub auc: f64,
+    /// ROC AUC against the negatives that carry another predicate of the same group (NaN
+    /// without such negatives, or for a predicate in no group).
+    pub group_auc: f64,
 }
 
 /// ROC AUC of `positive` against `negative` scores by ranks (Mann–Whitney U over both sorted
@@ -56,13 +65,24 @@ pub fn roc_auc(positive: &[f32], negative: &[f32]) -> f64 {
 /// [`PredicateScores`] of every predicate output over the candidate edges of `scenes`.
 pub fn predicate_scores(scenes: &[ScenePrediction], labels: &LabelSet, threshold: f32) -> Vec<PredicateScores> {
     let r = labels.n_predicates();
+    // The group of each output, and for each edge whether it carries a predicate of each group.
+    let group: Vec<Option<PredicateGroup>> = (0..r).map(|j| PredicateGroup::of(labels.predicate_name(j))).collect();
     let mut pos: Vec<Vec<f32>> = vec![Vec::new(); r];
     let mut neg: Vec<Vec<f32>> = vec![Vec::new(); r];
+    let mut sibling_neg: Vec<Vec<f32>> = vec![Vec::new(); r];
     for s in scenes {
+        let n = r.min(s.n_predicates);
         for (k, q) in s.predicate_probs.chunks_exact(s.n_predicates).enumerate().take(s.edges.len()) {
-            for j in 0..r.min(s.n_predicates) {
-                let target = s.predicate_targets[k * s.n_predicates + j] >= 0.5;
-                if target { &mut pos[j] } else { &mut neg[j] }.push(q[j]);
+            let t = &s.predicate_targets[k * s.n_predicates..(k + 1) * s.n_predicates];
+            for j in 0..n {
+                if t[j] >= 0.5 {
+                    pos[j].push(q[j]);
+                    continue;
+                }
+                neg[j].push(q[j]);
+                if group[j].is_some() && (0..n).any(|i| t[i] >= 0.5 && group[i] == group[j]) {
+                    sibling_neg[j].push(q[j]);
+                }
             }
         }
     }
@@ -81,26 +101,28 @@ pub fn predicate_scores(scenes: &[ScenePrediction], labels: &LabelSet, threshold
                 pos[j].iter().filter(|&&x| x >= threshold).count() as f64 / pos[j].len() as f64
             },
             auc: roc_auc(&pos[j], &neg[j]),
+            group_auc: roc_auc(&pos[j], &sibling_neg[j]),
         })
         .collect()
 }
 
-/// The table as CSV (`predicate,positives,negatives,mean_positive,mean_negative,recall,auc`;
-/// an undefined value is empty).
+/// The table as CSV (`predicate,positives,negatives,mean_positive,mean_negative,recall,auc,
+/// group_auc`; an undefined value is empty).
 pub fn predicate_scores_csv(rows: &[PredicateScores]) -> String {
     let f = |v: f64| if v.is_finite() { format!("{v:.6}") } else { String::new() };
-    let mut s = String::from("predicate,positives,negatives,mean_positive,mean_negative,recall,auc\n");
+    let mut s = String::from("predicate,positives,negatives,mean_positive,mean_negative,recall,auc,group_auc\n");
     for p in rows {
         let _ = writeln!(
             s,
-            "{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{}",
             p.name,
             p.positives,
             p.negatives,
             f(p.mean_positive),
             f(p.mean_negative),
             f(p.recall),
-            f(p.auc)
+            f(p.auc),
+            f(p.group_auc)
         );
     }
     s
@@ -178,6 +200,37 @@ mod tests {
         // A predicate on no edge: recall and AUC undefined, empty in the CSV.
         assert!(rows[1].recall.is_nan() && rows[1].auc.is_nan());
         let csv = predicate_scores_csv(&rows);
-        assert!(csv.lines().nth(2).unwrap().ends_with(",0,2,,0.100000,,"), "{csv}");
+        assert!(csv.lines().nth(2).unwrap().ends_with(",0,2,,0.100000,,,"), "{csv}");
+    }
+
+    /// `left` scored higher on a `right` pair than on its own: the AUC over all negatives still
+    /// credits it against the unrelated pair, the group AUC does not.
+    #[test]
+    fn group_auc_compares_with_sibling_predicates_only() {
+        let labels = ksgn_vocab::Setting::O160R26.labels();
+        let r = labels.n_predicates();
+        let (left, right) = (labels.predicate_index(2).unwrap(), labels.predicate_index(3).unwrap());
+        let mut probs = vec![0.0f32; 3 * r];
+        let mut targets = vec![0f32; 3 * r];
+        for (k, score) in [0.6f32, 0.7, 0.1].into_iter().enumerate() {
+            probs[k * r + left] = score;
+        }
+        targets[left] = 1.0;
+        targets[r + right] = 1.0;
+        let scene = ScenePrediction {
+            scan_id: "s".into(),
+            n_classes: labels.n_classes(),
+            n_predicates: r,
+            object_probs: vec![0.0; 3 * labels.n_classes()],
+            object_labels: vec![0, 1, 2],
+            edges: vec![[0, 1], [1, 0], [0, 2]],
+            predicate_probs: probs,
+            predicate_targets: targets,
+            gt_triplets: vec![[0, 1, left as u32], [1, 0, right as u32]],
+        };
+        let rows = predicate_scores(&[scene], labels, 0.5);
+        assert_eq!((rows[left].auc, rows[left].group_auc, rows[left].recall), (0.5, 0.0, 1.0));
+        // `right` scores 0 everywhere: against its one sibling negative (the left pair) a tie.
+        assert_eq!(rows[right].group_auc, 0.5);
     }
 }

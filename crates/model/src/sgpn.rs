@@ -6,6 +6,13 @@
 //! features (as `[C]`); the TripletGCN batch norm is left out (`[M]`'s `with_bn=false`; batch
 //! norm over the edges of one scene has no clear inference statistics), aggregation is `add`
 //! (`[C]`).
+//!
+//! The union cloud's mask channel (1 subject, 2 object, 0 other points, as the reference) can be
+//! read as two indicator channels instead ([`MaskEncoding::OneHot`]). With the one value channel
+//! the union PointNet (per-point linear layers and ReLU, then a max over points) must carve the
+//! subject's points out of the middle value before it can compare where subject and object lie;
+//! on a dataset where only that offset decides `left` it never does, and with the indicators it
+//! does (`crates/train/tests/learns_geometry.rs`; the measurement is in `docs/findings.md`).
 
 use crate::layers::{scatter_add, ClassifierHead, Mlp, PointNet};
 use crate::{SceneBatch, SceneGraphModel, SceneOutput};
@@ -31,6 +38,49 @@ pub struct Config {
     pub classifier_widths: [i64; 2],
     /// Dropout inside the classifier heads.
     pub classifier_dropout: f64,
+    /// How the union encoder sees the subject/object mask channel (module doc). Written to a
+    /// config only when not the reference's `value`, so saved configs keep their meaning.
+    #[serde(skip_serializing_if = "MaskEncoding::is_value")]
+    pub mask_encoding: MaskEncoding,
+}
+
+/// The union cloud's mask channel as the union PointNet reads it.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MaskEncoding {
+    /// The reference's one channel: 1 subject, 2 object, 0 other points.
+    #[default]
+    Value,
+    /// Two indicator channels, subject and object, computed from that channel in the forward
+    /// pass (no parameters, the cache unchanged).
+    OneHot,
+}
+
+impl MaskEncoding {
+    fn is_value(&self) -> bool {
+        *self == MaskEncoding::Value
+    }
+
+    /// Channels the union PointNet reads for `point_channels` point channels.
+    fn channels(self, point_channels: i64) -> i64 {
+        match self {
+            MaskEncoding::Value => point_channels + 1,
+            MaskEncoding::OneHot => point_channels + 2,
+        }
+    }
+
+    /// `[E, C + 1, P]` union points → what the union PointNet reads.
+    fn encode(self, union_points: &Tensor) -> Tensor {
+        match self {
+            MaskEncoding::Value => union_points.shallow_clone(),
+            MaskEncoding::OneHot => {
+                let c = union_points.size()[1] - 1;
+                let mask = union_points.narrow(1, c, 1);
+                let kind = union_points.kind();
+                Tensor::cat(&[union_points.narrow(1, 0, c), mask.eq(1.0).to_kind(kind), mask.eq(2.0).to_kind(kind)], 1)
+            }
+        }
+    }
 }
 
 impl Config {
@@ -45,6 +95,7 @@ impl Config {
             gcn_layers: 2,
             classifier_widths: [128, 64],
             classifier_dropout: 0.3,
+            mask_encoding: MaskEncoding::Value,
         }
     }
 }
@@ -59,6 +110,7 @@ impl Default for Config {
             gcn_layers: 2,
             classifier_widths: [512, 256],
             classifier_dropout: 0.3,
+            mask_encoding: MaskEncoding::Value,
         }
     }
 }
@@ -102,6 +154,7 @@ impl TripletGcn {
 pub struct Sgpn {
     object_encoder: PointNet,
     union_encoder: PointNet,
+    mask_encoding: MaskEncoding,
     gcn: Vec<TripletGcn>,
     object_head: ClassifierHead,
     predicate_head: ClassifierHead,
@@ -115,7 +168,13 @@ impl Sgpn {
         let gp = p / "gcn";
         Sgpn {
             object_encoder: PointNet::new(&(p / "object_encoder"), point_channels, &cfg.point_widths, dn),
-            union_encoder: PointNet::new(&(p / "union_encoder"), point_channels + 1, &cfg.point_widths, de),
+            union_encoder: PointNet::new(
+                &(p / "union_encoder"),
+                cfg.mask_encoding.channels(point_channels),
+                &cfg.point_widths,
+                de,
+            ),
+            mask_encoding: cfg.mask_encoding,
             gcn: (0..cfg.gcn_layers).map(|i| TripletGcn::new(&(&gp / i), dn, de, cfg.gcn_hidden)).collect(),
             object_head: ClassifierHead::new(
                 &(p / "object_head"),
@@ -149,7 +208,7 @@ impl SceneGraphModel for Sgpn {
         let subj = batch.edge_index.get(0);
         let obj = batch.edge_index.get(1);
         let mut x = self.object_encoder.forward(&batch.object_points);
-        let mut f = self.union_encoder.forward(&batch.union_points);
+        let mut f = self.union_encoder.forward(&self.mask_encoding.encode(&batch.union_points));
         let last = self.gcn.len().saturating_sub(1);
         for (i, layer) in self.gcn.iter().enumerate() {
             let (x2, f2) = layer.forward(&x, &f, &subj, &obj);
@@ -168,7 +227,25 @@ mod tests {
     use crate::test_util::*;
     use crate::ModelConfig;
 
-    model_contract_tests!([(cfg(), None::<ksgn_kg_build::KnowledgeGraph>)]);
+    model_contract_tests!([
+        (cfg(), None::<ksgn_kg_build::KnowledgeGraph>),
+        (one_hot(), None::<ksgn_kg_build::KnowledgeGraph>)
+    ]);
+
+    fn one_hot() -> ModelConfig {
+        let ModelConfig::Sgpn(c) = cfg() else { unreachable!() };
+        ModelConfig::Sgpn(Config { mask_encoding: super::MaskEncoding::OneHot, ..c })
+    }
+
+    /// The indicators are the mask's two non-zero values, the other channels unchanged.
+    #[test]
+    fn one_hot_mask_splits_subject_and_object() {
+        let points = tch::Tensor::from_slice(&[0.5f32, -0.5, 0.25, 1.0, 2.0, 0.0]).reshape([1i64, 2, 3]);
+        let got = super::MaskEncoding::OneHot.encode(&points);
+        let want = tch::Tensor::from_slice(&[0.5f32, -0.5, 0.25, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0]).reshape([1i64, 3, 3]);
+        assert!(got.equal(&want), "{got}");
+        assert!(super::MaskEncoding::Value.encode(&points).equal(&points));
+    }
 
     fn cfg() -> ModelConfig {
         ModelConfig::Sgpn(Config {
@@ -179,6 +256,7 @@ mod tests {
             gcn_layers: 2,
             classifier_widths: [16, 16],
             classifier_dropout: 0.2,
+            mask_encoding: super::MaskEncoding::Value,
         })
     }
 

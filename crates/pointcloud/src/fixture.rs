@@ -212,27 +212,43 @@ pub fn write_dataset(
     format: PlyFormat,
     seed: u64,
 ) -> io::Result<Vec<String>> {
+    let rooms: Vec<FixtureScan> = (0..scans)
+        .map(|i| {
+            room_scan(&format!("fixture-{seed:04}-{i:04}"), vertices, seed.wrapping_mul(1000).wrapping_add(i as u64))
+        })
+        .collect();
+    write_scans(root, &rooms, vertices / 20, format, seed)
+}
+
+/// Writes a dataset root of the given scans (each with `unlabelled` extra vertices), split
+/// 60/20/20 by index (train, validation, test, in a cycle of five) into the split files, and
+/// `relationships.json`; returns the scan ids.
+pub fn write_scans(
+    root: &Path,
+    scans: &[FixtureScan],
+    unlabelled: usize,
+    format: PlyFormat,
+    seed: u64,
+) -> io::Result<Vec<String>> {
     std::fs::create_dir_all(root)?;
     let mut ids = Vec::new();
     let mut rels = Vec::new();
     let mut split_lists: [Vec<String>; 3] = Default::default();
-    for i in 0..scans {
-        let id = format!("fixture-{seed:04}-{i:04}");
-        let scan = room_scan(&id, vertices, seed.wrapping_mul(1000).wrapping_add(i as u64));
-        write_scan(root, &scan, vertices / 20, format, seed ^ (i as u64) << 8)?;
+    for (i, scan) in scans.iter().enumerate() {
+        write_scan(root, scan, unlabelled, format, seed ^ (i as u64) << 8)?;
         rels.push(ScanRelationships {
-            scan: id.clone(),
+            scan: scan.scan_id.clone(),
             split: None,
             objects: None,
-            relationships: scan.relationships,
+            relationships: scan.relationships.clone(),
         });
         let split = match i % 5 {
             0..=2 => 0,
             3 => 1,
             _ => 2,
         };
-        split_lists[split].push(id.clone());
-        ids.push(id);
+        split_lists[split].push(scan.scan_id.clone());
+        ids.push(scan.scan_id.clone());
     }
     let json = serde_json::to_vec(&RelationshipsFile { scans: rels }).map_err(io::Error::other)?;
     std::fs::write(root.join(RELATIONSHIPS_FILE), json)?;

@@ -10,6 +10,7 @@ pub mod plan;
 pub mod probe;
 pub mod significance;
 pub mod table;
+pub mod variants;
 
 pub use compare::{compare_tables, describe as describe_differences, CellDiff};
 
@@ -630,8 +631,17 @@ pub fn iteration_reaching(curve: &[(u64, f64)], fraction: f64) -> Option<u64> {
     curve.iter().find(|(_, re)| *re >= fraction * last).map(|(it, _)| *it)
 }
 
+/// The first iteration of `curve` at which the value reaches `target` (an absolute level, e.g.
+/// SGFN's final validation RE); `None` when it never does or the target is undefined.
+pub fn iteration_reaching_level(curve: &[(u64, f64)], target: f64) -> Option<u64> {
+    if !target.is_finite() {
+        return None;
+    }
+    curve.iter().find(|(_, v)| *v >= target).map(|(it, _)| *it)
+}
+
 /// The validation curve `(iteration, value)` of column `column` of a run's `metrics.csv`.
-fn validation_curve(run_dir: &Path, column: &str) -> Result<Vec<CurvePoint>> {
+pub(crate) fn validation_curve(run_dir: &Path, column: &str) -> Result<Vec<CurvePoint>> {
     let (header, rows) = read_metrics_csv(&run_dir.join("metrics.csv"))?;
     let col = |name: &str| header.iter().position(|h| h == name);
     let (Some(it), Some(c)) = (col("iteration"), col(column)) else { return Ok(Vec::new()) };
@@ -660,19 +670,24 @@ pub(crate) fn best_iteration(run_dir: &Path) -> Option<u64> {
 }
 
 /// Per Table II row (mean over seeds, then each seed): the budget, the iteration of the best
-/// checkpoint, and the iteration at which validation RE first reaches 90 % of its final value
-/// (the paper's Fig. 4 claim that KSGN converges earlier than SGFN).
+/// checkpoint, the iteration at which validation RE first reaches 90 % of its own final value
+/// (the paper's Fig. 4 claim, §IV: KSGN "reaches convergence in earlier epochs" than SGFN, i.e.
+/// its own curve levels off sooner), and the iteration at which it first reaches SGFN's final
+/// validation RE (mean over SGFN's seeds; an absolute level: how soon a model is as good as SGFN).
 fn convergence_markdown(results: &[(StudyRun, RunResult, PathBuf)]) -> Result<String> {
     let mut s = String::from(
         "## Convergence (validation RE at every validation of `metrics.csv`)\n\n\
          Per row, over its seeds: the budget, the iteration of the best validation checkpoint (the one \
-         evaluated on the test split) and the first iteration at which validation RE reaches 90 % of \
-         its final value (the paper's Fig. 4 claim: KSGN converges earlier than SGFN). Every row has \
-         the same budget.\n\n\
-         | setting | model | seeds | iterations | final validation RE, mean (min–max) | best checkpoint at (per seed) | 90 % of final reached at, mean (per seed) |\n\
-         |---|---|---:|---:|---:|---|---|\n",
+         evaluated on the test split), the first iteration at which validation RE reaches 90 % of \
+         its own final value (the paper's Fig. 4 claim, §IV: KSGN reaches convergence in earlier epochs \
+         than SGFN, i.e. its own curve levels off sooner), and the first iteration at which it reaches \
+         SGFN's final validation RE (the mean over SGFN's seeds: how soon a model is as good as SGFN; \
+         – where it never does). Every row has the same budget.\n\n\
+         | setting | model | seeds | iterations | final validation RE, mean (min–max) | best checkpoint at (per seed) | 90 % of final reached at, mean (per seed) | SGFN's final reached at, mean (per seed) |\n\
+         |---|---|---:|---:|---:|---|---|---|\n",
     );
-    let mut rows: BTreeMap<(Setting, usize), Vec<(u64, f64, Option<u64>, Option<u64>)>> = BTreeMap::new();
+    let mut rows: BTreeMap<(Setting, usize), Vec<(u64, f64, Option<u64>, Option<u64>, Vec<(u64, f64)>)>> =
+        BTreeMap::new();
     let main: Vec<_> = results.iter().filter(|(r, _, _)| !r.ablation).collect();
     let order: Vec<&str> = main.iter().map(|(r, _, _)| r.name).fold(Vec::new(), |mut v, n| {
         if !v.contains(&n) {
@@ -689,9 +704,26 @@ fn convergence_markdown(results: &[(StudyRun, RunResult, PathBuf)]) -> Result<St
             last_re,
             best_iteration(dir),
             iteration_reaching(&curve, 0.9),
+            curve,
         ));
     }
+    // SGFN's final validation RE per setting (mean over its seeds): the absolute level.
+    let sgfn_final: BTreeMap<Setting, f64> = rows
+        .iter()
+        .filter(|((_, idx), _)| {
+            main.iter().any(|(r, _, _)| r.name == order[*idx] && r.label == significance::BASELINE_LABEL)
+        })
+        .map(|((setting, _), seeds)| (*setting, seeds.iter().map(|x| x.1).sum::<f64>() / seeds.len() as f64))
+        .collect();
     let show = |v: Option<u64>| v.map_or("–".to_string(), |i| i.to_string());
+    let mean_of = |v: &[Option<u64>]| -> String {
+        let reached: Vec<u64> = v.iter().flatten().copied().collect();
+        if reached.len() == v.len() && !v.is_empty() {
+            format!("{:.0}", reached.iter().sum::<u64>() as f64 / reached.len() as f64)
+        } else {
+            "–".into()
+        }
+    };
     for ((setting, idx), seeds) in &rows {
         let label = &main.iter().find(|(r, _, _)| r.name == order[*idx]).expect("listed").0.label;
         let res: Vec<f64> = seeds.iter().map(|x| 100.0 * x.1).collect();
@@ -699,19 +731,20 @@ fn convergence_markdown(results: &[(StudyRun, RunResult, PathBuf)]) -> Result<St
         let mean_re = res.iter().sum::<f64>() / res.len() as f64;
         let budgets: Vec<String> =
             seeds.iter().map(|x| x.0.to_string()).collect::<std::collections::BTreeSet<_>>().into_iter().collect();
-        let reached: Vec<u64> = seeds.iter().filter_map(|x| x.3).collect();
-        let mean_reach = if reached.len() == seeds.len() {
-            format!("{:.0}", reached.iter().sum::<u64>() as f64 / reached.len() as f64)
-        } else {
-            "–".into()
-        };
+        let own: Vec<Option<u64>> = seeds.iter().map(|x| x.3).collect();
+        let level = sgfn_final.get(setting).copied().unwrap_or(f64::NAN);
+        let sgfn: Vec<Option<u64>> = seeds.iter().map(|x| iteration_reaching_level(&x.4, level)).collect();
+        let per_seed = |v: &[Option<u64>]| v.iter().map(|&x| show(x)).collect::<Vec<_>>().join(", ");
         let _ = writeln!(
             s,
-            "| {setting} | {label} | {} | {} | {mean_re:.1} ({lo:.1}–{hi:.1}) | {} | {mean_reach} ({}) |",
+            "| {setting} | {label} | {} | {} | {mean_re:.1} ({lo:.1}–{hi:.1}) | {} | {} ({}) | {} ({}) |",
             seeds.len(),
             budgets.join(", "),
             seeds.iter().map(|x| show(x.2)).collect::<Vec<_>>().join(", "),
-            seeds.iter().map(|x| show(x.3)).collect::<Vec<_>>().join(", "),
+            mean_of(&own),
+            per_seed(&own),
+            mean_of(&sgfn),
+            per_seed(&sgfn),
         );
     }
     Ok(s)
@@ -869,6 +902,11 @@ mod tests {
         assert_eq!(iteration_reaching(&curve[..1], 0.9), Some(500));
         assert_eq!(iteration_reaching(&[(500, 0.0)], 0.9), None);
         assert_eq!(iteration_reaching(&[], 0.9), None);
+        // An absolute level: the first validation at or above it, none when never reached.
+        assert_eq!(iteration_reaching_level(&curve, 0.36), Some(1000));
+        assert_eq!(iteration_reaching_level(&curve, 0.4), Some(2000));
+        assert_eq!(iteration_reaching_level(&curve, 0.5), None);
+        assert_eq!(iteration_reaching_level(&curve, f64::NAN), None);
     }
 
     /// The stats graph sees the training split only: rewriting a test scan's relationships

@@ -59,7 +59,7 @@ pub fn pooled_over_seeds(runs: &[&RunResult]) -> Vec<SceneCounts> {
 
 /// `a − b` in points with its two-level (seeds, then scenes) bootstrap interval, bold when the
 /// interval excludes 0.
-fn difference(a: &[&RunResult], b: &[&RunResult], metric: RatioMetric) -> String {
+pub(crate) fn difference(a: &[&RunResult], b: &[&RunResult], metric: RatioMetric) -> String {
     let (a, b): (Vec<&[SceneCounts]>, Vec<&[SceneCounts]>) = (
         a.iter().map(|r| r.metrics.per_scene.as_slice()).collect(),
         b.iter().map(|r| r.metrics.per_scene.as_slice()).collect(),
@@ -77,7 +77,39 @@ fn difference(a: &[&RunResult], b: &[&RunResult], metric: RatioMetric) -> String
     }
 }
 
-fn pct(x: f64) -> String {
+/// z-quantiles of a two-sided 5 % test with 80 % power: 1.96 + 0.84.
+const Z_POWER: f64 = 2.8;
+
+/// The RE difference that seeds of SD `sd` (points) detect with `n` seeds in each of two arms
+/// (normal approximation of the difference of two means: `Z_POWER · sd · √(2 / n)`), and the
+/// seeds per arm that detect `delta` points: `⌈2 · (Z_POWER · sd / delta)²⌉`.
+pub fn detectable_difference(sd: f64, n: usize) -> f64 {
+    Z_POWER * sd * (2.0 / n as f64).sqrt()
+}
+
+pub fn seeds_to_detect(sd: f64, delta: f64) -> usize {
+    (2.0 * (Z_POWER * sd / delta).powi(2)).ceil() as usize
+}
+
+/// The power statement of a knowledge pair from the seed SDs of RE of its two rows (pooled), or
+/// `None` with fewer than two seeds on a side.
+fn power_line(a: &[&RunResult], b: &[&RunResult]) -> Option<String> {
+    let sd = |runs: &[&RunResult]| {
+        let re: Vec<f64> = runs.iter().map(|r| 100.0 * RatioMetric::Re.value(&r.metrics.per_scene)).collect();
+        mean_sd(&re).and_then(|m| m.sd)
+    };
+    let (sa, sb) = (sd(a)?, sd(b)?);
+    let pooled = ((sa * sa + sb * sb) / 2.0).sqrt();
+    let n = a.len().min(b.len());
+    Some(format!(
+        "Seed SD of RE {pooled:.1} points (pooled): with {n} seeds per row a difference of {:.1} RE points is \
+         detectable (two-sided 5 %, power 80 %, normal approximation); 1 point would need {} seeds per row.",
+        detectable_difference(pooled, n),
+        seeds_to_detect(pooled, 1.0)
+    ))
+}
+
+pub(crate) fn pct(x: f64) -> String {
     if x.is_finite() {
         format!("{:.1}", 100.0 * x)
     } else {
@@ -159,6 +191,9 @@ pub fn comparison_markdown(results: &[(StudyRun, RunResult, std::path::PathBuf)]
                 .map(|(m, name)| format!("{name} Δ {}", difference(&a, &b, m)))
                 .collect();
             let _ = writeln!(s, "\n{a_label} − {b_label}: {}.", cells.join("; "));
+            if let Some(power) = power_line(&a, &b) {
+                let _ = writeln!(s, "{power}");
+            }
         }
         let groups = PredicateGroup::present(setting.labels());
         if !groups.is_empty() {
@@ -250,4 +285,19 @@ pub fn plateau_markdown(pairs: &[(String, RunResult, RunResult, std::path::PathB
         }
     );
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// By hand: 2.8 · 0.6 · √(2/3) = 1.372 points at 3 seeds; 1 point needs ⌈2 · 1.68²⌉ = 6.
+    #[test]
+    fn power_of_a_seed_comparison() {
+        assert!((detectable_difference(0.6, 3) - 1.3717).abs() < 1e-4);
+        assert_eq!(seeds_to_detect(0.6, 1.0), 6);
+        // Twice the SD needs four times the seeds (up to the rounding).
+        assert_eq!(seeds_to_detect(1.2, 1.0), 23);
+        assert!(detectable_difference(0.6, 12) < detectable_difference(0.6, 3) / 1.99);
+    }
 }

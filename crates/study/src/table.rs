@@ -21,6 +21,9 @@ pub struct RunTables {
     pub table2_tex: String,
     /// `None` without KSGN runs.
     pub ablation_md: Option<String>,
+    /// Every row side by side with the validation-selected row of each model
+    /// ([`crate::variants`]).
+    pub variants_md: String,
     /// (run directory, row label, setting, seed), in the order found.
     pub runs: Vec<(PathBuf, String, ksgn_vocab::Setting, u64)>,
 }
@@ -108,6 +111,7 @@ pub fn find_runs(dirs: &[PathBuf]) -> Result<Vec<PathBuf>> {
 pub fn tables_from_runs(dirs: &[PathBuf], split: Split, reference: &[ReferenceRow]) -> Result<RunTables> {
     let mut results = Vec::new();
     let mut runs = Vec::new();
+    let mut variants = Vec::new();
     for run in find_runs(dirs)? {
         let cfg = TrainConfig::load(&run.join("config.toml"))?;
         let metrics_path = run.join(format!("eval-{}", split.name())).join("metrics.json");
@@ -128,7 +132,13 @@ pub fn tables_from_runs(dirs: &[PathBuf], split: Split, reference: &[ReferenceRo
             None => label,
         };
         runs.push((run.clone(), label.clone(), cfg.setting, cfg.seed));
-        results.push((cfg.model.kind(), RunResult { model: label, setting: cfg.setting, seed: cfg.seed, metrics }));
+        let family = match &cfg.model {
+            ModelConfig::Ksgn(k) => format!("KSGN {:?}", k.kg_mode),
+            m => m.kind().name().to_string(),
+        };
+        let result = RunResult { model: label.clone(), setting: cfg.setting, seed: cfg.seed, metrics };
+        variants.push(crate::variants::VariantRun { dir: run.clone(), label, family, result: result.clone() });
+        results.push((cfg.model.kind(), result));
     }
     let mut seen = std::collections::BTreeMap::new();
     for (dir, label, setting, seed) in &runs {
@@ -160,6 +170,7 @@ pub fn tables_from_runs(dirs: &[PathBuf], split: Split, reference: &[ReferenceRo
         table2_csv: ksgn_eval::table2_csv(&main, reference),
         table2_tex: ksgn_eval::table2_latex(&main, reference, &note),
         ablation_md: (!ksgn.is_empty()).then(|| ksgn_eval::ablation_markdown(&ksgn)),
+        variants_md: crate::variants::variants_markdown(&variants)?,
         runs,
     })
 }

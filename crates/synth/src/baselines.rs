@@ -1,4 +1,4 @@
-//! Baselines that say how hard a prepared dataset is (issue 14, item 5), computed on its test
+//! Baselines that say how hard a prepared dataset is, computed on its test
 //! split after "training" on its train split, scored with the metrics of `ksgn-eval`:
 //!
 //! * **Box-size 1-NN** (objects): each object is the 4 numbers `[sorted ln box extents (3),
@@ -6,6 +6,9 @@
 //!   their nearest training object (distinct classes), so Obj@k counts the true class among the
 //!   k nearest distinct classes. A dataset whose classes this separates tests box sizes, not
 //!   recognition.
+//! * **Upright box 1-NN** (objects): the same on `[sorted ln horizontal extents (2), ln vertical
+//!   extent, bottom height above the scan's lowest observed point]`, which keeps which way is up
+//!   (a scan's z is gravity): the stronger of the two, and the one a network should beat.
 //! * **Class prior** (predicates): given the ground-truth classes of a candidate edge, the
 //!   predicate set most often annotated on related training pairs of those two classes
 //!   (unseen class pair: the most frequent set over all training pairs). It is told that the
@@ -236,7 +239,83 @@ fn geometry_set(a: &RuleObject, b: &RuleObject, labels: &LabelSet) -> u64 {
     rules::pair_predicates(a, b, false, true).map_or(0, |ps| ps.into_iter().fold(0, |m, p| m | out(p)))
 }
 
-/// Computes the three baselines (module doc) of `test` against `train`, in the setting `labels`.
+/// The 1-NN features of a box that keep which way is up: the two horizontal `ln` extents sorted,
+/// the `ln` vertical extent (each at least 1 mm), and the bottom's height above `floor` (the
+/// scan's lowest observed point). Unlike [`box_features`] it tells a tall thin box from a long
+/// flat one, and it does not depend on where the scan's origin is.
+pub fn upright_box_features(min: [f64; 3], max: [f64; 3], floor: f64) -> [f64; 4] {
+    let ln = |k: usize| (max[k] - min[k]).max(1e-3).ln();
+    let (a, b) = (ln(0), ln(1));
+    [a.min(b), a.max(b), ln(2), min[2] - floor]
+}
+
+/// The lowest observed point of a scan (over its objects' observed boxes); 0 without objects.
+fn scan_floor(s: &SceneSample) -> f64 {
+    let floor = (0..s.n_objects()).map(|i| observed_box(s, i).0[2]).fold(f64::INFINITY, f64::min);
+    if floor.is_finite() {
+        floor
+    } else {
+        0.0
+    }
+}
+
+/// A 1-NN object classifier on `features(sample, object, scan floor)` fitted on `train` and
+/// evaluated on `test`; also the (ground truth, first-ranked class) pair of every test object.
+fn box_nearest_neighbour(
+    train: &[SceneSample],
+    test: &[SceneSample],
+    labels: &LabelSet,
+    cfg: &EvalConfig,
+    features: impl Fn(&SceneSample, usize, f64) -> [f64; 4],
+) -> Result<(ksgn_eval::Metrics, Vec<(usize, usize)>), SynthError> {
+    let c = labels.n_classes();
+    let mut points = Vec::new();
+    for s in train {
+        let floor = scan_floor(s);
+        for (i, &l) in s.object_labels.iter().enumerate() {
+            if l >= 0 {
+                points.push((features(s, i, floor), l as usize));
+            }
+        }
+    }
+    let nn = NearestNeighbour::new(points);
+    let mut first_ranked: Vec<(usize, usize)> = Vec::new();
+    let scenes: Vec<ScenePrediction> = test
+        .iter()
+        .map(|s| {
+            let floor = scan_floor(s);
+            let mut probs = vec![0f32; s.n_objects() * c];
+            for i in 0..s.n_objects() {
+                let ranked = nn.ranked_classes(&features(s, i, floor));
+                if let (Ok(gt), Some(&top)) = (usize::try_from(s.object_labels[i]), ranked.first()) {
+                    first_ranked.push((gt, top));
+                }
+                // Strictly decreasing scores in rank order: the eval rank is the position.
+                let norm = (ranked.len() * (ranked.len() + 1) / 2).max(1) as f32;
+                for (pos, &k) in ranked.iter().enumerate() {
+                    probs[i * c + k] = (ranked.len() - pos) as f32 / norm;
+                }
+            }
+            scene(s, labels, probs, vec![0.0; s.n_edges() * s.n_predicates])
+        })
+        .collect();
+    Ok((evaluate(&scenes, labels, cfg)?, first_ranked))
+}
+
+/// A row of an object baseline (its Obj@k; no predicates).
+fn object_row(name: &'static str, uses: &'static str, m: &ksgn_eval::Metrics) -> BaselineRow {
+    BaselineRow {
+        name,
+        uses,
+        obj_at_1: Some(m.obj_at_1),
+        obj_at_5: Some(m.obj_at_5),
+        re: None,
+        re_single: None,
+        triplet_recall: None,
+    }
+}
+
+/// Computes the baselines (module doc) of `test` against `train`, in the setting `labels`.
 pub fn dataset_baselines(
     train: &[SceneSample],
     test: &[SceneSample],
@@ -250,38 +329,15 @@ pub fn dataset_baselines(
             s.scan_id, s.n_predicates
         )));
     }
-    // (a) box-size 1-NN.
-    let mut points = Vec::new();
-    for s in train {
-        for (i, &l) in s.object_labels.iter().enumerate() {
-            if l >= 0 {
-                let (min, max) = observed_box(s, i);
-                points.push((box_features(min, max), l as usize));
-            }
-        }
-    }
-    let nn = NearestNeighbour::new(points);
-    let mut first_ranked: Vec<(usize, usize)> = Vec::new();
-    let knn_scenes: Vec<ScenePrediction> = test
-        .iter()
-        .map(|s| {
-            let mut probs = vec![0f32; s.n_objects() * c];
-            for i in 0..s.n_objects() {
-                let (min, max) = observed_box(s, i);
-                let ranked = nn.ranked_classes(&box_features(min, max));
-                if let (Ok(gt), Some(&top)) = (usize::try_from(s.object_labels[i]), ranked.first()) {
-                    first_ranked.push((gt, top));
-                }
-                // Strictly decreasing scores in rank order: the eval rank is the position.
-                let norm = (ranked.len() * (ranked.len() + 1) / 2).max(1) as f32;
-                for (pos, &k) in ranked.iter().enumerate() {
-                    probs[i * c + k] = (ranked.len() - pos) as f32 / norm;
-                }
-            }
-            scene(s, labels, probs, vec![0.0; s.n_edges() * s.n_predicates])
-        })
-        .collect();
-    let knn = evaluate(&knn_scenes, labels, &cfg)?;
+    // (a) the two box 1-NNs.
+    let (knn, first_ranked) = box_nearest_neighbour(train, test, labels, &cfg, |s, i, _| {
+        let (min, max) = observed_box(s, i);
+        box_features(min, max)
+    })?;
+    let (upright_knn, _) = box_nearest_neighbour(train, test, labels, &cfg, |s, i, floor| {
+        let (min, max) = observed_box(s, i);
+        upright_box_features(min, max, floor)
+    })?;
     // (b) class prior over related training pairs.
     let mut by_pair: HashMap<(i64, i64), HashMap<u64, u64>> = HashMap::new();
     let mut overall: HashMap<u64, u64> = HashMap::new();
@@ -337,15 +393,12 @@ pub fn dataset_baselines(
         test_gt_pairs: gt_pairs,
         class_pairs_seen: if gt_pairs == 0 { f64::NAN } else { seen as f64 / gt_pairs as f64 },
         rows: vec![
-            BaselineRow {
-                name: "box-size 1-NN",
-                uses: "sorted ln box extents + bottom height of the observed points",
-                obj_at_1: Some(knn.obj_at_1),
-                obj_at_5: Some(knn.obj_at_5),
-                re: None,
-                re_single: None,
-                triplet_recall: None,
-            },
+            object_row("box-size 1-NN", "sorted ln box extents + bottom height of the observed points", &knn),
+            object_row(
+                "upright box 1-NN",
+                "sorted ln horizontal extents, ln height, bottom above the scan's lowest point",
+                &upright_knn,
+            ),
             pred_row("class prior", "GT classes of the pair: most frequent training predicate set", &class_prior),
             pred_row("geometry only", "rules.rs on the observed boxes, no classes", &geometry),
         ],
@@ -480,6 +533,23 @@ mod tests {
         assert!((a[0] - 0.5f64.ln()).abs() < 1e-12 && (a[2] - 2.0f64.ln()).abs() < 1e-12 && a[3] == 0.4);
     }
 
+    /// The upright features tell a standing box from the same box lying down (the sorted ones
+    /// do not) and measure the bottom from the scan's floor, wherever its origin is.
+    #[test]
+    fn upright_box_features_keep_up_and_the_floor() {
+        let (standing, lying) = (([0.0, 0.0, 0.0], [0.4, 0.4, 1.8]), ([0.0, 0.0, 0.0], [1.8, 0.4, 0.4]));
+        assert_eq!(box_features(standing.0, standing.1), box_features(lying.0, lying.1));
+        assert_ne!(upright_box_features(standing.0, standing.1, 0.0), upright_box_features(lying.0, lying.1, 0.0));
+        // A quarter turn about z swaps the horizontal extents only: the same features.
+        let turned = ([0.0, 0.0, 0.0], [0.4, 1.8, 0.4]);
+        assert_eq!(upright_box_features(turned.0, turned.1, 0.0), upright_box_features(lying.0, lying.1, 0.0));
+        // The scan 2 m lower: the bottom above its floor is unchanged.
+        let f = upright_box_features([0.0, 0.0, 0.75], [0.5, 0.5, 1.0], 0.0);
+        let g = upright_box_features([0.0, 0.0, -1.25], [0.5, 0.5, -1.0], -2.0);
+        assert!(f.iter().zip(&g).all(|(a, b)| (a - b).abs() < 1e-12), "{f:?} {g:?}");
+        assert_eq!(f[3], 0.75);
+    }
+
     /// A hand-made sample: objects given by raw points, normalised as the prep cache does.
     fn sample(objects: &[(i64, Vec<[f32; 3]>)], edges: Vec<[u32; 2]>, gt: Vec<[u32; 3]>) -> SceneSample {
         let p = objects[0].1.len();
@@ -584,7 +654,8 @@ mod tests {
         assert_eq!((g.re, g.re_single, g.triplet_recall), (Some(0.5), Some(1.0), Some(1.0)));
         let md = b.markdown("hand-made");
         assert!(md.contains("| box-size 1-NN |") && md.contains("| 100.0 | 100.0 | – | – | – |"), "{md}");
-        assert_eq!(b.csv().lines().count(), 4);
+        assert_eq!(row("upright box 1-NN").obj_at_1, Some(1.0));
+        assert_eq!(b.csv().lines().count(), 5);
     }
 
     /// The whole path on the `small` preset: generate, prepare, compute, write.
@@ -603,9 +674,11 @@ mod tests {
         .unwrap();
         let b = prepared_baselines(&ds.dir).unwrap();
         assert!(b.train_scans > 0 && b.test_scans > 0 && b.test_gt_pairs > 0);
-        let [knn, prior, geo] = [0, 1, 2].map(|i| b.rows[i].clone());
-        let (o1, o5) = (knn.obj_at_1.unwrap(), knn.obj_at_5.unwrap());
-        assert!(0.0 < o1 && o1 <= o5 && o5 <= 1.0, "{knn:?}");
+        let [knn, upright, prior, geo] = [0, 1, 2, 3].map(|i| b.rows[i].clone());
+        for r in [&knn, &upright] {
+            let (o1, o5) = (r.obj_at_1.unwrap(), r.obj_at_5.unwrap());
+            assert!(0.0 < o1 && o1 <= o5 && o5 <= 1.0, "{r:?}");
+        }
         for r in [&prior, &geo] {
             let (re, single, triplets) = (r.re.unwrap(), r.re_single.unwrap(), r.triplet_recall.unwrap());
             assert!(0.0 < re && re <= single && single <= 1.0 && triplets <= 1.0, "{r:?}");
