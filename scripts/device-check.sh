@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The GPU check of `--device` (the tool issue, item 3): trains SGPN, SGFN and KSGN (quick widths,
+# The GPU check of `--device`: trains SGPN, SGFN and KSGN (quick widths,
 # external graph for KSGN) for a few iterations on the CPU and on CUDA from the same seed and
 # compares the per-iteration losses of train.jsonl, then evaluates each CUDA run on the CUDA
 # device. Dropout is set to 0 and the initial weights are drawn on the CPU whatever the device,

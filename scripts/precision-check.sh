@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# What bf16 inference costs in accuracy (the performance issue, item 4): evaluates every
+# What bf16 inference costs in accuracy: evaluates every
 # committed run that ships a checkpoint (results/runs/<setting>/<run>/checkpoints: seed 1 of each
 # Table II run) on the study's test split at fp32 and at bf16, checks that the fp32 evaluation
 # equals the committed eval-test/metrics.json, and writes a table of the differences.

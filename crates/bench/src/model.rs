@@ -27,7 +27,8 @@ pub struct SceneSize {
     pub union_points: i64,
 }
 
-/// The three sizes of reference-timings.md: a 3DSSG training sub-graph, a scan, a large scan.
+/// The three sizes of docs/reference-implementations.md §7: a 3DSSG training sub-graph, a scan, a
+/// large scan.
 pub const SIZES: [SceneSize; 3] = [
     SceneSize { name: "a", objects: 9, edges: 72, points: 128, union_points: 256 },
     SceneSize { name: "b", objects: 30, edges: 300, points: 256, union_points: 512 },
@@ -57,7 +58,7 @@ pub fn random_scene(size: &SceneSize, point_channels: i64, n_classes: i64, n_pre
     }
 }
 
-/// A random knowledge graph of the briefed KSGN shape (3 entity→entity, 1 entity→predicate,
+/// A random knowledge graph of the paper's KSGN shape (3 entity→entity, 1 entity→predicate,
 /// 1 predicate→entity, 2 predicate→predicate types; 300-d features), ~5 % dense.
 pub fn random_kg(n_classes: i64, n_predicates: i64, seed: i64) -> KnowledgeGraph {
     tch::manual_seed(seed);
@@ -395,8 +396,9 @@ pub fn measure(o: &BenchOptions, threads: i32) -> ThreadRun {
 }
 
 /// PyTorch reference medians (3DSSG `cvpr21` code, torch 2.13 eager, glibc allocator fix as in
-/// `ksgn_plumbing::numerics`), ms, from the performance issue: **another run**, 2026-12-15, same
-/// machine kind. Per (model, size): train 1 thr, train 2 thr, inference 1 thr, inference 2 thr.
+/// `ksgn_plumbing::numerics`), ms, measured in **another run** (docs/reference-implementations.md
+/// §7), 2026-12-15, same machine kind. Per (model, size): train 1 thr, train 2 thr, inference 1
+/// thr, inference 2 thr.
 pub const PYTORCH_REFERENCE_DATE: &str = "2026-12-15";
 fn pytorch_reference(model: &str, size: &str) -> Option<[f64; 4]> {
     Some(match (model, size) {
@@ -532,8 +534,8 @@ pub fn render(o: &BenchOptions, runs: &[ThreadRun]) -> String {
     if !plan.quick {
         let _ = writeln!(
             md,
-            "\nPyTorch reference medians, **from another run** ({PYTORCH_REFERENCE_DATE}, the performance issue: 3DSSG `cvpr21` code, torch 2.13 eager, \
-             the same allocator setting, same machine kind). Context only: they were not measured in this window, so no ratio against them is given.\n"
+            "\nPyTorch reference medians, **from another run** ({PYTORCH_REFERENCE_DATE}: 3DSSG `cvpr21` code, torch 2.13 eager, \
+             the same allocator setting, same machine kind; setup in `docs/reference-implementations.md` §7). Context only: they were not measured in this window, so no ratio against them is given.\n"
         );
         let _ = writeln!(md, "| model | size | train 1 thr | train 2 thr | inference 1 thr | inference 2 thr |");
         let _ = writeln!(md, "|---|---|---|---|---|---|");

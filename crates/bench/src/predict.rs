@@ -290,7 +290,7 @@ pub fn run(opts: &BenchOptions) -> anyhow::Result<String> {
     Ok(s)
 }
 
-/// The performance issue's targets of this section, each against this run's figure: `reference`
+/// The performance targets of this section, each against this run's figure: `reference`
 /// = p50 seconds of the reference-width KSGN one-shot on the 30-object scan at 2 threads (`None`:
 /// not measured at 2 threads), `online_fps` = the online mode's frame rate (quick widths).
 pub fn targets_markdown(reference: Option<f64>, online_fps: f64) -> String {
@@ -300,12 +300,12 @@ pub fn targets_markdown(reference: Option<f64>, online_fps: f64) -> String {
         None => ("not measured (no 2-thread run)".to_string(), "–"),
     };
     format!(
-        "\n**Against the performance issue's targets** (this run's figures):\n\n| target | figure | met |\n|---|---|---|\n\
+        "\n**Against the performance targets** (this run's figures):\n\n| target | figure | met |\n|---|---|---|\n\
          | KSGN at reference widths, 30-object scan, 2 threads, preprocessing included: ≤ 100 ms per frame (the paper's 10 frames/s) | {frame} | {frame_met} |\n\
          | online mode, quick widths: ≥ 50 frames per second | {online_fps:.1} frames/s | {} |\n\
          | training step ≥ 1.5× the PyTorch reference at every cell (≥ 2× at size a), same allocator setting | {UNMEASURED} | – |\n\
          | inference ≥ 2× the PyTorch reference at every cell | {UNMEASURED} | – |\n\
-         | the quick study ≥ 1.8× faster than its 713 s of 2026-12-15 (8 runs) | not comparable: the study issue made the \
+         | the quick study ≥ 1.8× faster than its 713 s of 2026-12-15 (8 runs) | not comparable: the study's later protocol made the \
          quick study 24 runs at equal budgets on larger splits; its stage times are in `results/stages.json` | – |\n",
         met(online_fps >= 50.0)
     )

@@ -226,7 +226,7 @@ pub fn run(seed: u64) -> anyhow::Result<String> {
 /// Training iterations of the allocator comparison's `ksgn train` rows.
 const ALLOCATOR_TRAIN_ITERATIONS: u64 = 40;
 
-/// What the allocator setting buys (the performance issue, item 1): the same commands with the
+/// What the allocator setting buys: the same commands with the
 /// setting (`tuned`, every ksgn process's default) and without it (`KSGN_ALLOCATOR=glibc`), on
 /// time and peak RSS: the predictions on the stress scene measured above, and a short quick
 /// training run of each model on the small dataset's whole scans.

@@ -45,7 +45,7 @@ fn checkpoints_of_another_setting_and_empty_splits_are_refused() {
         .find(|p| p.exists())
         .expect("a synthetic scan");
 
-    // The case: an O160R26 run directory holding O27R7 checkpoints.
+    // The mismatch case: an O160R26 run directory holding O27R7 checkpoints.
     let run = t.path().join("run-o160r26");
     let cfg = edited_copy(&run27, &run, |c| c.setting = Setting::O160R26);
     let said = "setting o27r7, the run expects o160r26";

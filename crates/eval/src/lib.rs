@@ -2,10 +2,11 @@
 //!
 //! * [`metrics`]: [`evaluate`] turns per-scan predictions ([`ScenePrediction`]: softmax object
 //!   probabilities, sigmoid predicate probabilities, ground truth) into [`Metrics`]: the paper's
-//!   Obj@1/Obj@5, RE and RE_single, the 3DSSG recall protocol (reference §4.1) with and without
-//!   `none` edges, mean recall over classes, per-class recall and the top confusions; RE per
-//!   predicate group ([`groups`]), a recall-style triplet recall, and the per-scene hits and
-//!   totals ([`SceneCounts`]) every ratio metric ([`RatioMetric`]) is recomputed from.
+//!   Obj@1/Obj@5, RE and RE_single, the 3DSSG recall protocol (docs/reference-implementations.md
+//!   §4.1) with and without `none` edges, mean recall over classes, per-class recall and the top
+//!   confusions; RE per predicate group ([`groups`]), a recall-style triplet recall, and the
+//!   per-scene hits and totals ([`SceneCounts`]) every ratio metric ([`RatioMetric`]) is recomputed
+//!   from.
 //! * [`stats`]: mean ± SD over seeds and the paired scene-level bootstrap of a metric's
 //!   difference between two models.
 //! * [`tables`]: Table II (Markdown, LaTeX booktabs, CSV) and the ablation table from

@@ -4,8 +4,9 @@
 //!
 //! * **Object rank** of an object with true class `g` and softmax row `p` (`[C]`):
 //!   `rank = 1 + #{c : p_c > p_g}` (strictly larger, so tied classes share the better rank, as the
-//!   3DSSG code, reference §4.1). **Obj@k** = fraction of objects with `rank ≤ k`. The 3DSSG
-//!   object R@1/5/10 use the same rank, so `obj_r1 == obj_at_1` and `obj_r5 == obj_at_5`.
+//!   3DSSG code, docs/reference-implementations.md §4.1). **Obj@k** = fraction of objects with
+//!   `rank ≤ k`. The 3DSSG object R@1/5/10 use the same rank, so `obj_r1 == obj_at_1` and `obj_r5
+//!   == obj_at_5`.
 //! * **Argmax** (predicted class, top-1 predicate) = the lowest index among the maximal values.
 //! * **RE**: over every directed pair `(s, o)`, `s ≠ o`, with at least one ground-truth predicate
 //!   in `gt_triplets`: a hit when `argmax p_s = gt_s`, `argmax p_o = gt_o` and the predicted set
@@ -22,16 +23,17 @@
 //! * **Per-scene statistics** ([`SceneCounts`]): the hits and totals of each ratio metric
 //!   ([`RatioMetric`]) per scene. The corpus values are ratios of their sums (not means of
 //!   per-scene ratios), so any multiset of scenes (a bootstrap resample) can be re-evaluated.
-//! * **3DSSG protocol** (reference §4.1, on the candidate edges): predicate and triplet ranks per
-//!   entry; an edge with `m` ground-truth predicates gives `m` entries, an edge with none gives
-//!   one "none" entry. Predicate rank of GT predicate `g`: `1 + #{r : q_r > q_g}`; of a none edge:
-//!   `1 + #{r : q_r ≥ none_threshold}`. Triplet scores are `T[a, b, r] = (p_s[a]·p_o[b])·q[r]`
-//!   (`[C, C, R]`), sorted descending and cut to the top `k`; the rank of GT predicate `g` is
-//!   `1 + #{T > T[gt_s, gt_o, g]}` if that is `≤ k`, else `k + 1`; the rank of a none edge is
-//!   `1 + #{T ≥ none_threshold}` if `≤ k`, else `k + 1`. "No none" variants use only the
-//!   ground-truth entries; the "all GT" triplet variant also counts every ground-truth triplet on
-//!   a pair that is not a candidate edge as rank `k + 1` (like the MonoSSG branch's "New Recall", reference §4.2).
-//!   Pitfall kept on purpose (issue #35 of 3DSSG): the none rule ignores object correctness and
+//! * **3DSSG protocol** (docs/reference-implementations.md §4.1, on the candidate edges): predicate
+//!   and triplet ranks per entry; an edge with `m` ground-truth predicates gives `m` entries, an
+//!   edge with none gives one "none" entry. Predicate rank of GT predicate `g`: `1 + #{r : q_r >
+//!   q_g}`; of a none edge: `1 + #{r : q_r ≥ none_threshold}`. Triplet scores are `T[a, b, r] =
+//!   (p_s[a]·p_o[b])·q[r]` (`[C, C, R]`), sorted descending and cut to the top `k`; the rank of GT
+//!   predicate `g` is `1 + #{T > T[gt_s, gt_o, g]}` if that is `≤ k`, else `k + 1`; the rank of a
+//!   none edge is `1 + #{T ≥ none_threshold}` if `≤ k`, else `k + 1`. "No none" variants use only
+//!   the ground-truth entries; the "all GT" triplet variant also counts every ground-truth triplet
+//!   on a pair that is not a candidate edge as rank `k + 1` (like the MonoSSG branch's "New
+//!   Recall", docs/reference-implementations.md §4.2). Pitfall kept on purpose
+//!   (https://github.com/ShunChengWu/3DSSG/issues/35): the none rule ignores object correctness and
 //!   is usually rank 1, which inflates the "with none" recalls.
 //! * **Per-class recall**: objects: top-1 recall per true class. Predicates: per ground-truth
 //!   `(pair, predicate)` annotation, a hit when `q_g ≥ threshold` (pairs that are not candidate

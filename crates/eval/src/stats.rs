@@ -189,7 +189,7 @@ pub fn paired_bootstrap(
 
 /// The scene-level bootstrap standard error of `metric` on `scenes` (the SD of the metric over
 /// `cfg.resamples` resamples of the scenes; NaN when fewer than two resamples are defined). It
-/// says whether a test split is big enough: the target is ≤ 1 point of RE.
+/// says whether a test split is big enough: the study aims at ≤ 1 point of RE.
 pub fn bootstrap_se(scenes: &[SceneCounts], metric: RatioMetric, cfg: &BootstrapConfig) -> f64 {
     let n = scenes.len();
     if n == 0 {

@@ -1,8 +1,9 @@
-//! ConceptNet 5.7 assertions (`conceptnet-assertions-5.7.0.csv.gz`, reference §10.2): one
-//! assertion per line, 5 tab-separated columns (assertion URI, relation URI, start URI, end URI,
-//! JSON info), no header. Streamed line by line through a gzip decoder in bounded memory. Lines
-//! that do not have that shape are a **counted skip** (the dump is large and occasionally dirty);
-//! a truncated or corrupt gzip stream is an error naming the file and the last good line.
+//! ConceptNet 5.7 assertions (`conceptnet-assertions-5.7.0.csv.gz`,
+//! docs/reference-implementations.md §6.2): one assertion per line, 5 tab-separated columns
+//! (assertion URI, relation URI, start URI, end URI, JSON info), no header. Streamed line by line
+//! through a gzip decoder in bounded memory. Lines that do not have that shape are a **counted
+//! skip** (the dump is large and occasionally dirty); a truncated or corrupt gzip stream is an
+//! error naming the file and the last good line.
 
 use crate::error::{KgError, Result};
 use std::io::{BufRead, BufReader, Read};
@@ -176,7 +177,7 @@ pub(crate) mod tests {
     use super::*;
     use std::io::Write;
 
-    /// Real line in the dump format (reference §10.2).
+    /// Real line in the dump format (docs/reference-implementations.md §6.2).
     pub const REAL_LINE: &str = "/a/[/r/CapableOf/,/c/en/context/,/c/en/matter_lot/]\t/r/CapableOf\t/c/en/context\t/c/en/matter_lot\t{\"dataset\": \"/d/conceptnet/4/en\", \"license\": \"cc:by/4.0\", \"sources\": [{\"activity\": \"/s/activity/omcs/omcs1_possibly_free_text\", \"contributor\": \"/s/contributor/omcs/comdotatdotcom\"}], \"surfaceEnd\": \"matter a lot\", \"surfaceStart\": \"context\", \"surfaceText\": \"[[context]] can [[matter a lot]]\", \"weight\": 1.0}";
 
     pub fn gz(text: &str) -> Vec<u8> {

@@ -216,7 +216,8 @@ pub fn default_npy() -> Option<(PathBuf, PathBuf)> {
 mod tests {
     use super::*;
 
-    /// The real first values of glove.6B.50d.txt (reference §10.5: `the 0.418 0.24968 -0.41242 0.1217 …`).
+    /// The real first values of glove.6B.50d.txt (docs/reference-implementations.md §6.4: `the
+    /// 0.418 0.24968 -0.41242 0.1217 …`).
     const THE_PREFIX: [f32; 4] = [0.418, 0.24968, -0.41242, 0.1217];
 
     #[test]

@@ -168,7 +168,8 @@ mod tests {
         }
         for p in predicate_table() {
             let s = wn.synset(&p.wordnet).unwrap_or_else(|| panic!("{}: {}", p.name, p.wordnet));
-            // Noun or verb senses only: adverbs/adjectives have no hypernyms (reference §10.4).
+            // Noun or verb senses only: adverbs/adjectives have no hypernyms
+            // (docs/reference-implementations.md §6.3).
             assert!(matches!(wn.pos(s), crate::wordnet::Pos::Noun | crate::wordnet::Pos::Verb), "{}", p.name);
         }
     }

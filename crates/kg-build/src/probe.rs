@@ -1,4 +1,4 @@
-//! The knowledge graph of the knowledge probe (issue 18, item 10): an external-variant graph
+//! The knowledge graph of the knowledge probe: an external-variant graph
 //! whose class–class, class–predicate and predicate–class edges are exactly a generator's rules
 //! (`ksgn_synth::probe`, handed in as plain [`RuleTriplet`]s so this crate does not depend on
 //! the generator).

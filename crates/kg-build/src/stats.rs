@@ -1,7 +1,8 @@
 //! Triplet counts over (subject class, predicate node, object class) and GB-Net's marginal
-//! normalisations with a top-k per receiver (reference §3). Used for raw Visual Genome dumps
-//! (`blocks::visual_genome`) and for the dataset-statistics variant, counted here from 3DSSG
-//! training annotations ([`TripletCounts::of_3dssg`]) and assembled by `build::build_stats`.
+//! normalisations with a top-k per receiver (docs/reference-implementations.md §5.1). Used for raw
+//! Visual Genome dumps (`blocks::visual_genome`) and for the dataset-statistics variant, counted
+//! here from 3DSSG training annotations ([`TripletCounts::of_3dssg`]) and assembled by
+//! `build::build_stats`.
 
 use crate::error::{KgError, Result};
 use crate::graph::Matrix3;

@@ -1,7 +1,8 @@
-//! Visual Genome `relationships.json` and `objects.json` (v1.2 and v1.4, reference §10.1), read as
-//! a **stream**: the top-level array is visited element by element (a serde `SeqAccess` visitor over
-//! a `BufReader`), so a ~700 MB file never sits in memory; only one image record at a time does.
-//! Unknown fields (boxes, `merged_object_ids`, `image_url`) are skipped without allocation.
+//! Visual Genome `relationships.json` and `objects.json` (v1.2 and v1.4,
+//! docs/reference-implementations.md §6.1), read as a **stream**: the top-level array is visited
+//! element by element (a serde `SeqAccess` visitor over a `BufReader`), so a ~700 MB file never
+//! sits in memory; only one image record at a time does. Unknown fields (boxes,
+//! `merged_object_ids`, `image_url`) are skipped without allocation.
 
 use crate::error::{KgError, Result};
 use serde::de::{DeserializeOwned, DeserializeSeed, SeqAccess, Visitor};
@@ -126,11 +127,12 @@ pub fn for_each_object_image(path: &Path, f: impl FnMut(usize, VgImageObjects)) 
 pub(crate) mod tests {
     use super::*;
 
-    /// Real v1.4 record of image 1 (reference §10.1, key order as in the file).
+    /// Real v1.4 record of image 1 (docs/reference-implementations.md §6.1, key order as in the
+    /// file).
     pub const V14: &str = r#"{"predicate": "ON", "object": {"h": 290, "object_id": 1058534, "merged_object_ids": [5046], "synsets": ["sidewalk.n.01"], "w": 722, "y": 308, "x": 78, "names": ["sidewalk"]}, "relationship_id": 15927, "synsets": ["along.r.01"], "subject": {"name": "shade", "h": 192, "synsets": ["shade.n.01"], "object_id": 5045, "w": 274, "y": 338, "x": 119}}"#;
     /// The same id in v1.2.
     pub const V12: &str = r#"{"predicate": "ON", "object": {"name": "street", "h": 262, "object_id": 5046, "synsets": ["street.n.01"], "w": 714, "y": 328, "x": 77}, "relationship_id": 15927, "synsets": ["along.r.01"], "subject": {"name": "shade", "h": 192, "object_id": 5045, "synsets": ["shade.n.01"], "w": 274, "y": 338, "x": 119}}"#;
-    /// Real objects.json v1.4 element (reference §10.1).
+    /// Real objects.json v1.4 element (docs/reference-implementations.md §6.1).
     pub const OBJECTS: &str = r#"[{"image_id": 1, "objects": [ {"synsets": ["tree.n.01"], "h": 557, "object_id": 1058549, "merged_object_ids": [], "names": ["trees"], "w": 799, "y": 0, "x": 0}], "image_url": "https://cs.stanford.edu/people/rak248/VG_100K_2/1.jpg"}]"#;
 
     #[test]

@@ -548,7 +548,8 @@ mod tests {
     #[test]
     fn wup_equals_nltk_on_wordnet_30() {
         let Some(wn) = installed() else { return };
-        // Values printed by nltk 3.10.4 on WordNet 3.0 (reference §10.4, nltk issue #2278 for cat/buy).
+        // Values printed by nltk 3.10.4 on WordNet 3.0 (docs/reference-implementations.md §6.3;
+        // https://github.com/nltk/nltk/issues/2278 for cat/buy).
         let pairs = [
             ("dog.n.01", "cat.n.01", 0.857143),
             ("chair.n.01", "table.n.02", 0.842105),
@@ -557,8 +558,9 @@ mod tests {
             ("stand.v.01", "lie.v.02", 0.333333),
             ("buy.v.01", "cat.n.01", 0.111111),
             ("cat.n.01", "buy.v.01", 0.111111),
-            // NLTK quirk (nltk issue #1030, logic unchanged in 3.10.4): the LCS is picked by *min*
-            // depth, and canine.n.02 is "deeper" than dog.n.01 by that measure, so wup(x, x) < 1.
+            // NLTK quirk (https://github.com/nltk/nltk/issues/1030, logic unchanged in 3.10.4): the
+            // LCS is picked by *min* depth, and canine.n.02 is "deeper" than dog.n.01 by that
+            // measure, so wup(x, x) < 1.
             ("dog.n.01", "dog.n.01", 0.928571),
             ("chair.n.01", "chair.n.01", 1.0),
         ];

@@ -1,5 +1,6 @@
 //! KSGN (Qiu & Christensen): GB-Net's `my_ggnn_16` message passing between a 3D scene graph and a
-//! commonsense knowledge graph (gbnet-reference.md §4–5, adapted per §9).
+//! commonsense knowledge graph (Zareian et al. ECCV 2020; docs/reference-implementations.md
+//! §5.2–5.3, adapted per §5.4).
 //!
 //! Four node types: scene entities SE (object PointNet ‖ 11-d context → Linear → H), scene
 //! predicates SP (union PointNet with mask channel ‖ 11-d union context → Linear → H),
@@ -1172,10 +1173,10 @@ mod tests {
     }
 }
 
-/// The knowledge path in isolation: the knowledge probe (issue 18) reduced to its mechanism.
-/// Two twin classes (0, 1) share one geometry; each has its own parent class (2, 3; distinct
-/// geometry) in the scene, and the twin has no scene edge at all, so only the commonsense graph
-/// (twin ↔ parent edges in the Visual Genome slots, plus both twins subjects of one predicate
+/// The knowledge path in isolation: the knowledge probe (`ksgn_study::probe`) reduced to its
+/// mechanism. Two twin classes (0, 1) share one geometry; each has its own parent class (2, 3;
+/// distinct geometry) in the scene, and the twin has no scene edge at all, so only the commonsense
+/// graph (twin ↔ parent edges in the Visual Genome slots, plus both twins subjects of one predicate
 /// whose objects are the parents, as the probe graph has) can tell the twins apart.
 ///
 /// Measured (`knowledge_path_over_seeds`, T = 3, 600 iterations, seeds 1–5, after the batched

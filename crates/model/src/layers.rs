@@ -1,5 +1,6 @@
 //! Building blocks shared by the models: Xavier-initialised linear layers, the `build_mlp`
-//! stack, the PointNet encoder and the 3DSSG classifier head (reference §3.1).
+//! stack, the PointNet encoder and the 3DSSG classifier head (docs/reference-implementations.md
+//! §3.1).
 
 use tch::{nn, Tensor};
 
@@ -73,10 +74,10 @@ pub const POINTNET_CHUNK_ROWS: i64 = 1 << 16;
 
 /// PointNetfeat without transforms: a per-point MLP `C_in → w1 → w2 → D_out` with ReLU after
 /// every layer, then max over points. The 1×1 convolutions are matrix multiplies on
-/// `[N·P, C]` (twice as fast as `conv1d` on CPU, reference-timings.md). The max is taken on the
-/// last layer's product before its bias and ReLU: adding a per-channel constant and ReLU are
-/// monotone (in floating point too), so `relu(max_p(x_p W) + b) = max_p relu(x_p W + b)`, and
-/// the bias, the ReLU and their backward run on `[N, D]` instead of `[N·P, D]`.
+/// `[N·P, C]` (twice as fast as `conv1d` on CPU, docs/reference-implementations.md §7). The max is
+/// taken on the last layer's product before its bias and ReLU: adding a per-channel constant and
+/// ReLU are monotone (in floating point too), so `relu(max_p(x_p W) + b) = max_p relu(x_p W + b)`,
+/// and the bias, the ReLU and their backward run on `[N, D]` instead of `[N·P, D]`.
 #[derive(Debug)]
 pub struct PointNet {
     mlp: Mlp,
@@ -159,7 +160,8 @@ impl PointNet {
 }
 
 /// The 3DSSG classifier head: Linear(D→512), ReLU, Linear(512→256), Dropout(p), ReLU,
-/// Linear(256→n_out) (dropout before the second ReLU, reference §3.1). Returns logits.
+/// Linear(256→n_out) (dropout before the second ReLU, docs/reference-implementations.md §3.1).
+/// Returns logits.
 #[derive(Debug)]
 pub struct ClassifierHead {
     l0: nn::Linear,
@@ -186,7 +188,7 @@ impl ClassifierHead {
 }
 
 /// Element-wise max of `src [E, D]` into `n` rows by `index [E]`; rows that receive nothing are 0
-/// (torch_scatter semantics, reference §7).
+/// (torch_scatter semantics, docs/reference-implementations.md §3.3).
 pub fn scatter_max(src: &Tensor, index: &Tensor, n: i64) -> Tensor {
     let d = src.size()[1];
     let out = Tensor::zeros([n, d], (src.kind(), src.device()));

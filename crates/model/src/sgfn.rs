@@ -1,7 +1,7 @@
 //! SGFN (Wu et al., CVPR 2021, "SceneGraphFusion") as in 3DSSG `cvpr21` `src/model_SGFN.py`
-//! (reference §3.2–3.3): object PointNet + 8 spatial context features, an edge-descriptor
-//! encoder, FAN (feature-wise attention) layers with max aggregation at the subject, and the
-//! §3.1 classifier heads on the GNN node and edge features.
+//! (docs/reference-implementations.md §3.2–3.3): object PointNet + 8 spatial context features, an
+//! edge-descriptor encoder, FAN (feature-wise attention) layers with max aggregation at the
+//! subject, and the §3.1 classifier heads on the GNN node and edge features.
 
 use crate::layers::{scatter_max, ClassifierHead, Mlp, PointNet};
 use crate::{SceneBatch, SceneGraphModel, SceneOutput};
@@ -87,7 +87,8 @@ impl Config {
     }
 }
 
-/// One FAN layer (reference §3.3, `[C]` variant with dropout inside the attention MLP).
+/// One FAN layer (docs/reference-implementations.md §3.3, `[C]` variant with dropout inside the
+/// attention MLP).
 #[derive(Debug)]
 struct Fan {
     edge_update: Mlp,
@@ -191,8 +192,8 @@ impl Sgfn {
 }
 
 /// `[N, 11]` context → `[N, 8]` SGFN spatial features: std (3), box size (3, raw), ln volume,
-/// ln max length (reference §3.2; the centroid is not used). Volume/length are floored at 1e-6
-/// so degenerate segments give a finite log.
+/// ln max length (docs/reference-implementations.md §3.2; the centroid is not used). Volume/length
+/// are floored at 1e-6 so degenerate segments give a finite log.
 pub fn spatial_features(context: &Tensor) -> Tensor {
     let std_dims = context.narrow(1, 3, 6);
     let logs = context.narrow(1, 9, 2).clamp_min(1e-6).log();

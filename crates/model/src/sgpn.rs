@@ -1,6 +1,7 @@
 //! SGPN / 3DSSG (Wald et al., CVPR 2020) as re-implemented in 3DSSG `cvpr21` `src/model_SGPN.py`
-//! (reference §3.4): an object PointNet, a predicate PointNet on the union point cloud with the
-//! subject/object mask channel, a stack of TripletGCN layers, and the §3.1 classifier heads.
+//! (docs/reference-implementations.md §3.4): an object PointNet, a predicate PointNet on the union
+//! point cloud with the subject/object mask channel, a stack of TripletGCN layers, and the §3.1
+//! classifier heads.
 //!
 //! Choices: objects are classified from the GCN node features and predicates from the GCN edge
 //! features (as `[C]`); the TripletGCN batch norm is left out (`[M]`'s `with_bn=false`; batch

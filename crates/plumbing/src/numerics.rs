@@ -3,7 +3,7 @@
 //!
 //! * **Flush-to-zero / denormals-are-zero** (MXCSR bits 0x8040): Adam's second-moment estimates
 //!   decay into the denormal range during training, and every operation on a denormal costs
-//!   ~100 cycles; measured in the performance issue, a quick SGFN step climbed from 9.1 to
+//!   ~100 cycles; measured on this project's 2-core machine, a quick SGFN step climbed from 9.1 to
 //!   16.7 ms without it and stayed flat with it. Values below 1.2e-38 become 0, which changes no
 //!   metric a model is judged by (libtorch's `set_flush_denormal` does the same).
 //! * **No per-call `mmap` for large buffers**: glibc maps every allocation over its threshold

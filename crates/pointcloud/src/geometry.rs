@@ -4,9 +4,9 @@
 use ksgn_vocab::CONTEXT_DIM;
 use std::collections::HashMap;
 
-/// The 11-d context vector of a point set (reference §2.7), computed in f64 and returned as f32:
-/// `[mean x y z, std x y z (unbiased, N − 1), size x y z (max − min), volume = size x·y·z,
-/// length = max size]` → indices 0–2, 3–5, 6–8, 9, 10. A single point has std 0.
+/// The 11-d context vector of a point set (docs/reference-implementations.md §2.5), computed in f64
+/// and returned as f32: `[mean x y z, std x y z (unbiased, N − 1), size x y z (max − min), volume =
+/// size x·y·z, length = max size]` → indices 0–2, 3–5, 6–8, 9, 10. A single point has std 0.
 pub fn context_vector(points: impl Iterator<Item = [f32; 3]> + Clone) -> [f32; CONTEXT_DIM] {
     let mut n = 0usize;
     let mut sum = [0f64; 3];
@@ -45,12 +45,13 @@ pub fn context_vector(points: impl Iterator<Item = [f32; 3]> + Clone) -> [f32; C
 }
 
 /// Floor applied to sizes, volume and length before the log ratios of [`edge_descriptor`]:
-/// a flat or single-point object (zero extent) would otherwise give ±inf / NaN (reference §2.8).
+/// a flat or single-point object (zero extent) would otherwise give ±inf / NaN
+/// (docs/reference-implementations.md §2.6).
 pub const LOG_FLOOR: f32 = 1e-6;
 
 /// SGFN edge descriptor for the edge subject → object, **subject − object** convention
-/// (reference §2.8, [C] and [SGF]): `[ds[0:3] − do[0:3], ds[3:6] − do[3:6], ln(ds[6:9] / do[6:9]),
-/// ln(ds[9] / do[9]), ln(ds[10] / do[10])]`, sizes floored at [`LOG_FLOOR`].
+/// (docs/reference-implementations.md §2.6, [C] and [SGF]): `[ds[0:3] − do[0:3], ds[3:6] − do[3:6],
+/// ln(ds[6:9] / do[6:9]), ln(ds[9] / do[9]), ln(ds[10] / do[10])]`, sizes floored at [`LOG_FLOOR`].
 pub fn edge_descriptor(subject: &[f32], object: &[f32]) -> [f32; CONTEXT_DIM] {
     let mut e = [0f32; CONTEXT_DIM];
     for k in 0..6 {

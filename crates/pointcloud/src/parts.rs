@@ -97,7 +97,7 @@ pub(crate) fn mix_seed(parts: &[u64]) -> u64 {
 }
 
 /// Indices of `k` samples of `0..n`: without replacement when `n ≥ k`, else with replacement
-/// (reference §2.6).
+/// (docs/reference-implementations.md §2.4).
 fn sample_indices(rng: &mut ChaCha8Rng, n: usize, k: usize) -> Vec<usize> {
     if n >= k {
         rand::seq::index::sample(rng, n, k).into_vec()
@@ -128,7 +128,7 @@ pub struct ObjectPart {
     pub geometry: ObjectGeometry,
     /// `[C, P]` sampled points, centred on their mean and scaled to the unit sphere; rgb in [−1, 1].
     pub points: Vec<f32>,
-    /// `[11]` context of the sampled raw points (reference §2.7).
+    /// `[11]` context of the sampled raw points (docs/reference-implementations.md §2.5).
     pub context: [f32; CONTEXT_DIM],
 }
 
@@ -144,7 +144,7 @@ pub struct EdgePart {
 
 /// Object `id` made of `vertices` (non-empty, in canonical order: a list of
 /// [`CanonicalCloud::groups`]): P points uniformly without replacement (with replacement only
-/// below P), their context, then centred and scaled (reference §2.6–2.7).
+/// below P), their context, then centred and scaled (docs/reference-implementations.md §2.4–2.5).
 pub fn object_part(cloud: &PointCloud, id: u32, vertices: &[u32], cfg: &PrepConfig) -> ObjectPart {
     let n = vertices.len();
     let (mut sum, mut lo, mut hi) = ([0f64; 3], [f32::INFINITY; 3], [f32::NEG_INFINITY; 3]);
@@ -185,8 +185,9 @@ pub fn object_part(cloud: &PointCloud, id: u32, vertices: &[u32], cfg: &PrepConf
 
 /// Edge (s, o): `inside` must hold every scan vertex inside [`Aabb::union`] of the two objects'
 /// boxes (inclusive, no padding, as the reference's [M]) in canonical order
-/// ([`CanonicalCloud::inside`]); Pu of them are drawn with replacement (reference §2.9).
-/// `inside` always holds the objects' own vertices, so it is never empty.
+/// ([`CanonicalCloud::inside`]); Pu of them are drawn with replacement
+/// (docs/reference-implementations.md §2.7). `inside` always holds the objects' own vertices, so it
+/// is never empty.
 pub fn edge_part(
     cloud: &PointCloud,
     s: &ObjectGeometry,

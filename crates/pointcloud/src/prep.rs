@@ -1,5 +1,6 @@
-//! One scan → one [`SceneSample`] (reference §2.4–2.10): the [`SampleBuilder`], which every
-//! sample of the workspace comes from (`ksgn prep`, one-shot and online `ksgn predict`).
+//! One scan → one [`SceneSample`] (docs/reference-implementations.md §2): the [`SampleBuilder`],
+//! which every sample of the workspace comes from (`ksgn prep`, one-shot and online `ksgn
+//! predict`).
 //!
 //! Per scan ([`SampleBuilder::build`]):
 //! 1. Optionally cap the scan's vertices ([`PrepConfig::max_points_per_scan`], random subset).
@@ -487,8 +488,9 @@ pub fn sample_scan(
 }
 
 /// A rescan's vertices into its reference scan's frame with `3RScan.json`'s transform, as the
-/// 3DSSG scripts do (`transform_ply.py`, reference §2.1): `M` is the 16 floats read row-major and
-/// each vertex the row vector `[x y z 1] · M` (no mm → m scaling, as in their code).
+/// 3DSSG scripts do (`transform_ply.py`, docs/reference-implementations.md §2.1): `M` is the 16
+/// floats read row-major and each vertex the row vector `[x y z 1] · M` (no mm → m scaling, as in
+/// their code).
 pub fn align_to_reference(positions: &mut [[f32; 3]], m: &[f64; 16]) {
     for p in positions {
         let (x, y, z) = (p[0] as f64, p[1] as f64, p[2] as f64);

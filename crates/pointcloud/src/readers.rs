@@ -1,5 +1,6 @@
-//! Readers of the 3RScan / 3DSSG JSON and text files (reference §1.3–1.6, §1.11) into the serde
-//! records of [`ksgn_vocab::formats`]. Errors name the file and the JSON line/column.
+//! Readers of the 3RScan / 3DSSG JSON and text files (docs/reference-implementations.md §1.2, §1.4)
+//! into the serde records of [`ksgn_vocab::formats`]. Errors name the file and the JSON
+//! line/column.
 
 use ksgn_vocab::formats::{ObjectsFile, RelationshipsFile, ScenesFile, SemSeg, Split};
 use serde::de::DeserializeOwned;

@@ -1,4 +1,5 @@
-//! Training-time sub-graph sampling of 3DSSG (reference §2.5) over a sample's candidate edges.
+//! Training-time sub-graph sampling of 3DSSG (docs/reference-implementations.md §2.3) over a
+//! sample's candidate edges.
 //!
 //! Steps (the [M] variant, seeds included): draw `seeds` nodes uniformly with replacement and
 //! dedupe; grow `hops` hops through the candidate-edge graph; if more than `max_nodes` nodes were

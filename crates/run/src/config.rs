@@ -10,8 +10,8 @@ pub enum ClassWeighting {
     /// Plain means.
     #[default]
     None,
-    /// The references' weights (SGFN, 3DSSG reference §3.5): objects `(n_min+1)/(n_c+1)` over the
-    /// training scans, predicates `1/(ln(n_r+1)+1)` per scene.
+    /// The references' weights (SGFN, docs/reference-implementations.md §3.5): objects
+    /// `(n_min+1)/(n_c+1)` over the training scans, predicates `1/(ln(n_r+1)+1)` per scene.
     Reference,
 }
 
@@ -60,7 +60,7 @@ impl Default for ValidationConfig {
     }
 }
 
-/// Runtime sub-graph sampling of training scans (3DSSG reference §2.5), done by
+/// Runtime sub-graph sampling of training scans (docs/reference-implementations.md §2.3), done by
 /// `ksgn_pointcloud::subgraph::sample_subgraph` with `sampler`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]

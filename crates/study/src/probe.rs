@@ -1,4 +1,4 @@
-//! The knowledge probe (issue 18, item 10): a test of the knowledge machinery, not of the data.
+//! The knowledge probe: a test of the knowledge machinery, not of the data.
 //!
 //! [`run_probe`] generates the probe dataset (`ksgn_synth::probe`: twin classes with one
 //! geometry that only their parent class tells apart), preps it, builds the probe graph from the

@@ -1,4 +1,4 @@
-//! The knowledge probe (issue 18, item 10). KSGN with the probe's external graph should beat
+//! The knowledge probe. KSGN with the probe's external graph should beat
 //! KSGN without a graph on the twin classes' Obj@1 and on RE, with a scene-level paired
 //! bootstrap interval above 0; a failure means the knowledge path is broken or too weak.
 //!

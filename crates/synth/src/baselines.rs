@@ -1,4 +1,4 @@
-//! Baselines that say how hard a prepared dataset is (issue 14, item 5), computed on its test
+//! Baselines that say how hard a prepared dataset is, computed on its test
 //! split after "training" on its train split, scored with the metrics of `ksgn-eval`:
 //!
 //! * **Box-size 1-NN** (objects): each object is the 4 numbers `[sorted ln box extents (3),

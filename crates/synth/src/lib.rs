@@ -69,8 +69,8 @@ pub struct SynthConfig {
     /// Number of scans (with blueprints: at most the number of blueprint scans).
     pub scans: usize,
     /// Train / validation / test fractions. `full`: 0.795 / 0.088 / 0.117, 3DSSG's
-    /// 1061 / 117 / 157 scans ([M] `files/cvpr/*_scans.txt`, reference §1.11). `default`:
-    /// [`STUDY_SPLIT_FRACTIONS`].
+    /// 1061 / 117 / 157 scans ([M] `files/cvpr/*_scans.txt`, docs/reference-implementations.md
+    /// §1.4). `default`: [`STUDY_SPLIT_FRACTIONS`].
     pub split_fractions: [f32; 3],
     pub seed: u64,
     /// Ascii as in 3RScan v2 (default) or binary little-endian.
@@ -268,7 +268,7 @@ pub struct StatsMatch {
 }
 
 /// Shares of a dataset's tuples by kind of predicate, and of its related pairs that carry more
-/// than one predicate (issue 14's targets: within ±5 points of the real 3DSSG training split).
+/// than one predicate (the generator's targets: within ±5 points of the real 3DSSG training split).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct PredicateMix {
     /// Left, right, front, behind, close by.

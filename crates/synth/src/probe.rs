@@ -1,4 +1,4 @@
-//! The knowledge probe (issue 18, item 10): a small controlled dataset in which geometry cannot
+//! The knowledge probe: a small controlled dataset in which geometry cannot
 //! tell two classes apart but knowledge can.
 //!
 //! Each [`TwinPair`] of [`TWIN_PAIRS`] holds two real 3DSSG classes (the *twins*) that get one

@@ -156,7 +156,7 @@ fn standard_normal<R: rand::Rng + ?Sized>(rng: &mut R) -> f64 {
     (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
 }
 
-/// Classes that real scans confuse (the paper's error analysis: pillow/cushion; issue 14:
+/// Classes that real scans confuse (the paper's error analysis: pillow/cushion; also
 /// chair/stool/side table, cabinet/wardrobe/shelf, curtain/blinds, box/basket) and other
 /// neighbours of one furniture family, whose size distributions are declared to overlap (a test
 /// checks it). Not here: the paper's chair/side table (real chairs are 0.2–0.4 m taller than

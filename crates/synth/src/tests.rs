@@ -244,7 +244,7 @@ fn expected_geometric(objs: &BTreeMap<u32, Geo>, support: &BTreeSet<(u32, u32)>)
     out
 }
 
-/// The generated tuples follow the real 3DSSG training mix (issue 14): each kind's share and the
+/// The generated tuples follow the real 3DSSG training mix: each kind's share and the
 /// multi-label share of related pairs within 5 points (layouts of the default preset).
 #[test]
 fn predicate_mix_and_proximity_follow_the_real_annotations() {

@@ -1,4 +1,4 @@
-//! On-disk layout, exactly as 3RScan + 3DSSG (reference §1):
+//! On-disk layout, exactly as 3RScan + 3DSSG (docs/reference-implementations.md §1):
 //! * per scan `<root>/<scan_id>/labels.instances.annotated.v2.ply` (ascii by default, vertex
 //!   properties x y z red green blue objectId globalId NYU40 Eigen13 RIO27) and `semseg.v2.json`
 //!   (one segGroup per object: id = objectId, label, obb of the construction box, segments = [id]);

@@ -136,8 +136,9 @@ pub fn scene_index(seed: u64, n_train: usize, it: u64, cache: &mut Option<(u64, 
     cache.as_ref().unwrap().1[(it % n_train as u64) as usize]
 }
 
-/// The references' object class weights (SGFN, 3DSSG reference §3.5): `w_c = (n_min + 1) / (n_c + 1)`
-/// with `n_c` the count of class `c` over the training scans. Shape `[n_classes]`.
+/// The references' object class weights (SGFN, docs/reference-implementations.md §3.5): `w_c =
+/// (n_min + 1) / (n_c + 1)` with `n_c` the count of class `c` over the training scans. Shape
+/// `[n_classes]`.
 pub fn object_class_weights(train: &[SceneSample], n_classes: usize) -> Vec<f32> {
     let mut counts = vec![0u64; n_classes];
     for s in train {

@@ -1,4 +1,4 @@
-//! Serde records of the 3RScan / 3DSSG JSON files (reference §1.3–1.6, §1.11).
+//! Serde records of the 3RScan / 3DSSG JSON files (docs/reference-implementations.md §1.2, §1.4).
 //!
 //! Readers (`ksgn-pointcloud`) and the synthetic writer (`ksgn-synth`) both use these types, so
 //! what is written is exactly what is read. Field names follow the files; unknown fields are
@@ -143,7 +143,7 @@ pub struct RelationshipsFile {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Rescan {
     pub reference: String,
-    /// Row-major read of 16 floats (reference §2.1: p' = [x y z 1] · M).
+    /// Row-major read of 16 floats (docs/reference-implementations.md §2.1: p' = [x y z 1] · M).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub transform: Option<[f64; 16]>,
 }

@@ -29,7 +29,8 @@ pub struct SceneSample {
     pub union_points: Vec<f32>,
     /// `[E, 11]`: the 11-d context vector of the union points.
     pub union_context: Vec<f32>,
-    /// `[E, 11]`: SGFN edge descriptor, subject − object convention (reference §2.8).
+    /// `[E, 11]`: SGFN edge descriptor, subject − object convention
+    /// (docs/reference-implementations.md §2.6).
     pub edge_descriptor: Vec<f32>,
     /// `[N]`: class index of every object in the setting; −1 = unknown (a scan prepared for
     /// prediction without semseg labels).

@@ -242,7 +242,8 @@ fn none_edge_triplet_rule_counts_scores_at_or_above_threshold() {
     assert!(close(m.pred_r1, 0.0));
 }
 
-/// Brute-force 3DSSG triplet rank (reference §4.1 literally: sort all scores, keep top k).
+/// Brute-force 3DSSG triplet rank (docs/reference-implementations.md §4.1 literally: sort all
+/// scores, keep top k).
 fn brute_triplet_ranks(s: &ScenePrediction, k: usize, thr: f32) -> Vec<usize> {
     let mut ranks = Vec::new();
     for (e, &[a, b]) in s.edges.iter().enumerate() {

@@ -1,4 +1,5 @@
-//! `labels.instances.annotated.v2.ply`: the labelled 3RScan vertex cloud (reference §1.2).
+//! `labels.instances.annotated.v2.ply`: the labelled 3RScan vertex cloud
+//! (docs/reference-implementations.md §1.1).
 //!
 //! Vertex properties `x y z` (float), `red green blue` (uchar), `objectId` `globalId` (ushort),
 //! `NYU40` `Eigen13` `RIO27` (uchar); faces `list uchar int vertex_indices` may follow.

@@ -115,7 +115,8 @@ pub enum PlyError {
 /// Options of [`read_labeled_ply`].
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct PlyReadOptions {
-    /// Vertex property holding the instance id; when absent, `label` is tried (reference §1.2).
+    /// Vertex property holding the instance id; when absent, `label` is tried
+    /// (docs/reference-implementations.md §1.1).
     pub instance_property: String,
     /// Refuse a file whose header declares more vertices (checked before the body is parsed).
     pub max_vertices: Option<usize>,
