@@ -3,8 +3,8 @@
 //! Choices (all fixed here, used by every crate):
 //! * **Object classes.** `O160R26`: the 160 classes of `classes160.txt` in file order (sorted); a
 //!   3RScan label is kept iff it is literally in the list (docs/reference-implementations.md §1.3,
-//!   the 3DSSG code's "3RScan160"; no synonyms). `O27R7`: the RIO27 classes 1..=27 in **RIO27 id order**
-//!   (class index = RIO27 id − 1: wall 0, floor 1, … blanket 26); a label is kept iff its RIO27 id
+//!   the 3DSSG code's "3RScan160"; no synonyms). `O27R7`: the RIO27 classes 1..=27 in **RIO27 id
+//!   order** (class index = RIO27 id − 1: wall 0, floor 1, … blanket 26); a label is kept iff its RIO27 id
 //!   in the mapping table is not 0. `ScanNet20`: the 20 NYU40 names of SGFN's l20 set, **sorted**
 //!   (bathtub 0 … window 19, as the reference), a label is kept iff its NYU40 name (mapping
 //!   column 4) is one of them.
