@@ -39,7 +39,8 @@ enum Command {
     Train(train::TrainArgs),
     /// Evaluate a trained run on whole scans.
     Eval(train::EvalArgs),
-    /// Run the whole Table II study: data, prep, knowledge graphs, 8 runs, tables, plots.
+    /// Run the whole Table II study: data, prep, knowledge graphs, 4 models × 2 settings × --seeds
+    /// runs, tables, plots.
     Reproduce(train::ReproduceArgs),
     /// Table II and the ablation table from any evaluated runs (yours, a study's, several machines').
     Table(table::TableArgs),

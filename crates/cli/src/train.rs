@@ -232,8 +232,8 @@ pub fn run_eval(args: &EvalArgs) -> anyhow::Result<()> {
 
 #[derive(clap::Args, Debug)]
 pub struct ReproduceArgs {
-    /// Recipe: quick (CPU-sized, embedded synthetic default dataset; about 70 min for Table II's
-    /// 8 rows × 3 seeds on 2 cores, measured in results/README.md) or paper.
+    /// Recipe: quick (CPU-sized, embedded synthetic default dataset; Table II's 8 rows × 3 seeds
+    /// = 24 runs take about 45 min on 2 cores, by the stage times in results/README.md) or paper.
     #[arg(long, default_value = "quick")]
     pub preset: Preset,
     /// Real 3RScan root (`--scans` is the same flag; also the 3DSSG files unless --annotations
