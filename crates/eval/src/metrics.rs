@@ -32,9 +32,9 @@
 //!   none edge is `1 + #{T ≥ none_threshold}` if `≤ k`, else `k + 1`. "No none" variants use only
 //!   the ground-truth entries; the "all GT" triplet variant also counts every ground-truth triplet
 //!   on a pair that is not a candidate edge as rank `k + 1` (like the MonoSSG branch's "New
-//!   Recall", docs/reference-implementations.md §4.2). Pitfall kept on purpose
-//!   (https://github.com/ShunChengWu/3DSSG/issues/35): the none rule ignores object correctness and
-//!   is usually rank 1, which inflates the "with none" recalls.
+//!   Recall", docs/reference-implementations.md §4.2). Pitfall kept on purpose (discussed in
+//!   <https://github.com/ShunChengWu/3DSSG/issues/35>): the none rule ignores object correctness
+//!   and is usually rank 1, which inflates the "with none" recalls.
 //! * **Per-class recall**: objects: top-1 recall per true class. Predicates: per ground-truth
 //!   `(pair, predicate)` annotation, a hit when `q_g ≥ threshold` (pairs that are not candidate
 //!   edges are misses). **Mean recall** = mean over classes with at least one ground-truth item.
