@@ -4,7 +4,8 @@
 //! classes, in the setting's order) and R + 1 commonsense predicates (`none` at node 0, then the
 //! outputs; see `ksgn_vocab::label_set`). Every adjacency block is stacked `[K, N_src, N_dst]`,
 //! **row = sender, column = receiver** (as GB-Net), weights in [0, 1], not yet in-weight
-//! normalised (the model normalises per receiver at load time, GB-Net §4).
+//! normalised (the model normalises per receiver at load time, as GB-Net;
+//! docs/reference-implementations.md §5.2).
 
 use serde::{Deserialize, Serialize};
 

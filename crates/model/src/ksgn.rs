@@ -166,7 +166,8 @@ impl KgBlock {
         self.adjacency.size()[0]
     }
 
-    /// GB-Net §4: `Â_k[:, j] = A_k[:, j] / max(Σ_i A_k[i, j], 1)`.
+    /// GB-Net's normalisation (docs/reference-implementations.md §5.2): `Â_k[:, j] = A_k[:, j] /
+    /// max(Σ_i A_k[i, j], 1)`.
     fn normalise(a: &Tensor) -> Tensor {
         a / a.sum_dim_intlist([1i64].as_slice(), true, a.kind()).clamp_min(1.0)
     }

@@ -19,7 +19,8 @@ use std::str::FromStr;
 pub enum EdgeRule {
     /// The paper's rule: minimum point-to-point distance between the objects below `max_m` metres.
     Distance { max_m: f32 },
-    /// 3DSSG's rule (§2.4): the objects' AABBs, each grown by `margin_m` on every side, overlap.
+    /// 3DSSG's rule (docs/reference-implementations.md §2.2): the objects' AABBs, each grown by
+    /// `margin_m` on every side, overlap.
     BBoxOverlap { margin_m: f32 },
 }
 

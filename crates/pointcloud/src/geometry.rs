@@ -1,5 +1,6 @@
-//! Geometry of objects: the 11-d context vector (§2.7), the SGFN edge descriptor (§2.8),
-//! axis-aligned boxes and the two candidate-edge rules (§2.4 and the paper's distance rule).
+//! Geometry of objects: the 11-d context vector, the SGFN edge descriptor, axis-aligned boxes and
+//! the two candidate-edge rules (docs/reference-implementations.md §2.5, §2.6, §2.2; and the
+//! paper's distance rule).
 
 use ksgn_vocab::CONTEXT_DIM;
 use std::collections::HashMap;
@@ -97,8 +98,9 @@ impl Aabb {
         (0..3).map(|a| (o.min[a] - self.max[a]).max(self.min[a] - o.max[a])).fold(f32::NEG_INFINITY, f32::max)
     }
 
-    /// 3DSSG neighbour test (§2.4): both boxes grown by `margin` on every side overlap on all axes,
-    /// i.e. every per-axis gap between the raw boxes is at most 2·margin.
+    /// 3DSSG neighbour test (docs/reference-implementations.md §2.2): both boxes grown by `margin`
+    /// on every side overlap on all axes, i.e. every per-axis gap between the raw boxes is at most
+    /// 2·margin.
     pub fn grown_overlap(&self, o: &Aabb, margin: f32) -> bool {
         self.gap(o) <= 2.0 * margin
     }

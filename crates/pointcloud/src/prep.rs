@@ -8,13 +8,13 @@
 //!    least [`PrepConfig::min_object_points`] vertices, **in increasing object id order**. Without
 //!    labels (prediction on a bare scan) every instance is a node with label −1.
 //! 3. Per object P points, uniformly without replacement, with replacement only when the object has
-//!    fewer than P (§2.6); the 11-d context of the raw sampled xyz (§2.7); then centred and scaled
+//!    fewer than P (§2.4); the 11-d context of the raw sampled xyz (§2.5); then centred and scaled
 //!    to the unit sphere; rgb (optional) mapped to [−1, 1].
 //! 4. Candidate edges, both directions, by [`EdgeRule`](crate::config::EdgeRule), over all vertices of each object.
 //! 5. Per edge the union cloud: every scan vertex inside the union of the two objects' AABBs
 //!    (inclusive, no padding, as [M]), mask 1 = subject, 2 = object, 0 = other; Pu points sampled
-//!    with replacement (§2.9); xyz zero-mean, not scaled; 11-d context of the raw sampled points.
-//! 6. Edge descriptor subject − object (§2.8); multi-hot targets from the filtered tuples (§2.10).
+//!    with replacement (§2.7); xyz zero-mean, not scaled; 11-d context of the raw sampled points.
+//! 6. Edge descriptor subject − object (§2.6); multi-hot targets from the filtered tuples (§2.8).
 //!
 //! Objects and edges are sampled by [`crate::parts`], each from its own generator seeded by the
 //! object (or subject and object) id; the two scan-level choices (the vertex and edge caps) come

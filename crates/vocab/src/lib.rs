@@ -35,7 +35,8 @@ pub const MAPPING_CSV: &str = include_str!("../data/3RScan.v2_Semantic_Classes_M
 pub const NONE_PREDICATE: u8 = 0;
 /// Number of 3DSSG predicate ids including `none`.
 pub const N_PREDICATE_IDS: usize = 27;
-/// Length of the per-object and per-edge geometric context vectors (§2.7 / §2.8 of the reference).
+/// Length of the per-object and per-edge geometric context vectors
+/// (docs/reference-implementations.md §2.5 / §2.6).
 pub const CONTEXT_DIM: usize = 11;
 
 /// The 7 support predicates of the O27R7 / l20 setting, as 3DSSG predicate ids, in id order:
