@@ -60,7 +60,7 @@ fn decimals(text: &str) -> Vec<String> {
                 while i < b.len() && b[i].is_ascii_digit() {
                     i += 1;
                 }
-                let version = b.get(i) == Some(&b'.') || {
+                let version = (b.get(i) == Some(&b'.') && b.get(i + 1).is_some_and(u8::is_ascii_digit)) || {
                     let before = text[..start].trim_end();
                     VERSION_WORDS.iter().any(|w| before.ends_with(w))
                 };
@@ -208,9 +208,15 @@ fn prints(figure: &str, value: f64) -> bool {
 
 /// Whether `text` holds `figure` as a whole: not as part of a longer number (`0.5` is not in `10.5`).
 fn contains_figure(text: &str, figure: &str) -> bool {
-    let digit = |c: Option<char>| c.is_some_and(|c| c.is_ascii_digit() || c == '.');
-    text.match_indices(figure)
-        .any(|(i, _)| !digit(text[..i].chars().next_back()) && !digit(text[i + figure.len()..].chars().next()))
+    // A '.' continues a number only next to a digit ("10.5"), not as a full stop ("1.3.").
+    let joins = |near: Option<char>, far: Option<char>| {
+        near.is_some_and(|c| c.is_ascii_digit() || (c == '.' && far.is_some_and(|f| f.is_ascii_digit())))
+    };
+    text.match_indices(figure).any(|(i, _)| {
+        let mut before = text[..i].chars().rev();
+        let mut after = text[i + figure.len()..].chars();
+        !joins(before.next(), before.next()) && !joins(after.next(), after.next())
+    })
 }
 
 /// Checks one quote against its source under `root`.
@@ -302,6 +308,7 @@ fn a_stale_or_unsourced_figure_fails() {
     let (_, stale) = problems(dir.path(), "doc", &doc("13.4", "13.3 ± 0.7", ""));
     assert_eq!(stale.len(), 2, "{stale:?}");
     assert!(!contains_figure("10.5", "0.5") && !contains_figure("0.55", "0.5") && contains_figure("SE 0.5;", "0.5"));
+    assert!(contains_figure("Obj@1 Δ +0.7 [+0.2, +1.3].", "+0.7 [+0.2, +1.3]"));
     let (_, unsourced) = problems(dir.path(), "doc", &doc("13.3", "13.3 ± 0.6", "SGFN gets 14.2."));
     assert_eq!(unsourced.len(), 1, "{unsourced:?}");
 }
