@@ -1,12 +1,13 @@
-//! Geometry of objects: the 11-d context vector (§2.7), the SGFN edge descriptor (§2.8),
-//! axis-aligned boxes and the two candidate-edge rules (§2.4 and the paper's distance rule).
+//! Geometry of objects: the 11-d context vector, the SGFN edge descriptor, axis-aligned boxes and
+//! the two candidate-edge rules (docs/reference-implementations.md §2.5, §2.6, §2.2; and the
+//! paper's distance rule).
 
 use ksgn_vocab::CONTEXT_DIM;
 use std::collections::HashMap;
 
-/// The 11-d context vector of a point set (reference §2.7), computed in f64 and returned as f32:
-/// `[mean x y z, std x y z (unbiased, N − 1), size x y z (max − min), volume = size x·y·z,
-/// length = max size]` → indices 0–2, 3–5, 6–8, 9, 10. A single point has std 0.
+/// The 11-d context vector of a point set (docs/reference-implementations.md §2.5), computed in f64
+/// and returned as f32: `[mean x y z, std x y z (unbiased, N − 1), size x y z (max − min), volume =
+/// size x·y·z, length = max size]` → indices 0–2, 3–5, 6–8, 9, 10. A single point has std 0.
 pub fn context_vector(points: impl Iterator<Item = [f32; 3]> + Clone) -> [f32; CONTEXT_DIM] {
     let mut n = 0usize;
     let mut sum = [0f64; 3];
@@ -45,12 +46,13 @@ pub fn context_vector(points: impl Iterator<Item = [f32; 3]> + Clone) -> [f32; C
 }
 
 /// Floor applied to sizes, volume and length before the log ratios of [`edge_descriptor`]:
-/// a flat or single-point object (zero extent) would otherwise give ±inf / NaN (reference §2.8).
+/// a flat or single-point object (zero extent) would otherwise give ±inf / NaN
+/// (docs/reference-implementations.md §2.6).
 pub const LOG_FLOOR: f32 = 1e-6;
 
 /// SGFN edge descriptor for the edge subject → object, **subject − object** convention
-/// (reference §2.8, [C] and [SGF]): `[ds[0:3] − do[0:3], ds[3:6] − do[3:6], ln(ds[6:9] / do[6:9]),
-/// ln(ds[9] / do[9]), ln(ds[10] / do[10])]`, sizes floored at [`LOG_FLOOR`].
+/// (docs/reference-implementations.md §2.6, [C] and [SGF]): `[ds[0:3] − do[0:3], ds[3:6] − do[3:6],
+/// ln(ds[6:9] / do[6:9]), ln(ds[9] / do[9]), ln(ds[10] / do[10])]`, sizes floored at [`LOG_FLOOR`].
 pub fn edge_descriptor(subject: &[f32], object: &[f32]) -> [f32; CONTEXT_DIM] {
     let mut e = [0f32; CONTEXT_DIM];
     for k in 0..6 {
@@ -96,8 +98,9 @@ impl Aabb {
         (0..3).map(|a| (o.min[a] - self.max[a]).max(self.min[a] - o.max[a])).fold(f32::NEG_INFINITY, f32::max)
     }
 
-    /// 3DSSG neighbour test (§2.4): both boxes grown by `margin` on every side overlap on all axes,
-    /// i.e. every per-axis gap between the raw boxes is at most 2·margin.
+    /// 3DSSG neighbour test (docs/reference-implementations.md §2.2): both boxes grown by `margin`
+    /// on every side overlap on all axes, i.e. every per-axis gap between the raw boxes is at most
+    /// 2·margin.
     pub fn grown_overlap(&self, o: &Aabb, margin: f32) -> bool {
         self.gap(o) <= 2.0 * margin
     }
