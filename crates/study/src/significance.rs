@@ -93,7 +93,7 @@ pub fn seeds_to_detect(sd: f64, delta: f64) -> usize {
 
 /// The power statement of a knowledge pair from the seed SDs of RE of its two rows (pooled), or
 /// `None` with fewer than two seeds on a side.
-fn power_line(a: &[&RunResult], b: &[&RunResult]) -> Option<String> {
+fn power_line(a_label: &str, b_label: &str, a: &[&RunResult], b: &[&RunResult]) -> Option<String> {
     let sd = |runs: &[&RunResult]| {
         let re: Vec<f64> = runs.iter().map(|r| 100.0 * RatioMetric::Re.value(&r.metrics.per_scene)).collect();
         mean_sd(&re).and_then(|m| m.sd)
@@ -102,7 +102,8 @@ fn power_line(a: &[&RunResult], b: &[&RunResult]) -> Option<String> {
     let pooled = ((sa * sa + sb * sb) / 2.0).sqrt();
     let n = a.len().min(b.len());
     Some(format!(
-        "Seed SD of RE {pooled:.1} points (pooled): with {n} seeds per row a difference of {:.1} RE points is \
+        "Power of {a_label} − {b_label}: seed SD of RE {pooled:.1} points (pooled); with {n} seeds per row a \
+         difference of {:.1} RE points is \
          detectable (two-sided 5 %, power 80 %, normal approximation); 1 point would need {} seeds per row.",
         detectable_difference(pooled, n),
         seeds_to_detect(pooled, 1.0)
@@ -191,7 +192,7 @@ pub fn comparison_markdown(results: &[(StudyRun, RunResult, std::path::PathBuf)]
                 .map(|(m, name)| format!("{name} Δ {}", difference(&a, &b, m)))
                 .collect();
             let _ = writeln!(s, "\n{a_label} − {b_label}: {}.", cells.join("; "));
-            if let Some(power) = power_line(&a, &b) {
+            if let Some(power) = power_line(a_label, b_label, &a, &b) {
                 let _ = writeln!(s, "{power}");
             }
         }

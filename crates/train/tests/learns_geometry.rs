@@ -24,7 +24,8 @@ const LEFT: u8 = 2;
 /// centre jittered by up to 3 cm: every side-by-side or diagonal pair is a candidate edge (box
 /// gaps 0.06–0.44 m, under the 0.5 m rule), the next-but-one along x is not (gap ≥ 0.66 m). The
 /// x offsets of candidate pairs lie within 6 cm of 0 or of ±0.5 m, so the 0.25 m rule never sits
-/// on a noisy boundary: half of the diagonal and side-by-side pairs are `left`, the rest none.
+/// on a noisy boundary: half of the diagonal and side-by-side pairs are `left`, the rest none
+/// (the pairs with the floor included).
 fn grid_scan(scan_id: &str, seed: u64) -> FixtureScan {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let labels = ["chair", "table", "box", "lamp"];
@@ -51,6 +52,8 @@ fn grid_scan(scan_id: &str, seed: u64) -> FixtureScan {
             }
         }
     }
+    // A floor under them: its points fill every union box, as the floor does in a real scan.
+    objects.push(BoxObject::new(7, "floor", [-0.4, -0.4, -0.02], [1.6, 0.9, 0.0], 2400));
     FixtureScan { scan_id: scan_id.to_string(), objects, relationships }
 }
 
