@@ -6,6 +6,7 @@
 
 mod compare;
 mod error;
+pub mod identity;
 pub mod plan;
 pub mod probe;
 pub mod significance;
@@ -105,8 +106,9 @@ pub const SETTINGS: [Setting; 2] = [Setting::O160R26, Setting::O27R7];
 /// One training run of the study.
 #[derive(Debug, Clone)]
 pub struct StudyRun {
-    /// Directory name and table label.
-    pub name: &'static str,
+    /// Directory name (`<name>-seed<N>`) and table label, both [`identity::run_identity`] of
+    /// the run's config.
+    pub name: String,
     pub label: String,
     pub kind: ModelKind,
     pub kg: Option<KgMode>,
@@ -124,9 +126,9 @@ pub struct StudyRun {
 
 /// The four Table II rows, then (with `ablate`) the ablation runs.
 pub fn study_runs(ablate: bool) -> Vec<StudyRun> {
-    let run = |name, label: &str, kind, kg: Option<KgMode>, ablation| StudyRun {
-        name,
-        label: label.to_string(),
+    let run = |kind, kg: Option<KgMode>, ablation| StudyRun {
+        name: String::new(),
+        label: String::new(),
         kind,
         kg,
         steps: None,
@@ -142,59 +144,72 @@ pub fn study_runs(ablate: bool) -> Vec<StudyRun> {
         ablation,
     };
     let mut runs = vec![
-        run("sgpn", "SGPN", ModelKind::Sgpn, None, false),
-        run("sgfn", "SGFN", ModelKind::Sgfn, None, false),
-        run("ksgn-internal", "KSGN (internal KG)", ModelKind::Ksgn, Some(KgMode::Internal), false),
-        run("ksgn-external", "KSGN (external KG)", ModelKind::Ksgn, Some(KgMode::External), false),
+        run(ModelKind::Sgpn, None, false),
+        run(ModelKind::Sgfn, None, false),
+        run(ModelKind::Ksgn, Some(KgMode::Internal), false),
+        run(ModelKind::Ksgn, Some(KgMode::External), false),
     ];
     if ablate {
-        runs.push(run("ksgn-kg-none", "KSGN (no KG)", ModelKind::Ksgn, Some(KgMode::None), true));
-        runs.push(run("ksgn-kg-stats", "KSGN (statistics KG)", ModelKind::Ksgn, Some(KgMode::Stats), true));
+        runs.push(run(ModelKind::Ksgn, Some(KgMode::None), true));
+        runs.push(run(ModelKind::Ksgn, Some(KgMode::Stats), true));
         // Readout × KG: MLP external and none are the rows above; GB-Net's dot readout needs the
         // commonsense nodes, so it exists with the external graph only.
-        let mut dot =
-            run("ksgn-dot-external", "KSGN (external KG, dot readout)", ModelKind::Ksgn, Some(KgMode::External), true);
+        let mut dot = run(ModelKind::Ksgn, Some(KgMode::External), true);
         dot.readout = Some(ksgn_model::ksgn::Readout::Dot);
         runs.push(dot);
-        for (name, label, src) in [
-            ("ksgn-no-vg", "KSGN (external, without VG)", EdgeSource::VisualGenome),
-            ("ksgn-no-conceptnet", "KSGN (external, without ConceptNet)", EdgeSource::ConceptNet),
-            ("ksgn-no-wordnet", "KSGN (external, without WordNet)", EdgeSource::WordNet),
-        ] {
-            let mut r = run(name, label, ModelKind::Ksgn, Some(KgMode::External), true);
+        for src in [EdgeSource::VisualGenome, EdgeSource::ConceptNet, EdgeSource::WordNet] {
+            let mut r = run(ModelKind::Ksgn, Some(KgMode::External), true);
             r.drop_sources = vec![src];
             runs.push(r);
         }
         // The ConceptNet block is mostly WordNet fallback with the embedded ConceptNet sample;
         // this row removes the fallback alone.
-        let mut r = run(
-            "ksgn-no-fallback",
-            "KSGN (external, ConceptNet without WordNet fallback)",
-            ModelKind::Ksgn,
-            Some(KgMode::External),
-            true,
-        );
+        let mut r = run(ModelKind::Ksgn, Some(KgMode::External), true);
         r.graph = "external-no-fallback";
         runs.push(r);
         // Deep supervision, with and without knowledge: the training under which the knowledge
         // probe finds the knowledge path working (crates/study/tests/probe.rs).
-        for (name, label, kg) in [
-            ("ksgn-deep-external", "KSGN (external KG, deep supervision)", KgMode::External),
-            ("ksgn-deep-internal", "KSGN (internal KG, deep supervision)", KgMode::Internal),
-            ("ksgn-deep-none", "KSGN (no KG, deep supervision)", KgMode::None),
-        ] {
-            let mut r = run(name, label, ModelKind::Ksgn, Some(kg), true);
+        for kg in [KgMode::External, KgMode::Internal, KgMode::None] {
+            let mut r = run(ModelKind::Ksgn, Some(kg), true);
             r.deep_supervision = true;
             runs.push(r);
         }
         // T = 3 is the external row itself (the preset's steps).
-        for (name, t) in [("ksgn-t1", 1usize), ("ksgn-t2", 2)] {
-            let mut r = run(name, &format!("KSGN (external, T = {t})"), ModelKind::Ksgn, Some(KgMode::External), true);
+        for t in [1usize, 2] {
+            let mut r = run(ModelKind::Ksgn, Some(KgMode::External), true);
             r.steps = Some(t);
             runs.push(r);
         }
     }
+    for r in &mut runs {
+        // The identity does not depend on the preset or the setting (only on what differs from
+        // the preset), so one of each names the run for all.
+        let mut cfg = r.config(Preset::Quick, Setting::O160R26);
+        cfg.knowledge_graph =
+            (!r.graph.is_empty()).then(|| PathBuf::from(format!("{}-{}.safetensors", Setting::O160R26, r.graph)));
+        let id = identity::run_identity(&cfg);
+        (r.name, r.label) = (id.name, id.label);
+    }
     runs
+}
+
+impl StudyRun {
+    /// The preset's config of this run's model with the run's variations (steps, readout,
+    /// dropped sources, deep supervision); no data, seed or graph file yet.
+    pub fn config(&self, preset: Preset, setting: Setting) -> TrainConfig {
+        let mut cfg = TrainConfig::preset(preset, self.kind, self.kg, setting);
+        if let ModelConfig::Ksgn(c) = &mut cfg.model {
+            if let Some(t) = self.steps {
+                c.steps = t;
+            }
+            c.drop_sources = self.drop_sources.clone();
+            if let Some(r) = self.readout {
+                c.readout = Some(r);
+            }
+            c.deep_supervision = self.deep_supervision;
+        }
+        cfg
+    }
 }
 
 /// Wall time of each stage, summed over invocations (kept in `stages.json`).
@@ -235,17 +250,7 @@ pub fn run_config(
     kg: Option<PathBuf>,
     run_dir: PathBuf,
 ) -> TrainConfig {
-    let mut cfg = TrainConfig::preset(opts.preset, run.kind, run.kg, setting);
-    if let ModelConfig::Ksgn(c) = &mut cfg.model {
-        if let Some(t) = run.steps {
-            c.steps = t;
-        }
-        c.drop_sources = run.drop_sources.clone();
-        if let Some(r) = run.readout {
-            c.readout = Some(r);
-        }
-        c.deep_supervision = run.deep_supervision;
-    }
+    let mut cfg = run.config(opts.preset, setting);
     cfg.data = prep_dir.to_path_buf();
     cfg.seed = seed;
     cfg.threads = opts.threads;
@@ -674,7 +679,7 @@ fn convergence_markdown(results: &[(StudyRun, RunResult, PathBuf)]) -> Result<St
     );
     let mut rows: BTreeMap<(Setting, usize), Vec<(u64, f64, Option<u64>, Option<u64>)>> = BTreeMap::new();
     let main: Vec<_> = results.iter().filter(|(r, _, _)| !r.ablation).collect();
-    let order: Vec<&str> = main.iter().map(|(r, _, _)| r.name).fold(Vec::new(), |mut v, n| {
+    let order: Vec<&str> = main.iter().map(|(r, _, _)| r.name.as_str()).fold(Vec::new(), |mut v, n| {
         if !v.contains(&n) {
             v.push(n);
         }
@@ -934,7 +939,7 @@ mod tests {
             let train: Vec<_> = (0..4).map(|i| random_scene(&format!("t{i}"), 4, c, r, i)).collect();
             let test: Vec<_> = (0..2).map(|i| random_scene(&format!("s{i}"), 5, c, r, 50 + i)).collect();
             for run in study_runs(true).into_iter().filter(|r| !r.ablation || r.name == "ksgn-t1") {
-                let run_dir = dir.path().join(setting.name()).join(run.name);
+                let run_dir = dir.path().join(setting.name()).join(&run.name);
                 let factory: Box<ModelFactory> = Box::new(move |p: &tch::nn::Path| {
                     Ok(Box::new(TinyModel::new(p, c, r)) as Box<dyn ksgn_model::SceneGraphModel>)
                 });

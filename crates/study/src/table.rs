@@ -2,13 +2,13 @@
 //! `ksgn train` + `ksgn eval` runs, a study's `runs/`, runs from several machines), with the same
 //! renderers as the study ([`ksgn_eval::table2_markdown`] and friends).
 //!
-//! A row is a model with its knowledge-graph variant ([`row_label`], read from each run's
-//! `config.toml`); runs of one row and setting are its seeds (mean ± SD). The four rows of the
+//! A row is a run's identity ([`crate::identity::run_identity`], the study's label, read from
+//! each run's `config.toml`); runs of one row and setting are its seeds (mean ± SD). The four rows of the
 //! paper's Table II go into Table II; every KSGN row goes into the ablation table.
 
 use crate::{Result, StudyError};
 use ksgn_eval::{Metrics, ReferenceRow, RunResult};
-use ksgn_model::{KgMode, ModelConfig, ModelKind};
+use ksgn_model::ModelKind;
 use ksgn_run::TrainConfig;
 use ksgn_vocab::formats::Split;
 use std::path::{Path, PathBuf};
@@ -23,46 +23,6 @@ pub struct RunTables {
     pub ablation_md: Option<String>,
     /// (run directory, row label, setting, seed), in the order found.
     pub runs: Vec<(PathBuf, String, ksgn_vocab::Setting, u64)>,
-}
-
-/// The row a run belongs to: `SGPN`, `SGFN`, or `KSGN (<graph> KG[, variations])` where the
-/// variations are what differs from the preset's KSGN (readout, steps, dropped edge sources).
-/// The paper's four rows get exactly the study's labels.
-pub fn row_label(cfg: &TrainConfig) -> String {
-    let ModelConfig::Ksgn(k) = &cfg.model else { return cfg.model.kind().name().to_string() };
-    let mut parts = vec![match k.kg_mode {
-        KgMode::External => "external KG".to_string(),
-        KgMode::Internal => "internal KG".to_string(),
-        KgMode::Stats => "statistics KG".to_string(),
-        KgMode::None => "no KG".to_string(),
-    }];
-    let preset = ksgn_model::ksgn::Config::default();
-    if k.readout() != ksgn_model::ksgn::Readout::Mlp {
-        parts.push("dot readout".into());
-    }
-    if k.steps != preset.steps {
-        parts.push(format!("T = {}", k.steps));
-    }
-    for s in &k.drop_sources {
-        parts.push(format!("without {}", serde_json::to_string(s).expect("serialises").trim_matches('"')));
-    }
-    format!("KSGN ({})", parts.join(", "))
-}
-
-/// The knowledge-graph file's stem when it is not one of the standard names of the run's mode
-/// (`<setting>-<graph>` of the study, `kg_<setting>_<graph>` of `ksgn kg`): a graph built with
-/// other options (e.g. the study's `external-no-fallback`) makes its own row.
-fn graph_variation(cfg: &TrainConfig) -> Option<String> {
-    let ModelConfig::Ksgn(k) = &cfg.model else { return None };
-    let stem = cfg.knowledge_graph.as_ref()?.file_stem()?.to_string_lossy().into_owned();
-    let graph = match k.kg_mode {
-        KgMode::External | KgMode::Internal => ["external", "internal"],
-        KgMode::Stats => ["stats", "stats"],
-        KgMode::None => return None,
-    };
-    let s = cfg.setting.name();
-    let standard = graph.iter().any(|g| stem == format!("{s}-{g}") || stem == format!("kg_{s}_{g}"));
-    (!standard).then_some(stem)
 }
 
 /// Run directories under `dirs`: each one that holds a `config.toml` is a run; any other folder
@@ -122,11 +82,7 @@ pub fn tables_from_runs(dirs: &[PathBuf], split: Split, reference: &[ReferenceRo
             )));
         }
         let metrics = Metrics::read_json(&metrics_path)?;
-        let label = row_label(&cfg);
-        let label = match graph_variation(&cfg) {
-            Some(g) => format!("{}, graph {g})", label.trim_end_matches(')')),
-            None => label,
-        };
+        let label = crate::identity::run_identity(&cfg).label;
         runs.push((run.clone(), label.clone(), cfg.setting, cfg.seed));
         results.push((cfg.model.kind(), RunResult { model: label, setting: cfg.setting, seed: cfg.seed, metrics }));
     }
@@ -140,15 +96,17 @@ pub fn tables_from_runs(dirs: &[PathBuf], split: Split, reference: &[ReferenceRo
             )));
         }
     }
-    // Rows in the study's order (the renderers keep the order of first appearance), seeds in
-    // ascending order (so the means and SDs sum as the study's do).
-    let paper_rows = ["SGPN", "SGFN", "KSGN (internal KG)", "KSGN (external KG)"];
-    let rank = |label: &str| paper_rows.iter().position(|r| *r == label).unwrap_or(paper_rows.len());
+    // Rows in the study's order (the renderers keep the order of first appearance; rows the
+    // study does not train after its own, by label), seeds in ascending order (so the means and
+    // SDs sum as the study's do).
+    let study_rows: Vec<String> = crate::study_runs(true).into_iter().map(|r| r.label).collect();
+    let paper_rows: Vec<String> = crate::study_runs(false).into_iter().map(|r| r.label).collect();
+    let rank = |label: &str| study_rows.iter().position(|r| r == label).unwrap_or(study_rows.len());
     results.sort_by(|(_, a), (_, b)| {
         (rank(&a.model), &a.model, a.setting.name(), a.seed).cmp(&(rank(&b.model), &b.model, b.setting.name(), b.seed))
     });
     let main: Vec<RunResult> =
-        results.iter().filter(|(_, r)| paper_rows.contains(&r.model.as_str())).map(|(_, r)| r.clone()).collect();
+        results.iter().filter(|(_, r)| paper_rows.contains(&r.model)).map(|(_, r)| r.clone()).collect();
     let ksgn: Vec<RunResult> = results.iter().filter(|(k, _)| *k == ModelKind::Ksgn).map(|(_, r)| r.clone()).collect();
     let note = format!(
         "Tables of {} run(s) given to `ksgn table`, evaluated on the {} split; each run's data are what its config.toml names.",
