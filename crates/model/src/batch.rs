@@ -151,9 +151,30 @@ pub trait SceneGraphModel {
     /// Where the weights are: batches for [`SceneGraphModel::forward_t`] go there.
     fn device(&self) -> tch::Device;
 
-    /// The KSGN model behind this trait object, for its per-step logits
-    /// ([`crate::ksgn::Ksgn::forward_steps`]); `None` for SGPN and SGFN.
-    fn as_ksgn(&self) -> Option<&crate::ksgn::Ksgn> {
-        None
+    /// What training supervises for one batch: the output and the model's other supervised
+    /// readouts (none by default). The trainer adds each readout's loss to the output's, in the
+    /// order given; models that supervise more than their output (KSGN's deep supervision) say
+    /// so here, so the trainer knows no model by name.
+    fn training_outputs(&self, batch: &SceneBatch, train: bool) -> TrainingOutputs {
+        TrainingOutputs { output: self.forward_t(batch, train), auxiliary: Vec::new() }
     }
+}
+
+/// The readouts one training step supervises ([`SceneGraphModel::training_outputs`]).
+#[derive(Debug)]
+pub struct TrainingOutputs {
+    /// The model's output (what [`SceneGraphModel::forward_t`] returns).
+    pub output: SceneOutput,
+    /// Further supervised readouts, in the order their losses are summed.
+    pub auxiliary: Vec<AuxiliaryReadout>,
+}
+
+/// One further supervised readout. Its loss is weighted as the output's: `λ·L_obj`, plus
+/// `L_pred` when it has predicate logits.
+#[derive(Debug)]
+pub struct AuxiliaryReadout {
+    /// `[N, n_classes]`.
+    pub object_logits: Tensor,
+    /// `[E, n_predicates]`, or `None`: a readout of the objects only.
+    pub predicate_logits: Option<Tensor>,
 }

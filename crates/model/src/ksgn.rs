@@ -103,6 +103,10 @@ pub enum Readout {
 }
 
 impl Config {
+    /// The paper preset's iteration budget: KSGN is trained for 100K iterations in the paper
+    /// (Section V-C, "Implementation details").
+    pub const PAPER_ITERATIONS: u64 = 100_000;
+
     /// Small widths for CPU experiments: ~1500 training steps on 9-object / 72-edge sub-graphs
     /// take a few minutes on 2 cores (see the benchmark's "quick" rows).
     pub fn quick() -> Self {
@@ -186,18 +190,6 @@ impl KgBlock {
         let a_t = a_t.as_ref()?;
         let n_dst = a_t.size()[1];
         Some(a_t.matmul(m_src).permute([1i64, 0, 2]).reshape([n_dst, -1]))
-    }
-
-    /// [`KgBlock::messages`] with the adjacency prepared at every call, as before: the reference.
-    #[cfg(test)]
-    fn messages_unprepared(&self, m_src: &Tensor) -> Option<Tensor> {
-        let k = self.k();
-        if k == 0 {
-            return None;
-        }
-        let a = if self.learnable { Self::normalise(&self.adjacency) } else { self.adjacency.shallow_clone() };
-        let n_dst = a.size()[2];
-        Some(a.transpose(1, 2).matmul(m_src).permute([1i64, 0, 2]).reshape([n_dst, -1]))
     }
 }
 
@@ -652,108 +644,6 @@ impl Ksgn {
     }
 }
 
-#[cfg(test)]
-impl Ksgn {
-    /// `forward_steps` as it was before the send MLP ran once over all node types, the
-    /// adjacencies were prepared once per forward and the encoders took the max before their
-    /// last ReLU: the reference of `batched_forward_matches_the_unbatched_one`.
-    pub(crate) fn forward_steps_unbatched(&self, batch: &SceneBatch, train: bool) -> KsgnSteps {
-        let subj = batch.edge_index.get(0);
-        let obj = batch.edge_index.get(1);
-        let (n, e) = (batch.n_objects(), batch.n_edges());
-        let se_in = Tensor::cat(
-            &[self.object_encoder.forward_unfused(&batch.object_points), batch.object_context.shallow_clone()],
-            1,
-        );
-        let sp_in = Tensor::cat(
-            &[self.union_encoder.forward_unfused(&batch.union_points), batch.union_context.shallow_clone()],
-            1,
-        );
-        let mut x_se = se_in.apply(&self.se_proj).dropout(self.dropout, train);
-        let mut x_sp = sp_in.apply(&self.sp_proj).dropout(self.dropout, train);
-        let ones = Tensor::ones([e, 1], (Kind::Float, x_se.device()));
-        // SE receives the mean over its edges (as subject, as object): in-degree floored at 1.
-        let deg_s = scatter_add(&ones, &subj, n).clamp_min(1.0);
-        let deg_o = scatter_add(&ones, &obj, n).clamp_min(1.0);
-        let cs = self.commonsense.as_ref();
-        let (mut x_ce, mut x_cp) = match cs {
-            Some(c) => (c.obj_embedding.apply(&c.obj_proj), c.pred_embedding.apply(&c.pred_proj)),
-            None => (
-                Tensor::zeros([0i64], (Kind::Float, x_se.device())),
-                Tensor::zeros([0i64], (Kind::Float, x_se.device())),
-            ),
-        };
-        // Seeds the first entity bridge (unused without commonsense nodes).
-        let mut l_e = match cs {
-            Some(_) => self.heads.objects(&x_se, Some(&x_ce)),
-            None => Tensor::zeros([0i64], (Kind::Float, x_se.device())),
-        };
-        let mut b_p: Option<Tensor> = None;
-        let mut out =
-            KsgnSteps { object_logits: Vec::new(), predicate_logits: Vec::new(), initial_object_logits: None };
-        for step in 0..self.steps {
-            let m_se = self.send_mlp(SE).forward(&x_se);
-            let m_sp = self.send_mlp(SP).forward(&x_sp);
-            let mut se_parts = vec![scatter_add(&m_sp, &subj, n) / &deg_s, scatter_add(&m_sp, &obj, n) / &deg_o];
-            let mut sp_parts = vec![m_se.index_select(0, &subj), m_se.index_select(0, &obj)];
-            if let Some(c) = cs {
-                let m_ce = self.send_mlp(CE).forward(&x_ce);
-                let m_cp = self.send_mlp(CP).forward(&x_cp);
-                let b_e = top_k_rows(&l_e.softmax(1, Kind::Float), self.top_k); // [N, C]
-                se_parts.push(b_e.matmul(&m_ce));
-                // No predicate bridge before the first predicate scores (GB-Net).
-                sp_parts.push(match &b_p {
-                    Some(b) => b.matmul(&m_cp),
-                    None => Tensor::zeros([e, m_cp.size()[1]], (Kind::Float, m_cp.device())),
-                });
-                // The MLP heads never read the CE/CP states after the last step.
-                let last = step + 1 == self.steps;
-                if !(last && matches!(self.heads, Heads::Mlp { .. })) {
-                    let mut ce_parts: Vec<Tensor> =
-                        [c.obj_obj.messages_unprepared(&m_ce), c.pred_obj.messages_unprepared(&m_cp)]
-                            .into_iter()
-                            .flatten()
-                            .collect();
-                    ce_parts.push(column_normalise(&b_e).tr().matmul(&m_se));
-                    let mut cp_parts: Vec<Tensor> =
-                        [c.obj_pred.messages_unprepared(&m_ce), c.pred_pred.messages_unprepared(&m_cp)]
-                            .into_iter()
-                            .flatten()
-                            .collect();
-                    cp_parts.push(match &b_p {
-                        Some(b) => column_normalise(b).tr().matmul(&m_sp),
-                        None => m_cp.zeros_like(),
-                    });
-                    let a_ce = c.ce_receive.forward(&Tensor::cat(&ce_parts, 1));
-                    let a_cp = c.cp_receive.forward(&Tensor::cat(&cp_parts, 1));
-                    x_ce = c.ce_gru.forward(&a_ce, &x_ce);
-                    x_cp = c.cp_gru.forward(&a_cp, &x_cp);
-                }
-            }
-            let a_se = self.se_receive.forward(&Tensor::cat(&se_parts, 1));
-            let a_sp = self.sp_receive.forward(&Tensor::cat(&sp_parts, 1));
-            x_se = self.se_gru.forward(&a_se, &x_se);
-            x_sp = self.sp_gru.forward(&a_sp, &x_sp);
-            let (x_ce, x_cp) = (cs.map(|_| &x_ce), cs.map(|_| &x_cp));
-            l_e = self.heads.objects(&x_se, x_ce);
-            let l_p = self.heads.predicates(&x_sp, x_cp);
-            if cs.is_some() {
-                // Bridge: softmax over the foreground predicates, zero `none` column, top-k.
-                let q = top_k_rows(&l_p.softmax(1, Kind::Float), self.top_k);
-                b_p = Some(Tensor::cat(&[Tensor::zeros([e, 1], (Kind::Float, q.device())), q], 1));
-            }
-            out.object_logits.push(l_e.shallow_clone());
-            out.predicate_logits.push(l_p);
-        }
-        if out.object_logits.is_empty() {
-            let (x_ce, x_cp) = (cs.map(|_| &x_ce), cs.map(|_| &x_cp));
-            out.object_logits.push(self.heads.objects(&x_se, x_ce));
-            out.predicate_logits.push(self.heads.predicates(&x_sp, x_cp));
-        }
-        out
-    }
-}
-
 impl SceneGraphModel for Ksgn {
     fn device(&self) -> tch::Device {
         self.object_encoder.device()
@@ -767,8 +657,27 @@ impl SceneGraphModel for Ksgn {
         }
     }
 
-    fn as_ksgn(&self) -> Option<&Ksgn> {
-        Some(self)
+    /// With deep supervision: the initial readout (objects only), then the readout after each
+    /// step before the last (module doc, "Deep supervision").
+    fn training_outputs(&self, batch: &SceneBatch, train: bool) -> crate::TrainingOutputs {
+        if !self.deep_supervision {
+            return crate::TrainingOutputs { output: self.forward_t(batch, train), auxiliary: Vec::new() };
+        }
+        let mut steps = self.forward_steps(batch, train);
+        let output = SceneOutput {
+            object_logits: steps.object_logits.pop().expect("at least one readout"),
+            predicate_logits: steps.predicate_logits.pop().expect("at least one readout"),
+        };
+        let initial = steps.initial_object_logits.expect("deep supervision keeps the initial readout");
+        let mut auxiliary = vec![crate::AuxiliaryReadout { object_logits: initial, predicate_logits: None }];
+        auxiliary.extend(
+            steps
+                .object_logits
+                .into_iter()
+                .zip(steps.predicate_logits)
+                .map(|(o, p)| crate::AuxiliaryReadout { object_logits: o, predicate_logits: Some(p) }),
+        );
+        crate::TrainingOutputs { output, auxiliary }
     }
 }
 
@@ -776,7 +685,7 @@ impl SceneGraphModel for Ksgn {
 mod tests {
     use super::{Config, Readout};
     use crate::test_util::*;
-    use crate::{KgMode, ModelConfig, ModelError};
+    use crate::{KgMode, ModelConfig, ModelError, SceneGraphModel};
     use ksgn_kg_build::graph::EdgeSource;
     use ksgn_kg_build::KgVariant;
     use tch::{nn, nn::OptimizerConfig, Device, Tensor};
@@ -805,6 +714,19 @@ mod tests {
     }
     const MODES: [KgMode; 4] = [KgMode::External, KgMode::Internal, KgMode::Stats, KgMode::None];
 
+    /// The KSGN of a config (`make` builds the boxed model; these tests need its per-step API).
+    fn make_ksgn(
+        cfg: &ModelConfig,
+        kg: Option<&ksgn_kg_build::KnowledgeGraph>,
+        seed: i64,
+    ) -> (tch::nn::VarStore, super::Ksgn) {
+        let ModelConfig::Ksgn(c) = cfg else { panic!("a KSGN config") };
+        tch::manual_seed(seed);
+        let vs = tch::nn::VarStore::new(Device::Cpu);
+        let m = super::Ksgn::new(&vs.root(), c, N_CLASSES, N_PRED, C, kg).expect("model builds");
+        (vs, m)
+    }
+
     fn with_readout(mode: KgMode, readout: Readout) -> ModelConfig {
         ModelConfig::Ksgn(Config { readout: Some(readout), ..config(mode) })
     }
@@ -824,107 +746,70 @@ mod tests {
     }
     model_contract_tests!(contract_cases());
 
-    /// One send GEMM over all node types, adjacencies prepared once per forward and the
-    /// encoders' max before their last ReLU give the old forward's per-step logits and parameter
-    /// gradients to f32 rounding (1e-5 of each tensor's scale), in every KG mode, both readouts and
-    /// with per-type send MLPs.
+    /// The shared send MLP runs once over the rows of every node type: its messages equal the
+    /// MLP applied to each type's states alone (a loop over the types), with and without
+    /// commonsense nodes; per-type send MLPs use their own weights.
     #[test]
-    fn batched_forward_matches_the_unbatched_one() {
+    fn one_send_over_all_node_types_equals_a_send_per_type() {
         let _rng = rng_lock();
-        let mut cases = contract_cases();
-        cases.push((cfg_per_type_send(), kg_for(KgMode::External)));
-        for (c, kg) in cases {
-            let (vs, m) = make(&c, kg.as_ref(), 9);
-            let ksgn = m.as_ksgn().unwrap();
-            let b = random_batch(7, 24, 16, 16, 31);
-            let run = |new: bool| {
-                zero_grads(&vs);
-                let s = if new { ksgn.forward_steps(&b, false) } else { ksgn.forward_steps_unbatched(&b, false) };
-                let logits: Vec<Tensor> =
-                    s.object_logits.iter().chain(&s.predicate_logits).map(|t| t.detach()).collect();
-                let total = s.object_logits.iter().chain(&s.predicate_logits).map(|t| (t * t).mean(tch::Kind::Float));
-                total.reduce(|a, b| a + b).unwrap().backward();
-                let mut grads: Vec<(String, Tensor)> =
-                    vs.variables().into_iter().map(|(n, t)| (n, t.grad().copy())).collect();
-                grads.sort_by(|a, b| a.0.cmp(&b.0));
-                (logits, grads)
+        for (c, kg) in [
+            (ModelConfig::Ksgn(Config { steps: 3, ..config(KgMode::External) }), kg_for(KgMode::External)),
+            (cfg_per_type_send(), kg_for(KgMode::External)),
+        ] {
+            let (_vs, k) = make_ksgn(&c, kg.as_ref(), 9);
+            let h = match &c {
+                ModelConfig::Ksgn(c) => c.hidden,
+                _ => unreachable!(),
             };
-            let (new_logits, new_grads) = run(true);
-            let (old_logits, old_grads) = run(false);
-            let close = |what: &str, a: &Tensor, b: &Tensor| {
-                let scale = 1.0 + b.abs().max().double_value(&[]);
-                let d = (a - b).abs().max().double_value(&[]);
-                assert!(d <= 1e-5 * scale, "{c:?}: {what} differs by {d} (scale {scale})");
-            };
-            for (i, (a, b)) in new_logits.iter().zip(&old_logits).enumerate() {
-                close(&format!("step logits {i}"), a, b);
+            let x: Vec<Tensor> = [7i64, 24, 5, 5].iter().map(|&n| Tensor::randn([n, h], FLOAT_CPU)).collect();
+            let m = tch::no_grad(|| k.send_all(&x[SE_], &x[SP_], Some((&x[CE_], &x[CP_]))));
+            let types = [(SE_, super::SE), (SP_, super::SP), (CE_, super::CE), (CP_, super::CP)];
+            for (slot, node_type) in types {
+                let one = tch::no_grad(|| k.send_mlp(node_type).forward(&x[slot]));
+                let d = (&m[slot] - one).abs().max().double_value(&[]);
+                assert!(d <= 1e-5, "{c:?}: messages of type {node_type} differ by {d}");
             }
-            assert_eq!(new_grads.len(), old_grads.len());
-            for ((name, a), (_, b)) in new_grads.iter().zip(&old_grads) {
-                close(&format!("gradient of {name}"), a, b);
+            let scene_only = tch::no_grad(|| k.send_all(&x[SE_], &x[SP_], None));
+            assert!(scene_only[0].allclose(&m[0], 1e-5, 1e-5, false) && scene_only[2].numel() == 0);
+        }
+    }
+
+    // Index of each node type's states in the tests' `[se, sp, ce, cp]` arrays.
+    const SE_: usize = 0;
+    const SP_: usize = 1;
+    const CE_: usize = 2;
+    const CP_: usize = 3;
+    const FLOAT_CPU: (tch::Kind, Device) = (tch::Kind::Float, Device::Cpu);
+
+    /// A prepared block's messages are, per edge type `k`, the weighted sum over senders
+    /// `Σ_src Â_k[src, dst] · m[src]` (a loop over receivers and types here), concatenated by
+    /// type; learnable (internal) blocks are normalised first.
+    #[test]
+    fn prepared_block_messages_are_the_weighted_sums_per_edge_type() {
+        let _rng = rng_lock();
+        for learnable in [false, true] {
+            let (k, n_src, n_dst, h) = (2i64, 4i64, 3i64, 5i64);
+            let adjacency = Tensor::rand([k, n_src, n_dst], FLOAT_CPU);
+            let block = super::KgBlock { adjacency: adjacency.shallow_clone(), learnable };
+            let m = Tensor::randn([n_src, h], FLOAT_CPU);
+            let got = super::KgBlock::messages(&block.prepared(tch::Kind::Float), &m).unwrap();
+            assert_eq!(got.size(), [n_dst, k * h]);
+            let a = if learnable { super::KgBlock::normalise(&adjacency) } else { adjacency };
+            for dst in 0..n_dst {
+                for t in 0..k {
+                    let mut want = Tensor::zeros([h], FLOAT_CPU);
+                    for src in 0..n_src {
+                        want += a.get(t).get(src).get(dst) * m.get(src);
+                    }
+                    let have = got.get(dst).narrow(0, t * h, h);
+                    assert!(have.allclose(&want, 1e-5, 1e-6, false), "type {t}, receiver {dst}");
+                }
             }
         }
     }
 
     fn cfg_per_type_send() -> ModelConfig {
         ModelConfig::Ksgn(Config { steps: 3, shared_send_mlp: false, ..config(KgMode::External) })
-    }
-
-    /// Forward and forward + backward time of the old and the new KSGN forward, interleaved, at
-    /// quick and reference widths on the study's sizes a (9 objects, 72 edges, 128 + 256 points)
-    /// and b (30, 300, 256 + 512), 160 classes, 26 predicates, a random paper-shaped graph.
-    /// Prints medians and new ÷ old; asserts nothing, not part of `cargo test`:
-    /// `[KSGN_PROBE_REPS=5] [KSGN_PROBE_THREADS=1] cargo test -p ksgn-model --lib ksgn_batching_timing -- --ignored --nocapture`.
-    #[test]
-    #[ignore]
-    fn ksgn_batching_timing() {
-        let env = |k: &str, d: i64| std::env::var(k).ok().map_or(d, |v| v.parse().unwrap());
-        let reps = env("KSGN_PROBE_REPS", 5) as usize;
-        tch::set_num_threads(env("KSGN_PROBE_THREADS", 1) as i32);
-        let kg = sized_kg(KgVariant::External, 160, 26, 300, 0.05, 1);
-        for (widths, c) in [("quick", Config::quick()), ("reference", Config::default())] {
-            for (size, n, e, p, pu) in [("a", 9, 72, 128, 256), ("b", 30, 300, 256, 512)] {
-                tch::manual_seed(1);
-                let vs = nn::VarStore::new(Device::Cpu);
-                let m = super::Ksgn::new(&vs.root(), &c, 160, 26, 3, Some(&kg)).unwrap();
-                let b = random_batch(n, e, p, pu, 2);
-                let targets = tch::Tensor::randint(160, [n], (tch::Kind::Int64, Device::Cpu));
-                let step = |new: bool, backward: bool| {
-                    let t = std::time::Instant::now();
-                    let run =
-                        || if new { m.forward_steps(&b, backward) } else { m.forward_steps_unbatched(&b, backward) };
-                    if backward {
-                        zero_grads(&vs);
-                        let s = run();
-                        let l = s.object_logits.last().unwrap().cross_entropy_for_logits(&targets)
-                            + s.predicate_logits.last().unwrap().sigmoid().mean(tch::Kind::Float);
-                        l.backward();
-                    } else {
-                        tch::no_grad(run);
-                    }
-                    t.elapsed().as_secs_f64()
-                };
-                for backward in [false, true] {
-                    let (mut old, mut new) = (Vec::new(), Vec::new());
-                    step(false, backward);
-                    step(true, backward);
-                    for _ in 0..reps {
-                        old.push(step(false, backward));
-                        new.push(step(true, backward));
-                    }
-                    let median = |v: &mut Vec<f64>| {
-                        v.sort_by(|a, b| a.total_cmp(b));
-                        v[v.len() / 2] * 1e3
-                    };
-                    let (o, w) = (median(&mut old), median(&mut new));
-                    let what = if backward { "forward+backward" } else { "forward (no grad)" };
-                    eprintln!(
-                        "{widths} {size} {what}: old {o:.1} ms, new {w:.1} ms, new/old {:.3} ({reps} reps)",
-                        w / o
-                    );
-                }
-            }
-        }
     }
 
     /// Names and shapes of the parameters under the given top-level names.
@@ -1107,9 +992,9 @@ mod tests {
             [(KgMode::External, Readout::Mlp), (KgMode::External, Readout::Dot), (KgMode::None, Readout::Mlp)]
         {
             let kg = kg_for(mode);
-            let (_vs, m) = make(&with_readout(mode, readout), kg.as_ref(), 7);
+            let (_vs, m) = make_ksgn(&with_readout(mode, readout), kg.as_ref(), 7);
             let b = random_batch(4, 8, 16, 16, 24);
-            let steps = tch::no_grad(|| m.as_ksgn().unwrap().forward_steps(&b, false));
+            let steps = tch::no_grad(|| m.forward_steps(&b, false));
             assert_eq!(steps.object_logits.len(), 2);
             assert_eq!(steps.object_logits[0].size(), [4, N_CLASSES]);
             assert_eq!(steps.predicate_logits[0].size(), [8, N_PRED]);
@@ -1136,11 +1021,41 @@ mod tests {
             [(KgMode::None, false, false), (KgMode::None, true, true), (KgMode::External, false, true)]
         {
             let kg = kg_for(mode);
-            let (_vs, m) = make(&ModelConfig::Ksgn(Config { deep_supervision: deep, ..config(mode) }), kg.as_ref(), 8);
-            let k = m.as_ksgn().unwrap();
+            let (_vs, k) =
+                make_ksgn(&ModelConfig::Ksgn(Config { deep_supervision: deep, ..config(mode) }), kg.as_ref(), 8);
             assert_eq!(k.deep_supervision(), deep);
             let steps = tch::no_grad(|| k.forward_steps(&b, false));
             assert_eq!(steps.initial_object_logits.map(|l| l.size()), kept.then(|| vec![4, N_CLASSES]));
+        }
+    }
+
+    /// The training hook: without deep supervision only the output; with it T = 3 gives the
+    /// initial readout (objects only) and the readouts after steps 1 and 2 (objects and
+    /// predicates), each equal to `forward_steps`'s, and the output equals `forward_t`.
+    #[test]
+    fn training_outputs_supervise_every_bridge_readout_with_deep_supervision() {
+        let _rng = rng_lock();
+        let b = random_batch(4, 8, 16, 16, 26);
+        for (mode, deep) in [(KgMode::External, false), (KgMode::External, true), (KgMode::None, true)] {
+            let kg = kg_for(mode);
+            let cfg = Config { deep_supervision: deep, steps: 3, dropout: 0.0, ..config(mode) };
+            let (_vs, k) = make_ksgn(&ModelConfig::Ksgn(cfg), kg.as_ref(), 8);
+            let t = tch::no_grad(|| k.training_outputs(&b, false));
+            let steps = tch::no_grad(|| k.forward_steps(&b, false));
+            let out = tch::no_grad(|| k.forward_t(&b, false));
+            assert!(t.output.object_logits.equal(&out.object_logits));
+            assert!(t.output.predicate_logits.equal(&out.predicate_logits));
+            if !deep {
+                assert!(t.auxiliary.is_empty());
+                continue;
+            }
+            let kinds: Vec<bool> = t.auxiliary.iter().map(|a| a.predicate_logits.is_some()).collect();
+            assert_eq!(kinds, [false, true, true], "{mode:?}");
+            assert!(t.auxiliary[0].object_logits.equal(steps.initial_object_logits.as_ref().unwrap()));
+            for (a, s) in t.auxiliary[1..].iter().zip(0..2) {
+                assert!(a.object_logits.equal(&steps.object_logits[s]));
+                assert!(a.predicate_logits.as_ref().unwrap().equal(&steps.predicate_logits[s]));
+            }
         }
     }
 

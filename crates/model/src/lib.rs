@@ -13,7 +13,7 @@ pub mod layers;
 mod precision;
 pub mod sgfn;
 pub mod sgpn;
-pub use batch::{SceneBatch, SceneGraphModel, SceneOutput};
+pub use batch::{AuxiliaryReadout, SceneBatch, SceneGraphModel, SceneOutput, TrainingOutputs};
 pub use device::DeviceChoice;
 pub use infer::{infer, SceneProbabilities};
 pub use precision::{AtPrecision, Precision};
@@ -117,6 +117,15 @@ impl ModelConfig {
             ModelKind::Sgpn => ModelConfig::Sgpn(sgpn::Config::quick()),
             ModelKind::Sgfn => ModelConfig::Sgfn(sgfn::Config::quick()),
             ModelKind::Ksgn => ModelConfig::Ksgn(ksgn::Config::quick()),
+        }
+    }
+
+    /// The paper preset's iteration budget of this model (its `Config::PAPER_ITERATIONS`).
+    pub fn paper_iterations(&self) -> u64 {
+        match self {
+            ModelConfig::Sgpn(_) => sgpn::Config::PAPER_ITERATIONS,
+            ModelConfig::Sgfn(_) => sgfn::Config::PAPER_ITERATIONS,
+            ModelConfig::Ksgn(_) => ksgn::Config::PAPER_ITERATIONS,
         }
     }
 

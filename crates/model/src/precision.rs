@@ -78,10 +78,25 @@ impl SceneGraphModel for AtPrecision {
         }
     }
 
-    /// The wrapped KSGN; its per-step logits are in the cast precision (and it expects a batch
-    /// cast with [`SceneBatch::to_float_kind`]).
-    fn as_ksgn(&self) -> Option<&crate::ksgn::Ksgn> {
-        self.model.as_ksgn()
+    /// The wrapped model's supervised readouts, computed at the cast precision and returned in
+    /// f32 as [`SceneGraphModel::forward_t`]'s.
+    fn training_outputs(&self, batch: &SceneBatch, train: bool) -> crate::TrainingOutputs {
+        let t = self.model.training_outputs(&batch.to_float_kind(self.precision.kind()), train);
+        let f32 = |x: tch::Tensor| x.to_kind(Kind::Float);
+        crate::TrainingOutputs {
+            output: SceneOutput {
+                object_logits: f32(t.output.object_logits),
+                predicate_logits: f32(t.output.predicate_logits),
+            },
+            auxiliary: t
+                .auxiliary
+                .into_iter()
+                .map(|a| crate::AuxiliaryReadout {
+                    object_logits: f32(a.object_logits),
+                    predicate_logits: a.predicate_logits.map(f32),
+                })
+                .collect(),
+        }
     }
 }
 

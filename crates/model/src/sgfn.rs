@@ -38,6 +38,10 @@ pub struct Config {
 }
 
 impl Config {
+    /// The paper preset's iteration budget: SGPN and SGFN are trained for 300K iterations in the paper
+    /// (Section V-C, "Implementation details").
+    pub const PAPER_ITERATIONS: u64 = 300_000;
+
     /// Small widths for CPU experiments: ~1500 training steps on 9-object / 72-edge sub-graphs
     /// take a few minutes on 2 cores (see the benchmark's "quick" rows).
     pub fn quick() -> Self {

@@ -188,7 +188,7 @@ impl TrainConfig {
         kg: Option<ksgn_model::KgMode>,
         setting: ksgn_vocab::Setting,
     ) -> TrainConfig {
-        use ksgn_model::{ModelConfig, ModelKind};
+        use ksgn_model::ModelConfig;
         let mut model = match preset {
             Preset::Paper => ModelConfig::reference(kind),
             Preset::Quick => ModelConfig::quick(kind),
@@ -198,10 +198,7 @@ impl TrainConfig {
         }
         let (optim, validation, prep) = match preset {
             Preset::Paper => (
-                OptimConfig {
-                    iterations: if kind == ModelKind::Ksgn { 100_000 } else { 300_000 },
-                    ..OptimConfig::default()
-                },
+                OptimConfig { iterations: model.paper_iterations(), ..OptimConfig::default() },
                 // A checkpoint every 1,000 iterations (about 20 min at reference widths here):
                 // a run killed without warning loses at most these.
                 ValidationConfig { interval: 5_000, checkpoint_interval: Some(1000), ..ValidationConfig::default() },

@@ -189,9 +189,9 @@ fn predicate_loss(logits: &Tensor, batch: &SceneBatch, weighting: ClassWeighting
     logits.binary_cross_entropy_with_logits::<Tensor>(&batch.predicate_targets, w, None, Reduction::Mean)
 }
 
-/// The training forward pass: the output and, for KSGN with deep supervision
-/// (`ksgn_model::ksgn::Config::deep_supervision`), the loss of its other supervised readouts:
-/// `λ·L_obj` of the initial readout plus `λ·L_obj + L_pred` of each step before the last.
+/// The training forward pass: the output and the summed loss of the model's other supervised
+/// readouts ([`SceneGraphModel::training_outputs`]; `None` without any), each `λ·L_obj` plus
+/// `L_pred` when it has predicate logits, added in the model's order.
 pub fn training_forward(
     model: &dyn SceneGraphModel,
     batch: &SceneBatch,
@@ -199,20 +199,20 @@ pub fn training_forward(
     weighting: ClassWeighting,
     object_weights: Option<&Tensor>,
 ) -> (ksgn_model::SceneOutput, Option<Tensor>) {
-    let Some(ksgn) = model.as_ksgn().filter(|k| k.deep_supervision()) else {
-        return (model.forward_t(batch, true), None);
-    };
-    let mut steps = ksgn.forward_steps(batch, true);
-    let out = ksgn_model::SceneOutput {
-        object_logits: steps.object_logits.pop().expect("at least one readout"),
-        predicate_logits: steps.predicate_logits.pop().expect("at least one readout"),
-    };
-    let initial = steps.initial_object_logits.expect("deep supervision keeps the initial readout");
-    let seed = object_loss(&initial, batch, weighting, object_weights) * lambda_obj;
-    let extra = steps.object_logits.iter().zip(&steps.predicate_logits).fold(seed, |sum, (o, p)| {
-        sum + object_loss(o, batch, weighting, object_weights) * lambda_obj + predicate_loss(p, batch, weighting)
-    });
-    (out, Some(extra))
+    let outputs = model.training_outputs(batch, true);
+    let mut extra: Option<Tensor> = None;
+    for readout in &outputs.auxiliary {
+        let o = object_loss(&readout.object_logits, batch, weighting, object_weights) * lambda_obj;
+        let sum = match extra {
+            Some(sum) => sum + o,
+            None => o,
+        };
+        extra = Some(match &readout.predicate_logits {
+            Some(p) => sum + predicate_loss(p, batch, weighting),
+            None => sum,
+        });
+    }
+    (outputs.output, extra)
 }
 
 /// `1h 2m`, `3m 4s` or `5s`.
@@ -472,7 +472,8 @@ mod tests {
 
     /// KSGN with deep supervision: the training loss is the output's plus `λ·L_obj` of the
     /// initial readout plus `λ·L_obj + L_pred` of every step before the last, computed here by
-    /// hand from `forward_steps`; without it (and for other models) there is no extra term.
+    /// hand from the model's three auxiliary readouts; without it (and for other models) there
+    /// is no extra term.
     #[test]
     fn deep_supervision_adds_the_loss_of_every_bridge_readout() {
         use ksgn_model::ksgn::Config;
@@ -501,11 +502,12 @@ mod tests {
             assert!(out.object_logits.allclose(&plain.object_logits, 1e-6, 1e-6, false));
             assert_eq!(extra.is_some(), deep);
             let Some(extra) = extra else { continue };
-            let steps = m.as_ksgn().unwrap().forward_steps(&batch, true);
-            let mut by_hand = object_loss(steps.initial_object_logits.as_ref().unwrap(), &batch, w, None) * lambda;
-            for t in 0..2 {
-                let o = object_loss(&steps.object_logits[t], &batch, w, None);
-                by_hand = by_hand + o * lambda + predicate_loss(&steps.predicate_logits[t], &batch, w);
+            let aux = m.training_outputs(&batch, true).auxiliary;
+            assert_eq!(aux.len(), 3);
+            let mut by_hand = object_loss(&aux[0].object_logits, &batch, w, None) * lambda;
+            for a in &aux[1..] {
+                let o = object_loss(&a.object_logits, &batch, w, None);
+                by_hand = by_hand + o * lambda + predicate_loss(a.predicate_logits.as_ref().unwrap(), &batch, w);
             }
             let (a, b) = (extra.double_value(&[]), by_hand.double_value(&[]));
             assert!(a > 0.0 && (a - b).abs() < 1e-6, "{a} vs {b}");
