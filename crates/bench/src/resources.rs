@@ -20,18 +20,7 @@ use std::time::Instant;
 pub const VERTICES: usize = 1_000_000;
 pub const OBJECTS: usize = 300;
 
-/// When set, `ksgn` writes its VmHWM (kB, peak resident set size of this process image) to the
-/// file it names on exit.
-pub const PEAK_RSS_ENV: &str = "KSGN_PEAK_RSS_FILE";
-
-/// Writes VmHWM to the file named by [`PEAK_RSS_ENV`], if set (called at the end of `ksgn`'s `main`).
-pub fn report_peak_rss() {
-    let Some(path) = std::env::var_os(PEAK_RSS_ENV) else { return };
-    let status = std::fs::read_to_string("/proc/self/status").unwrap_or_default();
-    if let Some(kb) = status.lines().find_map(|l| l.strip_prefix("VmHWM:")) {
-        let _ = ksgn_plumbing::write_atomic(Path::new(&path), kb.trim().trim_end_matches("kB").trim().as_bytes());
-    }
-}
+pub use ksgn_plumbing::machine::{report_peak_rss, PEAK_RSS_ENV};
 
 /// Exit code, peak RSS (MiB), wall seconds and stderr of `ksgn <args>`.
 struct Measured {

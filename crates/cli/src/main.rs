@@ -46,6 +46,7 @@ enum Command {
     /// Predict the scene graph of a scan (one-shot or online over growing frames).
     Predict(predict::PredictArgs),
     /// Run the benchmarks and write BENCHMARKS.md.
+    #[cfg(feature = "bench")]
     Bench(ksgn_bench::BenchArgs),
     /// Print the label sets of a setting (classes and predicates) as JSON.
     Vocab {
@@ -71,6 +72,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Reproduce(a) => train::run_reproduce(&a),
         Command::Table(a) => table::run(&a),
         Command::Predict(a) => predict::run(&a),
+        #[cfg(feature = "bench")]
         Command::Bench(a) => ksgn_bench::run(&a),
         Command::Vocab { setting } => {
             let l = setting.labels();
@@ -125,6 +127,6 @@ fn main() -> ExitCode {
             ExitCode::from(2)
         }
     };
-    ksgn_bench::resources::report_peak_rss();
+    ksgn_plumbing::machine::report_peak_rss();
     code
 }

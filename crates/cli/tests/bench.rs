@@ -2,6 +2,8 @@
 //! fresh process per thread count), with the quick model section so it runs in seconds. No
 //! timing is asserted: the machine running the tests may be loaded.
 
+#![cfg(feature = "bench")]
+
 mod common;
 
 use common::ksgn;

@@ -44,3 +44,17 @@ pub fn load_average() -> String {
         .and_then(|s| s.split_whitespace().next().map(String::from))
         .unwrap_or_else(|| "unknown".into())
 }
+
+/// When set, a ksgn process writes its VmHWM (kB, peak resident set size of this process image)
+/// to the file it names on exit: the benchmark's memory measurements of child processes.
+pub const PEAK_RSS_ENV: &str = "KSGN_PEAK_RSS_FILE";
+
+/// Writes VmHWM to the file named by [`PEAK_RSS_ENV`], if set (called at the end of `ksgn`'s
+/// `main`). Best effort: a measurement, never a reason to fail the command.
+pub fn report_peak_rss() {
+    let Some(path) = std::env::var_os(PEAK_RSS_ENV) else { return };
+    let status = std::fs::read_to_string("/proc/self/status").unwrap_or_default();
+    if let Some(kb) = status.lines().find_map(|l| l.strip_prefix("VmHWM:")) {
+        let _ = crate::write_atomic(std::path::Path::new(&path), kb.trim().trim_end_matches("kB").trim().as_bytes());
+    }
+}
