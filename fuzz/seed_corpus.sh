@@ -1,8 +1,10 @@
 #!/bin/sh
-# (Re)writes the named seed inputs of every fuzz target into fuzz/corpus/<target>/: small valid
-# inputs plus the matching cases of tests/bad-inputs/. Run from fuzz/ after `cargo fuzz cmin`
-# (which renames seeds to hashes) so the readable seeds stay committed.
+# Writes the seed inputs of every fuzz target into fuzz/corpus/<target>/: small valid inputs
+# plus the matching cases of tests/bad-inputs/ (58 files). The corpus is not committed: run this
+# once before fuzzing; libFuzzer then grows corpus/ in place. Rerunning it (e.g. after
+# `cargo fuzz cmin`, which renames seeds to hashes) puts the named seeds back.
 set -e
+cd "$(dirname "$0")"
 B=../tests/bad-inputs
 mkdir -p corpus/ply corpus/sssg_json corpus/vg corpus/conceptnet corpus/wordnet corpus/glove corpus/safetensors_header
 cp $B/ply/*.ply corpus/ply/
