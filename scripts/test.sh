@@ -12,6 +12,22 @@ scripts/check-deps.sh
 deps_status=$?
 cargo test --workspace --no-fail-fast 2>&1 | tee target/test-output.log
 status=${PIPESTATUS[0]}
+# The tests that read ../shared/data (the 3DSSG / 3RScan / ScanNet originals, present for
+# developers and CI, not in a user's clone) are #[ignore]d with a reason; run them here when the
+# folder exists, so they cannot pass without their data. Their names start with shared_data_.
+if [ -d ../shared/data ]; then
+    echo "[test] ../shared/data present: cargo test --workspace -- --ignored shared_data_"
+    cargo test --workspace --no-fail-fast -- --ignored shared_data_ 2>&1 | tee target/test-shared-data.log
+    shared_status=${PIPESTATUS[0]}
+    [ "$shared_status" -ne 0 ] && [ "$status" -eq 0 ] && status=$shared_status
+    ran=$(grep -Eo '[0-9]+ passed' target/test-shared-data.log | awk '{s+=$1} END {print s+0}')
+    if [ "$ran" -lt 5 ]; then
+        echo "[test] only ${ran} shared-data tests ran (expected 5)"
+        [ "$status" -eq 0 ] && status=1
+    fi
+else
+    echo "[test] ../shared/data absent: the shared_data_ tests (#[ignore]d) did not run"
+fi
 # Lints: warnings are errors (the allowances are in the root Cargo.toml).
 echo "[test] cargo clippy --workspace --all-targets -- -D warnings"
 cargo clippy --workspace --all-targets -- -D warnings 2>&1 | tail -n 30

@@ -398,12 +398,9 @@ mod tests {
     }
 
     #[test]
-    fn stats_variant_on_real_3dssg_training_graphs() {
+    #[ignore = "needs ../shared/data (3DSSG relationships_train.json)"]
+    fn shared_data_stats_variant_on_real_3dssg_training_graphs() {
         let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/3dssg/relationships_train.json");
-        if !p.exists() {
-            eprintln!("SKIPPED stats_variant_on_real_3dssg_training_graphs: {} is absent", p.display());
-            return;
-        }
         let kg = build_stats(Setting::O27R7, &p).unwrap();
         check_graph(&kg, 27, 8);
         let l = Setting::O27R7.labels();

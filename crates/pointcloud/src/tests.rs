@@ -647,12 +647,9 @@ fn subgraph_sampling_keeps_fields_consistent() {
 /// Label side of the real 3DSSG training annotations: per-predicate counts after filtering,
 /// against an independent computation over the raw JSON.
 #[test]
-fn real_3dssg_predicate_counts_per_setting() {
+#[ignore = "needs ../shared/data (3DSSG relationships_train.json)"]
+fn shared_data_real_3dssg_predicate_counts_per_setting() {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/3dssg/relationships_train.json");
-    if !path.exists() {
-        eprintln!("SKIPPED real_3dssg_predicate_counts_per_setting: {} absent", path.display());
-        return;
-    }
     let file = crate::readers::read_relationships(&path).unwrap();
     let raw: serde_json::Value = serde_json::from_slice(&std::fs::read(&path).unwrap()).unwrap();
     let names: Vec<&str> = ksgn_vocab::RELATIONSHIPS_TXT.lines().map(str::trim).collect();

@@ -27,17 +27,18 @@ fn shape_table_covers_exactly_the_160_classes_and_the_mapping() {
 }
 
 #[test]
-fn embedded_statistics_are_valid_and_equal_a_refit_of_the_shared_file() {
+fn embedded_statistics_are_valid() {
     let s = SceneStatistics::embedded();
     assert_eq!(s.classes.len(), 160);
     assert_eq!(s.predicate_counts.len(), 27);
+}
+
+#[test]
+#[ignore = "needs ../shared/data (3DSSG relationships_train.json)"]
+fn shared_data_embedded_statistics_equal_a_refit_of_the_source() {
     let src =
         std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/3dssg/relationships_train.json");
-    if !src.exists() {
-        eprintln!("SKIPPED embedded_statistics_equal_refit: {} absent", src.display());
-        return;
-    }
-    assert_eq!(fit_statistics(&src).unwrap(), s);
+    assert_eq!(fit_statistics(&src).unwrap(), SceneStatistics::embedded());
 }
 
 fn write_json(dir: &std::path::Path, name: &str, text: &str) -> std::path::PathBuf {
@@ -754,18 +755,16 @@ fn scan_frame_turns_about_the_room_centre_and_keeps_the_boxes() {
     assert_eq!(ScanFrame::default().rule_object(&o), built);
 }
 
-/// Real data (`../shared/data/scannet_s3dis`, absent on users' machines: skipped visibly): a
-/// handheld capture's frame is not aligned with its walls, which is why `turn_rooms` exists.
-/// The smallest axis-aligned footprint of ScanNet scene0000_00's raw points is at a turn far
-/// from any multiple of 90° (measured: 69°, 50.6 m² against 73.6 m² unturned).
+/// Real data (`../shared/data/scannet_s3dis`, absent on users' machines): a handheld capture's
+/// frame is not aligned with its walls, which is why `turn_rooms` exists. The smallest
+/// axis-aligned footprint of ScanNet scene0000_00's raw points is at a turn far from any
+/// multiple of 90° (measured: 69°, 50.6 m² against 73.6 m² unturned).
 #[test]
-fn a_real_capture_frame_is_not_aligned_with_its_walls() {
+#[ignore = "needs ../shared/data (a ScanNet capture)"]
+fn shared_data_a_real_capture_frame_is_not_aligned_with_its_walls() {
     let src = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("../../../shared/data/scannet_s3dis/scannet_scene0000_00_demo_40684pts_xyzrgb_f32.bin");
-    let Ok(bytes) = std::fs::read(&src) else {
-        eprintln!("SKIPPED a_real_capture_frame_is_not_aligned_with_its_walls: {} absent", src.display());
-        return;
-    };
+    let bytes = std::fs::read(&src).unwrap_or_else(|e| panic!("{}: {e}", src.display()));
     let f: Vec<f32> = bytes.chunks_exact(4).map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect();
     let xy: Vec<(f64, f64)> = f.chunks_exact(6).map(|p| (p[0] as f64, p[1] as f64)).collect();
     assert_eq!(xy.len(), 40_684);

@@ -117,14 +117,12 @@ mod tests {
         assert_eq!(class160_index("not a class"), None);
     }
 
-    /// Reads the originals in `../shared/data` (present for developers and CI, not for users).
+    /// Reads the originals in `../shared/data` (present for developers and CI, not for users;
+    /// `scripts/test.sh` runs it when the folder is there).
     #[test]
-    fn embedded_tables_equal_shared_sources() {
+    #[ignore = "needs ../shared/data (3DSSG and 3RScan label files)"]
+    fn shared_data_embedded_tables_equal_the_sources() {
         let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data");
-        if !root.exists() {
-            eprintln!("SKIPPED embedded_tables_equal_shared_sources: {} is absent", root.display());
-            return;
-        }
         let read = |p: &str| std::fs::read_to_string(root.join(p)).unwrap();
         assert_eq!(lines(&read("3dssg/classes160.txt")), classes160());
         assert_eq!(lines(&read("3dssg/relationships27.txt")), predicates());
