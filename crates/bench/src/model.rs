@@ -8,7 +8,7 @@
 //! after warm-ups ([`Plan`]). The PyTorch reference figures are from another run and are shown
 //! with their date only, never as a ratio.
 
-use ksgn_kg_build::{EdgeSource, EdgeType, KgVariant, KnowledgeGraph, Matrix3};
+use ksgn_kg_build::{KgVariant, KnowledgeGraph, Matrix3};
 use ksgn_model::{build_model, ksgn, parameter_count, sgpn, ModelConfig, ModelKind, SceneBatch, SceneGraphModel};
 use ksgn_plumbing::machine;
 use ksgn_train::adam::Adam;
@@ -57,8 +57,9 @@ pub fn random_scene(size: &SceneSize, point_channels: i64, n_classes: i64, n_pre
     }
 }
 
-/// A random knowledge graph of the briefed KSGN shape (3 entity→entity, 1 entity→predicate,
-/// 1 predicate→entity, 2 predicate→predicate types; 300-d features), ~5 % dense.
+/// A random knowledge graph of the trained graph's shape (its edge types,
+/// `ksgn_kg_build::external_edge_types`: 3 entity→entity, 2 entity→predicate, 2
+/// predicate→entity, 2 predicate→predicate; 300-d features), ~5 % dense.
 pub fn random_kg(n_classes: i64, n_predicates: i64, seed: i64) -> KnowledgeGraph {
     tch::manual_seed(seed);
     let (c, r1, d) = (n_classes as usize, n_predicates as usize + 1, 300);
@@ -68,29 +69,14 @@ pub fn random_kg(n_classes: i64, n_predicates: i64, seed: i64) -> KnowledgeGraph
             Tensor::rand([len], (Kind::Float, Device::Cpu)) * Tensor::rand([len], (Kind::Float, Device::Cpu)).lt(0.05);
         Matrix3 { k, rows, cols, data: Vec::<f32>::try_from(v).unwrap_or_default() }
     };
-    let et = |name: &str, source| EdgeType { name: name.into(), source };
     let emb = |rows: usize| {
         Vec::<f32>::try_from(Tensor::randn([(rows * d) as i64], (Kind::Float, Device::Cpu))).unwrap_or_default()
     };
-    KnowledgeGraph {
-        setting: ksgn_vocab::Setting::O160R26,
-        variant: KgVariant::External,
-        obj_obj: m(3, c, c),
-        obj_pred: m(1, c, r1),
-        pred_obj: m(1, r1, c),
-        pred_pred: m(2, r1, r1),
-        obj_obj_types: vec![
-            et("vg_subject_object", EdgeSource::VisualGenome),
-            et("vg_object_subject", EdgeSource::VisualGenome),
-            et("conceptnet_related_to", EdgeSource::ConceptNet),
-        ],
-        obj_pred_types: vec![et("vg_subject_of", EdgeSource::VisualGenome)],
-        pred_obj_types: vec![et("vg_predicate_object", EdgeSource::VisualGenome)],
-        pred_pred_types: vec![et("category", EdgeSource::Manual), et("wordnet_wup", EdgeSource::WordNet)],
-        obj_embedding: emb(c),
-        pred_embedding: emb(r1),
-        embedding_dim: d,
-    }
+    // The trained graph's edge types (their counts are the blocks' K).
+    let [oo, op, po, pp] = ksgn_kg_build::external_edge_types();
+    let blocks =
+        [(m(oo.len(), c, c), oo), (m(op.len(), c, r1), op), (m(po.len(), r1, c), po), (m(pp.len(), r1, r1), pp)];
+    KnowledgeGraph::new(ksgn_vocab::Setting::O160R26, KgVariant::External, blocks, [emb(c), emb(r1)], d)
 }
 
 fn training_loss(m: &dyn SceneGraphModel, b: &SceneBatch) -> Tensor {

@@ -80,21 +80,13 @@ pub(crate) fn assemble_external(
 ) -> Result<KnowledgeGraph> {
     let (_, preds) = node_names(setting);
     let [oot, opt, pot, ppt] = external_edge_types();
-    let kg = KnowledgeGraph {
-        setting,
-        variant: KgVariant::External,
-        obj_obj: Matrix3::stacked(&[&vg.obj_obj.layer(0), &vg.obj_obj.layer(1), related]),
-        obj_pred: vg.obj_pred,
-        pred_obj: vg.pred_obj,
-        pred_pred: Matrix3::stacked(&[&category_matrix(&preds), wup]),
-        obj_obj_types: oot,
-        obj_pred_types: opt,
-        pred_obj_types: pot,
-        pred_pred_types: ppt,
-        obj_embedding: features.obj,
-        pred_embedding: features.pred,
-        embedding_dim,
-    };
+    let blocks = [
+        (Matrix3::stacked(&[&vg.obj_obj.layer(0), &vg.obj_obj.layer(1), related]), oot),
+        (vg.obj_pred, opt),
+        (vg.pred_obj, pot),
+        (Matrix3::stacked(&[&category_matrix(&preds), wup]), ppt),
+    ];
+    let kg = KnowledgeGraph::new(setting, KgVariant::External, blocks, [features.obj, features.pred], embedding_dim);
     kg.validate()?;
     Ok(kg)
 }
@@ -122,21 +114,19 @@ pub fn build_stats_with(
     use EdgeSource::DatasetStatistics as D;
     let et = EdgeType::new;
     let oo = counts.obj_obj();
-    let kg = KnowledgeGraph {
-        setting,
-        variant: KgVariant::Stats,
-        obj_obj: Matrix3::stacked(&[&oo.layer(0), &oo.layer(1), &counts.cooccurrence()]),
-        obj_pred: counts.obj_pred(),
-        pred_obj: counts.pred_obj(),
-        pred_pred: Matrix3::stacked(&[&category_matrix(&preds), &counts.predicate_cooccurrence()]),
-        obj_obj_types: vec![et("stats_subject_object", D), et("stats_object_subject", D), et("stats_cooccurrence", D)],
-        obj_pred_types: vec![et("stats_subject_of", D), et("stats_object_of", D)],
-        pred_obj_types: vec![et("stats_predicate_has_subject", D), et("stats_predicate_has_object", D)],
-        pred_pred_types: vec![et("category", EdgeSource::Manual), et("stats_predicate_cooccurrence", D)],
-        obj_embedding: features.obj,
-        pred_embedding: features.pred,
-        embedding_dim: glove.dim,
-    };
+    let blocks = [
+        (
+            Matrix3::stacked(&[&oo.layer(0), &oo.layer(1), &counts.cooccurrence()]),
+            vec![et("stats_subject_object", D), et("stats_object_subject", D), et("stats_cooccurrence", D)],
+        ),
+        (counts.obj_pred(), vec![et("stats_subject_of", D), et("stats_object_of", D)]),
+        (counts.pred_obj(), vec![et("stats_predicate_has_subject", D), et("stats_predicate_has_object", D)]),
+        (
+            Matrix3::stacked(&[&category_matrix(&preds), &counts.predicate_cooccurrence()]),
+            vec![et("category", EdgeSource::Manual), et("stats_predicate_cooccurrence", D)],
+        ),
+    ];
+    let kg = KnowledgeGraph::new(setting, KgVariant::Stats, blocks, [features.obj, features.pred], glove.dim);
     kg.validate()?;
     let rec = file_record(
         "3dssg",

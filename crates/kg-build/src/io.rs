@@ -7,7 +7,6 @@
 //! lists, node order) and `edge_types` (JSON: block → list of {name, source}, stacking order).
 
 use crate::error::{KgError, Result};
-use crate::glove::GloveTable;
 use crate::graph::{EdgeType, KgVariant, KnowledgeGraph, Matrix3};
 use crate::sources::{KgManifest, SourceRecord, TensorInfo};
 use ksgn_plumbing::write_atomic;
@@ -23,6 +22,36 @@ fn f32_bytes(v: &[f32]) -> Vec<u8> {
 }
 
 impl KnowledgeGraph {
+    /// The one constructor: the four blocks `[obj_obj, obj_pred, pred_obj, pred_pred]`, each a
+    /// matrix with its edge types in stacking order, and the node features `[C, D]` (classes)
+    /// and `[R+1, D]` (predicates). It does not validate: a graph for a setting is checked with
+    /// [`KnowledgeGraph::validate`], a test graph of other sizes is not.
+    pub fn new(
+        setting: Setting,
+        variant: KgVariant,
+        blocks: [(Matrix3, Vec<EdgeType>); 4],
+        [obj_embedding, pred_embedding]: [Vec<f32>; 2],
+        embedding_dim: usize,
+    ) -> KnowledgeGraph {
+        let [(obj_obj, obj_obj_types), (obj_pred, obj_pred_types), (pred_obj, pred_obj_types), (pred_pred, pred_pred_types)] =
+            blocks;
+        KnowledgeGraph {
+            setting,
+            variant,
+            obj_obj,
+            obj_pred,
+            pred_obj,
+            pred_pred,
+            obj_obj_types,
+            obj_pred_types,
+            pred_obj_types,
+            pred_pred_types,
+            obj_embedding,
+            pred_embedding,
+            embedding_dim,
+        }
+    }
+
     /// `(block name, matrix, types)` in file order.
     pub fn blocks(&self) -> [(&'static str, &Matrix3, &[EdgeType]); 4] {
         [
@@ -76,46 +105,10 @@ impl KnowledgeGraph {
         if from.setting != setting {
             return Err(KgError::Invalid(format!("internal graph for {setting} from a {} graph", from.setting)));
         }
-        let zero = |m: &Matrix3| Matrix3::zeros(m.k, m.rows, m.cols);
-        Ok(KnowledgeGraph {
-            setting,
-            variant: KgVariant::Internal,
-            obj_obj: zero(&from.obj_obj),
-            obj_pred: zero(&from.obj_pred),
-            pred_obj: zero(&from.pred_obj),
-            pred_pred: zero(&from.pred_pred),
-            obj_obj_types: from.obj_obj_types.clone(),
-            obj_pred_types: from.obj_pred_types.clone(),
-            pred_obj_types: from.pred_obj_types.clone(),
-            pred_pred_types: from.pred_pred_types.clone(),
-            obj_embedding: from.obj_embedding.clone(),
-            pred_embedding: from.pred_embedding.clone(),
-            embedding_dim: from.embedding_dim,
-        })
-    }
-
-    /// The internal graph with GloVe features straight from a table (the external graph's
-    /// shapes and edge types).
-    pub fn internal_from_glove(setting: Setting, glove: &GloveTable) -> KnowledgeGraph {
-        let l = setting.labels();
-        let (c, p) = (l.n_classes(), l.n_predicates() + 1);
-        let [oot, opt, pot, ppt] = crate::build::external_edge_types();
-        let features = crate::embedding::embed_nodes(glove, &l.classes, &l.kg_predicate_names());
-        KnowledgeGraph {
-            setting,
-            variant: KgVariant::Internal,
-            obj_obj: Matrix3::zeros(oot.len(), c, c),
-            obj_pred: Matrix3::zeros(opt.len(), c, p),
-            pred_obj: Matrix3::zeros(pot.len(), p, c),
-            pred_pred: Matrix3::zeros(ppt.len(), p, p),
-            obj_obj_types: oot,
-            obj_pred_types: opt,
-            pred_obj_types: pot,
-            pred_pred_types: ppt,
-            obj_embedding: features.obj,
-            pred_embedding: features.pred,
-            embedding_dim: glove.dim,
-        }
+        let zero = |m: &Matrix3, t: &[EdgeType]| (Matrix3::zeros(m.k, m.rows, m.cols), t.to_vec());
+        let blocks = from.blocks().map(|(_, m, t)| zero(m, t));
+        let features = [from.obj_embedding.clone(), from.pred_embedding.clone()];
+        Ok(KnowledgeGraph::new(setting, KgVariant::Internal, blocks, features, from.embedding_dim))
     }
 
     fn tensor_list(&self) -> Vec<(String, Vec<usize>, &[f32], String)> {
@@ -255,21 +248,13 @@ impl KnowledgeGraph {
         let (es, obj_embedding) = tensor("obj_embedding", 2)?;
         let (_, pred_embedding) = tensor("pred_embedding", 2)?;
         let mut take = |n: &str| types.remove(n).ok_or_else(|| bad(format!("edge types of '{n}' missing")));
-        let kg = KnowledgeGraph {
-            setting,
-            variant,
-            obj_obj: m3("obj_obj")?,
-            obj_pred: m3("obj_pred")?,
-            pred_obj: m3("pred_obj")?,
-            pred_pred: m3("pred_pred")?,
-            obj_obj_types: take("obj_obj")?,
-            obj_pred_types: take("obj_pred")?,
-            pred_obj_types: take("pred_obj")?,
-            pred_pred_types: take("pred_pred")?,
-            obj_embedding,
-            pred_embedding,
-            embedding_dim: es[1],
-        };
+        let blocks = [
+            (m3("obj_obj")?, take("obj_obj")?),
+            (m3("obj_pred")?, take("obj_pred")?),
+            (m3("pred_obj")?, take("pred_obj")?),
+            (m3("pred_pred")?, take("pred_pred")?),
+        ];
+        let kg = KnowledgeGraph::new(setting, variant, blocks, [obj_embedding, pred_embedding], es[1]);
         kg.validate().map_err(|e| KgError::Inconsistent { file: path.to_path_buf(), source: Box::new(e) })?;
         Ok(kg)
     }

@@ -35,7 +35,7 @@ pub mod stats;
 pub mod vg;
 pub mod wordnet;
 
-pub use build::{build_external, build_stats, build_stats_with};
+pub use build::{build_external, build_stats, build_stats_with, external_edge_types};
 pub use coverage::CoverageReport;
 pub use error::KgError;
 pub use graph::{EdgeSource, EdgeType, KgVariant, KnowledgeGraph, Matrix3};

@@ -2,7 +2,7 @@
 //! model-independent checks every model's tests run.
 
 use crate::{build_model, ModelConfig, SceneBatch, SceneGraphModel};
-use ksgn_kg_build::graph::{EdgeSource, EdgeType, Matrix3};
+use ksgn_kg_build::graph::Matrix3;
 use ksgn_kg_build::{KgVariant, KnowledgeGraph};
 use tch::{nn, nn::OptimizerConfig, Device, Kind, Tensor};
 
@@ -79,10 +79,6 @@ impl LocalRng {
     }
 }
 
-fn et(name: &str, source: EdgeSource) -> EdgeType {
-    EdgeType { name: name.into(), source }
-}
-
 /// A small random knowledge graph for `N_CLASSES` / `N_PRED` (seeded).
 pub fn test_kg(variant: KgVariant, seed: i64) -> KnowledgeGraph {
     sized_kg(variant, N_CLASSES as usize, N_PRED as usize, 6, 0.5, seed)
@@ -95,25 +91,15 @@ pub fn sized_kg(variant: KgVariant, c: usize, r: usize, d: usize, density: f32, 
     let r1 = r + 1;
     let mut pred_embedding = rng.vec(r1 * d);
     pred_embedding[..d].iter_mut().for_each(|v| *v = 0.0); // `none` = zero row
-    KnowledgeGraph {
-        setting: ksgn_vocab::Setting::O27R7,
-        variant,
-        obj_obj: rng.matrix(3, c, c, density),
-        obj_pred: rng.matrix(1, c, r1, density),
-        pred_obj: rng.matrix(1, r1, c, density),
-        pred_pred: rng.matrix(2, r1, r1, density),
-        obj_obj_types: vec![
-            et("vg_subject_object", EdgeSource::VisualGenome),
-            et("vg_object_subject", EdgeSource::VisualGenome),
-            et("conceptnet_related_to", EdgeSource::ConceptNet),
-        ],
-        obj_pred_types: vec![et("vg_subject_of", EdgeSource::VisualGenome)],
-        pred_obj_types: vec![et("vg_predicate_object", EdgeSource::VisualGenome)],
-        pred_pred_types: vec![et("category", EdgeSource::Manual), et("wordnet_wup", EdgeSource::WordNet)],
-        obj_embedding: rng.vec(c * d),
-        pred_embedding,
-        embedding_dim: d,
-    }
+    let [oo, op, po, pp] = ksgn_kg_build::external_edge_types();
+    let blocks = [
+        (rng.matrix(oo.len(), c, c, density), oo),
+        (rng.matrix(op.len(), c, r1, density), op),
+        (rng.matrix(po.len(), r1, c, density), po),
+        (rng.matrix(pp.len(), r1, r1, density), pp),
+    ];
+    let obj_embedding = rng.vec(c * d);
+    KnowledgeGraph::new(ksgn_vocab::Setting::O27R7, variant, blocks, [obj_embedding, pred_embedding], d)
 }
 
 /// A fresh VarStore and model from `cfg` with `tch::manual_seed(seed)`.

@@ -14,14 +14,8 @@ pub enum PredictError {
     /// or an object with too few points.
     #[error(transparent)]
     Prep(#[from] ksgn_pointcloud::PrepError),
-    #[error("{path}: byte {offset}: {msg}")]
-    Ply { path: PathBuf, offset: u64, msg: String },
     #[error("{path}: line {line}: {msg}")]
     PlyLine { path: PathBuf, line: usize, msg: String },
-    #[error("{path}: the vertex element has no instance property '{property}' (properties: {available}); pass the name of the per-vertex instance id with --instance-property")]
-    MissingInstanceProperty { path: PathBuf, property: String, available: String },
-    #[error("{path}: the vertex element has no property '{property}'")]
-    MissingProperty { path: PathBuf, property: String },
     #[error("{scan}: no object left after dropping instance 0 and objects with too few points")]
     NoObjects { scan: String },
     #[error("{path}: not a scan folder (no {ply}) and not a .ply file")]

@@ -7,7 +7,7 @@ use crate::input::{read_scan, scan_id_of};
 use crate::online::{list_frames, run_online};
 use crate::output::write_outputs;
 use crate::pipeline::one_shot_builder;
-use crate::ply_io::{class_color, read_segmented_ply};
+use crate::ply_io::{class_color, colored_ply_points};
 use crate::render::{check_xml, parse_dot, DotBinary, DotStatement, SvgRenderer};
 use crate::schema::validate_scene_graph;
 use ksgn_model::{build_model, KgMode, ModelConfig, ModelKind, SceneGraphModel};
@@ -168,9 +168,9 @@ fn dot_svg_and_ply_outputs_parse_back() {
     assert!(svg.contains("scan &lt;&quot;a&quot; &amp; &apos;b&apos;&gt;"));
     assert!(check_xml("<svg><g></svg>").is_err() && check_xml("<svg a=\"<\"/>").is_err());
     // PLY: every point, coloured by its object's predicted class.
-    let back = read_segmented_ply(&files.colored_ply, None).unwrap();
-    assert_eq!(back.positions, points.positions);
-    let colors = back.colors.unwrap();
+    let back = colored_ply_points(&std::fs::read_to_string(&files.colored_ply).unwrap());
+    assert_eq!(back.iter().map(|(p, _)| *p).collect::<Vec<_>>(), points.positions);
+    let colors: Vec<[u8; 3]> = back.iter().map(|(_, c)| *c).collect();
     for o in &graph.objects {
         let i = points.instances.iter().position(|&id| id == o.id).unwrap();
         assert_eq!(colors[i], class_color(o.class_index));
