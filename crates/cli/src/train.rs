@@ -26,8 +26,8 @@ pub struct TrainArgs {
     /// KSGN's knowledge-graph mode.
     #[arg(long, value_enum, ignore_case = true)]
     pub kg: Option<KgMode>,
-    /// The knowledge-graph file KSGN loads (written by `ksgn kg`, e.g.
-    /// `data/kg/o160r26-external.safetensors`); needed unless --kg none.
+    /// The knowledge-graph file KSGN loads (written by `ksgn kg --out kg` as
+    /// `kg/o160r26-external.safetensors`), relative to the working directory; needed unless --kg none.
     #[arg(long)]
     pub knowledge_graph: Option<PathBuf>,
     /// Label setting: o160r26 or o27r7 [default: o160r26]. With --config it must agree with the
@@ -103,8 +103,16 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<()> {
     };
     let mut cfg = match args.config.as_ref().or(saved.as_ref()) {
         Some(p) => {
-            let cfg = TrainConfig::load(p).with_context(|| format!("reading config {}", p.display()))?;
+            let mut cfg = TrainConfig::load(p).with_context(|| format!("reading config {}", p.display()))?;
             check_agrees_with_config(args, &cfg, p)?;
+            if let Some(dir) = saved.as_ref().and_then(|s| s.parent()) {
+                // The run's own config: its paths as its readers find them, from any directory.
+                let stored = cfg.clone();
+                let find =
+                    |p: &std::path::Path| ksgn_run::resolve_run_path(dir, &stored, p).unwrap_or_else(|| p.into());
+                cfg.data = find(&stored.data);
+                cfg.knowledge_graph = stored.knowledge_graph.as_deref().map(find);
+            }
             cfg
         }
         None => TrainConfig::preset(
@@ -123,6 +131,14 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<()> {
         }
     }
     if let Some(k) = &args.knowledge_graph {
+        // Relative to where the user typed it, whatever --out is.
+        if !k.is_file() {
+            anyhow::bail!(
+                "--knowledge-graph {} does not exist (resolved from the working directory {}); `ksgn kg --out <dir>` writes <dir>/<setting>-<variant>.safetensors",
+                k.display(),
+                std::env::current_dir().unwrap_or_default().display()
+            );
+        }
         cfg.knowledge_graph = Some(k.clone());
     }
     if let Some(d) = &args.data {
@@ -140,6 +156,7 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<()> {
     if let Some(i) = args.iterations {
         cfg.optim.iterations = i;
     }
+    anchor_paths(&mut cfg)?;
     if args.print_config {
         print!("{}", ksgn_run::template::commented(&cfg).context("a config key has no comment (a bug)")?);
         return Ok(());
@@ -163,6 +180,24 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<()> {
         .into());
     }
     println!("{}", summary.describe());
+    Ok(())
+}
+
+/// A saved config's relative paths are relative to the directory its relative `out` is relative
+/// to (`ksgn_run`'s `resolve`: a reader finds that directory from the run directory's path). With
+/// an absolute `out`, or one that climbs with `..`, no such directory can be recovered, so the
+/// data and knowledge-graph paths are stored absolute.
+fn anchor_paths(cfg: &mut TrainConfig) -> anyhow::Result<()> {
+    use std::path::Component;
+    let plain = cfg.out.components().all(|c| matches!(c, Component::Normal(_) | Component::CurDir));
+    if plain {
+        return Ok(());
+    }
+    let absolute = |p: &std::path::Path| std::path::absolute(p).with_context(|| format!("resolving {}", p.display()));
+    cfg.data = absolute(&cfg.data)?;
+    if let Some(k) = &cfg.knowledge_graph {
+        cfg.knowledge_graph = Some(absolute(k)?);
+    }
     Ok(())
 }
 
@@ -263,9 +298,14 @@ pub struct ReproduceArgs {
     /// Runs trained at once, each in its own `ksgn train` process (default: the number of cores).
     #[arg(long)]
     pub jobs: Option<usize>,
-    /// Output directory of tables, plots, runs and README.md.
+    /// Output directory of tables, plots, runs and README.md, and of the synthetic default
+    /// dataset (`<out>/data/synth-default`, about 2 GB) unless --data-dir names another place.
     #[arg(long, default_value = "results")]
     pub out: PathBuf,
+    /// Where the synthetic default dataset is generated (default `<out>/data/synth-default`);
+    /// the start of the study names it.
+    #[arg(long, conflicts_with = "data")]
+    pub data_dir: Option<PathBuf>,
     /// Add the ablation table (KG none/internal/stats/external, without each source, T = 1, 2, 3).
     #[arg(long)]
     pub ablate: bool,
@@ -330,6 +370,7 @@ pub fn run_reproduce(args: &ReproduceArgs) -> anyhow::Result<()> {
         device: args.device,
         annotations: args.annotations.clone(),
         cache: args.cache.clone(),
+        data_dir: args.data_dir.clone(),
     };
     let exe = std::env::current_exe().context("locating the ksgn executable")?;
     let report = if let Some(dir) = &args.plan {

@@ -47,7 +47,28 @@ fn knowledge_graph_flag_reaches_the_run_config() {
         &"--quiet",
     ]);
     assert_ne!(r.code, Some(0), "{}", r.describe());
-    assert!(r.stderr.contains("absent-kg.safetensors") && r.stderr.contains("knowledge graph"), "{}", r.describe());
+    // A relative or absolute path on the command line is the user's, from where they typed it.
+    assert!(r.stderr.contains("absent-kg.safetensors") && r.stderr.contains("working directory"), "{}", r.describe());
+    assert!(!out.exists(), "a refused run wrote {}", out.display());
+    // A file that is there reaches the config (and is then refused as no knowledge graph).
+    std::fs::write(&kg, b"not a graph").unwrap();
+    let r = ksgn(&[
+        &"train",
+        &"--model",
+        &"ksgn",
+        &"--kg",
+        &"external",
+        &"--knowledge-graph",
+        &kg,
+        &"--data",
+        &data,
+        &"--out",
+        &out,
+        &"--iterations",
+        &"2",
+        &"--quiet",
+    ]);
+    assert_ne!(r.code, Some(0), "{}", r.describe());
     let saved = std::fs::read_to_string(out.join("config.toml")).unwrap();
     assert!(saved.contains("absent-kg.safetensors"), "{saved}");
 }

@@ -32,8 +32,13 @@ pub enum RunError {
     MissingTensor { file: PathBuf, name: String },
     #[error("checkpoint {}: tensor {name} is not one of the model's", file.display())]
     UnexpectedTensor { file: PathBuf, name: String },
-    #[error("{}: the knowledge graph is missing (build it with `ksgn kg`, or fix `knowledge_graph` in the run's config.toml)", path.display())]
-    MissingKnowledgeGraph { path: PathBuf },
+    /// `tried`: where a relative path was looked for (empty: it is there but not a file).
+    #[error("knowledge graph {} does not exist{} (build it with `ksgn kg`, or fix `knowledge_graph` in the run's config.toml)", path.display(), if tried.is_empty() { String::new() } else { format!(" (resolved from: {tried})") })]
+    MissingKnowledgeGraph { path: PathBuf, tried: String },
+    #[error("data {} does not exist (resolved from: {tried}); pass `--data <dataset root or prep cache>`", path.display())]
+    MissingData { path: PathBuf, tried: String },
+    #[error("prep cache {} was prepared otherwise than the run's [prep] states ({differ}); prepare a matching cache with `ksgn prep {flags} …`, or pass the dataset root as --data (prepared to match)", cache.display())]
+    PrepMismatch { cache: PathBuf, differ: String, flags: String },
     #[error("knowledge graph {}", path.display())]
     KnowledgeGraph {
         path: PathBuf,

@@ -10,7 +10,8 @@
 //! ```
 //!
 //! [`load_model`] is the one way to get a trained model back: it reads the config, resolves the
-//! knowledge graph (as written, else relative to the run), checks the graph's setting, builds the
+//! knowledge graph (see `load::resolve`: relative paths resolve from where the run was created,
+//! from any working directory), checks the graph's setting, builds the
 //! model and loads the weights, checked against the run ([`checkpoint::load_weights`]).
 
 pub mod checkpoint;
@@ -23,5 +24,6 @@ pub mod template;
 pub use config::{Preset, TrainConfig};
 pub use error::{Result, RunError};
 pub use load::{
-    build_run_model, load_knowledge_graph, load_model, open_dataset, run_identity, Expect, LoadedModel, CONFIG_FILE,
+    build_run_model, load_knowledge_graph, load_model, open_dataset, resolve_data, resolve_run_path, run_identity,
+    Expect, LoadedModel, CONFIG_FILE,
 };

@@ -51,18 +51,44 @@ impl LoadedModel {
     }
 }
 
-/// A path of a run's config: as written when it exists (or is absolute); else relative to where
-/// the run was created — `run_dir` without the config's own relative `out` at its end — so the
-/// committed runs work from any working directory; else relative to the run directory, so a run
-/// directory can be moved together with what it names.
-fn resolve(run_dir: &Path, out: &Path, path: &Path) -> PathBuf {
+/// A path of a run's config, and where it was looked for when it exists nowhere.
+///
+/// Paths in a saved `config.toml` are absolute, or relative to the directory the run was created
+/// from: the directory that `out` is relative to (the working directory of `ksgn train` and of
+/// the study, which store them so; committed runs too). A reader recovers that directory from the
+/// run directory's own path (`run_dir` without `out` at its end), so the paths resolve from any
+/// working directory. Looked for in order, the first that exists wins: as written (relative to
+/// the working directory), relative to where the run was created, relative to the run directory
+/// (a run moved together with what it names).
+fn resolve(run_dir: &Path, out: &Path, path: &Path) -> std::result::Result<PathBuf, Unresolved> {
     if path.is_absolute() || path.exists() {
-        return path.to_path_buf();
+        return if path.exists() { Ok(path.to_path_buf()) } else { Err(Unresolved { tried: vec![path.into()] }) };
     }
+    let cwd = std::env::current_dir().unwrap_or_default();
     let created_in = out.is_relative().then(|| strip_suffix(run_dir, out)).flatten();
-    match created_in.map(|base| base.join(path)) {
-        Some(p) if p.exists() => p,
-        _ => run_dir.join(path),
+    let mut tried = vec![cwd.join(path)];
+    for base in created_in.into_iter().chain([run_dir.to_path_buf()]) {
+        let p = base.join(path);
+        if p.exists() {
+            return Ok(p);
+        }
+        let abs = if p.is_absolute() { p } else { cwd.join(p) };
+        if !tried.contains(&abs) {
+            tried.push(abs);
+        }
+    }
+    Err(Unresolved { tried })
+}
+
+/// Where a config's path was looked for: every candidate, the likeliest first.
+struct Unresolved {
+    tried: Vec<PathBuf>,
+}
+
+impl Unresolved {
+    /// The candidates, comma-separated.
+    fn describe(&self) -> String {
+        self.tried.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", ")
     }
 }
 
@@ -93,9 +119,10 @@ fn knowledge_graph_file(cfg: &TrainConfig, run_dir: &Path) -> Result<Option<Path
             "KSGN with kg_mode {mode:?} needs a knowledge graph: `--knowledge-graph <file>` or `knowledge_graph = <file>` in the config (built by `ksgn kg` or `ksgn reproduce`)"
         ),
     })?;
-    let path = resolve(run_dir, &cfg.out, path);
+    let path = resolve(run_dir, &cfg.out, path)
+        .map_err(|u| RunError::MissingKnowledgeGraph { path: path.clone(), tried: u.describe() })?;
     if !path.is_file() {
-        return Err(RunError::MissingKnowledgeGraph { path });
+        return Err(RunError::MissingKnowledgeGraph { path, tried: String::new() });
     }
     Ok(Some(path))
 }
@@ -138,23 +165,75 @@ pub fn run_identity(cfg: &TrainConfig, run_dir: &Path) -> Result<RunIdentity> {
     })
 }
 
-/// The prepared scans of a run: `data` is a prep cache directory (with `manifest.json`) or a
-/// dataset root, prepared into `<data>/.ksgn-cache` (reused while nothing changes).
-pub fn open_dataset(cfg: &TrainConfig, progress: bool) -> Result<PreparedDataset> {
-    let prep_err = |source| RunError::Prep { data: cfg.data.clone(), source };
-    if cfg.data.join("manifest.json").exists() {
-        let ds = PreparedDataset::open(&cfg.data).map_err(prep_err)?;
+/// The run's `data` resolved as its other paths are (see [`resolve`]); `run_dir` is where the
+/// run is (its `config.toml`). A path that exists nowhere is an error naming where it was looked.
+pub fn resolve_data(cfg: &TrainConfig, run_dir: &Path) -> Result<PathBuf> {
+    resolve(run_dir, &cfg.out, &cfg.data)
+        .map_err(|u| RunError::MissingData { path: cfg.data.clone(), tried: u.describe() })
+}
+
+/// A path of the config saved in `run_dir` (its `data`, its knowledge graph) as the run's readers
+/// find it (see [`resolve`]); `None` where it exists nowhere.
+pub fn resolve_run_path(run_dir: &Path, cfg: &TrainConfig, path: &Path) -> Option<PathBuf> {
+    resolve(run_dir, &cfg.out, path).ok()
+}
+
+/// The prepared scans of a run: `data` (resolved by [`resolve_data`]) is a prep cache directory
+/// (with `manifest.json`) or a dataset root, prepared into `<data>/.ksgn-cache` (reused while
+/// nothing changes). A prep cache must have been prepared as the run's `[prep]` says: a run
+/// trained on other samples than its config states is refused ([`check_prep`]).
+pub fn open_dataset(cfg: &TrainConfig, run_dir: &Path, progress: bool) -> Result<PreparedDataset> {
+    let data = resolve_data(cfg, run_dir)?;
+    let prep_err = |source| RunError::Prep { data: data.clone(), source };
+    let wanted = cfg.prep.prep_config(cfg.setting);
+    if data.join("manifest.json").exists() {
+        let ds = PreparedDataset::open(&data).map_err(prep_err)?;
         if ds.config.setting != cfg.setting {
             return Err(RunError::Mismatch {
-                path: cfg.data.clone(),
+                path: data.clone(),
                 expected: format!("a prep cache of setting {}", cfg.setting),
                 found: format!("setting {}", ds.config.setting),
             });
         }
+        check_prep(&data, &ds.config, &wanted)?;
         return Ok(ds);
     }
-    let cache = cfg.data.join(".ksgn-cache");
-    ksgn_pointcloud::cache::prepare(&cfg.data, &cfg.prep.prep_config(cfg.setting), &cache, progress).map_err(prep_err)
+    let cache = data.join(".ksgn-cache");
+    ksgn_pointcloud::cache::prepare(&data, &wanted, &cache, progress).map_err(prep_err)
+}
+
+/// Refuses a prep cache whose samples differ from what the run's `[prep]` states, naming each
+/// difference with both values and the `ksgn prep` flags that prepare a matching cache.
+fn check_prep(cache: &Path, found: &PrepConfig, wanted: &PrepConfig) -> Result<()> {
+    let rule = |r: &ksgn_pointcloud::config::EdgeRule| format!("{} {} m", r.name(), r.metres());
+    let edges = |n: Option<usize>| n.map_or("no cap".to_string(), |n| n.to_string());
+    let fields = [
+        ("points per object", found.points_per_object.to_string(), wanted.points_per_object.to_string()),
+        ("points per union", found.points_per_union.to_string(), wanted.points_per_union.to_string()),
+        ("candidate-edge rule", rule(&found.edge_rule), rule(&wanted.edge_rule)),
+        ("rgb channels", found.use_rgb.to_string(), wanted.use_rgb.to_string()),
+        ("edges per scan", edges(found.max_edges_per_scan), edges(wanted.max_edges_per_scan)),
+    ];
+    let differ: Vec<String> = fields
+        .iter()
+        .filter(|(_, a, b)| a != b)
+        .map(|(what, a, b)| format!("{what}: the cache has {a}, the run's config {b}"))
+        .collect();
+    if differ.is_empty() {
+        return Ok(());
+    }
+    let mut flags = format!(
+        "--setting {} --points {} --union-points {} --edge-rule {} --edge-m {}",
+        wanted.setting,
+        wanted.points_per_object,
+        wanted.points_per_union,
+        wanted.edge_rule.name(),
+        wanted.edge_rule.metres()
+    );
+    if wanted.use_rgb {
+        flags.push_str(" --rgb");
+    }
+    Err(RunError::PrepMismatch { cache: cache.to_path_buf(), differ: differ.join("; "), flags })
 }
 
 /// Builds the config's model under `vs` (KSGN gets its knowledge graph).
@@ -215,7 +294,7 @@ mod tests {
 
     /// A run created as `results/runs/x` from `/repo` and opened as `/repo/sub/../results/runs/x`
     /// from elsewhere finds `/repo`'s files; a run directory whose path does not end in its `out`
-    /// (moved) looks beside itself.
+    /// (moved) looks beside itself; a path found nowhere names every place it was looked for.
     #[test]
     fn relative_paths_resolve_from_where_the_run_was_created() {
         let t = tempfile::tempdir().unwrap();
@@ -225,9 +304,14 @@ mod tests {
         std::fs::write(repo.join("results/kg/g.safetensors"), b"").unwrap();
         let run = repo.join("sub/../results/runs/x");
         let (out, kg) = (Path::new("results/runs/x"), Path::new("results/kg/g.safetensors"));
-        assert!(super::resolve(&run, out, kg).exists());
+        assert!(super::resolve(&run, out, kg).ok().unwrap().exists());
         let moved = t.path().join("elsewhere/run");
-        assert_eq!(super::resolve(&moved, out, kg), moved.join(kg));
+        std::fs::create_dir_all(moved.join("results/kg")).unwrap();
+        std::fs::write(moved.join(kg), b"").unwrap();
+        assert_eq!(super::resolve(&moved, out, kg).ok(), Some(moved.join(kg)));
+        let missing = super::resolve(&run, out, Path::new("data/d")).err().unwrap().describe();
+        assert!(missing.contains(&repo.join("sub/../results/runs/x/data/d").display().to_string()), "{missing}");
+        assert!(missing.contains(&repo.join("sub/../data/d").display().to_string()), "{missing}");
         assert_eq!(super::strip_suffix(Path::new("/a/b/c"), Path::new("./b/c")), Some("/a".into()));
         assert_eq!(super::strip_suffix(Path::new("/a/b/c"), Path::new("x/c")), None);
     }

@@ -26,6 +26,13 @@ pub enum TrainError {
     BadSample { scan_id: String, msg: String },
     #[error("the validation metrics have no '{name}' (available: {available})")]
     UnknownMetric { name: String, available: String },
+    /// An evaluation split without ground-truth relationships (3DSSG publishes none for its test
+    /// scans): its RE would be NaN and its predicate recalls would score "none" edges only.
+    #[error("split {split} of {} has no annotated relationships, so nothing to evaluate (splits with relationships: {annotated}){hint}", data.display())]
+    UnannotatedSplit { split: &'static str, data: PathBuf, annotated: String, hint: String },
+    /// A headline metric came out NaN: there was nothing to score.
+    #[error("{metric} is NaN on split {split} of {}: no ground truth to score", data.display())]
+    NanMetric { metric: &'static str, split: &'static str, data: PathBuf },
     #[error("no training scans")]
     NoTrainingScans,
 }

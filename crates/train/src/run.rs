@@ -1,7 +1,7 @@
 //! One training run from a [`TrainConfig`], and the evaluation of a finished run's checkpoint.
 
 use crate::engine::{self, LoopHooks, ModelFactory, Progress, SceneSampler};
-use crate::error::Result;
+use crate::error::{Result, TrainError};
 use crate::validate::{predict_scans, EvalValidator};
 use ksgn_eval::{EvalConfig, Metrics};
 use ksgn_kg_build::KnowledgeGraph;
@@ -71,6 +71,9 @@ pub fn train(cfg: &TrainConfig, opts: &RunOptions) -> Result<RunSummary> {
     // First: a device this machine lacks is refused before the run directory is touched.
     let device = opts.device.resolve()?;
     tch::set_num_threads(cfg.threads.max(1) as i32);
+    // Before the run directory is written: a prep cache prepared otherwise than `cfg.prep` is
+    // refused here, so a config.toml states the samples its run trained on.
+    let ds = open_dataset(cfg, &cfg.out, opts.progress != Progress::Hidden)?;
     ksgn_plumbing::create_dir_all(&cfg.out)?;
     let _lock = ksgn_plumbing::lock_run_dir(&cfg.out).map_err(ksgn_run::RunError::from)?;
     let config_path = cfg.out.join("config.toml");
@@ -91,7 +94,6 @@ pub fn train(cfg: &TrainConfig, opts: &RunOptions) -> Result<RunSummary> {
     if !resuming {
         cfg.save(&config_path)?;
     }
-    let ds = open_dataset(cfg, opts.progress != Progress::Hidden)?;
     let train_scans = ds.load_split(Split::Train)?;
     let val_scans = ds.load_split(Split::Validation)?;
     let kg = load_knowledge_graph(cfg, &cfg.out)?;
@@ -180,14 +182,24 @@ pub fn evaluate_checkpoint(
     let loaded = load_model(run_dir, &Expect::default(), device.resolve()?)?.at_precision(precision);
     let mut cfg = loaded.config.clone();
     if let Some(data) = data {
-        cfg.data = data.to_path_buf();
+        // Given on the command line: relative to the working directory.
+        cfg.data = std::path::absolute(data).map_err(ksgn_plumbing::IoError::at(data))?;
     }
     tch::set_num_threads(cfg.threads.max(1) as i32);
-    let ds = open_dataset(&cfg, false)?;
+    let ds = open_dataset(&cfg, run_dir, false)?;
+    check_annotated(&ds, split)?;
     let scans = ds.load_split(split)?;
+    if scans.iter().all(|s| s.gt_triplets.is_empty()) {
+        return Err(unannotated(&ds, split));
+    }
     let labels = cfg.setting.labels();
     let preds = predict_scans(loaded.model.as_ref(), &scans, labels.n_classes())?;
     let m = ksgn_eval::evaluate(&preds, labels, &EvalConfig::default())?;
+    for (metric, v) in [("RE", m.re), ("Obj@1", m.obj_at_1)] {
+        if v.is_nan() {
+            return Err(TrainError::NanMetric { metric, split: split.name(), data: ds.dir.clone() });
+        }
+    }
     ksgn_plumbing::create_dir_all(out)?;
     m.write_csv(out.join("metrics.csv"))?;
     m.write_per_class_csv(out.join("per_class.csv"))?;
@@ -199,4 +211,33 @@ pub fn evaluate_checkpoint(
     // Last: the study takes metrics.json as the mark of a finished evaluation.
     m.write_json(out.join("metrics.json"))?;
     Ok(m)
+}
+
+/// Refuses, before loading it, a split whose prep summary counts no ground-truth triplet.
+fn check_annotated(ds: &ksgn_pointcloud::cache::PreparedDataset, split: Split) -> Result<()> {
+    match ds.summary.splits.get(split.name()) {
+        Some(s) if s.gt_triplets == 0 => Err(unannotated(ds, split)),
+        _ => Ok(()),
+    }
+}
+
+/// The error of an evaluation split without relationships, naming the splits that have them and
+/// the flag that picks validation (3DSSG's evaluation split) when it is one.
+fn unannotated(ds: &ksgn_pointcloud::cache::PreparedDataset, split: Split) -> TrainError {
+    let annotated: Vec<&'static str> = Split::ALL
+        .into_iter()
+        .filter(|s| ds.summary.splits.get(s.name()).is_some_and(|c| c.gt_triplets > 0))
+        .map(|s| s.name())
+        .collect();
+    let hint = if split != Split::Validation && annotated.contains(&Split::Validation.name()) {
+        "; evaluate with `--split val` (3DSSG publishes no test annotations)".to_string()
+    } else {
+        String::new()
+    };
+    TrainError::UnannotatedSplit {
+        split: split.name(),
+        data: ds.dir.clone(),
+        annotated: if annotated.is_empty() { "none".into() } else { annotated.join(", ") },
+        hint,
+    }
 }
