@@ -30,7 +30,7 @@ say() { printf '[device-check] %s\n' "$*"; }
 # device (the engine copies them over), but a GPU draws other dropout masks than the CPU.
 for model in sgpn sgfn ksgn; do
     extra=()
-    [ "$model" = ksgn ] && extra=(--kg external --knowledge-graph "$WORK/kg/kg_o160r26_external.safetensors")
+    [ "$model" = ksgn ] && extra=(--kg external --knowledge-graph "$WORK/kg/o160r26-external.safetensors")
     "$KSGN" train --model "$model" "${extra[@]}" --preset quick --data "$WORK/data" --seed 1 --threads 1 \
         --iterations "$ITERATIONS" --print-config | sed -E 's/^([a-z_]*dropout) = .*/\1 = 0.0/' > "$WORK/$model.toml"
 done

@@ -2,7 +2,10 @@
 
 use anyhow::Context;
 use ksgn_kg_build::{build_external, build_stats_with, write_report, KgSources, KnowledgeGraph};
+use ksgn_pointcloud::cache::DatasetRoots;
+use ksgn_vocab::formats::Split;
 use ksgn_vocab::Setting;
+use std::collections::HashSet;
 use std::path::PathBuf;
 
 /// Which knowledge graph to write.
@@ -76,10 +79,19 @@ pub struct KgArgs {
     pub variant: KgVariantArg,
     #[command(flatten)]
     pub sources: KgSourceArgs,
-    /// 3DSSG relationships json with per-scan objects (for --variant stats).
+    /// 3DSSG relationships json with per-scan objects (for --variant stats). Only the training
+    /// split's scans are counted: those the dataset's split lists name (see --scans).
     #[arg(long)]
     pub stats_relationships: Option<PathBuf>,
-    /// Also export every tensor as .npy into <out>/npy_<setting>_<variant>/.
+    /// With --variant stats: the 3RScan root whose split lists (split files, else 3RScan.json)
+    /// name the training scans (default: the folder of --stats-relationships, the synthetic
+    /// layout); --annotations names the 3DSSG folder when it is another.
+    #[arg(long, requires = "stats_relationships")]
+    pub scans: Option<PathBuf>,
+    /// With --scans: the 3DSSG folder holding the split files (default: --scans).
+    #[arg(long, requires = "scans")]
+    pub annotations: Option<PathBuf>,
+    /// Also export every tensor as .npy into <out>/<setting>-<variant>-npy/.
     #[arg(long)]
     pub npy: bool,
     /// Hide progress output.
@@ -118,24 +130,50 @@ pub fn run(args: &KgArgs) -> anyhow::Result<()> {
                 .stats_relationships
                 .as_ref()
                 .context("--variant stats needs --stats-relationships <3DSSG relationships json>")?;
-            let (kg, m) = build_stats_with(args.setting, path, None, &sources)
+            let train = training_scans(args, path)?;
+            let (kg, m) = build_stats_with(args.setting, path, Some(&train), &sources)
                 .with_context(|| format!("building statistics from {}", path.display()))?;
             (kg, m, Default::default())
         }
     };
     std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
-    let stem = format!("{}_{}", args.setting.name(), format!("{:?}", args.variant).to_lowercase());
-    let file = args.out.join(format!("kg_{stem}.safetensors"));
+    let stem = format!("{}-{}", args.setting.name(), format!("{:?}", args.variant).to_lowercase());
+    let file = args.out.join(format!("{stem}.safetensors"));
     kg.save(&file).with_context(|| format!("writing {}", file.display()))?;
     let written = write_report(&kg, &manifest, &coverage, &args.out).context("writing the report")?;
     if args.npy {
-        let dir = args.out.join(format!("npy_{stem}"));
+        let dir = args.out.join(format!("{stem}-npy"));
         kg.export_npy(&dir).with_context(|| format!("exporting .npy into {}", dir.display()))?;
     }
     if !args.quiet {
         eprintln!("wrote {} and {} report files to {}", file.display(), written.len(), args.out.display());
     }
     Ok(())
+}
+
+/// The training scans of the dataset that `relationships` annotates, from its split lists: the
+/// statistics graph must hold nothing of validation or test annotations.
+fn training_scans(args: &KgArgs, relationships: &std::path::Path) -> anyhow::Result<HashSet<String>> {
+    let beside = relationships.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(std::path::Path::new("."));
+    let roots = match &args.scans {
+        Some(scans) => DatasetRoots::new(scans, args.annotations.as_deref()),
+        None => DatasetRoots::new(beside, None),
+    };
+    let train: HashSet<String> = ksgn_pointcloud::cache::list_scans(&roots)
+        .with_context(|| {
+            format!(
+                "finding the training scans of {} (only they are counted): pass --scans <3RScan root> [--annotations <3DSSG folder>] whose split lists name them",
+                relationships.display()
+            )
+        })?
+        .into_iter()
+        .filter(|(split, _)| *split == Split::Train)
+        .map(|(_, id)| id)
+        .collect();
+    if train.is_empty() {
+        anyhow::bail!("the split lists of {} name no training scan", roots.scans.display());
+    }
+    Ok(train)
 }
 
 /// `ksgn kg --probe`: the probe graph (`ksgn_kg_build::build_probe` of the generator's rules).
@@ -147,7 +185,8 @@ fn write_probe(args: &KgArgs, sources: &KgSources) -> anyhow::Result<()> {
         ksgn_kg_build::build_probe(args.setting, &ksgn_study::probe::rule_triplets(), sources)
             .context("building the knowledge probe's graph")?;
     std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
-    let file = args.out.join(format!("kg_{}_probe.safetensors", args.setting.name()));
+    // The study's name of the same graph (`<probe out>/kg/probe-external.safetensors`).
+    let file = args.out.join("probe-external.safetensors");
     kg.save(&file).with_context(|| format!("writing {}", file.display()))?;
     let written = write_report(&kg, &manifest, &coverage, &args.out).context("writing the report")?;
     if !args.quiet {

@@ -138,11 +138,16 @@ pub fn build_stats_with(
         embedding_dim: glove.dim,
     };
     kg.validate()?;
+    // What was counted, as it was: the training scans of a split list, or the whole file.
+    let what = match scans {
+        Some(train) => format!("3DSSG relationships, training split only ({} scans listed)", train.len()),
+        None => "3DSSG relationships, every scan of the file".to_string(),
+    };
     let rec = file_record(
         "3dssg",
         "file",
         relationships_json,
-        "3DSSG relationships (training annotations)",
+        &what,
         &format!("{n_scans} sub-graphs, {} distinct triplets", counts.triplets),
     )?;
     let manifest = kg.manifest(vec![rec, glove_rec]);

@@ -50,7 +50,8 @@ pub fn row_label(cfg: &TrainConfig) -> String {
 }
 
 /// The knowledge-graph file's stem when it is not one of the standard names of the run's mode
-/// (`<setting>-<graph>` of the study, `kg_<setting>_<graph>` of `ksgn kg`): a graph built with
+/// (`<setting>-<graph>`, written by the study and `ksgn kg`; `kg_<setting>_<graph>` of older
+/// `ksgn kg` runs): a graph built with
 /// other options (e.g. the study's `external-no-fallback`) makes its own row.
 fn graph_variation(cfg: &TrainConfig) -> Option<String> {
     let ModelConfig::Ksgn(k) = &cfg.model else { return None };
