@@ -66,6 +66,9 @@ pub struct ReproduceOptions {
     pub annotations: Option<PathBuf>,
     /// Where the prepared samples go (default `<data>/.ksgn-cache`, inside the dataset).
     pub cache: Option<PathBuf>,
+    /// Where the synthetic default dataset is generated when `data` is `None` (default
+    /// `<out>/`[`SYNTH_DEFAULT_DIR`]: everything the study writes is under `out`).
+    pub data_dir: Option<PathBuf>,
     /// Where the planned tasks train and evaluate (`--plan`); the launcher of an in-place study
     /// carries its own ([`Launcher::device`]).
     pub device: ksgn_model::DeviceChoice,
@@ -98,8 +101,18 @@ impl Launcher for InProcess {
     }
 }
 
-/// Where the synthetic default dataset is generated.
+/// Where the synthetic default dataset is generated, under the study's output directory.
 pub const SYNTH_DEFAULT_DIR: &str = "data/synth-default";
+
+/// The study's dataset root and whether it is the synthetic default (generated there): `data`,
+/// else `data_dir`, else `<out>/`[`SYNTH_DEFAULT_DIR`].
+pub fn dataset_root(opts: &ReproduceOptions) -> (PathBuf, bool) {
+    match (&opts.data, &opts.data_dir) {
+        (Some(d), _) => (d.clone(), false),
+        (None, Some(d)) => (d.clone(), true),
+        (None, None) => (opts.out.join(SYNTH_DEFAULT_DIR), true),
+    }
+}
 pub const SETTINGS: [Setting; 2] = [Setting::O160R26, Setting::O27R7];
 
 /// One training run of the study.
@@ -283,11 +296,14 @@ pub(crate) fn prepare_study(opts: &ReproduceOptions) -> Result<PreparedStudy> {
     let times_path = opts.out.join("stages.json");
     let mut times = StageTimes::load(&times_path);
     // 1. dataset
-    let (data_root, synthetic) = match &opts.data {
-        Some(d) => (d.clone(), false),
-        None => (PathBuf::from(SYNTH_DEFAULT_DIR), true),
-    };
+    let (data_root, synthetic) = dataset_root(opts);
     if synthetic {
+        if opts.progress {
+            eprintln!(
+                "[reproduce] synthetic default dataset: {} (generated once, then reused; --data-dir puts it elsewhere)",
+                data_root.display()
+            );
+        }
         timed(&mut times, &times_path, "dataset (synthetic default)", || {
             let cfg = ksgn_synth::SynthConfig::preset("default")?;
             let stats = ksgn_synth::stats::SceneStatistics::embedded();
@@ -860,6 +876,39 @@ mod tests {
     use ksgn_train::engine::{train_loop, LoopHooks, ModelFactory};
     use ksgn_train::testing::{random_scene, TinyModel};
     use ksgn_train::validate::{evaluate_scans, EvalValidator};
+
+    /// The synthetic default dataset goes under `--out` (not into the working directory), or
+    /// into `--data-dir`; a real dataset is used where it is.
+    #[test]
+    fn the_default_dataset_is_generated_under_out() {
+        let mut opts = ReproduceOptions {
+            preset: Preset::Quick,
+            data: None,
+            seeds: 1,
+            ablation_seeds: None,
+            threads: 1,
+            out: PathBuf::from("runs/study"),
+            ablate: false,
+            progress: false,
+            jobs: 1,
+            iterations: None,
+            validation_interval: None,
+            command: String::new(),
+            compare: None,
+            kg_sources: KgSources::default(),
+            plateau_check: false,
+            probe: false,
+            annotations: None,
+            cache: None,
+            data_dir: None,
+            device: ksgn_model::DeviceChoice::Cpu,
+        };
+        assert_eq!(dataset_root(&opts), (PathBuf::from("runs/study/data/synth-default"), true));
+        opts.data_dir = Some("elsewhere/synth".into());
+        assert_eq!(dataset_root(&opts), (PathBuf::from("elsewhere/synth"), true));
+        opts.data = Some("3RScan".into());
+        assert_eq!(dataset_root(&opts), (PathBuf::from("3RScan"), false));
+    }
 
     #[test]
     fn iteration_reaching_ninety_percent_of_the_final_value() {

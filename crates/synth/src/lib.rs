@@ -687,17 +687,7 @@ pub fn generate(
     let splits = assign_splits(n, cfg.split_fractions, cfg.seed);
     let sampler = scene::Sampler::new(stats);
     let file = cfg.blueprints.as_ref().map(|p| p.display().to_string()).unwrap_or_default();
-    let bar = indicatif::ProgressBar::new(n as u64);
-    if progress {
-        bar.set_style(
-            indicatif::ProgressStyle::with_template(
-                "synth {bar:40} {pos}/{len} scans [{elapsed_precise} < {eta_precise}]",
-            )
-            .unwrap(),
-        );
-    } else {
-        bar.set_draw_target(indicatif::ProgressDrawTarget::hidden());
-    }
+    let bar = GenerationProgress::start(n, out_root, progress);
     let results: Vec<Result<(SyntheticScan, usize, bool), SynthError>> = (0..n)
         .into_par_iter()
         .map(|i| {
@@ -720,11 +710,11 @@ pub fn generate(
                 keep_objects(&mut scan, &kept);
                 points = write::ply_vertex_count(&dir).unwrap_or(0);
             }
-            bar.inc(1);
+            bar.inc();
             Ok((scan, points, skipped))
         })
         .collect();
-    bar.finish_and_clear();
+    bar.finish();
     let mut scans = Vec::with_capacity(n);
     let (mut points, mut skipped) = (0, 0);
     for r in results {
@@ -741,6 +731,62 @@ pub fn generate(
         seconds: t0.elapsed().as_secs_f64(),
         stats_match: stats_match(stats, &scans),
     })
+}
+
+/// The progress of [`generate`], shown from its first second (a default dataset takes minutes):
+/// a bar with a steady tick on a terminal, plain lines on stderr otherwise (a log), one at the
+/// start, then at most one per [`GenerationProgress::LINE_INTERVAL`], and one at the end.
+struct GenerationProgress {
+    bar: Option<indicatif::ProgressBar>,
+    lines: Option<std::sync::Mutex<std::time::Instant>>,
+    done: std::sync::atomic::AtomicUsize,
+    total: usize,
+    t0: std::time::Instant,
+}
+
+impl GenerationProgress {
+    const LINE_INTERVAL: std::time::Duration = std::time::Duration::from_secs(10);
+
+    fn start(total: usize, out: &Path, show: bool) -> GenerationProgress {
+        use std::io::IsTerminal;
+        let t0 = std::time::Instant::now();
+        let (mut bar, mut lines) = (None, None);
+        if show && std::io::stderr().is_terminal() {
+            let b = indicatif::ProgressBar::new(total as u64);
+            b.set_style(
+                indicatif::ProgressStyle::with_template(
+                    "synth {bar:40} {pos}/{len} scans [{elapsed_precise} < {eta_precise}]",
+                )
+                .expect("valid progress template"),
+            );
+            b.enable_steady_tick(std::time::Duration::from_millis(500));
+            bar = Some(b);
+        } else if show {
+            eprintln!("synth: 0/{total} scans into {}", out.display());
+            lines = Some(std::sync::Mutex::new(t0));
+        }
+        GenerationProgress { bar, lines, done: Default::default(), total, t0 }
+    }
+
+    fn inc(&self) {
+        let done = self.done.fetch_add(1, std::sync::atomic::Ordering::SeqCst) + 1;
+        if let Some(b) = &self.bar {
+            b.inc(1);
+        }
+        if let Some(last) = &self.lines {
+            let mut last = last.lock().unwrap_or_else(|e| e.into_inner());
+            if done == self.total || last.elapsed() >= Self::LINE_INTERVAL {
+                *last = std::time::Instant::now();
+                eprintln!("synth: {done}/{} scans ({:.0} s)", self.total, self.t0.elapsed().as_secs_f64());
+            }
+        }
+    }
+
+    fn finish(&self) {
+        if let Some(b) = &self.bar {
+            b.finish_and_clear();
+        }
+    }
 }
 
 #[cfg(test)]
