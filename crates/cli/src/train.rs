@@ -108,10 +108,9 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<()> {
             if let Some(dir) = saved.as_ref().and_then(|s| s.parent()) {
                 // The run's own config: its paths as its readers find them, from any directory.
                 let stored = cfg.clone();
-                let find =
-                    |p: &std::path::Path| ksgn_run::resolve_run_path(dir, &stored, p).unwrap_or_else(|| p.into());
-                cfg.data = find(&stored.data);
-                cfg.knowledge_graph = stored.knowledge_graph.as_deref().map(find);
+                let find = |p: &std::path::Path| ksgn_run::resolve_run_path(dir, &stored, p);
+                cfg.data = find(&stored.data).unwrap_or(stored.data.clone());
+                cfg.knowledge_graph = stored.knowledge_graph.as_deref().map(|k| find(k).unwrap_or_else(|| k.into()));
             }
             cfg
         }
