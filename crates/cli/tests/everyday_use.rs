@@ -119,6 +119,7 @@ fn stats_graph_counts_the_training_split_only() {
     assert_ne!(saved, ksgn_kg_build::build_stats(ksgn_vocab::Setting::O160R26, &rel).unwrap());
     let manifest = std::fs::read_to_string(out.join("manifest_o160r26_stats.json")).unwrap();
     assert!(manifest.contains("training split only (1 scans listed)"), "{manifest}");
+    assert!(manifest.contains("1 sub-graphs"), "the scans counted: {manifest}");
 
     // The same file elsewhere: its split lists come from --scans; without them it is refused.
     let lone = t.path().join("lone.json");

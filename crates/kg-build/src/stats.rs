@@ -56,7 +56,7 @@ impl TripletCounts {
     }
 
     /// The counts of 3DSSG training annotations (`relationships*.json` with per-scan `objects`)
-    /// and the number of sub-graphs read. Repeated triplets of overlapping sub-graphs of one scan
+    /// and the number of sub-graphs counted (those of `scans`). Repeated triplets of overlapping sub-graphs of one scan
     /// are counted once; `pred_pair` holds the predicates annotated together on one pair.
     /// `scans`: count only these scans (e.g. the training split, so no evaluation scan leaks
     /// into the graph); `None` counts every scan of the file.
@@ -117,7 +117,7 @@ impl TripletCounts {
                 }
             }
         }
-        Ok((counts, file.scans.len()))
+        Ok((counts, file.scans.iter().filter(|s| scans.is_none_or(|keep| keep.contains(&s.scan))).count()))
     }
 
     /// `obj_obj` VG types `[2, C, C]`: 0 = subject→object `W[s,o] = C[s,o]/Σ_s' C[s',o]`,
