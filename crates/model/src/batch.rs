@@ -156,4 +156,74 @@ pub trait SceneGraphModel {
     fn as_ksgn(&self) -> Option<&crate::ksgn::Ksgn> {
         None
     }
+
+    /// The model as per-row encoders and the rest ([`EncodedForward`]), for callers that reuse
+    /// encodings (the online mode) or time the parts; `None` for a model without the split.
+    fn encoded(&self) -> Option<&dyn EncodedForward> {
+        None
+    }
+}
+
+/// The sizes of one scene, for FLOP counts: N objects, E edges, P and Pu points per object and
+/// union.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SceneShape {
+    pub n: i64,
+    pub e: i64,
+    pub p: i64,
+    pub pu: i64,
+}
+
+/// The inputs of a scene other than its points.
+#[derive(Debug, Clone, Copy)]
+pub struct SceneInputs<'a> {
+    /// `[N, 11]`.
+    pub object_context: &'a Tensor,
+    /// `[E, 11]`.
+    pub union_context: &'a Tensor,
+    /// `[E, 11]`.
+    pub edge_descriptor: &'a Tensor,
+    /// `[2, E]` int64.
+    pub edge_index: &'a Tensor,
+}
+
+/// A model whose forward pass is `forward_encoded(encode_objects(..), encode_edges(..), ..)`
+/// (its `forward_t` is exactly that): the PointNets of the object and union points, then the
+/// rest. Row i of a PointNet's output depends only on the points of set i, so an object (or
+/// edge) whose points did not change keeps its encoding. Everything else, the small projections
+/// of the encodings included, runs in [`EncodedForward::forward_encoded`] on every row: a GEMM
+/// of a few rows need not give the bits the same rows give inside a larger one (measured: it
+/// differs in the last bit for KSGN's projections), while the PointNets' GEMMs have at least P
+/// rows per set.
+pub trait EncodedForward {
+    /// `[N, C, P]` object points → `[N, D]` object encodings.
+    fn encode_objects(&self, object_points: &Tensor) -> Tensor;
+    /// `[E, C + 1, Pu]` union points → `[E, D']` edge encodings (`D'` = 0 for a model without
+    /// a union encoder).
+    fn encode_edges(&self, union_points: &Tensor) -> Tensor;
+    /// The rest of the forward pass from the encodings and the scene's other inputs.
+    fn forward_encoded(&self, objects: &Tensor, edges: &Tensor, inputs: SceneInputs, train: bool) -> SceneOutput;
+    /// Multiply-add FLOPs (2 per multiply-add) of one forward pass, per component of
+    /// [`crate::profile`], counted from the layer shapes: every matmul as executed (dense, zeros
+    /// included); element-wise ops, scatters and gathers are not counted.
+    fn forward_flops(&self, shape: SceneShape) -> Vec<(&'static str, f64)>;
+}
+
+impl SceneBatch {
+    /// `encoded.forward_encoded` of this batch's encodings: what `forward_t` of such a model is.
+    pub fn forward_with(&self, encoded: &dyn EncodedForward, train: bool) -> SceneOutput {
+        let objects = encoded.encode_objects(&self.object_points);
+        let edges = encoded.encode_edges(&self.union_points);
+        encoded.forward_encoded(&objects, &edges, self.inputs(), train)
+    }
+
+    /// The inputs other than the points.
+    pub fn inputs(&self) -> SceneInputs<'_> {
+        SceneInputs {
+            object_context: &self.object_context,
+            union_context: &self.union_context,
+            edge_descriptor: &self.edge_descriptor,
+            edge_index: &self.edge_index,
+        }
+    }
 }

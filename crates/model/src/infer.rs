@@ -1,7 +1,7 @@
 //! The one inference function: a model and a whole scene → its class and predicate
 //! probabilities. Training's validation, `ksgn eval` and `ksgn predict` all call [`infer`].
 
-use crate::{ModelError, SceneBatch, SceneGraphModel};
+use crate::{ModelError, SceneBatch, SceneGraphModel, SceneOutput};
 use ksgn_vocab::SceneSample;
 use tch::{Device, Kind, Tensor};
 
@@ -29,6 +29,17 @@ pub fn infer(
     sample.check_shapes().map_err(|msg| ModelError::Sample { scan: sample.scan_id.clone(), msg })?;
     let batch = SceneBatch::from_sample(sample, model.device());
     let out = tch::no_grad(|| model.forward_t(&batch, false));
+    probabilities(&out, sample, n_classes)
+}
+
+/// The probabilities of a whole-scene output `out` of `sample` (softmax, sigmoid), its shapes
+/// checked against `n_classes` and the sample's counts: [`infer`]'s last half, for a caller that
+/// ran the forward itself (the online mode's reused encodings).
+pub fn probabilities(
+    out: &SceneOutput,
+    sample: &SceneSample,
+    n_classes: usize,
+) -> Result<SceneProbabilities, ModelError> {
     let (n, e) = (sample.n_objects() as i64, sample.n_edges() as i64);
     let (c, r) = (n_classes as i64, sample.n_predicates as i64);
     let shape_err = |what, got: Vec<i64>, expected: Vec<i64>| ModelError::OutputShape {

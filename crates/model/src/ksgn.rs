@@ -51,7 +51,10 @@
 //! differ only in the knowledge path.
 
 use crate::layers::{scatter_add, Mlp, PointNet};
-use crate::{KgMode, ModelError, SceneBatch, SceneGraphModel, SceneOutput, CONTEXT_DIM};
+use crate::profile::{self, Span};
+use crate::{
+    EncodedForward, KgMode, ModelError, SceneBatch, SceneGraphModel, SceneInputs, SceneOutput, SceneShape, CONTEXT_DIM,
+};
 use ksgn_kg_build::graph::{EdgeSource, EdgeType, Matrix3};
 use ksgn_kg_build::{KgVariant, KnowledgeGraph};
 use serde::{Deserialize, Serialize};
@@ -531,21 +534,31 @@ impl Ksgn {
     /// initial states is returned as the single entry. Tensors made here and the fixed buffers
     /// take the kind of the weights (f32, or bf16 through [`crate::AtPrecision`]).
     pub fn forward_steps(&self, batch: &SceneBatch, train: bool) -> KsgnSteps {
-        let subj = batch.edge_index.get(0);
-        let obj = batch.edge_index.get(1);
-        let (n, e) = (batch.n_objects(), batch.n_edges());
-        let kind = self.se_proj.ws.kind();
-        let device = self.se_proj.ws.device();
-        let se_in =
-            Tensor::cat(&[self.object_encoder.forward(&batch.object_points), batch.object_context.shallow_clone()], 1);
-        let sp_in =
-            Tensor::cat(&[self.union_encoder.forward(&batch.union_points), batch.union_context.shallow_clone()], 1);
+        let objects = self.encode_objects(&batch.object_points);
+        let edges = self.encode_edges(&batch.union_points);
+        self.steps_encoded(&objects, &edges, batch.inputs(), train)
+    }
+
+    /// [`Ksgn::forward_steps`] from the PointNet encodings ([`EncodedForward`]).
+    pub fn steps_encoded(&self, objects: &Tensor, edges: &Tensor, inputs: SceneInputs, train: bool) -> KsgnSteps {
+        let enc = Span::start(profile::ENCODERS);
+        let se_in = Tensor::cat(&[objects, inputs.object_context], 1);
+        let sp_in = Tensor::cat(&[edges, inputs.union_context], 1);
         let mut x_se = se_in.apply(&self.se_proj).dropout(self.dropout, train);
         let mut x_sp = sp_in.apply(&self.sp_proj).dropout(self.dropout, train);
+        enc.end();
+        let mp = Span::start(profile::MESSAGE_PASSING);
+        let subj = inputs.edge_index.get(0);
+        let obj = inputs.edge_index.get(1);
+        let (n, e) = (objects.size()[0], inputs.edge_index.size()[1]);
+        let kind = self.se_proj.ws.kind();
+        let device = self.se_proj.ws.device();
         let ones = Tensor::ones([e, 1], (kind, device));
         // SE receives the mean over its edges (as subject, as object): in-degree floored at 1.
         let deg_s = scatter_add(&ones, &subj, n).clamp_min(1.0);
         let deg_o = scatter_add(&ones, &obj, n).clamp_min(1.0);
+        mp.end();
+        let kg = Span::start(profile::KNOWLEDGE_GRAPH);
         let cs = self.commonsense.as_ref();
         // The scene-independent part of the graph, once per forward: the (normalised) adjacencies.
         let adj = cs.map(|c| [&c.obj_obj, &c.obj_pred, &c.pred_obj, &c.pred_pred].map(|b| b.prepared(kind)));
@@ -555,18 +568,23 @@ impl Ksgn {
             }
             None => (Tensor::zeros([0i64], (kind, device)), Tensor::zeros([0i64], (kind, device))),
         };
+        kg.end();
         // Seeds the first entity bridge (unused without commonsense nodes).
-        let initial_object_logits =
-            (cs.is_some() || self.deep_supervision).then(|| self.heads.objects(&x_se, cs.map(|_| &x_ce)));
+        let initial_object_logits = profile::span(profile::READOUT, || {
+            (cs.is_some() || self.deep_supervision).then(|| self.heads.objects(&x_se, cs.map(|_| &x_ce)))
+        });
         let mut l_e =
             initial_object_logits.as_ref().map_or_else(|| Tensor::zeros([0i64], (kind, device)), |l| l.shallow_clone());
         let mut b_p: Option<Tensor> = None;
         let mut out = KsgnSteps { object_logits: Vec::new(), predicate_logits: Vec::new(), initial_object_logits };
         for step in 0..self.steps {
+            let mp = Span::start(profile::MESSAGE_PASSING);
             let [m_se, m_sp, m_ce, m_cp] = self.send_all(&x_se, &x_sp, cs.map(|_| (&x_ce, &x_cp)));
             let mut se_parts = vec![scatter_add(&m_sp, &subj, n) / &deg_s, scatter_add(&m_sp, &obj, n) / &deg_o];
             let mut sp_parts = vec![m_se.index_select(0, &subj), m_se.index_select(0, &obj)];
+            mp.end();
             if let (Some(c), Some([oo, op, po, pp])) = (cs, &adj) {
+                let kg = Span::start(profile::KNOWLEDGE_GRAPH);
                 let b_e = top_k_rows(&l_e.softmax(1, kind), self.top_k); // [N, C]
                 se_parts.push(b_e.matmul(&m_ce));
                 // No predicate bridge before the first predicate scores (GB-Net).
@@ -591,18 +609,25 @@ impl Ksgn {
                     x_ce = c.ce_gru.forward(&a_ce, &x_ce);
                     x_cp = c.cp_gru.forward(&a_cp, &x_cp);
                 }
+                kg.end();
             }
+            let mp = Span::start(profile::MESSAGE_PASSING);
             let a_se = self.se_receive.forward(&Tensor::cat(&se_parts, 1));
             let a_sp = self.sp_receive.forward(&Tensor::cat(&sp_parts, 1));
             x_se = self.se_gru.forward(&a_se, &x_se);
             x_sp = self.sp_gru.forward(&a_sp, &x_sp);
+            mp.end();
+            let readout = Span::start(profile::READOUT);
             let (x_ce, x_cp) = (cs.map(|_| &x_ce), cs.map(|_| &x_cp));
             l_e = self.heads.objects(&x_se, x_ce);
             let l_p = self.heads.predicates(&x_sp, x_cp);
+            readout.end();
             if cs.is_some() {
                 // Bridge: softmax over the foreground predicates, zero `none` column, top-k.
+                let kg = Span::start(profile::KNOWLEDGE_GRAPH);
                 let q = top_k_rows(&l_p.softmax(1, kind), self.top_k);
                 b_p = Some(Tensor::cat(&[Tensor::zeros([e, 1], (kind, device)), q], 1));
+                kg.end();
             }
             out.object_logits.push(l_e.shallow_clone());
             out.predicate_logits.push(l_p);
@@ -769,6 +794,88 @@ impl SceneGraphModel for Ksgn {
 
     fn as_ksgn(&self) -> Option<&Ksgn> {
         Some(self)
+    }
+
+    fn encoded(&self) -> Option<&dyn EncodedForward> {
+        Some(self)
+    }
+}
+
+impl EncodedForward for Ksgn {
+    fn encode_objects(&self, object_points: &Tensor) -> Tensor {
+        profile::span(profile::POINTNETS, || self.object_encoder.forward(object_points))
+    }
+
+    fn encode_edges(&self, union_points: &Tensor) -> Tensor {
+        profile::span(profile::POINTNETS, || self.union_encoder.forward(union_points))
+    }
+
+    fn forward_encoded(&self, objects: &Tensor, edges: &Tensor, inputs: SceneInputs, train: bool) -> SceneOutput {
+        let mut s = self.steps_encoded(objects, edges, inputs, train);
+        SceneOutput {
+            object_logits: s.object_logits.pop().unwrap(),
+            predicate_logits: s.predicate_logits.pop().unwrap(),
+        }
+    }
+
+    fn forward_flops(&self, s: SceneShape) -> Vec<(&'static str, f64)> {
+        self.flops(s)
+    }
+}
+
+impl Ksgn {
+    /// [`EncodedForward::forward_flops`]: the bridges count as the dense products they are.
+    fn flops(&self, s: SceneShape) -> Vec<(&'static str, f64)> {
+        let lin = |l: &nn::Linear| 2 * l.ws.size()[0] * l.ws.size()[1];
+        let gru = |g: &Gru| lin(&g.w) + lin(&g.u_zr) + lin(&g.u_h);
+        let h4 = self.se_proj.ws.size()[0] / 4;
+        let t = self.steps as i64;
+        let (send_se, send_sp) = (self.send_mlp(SE).flops_per_row(), self.send_mlp(SP).flops_per_row());
+        let scene_step = s.n * (send_se + self.se_receive.flops_per_row() + gru(&self.se_gru))
+            + s.e * (send_sp + self.sp_receive.flops_per_row() + gru(&self.sp_gru));
+        let (objects, predicates) = match &self.heads {
+            Heads::Mlp { object, predicate } => (s.n * object.flops_per_row(), s.e * predicate.flops_per_row()),
+            Heads::Dot { se_out, sp_out, .. } => (s.n * se_out.flops_per_row(), s.e * sp_out.flops_per_row()),
+        };
+        let mut readout = (t.max(1)) * (objects + predicates);
+        let mut kg = 0;
+        if let Some(c) = &self.commonsense {
+            let (nc, nr) = (c.obj_embedding.size()[0], c.pred_embedding.size()[0]);
+            let hh = self.se_proj.ws.size()[0];
+            kg += lin(&c.obj_proj) * nc + lin(&c.pred_proj) * nr;
+            // CE/CP updates: every step but the last under the MLP heads.
+            let updates = if matches!(self.heads, Heads::Mlp { .. }) { (t - 1).max(0) } else { t };
+            let block = |b: &KgBlock| 2 * b.k() * b.adjacency.size()[1] * b.adjacency.size()[2] * h4;
+            let kg_update = [&c.obj_obj, &c.obj_pred, &c.pred_obj, &c.pred_pred].iter().map(|b| block(b)).sum::<i64>()
+                + 2 * nc * s.n * h4
+                + nc * (c.ce_receive.flops_per_row() + gru(&c.ce_gru))
+                + nr * (c.cp_receive.flops_per_row() + gru(&c.cp_gru));
+            // SP → CP bridge products: in the updates after step 0 (before it the bridge is zero).
+            kg += (updates - 1).max(0) * 2 * nr * s.e * h4;
+            let send_kg = nc * self.send_mlp(CE).flops_per_row() + nr * self.send_mlp(CP).flops_per_row();
+            // Bridges into the scene: the entity bridge every step, the predicate bridge from step 1.
+            let bridges = t * 2 * s.n * nc * h4 + (t - 1).max(0) * 2 * s.e * nr * h4;
+            kg += t * send_kg + bridges + updates * kg_update;
+            // The initial readout seeds the first bridge; the dot heads read CE/CP at every readout.
+            readout += objects;
+            if let Heads::Dot { ce_out, cp_out, .. } = &self.heads {
+                readout += (t.max(1) + 1) * nc * ce_out.flops_per_row()
+                    + t.max(1) * nr * cp_out.flops_per_row()
+                    + 2 * (t.max(1) + 1) * s.n * nc * hh
+                    + 2 * t.max(1) * s.e * nr * hh;
+            }
+        } else if self.deep_supervision {
+            readout += objects;
+        }
+        let proj = s.n * lin(&self.se_proj) + s.e * lin(&self.sp_proj);
+        let pointnets = self.object_encoder.flops(s.n, s.p) + self.union_encoder.flops(s.e, s.pu);
+        vec![
+            (profile::POINTNETS, pointnets as f64),
+            (profile::ENCODERS, proj as f64),
+            (profile::MESSAGE_PASSING, (t * scene_step) as f64),
+            (profile::KNOWLEDGE_GRAPH, kg as f64),
+            (profile::READOUT, readout as f64),
+        ]
     }
 }
 

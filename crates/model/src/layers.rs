@@ -179,6 +179,11 @@ impl ClassifierHead {
         }
     }
 
+    /// Multiply-add FLOPs of one row through the head (2 per weight).
+    pub fn flops_per_row(&self) -> i64 {
+        [&self.l0, &self.l1, &self.l2].iter().map(|l| 2 * l.ws.size()[0] * l.ws.size()[1]).sum()
+    }
+
     /// `[M, D]` → `[M, n_out]` logits.
     pub fn forward_t(&self, x: &Tensor, train: bool) -> Tensor {
         x.apply(&self.l0).relu().apply(&self.l1).dropout(self.dropout, train).relu().apply(&self.l2)

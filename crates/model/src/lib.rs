@@ -11,11 +11,12 @@ mod infer;
 pub mod ksgn;
 pub mod layers;
 mod precision;
+pub mod profile;
 pub mod sgfn;
 pub mod sgpn;
-pub use batch::{SceneBatch, SceneGraphModel, SceneOutput};
+pub use batch::{EncodedForward, SceneBatch, SceneGraphModel, SceneInputs, SceneOutput, SceneShape};
 pub use device::DeviceChoice;
-pub use infer::{infer, SceneProbabilities};
+pub use infer::{infer, probabilities, SceneProbabilities};
 pub use precision::{AtPrecision, Precision};
 
 use ksgn_kg_build::{KgVariant, KnowledgeGraph};

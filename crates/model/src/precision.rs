@@ -5,9 +5,9 @@
 //! bf16 pays only where libtorch has a bf16 GEMM (oneDNN on AVX-512-BF16 or AMX); on a CPU
 //! without one libtorch falls back to a scalar loop (measured below, `bf16_matmul_probe`).
 
-use crate::{SceneBatch, SceneGraphModel, SceneOutput};
+use crate::{EncodedForward, SceneBatch, SceneGraphModel, SceneInputs, SceneOutput, SceneShape};
 use serde::{Deserialize, Serialize};
-use tch::{nn::VarStore, Kind};
+use tch::{nn::VarStore, Kind, Tensor};
 
 /// The floating-point type of weights and activations during inference.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
@@ -82,6 +82,51 @@ impl SceneGraphModel for AtPrecision {
     /// cast with [`SceneBatch::to_float_kind`]).
     fn as_ksgn(&self) -> Option<&crate::ksgn::Ksgn> {
         self.model.as_ksgn()
+    }
+
+    fn encoded(&self) -> Option<&dyn EncodedForward> {
+        self.model.encoded().map(|_| self as &dyn EncodedForward)
+    }
+}
+
+/// The wrapped model's split at the cast precision: inputs cast to it, encodings stay in it,
+/// logits come back in f32 (as [`AtPrecision::forward_t`]).
+impl EncodedForward for AtPrecision {
+    fn encode_objects(&self, object_points: &Tensor) -> Tensor {
+        self.inner().encode_objects(&object_points.to_kind(self.precision.kind()))
+    }
+
+    fn encode_edges(&self, union_points: &Tensor) -> Tensor {
+        self.inner().encode_edges(&union_points.to_kind(self.precision.kind()))
+    }
+
+    fn forward_encoded(&self, objects: &Tensor, edges: &Tensor, inputs: SceneInputs, train: bool) -> SceneOutput {
+        let k = self.precision.kind();
+        let (object_context, union_context, edge_descriptor) =
+            (inputs.object_context.to_kind(k), inputs.union_context.to_kind(k), inputs.edge_descriptor.to_kind(k));
+        let inputs = SceneInputs {
+            object_context: &object_context,
+            union_context: &union_context,
+            edge_descriptor: &edge_descriptor,
+            edge_index: inputs.edge_index,
+        };
+        let out = self.inner().forward_encoded(objects, edges, inputs, train);
+        SceneOutput {
+            object_logits: out.object_logits.to_kind(Kind::Float),
+            predicate_logits: out.predicate_logits.to_kind(Kind::Float),
+        }
+    }
+
+    fn forward_flops(&self, shape: SceneShape) -> Vec<(&'static str, f64)> {
+        self.inner().forward_flops(shape)
+    }
+}
+
+impl AtPrecision {
+    /// The wrapped model's split; [`SceneGraphModel::encoded`] offers this wrapper's only when
+    /// the wrapped model has one.
+    fn inner(&self) -> &dyn EncodedForward {
+        self.model.encoded().expect("AtPrecision::encoded is Some only when the wrapped model has the split")
     }
 }
 

@@ -4,7 +4,7 @@
 //! §3.1 classifier heads on the GNN node and edge features.
 
 use crate::layers::{scatter_max, ClassifierHead, Mlp, PointNet};
-use crate::{SceneBatch, SceneGraphModel, SceneOutput};
+use crate::{profile, EncodedForward, SceneBatch, SceneGraphModel, SceneInputs, SceneOutput, SceneShape};
 use serde::{Deserialize, Serialize};
 use tch::{nn, Tensor};
 
@@ -205,11 +205,32 @@ impl SceneGraphModel for Sgfn {
     }
 
     fn forward_t(&self, batch: &SceneBatch, train: bool) -> SceneOutput {
-        let subj = batch.edge_index.get(0);
-        let obj = batch.edge_index.get(1);
-        let points = self.object_encoder.forward(&batch.object_points);
-        let mut x = Tensor::cat(&[points, spatial_features(&batch.object_context)], 1);
-        let mut f = self.edge_encoder.forward(&batch.edge_descriptor);
+        batch.forward_with(self, train)
+    }
+
+    fn encoded(&self) -> Option<&dyn EncodedForward> {
+        Some(self)
+    }
+}
+
+impl EncodedForward for Sgfn {
+    fn encode_objects(&self, object_points: &Tensor) -> Tensor {
+        profile::span(profile::POINTNETS, || self.object_encoder.forward(object_points))
+    }
+
+    /// SGFN has no union encoder: `[E, 0]`.
+    fn encode_edges(&self, union_points: &Tensor) -> Tensor {
+        Tensor::zeros([union_points.size()[0], 0], (union_points.kind(), union_points.device()))
+    }
+
+    fn forward_encoded(&self, objects: &Tensor, _edges: &Tensor, inputs: SceneInputs, train: bool) -> SceneOutput {
+        let enc = profile::Span::start(profile::ENCODERS);
+        let subj = inputs.edge_index.get(0);
+        let obj = inputs.edge_index.get(1);
+        let mut x = Tensor::cat(&[objects, &spatial_features(inputs.object_context)], 1);
+        let mut f = self.edge_encoder.forward(inputs.edge_descriptor);
+        enc.end();
+        let mp = profile::Span::start(profile::MESSAGE_PASSING);
         let last = self.gnn.len().saturating_sub(1);
         for (i, layer) in self.gnn.iter().enumerate() {
             let (x2, f2) = layer.forward_t(&x, &f, &subj, &obj, train);
@@ -219,10 +240,33 @@ impl SceneGraphModel for Sgfn {
                 (x2, f2)
             };
         }
-        SceneOutput {
+        mp.end();
+        profile::span(profile::READOUT, || SceneOutput {
             object_logits: self.object_head.forward_t(&x, train),
             predicate_logits: self.predicate_head.forward_t(&f, train),
-        }
+        })
+    }
+
+    fn forward_flops(&self, s: SceneShape) -> Vec<(&'static str, f64)> {
+        let lin = |l: &nn::Linear| 2 * l.ws.size()[0] * l.ws.size()[1];
+        let h = self.gnn.first().map_or(1, |l| l.heads);
+        let fan: i64 = self
+            .gnn
+            .iter()
+            .map(|l| {
+                let per_edge = l.edge_update.flops_per_row() + lin(&l.query) + lin(&l.key) + lin(&l.value);
+                s.e * per_edge + s.e * h * (lin(&l.att0) + lin(&l.att1)) + s.n * l.node_update.flops_per_row()
+            })
+            .sum();
+        vec![
+            (profile::POINTNETS, self.object_encoder.flops(s.n, s.p) as f64),
+            (profile::ENCODERS, (s.e * self.edge_encoder.flops_per_row()) as f64),
+            (profile::MESSAGE_PASSING, fan as f64),
+            (
+                profile::READOUT,
+                (s.n * self.object_head.flops_per_row() + s.e * self.predicate_head.flops_per_row()) as f64,
+            ),
+        ]
     }
 }
 

@@ -8,7 +8,7 @@
 //! (`[C]`).
 
 use crate::layers::{scatter_add, ClassifierHead, Mlp, PointNet};
-use crate::{SceneBatch, SceneGraphModel, SceneOutput};
+use crate::{profile, EncodedForward, SceneBatch, SceneGraphModel, SceneInputs, SceneOutput, SceneShape};
 use serde::{Deserialize, Serialize};
 use tch::{nn, Tensor};
 
@@ -146,19 +146,50 @@ impl SceneGraphModel for Sgpn {
     }
 
     fn forward_t(&self, batch: &SceneBatch, train: bool) -> SceneOutput {
-        let subj = batch.edge_index.get(0);
-        let obj = batch.edge_index.get(1);
-        let mut x = self.object_encoder.forward(&batch.object_points);
-        let mut f = self.union_encoder.forward(&batch.union_points);
+        batch.forward_with(self, train)
+    }
+
+    fn encoded(&self) -> Option<&dyn EncodedForward> {
+        Some(self)
+    }
+}
+
+impl EncodedForward for Sgpn {
+    fn encode_objects(&self, object_points: &Tensor) -> Tensor {
+        profile::span(profile::POINTNETS, || self.object_encoder.forward(object_points))
+    }
+
+    fn encode_edges(&self, union_points: &Tensor) -> Tensor {
+        profile::span(profile::POINTNETS, || self.union_encoder.forward(union_points))
+    }
+
+    fn forward_encoded(&self, objects: &Tensor, edges: &Tensor, inputs: SceneInputs, train: bool) -> SceneOutput {
+        let mp = profile::Span::start(profile::MESSAGE_PASSING);
+        let subj = inputs.edge_index.get(0);
+        let obj = inputs.edge_index.get(1);
+        let (mut x, mut f) = (objects.shallow_clone(), edges.shallow_clone());
         let last = self.gcn.len().saturating_sub(1);
         for (i, layer) in self.gcn.iter().enumerate() {
             let (x2, f2) = layer.forward(&x, &f, &subj, &obj);
             (x, f) = if i < last { (x2.relu(), f2.relu()) } else { (x2, f2) };
         }
-        SceneOutput {
+        mp.end();
+        profile::span(profile::READOUT, || SceneOutput {
             object_logits: self.object_head.forward_t(&x, train),
             predicate_logits: self.predicate_head.forward_t(&f, train),
-        }
+        })
+    }
+
+    fn forward_flops(&self, s: SceneShape) -> Vec<(&'static str, f64)> {
+        let gcn: i64 = self.gcn.iter().map(|l| s.e * l.nn1.flops_per_row() + s.n * l.nn2.flops_per_row()).sum();
+        vec![
+            (profile::POINTNETS, (self.object_encoder.flops(s.n, s.p) + self.union_encoder.flops(s.e, s.pu)) as f64),
+            (profile::MESSAGE_PASSING, gcn as f64),
+            (
+                profile::READOUT,
+                (s.n * self.object_head.flops_per_row() + s.e * self.predicate_head.flops_per_row()) as f64,
+            ),
+        ]
     }
 }
 
