@@ -24,7 +24,9 @@ pub struct PredictArgs {
     /// A triplet is reported iff its predicate score is at least this.
     #[arg(long, default_value_t = 0.5)]
     pub threshold: f32,
-    /// Online mode: consume the growing partial scans in --frames and update the graph per frame.
+    /// Online mode: consume the growing partial scans in --frames and update the graph per frame
+    /// (also writes online_frames.tsv, the per-frame timings, and online_graphs.jsonl, one graph
+    /// per frame and line). Without --scan the scene is named after the folder holding --frames.
     #[arg(long, requires = "frames")]
     pub online: bool,
     /// Directory of frame PLYs (frame-000NNN.ply, each the points seen so far), for --online.

@@ -81,6 +81,9 @@ pub struct PreparedScan {
     pub dropped: Vec<RelationshipDrop>,
     /// How many parts came from the part cache (none without one).
     pub reuse: ReuseStats,
+    /// Wall seconds of the candidate-edge search (step 4 of [`SampleBuilder::build`]), for the
+    /// online mode's per-frame profile.
+    pub candidate_edges_s: f64,
 }
 
 /// Builds the [`SceneSample`]s of one [`PrepConfig`], one scan at a time.
@@ -219,6 +222,7 @@ impl SampleBuilder {
         let gt_pairs: HashSet<(u32, u32)> = gt_triplets.iter().map(|t| (t[0].min(t[1]), t[0].max(t[1]))).collect();
 
         // 4. candidate pairs
+        let candidates_start = std::time::Instant::now();
         let n = nodes.len();
         let mut test = PairTest::new(
             cfg.edge_rule,
@@ -235,6 +239,7 @@ impl SampleBuilder {
             }
         }
         drop(test);
+        let candidate_edges_s = candidates_start.elapsed().as_secs_f64();
         if let Some(max) = cfg.max_edges_per_scan {
             let max_pairs = max / 2;
             if pairs.len() > max_pairs {
@@ -284,7 +289,8 @@ impl SampleBuilder {
         let sample = assemble(scan_id, cfg, &parts, edges, &edge_parts, labels, predicate_targets, r, gt_triplets)
             .map_err(input_err)?;
         let reuse = parts_of.finish();
-        Ok(PreparedScan { geometry: parts.iter().map(|p| p.geometry).collect(), sample, skips, dropped, reuse })
+        let geometry = parts.iter().map(|p| p.geometry).collect();
+        Ok(PreparedScan { geometry, sample, skips, dropped, reuse, candidate_edges_s })
     }
 }
 

@@ -162,7 +162,7 @@ pub fn predict_prepared(
     Ok(graph_from_probabilities(&prepared.sample, &prepared.geometry, &probs, labels, cfg))
 }
 
-fn check_sample(sample: &SceneSample, labels: &LabelSet) -> Result<()> {
+pub(crate) fn check_sample(sample: &SceneSample, labels: &LabelSet) -> Result<()> {
     let err = |msg: String| PredictError::Sample { scan: sample.scan_id.clone(), msg };
     sample.check_shapes().map_err(err)?;
     if sample.n_predicates != labels.n_predicates() {

@@ -7,7 +7,8 @@
 //!   sigmoid predicates, threshold).
 //! * [`render`] (DOT, SVG), [`ply_io`] (class-coloured PLY), [`output::write_outputs`] (all files,
 //!   atomically), [`schema`] (the documented JSON Schema and a validator).
-//! * [`online`]: growing partial scans of one scene, one graph per frame, parts reused.
+//! * [`online`]: growing partial scans of one scene, one graph per frame, parts reused and
+//!   (through [`reuse`]) the model encodings of unchanged objects and edges.
 //!
 //! The model comes from a training run directory through `ksgn_run::load_model`.
 
@@ -21,6 +22,7 @@ pub mod output;
 pub mod pipeline;
 pub mod ply_io;
 pub mod render;
+pub mod reuse;
 pub mod schema;
 
 pub use error::{PredictError, Result};

@@ -10,7 +10,7 @@ use ksgn_plumbing::write_atomic;
 use ksgn_pointcloud::config::{PrepConfig, ResourceLimits};
 use ksgn_pointcloud::prep::{GroundTruth, SampleBuilder, TooFewPoints};
 use ksgn_run::{load_model, Expect};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// One prediction job.
 #[derive(Debug, Clone)]
@@ -43,6 +43,19 @@ pub fn one_shot_builder(prep: &PrepConfig) -> Result<SampleBuilder> {
 /// Name of the per-frame timing table written in online mode.
 pub const ONLINE_TIMINGS_FILE: &str = "online_frames.tsv";
 
+/// Name of the per-frame graphs written in online mode (JSON lines, one frame per line).
+pub const ONLINE_GRAPHS_FILE: &str = "online_graphs.jsonl";
+
+/// The scene name of an online run without `--scan`: the folder that holds the frames folder
+/// (a sweep lies in `<scan>/sweep/`), or the frames folder itself when it has no named parent.
+pub fn online_scan_id(frames_dir: &Path) -> String {
+    let dir = std::path::absolute(frames_dir).unwrap_or_else(|_| frames_dir.to_path_buf());
+    match dir.parent().filter(|p| p.file_name().is_some()) {
+        Some(parent) => scan_id_of(parent),
+        None => scan_id_of(frames_dir),
+    }
+}
+
 /// Runs the job; `print` receives the stdout text (triplet lines, per-frame lines). Returns a
 /// summary of what was written.
 pub fn run_request(req: &PredictRequest, mut print: impl FnMut(&str)) -> Result<String> {
@@ -61,7 +74,7 @@ pub fn run_request(req: &PredictRequest, mut print: impl FnMut(&str)) -> Result<
     prep.limits = req.limits;
     if let Some(frames_dir) = &req.frames {
         let frames = list_frames(frames_dir)?;
-        let scan_id = req.scan.as_deref().map(scan_id_of).unwrap_or_else(|| scan_id_of(frames_dir));
+        let scan_id = req.scan.as_deref().map(scan_id_of).unwrap_or_else(|| online_scan_id(frames_dir));
         let run = run_online(loaded.model.as_ref(), &frames, &scan_id, labels, &prep, &cfg, |i, u| {
             print(&format!(
                 "# frame {i}: {} objects ({} reused), {} edges ({} reused), {} triplets\n",
@@ -75,8 +88,10 @@ pub fn run_request(req: &PredictRequest, mut print: impl FnMut(&str)) -> Result<
         print(&run.last_graph.triplet_lines());
         let files = write_outputs(&run.last_graph, &run.last_scan, &req.out, req.dot_binary)?;
         write_atomic(&req.out.join(ONLINE_TIMINGS_FILE), run.report().as_bytes())?;
+        write_atomic(&req.out.join(ONLINE_GRAPHS_FILE), run.graph_lines.as_bytes())?;
         return Ok(format!(
-            "{} frames, {:.1} frames per second; last graph: {} objects, {} triplets -> {} (per-frame latencies in {})",
+            "{} frames, {:.1} frames per second; last graph: {} objects, {} triplets -> {} (per-frame latencies in {}, \
+             per-frame graphs in {ONLINE_GRAPHS_FILE})",
             run.timings.len(),
             run.frames_per_second(),
             run.last_graph.objects.len(),
