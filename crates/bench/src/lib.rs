@@ -5,6 +5,7 @@
 //! * [`pointcloud`]: PLY parse and preprocessing throughput (`ksgn-pointcloud`).
 //! * [`kg`]: ConceptNet and VG parse throughput, the default `build_external` (`ksgn-kg-build`).
 //! * [`model`]: SGPN, SGFN and KSGN step times, PointNet GFLOP/s against the CPU peak (`ksgn-model`).
+//! * [`profile`]: where a training step's time goes per model and component, with GFLOP/s.
 //! * [`predict`]: inference latency and the online frame rate (`ksgn-predict`).
 //! * [`resources`]: peak memory of `ksgn prep` and `ksgn predict` children (run from `ksgn`).
 //!
@@ -22,6 +23,7 @@ pub mod kg;
 pub mod model;
 pub mod pointcloud;
 pub mod predict;
+pub mod profile;
 pub mod resources;
 pub mod synth;
 
@@ -34,11 +36,11 @@ use std::time::Instant;
 pub const REGENERATE: &str = "cargo run --release -p ksgn -- bench --threads 1,2";
 
 /// The sections in the order BENCHMARKS.md has them.
-pub const SECTIONS: [&str; 6] = ["synth", "pointcloud", "kg", "model", "predict", "resources"];
+pub const SECTIONS: [&str; 7] = ["synth", "pointcloud", "kg", "model", "profile", "predict", "resources"];
 
 #[derive(clap::Args, Debug)]
 pub struct BenchArgs {
-    /// Comma-separated sections to run (synth, pointcloud, kg, model, predict, resources);
+    /// Comma-separated sections to run (synth, pointcloud, kg, model, profile, predict, resources);
     /// default all.
     #[arg(long, value_delimiter = ',')]
     pub only: Vec<String>,
@@ -55,7 +57,8 @@ pub struct BenchArgs {
     /// process.
     #[arg(long, value_delimiter = ',', default_value = "1,2")]
     pub threads: Vec<i32>,
-    /// Model section only at size a with quick widths and 3 timed runs: a smoke test of the
+    /// Model section only at size a with quick widths and 3 timed runs (the profile section: 20
+    /// timed steps): a smoke test of the
     /// bench in seconds, not a benchmark.
     #[arg(long)]
     pub quick: bool,
@@ -165,6 +168,14 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
                 kg::run(&kg::BenchConfig { seed: args.seed, ..Default::default() }).context("knowledge-graph bench")?
             }
             "model" => model_in_fresh_processes(args)?,
+            "profile" => profile::run(&profile::ProfileOptions {
+                seed: args.seed,
+                threads: args.threads.clone(),
+                steps: if args.quick { 20 } else { 200 },
+                warmups: if args.quick { 5 } else { 20 },
+                ..Default::default()
+            })
+            .context("training-step profile")?,
             "predict" => predict::run(&predict::BenchOptions {
                 seed: args.seed,
                 threads: args.threads.iter().map(|&t| t as usize).collect(),

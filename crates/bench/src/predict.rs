@@ -1,7 +1,8 @@
 //! Inference benchmarks of `ksgn-predict`: latency per scene against the number of objects (and
 //! the candidate edges that result), p50 / p99, 1 and 2 libtorch threads, for SGPN, SGFN and
 //! KSGN; KSGN's one-shot latency on a 30-object scan; the online frame rate on a synthetic camera
-//! sweep (against recomputing every frame from scratch); a PNG plot of latency against scene size.
+//! sweep (with part and encoding reuse, against part reuse only and against recomputing every
+//! frame from scratch) and its per-frame split; a PNG plot of latency against scene size.
 //!
 //! Models are **randomly initialised** (latency does not depend on the weights) with the
 //! `quick` and `reference` layer sizes of `ksgn_model::ModelConfig`; KSGN uses the external-KG
@@ -208,15 +209,29 @@ pub fn run(opts: &BenchOptions) -> anyhow::Result<String> {
     let frames: Vec<PointCloud> = sweep.iter().map(|idx| points_of(&scan30, Some(idx))).collect();
     let (_vs, ksgn) = random_model(ModelKind::Ksgn, false, Setting::O160R26, opts.seed)?;
     let cfg = PredictConfig::default();
+    // Online with part and encoding reuse, with part reuse only (what online mode did before it
+    // reused encodings), and from scratch: the same frames, one after the other in this process.
     let mut online = OnlinePredictor::new(ksgn.as_ref(), labels, &prep, &cfg)?;
     let t0 = Instant::now();
     let mut reused = (0, 0);
+    let mut encodings = (0, 0);
+    let mut split = [0.0f64; 4]; // prep without candidates, candidate edges, encoders, rest of the model
     for f in &frames {
         let u = online.update(&scan30.scan_id, f)?;
         reused.0 += u.stats.objects_reused;
         reused.1 += u.stats.objects_total;
+        encodings.0 += u.encodings.objects_reused + u.encodings.edges_reused;
+        encodings.1 += u.encodings.objects_total + u.encodings.edges_total;
+        let s = [u.prep_s - u.candidate_edges_s, u.candidate_edges_s, u.encode_s, u.model_s];
+        split.iter_mut().zip(s).for_each(|(a, b)| *a += b);
     }
     let online_s = t0.elapsed().as_secs_f64();
+    let mut parts_only = OnlinePredictor::new(ksgn.as_ref(), labels, &prep, &cfg)?.without_encoding_reuse();
+    let t0 = Instant::now();
+    for f in &frames {
+        parts_only.update(&scan30.scan_id, f)?;
+    }
+    let parts_only_s = t0.elapsed().as_secs_f64();
     let t0 = Instant::now();
     for f in &frames {
         let p = SampleBuilder::new(&prep)?.with_part_cache().build(&scan30.scan_id, f, &GroundTruth::NONE)?;
@@ -226,7 +241,9 @@ pub fn run(opts: &BenchOptions) -> anyhow::Result<String> {
     }
     let scratch_s = t0.elapsed().as_secs_f64();
     let fps = frames.len() as f64 / online_s;
+    let fps_parts = frames.len() as f64 / parts_only_s;
     let fps_scratch = frames.len() as f64 / scratch_s;
+    let per_frame = |s: f64| s * 1e3 / frames.len().max(1) as f64;
 
     let plot_note = match &opts.plot {
         Some(path) => match plot(&rows, path) {
@@ -277,13 +294,24 @@ pub fn run(opts: &BenchOptions) -> anyhow::Result<String> {
     }
     s.push_str(&format!(
         "\n**Online mode** (KSGN quick, {} threads, {} frames of a camera sweep through the 30-object room, frames in memory): \
-         **{fps:.1} frames per second** with part reuse ({} of {} object parts reused), {fps_scratch:.1} frames per second \
-         recomputing every frame from scratch: **{:.2}×**.\n\n{plot_note}\n",
+         **{fps:.1} frames per second** with part and encoding reuse ({} of {} object parts, {} of {} object and edge \
+         encodings reused), {fps_parts:.1} with part reuse only (every object and edge encoded each frame): **{:.2}×**; \
+         {fps_scratch:.1} recomputing every frame from scratch: **{:.2}×**. Per frame with both reuses: preprocessing \
+         {:.2} ms (candidate-edge search not included), candidate edges {:.2} ms, encoders {:.2} ms, the rest of the model \
+         and the graph {:.2} ms (uptime load at the section's end: {}).\n\n{plot_note}\n",
         opts.threads.last().unwrap_or(&1),
         frames.len(),
         reused.0,
         reused.1,
-        fps / fps_scratch
+        encodings.0,
+        encodings.1,
+        fps / fps_parts,
+        fps / fps_scratch,
+        per_frame(split[0]),
+        per_frame(split[1]),
+        per_frame(split[2]),
+        per_frame(split[3]),
+        machine::load_average()
     ));
     let reference_2_threads = one_shot.iter().find(|r| r.0 == "reference" && r.1 == 2).map(|r| r.3);
     s.push_str(&targets_markdown(reference_2_threads, fps));
