@@ -89,7 +89,7 @@ pub fn tables_from_runs(dirs: &[PathBuf], split: Split, reference: &[ReferenceRo
         let label = crate::identity::run_identity(&cfg).label;
         runs.push((run.clone(), label.clone(), cfg.setting, cfg.seed));
         let family = match &cfg.model {
-            ModelConfig::Ksgn(k) => format!("KSGN {:?}", k.kg_mode),
+            ksgn_model::ModelConfig::Ksgn(k) => format!("KSGN {:?}", k.kg_mode),
             m => m.kind().name().to_string(),
         };
         let result = RunResult { model: label.clone(), setting: cfg.setting, seed: cfg.seed, metrics };
