@@ -126,7 +126,9 @@ fn ranges(curves: &[(String, Vec<CurvePoint>)]) -> (std::ops::Range<f64>, std::o
         return (0.0..1.0, 0.0..1.0);
     }
     if x1 <= x0 {
-        x1 = x0 + 1.0;
+        // One iteration: it sits in the middle, between the integers on either side.
+        x0 = (x0 - 1.0).max(0.0);
+        x1 = x0 + 2.0;
     }
     let pad = if y1 > y0 { 0.05 * (y1 - y0) } else { 0.5f64.max(0.05 * y0.abs()) };
     (x0..x1, (y0 - pad)..(y1 + pad))
@@ -148,6 +150,29 @@ fn legend_position(curves: &[(String, Vec<CurvePoint>)], yr: &std::ops::Range<f6
     }
 }
 
+/// plotters' default number of axis labels.
+const MAX_X_LABELS: usize = 11;
+
+/// At most one x label per integer: iterations are whole, and a short range labelled at
+/// plotters' fractional steps reads `100 100 100 … 101` once printed without decimals. A span
+/// of 10 or more gets the default count (whose steps are then whole anyway).
+fn x_label_count(xr: &std::ops::Range<f64>) -> usize {
+    let span = (xr.end - xr.start).max(0.0).floor() as usize;
+    (span + 1).clamp(1, MAX_X_LABELS)
+}
+
+/// The points of a curve that no line passes through: a curve with a single finite value
+/// (a run validated once) would otherwise not be drawn at all.
+fn lone_points(points: &[CurvePoint]) -> Vec<(f64, f64)> {
+    let finite: Vec<(f64, f64)> =
+        points.iter().filter(|p| p.value.is_finite()).map(|p| (p.iteration as f64, p.value)).collect();
+    if finite.len() == 1 {
+        finite
+    } else {
+        Vec::new()
+    }
+}
+
 fn draw<DB: DrawingBackend>(
     root: DrawingArea<DB, Shift>,
     curves: &[(String, Vec<CurvePoint>)],
@@ -161,6 +186,7 @@ where
     root.fill(&WHITE).map_err(e)?;
     let (xr, yr) = ranges(curves);
     let yr_legend = yr.clone();
+    let x_labels = x_label_count(&xr);
     let mut chart = ChartBuilder::on(&root)
         .caption(title, (FONT_FAMILY, 24))
         .margin(16)
@@ -171,6 +197,7 @@ where
     chart
         .configure_mesh()
         .x_desc("iteration")
+        .x_labels(x_labels)
         .x_label_formatter(&|x| format!("{x:.0}"))
         .y_desc(y_label)
         .label_style((FONT_FAMILY, 14))
@@ -198,6 +225,7 @@ where
             .map_err(e)?
             .label(label.as_str())
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+        chart.draw_series(lone_points(points).into_iter().map(|p| Circle::new(p, 5, c.filled()))).map_err(e)?;
     }
     if !curves.is_empty() {
         chart
@@ -301,6 +329,28 @@ mod tests {
         // text is rasterised: a different title gives a different PNG
         convergence_plot(&curves(), "Training loss", "RE", &png, &svg).unwrap();
         assert_ne!(std::fs::read(&png).unwrap(), bytes);
+    }
+
+    /// A 100-iteration run validated once: its point is drawn (a marker; a line through one
+    /// point is invisible) and the x axis is labelled at whole iterations, each once.
+    #[test]
+    fn a_single_validation_is_a_marker_on_integer_ticks() {
+        register_font().unwrap();
+        let one = vec![("SGFN".to_string(), vec![CurvePoint::new(100, 7.5)])];
+        let mut svg = String::new();
+        draw(SVGBackend::with_string(&mut svg, SIZE).into_drawing_area(), &one, "t", "RE (%)").unwrap();
+        assert!(svg.contains("<circle"), "no marker for the single point");
+        // Every text element's content: the axis ticks are the numeric ones.
+        let texts: Vec<&str> = svg.split("</text>").filter_map(|t| t.rsplit_once('>').map(|(_, x)| x.trim())).collect();
+        let ticks: Vec<&str> = texts.iter().copied().filter(|t| t.parse::<u64>().is_ok()).collect();
+        assert_eq!(ticks, ["99", "100", "101"], "x ticks (the y axis has decimals): {texts:?}");
+        assert_eq!(x_label_count(&(100.0..104.0)), 5);
+        assert_eq!(x_label_count(&(0.0..5000.0)), MAX_X_LABELS, "long axes keep plotters' default");
+        // Curves of several points get no markers (the study's plots are unchanged).
+        let two = vec![("a".to_string(), vec![CurvePoint::new(0, 1.0), CurvePoint::new(10, 2.0)])];
+        let mut svg = String::new();
+        draw(SVGBackend::with_string(&mut svg, SIZE).into_drawing_area(), &two, "t", "y").unwrap();
+        assert!(!svg.contains("<circle"));
     }
 
     #[test]
