@@ -1,7 +1,7 @@
 //! The object confusion matrix: how often each ground-truth class is predicted (top-1) as each
 //! class, over every object of the evaluated scenes; written as CSV and as a labelled heatmap.
 
-use crate::heatmap::{write_heatmap, Heatmap};
+use crate::heatmap::{write_heatmap, write_legible_heatmap, Heatmap};
 use crate::metrics::ScenePrediction;
 use crate::{EvalError, Result};
 use ksgn_vocab::LabelSet;
@@ -83,6 +83,61 @@ impl ObjectConfusion {
     }
 }
 
+impl ObjectConfusion {
+    /// The `n` classes most involved in confusions, most first: by objects of the class
+    /// predicted as another plus objects of another class predicted as it (ties: lower index).
+    /// Classes never confused are left out, so there may be fewer than `n`.
+    pub fn most_confused(&self, n: usize) -> Vec<usize> {
+        let k = self.n_classes;
+        let mut score = vec![0u64; k];
+        for gt in 0..k {
+            for p in (0..k).filter(|&p| p != gt) {
+                let c = self.counts[gt * k + p];
+                score[gt] += c;
+                score[p] += c;
+            }
+        }
+        let mut classes: Vec<usize> = (0..k).filter(|&c| score[c] > 0).collect();
+        classes.sort_by(|&a, &b| score[b].cmp(&score[a]).then(a.cmp(&b)));
+        classes.truncate(n);
+        classes
+    }
+
+    /// The matrix of the [`ObjectConfusion::most_confused`] `n` classes as a legible heatmap
+    /// (large cells, names at 13 px, each cell's percentage written in it), rows and columns in
+    /// that order; each row is the share of all of the class's objects, so a row sums to less
+    /// than 100 % when some went to a class outside the picture. Nothing is written when no
+    /// object was confused; returns the classes drawn.
+    pub fn write_top_png(&self, labels: &LabelSet, title: &str, n: usize, path: &Path) -> Result<Vec<usize>> {
+        let top = self.most_confused(n);
+        if top.is_empty() {
+            return Ok(top);
+        }
+        let k = self.n_classes;
+        let values: Vec<f64> = top
+            .iter()
+            .flat_map(|&gt| {
+                let total: u64 = self.counts[gt * k..(gt + 1) * k].iter().sum();
+                top.iter().map(move |&p| if total == 0 { 0.0 } else { self.counts[gt * k + p] as f64 / total as f64 })
+            })
+            .collect();
+        let names: Vec<String> = top.iter().map(|&c| labels.classes[c].clone()).collect();
+        let title = format!("{title}: the {} most confused of {k} classes", top.len());
+        let map = Heatmap {
+            title: &title,
+            rows: &names,
+            cols: &names,
+            row_axis: "ground truth",
+            col_axis: "predicted (top-1)",
+            values: &values,
+            max: 1.0,
+            value_label: "% of row",
+        };
+        write_legible_heatmap(&map, path)?;
+        Ok(top)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -108,6 +163,26 @@ mod tests {
         let p = scene(vec![0.1, 0.2, 0.7, 0.1, 0.8, 0.1, 0.4, 0.4, 0.2], vec![0, 1, 0]);
         let c = ObjectConfusion::of(&[p], 3).unwrap();
         assert_eq!(c.counts, vec![1, 0, 1, 0, 1, 0, 0, 0, 0]);
+        // Class 0 was confused once (as 2), so 0 and 2 are the confused classes; 1 never was.
+        assert_eq!(c.most_confused(30), [0, 2]);
+        assert_eq!(c.most_confused(1), [0]);
+        let dir = tempfile::tempdir().unwrap();
+        let png = dir.path().join("top.png");
+        let labels = ksgn_vocab::Setting::O27R7.labels();
+        let big = ObjectConfusion {
+            n_classes: labels.n_classes(),
+            counts: {
+                let n = labels.n_classes();
+                let mut v = vec![0u64; n * n];
+                (v[n + 2], v[2 * n + 1], v[3 * n + 3]) = (5, 1, 9); // 1 ↔ 2 confused, 3 always right
+                v
+            },
+        };
+        assert_eq!(big.write_top_png(labels, "t", 30, &png).unwrap(), [1, 2]);
+        assert_eq!(&std::fs::read(&png).unwrap()[1..4], b"PNG");
+        let none = ObjectConfusion { n_classes: 3, counts: vec![2, 0, 0, 0, 1, 0, 0, 0, 0] };
+        assert!(none.write_top_png(labels, "t", 30, &dir.path().join("none.png")).unwrap().is_empty());
+        assert!(!dir.path().join("none.png").exists());
         let bad = scene(vec![0.1; 9], vec![0, 3, 0]);
         let e = ObjectConfusion::of(&[bad], 3).unwrap_err().to_string();
         assert!(e.contains("scan s") && e.contains("object 1: class 3"), "{e}");
