@@ -16,7 +16,9 @@
 //! object_labels i64, predicate_targets f32, gt_triplets u32 (3 per triplet).
 
 use crate::config::PrepConfig;
-use crate::drops::{DropAction, DropPolicy, DroppedRecord, LossyScan, PrepReport, RecordPosition, REPORT_FILE};
+use crate::drops::{
+    DropAction, DropPolicy, DroppedRecord, LeftOutRecord, LossyScan, PrepReport, RecordPosition, REPORT_FILE,
+};
 use crate::prep::{sample_scan_with_drops, ScanSkips};
 use crate::readers::{
     check_listed_once, read_relationships, read_scenes, read_split_file, splits_from_scenes, ListedScan,
@@ -699,6 +701,8 @@ struct ScanOutcome {
     skips: ScanSkips,
     dropped: Vec<DroppedRecord>,
     lossy: Option<LossyScan>,
+    /// What the setting left out of the scan, named.
+    left_out: Vec<LeftOutRecord>,
 }
 
 fn process_scan(
@@ -737,7 +741,8 @@ fn process_scan(
             let total = scan_rels.map_or(0, |r| r.0.relationships.len());
             let first_rel = dropped.iter().find(|r| r.relationship.is_some());
             let lossy = LossyScan::of(id, drops.relationships.len(), total, first_rel);
-            Ok(ScanOutcome { sample, skips, dropped, lossy })
+            let left_out = name_left_out(id, rels, &drops);
+            Ok(ScanOutcome { sample, skips, dropped, lossy, left_out })
         }
         Err(e @ PrepError::Ply(_)) => fail("unreadable PLY", e.to_string()),
         Err(e @ PrepError::Read(_)) => fail("unreadable semseg.v2.json", e.to_string()),
@@ -776,6 +781,26 @@ fn name_drops(
         })
     });
     vertices.chain(tuples).collect()
+}
+
+/// What the setting left out of one scan, a relationship named by its file and position.
+fn name_left_out(scan: &str, rels: &Relationships, drops: &crate::drops::ScanDrops) -> Vec<LeftOutRecord> {
+    let scan_rels = rels.by_scan.get(scan);
+    drops
+        .left_out
+        .iter()
+        .map(|l| {
+            let tuple = l.tuple.and_then(|i| scan_rels.map(|(r, origins)| (&r.relationships[i], origins[i])));
+            LeftOutRecord {
+                scan: scan.to_string(),
+                object_id: l.object_id,
+                kind: l.kind.clone(),
+                file: tuple.map(|(_, o)| rels.files[o.file].clone()),
+                position: tuple.map(|(_, o)| RecordPosition::Relationship { entry: o.entry, index: o.index }),
+                relationship: tuple.map(|(t, _)| t.into()),
+            }
+        })
+        .collect()
 }
 
 /// Prepares (or reuses) the cache of `data_root` under `cfg` in `cache_root`, under the default
@@ -845,8 +870,9 @@ pub fn prepare_with(
         let ss = summary.splits.entry(split.name().to_string()).or_default();
         ss.scans_listed += 1;
         match r {
-            Ok(ScanOutcome { sample, skips, dropped, lossy }) => {
+            Ok(ScanOutcome { sample, skips, dropped, lossy, left_out }) => {
                 report.dropped.extend(dropped);
+                report.left_out.extend(left_out);
                 report.lossy_scans.extend(lossy);
                 ss.scans_used += 1;
                 ss.objects += sample.n_objects();

@@ -3,9 +3,10 @@
 //! ([`crate::prep::ScanSkips`]) and every record in `prep-report.json` in the cache folder
 //! ([`REPORT_FILE`]); [`DropPolicy`] decides which drops refuse the run.
 //!
-//! Only defects of the input are records: what a setting leaves out by design (labels and
-//! predicates outside it, objects with too few points, the caps) is a count, or `--strict` could
-//! never pass on valid data.
+//! Only defects of the input are dropped records: what a setting leaves out by design (labels
+//! and predicates outside it, objects with too few points, the caps) is counted in the summary
+//! and named in the report's `left_out` ([`LeftOutRecord`]: scan, object, file position), but
+//! never refused, or `--strict` could never pass on valid data.
 
 use crate::ply::{NonFiniteVertex, PlyPosition};
 use ksgn_vocab::formats::RelationshipTuple;
@@ -57,6 +58,77 @@ pub struct RelationshipDrop {
 pub struct ScanDrops {
     pub nonfinite_vertices: Vec<NonFiniteVertex>,
     pub relationships: Vec<RelationshipDrop>,
+    /// What the setting left out of the scan (each a count of [`crate::prep::ScanSkips`]).
+    pub left_out: Vec<LeftOut>,
+}
+
+/// Why something counted in [`crate::prep::ScanSkips`] was left out by design (not a defect).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(tag = "reason", rename_all = "snake_case")]
+pub enum LeftOutKind {
+    /// A PLY instance without a semseg.v2.json entry.
+    ObjectWithoutSemseg,
+    /// An instance whose 3RScan label has no class in the setting.
+    ObjectLabelOutsideSetting { label: String },
+    /// An instance with fewer vertices than `min_object_points`.
+    ObjectTooFewPoints { points: usize, min_points: usize },
+    /// A semseg entry with no vertex in the PLY.
+    SemsegObjectWithoutPoints { label: String },
+    /// A relationship whose predicate is not an output of the setting.
+    PredicateOutsideSetting,
+    /// A relationship naming an object of the scan that is not a node (`object_id`).
+    ObjectNotNode,
+    /// A relationship repeating an earlier one of the scan (on the same nodes and predicate).
+    DuplicateRelationship,
+    /// A ground-truth triplet whose pair is not a candidate edge (kept in the ground truth).
+    TripletNotCandidate { subject: u32, object: u32, predicate: String },
+    /// Vertices removed by `max_points_per_scan`.
+    VerticesOverCap { count: usize },
+    /// Directed candidate edges removed by `max_edges_per_scan`.
+    EdgesOverCap { count: usize },
+    /// The scan has no entry in the relationships files (no ground-truth predicates).
+    NoRelationshipsEntry,
+}
+
+/// One thing a scan's preparation left out by design, before it is named by file.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct LeftOut {
+    pub kind: LeftOutKind,
+    /// The object concerned (a relationship's: its subject, or the end that is not a node).
+    pub object_id: Option<u32>,
+    /// A relationship's index in the scan's tuples.
+    pub tuple: Option<usize>,
+}
+
+impl LeftOut {
+    pub fn object(kind: LeftOutKind, object_id: u32) -> LeftOut {
+        LeftOut { kind, object_id: Some(object_id), tuple: None }
+    }
+
+    pub fn relationship(kind: LeftOutKind, object_id: u32, tuple: usize) -> LeftOut {
+        LeftOut { kind, object_id: Some(object_id), tuple: Some(tuple) }
+    }
+
+    pub fn scan(kind: LeftOutKind) -> LeftOut {
+        LeftOut { kind, object_id: None, tuple: None }
+    }
+}
+
+/// A [`LeftOut`] in `prep-report.json`: the scan, the object, and for a relationship its file,
+/// position and values.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct LeftOutRecord {
+    pub scan: String,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub object_id: Option<u32>,
+    #[serde(flatten)]
+    pub kind: LeftOutKind,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub file: Option<PathBuf>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub position: Option<RecordPosition>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub relationship: Option<RelationshipValues>,
 }
 
 /// Where a dropped record is in its file.
@@ -165,9 +237,12 @@ pub struct DropPolicy {
     pub allow_lossy: bool,
 }
 
-/// `prep-report.json`: every dropped record, in scan order, then file position.
+/// `prep-report.json`: every dropped record, in scan order, then file position; every lossy
+/// scan; and everything the setting left out of the scans used, in scan order.
 #[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct PrepReport {
     pub dropped: Vec<DroppedRecord>,
     pub lossy_scans: Vec<LossyScan>,
+    #[serde(default)]
+    pub left_out: Vec<LeftOutRecord>,
 }

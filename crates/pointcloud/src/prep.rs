@@ -25,7 +25,7 @@
 //! within bounded memory, instead of letting it exhaust the machine.
 
 use crate::config::PrepConfig;
-use crate::drops::{DropKind, RelationshipDrop, ScanDrops};
+use crate::drops::{DropKind, LeftOut, LeftOutKind, RelationshipDrop, ScanDrops};
 use crate::part_cache::{PartCache, ReuseStats, ScanParts};
 use crate::parts::{assemble, edge_part, object_part, CanonicalCloud, EdgePart, ObjectGeometry, PairTest};
 use crate::ply::{read_labeled_ply, PlyError, PlyReadOptions};
@@ -79,6 +79,8 @@ pub struct PreparedScan {
     pub skips: ScanSkips,
     /// The relationship tuples left out as defects, by index in [`GroundTruth::relationships`].
     pub dropped: Vec<RelationshipDrop>,
+    /// What the setting left out (each counted in `skips`), objects first, then relationships.
+    pub left_out: Vec<LeftOut>,
     /// How many parts came from the part cache (none without one).
     pub reuse: ReuseStats,
 }
@@ -138,6 +140,7 @@ impl SampleBuilder {
         let ls = cfg.setting.labels();
         let mut rng = ChaCha8Rng::seed_from_u64(scan_seed(cfg.seed, scan_id));
         let mut skips = ScanSkips::default();
+        let mut left_out = Vec::new();
 
         // 1. optional vertex cap
         let capped;
@@ -146,6 +149,7 @@ impl SampleBuilder {
                 let mut keep = rand::seq::index::sample(&mut rng, cloud.len(), max).into_vec();
                 keep.sort_unstable();
                 skips.vertices_over_cap = cloud.len() - max;
+                left_out.push(LeftOut::scan(LeftOutKind::VerticesOverCap { count: skips.vertices_over_cap }));
                 capped = cloud.subset(&keep);
                 &capped
             }
@@ -162,7 +166,13 @@ impl SampleBuilder {
         let groups = file_groups.as_ref().unwrap_or_else(|| canonical_groups());
         let mut parts_of = ScanParts::new(self.cache.as_mut(), cloud, groups);
         if let Some(l) = truth.labels {
-            skips.semseg_objects_without_points = l.keys().filter(|id| **id != 0 && !groups.contains_key(id)).count();
+            let mut absent: Vec<(u32, &String)> =
+                l.iter().filter(|(id, _)| **id != 0 && !groups.contains_key(id)).map(|(id, n)| (*id, n)).collect();
+            absent.sort_unstable();
+            skips.semseg_objects_without_points = absent.len();
+            left_out.extend(absent.into_iter().map(|(id, label)| {
+                LeftOut::object(LeftOutKind::SemsegObjectWithoutPoints { label: label.clone() }, id)
+            }));
         }
         let mut nodes: Vec<(u32, i64)> = Vec::new();
         for (&id, verts) in groups.iter().filter(|(&id, _)| id != 0) {
@@ -171,11 +181,14 @@ impl SampleBuilder {
                 Some(l) => match l.get(&id) {
                     None => {
                         skips.objects_without_semseg += 1;
+                        left_out.push(LeftOut::object(LeftOutKind::ObjectWithoutSemseg, id));
                         continue;
                     }
                     Some(label) => match ls.class_of_label(label) {
                         None => {
                             skips.objects_unmapped_label += 1;
+                            let kind = LeftOutKind::ObjectLabelOutsideSetting { label: label.clone() };
+                            left_out.push(LeftOut::object(kind, id));
                             continue;
                         }
                         Some(c) => c as i64,
@@ -186,6 +199,9 @@ impl SampleBuilder {
                 match self.too_few {
                     TooFewPoints::Skip => {
                         skips.objects_too_few_points += 1;
+                        let kind =
+                            LeftOutKind::ObjectTooFewPoints { points: verts.len(), min_points: cfg.min_object_points };
+                        left_out.push(LeftOut::object(kind, id));
                         continue;
                     }
                     TooFewPoints::Error => {
@@ -213,9 +229,10 @@ impl SampleBuilder {
         // "In the scan" = it has vertices or a semseg entry: naming anything else is a defect.
         let in_scan =
             |id: u32| id != 0 && (groups.contains_key(&id) || truth.labels.is_some_and(|l| l.contains_key(&id)));
-        let (gt_triplets, rel_skips, dropped) =
+        let (gt_triplets, rel_skips, dropped, rel_left_out) =
             filter_relationships(truth.relationships, |id| node_of.get(&id).copied(), in_scan, ls);
         skips.add(&rel_skips);
+        left_out.extend(rel_left_out);
         let gt_pairs: HashSet<(u32, u32)> = gt_triplets.iter().map(|t| (t[0].min(t[1]), t[0].max(t[1]))).collect();
 
         // 4. candidate pairs
@@ -250,6 +267,7 @@ impl SampleBuilder {
                 }
                 keep.sort_unstable();
                 skips.edges_over_cap = 2 * (pairs.len() - keep.len());
+                left_out.push(LeftOut::scan(LeftOutKind::EdgesOverCap { count: skips.edges_over_cap }));
                 pairs = keep;
             }
         }
@@ -277,14 +295,23 @@ impl SampleBuilder {
         for t in &gt_triplets {
             match edge_index.get(&(t[0], t[1])) {
                 Some(&k) => predicate_targets[k * r + t[2] as usize] = 1.0,
-                None => skips.triplets_not_candidate += 1,
+                None => {
+                    skips.triplets_not_candidate += 1;
+                    let (subject, object) = (nodes[t[0] as usize].0, nodes[t[1] as usize].0);
+                    let predicate = ls.predicate_name(t[2] as usize).to_string();
+                    left_out.push(LeftOut::object(
+                        LeftOutKind::TripletNotCandidate { subject, object, predicate },
+                        subject,
+                    ));
+                }
             }
         }
         let labels = nodes.iter().map(|nd| nd.1).collect();
         let sample = assemble(scan_id, cfg, &parts, edges, &edge_parts, labels, predicate_targets, r, gt_triplets)
             .map_err(input_err)?;
         let reuse = parts_of.finish();
-        Ok(PreparedScan { geometry: parts.iter().map(|p| p.geometry).collect(), sample, skips, dropped, reuse })
+        let geometry = parts.iter().map(|p| p.geometry).collect();
+        Ok(PreparedScan { geometry, sample, skips, dropped, left_out, reuse })
     }
 }
 
@@ -393,18 +420,20 @@ pub fn scan_seed(seed: u64, scan_id: &str) -> u64 {
 }
 
 /// Filters relationship tuples onto nodes: returns the sorted, deduplicated ground-truth
-/// `(subject node, object node, predicate output)` triplets, the counted skips and the defects.
-/// Checks, in order: id agrees with name, predicate in the setting, no self-pair, both ends are
-/// in the scan (`in_scan`), both ends are nodes (`node_of`).
+/// `(subject node, object node, predicate output)` triplets, the counted skips, the defects and
+/// what the setting left out (by tuple index). Checks, in order: id agrees with name, predicate
+/// in the setting, no self-pair, both ends are in the scan (`in_scan`), both ends are nodes
+/// (`node_of`).
 pub fn filter_relationships(
     tuples: &[RelationshipTuple],
     node_of: impl Fn(u32) -> Option<usize>,
     in_scan: impl Fn(u32) -> bool,
     labels: &LabelSet,
-) -> (Vec<[u32; 3]>, ScanSkips, Vec<RelationshipDrop>) {
+) -> (Vec<[u32; 3]>, ScanSkips, Vec<RelationshipDrop>, Vec<LeftOut>) {
     let mut skips = ScanSkips::default();
     let mut dropped = Vec::new();
-    let mut out = Vec::with_capacity(tuples.len());
+    let mut left_out = Vec::new();
+    let mut out: Vec<([u32; 3], usize)> = Vec::with_capacity(tuples.len());
     for (index, t) in tuples.iter().enumerate() {
         let id_names = predicate_name(t.predicate_id());
         if id_names != Some(t.predicate_name()) {
@@ -417,6 +446,7 @@ pub fn filter_relationships(
         }
         let Some(k) = labels.predicate_index(t.predicate_id()) else {
             skips.relationships_not_in_setting += 1;
+            left_out.push(LeftOut::relationship(LeftOutKind::PredicateOutsideSetting, t.subject(), index));
             continue;
         };
         if t.subject() == t.object() {
@@ -430,15 +460,27 @@ pub fn filter_relationships(
             continue;
         }
         match (node_of(t.subject()), node_of(t.object())) {
-            (Some(s), Some(o)) => out.push([s as u32, o as u32, k as u32]),
-            _ => skips.relationships_object_not_node += 1,
+            (Some(s), Some(o)) => out.push(([s as u32, o as u32, k as u32], index)),
+            (s, _) => {
+                skips.relationships_object_not_node += 1;
+                let not_node = if s.is_none() { t.subject() } else { t.object() };
+                left_out.push(LeftOut::relationship(LeftOutKind::ObjectNotNode, not_node, index));
+            }
         }
     }
+    // Sorted by triplet, then tuple: the first tuple of each triplet stays, later ones repeat it.
     out.sort_unstable();
-    let before = out.len();
-    out.dedup();
-    skips.relationships_duplicate = before - out.len();
-    (out, skips, dropped)
+    let mut triplets: Vec<[u32; 3]> = Vec::with_capacity(out.len());
+    for (triplet, index) in out {
+        if triplets.last() == Some(&triplet) {
+            skips.relationships_duplicate += 1;
+            left_out.push(LeftOut::relationship(LeftOutKind::DuplicateRelationship, tuples[index].subject(), index));
+        } else {
+            triplets.push(triplet);
+        }
+    }
+    left_out.sort_by_key(|l| l.tuple);
+    (triplets, skips, dropped, left_out)
 }
 
 /// Per-predicate counts (indexed by output of the setting) of the label side of a 3DSSG_subset
@@ -461,7 +503,7 @@ pub fn subset_predicate_counts(
             .collect();
         let kept = |id: u32| objects.get(&id).and_then(|l| ls.class_of_label(l));
         // Node index = the object id itself here: only membership matters for counting.
-        let (triplets, s, _) = filter_relationships(
+        let (triplets, s, _, _) = filter_relationships(
             &entry.relationships,
             |id| kept(id).map(|_| id as usize),
             |id| objects.contains_key(&id),
@@ -539,11 +581,13 @@ pub fn sample_scan_with_drops(
         labels: labels.as_ref(),
         relationships: scan_relationships.map(|r| r.relationships.as_slice()).unwrap_or(&[]),
     };
-    let PreparedScan { sample, mut skips, dropped, .. } =
+    let PreparedScan { sample, mut skips, dropped, mut left_out, .. } =
         SampleBuilder::new(cfg)?.build(&scan_id, &read.cloud, &truth)?;
     skips.nonfinite_vertices += read.nonfinite_skipped;
     if scan_relationships.is_none() {
         skips.scans_without_relationships += 1;
+        left_out.push(LeftOut::scan(LeftOutKind::NoRelationshipsEntry));
     }
-    Ok((sample, skips, ScanDrops { nonfinite_vertices: read.nonfinite_vertices, relationships: dropped }))
+    let drops = ScanDrops { nonfinite_vertices: read.nonfinite_vertices, relationships: dropped, left_out };
+    Ok((sample, skips, drops))
 }

@@ -709,10 +709,20 @@ fn filter_relationships_records_each_defect_with_its_index() {
         tuple(1, 1, 1),                                      // self
         tuple(2, 99, 1),                                     // 99 is not in the scan
         tuple(3, 1, 1),                                      // 3 is in the scan, not a node
+        tuple(2, 1, 1),                                      // a repeat of the first
     ];
     let node_of = |id: u32| [1, 2].iter().position(|&n| n == id);
-    let (kept, skips, dropped) = filter_relationships(&tuples, node_of, |id| (1..=3).contains(&id), ls);
+    let (kept, skips, dropped, left_out) = filter_relationships(&tuples, node_of, |id| (1..=3).contains(&id), ls);
     assert_eq!(kept.len(), 1);
+    use crate::drops::{LeftOut, LeftOutKind};
+    assert_eq!(
+        left_out,
+        [
+            LeftOut::relationship(LeftOutKind::ObjectNotNode, 3, 5),
+            LeftOut::relationship(LeftOutKind::DuplicateRelationship, 2, 6)
+        ]
+    );
+    assert_eq!(skips.relationships_duplicate, 1);
     let d = |index, kind| RelationshipDrop { index, kind };
     assert_eq!(
         dropped,
@@ -785,6 +795,54 @@ fn prepare_names_dropped_records_and_strict_refuses_them() {
     assert_eq!(written.dropped, s.first_dropped);
     // the reused cache is checked again under the strict policy
     assert!(matches!(prepare_with(&root, &small_cfg(), &cache, false, strict), Err(PrepError::Dropped { .. })));
+}
+
+/// Every drop the summary counts is named in `prep-report.json` with its scan and object (a
+/// relationship also with its file position): the room's xbox, a label outside the setting, and
+/// its tuple; a repeated tuple; pairs that are not candidates. `--strict` still passes (these
+/// are the setting's choices, not defects).
+#[test]
+fn prep_report_names_every_counted_left_out() {
+    use crate::cache::prepare_with;
+    use crate::drops::{DropPolicy, LeftOutKind, PrepReport, RecordPosition, REPORT_FILE};
+    let dir = tempfile::tempdir().unwrap();
+    let (root, scan, first) = dataset_with_extra_tuples(dir.path(), &[tuple(2, 1, 1)], true);
+    let strict = DropPolicy { strict: true, ..Default::default() };
+    let ds = prepare_with(&root, &small_cfg(), &dir.path().join("c"), false, strict).unwrap();
+    let report: PrepReport = serde_json::from_slice(&std::fs::read(ds.dir.join(REPORT_FILE)).unwrap()).unwrap();
+    let k = &ds.summary.skips;
+    assert_eq!((k.objects_unmapped_label, k.relationships_duplicate), (1, 1), "the fixture has both");
+    let records = |reason: &str| {
+        report.left_out.iter().filter(|r| serde_json::to_value(&r.kind).unwrap()["reason"] == reason).count()
+    };
+    let capped =
+        |f: fn(&LeftOutKind) -> Option<usize>| report.left_out.iter().filter_map(|r| f(&r.kind)).sum::<usize>();
+    for (count, reason) in [
+        (k.objects_without_semseg, "object_without_semseg"),
+        (k.objects_unmapped_label, "object_label_outside_setting"),
+        (k.objects_too_few_points, "object_too_few_points"),
+        (k.semseg_objects_without_points, "semseg_object_without_points"),
+        (k.relationships_not_in_setting, "predicate_outside_setting"),
+        (k.relationships_object_not_node, "object_not_node"),
+        (k.relationships_duplicate, "duplicate_relationship"),
+        (k.triplets_not_candidate, "triplet_not_candidate"),
+        (k.scans_without_relationships, "no_relationships_entry"),
+    ] {
+        assert_eq!(records(reason), count, "{reason}: {:?}", report.left_out);
+    }
+    let vertices = capped(|k| if let LeftOutKind::VerticesOverCap { count } = k { Some(*count) } else { None });
+    let edges = capped(|k| if let LeftOutKind::EdgesOverCap { count } = k { Some(*count) } else { None });
+    assert_eq!((vertices, edges), (k.vertices_over_cap, k.edges_over_cap));
+    let xbox =
+        report.left_out.iter().find(|r| r.kind == LeftOutKind::ObjectLabelOutsideSetting { label: "xbox".into() });
+    let xbox = xbox.expect("the xbox is named");
+    assert_eq!((xbox.scan.as_str(), xbox.object_id.is_some()), (scan.as_str(), true));
+    let not_node = report.left_out.iter().find(|r| r.kind == LeftOutKind::ObjectNotNode).expect("the xbox's tuple");
+    assert_eq!(not_node.object_id, xbox.object_id);
+    let repeat = report.left_out.iter().find(|r| r.kind == LeftOutKind::DuplicateRelationship).unwrap();
+    assert_eq!(repeat.position, Some(RecordPosition::Relationship { entry: 0, index: first }));
+    assert_eq!(repeat.file.as_deref(), Some(root.join("relationships.json").as_path()));
+    assert!(report.dropped.is_empty());
 }
 
 /// A strict run over valid data reuses the cache of a default run: the policy is not in the key.
