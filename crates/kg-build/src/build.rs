@@ -308,6 +308,18 @@ mod tests {
         let md = std::fs::read_to_string(written.iter().find(|p| p.extension().unwrap() == "md").unwrap()).unwrap();
         assert!(md.contains("| obj_obj | 2 | conceptnet_related_to |"), "{md}");
         assert_eq!(written.iter().filter(|p| p.extension().unwrap() == "png").count(), 9);
+        // The internal graph's zeros are not drawn: nine blank pictures said nothing.
+        let internal_dir = dir.path().join("internal");
+        let written = write_report(&internal, &manifest, &cov, &internal_dir).unwrap();
+        assert_eq!(written.iter().filter(|p| p.extension().unwrap() == "png").count(), 0, "{written:?}");
+        let md = std::fs::read_to_string(written.iter().find(|p| p.extension().unwrap() == "md").unwrap()).unwrap();
+        assert!(md.contains("learned in training; drawn by the evaluation of a KSGN internal run"), "{md}");
+        // A learned graph's signed weights are drawn, one picture per type.
+        let mut learned = internal.clone();
+        learned.obj_obj.data.iter_mut().enumerate().for_each(|(i, w)| *w = if i % 2 == 0 { 0.2 } else { -0.1 });
+        let pictures = crate::report::write_heatmaps(&learned, &internal_dir, "learned", "learned weight").unwrap();
+        assert_eq!(pictures.len(), 9);
+        assert!(pictures.iter().all(|p| p.is_file()));
         // A corrupt file is a clear error, not a panic.
         std::fs::write(&p, b"not a safetensors file").unwrap();
         assert!(KnowledgeGraph::load(&p).unwrap_err().to_string().contains("kg.safetensors"));

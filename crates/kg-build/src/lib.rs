@@ -40,5 +40,5 @@ pub use coverage::CoverageReport;
 pub use error::KgError;
 pub use graph::{EdgeSource, EdgeType, KgVariant, KnowledgeGraph, Matrix3};
 pub use probe::{build_probe, RuleTriplet};
-pub use report::{declaration, write_report};
+pub use report::{declaration, write_heatmaps, write_report};
 pub use sources::{KgManifest, KgSources, SourceRecord};

@@ -20,11 +20,18 @@ pub fn is_symmetric(m: &Matrix3, t: usize) -> bool {
 }
 
 /// Type `t` of block `m` as a labelled heatmap (names on both axes, a colour bar to the
-/// block's largest weight).
-fn heatmap(m: &Matrix3, t: usize, title: &str, names: (&[String], &[String]), path: &Path) -> Result<()> {
+/// block's largest weight; negative weights, which only a learned graph has, in red).
+fn heatmap(
+    m: &Matrix3,
+    t: usize,
+    title: &str,
+    names: (&[String], &[String]),
+    path: &Path,
+    value_label: &str,
+) -> Result<()> {
     let n = m.rows * m.cols;
     let values: Vec<f64> = m.data[t * n..(t + 1) * n].iter().map(|&v| v as f64).collect();
-    let max = values.iter().copied().fold(0.0, f64::max);
+    let max = values.iter().map(|v| v.abs()).fold(0.0, f64::max);
     let map = ksgn_eval::heatmap::Heatmap {
         title,
         rows: names.0,
@@ -33,9 +40,35 @@ fn heatmap(m: &Matrix3, t: usize, title: &str, names: (&[String], &[String]), pa
         col_axis: "to (object)",
         values: &values,
         max: if max > 0.0 { max } else { 1.0 },
-        value_label: "edge weight",
+        value_label,
     };
     Ok(ksgn_eval::heatmap::write_heatmap(&map, path)?)
+}
+
+/// The names of a block's two sides (`obj` → classes, `pred` → predicate nodes).
+fn block_axes<'a>(name: &str, classes: &'a [String], preds: &'a [String]) -> (&'a [String], &'a [String]) {
+    let axis = |side: &str| if side == "obj" { classes } else { preds };
+    let (from, to) = name.split_once('_').expect("blocks are named <from>_<to>");
+    (axis(from), axis(to))
+}
+
+/// One heatmap per adjacency type of `kg`, `heatmap_<stem>_<block>_<type>.png` in `out_dir`
+/// (titled by `stem`, the colour bar labelled `value_label`); returns the paths. For a graph
+/// whose weights were learned (a trained KSGN internal run's) as well as a built one.
+pub fn write_heatmaps(kg: &KnowledgeGraph, out_dir: &Path, stem: &str, value_label: &str) -> Result<Vec<PathBuf>> {
+    ksgn_plumbing::create_dir_all(out_dir)?;
+    let l = kg.setting.labels();
+    let preds: Vec<String> = l.kg_predicate_names().iter().map(|p| p.to_string()).collect();
+    let mut written = Vec::new();
+    for (name, m, types) in kg.blocks() {
+        for (t, ty) in types.iter().enumerate() {
+            let png = out_dir.join(format!("heatmap_{stem}_{name}_{t}_{}.png", ty.name));
+            let title = format!("{stem} {name} type {t} ({})", ty.name);
+            heatmap(m, t, &title, block_axes(name, &l.classes, &preds), &png, value_label)?;
+            written.push(png);
+        }
+    }
+    Ok(written)
 }
 
 /// Writes `report_<setting>_<variant>.md`, `manifest_<setting>_<variant>.json` and
@@ -84,12 +117,19 @@ pub fn write_report(
             let max = vals.iter().copied().fold(0.0f32, f32::max);
             let png = out_dir.join(format!("heatmap_{stem}_{name}_{t}_{}.png", ty.name));
             let pred_names: Vec<String> = preds.iter().map(|p| p.to_string()).collect();
-            let axis = |side: &str| if side == "obj" { classes.as_slice() } else { pred_names.as_slice() };
-            let (from, to) = name.split_once('_').expect("blocks are named <from>_<to>");
-            heatmap(m, t, &format!("{stem} {name} type {t} ({})", ty.name), (axis(from), axis(to)), &png)?;
+            // The internal graph's weights are all zero until a run learns them: no picture of
+            // nothing (a trained run's evaluation draws the learned ones).
+            let picture = if kg.variant == crate::KgVariant::Internal {
+                "learned in training; drawn by the evaluation of a KSGN internal run".to_string()
+            } else {
+                let title = format!("{stem} {name} type {t} ({})", ty.name);
+                heatmap(m, t, &title, block_axes(name, classes, &pred_names), &png, "edge weight")?;
+                written.push(png.clone());
+                format!("![]({})", png.file_name().unwrap().to_string_lossy())
+            };
             let _ = writeln!(
                 md,
-                "| {name} | {t} | {} | {:?} | {}×{} | {nnz} | {:.4} | {max:.3} | {} | ![]({}) |",
+                "| {name} | {t} | {} | {:?} | {}×{} | {nnz} | {:.4} | {max:.3} | {} | {picture} |",
                 ty.name,
                 ty.source,
                 m.rows,
@@ -104,9 +144,7 @@ pub fn write_report(
                 } else {
                     "–"
                 },
-                png.file_name().unwrap().to_string_lossy()
             );
-            written.push(png);
         }
     }
     let _ =

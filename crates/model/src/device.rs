@@ -48,6 +48,15 @@ impl DeviceChoice {
     }
 }
 
+/// A tch device as `--device` spells it (`cpu`, `cuda:N`), for output that says where a model ran.
+pub fn device_name(device: Device) -> String {
+    match device {
+        Device::Cpu => "cpu".into(),
+        Device::Cuda(n) => format!("cuda:{n}"),
+        other => format!("{other:?}").to_lowercase(),
+    }
+}
+
 impl std::fmt::Display for DeviceChoice {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
@@ -74,6 +83,13 @@ impl std::str::FromStr for DeviceChoice {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn devices_are_named_as_the_flag_spells_them() {
+        assert_eq!(device_name(Device::Cpu), "cpu");
+        assert_eq!(device_name(Device::Cuda(1)), "cuda:1");
+        assert_eq!(device_name(Device::Cuda(1)).parse::<DeviceChoice>(), Ok(DeviceChoice::Cuda(1)));
+    }
 
     #[test]
     fn spellings_round_trip_and_typos_are_refused() {

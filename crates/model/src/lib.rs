@@ -14,7 +14,7 @@ mod precision;
 pub mod sgfn;
 pub mod sgpn;
 pub use batch::{SceneBatch, SceneGraphModel, SceneOutput};
-pub use device::DeviceChoice;
+pub use device::{device_name, DeviceChoice};
 pub use infer::{infer, SceneProbabilities};
 pub use precision::{AtPrecision, Precision};
 

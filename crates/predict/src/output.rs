@@ -30,6 +30,27 @@ pub struct OutputFiles {
     pub colored_ply_legend: PathBuf,
 }
 
+impl OutputFiles {
+    /// `wrote:` and every file, one a line.
+    pub fn describe(&self) -> String {
+        let svg = format!("{} ({:?} renderer)", self.svg.display(), self.svg_renderer);
+        let mut s = String::from("wrote:");
+        for f in [
+            self.json.display().to_string(),
+            self.triplets.display().to_string(),
+            self.dot.display().to_string(),
+            svg,
+            self.png.display().to_string(),
+            self.colored_ply.display().to_string(),
+            format!("{} (the PLY's colours)", self.colored_ply_legend.display()),
+        ] {
+            s.push_str("\n  ");
+            s.push_str(&f);
+        }
+        s
+    }
+}
+
 /// Writes the JSON graph, the triplet list, DOT, SVG, PNG and the class-coloured PLY of `scan`.
 pub fn write_outputs(
     graph: &SceneGraph,

@@ -47,7 +47,8 @@ pub const ONLINE_TIMINGS_FILE: &str = "online_frames.tsv";
 /// summary of what was written.
 pub fn run_request(req: &PredictRequest, mut print: impl FnMut(&str)) -> Result<String> {
     tch::set_num_threads(req.threads.max(1) as i32);
-    let loaded = load_model(&req.run_dir, &req.expect, req.device.resolve()?)?.at_precision(req.precision);
+    let device = req.device.resolve()?;
+    let loaded = load_model(&req.run_dir, &req.expect, device)?.at_precision(req.precision);
     let labels = loaded.setting.labels();
     let cfg = PredictConfig {
         model_name: loaded.kind.id().into(),
@@ -99,18 +100,27 @@ pub fn run_request(req: &PredictRequest, mut print: impl FnMut(&str)) -> Result<
     print(&graph.triplet_lines());
     let files = write_outputs(&graph, &scan, &req.out, req.dot_binary)?;
     Ok(format!(
-        "{}: {} objects, {} candidate edges, {} triplets ≥ {} -> {}, {}, {}, {} ({:?} renderer), {} (legend {})",
+        "{}: {} objects, {} candidate edges, {} triplets ≥ {}\n{}\n{}",
         graph.scan_id,
         graph.objects.len(),
         graph.metadata.n_candidate_edges,
         graph.relationships.len(),
         req.threshold,
-        files.json.display(),
-        files.triplets.display(),
-        files.dot.display(),
-        files.svg.display(),
-        files.svg_renderer,
-        files.colored_ply.display(),
-        files.colored_ply_legend.display()
+        model_line(&loaded, device)?,
+        files.describe()
+    ))
+}
+
+/// What predicted: the model, its checkpoint (kind and iteration) and the device.
+fn model_line(loaded: &ksgn_run::LoadedModel, device: tch::Device) -> Result<String> {
+    let dir = loaded.weights.parent().unwrap_or(&loaded.weights);
+    let state = ksgn_run::checkpoint::read_state(dir)?;
+    Ok(format!(
+        "model {} ({}), checkpoint {} (iteration {}), device {}",
+        loaded.kind.id(),
+        loaded.setting,
+        dir.display(),
+        state.iteration,
+        ksgn_model::device_name(device)
     ))
 }

@@ -126,6 +126,16 @@ fn dot_svg_and_ply_outputs_parse_back() {
     let out = tmp.path().join("out");
     let files = write_outputs(&graph, &points, &out, DotBinary::Never).unwrap();
     assert_eq!(files.svg_renderer, SvgRenderer::BuiltIn);
+    // The summary names every file written (the PNG included), and every one exists.
+    let listed: Vec<String> =
+        files.describe().lines().skip(1).map(|l| l.trim().split(" (").next().unwrap().to_string()).collect();
+    let mut on_disk: Vec<String> =
+        std::fs::read_dir(&out).unwrap().map(|e| e.unwrap().path().display().to_string()).collect();
+    on_disk.sort();
+    let mut sorted = listed.clone();
+    sorted.sort();
+    assert_eq!(sorted, on_disk, "{}", files.describe());
+    assert!(listed.iter().any(|f| f.ends_with("scene_graph.png")));
     // DOT: one node per object, one edge per relationship with its predicate in the label.
     let dot = parse_dot(&std::fs::read_to_string(&files.dot).unwrap()).unwrap();
     let nodes: Vec<_> = dot.iter().filter(|s| matches!(s, DotStatement::Node { .. })).collect();

@@ -23,5 +23,6 @@ pub mod template;
 pub use config::{Preset, TrainConfig};
 pub use error::{Result, RunError};
 pub use load::{
-    build_run_model, load_knowledge_graph, load_model, open_dataset, run_identity, Expect, LoadedModel, CONFIG_FILE,
+    build_run_model, load_knowledge_graph, load_model, model_checkpoint, open_dataset, run_identity, Expect,
+    LoadedModel, CONFIG_FILE,
 };

@@ -168,6 +168,18 @@ pub fn build_run_model(
     Ok(build_model(vs, &cfg.model, labels.n_classes() as i64, labels.n_predicates() as i64, channels as i64, kg)?)
 }
 
+/// The checkpoint directory [`load_model`] loads: the best one, or the last one when the run
+/// never validated.
+pub fn model_checkpoint(run_dir: &Path) -> Result<PathBuf> {
+    match current(run_dir, CheckpointKind::Best)? {
+        Some(d) => Ok(d),
+        None => current(run_dir, CheckpointKind::Last)?.ok_or_else(|| RunError::Format {
+            path: run_dir.to_path_buf(),
+            msg: "no checkpoint (checkpoints/best.json or last.json)".into(),
+        }),
+    }
+}
+
 /// Loads the best checkpoint of a run (the last one when the run never validated) into a fresh
 /// model of its saved config on `device`, refusing a checkpoint of another run ([`load_weights`]).
 /// The model is built there (KSGN's fixed graph buffers are not VarStore variables, so a later
@@ -194,11 +206,7 @@ pub fn load_model(run_dir: &Path, expect: &Expect, device: tch::Device) -> Resul
             found: format!("model {}", kind.id()),
         });
     }
-    let dir = match current(run_dir, CheckpointKind::Best)? {
-        Some(d) => d,
-        None => current(run_dir, CheckpointKind::Last)?
-            .ok_or_else(|| bad("no checkpoint (checkpoints/best.json or last.json)".into()))?,
-    };
+    let dir = model_checkpoint(run_dir)?;
     let weights = dir.join(WEIGHTS_FILE);
     let kg = load_knowledge_graph(&config, run_dir)?;
     let identity = run_identity(&config, run_dir)?;

@@ -229,9 +229,48 @@ pub fn read_metrics_csv(path: &Path) -> Result<(Vec<String>, Vec<Vec<f64>>)> {
     Ok((header, rows))
 }
 
+/// The training loss of every iteration in a `train.jsonl` (`(iteration, loss)` in file
+/// order; validation lines skipped). A torn last line (a killed run) is ignored.
+pub fn read_iteration_losses(path: &Path) -> Result<Vec<(u64, f64)>> {
+    let text = ksgn_plumbing::read_to_string(path)?;
+    let complete = if text.ends_with('\n') { text.as_str() } else { text.rsplit_once('\n').map_or("", |(a, _)| a) };
+    let mut out = Vec::new();
+    for (i, line) in complete.lines().enumerate() {
+        let bad = |msg: &str| RunError::Format { path: path.into(), msg: format!("line {}: {msg}", i + 1) };
+        let v: serde_json::Value = serde_json::from_str(line).map_err(|e| bad(&e.to_string()))?;
+        let iteration = v.get("iteration").and_then(|x| x.as_u64()).ok_or_else(|| bad("no \"iteration\" count"))?;
+        if let Some(loss) = v.get("loss") {
+            // serde_json writes a NaN loss as null.
+            out.push((iteration, loss.as_f64().unwrap_or(f64::NAN)));
+        }
+    }
+    Ok(out)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn iteration_losses_skip_validations_and_a_torn_line() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join(ITERATION_LOG);
+        let mut log = IterationLog::open(&path, 0).unwrap();
+        log.iteration(1, [2.0, 1.0, 1.0], 0.1).unwrap();
+        log.validation(1, &[("re".into(), 0.5)], 0.2).unwrap();
+        log.iteration(2, [f64::NAN, 1.0, 1.0], 0.3).unwrap();
+        log.sync().unwrap();
+        let mut text = std::fs::read_to_string(&path).unwrap();
+        text.push_str("{\"iteration\":3,\"lo");
+        std::fs::write(&path, &text).unwrap();
+        let losses = read_iteration_losses(&path).unwrap();
+        assert_eq!(losses.len(), 2);
+        assert_eq!(losses[0], (1, 2.0));
+        assert!(losses[1].0 == 2 && losses[1].1.is_nan());
+        std::fs::write(&path, "{\"loss\":1.0}\n").unwrap();
+        let e = read_iteration_losses(&path).unwrap_err().to_string();
+        assert!(e.contains("line 1") && e.contains("iteration"), "{e}");
+    }
 
     fn row(it: u64) -> MetricsRow {
         MetricsRow {

@@ -15,8 +15,23 @@ pub enum TrainError {
     Prep(#[from] ksgn_pointcloud::PrepError),
     #[error(transparent)]
     Eval(#[from] ksgn_eval::EvalError),
+    /// Drawing a learned knowledge graph.
+    #[error(transparent)]
+    Kg(#[from] ksgn_kg_build::KgError),
     #[error("{} already holds a checkpoint ({}); pass --resume to continue it or choose another --out", run_dir.display(), checkpoint.display())]
     AlreadyTrained { run_dir: PathBuf, checkpoint: PathBuf },
+    /// A resumed run asked for a budget it cannot take: fewer iterations than its own, or more
+    /// without `extend`. `trained`: iterations its last checkpoint holds.
+    #[error(
+        "{}: the run's budget (optim.iterations) is {saved} iterations ({trained} trained{}) and {requested} were requested: {}",
+        run_dir.display(),
+        if *finished { ", finished" } else { "" },
+        if requested < saved { "a run's budget can grow, never shrink" } else { "training beyond a run's budget is an extension, which must be asked for" }
+    )]
+    BudgetChange { run_dir: PathBuf, saved: u64, trained: u64, finished: bool, requested: u64 },
+    /// A resumed run given a config that differs from its saved one where a run cannot change.
+    #[error("{}: the run's {field} is {saved} and {requested} was requested: a resumed run keeps its {field}", run_dir.display())]
+    ResumeConflict { run_dir: PathBuf, field: &'static str, saved: String, requested: String },
     /// `--resume` of a run that finished with fewer iterations than now requested.
     #[error("{} finished after {iterations} iterations and {requested} were requested: pass --extend to train it further", run_dir.display())]
     FinishedShort { run_dir: PathBuf, iterations: u64, requested: u64 },

@@ -18,4 +18,4 @@ pub mod validate;
 
 pub use engine::Progress;
 pub use error::{Result, TrainError};
-pub use run::{evaluate_checkpoint, train, RunOptions, RunSummary};
+pub use run::{evaluate_checkpoint, evaluate_run, train, EvalPictures, Evaluation, RunOptions, RunSummary};

@@ -1,7 +1,7 @@
 //! One training run from a [`TrainConfig`], and the evaluation of a finished run's checkpoint.
 
 use crate::engine::{self, LoopHooks, ModelFactory, Progress, SceneSampler};
-use crate::error::Result;
+use crate::error::{Result, TrainError};
 use crate::validate::{predict_scans, EvalValidator};
 use ksgn_eval::{EvalConfig, Metrics};
 use ksgn_kg_build::KnowledgeGraph;
@@ -36,6 +36,8 @@ pub struct RunSummary {
     pub parameters: i64,
     /// Stopped by `RunOptions::stop` before the end of its budget (the last checkpoint holds it).
     pub interrupted: bool,
+    /// A resumed run that had already finished its budget: nothing was trained.
+    pub already_finished: bool,
 }
 
 impl RunSummary {
@@ -76,18 +78,17 @@ pub fn train(cfg: &TrainConfig, opts: &RunOptions) -> Result<RunSummary> {
     let config_path = cfg.out.join("config.toml");
     if opts.resume && config_path.exists() {
         let saved = TrainConfig::load(&config_path)?;
-        let differs = resume_conflict(&saved, cfg, opts.extend);
-        if let Some(field) = differs {
-            return Err(ksgn_run::RunError::Config {
-                path: config_path,
-                msg: format!("--resume with a config whose {field} differs from the run's saved config.toml"),
-            }
-            .into());
-        }
+        resume_conflict(&saved, cfg, opts.extend)?;
     }
     // A resumed run's config.toml is rewritten (an extended budget) only once the loop has read
     // its checkpoint: a resume refused for a bad checkpoint leaves the run as it was.
     let resuming = opts.resume && config_path.exists();
+    let before = match resuming {
+        true => ksgn_run::checkpoint::current(&cfg.out, ksgn_run::checkpoint::CheckpointKind::Last)?
+            .map(|d| ksgn_run::checkpoint::read_state(&d))
+            .transpose()?,
+        false => None,
+    };
     if !resuming {
         cfg.save(&config_path)?;
     }
@@ -130,7 +131,9 @@ pub fn train(cfg: &TrainConfig, opts: &RunOptions) -> Result<RunSummary> {
     }
     let vs = nn::VarStore::new(tch::Device::Cpu);
     let _m = factory(&vs.root())?;
+    let already_finished = before.is_some_and(|b| b.finished && b.iteration == out.state.iteration);
     Ok(RunSummary {
+        already_finished,
         run_dir: cfg.out.clone(),
         state: out.state,
         parameters: ksgn_model::parameter_count(&vs),
@@ -138,30 +141,47 @@ pub fn train(cfg: &TrainConfig, opts: &RunOptions) -> Result<RunSummary> {
     })
 }
 
-/// The first field that a resumed run may not change (`None`: the configs agree). Only the
-/// iteration budget may grow, and only with `extend`.
-fn resume_conflict(saved: &TrainConfig, cfg: &TrainConfig, extend: bool) -> Option<&'static str> {
-    let budget_ok =
-        saved.optim.iterations == cfg.optim.iterations || (extend && cfg.optim.iterations > saved.optim.iterations);
+/// The first field that a resumed run may not change, with both values (`Ok`: the configs
+/// agree). Only the iteration budget may grow, and only with `extend`.
+fn resume_conflict(saved: &TrainConfig, cfg: &TrainConfig, extend: bool) -> Result<()> {
+    let conflict = |field: &'static str, saved: String, requested: String| {
+        Err(TrainError::ResumeConflict { run_dir: cfg.out.clone(), field, saved, requested })
+    };
     let same_optim =
         ksgn_run::config::OptimConfig { iterations: cfg.optim.iterations, ..saved.optim.clone() } == cfg.optim;
     if saved.model != cfg.model {
-        Some("model")
-    } else if !same_optim {
-        Some("optim (learning rate, λ or class weighting)")
-    } else if !budget_ok {
-        Some(if extend {
-            "optim.iterations (an extension must add iterations)"
-        } else {
-            "optim.iterations (use --extend to train a finished run further)"
-        })
-    } else if saved.seed != cfg.seed {
-        Some("seed")
-    } else if saved.setting != cfg.setting {
-        Some("setting")
-    } else {
-        None
+        return conflict("model", json(&saved.model), json(&cfg.model));
     }
+    if !same_optim {
+        let optim = |o: &ksgn_run::config::OptimConfig| {
+            json(&ksgn_run::config::OptimConfig { iterations: saved.optim.iterations, ..o.clone() })
+        };
+        return conflict("optim (learning rate, λ or class weighting)", optim(&saved.optim), optim(&cfg.optim));
+    }
+    let (had, want) = (saved.optim.iterations, cfg.optim.iterations);
+    if !(had == want || (extend && want > had)) {
+        let last = ksgn_run::checkpoint::current(&cfg.out, ksgn_run::checkpoint::CheckpointKind::Last)?;
+        let state = last.map(|d| ksgn_run::checkpoint::read_state(&d)).transpose()?.unwrap_or_default();
+        return Err(TrainError::BudgetChange {
+            run_dir: cfg.out.clone(),
+            saved: had,
+            trained: state.iteration,
+            finished: state.finished,
+            requested: want,
+        });
+    }
+    if saved.seed != cfg.seed {
+        return conflict("seed", saved.seed.to_string(), cfg.seed.to_string());
+    }
+    if saved.setting != cfg.setting {
+        return conflict("setting", saved.setting.to_string(), cfg.setting.to_string());
+    }
+    Ok(())
+}
+
+/// Compact JSON of a config part, for an error that states two values.
+fn json<T: serde::Serialize>(v: &T) -> String {
+    serde_json::to_string(v).unwrap_or_else(|e| format!("<{e}>"))
 }
 
 /// Evaluates a run's best checkpoint on whole scans of `split` (all objects of the setting, the
@@ -177,7 +197,46 @@ pub fn evaluate_checkpoint(
     device: ksgn_model::DeviceChoice,
     out: &Path,
 ) -> Result<Metrics> {
-    let loaded = load_model(run_dir, &Expect::default(), device.resolve()?)?.at_precision(precision);
+    Ok(evaluate_run(run_dir, data, split, precision, device, out, &EvalPictures::default())?.metrics)
+}
+
+/// Pictures an evaluation draws besides `confusion.png` (`ksgn eval` asks for them; the study's
+/// evaluations keep their files as they were).
+#[derive(Debug, Clone, Default)]
+pub struct EvalPictures {
+    /// `confusion-top<N>.png`: the N most confused classes, legible.
+    pub top_confused: Option<usize>,
+    /// For a KSGN internal run: `learned-kg/`, one heatmap per adjacency type of the graph it learned.
+    pub learned_graph: bool,
+}
+
+/// What [`evaluate_run`] evaluated, where, and what it wrote.
+#[derive(Debug)]
+pub struct Evaluation {
+    pub metrics: Metrics,
+    /// The checkpoint directory evaluated (the best one, else the last).
+    pub checkpoint: PathBuf,
+    /// Its training iteration.
+    pub iteration: u64,
+    pub device: tch::Device,
+    /// Every file written, in order.
+    pub files: Vec<PathBuf>,
+}
+
+/// [`evaluate_checkpoint`] and the `pictures` asked for.
+pub fn evaluate_run(
+    run_dir: &Path,
+    data: Option<&Path>,
+    split: Split,
+    precision: Precision,
+    device: ksgn_model::DeviceChoice,
+    out: &Path,
+    pictures: &EvalPictures,
+) -> Result<Evaluation> {
+    let device = device.resolve()?;
+    let loaded = load_model(run_dir, &Expect::default(), device)?.at_precision(precision);
+    let checkpoint = loaded.weights.parent().unwrap_or(run_dir).to_path_buf();
+    let iteration = ksgn_run::checkpoint::read_state(&checkpoint)?.iteration;
     let mut cfg = loaded.config.clone();
     if let Some(data) = data {
         cfg.data = data.to_path_buf();
@@ -189,14 +248,60 @@ pub fn evaluate_checkpoint(
     let preds = predict_scans(loaded.model.as_ref(), &scans, labels.n_classes())?;
     let m = ksgn_eval::evaluate(&preds, labels, &EvalConfig::default())?;
     ksgn_plumbing::create_dir_all(out)?;
-    m.write_csv(out.join("metrics.csv"))?;
-    m.write_per_class_csv(out.join("per_class.csv"))?;
+    let mut files = vec![out.join("metrics.csv"), out.join("per_class.csv"), out.join("confusion.csv")];
+    m.write_csv(&files[0])?;
+    m.write_per_class_csv(&files[1])?;
     let confusion = ksgn_eval::ObjectConfusion::of(&preds, labels.n_classes())?;
-    confusion.write_csv(labels, &out.join("confusion.csv"))?;
+    confusion.write_csv(labels, &files[2])?;
     let run_name = run_dir.file_name().map_or(String::new(), |n| n.to_string_lossy().into_owned());
     let title = format!("{run_name}, {} split ({}): object confusion", split.name(), cfg.setting);
+    files.push(out.join("confusion.png"));
     confusion.write_png(labels, &title, &out.join("confusion.png"))?;
+    if let Some(n) = pictures.top_confused {
+        let path = out.join(format!("confusion-top{n}.png"));
+        if !confusion.write_top_png(labels, &title, n, &path)?.is_empty() {
+            files.push(path);
+        }
+    }
+    if pictures.learned_graph {
+        files.extend(write_learned_graph(&loaded, run_dir, &out.join("learned-kg"))?);
+    }
     // Last: the study takes metrics.json as the mark of a finished evaluation.
+    files.push(out.join("metrics.json"));
     m.write_json(out.join("metrics.json"))?;
-    Ok(m)
+    Ok(Evaluation { metrics: m, checkpoint, iteration, device, files })
+}
+
+/// The adjacencies a KSGN internal run learned (its `kg.<block>` weights, in place of its
+/// graph file's zeros), one heatmap per type into `dir`; nothing for any other run.
+fn write_learned_graph(loaded: &ksgn_run::LoadedModel, run_dir: &Path, dir: &Path) -> Result<Vec<PathBuf>> {
+    let ksgn_model::ModelConfig::Ksgn(k) = &loaded.config.model else { return Ok(Vec::new()) };
+    if k.kg_mode != ksgn_model::KgMode::Internal {
+        return Ok(Vec::new());
+    }
+    let Some(mut kg) = ksgn_run::load_knowledge_graph(&loaded.config, run_dir)? else { return Ok(Vec::new()) };
+    let vars = loaded.vs.variables();
+    for (name, block) in [
+        ("obj_obj", &mut kg.obj_obj),
+        ("obj_pred", &mut kg.obj_pred),
+        ("pred_obj", &mut kg.pred_obj),
+        ("pred_pred", &mut kg.pred_pred),
+    ] {
+        let learned =
+            vars.iter().find(|(v, _)| v.rsplit_once('.').is_some_and(|(p, b)| b == name && p.ends_with("kg")));
+        let Some((_, t)) = learned else { continue };
+        let t = t.to_kind(tch::Kind::Float).to_device(tch::Device::Cpu).flatten(0, -1);
+        let values =
+            Vec::<f32>::try_from(&t).map_err(|e| ksgn_run::RunError::torch("reading a learned adjacency", e))?;
+        // A run that dropped edge types learned fewer: its blocks stay as the file has them.
+        if values.len() == block.data.len() {
+            block.data = values;
+        }
+    }
+    let stem = format!(
+        "{}_learned_{}",
+        loaded.setting.name(),
+        run_dir.file_name().map_or("run".into(), |n| n.to_string_lossy())
+    );
+    Ok(ksgn_kg_build::write_heatmaps(&kg, dir, &stem, "learned weight")?)
 }
