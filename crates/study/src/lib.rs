@@ -7,6 +7,7 @@
 mod compare;
 mod error;
 pub mod plan;
+pub mod plots;
 pub mod probe;
 pub mod significance;
 pub mod table;
@@ -251,13 +252,35 @@ pub fn run_config(
     cfg.threads = opts.threads;
     cfg.out = run_dir;
     cfg.knowledge_graph = kg;
+    cfg.validation.interval =
+        validation_interval(cfg.optim.iterations, cfg.validation.interval, opts.iterations, opts.validation_interval);
     if let Some(i) = opts.iterations {
         cfg.optim.iterations = i;
     }
-    if let Some(v) = opts.validation_interval {
-        cfg.validation.interval = v;
-    }
     cfg
+}
+
+/// The fewest validations of a run whose budget `--iterations` shortened: its curves need
+/// points to be curves (a 100-iteration first look at the preset's 1,000-iteration interval
+/// would validate once, at the end).
+pub const MIN_VALIDATIONS: u64 = 5;
+
+/// A run's validation interval: the explicit one if given; else the preset's, scaled down to
+/// [`MIN_VALIDATIONS`] validations when `requested` iterations shorten the preset's budget (a
+/// budget kept or lengthened keeps the preset's interval, so the committed study is unchanged).
+pub fn validation_interval(
+    preset_iterations: u64,
+    preset_interval: u64,
+    requested: Option<u64>,
+    explicit: Option<u64>,
+) -> u64 {
+    if let Some(v) = explicit {
+        return v;
+    }
+    match requested {
+        Some(i) if i < preset_iterations => preset_interval.min((i / MIN_VALIDATIONS).max(1)),
+        _ => preset_interval,
+    }
 }
 
 /// One run of the study: what it is, where, and the config it is trained with.
@@ -631,7 +654,7 @@ pub fn iteration_reaching(curve: &[(u64, f64)], fraction: f64) -> Option<u64> {
 }
 
 /// The validation curve `(iteration, value)` of column `column` of a run's `metrics.csv`.
-fn validation_curve(run_dir: &Path, column: &str) -> Result<Vec<CurvePoint>> {
+pub(crate) fn validation_curve(run_dir: &Path, column: &str) -> Result<Vec<CurvePoint>> {
     let (header, rows) = read_metrics_csv(&run_dir.join("metrics.csv"))?;
     let col = |name: &str| header.iter().position(|h| h == name);
     let (Some(it), Some(c)) = (col("iteration"), col(column)) else { return Ok(Vec::new()) };
@@ -723,49 +746,16 @@ fn write_plots(out: &Path, results: &[(StudyRun, RunResult, PathBuf)]) -> Result
     let plots = out.join("plots");
     create_dir_all(&plots)?;
     for setting in SETTINGS {
-        let mut re_curves: Vec<(String, Vec<CurvePoint>)> = Vec::new();
-        let mut loss_curves: Vec<(String, Vec<CurvePoint>)> = Vec::new();
-        let mut labels: Vec<&str> = Vec::new();
-        for (run, _, _) in results.iter().filter(|(r, x, _)| !r.ablation && x.setting == setting) {
-            if !labels.contains(&run.label.as_str()) {
-                labels.push(&run.label);
+        let mut rows: Vec<plots::PlotRow> = Vec::new();
+        for (run, _, dir) in results.iter().filter(|(r, x, _)| !r.ablation && x.setting == setting) {
+            match rows.iter_mut().find(|(label, _)| *label == run.label) {
+                Some((_, dirs)) => dirs.push(dir.clone()),
+                None => rows.push((run.label.clone(), vec![dir.clone()])),
             }
         }
-        for label in labels {
-            let dirs: Vec<&PathBuf> = results
-                .iter()
-                .filter(|(r, x, _)| !r.ablation && x.setting == setting && r.label == label)
-                .map(|(_, _, d)| d)
-                .collect();
-            let seeds = dirs.len();
-            let band = |column: &str| -> Result<Vec<CurvePoint>> {
-                let curves = dirs.iter().map(|d| validation_curve(d, column)).collect::<Result<Vec<_>>>()?;
-                Ok(ksgn_eval::seed_band(&curves))
-            };
-            let name = if seeds > 1 { format!("{label} ({seeds} seeds)") } else { label.to_string() };
-            // Percent, as in the tables (metrics.csv keeps fractions).
-            let percent = |c: Vec<CurvePoint>| c.into_iter().map(|p| p.scaled(100.0)).collect::<Vec<_>>();
-            re_curves.push((name.clone(), percent(band("re")?)));
-            loss_curves.push((name, band("train_loss")?));
+        if !rows.is_empty() {
+            plots::write_convergence_plots(&plots, setting, &rows, plots::LossCurve::Validations)?;
         }
-        if re_curves.is_empty() {
-            continue;
-        }
-        let s = setting.name();
-        ksgn_eval::convergence_plot(
-            &re_curves,
-            &format!("Validation RE, {s} (mean over seeds, band: min–max)"),
-            "RE (%)",
-            &plots.join(format!("{s}-val-re.png")),
-            &plots.join(format!("{s}-val-re.svg")),
-        )?;
-        ksgn_eval::convergence_plot(
-            &loss_curves,
-            &format!("Training loss, {s} (mean over seeds, band: min–max)"),
-            "loss",
-            &plots.join(format!("{s}-train-loss.png")),
-            &plots.join(format!("{s}-train-loss.svg")),
-        )?;
     }
     Ok(())
 }
@@ -861,6 +851,31 @@ mod tests {
     use ksgn_train::testing::{random_scene, TinyModel};
     use ksgn_train::validate::{evaluate_scans, EvalValidator};
 
+    /// The options of `ksgn reproduce --preset quick` with nothing else given.
+    fn test_options() -> ReproduceOptions {
+        ReproduceOptions {
+            preset: Preset::Quick,
+            data: None,
+            seeds: 3,
+            ablation_seeds: None,
+            threads: 1,
+            out: PathBuf::from("results"),
+            ablate: false,
+            progress: false,
+            jobs: 1,
+            iterations: None,
+            validation_interval: None,
+            command: String::new(),
+            compare: None,
+            kg_sources: KgSources::default(),
+            plateau_check: false,
+            probe: false,
+            annotations: None,
+            cache: None,
+            device: ksgn_model::DeviceChoice::Cpu,
+        }
+    }
+
     #[test]
     fn iteration_reaching_ninety_percent_of_the_final_value() {
         // 90 % of the final 0.4 is 0.36: first reached at 1,000 (a later dip does not matter).
@@ -905,6 +920,27 @@ mod tests {
         assert_eq!(graph_bytes(), before, "a test scan's relationships changed the stats graph");
         std::fs::write(&rel_path, without_relationships_of(&first_of(Split::Train))).unwrap();
         assert_ne!(graph_bytes(), before, "the check cannot fail: a training scan's relationships are not counted");
+    }
+
+    /// A shortened budget validates at least five times; the preset's budget (the committed
+    /// study), a longer one and an explicit interval keep their interval.
+    #[test]
+    fn short_budgets_validate_at_least_five_times() {
+        assert_eq!(validation_interval(5000, 1000, Some(100), None), 20);
+        assert_eq!(validation_interval(5000, 1000, Some(3), None), 1);
+        assert_eq!(validation_interval(5000, 1000, Some(4000), None), 800);
+        assert_eq!(validation_interval(5000, 1000, Some(4999), None), 999);
+        assert_eq!(validation_interval(5000, 1000, None, None), 1000);
+        assert_eq!(validation_interval(5000, 1000, Some(5000), None), 1000);
+        assert_eq!(validation_interval(5000, 1000, Some(10_000), None), 1000);
+        assert_eq!(validation_interval(5000, 1000, Some(100), Some(50)), 50);
+        let opts = ReproduceOptions { iterations: Some(100), ..test_options() };
+        let run = &study_runs(false)[0];
+        let cfg = run_config(&opts, run, Setting::O160R26, 1, Path::new("p"), None, PathBuf::from("r"));
+        assert_eq!((cfg.optim.iterations, cfg.validation.interval), (100, 20));
+        let committed = run_config(&test_options(), run, Setting::O160R26, 1, Path::new("p"), None, PathBuf::from("r"));
+        let preset = TrainConfig::preset(Preset::Quick, run.kind, run.kg, Setting::O160R26);
+        assert_eq!(committed.validation, preset.validation, "the committed study's runs keep the preset's validation");
     }
 
     /// Without its checkpoints a run's best iteration comes from metrics.csv: the first validation

@@ -36,6 +36,9 @@ pub fn row_label(cfg: &TrainConfig) -> String {
         KgMode::Stats => "statistics KG".to_string(),
         KgMode::None => "no KG".to_string(),
     }];
+    if k.deep_supervision {
+        parts.push("deep supervision".into());
+    }
     let preset = ksgn_model::ksgn::Config::default();
     if k.readout() != ksgn_model::ksgn::Readout::Mlp {
         parts.push("dot readout".into());
@@ -102,14 +105,57 @@ pub fn find_runs(dirs: &[PathBuf]) -> Result<Vec<PathBuf>> {
     Ok(runs)
 }
 
+/// A run found under the folders given, with the row it belongs to.
+#[derive(Debug, Clone)]
+pub struct LabelledRun {
+    pub dir: PathBuf,
+    pub config: TrainConfig,
+    /// [`row_label`], with the knowledge-graph file's stem when it is not a standard one.
+    pub label: String,
+}
+
+/// Every run under `dirs` ([`find_runs`]) with its row, in the order found; two runs of one
+/// row, setting and seed are an error (a row cannot take a seed twice). `ksgn table` and
+/// `ksgn plot` group runs by this.
+pub fn labelled_runs(dirs: &[PathBuf]) -> Result<Vec<LabelledRun>> {
+    let mut runs = Vec::new();
+    let mut seen = std::collections::BTreeMap::new();
+    for dir in find_runs(dirs)? {
+        let config = TrainConfig::load(&dir.join("config.toml"))?;
+        let label = row_label(&config);
+        let label = match graph_variation(&config) {
+            Some(g) => format!("{}, graph {g})", label.trim_end_matches(')')),
+            None => label,
+        };
+        if let Some(other) = seen.insert((label.clone(), config.setting, config.seed), dir.clone()) {
+            return Err(StudyError::Table(format!(
+                "{} and {} are both {label}, {}: one row cannot take seed {} twice",
+                other.display(),
+                dir.display(),
+                config.setting,
+                config.seed
+            )));
+        }
+        runs.push(LabelledRun { dir, config, label });
+    }
+    Ok(runs)
+}
+
+/// The paper's Table II rows, in its order; other rows follow them.
+const PAPER_ROWS: [&str; 4] = ["SGPN", "SGFN", "KSGN (internal KG)", "KSGN (external KG)"];
+
+/// A row's place: the paper's rows first, in its order (then by label).
+pub(crate) fn row_rank(label: &str) -> usize {
+    PAPER_ROWS.iter().position(|r| *r == label).unwrap_or(PAPER_ROWS.len())
+}
+
 /// The tables of the runs under `dirs`, from each run's evaluation on `split`
 /// (`<run>/eval-<split>/metrics.json`, written by `ksgn eval`); `reference` rows are printed
 /// beside ours in Table II (empty: none).
 pub fn tables_from_runs(dirs: &[PathBuf], split: Split, reference: &[ReferenceRow]) -> Result<RunTables> {
     let mut results = Vec::new();
     let mut runs = Vec::new();
-    for run in find_runs(dirs)? {
-        let cfg = TrainConfig::load(&run.join("config.toml"))?;
+    for LabelledRun { dir: run, config: cfg, label } in labelled_runs(dirs)? {
         let metrics_path = run.join(format!("eval-{}", split.name())).join("metrics.json");
         if !metrics_path.is_file() {
             return Err(StudyError::Table(format!(
@@ -122,33 +168,21 @@ pub fn tables_from_runs(dirs: &[PathBuf], split: Split, reference: &[ReferenceRo
             )));
         }
         let metrics = Metrics::read_json(&metrics_path)?;
-        let label = row_label(&cfg);
-        let label = match graph_variation(&cfg) {
-            Some(g) => format!("{}, graph {g})", label.trim_end_matches(')')),
-            None => label,
-        };
         runs.push((run.clone(), label.clone(), cfg.setting, cfg.seed));
         results.push((cfg.model.kind(), RunResult { model: label, setting: cfg.setting, seed: cfg.seed, metrics }));
     }
-    let mut seen = std::collections::BTreeMap::new();
-    for (dir, label, setting, seed) in &runs {
-        if let Some(other) = seen.insert((label.clone(), *setting, *seed), dir.clone()) {
-            return Err(StudyError::Table(format!(
-                "{} and {} are both {label}, {setting}: one row cannot take seed {seed} twice",
-                other.display(),
-                dir.display()
-            )));
-        }
-    }
     // Rows in the study's order (the renderers keep the order of first appearance), seeds in
     // ascending order (so the means and SDs sum as the study's do).
-    let paper_rows = ["SGPN", "SGFN", "KSGN (internal KG)", "KSGN (external KG)"];
-    let rank = |label: &str| paper_rows.iter().position(|r| *r == label).unwrap_or(paper_rows.len());
     results.sort_by(|(_, a), (_, b)| {
-        (rank(&a.model), &a.model, a.setting.name(), a.seed).cmp(&(rank(&b.model), &b.model, b.setting.name(), b.seed))
+        (row_rank(&a.model), &a.model, a.setting.name(), a.seed).cmp(&(
+            row_rank(&b.model),
+            &b.model,
+            b.setting.name(),
+            b.seed,
+        ))
     });
     let main: Vec<RunResult> =
-        results.iter().filter(|(_, r)| paper_rows.contains(&r.model.as_str())).map(|(_, r)| r.clone()).collect();
+        results.iter().filter(|(_, r)| PAPER_ROWS.contains(&r.model.as_str())).map(|(_, r)| r.clone()).collect();
     let ksgn: Vec<RunResult> = results.iter().filter(|(k, _)| *k == ModelKind::Ksgn).map(|(_, r)| r.clone()).collect();
     let note = format!(
         "Tables of {} run(s) given to `ksgn table`, evaluated on the {} split; each run's data are what its config.toml names.",
