@@ -43,6 +43,8 @@ enum Command {
     Reproduce(train::ReproduceArgs),
     /// Table II and the ablation table from any evaluated runs (yours, a study's, several machines').
     Table(table::TableArgs),
+    /// Convergence plots (validation RE, training loss; mean over seeds with a min–max band) of any runs.
+    Plot(table::PlotArgs),
     /// Predict the scene graph of a scan (one-shot or online over growing frames).
     Predict(predict::PredictArgs),
     /// Run the benchmarks and write BENCHMARKS.md.
@@ -70,6 +72,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Eval(a) => train::run_eval(&a),
         Command::Reproduce(a) => train::run_reproduce(&a),
         Command::Table(a) => table::run(&a),
+        Command::Plot(a) => table::run_plot(&a),
         Command::Predict(a) => predict::run(&a),
         Command::Bench(a) => ksgn_bench::run(&a),
         Command::Vocab { setting } => {

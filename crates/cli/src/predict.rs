@@ -53,9 +53,19 @@ pub struct PredictArgs {
     pub device: ksgn_model::DeviceChoice,
     #[command(flatten)]
     pub limits: crate::limits::LimitArgs,
-    /// Do not print the triplets on stdout.
+    /// Do not print the triplets (or online mode's per-frame lines) on stdout.
     #[arg(long)]
     pub quiet: bool,
+    /// Print the triplets on stdout also on a terminal (they are always in triplets.txt, and
+    /// printed when stdout is a file or a pipe).
+    #[arg(long, conflicts_with = "quiet")]
+    pub verbose: bool,
+}
+
+/// Whether the triplet lines go to stdout: asked for, or stdout is being written to a file or
+/// a pipe; a terminal gets the summary only (a scan's triplets run to hundreds of lines).
+fn prints_triplets(args: &PredictArgs, stdout_is_terminal: bool) -> bool {
+    !args.quiet && (args.verbose || !stdout_is_terminal)
 }
 
 pub fn run(args: &PredictArgs) -> anyhow::Result<()> {
@@ -73,12 +83,40 @@ pub fn run(args: &PredictArgs) -> anyhow::Result<()> {
         precision: args.precision,
         device: args.device,
     };
+    let print_lines = prints_triplets(args, std::io::IsTerminal::is_terminal(&std::io::stdout()));
     let summary = ksgn_predict::pipeline::run_request(&req, |line| {
-        if !args.quiet {
+        if print_lines {
             print!("{line}");
         }
     })
     .with_context(|| format!("ksgn predict with run {}", args.checkpoint.display()))?;
     eprintln!("{summary}");
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{prints_triplets, PredictArgs};
+    use clap::Parser;
+
+    #[derive(Parser)]
+    struct Predict {
+        #[command(flatten)]
+        args: PredictArgs,
+    }
+
+    #[test]
+    fn triplets_reach_a_terminal_only_with_verbose() {
+        let parse = |extra: &[&str]| {
+            Predict::try_parse_from(
+                [&["predict", "--checkpoint", "r", "--scan", "s", "--out", "o"][..], extra].concat(),
+            )
+        };
+        let plain = parse(&[]).unwrap().args;
+        assert!(!prints_triplets(&plain, true), "a terminal gets the summary only");
+        assert!(prints_triplets(&plain, false), "a file or pipe gets the triplets");
+        assert!(prints_triplets(&parse(&["--verbose"]).unwrap().args, true));
+        assert!(!prints_triplets(&parse(&["--quiet"]).unwrap().args, false));
+        assert!(parse(&["--quiet", "--verbose"]).is_err());
+    }
 }

@@ -1,4 +1,5 @@
-//! `ksgn table`: Table II and the ablation table from any evaluated runs (`ksgn_study::table`).
+//! `ksgn table`: Table II and the ablation table from any evaluated runs (`ksgn_study::table`);
+//! `ksgn plot`: their convergence plots (`ksgn_study::plots`).
 
 use anyhow::Context;
 use ksgn_vocab::formats::Split;
@@ -48,6 +49,28 @@ pub fn run(args: &TableArgs) -> anyhow::Result<()> {
             ksgn_plumbing::write_atomic(&out.join("ablation.md"), abl.as_bytes())?;
         }
         eprintln!("[table] wrote {}", out.display());
+    }
+    Ok(())
+}
+
+#[derive(clap::Args, Debug)]
+pub struct PlotArgs {
+    /// Run directories (with config.toml), or folders holding them (searched recursively), as
+    /// for `ksgn table`; runs of one row (model and graph) and setting are its seeds.
+    #[arg(long, num_args = 1.., required = true)]
+    pub runs: Vec<PathBuf>,
+    /// Output directory of `<setting>-val-re.{png,svg}` and `<setting>-train-loss.{png,svg}`.
+    #[arg(long, default_value = "plots")]
+    pub out: PathBuf,
+}
+
+pub fn run_plot(args: &PlotArgs) -> anyhow::Result<()> {
+    let (files, runs) = ksgn_study::plots::plots_from_runs(&args.runs, &args.out).context("plotting the runs")?;
+    for (dir, label, setting, seed) in &runs {
+        eprintln!("[plot] {}: {label}, {setting}, seed {seed}", dir.display());
+    }
+    for f in &files {
+        println!("wrote {}", f.display());
     }
     Ok(())
 }

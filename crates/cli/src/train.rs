@@ -35,8 +35,19 @@ pub struct TrainArgs {
     #[arg(long)]
     pub setting: Option<Setting>,
     /// Dataset root (3RScan + 3DSSG layout or synthetic) or a prep cache directory.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "scans")]
     pub data: Option<PathBuf>,
+    /// The 3RScan root of a download, as for `ksgn prep`: the run's samples are prepared from it
+    /// with the run's prep settings (or found, when that cache exists) and the run trains on
+    /// that cache.
+    #[arg(long)]
+    pub scans: Option<PathBuf>,
+    /// The 3DSSG root, when it is not the --scans root.
+    #[arg(long, requires = "scans")]
+    pub annotations: Option<PathBuf>,
+    /// With --scans: the cache folder (default `<scans>/.ksgn-cache`, as `ksgn prep`'s).
+    #[arg(long, requires = "scans")]
+    pub cache: Option<PathBuf>,
     /// Recipe: quick (CPU-sized, synthetic default data) or paper (the paper's settings)
     /// [default: quick]. With --config it must agree with the config's preset.
     #[arg(long)]
@@ -67,9 +78,13 @@ pub struct TrainArgs {
     /// a run given that budget from the start).
     #[arg(long, requires = "resume")]
     pub extend: bool,
-    /// Override the iteration budget.
+    /// Override the iteration budget (the run's total, also with --resume --extend).
     #[arg(long)]
     pub iterations: Option<u64>,
+    /// Override the validation interval (validate and checkpoint every this many iterations,
+    /// and at the end).
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
+    pub validation_interval: Option<u64>,
     /// Hide the progress bar (and the progress lines).
     #[arg(long)]
     pub quiet: bool,
@@ -140,12 +155,18 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<()> {
     if let Some(i) = args.iterations {
         cfg.optim.iterations = i;
     }
+    if let Some(v) = args.validation_interval {
+        cfg.validation.interval = v;
+    }
     if args.print_config {
         print!("{}", ksgn_run::template::commented(&cfg).context("a config key has no comment (a bug)")?);
         return Ok(());
     }
     let progress =
         if args.progress_lines { ksgn_train::Progress::Lines } else { ksgn_train::Progress::auto(!args.quiet) };
+    if let Some(scans) = &args.scans {
+        cfg.data = prepare_download(scans, args, &cfg, progress != ksgn_train::Progress::Hidden)?;
+    }
     let opts = ksgn_train::RunOptions {
         resume: args.resume,
         progress,
@@ -153,7 +174,17 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<()> {
         extend: args.extend,
         device: args.device,
     };
-    let summary = ksgn_train::train(&cfg, &opts).with_context(|| format!("training in {}", cfg.out.display()))?;
+    let summary = match ksgn_train::train(&cfg, &opts) {
+        Ok(s) => s,
+        Err(e) => {
+            let hint = resume_hint(&e, args);
+            let e = anyhow::Error::from(e).context(format!("training in {}", cfg.out.display()));
+            return Err(match hint {
+                Some(h) => anyhow::anyhow!("{e:#}\n{h}"),
+                None => e,
+            });
+        }
+    };
     if summary.interrupted {
         return Err(Interrupted(format!(
             "{}\n(`ksgn train --resume --out {}` continues it)",
@@ -163,7 +194,72 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<()> {
         .into());
     }
     println!("{}", summary.describe());
+    if summary.already_finished {
+        let (done, dir) = (summary.state.iteration, cfg.out.display());
+        eprintln!(
+            "{dir} had already finished its {done} iterations; nothing was trained. To train it further, \
+             to e.g. {} iterations in all: `ksgn train --resume --extend --out {dir} --iterations {}`",
+            2 * done,
+            2 * done
+        );
+    }
     Ok(())
+}
+
+/// `--scans` (and `--annotations`, `--cache`): the prep cache of the download under the run's
+/// own prep settings, prepared now unless it exists.
+fn prepare_download(
+    scans: &std::path::Path,
+    args: &TrainArgs,
+    cfg: &TrainConfig,
+    progress: bool,
+) -> anyhow::Result<PathBuf> {
+    let roots = ksgn_pointcloud::cache::DatasetRoots::new(scans, args.annotations.as_deref());
+    let cache = args.cache.clone().unwrap_or_else(|| scans.join(".ksgn-cache"));
+    let ds = ksgn_pointcloud::cache::prepare_with_threads(
+        &roots,
+        &cfg.prep.prep_config(cfg.setting),
+        &cache,
+        progress,
+        None,
+        ksgn_pointcloud::drops::DropPolicy::default(),
+    )
+    .with_context(|| format!("preparing {} for the run", scans.display()))?;
+    if progress {
+        let how = if ds.summary.from_cache { "found" } else { "prepared" };
+        eprintln!("[train] samples {how}: {}", ds.dir.display());
+    }
+    Ok(ds.dir)
+}
+
+/// The one command that does what a refused `--resume` most likely meant.
+fn resume_hint(e: &ksgn_train::TrainError, args: &TrainArgs) -> Option<String> {
+    use ksgn_train::TrainError as E;
+    let cmd = |dir: &std::path::Path, total: u64| {
+        format!("`ksgn train --resume --extend --out {} --iterations {total}`", dir.display())
+    };
+    Some(match e {
+        E::BudgetChange { run_dir, saved, trained, finished: true, requested } if requested < saved => format!(
+            "--iterations is the run's total budget, not the iterations to add; to train it {requested} iterations \
+             further: {}",
+            cmd(run_dir, trained + requested)
+        ),
+        E::BudgetChange { run_dir, saved, requested, .. } if requested < saved => {
+            format!("to continue it to its {saved} iterations: `ksgn train --resume --out {}`", run_dir.display())
+        }
+        E::BudgetChange { run_dir, requested, .. } | E::FinishedShort { run_dir, requested, .. } => {
+            format!("to train it on to {requested} iterations: {}", cmd(run_dir, *requested))
+        }
+        E::ResumeConflict { run_dir, field, requested, .. } => {
+            let recipe = args.config.clone().unwrap_or_else(|| run_dir.join("config.toml"));
+            let seed = if *field == "seed" { format!(" --seed {requested}") } else { String::new() };
+            format!(
+                "a run with that {field} is a new run: `ksgn train --config {}{seed} --out <new run directory>`",
+                recipe.display()
+            )
+        }
+        _ => return None,
+    })
 }
 
 /// `--model`, `--setting` and `--preset` select a recipe; with `--config` the file is the recipe,
@@ -214,20 +310,53 @@ pub struct EvalArgs {
 
 pub fn run_eval(args: &EvalArgs) -> anyhow::Result<()> {
     let out = args.out.clone().unwrap_or_else(|| args.checkpoint.join(format!("eval-{}", args.split.name())));
-    let m = ksgn_train::evaluate_checkpoint(
+    let pictures = ksgn_train::EvalPictures { top_confused: Some(TOP_CONFUSED), learned_graph: true };
+    let e = ksgn_train::evaluate_run(
         &args.checkpoint,
         args.data.as_deref(),
         args.split,
         args.precision,
         args.device,
         &out,
+        &pictures,
     )
     .with_context(|| format!("evaluating {}", args.checkpoint.display()))?;
-    for (k, v) in m.scalars() {
-        println!("{k:<34} {v:.4}");
+    print!("{}", evaluated_header(&e, args.split, args.device));
+    print!("{}", metric_lines(&e.metrics));
+    println!("wrote:");
+    for f in &e.files {
+        println!("  {}", f.display());
     }
-    println!("wrote {}", out.display());
     Ok(())
+}
+
+/// Classes in `confusion-top<N>.png`: as many as stay legible beside each other.
+const TOP_CONFUSED: usize = 30;
+
+/// What `ksgn eval` evaluated: the checkpoint with its iteration, the split and the device.
+fn evaluated_header(e: &ksgn_train::Evaluation, split: Split, device: ksgn_model::DeviceChoice) -> String {
+    let name = ksgn_model::device_name(e.device);
+    let device = match device {
+        ksgn_model::DeviceChoice::Auto => format!("{name} (chosen by --device auto)"),
+        _ => name,
+    };
+    let kind = e.checkpoint.file_name().map_or(String::new(), |n| n.to_string_lossy().into_owned());
+    let kind = if kind.starts_with("best") { "best validation checkpoint" } else { "last checkpoint" };
+    format!(
+        "checkpoint  {} ({kind}, iteration {})\nsplit       {} ({} scans)\ndevice      {device}\n",
+        e.checkpoint.display(),
+        e.iteration,
+        split.name(),
+        e.metrics.counts.scenes
+    )
+}
+
+/// One line per metric; the counts (`count_*`) as integers.
+fn metric_lines(m: &ksgn_eval::Metrics) -> String {
+    m.scalars()
+        .into_iter()
+        .map(|(k, v)| if k.starts_with("count_") { format!("{k:<34} {v:.0}\n") } else { format!("{k:<34} {v:.4}\n") })
+        .collect()
 }
 
 #[derive(clap::Args, Debug)]
@@ -442,6 +571,18 @@ fn die_with_parent(_command: &mut std::process::Command) {}
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn counts_print_as_integers_and_metrics_with_four_decimals() {
+        let committed =
+            concat!(env!("CARGO_MANIFEST_DIR"), "/../../results/runs/o160r26/sgfn-seed1/eval-test/metrics.json");
+        let mut m = ksgn_eval::Metrics::read_json(std::path::Path::new(committed)).unwrap();
+        (m.re, m.counts.scenes) = (0.25, 240);
+        let text = metric_lines(&m);
+        assert!(text.lines().any(|l| l.split_whitespace().eq(["count_scenes", "240"])), "{text}");
+        assert!(text.lines().any(|l| l.split_whitespace().eq(["re", "0.2500"])), "{text}");
+        assert!(text.lines().filter(|l| l.starts_with("count_")).all(|l| !l.contains('.')), "{text}");
+    }
 
     #[test]
     fn splits_parse_by_name_and_val_is_validation() {

@@ -81,3 +81,95 @@ fn download_layout_goes_through_the_readme_commands() {
     assert_ne!(r.code, Some(0), "{}", r.describe());
     assert!(r.stdout.contains("no relationships.json"), "{}", r.describe());
 }
+
+/// `ksgn train --scans --annotations --cache` prepares the download with the run's own prep
+/// settings (a second run finds that cache), `--validation-interval` sets the validations, and
+/// a plain `--resume` of the finished run says how to extend it.
+#[test]
+fn train_prepares_the_download_roots_itself() {
+    let t = tempfile::tempdir().unwrap();
+    let (scans, annotations) = download_layout(t.path());
+    let cache = t.path().join("cache");
+    let run = t.path().join("run");
+    let train = |out: &Path, extra: &[&dyn AsRef<std::ffi::OsStr>]| {
+        let mut args: Vec<&dyn AsRef<std::ffi::OsStr>> = vec![
+            &"train",
+            &"--model",
+            &"sgpn",
+            &"--scans",
+            &scans,
+            &"--annotations",
+            &annotations,
+            &"--cache",
+            &cache,
+            &"--threads",
+            &"1",
+            &"--iterations",
+            &"4",
+            &"--validation-interval",
+            &"2",
+            &"--out",
+            &out,
+        ];
+        args.extend_from_slice(extra);
+        ksgn_ok(&args)
+    };
+    let r = train(&run, &[&"--progress-lines"]);
+    assert!(r.stderr.contains("[train] samples prepared: "), "{}", r.describe());
+    let cfg = ksgn_run::TrainConfig::load(&run.join("config.toml")).unwrap();
+    assert!(cfg.data.starts_with(&cache), "the run names its cache: {}", cfg.data.display());
+    let ds = ksgn_pointcloud::cache::PreparedDataset::open(&cfg.data).unwrap();
+    assert_eq!(ds.config, cfg.prep.prep_config(cfg.setting), "the cache has the run's prep settings");
+    let (_, rows) = ksgn_run::metrics_log::read_metrics_csv(&run.join("metrics.csv")).unwrap();
+    assert_eq!(rows.iter().map(|r| r[0] as u64).collect::<Vec<_>>(), [2, 4], "validations at 2 and 4");
+    assert_eq!(cfg.validation.interval, 2);
+    let r = train(&t.path().join("run2"), &[&"--progress-lines"]);
+    assert!(r.stderr.contains("[train] samples found: "), "{}", r.describe());
+
+    let r = ksgn_ok(&[&"train", &"--resume", &"--out", &run, &"--quiet"]);
+    let hint = format!("`ksgn train --resume --extend --out {} --iterations 8`", run.display());
+    assert!(r.stderr.contains("had already finished its 4 iterations") && r.stderr.contains(&hint), "{}", r.describe());
+    let r = ksgn(&[&"train", &"--annotations", &annotations, &"--out", &run]);
+    assert_eq!(r.code, Some(2), "--annotations without --scans: {}", r.describe());
+}
+
+/// A refused resume states the run's value, the requested one and the one command that does
+/// what was most likely meant.
+#[test]
+fn refused_resumes_state_both_values_and_the_command() {
+    let t = tempfile::tempdir().unwrap();
+    let data = t.path().join("data");
+    synth_dataset(&data, 6, 5);
+    let (cfg, run) = (t.path().join("sgpn.toml"), t.path().join("run"));
+    tiny_config(&cfg, &data, &run, 4, 2);
+    ksgn_ok(&[&"train", &"--config", &cfg, &"--quiet"]);
+    let refused = |extra: &[&dyn AsRef<std::ffi::OsStr>]| {
+        let mut args: Vec<&dyn AsRef<std::ffi::OsStr>> = vec![&"train", &"--resume", &"--out", &run, &"--quiet"];
+        args.extend_from_slice(extra);
+        let r = ksgn(&args);
+        assert_eq!(r.code, Some(2), "{}", r.describe());
+        r.stderr
+    };
+    let dir = run.display();
+    // Fewer iterations than the run's 4: most likely meant as iterations to add.
+    let e = refused(&[&"--iterations", &"3"]);
+    assert!(e.contains("budget (optim.iterations) is 4 iterations (4 trained, finished) and 3 were requested"), "{e}");
+    assert!(e.contains(&format!("`ksgn train --resume --extend --out {dir} --iterations 7`")), "{e}");
+    assert!(!e.contains("differs from the run's saved"), "{e}");
+    let e = refused(&[&"--extend", &"--iterations", &"3"]);
+    assert!(e.contains("is 4 iterations") && e.contains("3 were requested") && e.contains("never shrink"), "{e}");
+    // More iterations without --extend.
+    let e = refused(&[&"--iterations", &"6"]);
+    assert!(e.contains("is 4 iterations") && e.contains("6 were requested"), "{e}");
+    assert!(e.contains(&format!("`ksgn train --resume --extend --out {dir} --iterations 6`")), "{e}");
+    // Another seed is another run.
+    let e = refused(&[&"--seed", &"9"]);
+    assert!(e.contains("the run's seed is 1 and 9 was requested"), "{e}");
+    assert!(
+        e.contains(&format!(
+            "`ksgn train --config {} --seed 9 --out <new run directory>`",
+            run.join("config.toml").display()
+        )),
+        "{e}"
+    );
+}

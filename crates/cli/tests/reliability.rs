@@ -62,7 +62,8 @@ fn checkpoints_of_another_setting_and_empty_splits_are_refused() {
     // A finished run given more iterations: through --iterations (the saved config differs) and
     // through a config that already asks for them.
     let r = ksgn(&[&"train", &"--config", &run27.join("config.toml"), &"--resume", &"--iterations", &"4", &"--quiet"]);
-    assert_refused("train --resume --iterations 4", &r, "use --extend");
+    assert_refused("train --resume --iterations 4", &r, "is 2 iterations (2 trained, finished) and 4 were requested");
+    assert_refused("train --resume --iterations 4", &r, "ksgn train --resume --extend --out");
     let longer = t.path().join("run-longer");
     let cfg = edited_copy(&run27, &longer, |c| c.optim.iterations = 4);
     let r = ksgn(&[&"train", &"--config", &cfg, &"--resume", &"--quiet"]);
