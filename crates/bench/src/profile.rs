@@ -270,6 +270,7 @@ mod tests {
             gcn_layers: 1,
             classifier_widths: [4, 4],
             classifier_dropout: 0.0,
+            mask_encoding: Default::default(),
         });
         let m = build_model(&vs.root(), &cfg, 5, 2, 3, None).unwrap();
         let shape = SceneShape { n: 2, e: 3, p: 10, pu: 6 };

@@ -17,7 +17,7 @@ pub mod sgpn;
 pub use batch::{
     AuxiliaryReadout, EncodedForward, SceneBatch, SceneGraphModel, SceneInputs, SceneOutput, SceneShape, TrainingOutputs,
 };
-pub use device::DeviceChoice;
+pub use device::{device_name, DeviceChoice};
 pub use infer::{infer, probabilities, SceneProbabilities};
 pub use precision::{AtPrecision, Precision};
 

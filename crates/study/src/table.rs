@@ -65,6 +65,45 @@ pub fn find_runs(dirs: &[PathBuf]) -> Result<Vec<PathBuf>> {
     Ok(runs)
 }
 
+/// A run found under the folders given, with the row it belongs to.
+#[derive(Debug, Clone)]
+pub struct LabelledRun {
+    pub dir: PathBuf,
+    pub config: TrainConfig,
+    /// Its row: [`crate::identity::run_identity`]'s label.
+    pub label: String,
+}
+
+/// Every run under `dirs` ([`find_runs`]) with its row, in the order found; two runs of one
+/// row, setting and seed are an error (a row cannot take a seed twice). `ksgn table` and
+/// `ksgn plot` group runs by this.
+pub fn labelled_runs(dirs: &[PathBuf]) -> Result<Vec<LabelledRun>> {
+    let mut runs = Vec::new();
+    let mut seen = std::collections::BTreeMap::new();
+    for dir in find_runs(dirs)? {
+        let config = TrainConfig::load(&dir.join("config.toml"))?;
+        let label = crate::identity::run_identity(&config).label;
+        if let Some(other) = seen.insert((label.clone(), config.setting, config.seed), dir.clone()) {
+            return Err(StudyError::Table(format!(
+                "{} and {} are both {label}, {}: one row cannot take seed {} twice",
+                other.display(),
+                dir.display(),
+                config.setting,
+                config.seed
+            )));
+        }
+        runs.push(LabelledRun { dir, config, label });
+    }
+    Ok(runs)
+}
+
+/// A row's place: the study's rows first, in its order (Table II, then the ablation), then
+/// every other row (by label, where the caller sorts).
+pub(crate) fn row_rank(label: &str) -> usize {
+    let study_rows: Vec<String> = crate::study_runs(true).into_iter().map(|r| r.label).collect();
+    study_rows.iter().position(|r| r == label).unwrap_or(study_rows.len())
+}
+
 /// The tables of the runs under `dirs`, from each run's evaluation on `split`
 /// (`<run>/eval-<split>/metrics.json`, written by `ksgn eval`); `reference` rows are printed
 /// beside ours in Table II (empty: none).
@@ -72,8 +111,7 @@ pub fn tables_from_runs(dirs: &[PathBuf], split: Split, reference: &[ReferenceRo
     let mut results = Vec::new();
     let mut runs = Vec::new();
     let mut variants = Vec::new();
-    for run in find_runs(dirs)? {
-        let cfg = TrainConfig::load(&run.join("config.toml"))?;
+    for LabelledRun { dir: run, config: cfg, label } in labelled_runs(dirs)? {
         let metrics_path = run.join(format!("eval-{}", split.name())).join("metrics.json");
         if !metrics_path.is_file() {
             return Err(StudyError::Table(format!(
@@ -86,7 +124,6 @@ pub fn tables_from_runs(dirs: &[PathBuf], split: Split, reference: &[ReferenceRo
             )));
         }
         let metrics = Metrics::read_json(&metrics_path)?;
-        let label = crate::identity::run_identity(&cfg).label;
         runs.push((run.clone(), label.clone(), cfg.setting, cfg.seed));
         let family = match &cfg.model {
             ksgn_model::ModelConfig::Ksgn(k) => format!("KSGN {:?}", k.kg_mode),
@@ -96,24 +133,17 @@ pub fn tables_from_runs(dirs: &[PathBuf], split: Split, reference: &[ReferenceRo
         variants.push(crate::variants::VariantRun { dir: run.clone(), label, family, result: result.clone() });
         results.push((cfg.model.kind(), result));
     }
-    let mut seen = std::collections::BTreeMap::new();
-    for (dir, label, setting, seed) in &runs {
-        if let Some(other) = seen.insert((label.clone(), *setting, *seed), dir.clone()) {
-            return Err(StudyError::Table(format!(
-                "{} and {} are both {label}, {setting}: one row cannot take seed {seed} twice",
-                other.display(),
-                dir.display()
-            )));
-        }
-    }
     // Rows in the study's order (the renderers keep the order of first appearance; rows the
     // study does not train after its own, by label), seeds in ascending order (so the means and
     // SDs sum as the study's do).
-    let study_rows: Vec<String> = crate::study_runs(true).into_iter().map(|r| r.label).collect();
     let paper_rows: Vec<String> = crate::study_runs(false).into_iter().map(|r| r.label).collect();
-    let rank = |label: &str| study_rows.iter().position(|r| r == label).unwrap_or(study_rows.len());
     results.sort_by(|(_, a), (_, b)| {
-        (rank(&a.model), &a.model, a.setting.name(), a.seed).cmp(&(rank(&b.model), &b.model, b.setting.name(), b.seed))
+        (row_rank(&a.model), &a.model, a.setting.name(), a.seed).cmp(&(
+            row_rank(&b.model),
+            &b.model,
+            b.setting.name(),
+            b.seed,
+        ))
     });
     let main: Vec<RunResult> =
         results.iter().filter(|(_, r)| paper_rows.contains(&r.model)).map(|(_, r)| r.clone()).collect();
