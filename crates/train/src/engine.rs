@@ -250,33 +250,87 @@ pub fn train_loop(
         return Err(TrainError::NoTrainingScans);
     }
     ksgn_plumbing::create_dir_all(run_dir)?;
+    let (mut vs, model) = initial_model(seed, factory, hooks.device)?;
+    let mut adam = Adam::new(&vs, optim.learning_rate);
+    let mut state = resume(run_dir, &mut vs, &mut adam, hooks)?;
+    let log = MetricsLog::open(&run_dir.join("metrics.csv"), state.metrics_rows)?;
+    let steps = IterationLog::open(&run_dir.join(ITERATION_LOG), state.iteration)?;
+    if !budget_left(&mut state, optim, hooks, run_dir)? {
+        return Ok(LoopOutcome { state, interrupted: false });
+    }
+    let object_weights = (optim.class_weighting == ClassWeighting::Reference)
+        .then(|| Tensor::from_slice(&object_class_weights(train, n_classes)).to_device(hooks.device));
+    let name = run_dir.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let bar = progress_bar(hooks.progress, optim.iterations, &name, state.iteration);
+    let run = Loop {
+        run_dir,
+        optim,
+        validation,
+        seed,
+        train,
+        val,
+        sampler,
+        validator,
+        hooks,
+        model,
+        vs,
+        adam,
+        object_weights,
+        log,
+        steps,
+        bar,
+        name,
+        order_cache: None,
+        sums: state.loss_sums,
+        n_since_row: state.losses_since_row,
+        started: Instant::now(),
+        wall_at_start: state.wall_s,
+        first_iteration: state.iteration,
+        last_line: Instant::now(),
+    };
+    run.run(state)
+}
+
+/// The model's initial weights, seeded by the run's seed. On another device they are drawn on
+/// the CPU and copied, as a CPU run draws them (a GPU's generator draws other numbers), so a run
+/// starts from the same weights on every device (`scripts/device-check.sh`).
+fn initial_model(
+    seed: u64,
+    factory: &ModelFactory,
+    device: Device,
+) -> Result<(nn::VarStore, Box<dyn SceneGraphModel>)> {
     tch::manual_seed(derive_seed(seed, STREAM_INIT, 0) as i64);
-    let mut vs = nn::VarStore::new(hooks.device);
+    let mut vs = nn::VarStore::new(device);
     let model = factory(&vs.root())?;
-    if hooks.device != Device::Cpu {
-        // The initial weights as a CPU run draws them (a GPU's generator draws other numbers), so
-        // a run starts from the same weights on every device (`scripts/device-check.sh`).
+    if device != Device::Cpu {
         tch::manual_seed(derive_seed(seed, STREAM_INIT, 0) as i64);
         let cpu = nn::VarStore::new(Device::Cpu);
         let _ = factory(&cpu.root())?;
         tch::no_grad(|| vs.copy(&cpu))
             .map_err(|e| ksgn_run::RunError::torch("copying the CPU-initialised weights to the device", e))?;
     }
-    let mut adam = Adam::new(&vs, optim.learning_rate);
+    Ok((vs, model))
+}
 
-    let existing = checkpoint::current(run_dir, CheckpointKind::Last)?;
-    let mut state = match existing {
+/// The state to continue from: the last checkpoint's (weights and optimizer loaded) with
+/// `hooks.resume`, a fresh one for an empty run directory; a run with a checkpoint and no
+/// `resume` is refused.
+fn resume(run_dir: &Path, vs: &mut nn::VarStore, adam: &mut Adam, hooks: &LoopHooks) -> Result<TrainState> {
+    match checkpoint::current(run_dir, CheckpointKind::Last)? {
         Some(dir) if hooks.resume => {
             let st = checkpoint::read_state(&dir)?;
-            checkpoint::load_weights(&dir, &mut vs, hooks.identity.as_ref())?;
+            checkpoint::load_weights(&dir, vs, hooks.identity.as_ref())?;
             adam.load(&dir.join(checkpoint::OPTIMIZER_FILE), st.adam_step)?;
-            st
+            Ok(st)
         }
-        Some(dir) => return Err(TrainError::AlreadyTrained { run_dir: run_dir.to_path_buf(), checkpoint: dir }),
-        None => TrainState::default(),
-    };
-    let mut log = MetricsLog::open(&run_dir.join("metrics.csv"), state.metrics_rows)?;
-    let mut steps = IterationLog::open(&run_dir.join(ITERATION_LOG), state.iteration)?;
+        Some(dir) => Err(TrainError::AlreadyTrained { run_dir: run_dir.to_path_buf(), checkpoint: dir }),
+        None => Ok(TrainState::default()),
+    }
+}
+
+/// Whether iterations are left to train: a run that finished a smaller budget is extended
+/// (`hooks.extend`) or refused; one that stopped early or reached the budget is done.
+fn budget_left(state: &mut TrainState, optim: &OptimConfig, hooks: &LoopHooks, run_dir: &Path) -> Result<bool> {
     if state.finished && !state.stopped_early && state.iteration < optim.iterations {
         if !hooks.extend {
             return Err(TrainError::FinishedShort {
@@ -287,177 +341,237 @@ pub fn train_loop(
         }
         state.finished = false;
     }
-    if state.finished || state.iteration >= optim.iterations {
-        return Ok(LoopOutcome { state, interrupted: false });
-    }
+    Ok(!(state.finished || state.iteration >= optim.iterations))
+}
 
-    let object_weights = (optim.class_weighting == ClassWeighting::Reference)
-        .then(|| Tensor::from_slice(&object_class_weights(train, n_classes)).to_device(hooks.device));
-    let bar = if hooks.progress == Progress::Bar { ProgressBar::new(optim.iterations) } else { ProgressBar::hidden() };
+fn progress_bar(progress: Progress, iterations: u64, name: &str, position: u64) -> ProgressBar {
+    let bar = if progress == Progress::Bar { ProgressBar::new(iterations) } else { ProgressBar::hidden() };
     bar.set_style(
         ProgressStyle::with_template("{prefix} [{bar:30}] {pos}/{len} {msg} ETA {eta}")
             .expect("static template")
             .progress_chars("=> "),
     );
-    let name = run_dir.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    bar.set_prefix(name.clone());
-    bar.set_position(state.iteration);
+    bar.set_prefix(name.to_string());
+    bar.set_position(position);
+    bar
+}
 
-    let interval = validation.interval.max(1);
-    let mut order_cache = None;
-    let mut sums = state.loss_sums;
-    let mut n_since_row = state.losses_since_row;
-    let started = Instant::now();
-    let wall_at_start = state.wall_s;
-    let first_iteration = state.iteration;
-    let mut last_line = Instant::now();
-    // A plain progress line (Progress::Lines), e.g. `[train] sgfn-seed1 1200/4000 (30.0 %) loss
-    // 0.8123 | 41.2 it/s | ETA 1m 8s | last validation re 0.3120`.
-    let progress_line = |iteration: u64, loss: f64, last: &[(String, f64)]| {
-        let secs = started.elapsed().as_secs_f64();
-        let rate = (iteration - first_iteration) as f64 / secs.max(1e-9);
-        let eta = (optim.iterations - iteration) as f64 / rate.max(1e-9);
-        let validated = last
-            .iter()
-            .find(|(k, _)| *k == validation.best_metric)
-            .map_or(String::new(), |(k, v)| format!(" | last validation {k} {v:.4}"));
-        eprintln!(
-            "[train] {name} {iteration}/{} ({:.1} %) loss {loss:.4} | {rate:.1} it/s | ETA {}{validated}",
-            optim.iterations,
-            100.0 * iteration as f64 / optim.iterations as f64,
-            human_duration(eta)
-        );
+/// Early stopping and the best checkpoint after a validation of `value`: whether it is a new
+/// best (the best checkpoint is then written); sets `stopped_early` after `patience`
+/// validations without one (never at the last iteration) and `finished`.
+fn record_validation(state: &mut TrainState, validation: &ValidationConfig, value: f64, last: bool) -> bool {
+    let better = match state.best_value {
+        None => true,
+        Some(b) if metric_higher_is_better(&validation.best_metric) => value > b,
+        Some(b) => value < b,
     };
-    let wall = |started: &Instant| wall_at_start + started.elapsed().as_secs_f64();
+    if better {
+        state.best_value = Some(value);
+        state.best_iteration = Some(state.iteration);
+        state.validations_since_best = 0;
+    } else {
+        state.validations_since_best += 1;
+    }
+    if let Some(p) = validation.patience {
+        if state.validations_since_best >= p && !last {
+            state.stopped_early = true;
+        }
+    }
+    state.finished = last || state.stopped_early;
+    better
+}
 
-    while state.iteration < optim.iterations {
-        let it = state.iteration;
-        let scan = &train[scene_index(seed, train.len(), it, &mut order_cache)];
-        let mut rng = ChaCha8Rng::seed_from_u64(derive_seed(seed, STREAM_SAMPLER, it));
-        let sample: Cow<SceneSample> = match sampler {
+/// One call of [`train_loop`] once the model, optimizer and state are ready.
+struct Loop<'a> {
+    run_dir: &'a Path,
+    optim: &'a OptimConfig,
+    validation: &'a ValidationConfig,
+    seed: u64,
+    train: &'a [SceneSample],
+    val: &'a [SceneSample],
+    sampler: Option<&'a SceneSampler<'a>>,
+    validator: &'a dyn Validator,
+    hooks: &'a LoopHooks,
+    model: Box<dyn SceneGraphModel>,
+    vs: nn::VarStore,
+    adam: Adam,
+    object_weights: Option<Tensor>,
+    log: MetricsLog,
+    steps: IterationLog,
+    bar: ProgressBar,
+    name: String,
+    order_cache: Option<(u64, Vec<usize>)>,
+    /// Loss sums (total, object, predicate) and iterations since the last `metrics.csv` row.
+    sums: [f64; 3],
+    n_since_row: u64,
+    started: Instant,
+    wall_at_start: f64,
+    first_iteration: u64,
+    last_line: Instant,
+}
+
+impl Loop<'_> {
+    fn run(mut self, mut state: TrainState) -> Result<LoopOutcome> {
+        let interval = self.validation.interval.max(1);
+        while state.iteration < self.optim.iterations {
+            self.step(state.iteration)?;
+            state.iteration += 1;
+            self.bar.inc(1);
+            if self.hooks.stop_after == Some(state.iteration) {
+                self.bar.abandon();
+                return Ok(LoopOutcome { state, interrupted: true });
+            }
+            let last = state.iteration == self.optim.iterations;
+            let validating = state.iteration.is_multiple_of(interval) || last;
+            let stop = self.hooks.stop.is_some_and(|f| f.load(Ordering::SeqCst));
+            let every = self.validation.checkpoint_interval;
+            if !validating && (stop || every.is_some_and(|c| state.iteration.is_multiple_of(c.max(1)))) {
+                self.checkpoint_between_validations(&mut state)?;
+            }
+            if self.hooks.progress == Progress::Lines
+                && !validating
+                && self.last_line.elapsed() >= PROGRESS_LINE_INTERVAL
+            {
+                self.progress_line(state.iteration, self.sums[0] / self.n_since_row.max(1) as f64, &state.last_metrics);
+                self.last_line = Instant::now();
+            }
+            if validating && self.validate(&mut state, last)? {
+                break;
+            }
+            if stop {
+                // Saved above: by the validation's checkpoint or the one between validations.
+                self.bar.abandon();
+                return Ok(LoopOutcome { state, interrupted: true });
+            }
+        }
+        self.bar.finish_and_clear();
+        Ok(LoopOutcome { state, interrupted: false })
+    }
+
+    /// Training wall time so far, over every invocation of the run.
+    fn wall(&self) -> f64 {
+        self.wall_at_start + self.started.elapsed().as_secs_f64()
+    }
+
+    /// Iteration `it`: its scene (or sub-graph), forward, losses, one Adam step, the iteration
+    /// log. A scene without objects is skipped (the iteration still counts).
+    fn step(&mut self, it: u64) -> Result<()> {
+        let scan = &self.train[scene_index(self.seed, self.train.len(), it, &mut self.order_cache)];
+        let mut rng = ChaCha8Rng::seed_from_u64(derive_seed(self.seed, STREAM_SAMPLER, it));
+        let sample: Cow<SceneSample> = match self.sampler {
             Some(f) => Cow::Owned(f(scan, &mut rng)),
             None => Cow::Borrowed(scan),
         };
-        if sample.n_objects() > 0 {
-            sample.check_shapes().map_err(|msg| TrainError::BadSample { scan_id: sample.scan_id.clone(), msg })?;
-            tch::manual_seed(derive_seed(seed, STREAM_TORCH, it) as i64);
-            let batch = SceneBatch::from_sample(&sample, hooks.device);
-            let (lambda, weighting, weights) = (optim.lambda_obj, optim.class_weighting, object_weights.as_ref());
-            let (out, deep) = training_forward(model.as_ref(), &batch, lambda, weighting, weights);
-            let (total, l_obj, l_pred) = scene_losses(&out, &batch, lambda, weighting, weights);
-            let total = match deep {
-                Some(deep) => total + deep,
-                None => total,
-            };
-            let loss = total.double_value(&[]);
-            if !loss.is_finite() {
-                bar.abandon();
-                return Err(TrainError::NonFiniteLoss { iteration: it + 1, scan_id: sample.scan_id.clone(), loss });
-            }
-            adam.zero_grad();
-            total.backward();
-            adam.step();
-            let losses = [loss, l_obj.double_value(&[]), l_pred.double_value(&[])];
-            for (sum, l) in sums.iter_mut().zip(losses) {
-                *sum += l;
-            }
-            n_since_row += 1;
-            steps.iteration(it + 1, losses, wall(&started))?;
-            if n_since_row % 10 == 1 {
-                bar.set_message(format!("loss {:.4}", sums[0] / n_since_row as f64));
-            }
+        if sample.n_objects() == 0 {
+            return Ok(());
         }
-        state.iteration += 1;
-        bar.inc(1);
-        if hooks.stop_after == Some(state.iteration) {
-            bar.abandon();
-            return Ok(LoopOutcome { state, interrupted: true });
+        sample.check_shapes().map_err(|msg| TrainError::BadSample { scan_id: sample.scan_id.clone(), msg })?;
+        tch::manual_seed(derive_seed(self.seed, STREAM_TORCH, it) as i64);
+        let batch = SceneBatch::from_sample(&sample, self.hooks.device);
+        let (lambda, weighting, weights) =
+            (self.optim.lambda_obj, self.optim.class_weighting, self.object_weights.as_ref());
+        let (out, deep) = training_forward(self.model.as_ref(), &batch, lambda, weighting, weights);
+        let (total, l_obj, l_pred) = scene_losses(&out, &batch, lambda, weighting, weights);
+        let total = match deep {
+            Some(deep) => total + deep,
+            None => total,
+        };
+        let loss = total.double_value(&[]);
+        if !loss.is_finite() {
+            self.bar.abandon();
+            return Err(TrainError::NonFiniteLoss { iteration: it + 1, scan_id: sample.scan_id.clone(), loss });
         }
-
-        let last = state.iteration == optim.iterations;
-        let validating = state.iteration % interval == 0 || last;
-        let stop = hooks.stop.is_some_and(|f| f.load(Ordering::SeqCst));
-        if !validating && (stop || validation.checkpoint_interval.is_some_and(|c| state.iteration % c.max(1) == 0)) {
-            // A checkpoint between validations: the loss sums make its resume exact.
-            state.adam_step = adam.step;
-            state.wall_s = wall(&started);
-            state.loss_sums = sums;
-            state.losses_since_row = n_since_row;
-            steps.sync()?;
-            checkpoint::save(run_dir, CheckpointKind::Last, &vs, Some(&adam), &state, hooks.identity.as_ref())?;
+        self.adam.zero_grad();
+        total.backward();
+        self.adam.step();
+        let losses = [loss, l_obj.double_value(&[]), l_pred.double_value(&[])];
+        for (sum, l) in self.sums.iter_mut().zip(losses) {
+            *sum += l;
         }
-        if hooks.progress == Progress::Lines && !validating && last_line.elapsed() >= PROGRESS_LINE_INTERVAL {
-            progress_line(state.iteration, sums[0] / n_since_row.max(1) as f64, &state.last_metrics);
-            last_line = Instant::now();
+        self.n_since_row += 1;
+        let wall = self.wall();
+        self.steps.iteration(it + 1, losses, wall)?;
+        if self.n_since_row % 10 == 1 {
+            self.bar.set_message(format!("loss {:.4}", self.sums[0] / self.n_since_row as f64));
         }
-        if validating {
-            let metrics = tch::no_grad(|| validator.validate(model.as_ref(), val))?;
-            let wall_s = wall(&started);
-            let denom = n_since_row.max(1) as f64;
-            let train_loss = [sums[0] / denom, sums[1] / denom, sums[2] / denom];
-            log.append(&MetricsRow {
-                iteration: state.iteration,
-                epoch: state.iteration as f64 / train.len() as f64,
-                train_loss,
-                metrics: metrics.clone(),
-                wall_s,
-            })?;
-            steps.validation(state.iteration, &metrics, wall_s)?;
-            sums = [0.0; 3];
-            n_since_row = 0;
-            state.loss_sums = [0.0; 3];
-            state.losses_since_row = 0;
-            let value =
-                metrics.iter().find(|(k, _)| *k == validation.best_metric).map(|(_, v)| *v).ok_or_else(|| {
-                    TrainError::UnknownMetric {
-                        name: validation.best_metric.clone(),
-                        available: metrics.iter().map(|(k, _)| k.as_str()).collect::<Vec<_>>().join(", "),
-                    }
-                })?;
-            let better = match state.best_value {
-                None => true,
-                Some(b) if metric_higher_is_better(&validation.best_metric) => value > b,
-                Some(b) => value < b,
-            };
-            state.metrics_rows = log.rows();
-            state.adam_step = adam.step;
-            state.wall_s = wall_s;
-            state.last_metrics = metrics;
-            if better {
-                state.best_value = Some(value);
-                state.best_iteration = Some(state.iteration);
-                state.validations_since_best = 0;
-            } else {
-                state.validations_since_best += 1;
-            }
-            if let Some(p) = validation.patience {
-                if state.validations_since_best >= p && !last {
-                    state.stopped_early = true;
-                }
-            }
-            state.finished = last || state.stopped_early;
-            steps.sync()?;
-            if better {
-                checkpoint::save(run_dir, CheckpointKind::Best, &vs, None, &state, hooks.identity.as_ref())?;
-            }
-            checkpoint::save(run_dir, CheckpointKind::Last, &vs, Some(&adam), &state, hooks.identity.as_ref())?;
-            bar.set_message(format!("loss {:.4} val {} {:.4}", train_loss[0], validation.best_metric, value));
-            if hooks.progress == Progress::Lines {
-                progress_line(state.iteration, train_loss[0], &state.last_metrics);
-                last_line = Instant::now();
-            }
-            if state.stopped_early {
-                break;
-            }
-        }
-        if stop {
-            // Saved above: by the validation's checkpoint or the one between validations.
-            bar.abandon();
-            return Ok(LoopOutcome { state, interrupted: true });
-        }
+        Ok(())
     }
-    bar.finish_and_clear();
-    Ok(LoopOutcome { state, interrupted: false })
+
+    /// A checkpoint between validations: the loss sums make its resume exact.
+    fn checkpoint_between_validations(&mut self, state: &mut TrainState) -> Result<()> {
+        state.adam_step = self.adam.step;
+        state.wall_s = self.wall();
+        state.loss_sums = self.sums;
+        state.losses_since_row = self.n_since_row;
+        self.steps.sync()?;
+        let identity = self.hooks.identity.as_ref();
+        checkpoint::save(self.run_dir, CheckpointKind::Last, &self.vs, Some(&self.adam), state, identity)?;
+        Ok(())
+    }
+
+    /// A validation: the `metrics.csv` row, the best and last checkpoints, early stopping.
+    /// Returns whether the run stopped early.
+    fn validate(&mut self, state: &mut TrainState, last: bool) -> Result<bool> {
+        let metrics = tch::no_grad(|| self.validator.validate(self.model.as_ref(), self.val))?;
+        let wall_s = self.wall();
+        let denom = self.n_since_row.max(1) as f64;
+        let train_loss = [self.sums[0] / denom, self.sums[1] / denom, self.sums[2] / denom];
+        self.log.append(&MetricsRow {
+            iteration: state.iteration,
+            epoch: state.iteration as f64 / self.train.len() as f64,
+            train_loss,
+            metrics: metrics.clone(),
+            wall_s,
+        })?;
+        self.steps.validation(state.iteration, &metrics, wall_s)?;
+        self.sums = [0.0; 3];
+        self.n_since_row = 0;
+        state.loss_sums = [0.0; 3];
+        state.losses_since_row = 0;
+        let best_metric = &self.validation.best_metric;
+        let value = metrics.iter().find(|(k, _)| k == best_metric).map(|(_, v)| *v).ok_or_else(|| {
+            TrainError::UnknownMetric {
+                name: best_metric.clone(),
+                available: metrics.iter().map(|(k, _)| k.as_str()).collect::<Vec<_>>().join(", "),
+            }
+        })?;
+        state.metrics_rows = self.log.rows();
+        state.adam_step = self.adam.step;
+        state.wall_s = wall_s;
+        state.last_metrics = metrics;
+        let better = record_validation(state, self.validation, value, last);
+        self.steps.sync()?;
+        let identity = self.hooks.identity.as_ref();
+        if better {
+            checkpoint::save(self.run_dir, CheckpointKind::Best, &self.vs, None, state, identity)?;
+        }
+        checkpoint::save(self.run_dir, CheckpointKind::Last, &self.vs, Some(&self.adam), state, identity)?;
+        self.bar.set_message(format!("loss {:.4} val {} {:.4}", train_loss[0], best_metric, value));
+        if self.hooks.progress == Progress::Lines {
+            self.progress_line(state.iteration, train_loss[0], &state.last_metrics);
+            self.last_line = Instant::now();
+        }
+        Ok(state.stopped_early)
+    }
+
+    /// A plain progress line (Progress::Lines), e.g. `[train] sgfn-seed1 1200/4000 (30.0 %) loss
+    /// 0.8123 | 41.2 it/s | ETA 1m 8s | last validation re 0.3120`.
+    fn progress_line(&self, iteration: u64, loss: f64, last: &[(String, f64)]) {
+        let secs = self.started.elapsed().as_secs_f64();
+        let rate = (iteration - self.first_iteration) as f64 / secs.max(1e-9);
+        let eta = (self.optim.iterations - iteration) as f64 / rate.max(1e-9);
+        let validated = last
+            .iter()
+            .find(|(k, _)| *k == self.validation.best_metric)
+            .map_or(String::new(), |(k, v)| format!(" | last validation {k} {v:.4}"));
+        eprintln!(
+            "[train] {} {iteration}/{} ({:.1} %) loss {loss:.4} | {rate:.1} it/s | ETA {}{validated}",
+            self.name,
+            self.optim.iterations,
+            100.0 * iteration as f64 / self.optim.iterations as f64,
+            human_duration(eta)
+        );
+    }
 }
 
 #[cfg(test)]
