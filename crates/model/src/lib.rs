@@ -15,7 +15,8 @@ pub mod profile;
 pub mod sgfn;
 pub mod sgpn;
 pub use batch::{
-    AuxiliaryReadout, EncodedForward, SceneBatch, SceneGraphModel, SceneInputs, SceneOutput, SceneShape, TrainingOutputs,
+    AuxiliaryReadout, EncodedForward, SceneBatch, SceneGraphModel, SceneInputs, SceneOutput, SceneShape,
+    TrainingOutputs,
 };
 pub use device::{device_name, DeviceChoice};
 pub use infer::{infer, probabilities, SceneProbabilities};

@@ -3,9 +3,10 @@
 //! curve (`metrics.csv`), the test metrics (mean ± SD over seeds), RE per predicate group, and
 //! the difference to the reference row with the two-level bootstrap interval (seeds, then test
 //! scenes; [`ksgn_eval::seeded_paired_bootstrap`]). Within each model family (a model, and for
-//! KSGN its graph) the row with the highest mean best validation RE is **selected**: the setting
-//! chosen on the validation split only, never on the test split. The reference row is SGFN's
-//! selected row.
+//! KSGN its graph) the row whose lowest seed (the seed every cell of a grid has) has the highest
+//! best validation RE is **selected**: the setting chosen on the validation split only, never on
+//! the test split, and not favoured by having more seeds. The reference row is SGFN's selected
+//! row. Rows are listed by family, then by label.
 
 use crate::significance::{difference, pct};
 use crate::Result;
@@ -50,8 +51,8 @@ pub fn variants_markdown(runs: &[VariantRun]) -> Result<String> {
         s,
         "Per row: its seeds; the best validation RE of each seed's curve (mean ± SD, the selection criterion); \
          the test metrics (mean ± SD over seeds); RE per predicate group (pooled over seeds, hits of the group's \
-         GT pairs in brackets). **selected**: the row of its family (a model, and for KSGN its graph) with the \
-         highest mean best validation RE. Δ: the difference to {REFERENCE_FAMILY}'s selected row with its 95 % \
+         GT pairs in brackets). **selected**: the row of its family (a model, and for KSGN its graph) whose \
+         lowest seed has the highest best validation RE (the seed every cell of a grid has). Δ: the difference to {REFERENCE_FAMILY}'s selected row with its 95 % \
          two-level bootstrap interval (each model's runs drawn from its seeds, then the test scenes; bold when \
          it excludes 0).\n"
     );
@@ -71,16 +72,19 @@ pub fn variants_markdown(runs: &[VariantRun]) -> Result<String> {
                 None => rows.push((r.label.clone(), r.family.clone(), vec![(&r.result, v)])),
             }
         }
-        let mean_val = |runs: &[(&RunResult, f64)]| runs.iter().map(|x| x.1).sum::<f64>() / runs.len() as f64;
+        rows.sort_by(|a, b| (&a.1, &a.0).cmp(&(&b.1, &b.0)));
+        // The selection criterion: the best validation RE of the row's lowest seed.
+        let first_seed_val =
+            |runs: &[(&RunResult, f64)]| runs.iter().min_by_key(|x| x.0.seed).map_or(f64::NAN, |x| x.1);
         let mut selected: Vec<usize> = Vec::new();
         for (i, (_, family, v)) in rows.iter().enumerate() {
             let best = rows
                 .iter()
                 .enumerate()
                 .filter(|(_, (_, f, _))| f == family)
-                .max_by(|a, b| mean_val(&a.1 .2).total_cmp(&mean_val(&b.1 .2)).then(b.0.cmp(&a.0)))
+                .max_by(|a, b| first_seed_val(&a.1 .2).total_cmp(&first_seed_val(&b.1 .2)).then(b.0.cmp(&a.0)))
                 .map(|(j, _)| j);
-            if best == Some(i) && mean_val(v).is_finite() {
+            if best == Some(i) && first_seed_val(v).is_finite() {
                 selected.push(i);
             }
         }
@@ -151,15 +155,20 @@ mod tests {
         let tmp = tempfile::tempdir().unwrap();
         let d = tmp.path();
         let runs = vec![
-            // SGFN: the dropout-0 cell validates better, though the reference cell tests better.
+            // SGFN: the dropout-0 cell validates better at seed 1, though the reference cell tests
+            // better; its seed 2 validates worse, which does not count (only seed 1 is compared).
             run(d, "SGFN", "SGFN", 1, 6, 0.30),
+            run(d, "SGFN (dropout 0)", "SGFN", 2, 4, 0.10),
             run(d, "SGFN (dropout 0)", "SGFN", 1, 4, 0.40),
-            run(d, "SGFN (dropout 0)", "SGFN", 2, 4, 0.38),
             run(d, "SGPN", "SGPN", 1, 7, 0.20),
+            run(d, "SGPN (dropout 0)", "SGPN", 1, 9, 0.15),
         ];
         let md = variants_markdown(&runs).unwrap();
-        assert!(md.contains("| **SGFN (dropout 0)** (selected) | 2 | 39.0 ± 1.4 | 40.0 ± 0.0 |"), "{md}");
+        assert!(md.contains("| **SGFN (dropout 0)** (selected) | 2 | 25.0 ± 21.2 | 40.0 ± 0.0 |"), "{md}");
         assert!(md.contains("| SGFN | 1 | 30.0 | 60.0; Δ **+20.0 [+20.0, +20.0]**"), "{md}");
         assert!(md.contains("| **SGPN** (selected) | 1 | 20.0 | 70.0; Δ **+30.0 [+30.0, +30.0]**"), "{md}");
+        assert!(md.contains("| SGPN (dropout 0) | 1 | 15.0 | 90.0;"), "{md}");
+        // By family, then label: SGFN's rows before SGPN's.
+        assert!(md.find("| SGFN |").unwrap() < md.find("| **SGPN**").unwrap(), "{md}");
     }
 }
