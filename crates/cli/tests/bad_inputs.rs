@@ -548,7 +548,10 @@ fn checkpoint_and_predict_cases() {
     // A prep cache whose train.samples is cut or is not a samples file: train names it and the byte.
     {
         let cache = t.path().join("cache");
-        ksgn_ok(&[&"prep", &"--data", &data, &"--cache", &cache, &"--quiet", &"--threads", &"1"]);
+        // Prepared as the tiny runs' [prep] states (32 points per object and per union), so train
+        // reaches the samples file rather than refusing the cache's settings.
+        let prep = [&"prep" as &dyn AsRef<std::ffi::OsStr>, &"--data", &data, &"--cache", &cache, &"--quiet"];
+        ksgn_ok(&[&prep[..], &[&"--threads", &"1", &"--points", &"32", &"--union-points", &"32"]].concat());
         let prepared = files_under(&cache)
             .into_iter()
             .find(|p| p.ends_with("train.samples"))

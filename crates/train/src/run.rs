@@ -75,9 +75,16 @@ pub fn train(cfg: &TrainConfig, opts: &RunOptions) -> Result<RunSummary> {
     tch::set_num_threads(cfg.threads.max(1) as i32);
     // Before the run directory is written: a prep cache prepared otherwise than `cfg.prep` is
     // refused here, so a config.toml states the samples its run trained on.
+    // A run directory that exists is locked first: a second trainer on it is refused as such,
+    // whatever else is wrong with its command.
+    let lock = |dir: &Path| ksgn_plumbing::lock_run_dir(dir).map_err(ksgn_run::RunError::from);
+    let held = if cfg.out.is_dir() { Some(lock(&cfg.out)?) } else { None };
     let ds = open_dataset(cfg, &cfg.out, opts.progress != Progress::Hidden)?;
     ksgn_plumbing::create_dir_all(&cfg.out)?;
-    let _lock = ksgn_plumbing::lock_run_dir(&cfg.out).map_err(ksgn_run::RunError::from)?;
+    let _lock = match held {
+        Some(l) => l,
+        None => lock(&cfg.out)?,
+    };
     let config_path = cfg.out.join("config.toml");
     if opts.resume && config_path.exists() {
         let saved = TrainConfig::load(&config_path)?;
