@@ -104,6 +104,41 @@ fn one_run_each() -> (usize, usize) {
     (1, 1)
 }
 
+impl PairedDifference {
+    /// The difference of `values` (A, B on all scenes) with the percentile interval of the
+    /// finite resampled `differences` (any order).
+    fn of(
+        metric: RatioMetric,
+        (a, b): (f64, f64),
+        mut differences: Vec<f64>,
+        cfg: &BootstrapConfig,
+        scenes: usize,
+        runs: (usize, usize),
+    ) -> PairedDifference {
+        differences.sort_by(f64::total_cmp);
+        let alpha = 1.0 - cfg.confidence;
+        let (lower, upper) = if differences.is_empty() {
+            (f64::NAN, f64::NAN)
+        } else {
+            (percentile(&differences, alpha / 2.0), percentile(&differences, 1.0 - alpha / 2.0))
+        };
+        PairedDifference {
+            metric,
+            a,
+            b,
+            difference: a - b,
+            lower,
+            upper,
+            confidence: cfg.confidence,
+            scenes,
+            resamples: cfg.resamples,
+            undefined_resamples: cfg.resamples - differences.len(),
+            seed: cfg.seed,
+            runs,
+        }
+    }
+}
+
 /// The `q`-quantile (`0 < q ≤ 1`) of `sorted` (ascending, non-empty) as the inverse of the
 /// empirical distribution function: the smallest value `x` with `#{v ≤ x} ≥ q · n`, i.e. the
 /// `⌈q · n⌉`-th smallest.
@@ -178,28 +213,7 @@ pub fn paired_bootstrap(
             differences.push(d);
         }
     }
-    differences.sort_by(f64::total_cmp);
-    let alpha = 1.0 - cfg.confidence;
-    let (lower, upper) = if differences.is_empty() {
-        (f64::NAN, f64::NAN)
-    } else {
-        (percentile(&differences, alpha / 2.0), percentile(&differences, 1.0 - alpha / 2.0))
-    };
-    let (va, vb) = (metric.value(a), metric.value(b));
-    Ok(PairedDifference {
-        metric,
-        a: va,
-        b: vb,
-        difference: va - vb,
-        lower,
-        upper,
-        confidence: cfg.confidence,
-        scenes: n,
-        resamples: cfg.resamples,
-        undefined_resamples: cfg.resamples - differences.len(),
-        seed: cfg.seed,
-        runs: (1, 1),
-    })
+    Ok(PairedDifference::of(metric, (metric.value(a), metric.value(b)), differences, cfg, n, (1, 1)))
 }
 
 fn check_config(cfg: &BootstrapConfig) -> Result<()> {
@@ -272,27 +286,7 @@ pub fn seeded_paired_bootstrap(
             differences.push(d);
         }
     }
-    differences.sort_by(f64::total_cmp);
-    let alpha = 1.0 - cfg.confidence;
-    let (lower, upper) = if differences.is_empty() {
-        (f64::NAN, f64::NAN)
-    } else {
-        (percentile(&differences, alpha / 2.0), percentile(&differences, 1.0 - alpha / 2.0))
-    };
-    Ok(PairedDifference {
-        metric,
-        a: va,
-        b: vb,
-        difference: va - vb,
-        lower,
-        upper,
-        confidence: cfg.confidence,
-        scenes: n,
-        resamples: cfg.resamples,
-        undefined_resamples: cfg.resamples - differences.len(),
-        seed: cfg.seed,
-        runs: (a.len(), b.len()),
-    })
+    Ok(PairedDifference::of(metric, (va, vb), differences, cfg, n, (a.len(), b.len())))
 }
 
 /// The scene-level bootstrap standard error of `metric` on `scenes` (the SD of the metric over
