@@ -20,6 +20,10 @@ const KEY_DOCS: &[(&str, &str)] = &[
     ("model.gcn_layers", "number of TripletGCN layers"),
     ("model.classifier_widths", "hidden widths of the two-layer classifier heads"),
     ("model.classifier_dropout", "dropout inside the classifier heads"),
+    (
+        "model.mask_encoding",
+        "SGPN: the union mask as value (one channel: 1 subject, 2 object, the reference) or one_hot (two indicators)",
+    ),
     ("model.node_dim", "node feature width (PointNet output + 8 context features)"),
     ("model.edge_widths", "hidden widths of the edge-descriptor encoder (11 -> widths -> edge_dim)"),
     ("model.atten_dim", "attention (value) width"),
@@ -151,5 +155,13 @@ mod tests {
         let mut cfg = TrainConfig::preset(Preset::Quick, ModelKind::Sgfn, None, ksgn_vocab::Setting::O27R7);
         cfg.prep.edge_rule = ksgn_pointcloud::config::EdgeRule::BBoxOverlap { margin_m: 0.5 };
         assert!(commented(&cfg).unwrap().contains("# bbox rule: metres\nmargin_m = 0.5"));
+        // Keys written only when set are documented too (SGPN's mask as indicators).
+        let mut cfg = TrainConfig::preset(Preset::Quick, ModelKind::Sgpn, None, ksgn_vocab::Setting::O160R26);
+        if let ksgn_model::ModelConfig::Sgpn(c) = &mut cfg.model {
+            c.mask_encoding = ksgn_model::sgpn::MaskEncoding::OneHot;
+        }
+        let t = commented(&cfg).expect("every key commented");
+        assert!(t.contains("mask_encoding = \"one_hot\""), "{t}");
+        assert_eq!(toml::from_str::<TrainConfig>(&t).unwrap(), cfg);
     }
 }
