@@ -1,19 +1,19 @@
 #!/usr/bin/env bash
-# The tuning grid of the fair Table II comparison (docs/findings.md, "Baselines that learn what
-# their inputs decide"): O160R26, quick preset, on the embedded default dataset. Every model gets
-# the same cells, dropout {its reference value, 0} x class weighting {none, the references'},
-# at seed 1; validation RE at seed 1 selects a cell per model (`ksgn table`'s variants.md); the
-# selected cells (SGFN dropout 0, SGPN as the reference, KSGN dropout 0, all without class
-# weights) are trained at seeds 2 and 3, and so is SGPN with dropout 0 and its mask as indicators.
-# SGPN's grid reads its union mask as indicators (sgpn::MaskEncoding::OneHot); KSGN trains with
-# deep supervision. Also SGFN's dropout left out one layer kind at a time, and SGPN with the
-# reference's mask channel.
-# Then `ksgn table` writes results/tuning/variants.md. Finished runs are skipped (a rerun resumes).
-#   scripts/tuning-grid.sh [OUT=runs/tuning]
+# The tuning grid of the study (docs/findings.md, "Baselines that learn what their inputs
+# decide"): O160R26, quick preset, on the study's dataset. Every model gets the same cells,
+# dropout {its reference value, 0} x class weighting {none, the references'}, at seed 1; KSGN
+# trains with deep supervision, as in Table II. The cell each model's Table II row trains (SGPN as
+# the reference, SGFN and KSGN with dropout 0, none with class weights) is the study's own run
+# (results/runs/o160r26, seeds 1-3), so only the other cells train here; SGPN also with its union
+# mask as two indicator channels (sgpn::MaskEncoding::OneHot). `ksgn table` then writes
+# OUT/variants.md over both: validation RE of seed 1 selects a cell per model. Finished runs are
+# skipped (a rerun resumes).
+#   [JOBS=2] scripts/tuning-grid.sh [OUT=results/tuning]
 set -euo pipefail
 cd "$(dirname "$0")/.."
 K=${KSGN:-target/release/ksgn}
-OUT=${1:-runs/tuning}
+OUT=${1:-results/tuning}
+RECORD=${RECORD:-results/runs/o160r26}
 DATA=${DATA:-data/synth-default}
 KG=results/kg/o160r26-external.safetensors
 PY=.venv/bin/python
@@ -43,26 +43,24 @@ PY
   "$K" eval --checkpoint "$dir" --split test > "$dir.eval.log" 2>&1
   echo "[grid] $name: $(( $(date +%s) - t0 )) s"
 }
-D0_SGFN=(atten_dropout=0.0 gnn_dropout=0.0 classifier_dropout=0.0)
+JOBS=${JOBS:-2}
+par() { # a cell in the background, at most JOBS at once
+  cell "$@" &
+  if [ "$(jobs -rp | wc -l)" -ge "$JOBS" ]; then wait -n; fi
+}
+DREF_SGFN=(atten_dropout=0.5 gnn_dropout=0.5 classifier_dropout=0.3)
 for w in none reference; do
   W=class_weighting=\"$w\"
-  cell sgfn-dref-w$w-s1 sgfn 1 "$W"
-  cell sgfn-d0-w$w-s1 sgfn 1 "${D0_SGFN[@]}" "$W"
-  cell sgpn1h-dref-w$w-s1 sgpn 1 mask_encoding=\"one_hot\" "$W"
-  cell sgpn1h-d0-w$w-s1 sgpn 1 mask_encoding=\"one_hot\" classifier_dropout=0.0 "$W"
-  cell ksgnds-d0-w$w-s1 ksgn 1 deep_supervision=true "$W"
-  cell ksgnds-d05-w$w-s1 ksgn 1 deep_supervision=true dropout=0.5 "$W"
+  par sgfn-dref-w$w-s1 sgfn 1 "${DREF_SGFN[@]}" "$W"
+  par sgpn-d0-w$w-s1 sgpn 1 classifier_dropout=0.0 "$W"
+  par ksgnds-d05-w$w-s1 ksgn 1 deep_supervision=true dropout=0.5 "$W"
 done
-for s in 2 3; do
-  cell sgfn-d0-wnone-s$s sgfn $s "${D0_SGFN[@]}"
-  cell sgpn-dref-wnone-s$s sgpn $s
-  cell sgpn1h-d0-wnone-s$s sgpn $s mask_encoding=\"one_hot\" classifier_dropout=0.0
-  cell ksgnds-d0-wnone-s$s ksgn $s deep_supervision=true
-done
-cell sgfn-atten0 sgfn 1 atten_dropout=0.0
-cell sgfn-gnn0 sgfn 1 gnn_dropout=0.0
-cell sgfn-cls0 sgfn 1 classifier_dropout=0.0
-cell sgpn-dref-wnone-s1 sgpn 1
-cell sgpn-d0-wnone-s1 sgpn 1 classifier_dropout=0.0
-"$K" table --runs "$OUT/o160r26" --reference none --out "$OUT"
+W=class_weighting=\"reference\"
+par sgfn-d0-wreference-s1 sgfn 1 "$W"
+par sgpn-dref-wreference-s1 sgpn 1 "$W"
+par ksgnds-d0-wreference-s1 ksgn 1 deep_supervision=true "$W"
+par sgpn1h-dref-wnone-s1 sgpn 1 mask_encoding=\"one_hot\"
+wait
+"$K" table --runs "$OUT/o160r26" "$RECORD"/sgpn-seed* "$RECORD"/sgfn-seed* "$RECORD"/ksgn-deep-external-seed* \
+    --reference none --out "$OUT"
 echo "[grid] variants.md in $OUT"

@@ -31,16 +31,16 @@ pub struct SynthArgs {
     /// Also write N camera-sweep frames per scan (<scan>/sweep/frame-000NNN.ply)
     #[arg(long)]
     pub sweep_frames: Option<usize>,
-    /// Write each room turned by a random angle about the vertical, as a real capture's frame
-    /// lies (walls off the axes: axis-aligned boxes depend on the turn); default: walls on the axes
+    /// Write every room with its walls on the axes; by default each room is turned by a random
+    /// angle about the vertical, as a real capture's frame lies (axis-aligned boxes depend on it)
     #[arg(long)]
-    pub turn_rooms: bool,
+    pub axis_aligned_rooms: bool,
     /// Hide the progress bar
     #[arg(long)]
     pub quiet: bool,
     /// Write the knowledge probe instead: twin classes that only their parent tells apart
     /// (ksgn_synth::probe; --preset small or full, `default` = small; --scans and --seed apply)
-    #[arg(long, conflicts_with_all = ["stats", "blueprints", "sweep_frames", "turn_rooms"])]
+    #[arg(long, conflicts_with_all = ["stats", "blueprints", "sweep_frames", "axis_aligned_rooms"])]
     pub probe: bool,
 }
 
@@ -56,7 +56,7 @@ pub fn run(args: &SynthArgs) -> anyhow::Result<()> {
     cfg.ply_format = ply_format(&args.format)?;
     cfg.blueprints = args.blueprints.clone();
     cfg.sweep_frames = args.sweep_frames;
-    cfg.turn_rooms = args.turn_rooms;
+    cfg.turn_rooms = !args.axis_aligned_rooms;
     let stats = match &args.stats {
         Some(p) => {
             ksgn_synth::SceneStatistics::load(p).with_context(|| format!("loading scene statistics {}", p.display()))?

@@ -435,9 +435,11 @@ pub struct ReproduceArgs {
     /// the start of the study names it.
     #[arg(long, conflicts_with = "data")]
     pub data_dir: Option<PathBuf>,
-    /// Add the ablation table (KG none/internal/stats/external, without each source, T = 1, 2, 3).
-    #[arg(long)]
-    pub ablate: bool,
+    /// Add the ablation table: `knowledge` (the default of a bare --ablate: KSGN with no graph,
+    /// and external without deep supervision) or `full` (also the statistics graph, the dot
+    /// readout, each source left out, T = 1, 2, internal / no graph without deep supervision).
+    #[arg(long, value_enum, num_args = 0..=1, default_missing_value = "knowledge")]
+    pub ablate: Option<AblationArg>,
     /// Iterations of every run instead of the preset's (a first look; results/README.md quotes
     /// the command line).
     #[arg(long)]
@@ -477,6 +479,13 @@ pub struct ReproduceArgs {
     pub kg_sources: crate::kg::KgSourceArgs,
 }
 
+/// The ablation rows of `ksgn reproduce --ablate` (`ksgn_study::Ablation`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum AblationArg {
+    Knowledge,
+    Full,
+}
+
 pub fn run_reproduce(args: &ReproduceArgs) -> anyhow::Result<()> {
     let command = std::env::args().collect::<Vec<_>>().join(" ");
     let opts = ksgn_study::ReproduceOptions {
@@ -486,7 +495,11 @@ pub fn run_reproduce(args: &ReproduceArgs) -> anyhow::Result<()> {
         ablation_seeds: args.ablation_seeds,
         threads: args.threads,
         out: args.out.clone(),
-        ablate: args.ablate,
+        ablate: match args.ablate {
+            None => ksgn_study::Ablation::Off,
+            Some(AblationArg::Knowledge) => ksgn_study::Ablation::Knowledge,
+            Some(AblationArg::Full) => ksgn_study::Ablation::Full,
+        },
         progress: !args.quiet,
         jobs: args.jobs.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)),
         iterations: args.iterations,

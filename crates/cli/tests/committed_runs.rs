@@ -9,7 +9,8 @@ use std::path::{Path, PathBuf};
 /// Seed 1 of the Table II runs (the ablation rows' runs ship no checkpoint).
 fn seed_one_runs() -> Vec<PathBuf> {
     let runs = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../results/runs");
-    let table_ii: Vec<String> = ksgn_study::study_runs(false).iter().map(|r| format!("{}-seed1", r.name)).collect();
+    let table_ii: Vec<String> =
+        ksgn_study::study_runs(ksgn_study::Ablation::Off).iter().map(|r| format!("{}-seed1", r.name)).collect();
     let mut found = Vec::new();
     for setting in std::fs::read_dir(&runs).unwrap() {
         for run in std::fs::read_dir(setting.unwrap().path()).unwrap() {
@@ -47,7 +48,7 @@ fn committed_checkpoints_predict_without_training() {
 #[test]
 fn plot_of_the_committed_runs_is_the_studys_plots() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../results");
-    let table_ii: Vec<String> = ksgn_study::study_runs(false).into_iter().map(|r| r.name).collect();
+    let table_ii: Vec<String> = ksgn_study::study_runs(ksgn_study::Ablation::Off).into_iter().map(|r| r.name).collect();
     let mut runs: Vec<PathBuf> = Vec::new();
     for setting in ["o160r26", "o27r7"] {
         for run in std::fs::read_dir(root.join("runs").join(setting)).unwrap() {
@@ -81,7 +82,7 @@ fn plot_of_the_committed_runs_is_the_studys_plots() {
 /// adjacency type). `ksgn predict` names the same checkpoint and every file it wrote.
 #[test]
 fn eval_and_predict_of_the_internal_run_say_what_they_used() {
-    let run = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../results/runs/o160r26/ksgn-internal-seed1");
+    let run = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../results/runs/o160r26/ksgn-deep-internal-seed1");
     let t = tempfile::tempdir().unwrap();
     let data = t.path().join("data");
     synth_dataset(&data, 8, 5);

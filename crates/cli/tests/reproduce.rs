@@ -42,11 +42,12 @@ fn tiny_study() -> &'static (PathBuf, PathBuf) {
 fn plateau_check_extends_seed_one_of_every_table_ii_run() {
     let (data, out) = tiny_study();
     let plateau = std::fs::read_to_string(out.join("plateau.md")).unwrap();
+    let table_ii = ksgn_study::study_runs(ksgn_study::Ablation::Off);
     for setting in ["o160r26", "o27r7"] {
-        for model in ["SGPN", "SGFN", "KSGN (internal KG)", "KSGN (external KG)"] {
+        for model in table_ii.iter().map(|r| &r.label) {
             assert!(plateau.contains(&format!("| {setting} | {model} |")), "{model} {setting} missing:\n{plateau}");
         }
-        for run in ["sgpn", "sgfn", "ksgn-internal", "ksgn-external"] {
+        for run in table_ii.iter().map(|r| &r.name) {
             let short = out.join("runs").join(setting).join(format!("{run}-seed1"));
             let long = out.join("plateau").join(setting).join(format!("{run}-seed1-x2"));
             let (a, b) = (rows_without_wall(&short.join("metrics.csv")), rows_without_wall(&long.join("metrics.csv")));

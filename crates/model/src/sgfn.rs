@@ -43,7 +43,10 @@ impl Config {
     pub const PAPER_ITERATIONS: u64 = 300_000;
 
     /// Small widths for CPU experiments: ~1500 training steps on 9-object / 72-edge sub-graphs
-    /// take a few minutes on 2 cores (see the benchmark's "quick" rows).
+    /// take a few minutes on 2 cores (see the benchmark's "quick" rows). Without dropout: at the
+    /// quick budget (5,000 iterations against the reference's 300,000) the reference's dropout
+    /// keeps SGFN at the predicate prior, with no viewpoint predicate ever predicted; the
+    /// validation grid selects dropout 0 (docs/findings.md, "Why the baselines missed viewpoint").
     pub fn quick() -> Self {
         Config {
             point_widths: vec![32, 64],
@@ -52,6 +55,9 @@ impl Config {
             edge_dim: 128,
             atten_dim: 128,
             classifier_widths: [128, 64],
+            atten_dropout: 0.0,
+            gnn_dropout: 0.0,
+            classifier_dropout: 0.0,
             ..Config::default()
         }
     }

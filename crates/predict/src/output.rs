@@ -65,9 +65,10 @@ pub fn write_outputs(
     let svg_renderer = write_dot_and_svg(graph, out_dir, GRAPH_STEM, dot_binary)?;
     let png = out_dir.join(format!("{GRAPH_STEM}.png"));
     crate::render::write_png(graph, &png)?;
-    let class_of: std::collections::HashMap<u32, usize> = graph.objects.iter().map(|o| (o.id, o.class_index)).collect();
+    let color_of: std::collections::HashMap<u32, [u8; 3]> =
+        graph.objects.iter().map(|o| (o.id, crate::ply_io::class_color(o.class_index, &o.class))).collect();
     let colored_ply = out_dir.join(COLORED_PLY_FILE);
-    write_colored_ply(&colored_ply, scan, &class_of)?;
+    write_colored_ply(&colored_ply, scan, &color_of)?;
     let colored_ply_legend = out_dir.join(COLORED_PLY_LEGEND_FILE);
     write_atomic(&colored_ply_legend, ply_legend(graph).as_bytes())?;
     Ok(OutputFiles {
@@ -95,7 +96,7 @@ fn ply_legend(graph: &SceneGraph) -> String {
     let mut s = String::from("class,colour,r,g,b,objects\n");
     for ((index, name), n) in rows {
         // Class names hold no commas or quotes (the 3DSSG vocabularies).
-        s.push_str(&line(name, crate::ply_io::class_color(index), n));
+        s.push_str(&line(name, crate::ply_io::class_color(index, name), n));
     }
     s.push_str(&line("(no prediction)", crate::ply_io::UNPREDICTED_COLOR, 0));
     s

@@ -11,6 +11,9 @@ use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 use std::path::Path;
 
+/// The shade of a layer's band behind its boxes.
+const BAND_FILL: [u8; 3] = [240, 241, 245];
+
 /// Whether to render the SVG through Graphviz.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum DotBinary {
@@ -74,7 +77,7 @@ pub fn to_dot(g: &SceneGraph) -> String {
             "  o{} [label=\"{}\", fillcolor=\"{}\"];\n",
             o.id,
             dot_escape(&format!("{}:{} ({:.2})", o.id, o.class, o.probability)),
-            hex(class_color(o.class_index))
+            hex(class_color(o.class_index, &o.class))
         ));
     }
     for r in &g.relationships {
@@ -101,7 +104,18 @@ pub fn to_svg(g: &SceneGraph) -> String {
         w = l.width,
         h = l.height,
     );
-    s.push_str("<g class=\"support\">\n");
+    s.push_str("<g class=\"layers\">\n");
+    for b in &l.bands {
+        s.push_str(&format!(
+            "<rect x=\"{:.1}\" y=\"{:.1}\" width=\"{:.1}\" height=\"{:.1}\" fill=\"{}\"/>\n",
+            b.x,
+            b.y,
+            b.w,
+            b.h,
+            hex(BAND_FILL)
+        ));
+    }
+    s.push_str("</g>\n<g class=\"support\">\n");
     for a in &l.arrows {
         s.push_str(&format!(
             "<line x1=\"{:.1}\" y1=\"{:.1}\" x2=\"{:.1}\" y2=\"{:.1}\" stroke=\"{}\" stroke-width=\"1.4\" marker-end=\"url(#arrow)\"/>\n",
@@ -132,10 +146,11 @@ pub fn to_svg(g: &SceneGraph) -> String {
     s.push_str("</g>\n<g class=\"labels\">\n");
     for t in &l.labels {
         s.push_str(&format!(
-            "<text x=\"{:.1}\" y=\"{:.1}\" font-size=\"{}\"{}>{}</text>\n",
+            "<text x=\"{:.1}\" y=\"{:.1}\" font-size=\"{}\" fill=\"{}\"{}>{}</text>\n",
             t.rect.x,
             t.rect.y + t.rect.h * 0.78,
             t.size,
+            hex(t.color),
             if t.bold { " font-weight=\"bold\"" } else { "" },
             xml_escape(&t.text)
         ));
@@ -162,6 +177,10 @@ pub fn draw_layout(
     let rgb = |c: [u8; 3]| RGBColor(c[0], c[1], c[2]);
     let px = |x: f64| x.round() as i32;
     if parts.shapes {
+        for b in &l.bands {
+            let corners = [(px(b.x), px(b.y)), (px(b.x + b.w), px(b.y + b.h))];
+            area.draw(&Rectangle::new(corners, rgb(BAND_FILL).filled())).map_err(e)?;
+        }
         for a in &l.arrows {
             let c = rgb(a.color);
             area.draw(&PathElement::new(
@@ -196,7 +215,7 @@ pub fn draw_layout(
     if parts.text {
         for t in &l.labels {
             // One embedded face (regular): the PNG draws bold labels regular, the SVG bold.
-            let font = (ksgn_eval::plot::FONT_FAMILY, t.size).into_font().color(&BLACK);
+            let font = (ksgn_eval::plot::FONT_FAMILY, t.size).into_font().color(&rgb(t.color));
             let pos = Pos::new(HPos::Left, VPos::Center);
             area.draw(&Text::new(t.text.clone(), (px(t.rect.x), px(t.rect.y + t.rect.h / 2.0)), font.pos(pos)))
                 .map_err(e)?;

@@ -156,12 +156,16 @@ fn dot_svg_and_ply_outputs_parse_back() {
         assert!(e.2.starts_with(&r.predicate));
     }
     assert!(parse_dot("digraph g {\n  a -> b [label=\"x];\n}\n").is_err());
-    // SVG: well-formed XML with one box per object (and the background and legend swatches), one
+    // SVG: well-formed XML with one box per object (and the background, the layer bands and the
+    // legend swatches), one
     // arrow per support relationship, every object's label.
     let svg = std::fs::read_to_string(&files.svg).unwrap();
     let elements = check_xml(&svg).unwrap();
     let layout = crate::layout::GraphLayout::of(&graph);
-    assert_eq!(elements.iter().filter(|e| *e == "rect").count(), graph.objects.len() + layout.swatches.len() + 1);
+    assert_eq!(
+        elements.iter().filter(|e| *e == "rect").count(),
+        graph.objects.len() + layout.swatches.len() + layout.bands.len() + 1
+    );
     let support = graph
         .relationships
         .iter()
@@ -183,13 +187,13 @@ fn dot_svg_and_ply_outputs_parse_back() {
     let colors: Vec<[u8; 3]> = back.iter().map(|(_, c)| *c).collect();
     for o in &graph.objects {
         let i = points.instances.iter().position(|&id| id == o.id).unwrap();
-        assert_eq!(colors[i], class_color(o.class_index));
+        assert_eq!(colors[i], class_color(o.class_index, &o.class));
     }
     // The legend names every predicted class with the colour its points carry.
     let legend = std::fs::read_to_string(&files.colored_ply_legend).unwrap();
     assert_eq!(legend.lines().next(), Some("class,colour,r,g,b,objects"));
     for o in &graph.objects {
-        let [r, g, b] = class_color(o.class_index);
+        let [r, g, b] = class_color(o.class_index, &o.class);
         assert!(
             legend.lines().any(|l| l.starts_with(&format!("{},", o.class)) && l.contains(&format!(",{r},{g},{b},"))),
             "{legend}"
@@ -545,7 +549,9 @@ fn fifty_object_graph() -> crate::graph::SceneGraph {
 }
 
 /// The built-in picture stays readable at 50 objects: no two labels overlap, everything lies on
-/// the canvas, the support structure is layered (carriers above what they carry), and drawn to
+/// the canvas, the support structure is layered (carriers above what they carry, each layer on
+/// its own band however many rows it wraps onto), every arrow has its own ports, node text
+/// contrasts with its fill, and drawn to
 /// PNG with the embedded font every text pixel lies inside its own label's box, so no text in
 /// the PNG overlaps other text. `KSGN_KEEP_SCENE_GRAPH_PNG=file` keeps the picture.
 #[test]
@@ -562,13 +568,55 @@ fn scene_graph_picture_of_fifty_objects_has_no_overlapping_labels() {
     let y_of = |id: u32| l.nodes.iter().find(|n| n.id == id).unwrap().rect.y;
     assert!(y_of(1) < y_of(6) && y_of(6) < y_of(18) && y_of(2) < y_of(43), "layers follow the support chain");
     assert_eq!(l.arrows.len(), 12 + 25 + 8);
+    // Every arrow ends at its own port: the floor's 12 and every other carrier's arrows apart.
+    let mut ends: Vec<(i64, i64)> =
+        l.arrows.iter().flat_map(|a| [a.from, a.to]).map(|(x, y)| ((x * 10.0) as i64, (y * 10.0) as i64)).collect();
+    let n_ends = ends.len();
+    ends.sort_unstable();
+    ends.dedup();
+    assert_eq!(ends.len(), n_ends, "two arrows share an end point");
+    // One band per layer: bands apart, every box inside exactly one, and a wrapped layer (the 25
+    // small objects do not fit one row) inside one band, whose rows are closer than the layers.
+    assert!(l.bands.len() >= 3, "{:?}", l.bands);
+    for (i, a) in l.bands.iter().enumerate() {
+        for b in &l.bands[i + 1..] {
+            assert!(a.y + a.h < b.y, "bands overlap: {a:?} {b:?}");
+        }
+    }
+    let band_of = |id: u32| {
+        let r = l.nodes.iter().find(|n| n.id == id).unwrap().rect;
+        let inside: Vec<usize> = (0..l.bands.len())
+            .filter(|&k| {
+                let b = l.bands[k];
+                r.x >= b.x && r.y >= b.y && r.x + r.w <= b.x + b.w && r.y + r.h <= b.y + b.h
+            })
+            .collect();
+        assert_eq!(inside.len(), 1, "object {id} in bands {inside:?}");
+        inside[0]
+    };
+    let small_rows: std::collections::BTreeSet<i64> =
+        (18..43).map(|id| l.nodes.iter().find(|n| n.id == id).unwrap().rect.y as i64).collect();
+    assert!(small_rows.len() > 1, "the test's widest layer should wrap");
+    assert!((18..43).all(|id| band_of(id) == band_of(18)) && band_of(1) < band_of(6) && band_of(6) < band_of(18));
+    // Node text in black or white, whichever contrasts more with the fill, and legibly (WCAG AA).
+    for (node, label) in l.nodes.iter().zip(&l.labels[1..]) {
+        let c = crate::layout::contrast_ratio(node.fill, label.color);
+        assert!(
+            label.color == crate::layout::text_color_on(node.fill) && c >= 4.5,
+            "object {}: contrast {c:.2}",
+            node.id
+        );
+    }
 
     ksgn_eval::plot::register_font().unwrap();
     let (w, h) = (l.width as u32, l.height as u32);
     let mut text_only = vec![0u8; 3 * (w * h) as usize];
     {
+        // Every text in black on white, so that each label's pixels can be found.
+        let mut black = l.clone();
+        black.labels.iter_mut().for_each(|t| t.color = [0, 0, 0]);
         let area = BitMapBackend::with_buffer(&mut text_only, (w, h)).into_drawing_area();
-        draw_layout(&area, &l, Parts { shapes: false, text: true }).unwrap();
+        draw_layout(&area, &black, Parts { shapes: false, text: true }).unwrap();
         area.present().unwrap();
     }
     let slack = 2.0;

@@ -165,6 +165,22 @@ fn tuning_differences(cfg: &TrainConfig) -> Vec<(String, String)> {
     out
 }
 
+/// What a run was trained with, for a table's footnote: its budget, every dropout, SGPN's mask
+/// encoding, KSGN's deep supervision and the class weighting, from its config.
+pub fn training_summary(cfg: &TrainConfig) -> String {
+    let mut parts = vec![format!("{} iterations", cfg.optim.iterations)];
+    if let serde_json::Value::Object(model) = json(&cfg.model) {
+        let model: BTreeMap<_, _> = model.into_iter().collect();
+        for (key, value) in model {
+            if key.ends_with("dropout") || key == "mask_encoding" || key == "deep_supervision" {
+                parts.push(format!("{key} = {}", value.to_string().trim_matches('"')));
+            }
+        }
+    }
+    parts.push(format!("class_weighting = {}", json(&cfg.optim.class_weighting).to_string().trim_matches('"')));
+    parts.join(", ")
+}
+
 /// Lowercase letters, digits, `.` and `-` only (a directory name).
 fn name_token(s: &str) -> String {
     let t: String =
@@ -191,24 +207,28 @@ mod tests {
     /// The study's runs keep the names and labels of the committed record.
     #[test]
     fn study_runs_keep_the_record_names_and_labels() {
-        let got: Vec<(String, String)> = crate::study_runs(true).into_iter().map(|r| (r.name, r.label)).collect();
+        let got: Vec<(String, String)> =
+            crate::study_runs(crate::Ablation::Full).into_iter().map(|r| (r.name, r.label)).collect();
         let want = [
             ("sgpn", "SGPN"),
             ("sgfn", "SGFN"),
-            ("ksgn-internal", "KSGN (internal KG)"),
-            ("ksgn-external", "KSGN (external KG)"),
-            ("ksgn-kg-none", "KSGN (no KG)"),
-            ("ksgn-kg-stats", "KSGN (statistics KG)"),
-            ("ksgn-dot-external", "KSGN (external KG, dot readout)"),
-            ("ksgn-no-vg", "KSGN (external, without VG)"),
-            ("ksgn-no-conceptnet", "KSGN (external, without ConceptNet)"),
-            ("ksgn-no-wordnet", "KSGN (external, without WordNet)"),
-            ("ksgn-no-fallback", "KSGN (external, ConceptNet without WordNet fallback)"),
-            ("ksgn-deep-external", "KSGN (external KG, deep supervision)"),
             ("ksgn-deep-internal", "KSGN (internal KG, deep supervision)"),
+            ("ksgn-deep-external", "KSGN (external KG, deep supervision)"),
             ("ksgn-deep-none", "KSGN (no KG, deep supervision)"),
-            ("ksgn-t1", "KSGN (external, T = 1)"),
-            ("ksgn-t2", "KSGN (external, T = 2)"),
+            ("ksgn-external", "KSGN (external KG)"),
+            ("ksgn-internal", "KSGN (internal KG)"),
+            ("ksgn-kg-none", "KSGN (no KG)"),
+            ("ksgn-deep-stats", "KSGN (statistics KG, deep supervision)"),
+            ("ksgn-dot-deep-external", "KSGN (external KG, dot readout, deep supervision)"),
+            ("ksgn-deep-external-no-vg", "KSGN (external, deep supervision, without VG)"),
+            ("ksgn-deep-external-no-conceptnet", "KSGN (external, deep supervision, without ConceptNet)"),
+            ("ksgn-deep-external-no-wordnet", "KSGN (external, deep supervision, without WordNet)"),
+            (
+                "ksgn-deep-external-no-fallback",
+                "KSGN (external, deep supervision, ConceptNet without WordNet fallback)",
+            ),
+            ("ksgn-deep-external-t1", "KSGN (external, deep supervision, T = 1)"),
+            ("ksgn-deep-external-t2", "KSGN (external, deep supervision, T = 2)"),
         ];
         let want: Vec<(String, String)> = want.iter().map(|(n, l)| (n.to_string(), l.to_string())).collect();
         assert_eq!(got, want);
@@ -218,7 +238,8 @@ mod tests {
     #[test]
     fn committed_runs_are_named_by_their_configs() {
         let runs = crate::table::find_runs(&[record()]).unwrap();
-        assert!(runs.len() >= 96, "{} runs", runs.len());
+        // The record: Table II and the knowledge ablation rows, 2 settings, 3 seeds.
+        assert_eq!(runs.len(), crate::study_runs(crate::Ablation::Knowledge).len() * 2 * 3, "{runs:?}");
         for run in runs {
             let cfg = TrainConfig::load(&run.join("config.toml")).unwrap();
             let dir = run.file_name().unwrap().to_string_lossy().into_owned();
@@ -271,6 +292,8 @@ mod tests {
         let rows = |s: &str| s.lines().take_while(|l| l.starts_with('|')).map(str::to_string).collect::<Vec<_>>();
         let committed = std::fs::read_to_string(results.join("ablation.md")).unwrap();
         assert_eq!(rows(&t.ablation_md.unwrap()), rows(&committed));
-        assert!(rows(&committed).len() > 10);
+        let ksgn_rows =
+            crate::study_runs(crate::Ablation::Knowledge).iter().filter(|r| r.kind == ModelKind::Ksgn).count();
+        assert_eq!(rows(&committed).len(), 2 + ksgn_rows, "header, separator and every KSGN row");
     }
 }

@@ -43,7 +43,7 @@ pub struct ReproduceOptions {
     pub ablation_seeds: Option<u64>,
     pub threads: usize,
     pub out: PathBuf,
-    pub ablate: bool,
+    pub ablate: Ablation,
     pub progress: bool,
     /// Runs trained at once (each with `threads` libtorch threads), each through the
     /// [`Launcher`].
@@ -139,9 +139,34 @@ pub struct StudyRun {
     pub ablation: bool,
 }
 
-/// The four Table II rows, then (with `ablate`) the ablation runs.
-pub fn study_runs(ablate: bool) -> Vec<StudyRun> {
-    let run = |kind, kg: Option<KgMode>, ablation| StudyRun {
+/// Which ablation rows the study adds to Table II's.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Ablation {
+    /// Table II only.
+    #[default]
+    Off,
+    /// The knowledge rows: KSGN with no graph, and KSGN external without deep supervision (the
+    /// paper's training, under which the knowledge probe fails).
+    Knowledge,
+    /// The knowledge rows, then the statistics graph, GB-Net's dot readout, each source left out,
+    /// the ConceptNet block without WordNet fallback, T = 1 and 2, and internal / no graph
+    /// without deep supervision.
+    Full,
+}
+
+impl Ablation {
+    pub fn is_on(self) -> bool {
+        self != Ablation::Off
+    }
+}
+
+/// The four Table II rows, then the ablation runs of `ablation`.
+///
+/// KSGN trains with deep supervision in Table II, a deviation from the paper: without it the
+/// knowledge probe finds the knowledge path inert (external − none twin Obj@1 −14.7 without,
+/// +29.7 with; `results/probe.md`, `results/probe-deep-supervision.md`, docs/findings.md).
+pub fn study_runs(ablation: Ablation) -> Vec<StudyRun> {
+    let run = |kind, kg: Option<KgMode>, deep, ablation| StudyRun {
         name: String::new(),
         label: String::new(),
         kind,
@@ -149,7 +174,7 @@ pub fn study_runs(ablate: bool) -> Vec<StudyRun> {
         steps: None,
         readout: None,
         drop_sources: Vec::new(),
-        deep_supervision: false,
+        deep_supervision: deep,
         graph: match kg {
             Some(KgMode::External) => "external",
             Some(KgMode::Internal) => "internal",
@@ -159,39 +184,37 @@ pub fn study_runs(ablate: bool) -> Vec<StudyRun> {
         ablation,
     };
     let mut runs = vec![
-        run(ModelKind::Sgpn, None, false),
-        run(ModelKind::Sgfn, None, false),
-        run(ModelKind::Ksgn, Some(KgMode::Internal), false),
-        run(ModelKind::Ksgn, Some(KgMode::External), false),
+        run(ModelKind::Sgpn, None, false, false),
+        run(ModelKind::Sgfn, None, false, false),
+        run(ModelKind::Ksgn, Some(KgMode::Internal), true, false),
+        run(ModelKind::Ksgn, Some(KgMode::External), true, false),
     ];
-    if ablate {
-        runs.push(run(ModelKind::Ksgn, Some(KgMode::None), true));
-        runs.push(run(ModelKind::Ksgn, Some(KgMode::Stats), true));
-        // Readout × KG: MLP external and none are the rows above; GB-Net's dot readout needs the
-        // commonsense nodes, so it exists with the external graph only.
-        let mut dot = run(ModelKind::Ksgn, Some(KgMode::External), true);
+    if ablation.is_on() {
+        runs.push(run(ModelKind::Ksgn, Some(KgMode::None), true, true));
+        runs.push(run(ModelKind::Ksgn, Some(KgMode::External), false, true));
+    }
+    if ablation == Ablation::Full {
+        for kg in [KgMode::Internal, KgMode::None] {
+            runs.push(run(ModelKind::Ksgn, Some(kg), false, true));
+        }
+        runs.push(run(ModelKind::Ksgn, Some(KgMode::Stats), true, true));
+        // GB-Net's dot readout needs the commonsense nodes, so it exists with the external graph only.
+        let mut dot = run(ModelKind::Ksgn, Some(KgMode::External), true, true);
         dot.readout = Some(ksgn_model::ksgn::Readout::Dot);
         runs.push(dot);
         for src in [EdgeSource::VisualGenome, EdgeSource::ConceptNet, EdgeSource::WordNet] {
-            let mut r = run(ModelKind::Ksgn, Some(KgMode::External), true);
+            let mut r = run(ModelKind::Ksgn, Some(KgMode::External), true, true);
             r.drop_sources = vec![src];
             runs.push(r);
         }
         // The ConceptNet block is mostly WordNet fallback with the embedded ConceptNet sample;
         // this row removes the fallback alone.
-        let mut r = run(ModelKind::Ksgn, Some(KgMode::External), true);
+        let mut r = run(ModelKind::Ksgn, Some(KgMode::External), true, true);
         r.graph = "external-no-fallback";
         runs.push(r);
-        // Deep supervision, with and without knowledge: the training under which the knowledge
-        // probe finds the knowledge path working (crates/study/tests/probe.rs).
-        for kg in [KgMode::External, KgMode::Internal, KgMode::None] {
-            let mut r = run(ModelKind::Ksgn, Some(kg), true);
-            r.deep_supervision = true;
-            runs.push(r);
-        }
         // T = 3 is the external row itself (the preset's steps).
         for t in [1usize, 2] {
-            let mut r = run(ModelKind::Ksgn, Some(KgMode::External), true);
+            let mut r = run(ModelKind::Ksgn, Some(KgMode::External), true, true);
             r.steps = Some(t);
             runs.push(r);
         }
@@ -388,14 +411,14 @@ pub(crate) fn prepare_study(opts: &ReproduceOptions) -> Result<PreparedStudy> {
                 KnowledgeGraph::internal(setting, &ext)?.save(&int_path)?;
             }
             let no_fallback = kg_path(setting, "external-no-fallback");
-            if opts.ablate && !no_fallback.exists() {
+            if opts.ablate == Ablation::Full && !no_fallback.exists() {
                 let sources =
                     KgSources { no_wordnet_fallback: true, progress: opts.progress, ..opts.kg_sources.clone() };
                 ksgn_kg_build::build_external(setting, &sources)?.0.save(&no_fallback)?;
             }
             let stats_path = kg_path(setting, "stats");
             let relationships = roots.annotations.join(ksgn_vocab::formats::RELATIONSHIPS_FILE);
-            if opts.ablate && !stats_path.exists() && relationships.exists() {
+            if opts.ablate == Ablation::Full && !stats_path.exists() && relationships.exists() {
                 stats_graph(setting, &roots)?.save(&stats_path)?;
             }
             Ok(())
@@ -498,7 +521,7 @@ pub fn reproduce(opts: &ReproduceOptions, launcher: &dyn Launcher) -> Result<Str
         "Study on the dataset given with --data."
     };
     timed(&mut times, &times_path, "tables, plots, report", || {
-        write_reports(&opts.out, &results, note, opts.ablate, &knowledge)
+        write_reports(&opts.out, &results, note, opts.ablate.is_on(), &knowledge)
     })?;
     let total = started.elapsed().as_secs_f64();
     let splits = split_sizes(&roots)?;
@@ -647,7 +670,24 @@ pub fn write_reports(
     let main: Vec<RunResult> = results.iter().filter(|(r, _, _)| !r.ablation).map(|(_, x, _)| x.clone()).collect();
     let refs = ksgn_eval::paper_reference_rows();
     let footnote = |table: String| format!("{table}\n{knowledge}");
-    write_atomic(&out.join("table2.md"), footnote(ksgn_eval::table2_markdown(&main, &refs, note)).as_bytes())?;
+    // What each Table II row was trained with, from the config of its first run.
+    let mut training = String::from(
+        "Training of each row (its runs' config.toml; SGFN's dropout and KSGN's deep supervision \
+         were selected on the validation split, and deep supervision is a deviation from the paper \
+         under which the knowledge probe finds the knowledge path working: docs/findings.md):\n",
+    );
+    let mut seen = Vec::new();
+    for (run, _, dir) in results.iter().filter(|(r, _, _)| !r.ablation) {
+        if !seen.contains(&run.label) {
+            let cfg = TrainConfig::load(&dir.join("config.toml"))?;
+            let _ = writeln!(training, "- {}: {}", run.label, identity::training_summary(&cfg));
+            seen.push(run.label.clone());
+        }
+    }
+    write_atomic(
+        &out.join("table2.md"),
+        format!("{}\n{training}", footnote(ksgn_eval::table2_markdown(&main, &refs, note))).as_bytes(),
+    )?;
     write_atomic(&out.join("table2.tex"), ksgn_eval::table2_latex(&main, &refs, note).as_bytes())?;
     write_atomic(&out.join("table2.csv"), ksgn_eval::table2_csv(&main, &refs).as_bytes())?;
     if ablate {
@@ -855,7 +895,7 @@ fn results_readme(
         "- Seeds: 1..={} (run seed; prep seed 0){}",
         opts.seeds.max(1),
         match (opts.ablate, opts.ablation_seeds) {
-            (true, Some(n)) if n != opts.seeds => format!("; ablation rows 1..={n}"),
+            (a, Some(n)) if a.is_on() && n != opts.seeds => format!("; ablation rows 1..={n}"),
             _ => String::new(),
         }
     );
@@ -877,7 +917,7 @@ fn results_readme(
         "- Wall time of this invocation: {total:.0} s (it trains only the runs not yet done; the stages \
          below are summed over every invocation that built this directory)\n"
     );
-    let _ = writeln!(s, "Files: `table2.md` / `table2.tex` / `table2.csv` (Table II with the paper's reference rows), `comparison.md` (each row's difference to SGFN with a 95 % scene-level bootstrap interval, RE per predicate group, triplet recall), `plots/` (convergence), `error_analysis.md`, `runs/<setting>/<run>/` (config.toml, metrics.csv, eval-test/), `kg/` (the graphs and what their sources cover), `baselines/<setting>/` (how hard the data is){}{}.\n", if opts.ablate { ", `ablation.md`" } else { "" }, if opts.plateau_check { ", `plateau.md` (the budget against twice it)" } else { "" });
+    let _ = writeln!(s, "Files: `table2.md` / `table2.tex` / `table2.csv` (Table II with the paper's reference rows), `comparison.md` (each row's difference to SGFN with a 95 % scene-level bootstrap interval, RE per predicate group, triplet recall), `plots/` (convergence), `error_analysis.md`, `runs/<setting>/<run>/` (config.toml, metrics.csv, eval-test/), `kg/` (the graphs and what their sources cover), `baselines/<setting>/` (how hard the data is){}{}.\n", if opts.ablate.is_on() { ", `ablation.md`" } else { "" }, if opts.plateau_check { ", `plateau.md` (the budget against twice it)" } else { "" });
     // The baselines beside the models: how much of Table II the boxes or the classes alone give.
     for setting in SETTINGS {
         let path = opts.out.join("baselines").join(setting.name()).join("baselines.md");
@@ -914,7 +954,7 @@ mod tests {
             ablation_seeds: None,
             threads: 1,
             out: PathBuf::from("results"),
-            ablate: false,
+            ablate: Ablation::Off,
             progress: false,
             jobs: 1,
             iterations: None,
@@ -1007,7 +1047,7 @@ mod tests {
         assert_eq!(validation_interval(5000, 1000, Some(10_000), None), 1000);
         assert_eq!(validation_interval(5000, 1000, Some(100), Some(50)), 50);
         let opts = ReproduceOptions { iterations: Some(100), ..test_options() };
-        let run = &study_runs(false)[0];
+        let run = &study_runs(Ablation::Off)[0];
         let cfg = run_config(&opts, run, Setting::O160R26, 1, Path::new("p"), None, PathBuf::from("r"));
         assert_eq!((cfg.optim.iterations, cfg.validation.interval), (100, 20));
         let committed = run_config(&test_options(), run, Setting::O160R26, 1, Path::new("p"), None, PathBuf::from("r"));
@@ -1041,8 +1081,12 @@ mod tests {
             let (c, r) = (labels.n_classes(), labels.n_predicates());
             let train: Vec<_> = (0..4).map(|i| random_scene(&format!("t{i}"), 4, c, r, i)).collect();
             let test: Vec<_> = (0..2).map(|i| random_scene(&format!("s{i}"), 5, c, r, 50 + i)).collect();
-            for run in study_runs(true).into_iter().filter(|r| !r.ablation || r.name == "ksgn-t1") {
+            for run in
+                study_runs(Ablation::Full).into_iter().filter(|r| !r.ablation || r.name == "ksgn-deep-external-t1")
+            {
                 let run_dir = dir.path().join(setting.name()).join(&run.name);
+                std::fs::create_dir_all(&run_dir).unwrap();
+                run.config(Preset::Quick, setting).save(&run_dir.join("config.toml")).unwrap();
                 let factory: Box<ModelFactory> = Box::new(move |p: &tch::nn::Path| {
                     Ok(Box::new(TinyModel::new(p, c, r)) as Box<dyn ksgn_model::SceneGraphModel>)
                 });
@@ -1065,9 +1109,15 @@ mod tests {
         }
         write_reports(dir.path(), &results, "SYNTHETIC test note", true, "Knowledge sources: test\n").unwrap();
         let md = std::fs::read_to_string(dir.path().join("table2.md")).unwrap();
-        for label in ["SGPN", "SGFN", "KSGN (internal KG)", "KSGN (external KG)"] {
-            assert!(md.contains(label), "{label} missing from\n{md}");
+        for run in study_runs(Ablation::Off) {
+            assert!(md.contains(&format!("| {} |", run.label)), "{} missing from\n{md}", run.label);
+            assert!(
+                md.contains(&format!("- {}: 5000 iterations", run.label)),
+                "no training line of {}:\n{md}",
+                run.label
+            );
         }
+        assert!(md.contains("- SGFN: 5000 iterations, atten_dropout = 0.0, classifier_dropout = 0.0, gnn_dropout = 0.0, class_weighting = none"), "{md}");
         assert!(md.contains("SYNTHETIC test note") && md.contains("Knowledge sources: test"));
         assert!(!md.contains("T = 1"), "ablation runs stay out of Table II");
         assert!(std::fs::read_to_string(dir.path().join("ablation.md")).unwrap().contains("T = 1"));

@@ -15,12 +15,14 @@ use std::fmt::Write as _;
 /// The bootstrap of every comparison: 10,000 resamples of test scenes, seed 0, 95 %.
 pub const BOOTSTRAP: BootstrapConfig = BootstrapConfig { resamples: 10_000, seed: 0, confidence: 0.95 };
 
-/// The pairs that ask whether knowledge helps (left − right), where both were run.
-pub const KNOWLEDGE_PAIRS: [(&str, &str); 4] = [
-    ("KSGN (external KG)", "KSGN (internal KG)"),
-    ("KSGN (external KG)", "KSGN (no KG)"),
+/// The pairs that ask whether knowledge (and the deep supervision that makes its path work)
+/// helps (left − right), where both were run.
+pub const KNOWLEDGE_PAIRS: [(&str, &str); 5] = [
     ("KSGN (external KG, deep supervision)", "KSGN (internal KG, deep supervision)"),
     ("KSGN (external KG, deep supervision)", "KSGN (no KG, deep supervision)"),
+    ("KSGN (external KG, deep supervision)", "KSGN (external KG)"),
+    ("KSGN (external KG)", "KSGN (internal KG)"),
+    ("KSGN (external KG)", "KSGN (no KG)"),
 ];
 
 /// The reference row every other row is compared with.
@@ -187,8 +189,14 @@ pub fn comparison_markdown(results: &[(StudyRun, RunResult, std::path::PathBuf)]
             if a.is_empty() || b.is_empty() {
                 continue;
             }
-            let cells: Vec<String> = [(RatioMetric::Re, "RE"), (RatioMetric::ObjAt1, "Obj@1")]
+            // RE, Obj@1, then the RE of every predicate group with GT pairs: where a difference comes from.
+            let groups = PredicateGroup::present(setting.labels())
                 .into_iter()
+                .filter(|(g, _)| RatioMetric::GroupRe(*g).total(&pooled_over_seeds(&a)).total > 0)
+                .map(|(g, _)| (RatioMetric::GroupRe(g), format!("{} RE", g.name())));
+            let cells: Vec<String> = [(RatioMetric::Re, "RE".to_string()), (RatioMetric::ObjAt1, "Obj@1".to_string())]
+                .into_iter()
+                .chain(groups)
                 .map(|(m, name)| format!("{name} Δ {}", difference(&a, &b, m)))
                 .collect();
             let _ = writeln!(s, "\n{a_label} − {b_label}: {}.", cells.join("; "));
@@ -198,16 +206,20 @@ pub fn comparison_markdown(results: &[(StudyRun, RunResult, std::path::PathBuf)]
         }
         let groups = PredicateGroup::present(setting.labels());
         if !groups.is_empty() {
-            let _ = writeln!(s, "\nRE per predicate group (pooled over seeds; GT pairs of the group in brackets):\n");
+            let _ = writeln!(s, "\nRE per predicate group (pooled over seeds; GT pairs of the group in brackets; Δ to SGFN with its two-level interval):\n");
             let header: Vec<&str> = groups.iter().map(|(g, _)| g.name()).collect();
             let _ = writeln!(s, "| model | {} |", header.join(" | "));
             let _ = writeln!(s, "|---|{}", "---:|".repeat(groups.len()));
-            for ((label, _), counts) in rows.iter().zip(&pooled) {
+            for (i, ((label, runs), counts)) in rows.iter().zip(&pooled).enumerate() {
                 let cells: Vec<String> = groups
                     .iter()
                     .map(|(g, _)| {
                         let h = RatioMetric::GroupRe(*g).total(counts);
-                        format!("{} ({})", pct(h.ratio()), h.total)
+                        let mut cell = format!("{} ({})", pct(h.ratio()), h.total);
+                        if let Some(b) = base.filter(|&b| b != i && h.total > 0) {
+                            let _ = write!(cell, "; Δ {}", difference(runs, &rows[b].1, RatioMetric::GroupRe(*g)));
+                        }
+                        cell
                     })
                     .collect();
                 let _ = writeln!(s, "| {label} | {} |", cells.join(" | "));

@@ -100,7 +100,7 @@ pub fn labelled_runs(dirs: &[PathBuf]) -> Result<Vec<LabelledRun>> {
 /// A row's place: the study's rows first, in its order (Table II, then the ablation), then
 /// every other row (by label, where the caller sorts).
 pub(crate) fn row_rank(label: &str) -> usize {
-    let study_rows: Vec<String> = crate::study_runs(true).into_iter().map(|r| r.label).collect();
+    let study_rows: Vec<String> = crate::study_runs(crate::Ablation::Full).into_iter().map(|r| r.label).collect();
     study_rows.iter().position(|r| r == label).unwrap_or(study_rows.len())
 }
 
@@ -136,7 +136,7 @@ pub fn tables_from_runs(dirs: &[PathBuf], split: Split, reference: &[ReferenceRo
     // Rows in the study's order (the renderers keep the order of first appearance; rows the
     // study does not train after its own, by label), seeds in ascending order (so the means and
     // SDs sum as the study's do).
-    let paper_rows: Vec<String> = crate::study_runs(false).into_iter().map(|r| r.label).collect();
+    let paper_rows: Vec<String> = crate::study_runs(crate::Ablation::Off).into_iter().map(|r| r.label).collect();
     results.sort_by(|(_, a), (_, b)| {
         (row_rank(&a.model), &a.model, a.setting.name(), a.seed).cmp(&(
             row_rank(&b.model),

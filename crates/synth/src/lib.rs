@@ -85,7 +85,7 @@ pub struct SynthConfig {
     pub min_objects: usize,
     pub max_objects: usize,
     /// Write each room turned by a random angle about the vertical ([`ScanFrame`]), as a real
-    /// capture's frame lies; off: walls on the axes (the committed study's data).
+    /// capture's frame lies (on in every preset); off: walls on the axes.
     pub turn_rooms: bool,
 }
 
@@ -114,7 +114,7 @@ impl SynthConfig {
             sweep_frames: None,
             min_objects: 8,
             max_objects: 45,
-            turn_rooms: false,
+            turn_rooms: true,
         };
         match name {
             "default" => Ok(base),
