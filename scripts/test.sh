@@ -3,6 +3,9 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/setup.sh
+# The set-up ran: a test whose input it installs (WordNet, GloVe) fails when that is absent
+# instead of skipping (ksgn_plumbing::setup_missing).
+export KSGN_REQUIRE_SETUP=1
 t0=$(date +%s)
 # --no-fail-fast: report every failing crate, not only the first.
 mkdir -p target

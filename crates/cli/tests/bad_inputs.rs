@@ -307,8 +307,9 @@ fn knowledge_graph_source_cases() {
             );
         }
     } else {
-        eprintln!(
-            "SKIPPED vg/conceptnet corpus cases: no WordNet database (/usr/share/wordnet or $KSGN_WORDNET) absent"
+        ksgn_plumbing::setup_missing(
+            "vg/conceptnet corpus cases",
+            "the WordNet database (/usr/share/wordnet or $KSGN_WORDNET)",
         );
     }
     finish(failures);

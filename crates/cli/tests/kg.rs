@@ -21,7 +21,7 @@ fn heatmaps(dir: &Path, stem: &str) -> usize {
 #[test]
 fn external_and_internal_graphs_are_the_library_graphs() {
     if !ksgn_kg_build::wordnet::default_dir().join("data.noun").exists() {
-        eprintln!("SKIPPED external_and_internal_graphs_are_the_library_graphs: no WordNet database");
+        ksgn_plumbing::setup_missing("external_and_internal_graphs_are_the_library_graphs", "the WordNet database");
         return;
     }
     let t = tempfile::tempdir().unwrap();

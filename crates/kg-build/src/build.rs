@@ -154,10 +154,7 @@ mod tests {
     fn wordnet_present() -> bool {
         let ok = wordnet::default_dir().join("data.noun").exists();
         if !ok {
-            eprintln!(
-                "SKIPPED build test: WordNet absent at {} (install wordnet-base)",
-                wordnet::default_dir().display()
-            );
+            ksgn_plumbing::setup_missing("build test", &format!("WordNet at {}", wordnet::default_dir().display()));
         }
         ok
     }

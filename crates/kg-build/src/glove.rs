@@ -278,7 +278,7 @@ mod tests {
     #[test]
     fn installed_glove_npy_first_row_is_the() {
         let Some((npy, words)) = default_npy() else {
-            eprintln!("SKIPPED installed_glove_npy_first_row_is_the: .venv/glove absent (run scripts/setup.sh)");
+            ksgn_plumbing::setup_missing("installed_glove_npy_first_row_is_the", ".venv/glove");
             return;
         };
         let wanted: HashSet<String> = ["the", "chair"].iter().map(|s| s.to_string()).collect();

@@ -158,7 +158,7 @@ mod tests {
     fn every_synset_exists_in_wordnet() {
         let dir = crate::wordnet::default_dir();
         if !dir.join("data.noun").exists() {
-            eprintln!("SKIPPED every_synset_exists_in_wordnet: {} is absent", dir.display());
+            ksgn_plumbing::setup_missing("every_synset_exists_in_wordnet", &dir.display().to_string());
             return;
         }
         let wn = crate::wordnet::WordNet::load(&dir).unwrap();

@@ -539,7 +539,7 @@ mod tests {
     fn installed() -> Option<WordNet> {
         let dir = default_dir();
         if !dir.join("data.noun").exists() {
-            eprintln!("SKIPPED WordNet test: {} is absent (install Debian wordnet-base)", dir.display());
+            ksgn_plumbing::setup_missing("WordNet test", &format!("WordNet at {}", dir.display()));
             return None;
         }
         Some(WordNet::load(&dir).expect("installed WordNet loads"))

@@ -41,8 +41,8 @@
 //!   column, top-k per row (a differentiable 0/1 mask product), SP→CP column-normalised.
 //! - `KgMode::None` (GB-Net `my_ggnn_17`): no CE/CP nodes and no bridges.
 //!
-//! Deep supervision ([`Config::deep_supervision`], off by default; a decision, neither paper
-//! specifies it): GB-Net supervises only the last step, but its entity bridge is seeded by a
+//! Deep supervision ([`Config::deep_supervision`], off by default so that saved configs keep
+//! their meaning, on in the study's Table II rows; a decision, neither paper specifies it): GB-Net supervises only the last step, but its entity bridge is seeded by a
 //! trained detector (or the ground truth), so every bridge it builds comes from meaningful
 //! logits. KSGN has no detector: the bridges come from the readout of the initial states and of
 //! each step, which only the output's loss trains indirectly. With the option on, training adds

@@ -3,7 +3,7 @@
 //! unchanged. [`AtPrecision::cast`] is the one place that does it (the run loader calls it).
 //!
 //! bf16 pays only where libtorch has a bf16 GEMM (oneDNN on AVX-512-BF16 or AMX); on a CPU
-//! without one libtorch falls back to a scalar loop (measured below, `bf16_matmul_probe`).
+//! without one libtorch falls back to a scalar loop (measured by `cargo run --release -p ksgn-model --example bf16_matmul`).
 
 use crate::{EncodedForward, SceneBatch, SceneGraphModel, SceneInputs, SceneOutput, SceneShape};
 use serde::{Deserialize, Serialize};
@@ -230,24 +230,6 @@ mod tests {
                 top_k: 2,
                 ..crate::ksgn::Config::quick()
             }),
-        }
-    }
-
-    /// Times one `n³` matmul in fp32 and bf16 on the current libtorch threads and prints the
-    /// rates (a probe, asserts nothing; not part of `cargo test`):
-    /// `KSGN_PROBE_N=2048 cargo test -p ksgn-model --lib bf16_matmul_probe -- --ignored --nocapture`.
-    #[test]
-    #[ignore]
-    fn bf16_matmul_probe() {
-        let n: i64 = std::env::var("KSGN_PROBE_N").ok().map_or(1024, |v| v.parse().unwrap());
-        for kind in [Kind::Float, Kind::BFloat16] {
-            let a = tch::Tensor::randn([n, n], (Kind::Float, tch::Device::Cpu)).to_kind(kind);
-            let b = tch::Tensor::randn([n, n], (Kind::Float, tch::Device::Cpu)).to_kind(kind);
-            let _ = a.mm(&b);
-            let t = std::time::Instant::now();
-            let _ = a.mm(&b);
-            let s = t.elapsed().as_secs_f64();
-            eprintln!("{kind:?} {n}³ matmul: {:.1} ms, {:.1} GFLOP/s", s * 1e3, 2.0 * (n * n * n) as f64 / s / 1e9);
         }
     }
 }

@@ -51,3 +51,15 @@ pub fn create_dir_all(path: &Path) -> Result<(), IoError> {
 pub fn read_to_string(path: &Path) -> Result<String, IoError> {
     std::fs::read_to_string(path).map_err(IoError::at(path))
 }
+
+/// For tests whose input `scripts/setup.sh` installs (WordNet, the GloVe vectors) and which
+/// cannot run without it: under `scripts/test.sh`, which sets `KSGN_REQUIRE_SETUP` after the
+/// set-up, the absence is a failure (the test cannot pass silently); elsewhere (a bare `cargo
+/// test` on a machine without the set-up) the test prints SKIPPED and returns.
+pub fn setup_missing(test: &str, what: &str) {
+    assert!(
+        std::env::var_os("KSGN_REQUIRE_SETUP").is_none(),
+        "{test}: {what} is absent although scripts/setup.sh ran (KSGN_REQUIRE_SETUP is set)"
+    );
+    eprintln!("SKIPPED {test}: {what} is absent (scripts/setup.sh installs it)");
+}
