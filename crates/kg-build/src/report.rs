@@ -81,9 +81,6 @@ pub fn write_report(
 ) -> Result<Vec<PathBuf>> {
     ksgn_plumbing::create_dir_all(out_dir)?;
     let stem = format!("{}_{}", kg.setting.name(), serde_json::to_value(kg.variant).unwrap().as_str().unwrap_or("kg"));
-    let l = kg.setting.labels();
-    let classes = &l.classes;
-    let preds = l.kg_predicate_names();
     let mut written = Vec::new();
     let mut md = String::new();
     let _ = writeln!(md, "# Knowledge graph `{stem}`\n");
@@ -94,6 +91,24 @@ pub fn write_report(
         kg.n_pred_nodes(),
         kg.embedding_dim
     );
+    sources_section(&mut md, manifest);
+    matrices_section(&mut md, kg, &stem, out_dir, &mut written)?;
+    strongest_edges_section(&mut md, kg);
+    coverage_section(&mut md, coverage);
+    let md_path = out_dir.join(format!("report_{stem}.md"));
+    write_atomic(&md_path, md.as_bytes())?;
+    written.push(md_path);
+    let man_path = out_dir.join(format!("manifest_{stem}.json"));
+    let json_err = |source| KgError::JsonWrite { file: man_path.clone(), source };
+    let mut json = serde_json::to_value(manifest).map_err(json_err)?;
+    json["coverage"] = serde_json::to_value(coverage).map_err(json_err)?;
+    write_atomic(&man_path, &serde_json::to_vec_pretty(&json).map_err(json_err)?)?;
+    written.push(man_path);
+    Ok(written)
+}
+
+/// The report's table of the graph's sources.
+fn sources_section(md: &mut String, manifest: &KgManifest) {
     let _ =
         writeln!(md, "## Sources\n\n| source | kind | version | bytes | sha256 | note |\n|---|---|---|---|---|---|");
     for s in &manifest.sources {
@@ -108,6 +123,18 @@ pub fn write_report(
             s.note
         );
     }
+}
+
+/// One row per block and edge type, with its heatmap (drawn into `out_dir`, added to `written`).
+fn matrices_section(
+    md: &mut String,
+    kg: &KnowledgeGraph,
+    stem: &str,
+    out_dir: &Path,
+    written: &mut Vec<PathBuf>,
+) -> Result<()> {
+    let l = kg.setting.labels();
+    let (classes, preds) = (&l.classes, l.kg_predicate_names());
     let _ = writeln!(md, "\n## Matrices\n\n| block | k | type | source | shape | non-zeros | density | max | symmetric | heatmap |\n|---|---|---|---|---|---|---|---|---|---|");
     for (name, m, types) in kg.blocks() {
         for (t, ty) in types.iter().enumerate() {
@@ -147,6 +174,13 @@ pub fn write_report(
             );
         }
     }
+    Ok(())
+}
+
+/// The three strongest outgoing edges of every class per type.
+fn strongest_edges_section(md: &mut String, kg: &KnowledgeGraph) {
+    let l = kg.setting.labels();
+    let (classes, preds) = (&l.classes, l.kg_predicate_names());
     let _ =
         writeln!(md, "\n## Strongest edges per class (top 3 outgoing per type, object→object and object→predicate)\n");
     for (i, c) in classes.iter().enumerate() {
@@ -168,6 +202,10 @@ pub fn write_report(
         }
         let _ = writeln!(md, "- **{c}**: {}", if parts.is_empty() { "no edges".to_string() } else { parts.join("; ") });
     }
+}
+
+/// What the sources cover and which names stayed unmapped.
+fn coverage_section(md: &mut String, coverage: &CoverageReport) {
     let _ = writeln!(md, "\n## Coverage and unmapped names\n");
     if !coverage.classes.is_empty() {
         let no_vg = coverage.classes_without_vg();
@@ -248,16 +286,6 @@ pub fn write_report(
             s.first_dirty.first()
         );
     }
-    let md_path = out_dir.join(format!("report_{stem}.md"));
-    write_atomic(&md_path, md.as_bytes())?;
-    written.push(md_path);
-    let man_path = out_dir.join(format!("manifest_{stem}.json"));
-    let json_err = |source| KgError::JsonWrite { file: man_path.clone(), source };
-    let mut json = serde_json::to_value(manifest).map_err(json_err)?;
-    json["coverage"] = serde_json::to_value(coverage).map_err(json_err)?;
-    write_atomic(&man_path, &serde_json::to_vec_pretty(&json).map_err(json_err)?)?;
-    written.push(man_path);
-    Ok(written)
 }
 
 /// What an external graph's knowledge actually is, in a few lines for the footnote of a results
