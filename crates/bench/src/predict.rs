@@ -147,37 +147,7 @@ pub fn run(opts: &BenchOptions) -> anyhow::Result<String> {
     let machine::Cpu { model: cpu, cores: nproc, .. } = machine::cpu();
     let labels = Setting::O160R26.labels();
     let prep = PrepConfig::default();
-    let mut rows: Vec<LatencyRow> = Vec::new();
-    let bar = indicatif::ProgressBar::new((opts.sizes.len() * 3 * opts.threads.len()) as u64);
-    bar.set_style(indicatif::ProgressStyle::with_template("{bar:30} {pos}/{len} {msg}").expect("template"));
-    for &n in &opts.sizes {
-        let scan = synth_scan(n, (n * opts.vertices_per_object).max(20_000), opts.seed)?;
-        let points = points_of(&scan, None);
-        let t0 = Instant::now();
-        let prepared = one_shot_builder(&prep)?.build(&scan.scan_id, &points, &GroundTruth::NONE)?;
-        let prep_s = t0.elapsed().as_secs_f64();
-        for kind in ModelKind::ALL {
-            let (_vs, model) = random_model(kind, false, Setting::O160R26, opts.seed)?;
-            for &th in &opts.threads {
-                bar.set_message(format!("{} objects, {}, {th} thread(s)", n, kind.name()));
-                tch::set_num_threads(th as i32);
-                let (p50, p99) = time_model(model.as_ref(), &prepared, opts.repeats)?;
-                rows.push(LatencyRow {
-                    model: kind.name(),
-                    sizes: "quick",
-                    threads: th,
-                    n_objects: prepared.sample.n_objects(),
-                    n_edges: prepared.sample.n_edges(),
-                    n_points: points.positions.len(),
-                    prep_s,
-                    p50_s: p50,
-                    p99_s: p99,
-                });
-                bar.inc(1);
-            }
-        }
-    }
-    bar.finish_and_clear();
+    let rows = latency_rows(opts, &prep)?;
 
     // KSGN one-shot on a 30-object scan, reference sizes, read-to-graph (prep included).
     let scan30 = synth_scan(30, 30 * opts.vertices_per_object, opts.seed)?;
@@ -203,47 +173,9 @@ pub fn run(opts: &BenchOptions) -> anyhow::Result<String> {
         }
     }
 
-    // Online frame rate on a sweep of the 30-object scan: with part reuse vs from scratch.
-    tch::set_num_threads(*opts.threads.last().unwrap_or(&1) as i32);
-    let sweep = camera_sweep(&scan30, opts.sweep_frames);
-    let frames: Vec<PointCloud> = sweep.iter().map(|idx| points_of(&scan30, Some(idx))).collect();
-    let (_vs, ksgn) = random_model(ModelKind::Ksgn, false, Setting::O160R26, opts.seed)?;
-    let cfg = PredictConfig::default();
-    // Online with part and encoding reuse, with part reuse only (what online mode did before it
-    // reused encodings), and from scratch: the same frames, one after the other in this process.
-    let mut online = OnlinePredictor::new(ksgn.as_ref(), labels, &prep, &cfg)?;
-    let t0 = Instant::now();
-    let mut reused = (0, 0);
-    let mut encodings = (0, 0);
-    let mut split = [0.0f64; 4]; // prep without candidates, candidate edges, encoders, rest of the model
-    for f in &frames {
-        let u = online.update(&scan30.scan_id, f)?;
-        reused.0 += u.stats.objects_reused;
-        reused.1 += u.stats.objects_total;
-        encodings.0 += u.encodings.objects_reused + u.encodings.edges_reused;
-        encodings.1 += u.encodings.objects_total + u.encodings.edges_total;
-        let s = [u.prep_s - u.candidate_edges_s, u.candidate_edges_s, u.encode_s, u.model_s];
-        split.iter_mut().zip(s).for_each(|(a, b)| *a += b);
-    }
-    let online_s = t0.elapsed().as_secs_f64();
-    let mut parts_only = OnlinePredictor::new(ksgn.as_ref(), labels, &prep, &cfg)?.without_encoding_reuse();
-    let t0 = Instant::now();
-    for f in &frames {
-        parts_only.update(&scan30.scan_id, f)?;
-    }
-    let parts_only_s = t0.elapsed().as_secs_f64();
-    let t0 = Instant::now();
-    for f in &frames {
-        let p = SampleBuilder::new(&prep)?.with_part_cache().build(&scan30.scan_id, f, &GroundTruth::NONE)?;
-        if p.sample.n_objects() > 0 {
-            predict_prepared(ksgn.as_ref(), &p, labels, &cfg)?;
-        }
-    }
-    let scratch_s = t0.elapsed().as_secs_f64();
-    let fps = frames.len() as f64 / online_s;
-    let fps_parts = frames.len() as f64 / parts_only_s;
-    let fps_scratch = frames.len() as f64 / scratch_s;
-    let per_frame = |s: f64| s * 1e3 / frames.len().max(1) as f64;
+    let OnlineRates { frames, fps, fps_parts, fps_scratch, reused, encodings, split } =
+        online_rates(opts, &scan30, &prep)?;
+    let per_frame = |s: f64| s * 1e3 / frames.max(1) as f64;
 
     let plot_note = match &opts.plot {
         Some(path) => match plot(&rows, path) {
@@ -300,7 +232,7 @@ pub fn run(opts: &BenchOptions) -> anyhow::Result<String> {
          {:.2} ms (candidate-edge search not included), candidate edges {:.2} ms, encoders {:.2} ms, the rest of the model \
          and the graph {:.2} ms (uptime load at the section's end: {}).\n\n{plot_note}\n",
         opts.threads.last().unwrap_or(&1),
-        frames.len(),
+        frames,
         reused.0,
         reused.1,
         encodings.0,
@@ -316,6 +248,106 @@ pub fn run(opts: &BenchOptions) -> anyhow::Result<String> {
     let reference_2_threads = one_shot.iter().find(|r| r.0 == "reference" && r.1 == 2).map(|r| r.3);
     s.push_str(&targets_markdown(reference_2_threads, fps));
     Ok(s)
+}
+
+/// Latency of every model on a prepared scan of each size, at each thread count.
+fn latency_rows(opts: &BenchOptions, prep: &PrepConfig) -> anyhow::Result<Vec<LatencyRow>> {
+    let mut rows: Vec<LatencyRow> = Vec::new();
+    let bar = indicatif::ProgressBar::new((opts.sizes.len() * 3 * opts.threads.len()) as u64);
+    bar.set_style(indicatif::ProgressStyle::with_template("{bar:30} {pos}/{len} {msg}").expect("template"));
+    for &n in &opts.sizes {
+        let scan = synth_scan(n, (n * opts.vertices_per_object).max(20_000), opts.seed)?;
+        let points = points_of(&scan, None);
+        let t0 = Instant::now();
+        let prepared = one_shot_builder(prep)?.build(&scan.scan_id, &points, &GroundTruth::NONE)?;
+        let prep_s = t0.elapsed().as_secs_f64();
+        for kind in ModelKind::ALL {
+            let (_vs, model) = random_model(kind, false, Setting::O160R26, opts.seed)?;
+            for &th in &opts.threads {
+                bar.set_message(format!("{} objects, {}, {th} thread(s)", n, kind.name()));
+                tch::set_num_threads(th as i32);
+                let (p50, p99) = time_model(model.as_ref(), &prepared, opts.repeats)?;
+                rows.push(LatencyRow {
+                    model: kind.name(),
+                    sizes: "quick",
+                    threads: th,
+                    n_objects: prepared.sample.n_objects(),
+                    n_edges: prepared.sample.n_edges(),
+                    n_points: points.positions.len(),
+                    prep_s,
+                    p50_s: p50,
+                    p99_s: p99,
+                });
+                bar.inc(1);
+            }
+        }
+    }
+    bar.finish_and_clear();
+    Ok(rows)
+}
+
+/// Online mode's frame rates on a camera sweep of one scan: with part and encoding reuse, with
+/// part reuse only, and from scratch; and how much was reused and where the time went.
+struct OnlineRates {
+    frames: usize,
+    fps: f64,
+    fps_parts: f64,
+    fps_scratch: f64,
+    /// (reused, total) object parts, and object and edge encodings.
+    reused: (usize, usize),
+    encodings: (usize, usize),
+    /// Seconds summed over frames: prep without candidates, candidate edges, encoders, rest of the model.
+    split: [f64; 4],
+}
+
+fn online_rates(opts: &BenchOptions, scan30: &SyntheticScan, prep: &PrepConfig) -> anyhow::Result<OnlineRates> {
+    let labels = Setting::O160R26.labels();
+    // Online frame rate on a sweep of the 30-object scan: with part reuse vs from scratch.
+    tch::set_num_threads(*opts.threads.last().unwrap_or(&1) as i32);
+    let sweep = camera_sweep(scan30, opts.sweep_frames);
+    let frames: Vec<PointCloud> = sweep.iter().map(|idx| points_of(scan30, Some(idx))).collect();
+    let (_vs, ksgn) = random_model(ModelKind::Ksgn, false, Setting::O160R26, opts.seed)?;
+    let cfg = PredictConfig::default();
+    // Online with part and encoding reuse, with part reuse only (what online mode did before it
+    // reused encodings), and from scratch: the same frames, one after the other in this process.
+    let mut online = OnlinePredictor::new(ksgn.as_ref(), labels, prep, &cfg)?;
+    let t0 = Instant::now();
+    let mut reused = (0, 0);
+    let mut encodings = (0, 0);
+    let mut split = [0.0f64; 4]; // prep without candidates, candidate edges, encoders, rest of the model
+    for f in &frames {
+        let u = online.update(&scan30.scan_id, f)?;
+        reused.0 += u.stats.objects_reused;
+        reused.1 += u.stats.objects_total;
+        encodings.0 += u.encodings.objects_reused + u.encodings.edges_reused;
+        encodings.1 += u.encodings.objects_total + u.encodings.edges_total;
+        let s = [u.prep_s - u.candidate_edges_s, u.candidate_edges_s, u.encode_s, u.model_s];
+        split.iter_mut().zip(s).for_each(|(a, b)| *a += b);
+    }
+    let online_s = t0.elapsed().as_secs_f64();
+    let mut parts_only = OnlinePredictor::new(ksgn.as_ref(), labels, prep, &cfg)?.without_encoding_reuse();
+    let t0 = Instant::now();
+    for f in &frames {
+        parts_only.update(&scan30.scan_id, f)?;
+    }
+    let parts_only_s = t0.elapsed().as_secs_f64();
+    let t0 = Instant::now();
+    for f in &frames {
+        let p = SampleBuilder::new(prep)?.with_part_cache().build(&scan30.scan_id, f, &GroundTruth::NONE)?;
+        if p.sample.n_objects() > 0 {
+            predict_prepared(ksgn.as_ref(), &p, labels, &cfg)?;
+        }
+    }
+    let scratch_s = t0.elapsed().as_secs_f64();
+    Ok(OnlineRates {
+        frames: frames.len(),
+        fps: frames.len() as f64 / online_s,
+        fps_parts: frames.len() as f64 / parts_only_s,
+        fps_scratch: frames.len() as f64 / scratch_s,
+        reused,
+        encodings,
+        split,
+    })
 }
 
 /// The performance targets of this section, each against this run's figure: `reference`
