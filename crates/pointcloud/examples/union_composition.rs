@@ -3,6 +3,8 @@
 //! union box), and whether the sampled points still carry the subject − object offset that
 //! decides the predicate (the mean x of the subject's points minus the object's).
 //!
+//! Prints a Markdown report (`results/union_composition.md` is this for `left`):
+//!
 //! ```sh
 //! cargo run --release -p ksgn-pointcloud --example union_composition -- \
 //!     data/synth-default/.ksgn-cache/o160r26-<key> left
@@ -12,13 +14,14 @@ use ksgn_pointcloud::cache::PreparedDataset;
 use ksgn_vocab::formats::Split;
 use ksgn_vocab::Setting;
 
+/// `| p10 | median | p90 |` cells of `v`.
 fn quantiles(mut v: Vec<f64>) -> String {
     if v.is_empty() {
-        return "–".into();
+        return "– | – | –".into();
     }
     v.sort_by(f64::total_cmp);
     let q = |p: f64| v[((v.len() - 1) as f64 * p).round() as usize];
-    format!("p10 {:.2}, median {:.2}, p90 {:.2}", q(0.1), q(0.5), q(0.9))
+    format!("{:.2} | {:.2} | {:.2}", q(0.1), q(0.5), q(0.9))
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -64,11 +67,22 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             }
         }
     }
-    println!("train pairs with {predicate:?}: {}", subject.len());
-    println!("share of the union points that are the subject's: {}", quantiles(subject));
-    println!("share that are the object's: {}", quantiles(object));
-    println!("pairs where subject or object has fewer than 5 points: {starved}");
-    println!("subject − object mean x of the sampled points (m), pairs with it: {}", quantiles(offset_with));
-    println!("the same, candidate pairs without it: {}", quantiles(offset_without));
+    println!("# Union clouds of the training pairs with `{predicate}`\n");
+    println!(
+        "SGPN's input for a pair: {} points drawn from the union box of subject and object (`{dir}`, \
+         training split). Written by `cargo run --release -p ksgn-pointcloud --example union_composition -- \
+         <cache> {predicate}`.\n",
+        data.config.points_per_union
+    );
+    println!("| what | p10 | median | p90 |\n|---|---:|---:|---:|");
+    let n = subject.len();
+    println!("| subject's share of the union points | {} |", quantiles(subject));
+    println!("| object's share of the union points | {} |", quantiles(object));
+    println!(
+        "| subject − object mean x of the sampled points (m), pairs with `{predicate}` | {} |",
+        quantiles(offset_with)
+    );
+    println!("| the same, candidate pairs without it | {} |", quantiles(offset_without));
+    println!("\nPairs with `{predicate}`: {n}; of them with fewer than 5 points of subject or object: {starved}.");
     Ok(())
 }
