@@ -2,11 +2,12 @@
 # The tuning grid of the study (docs/findings.md, "Baselines that learn what their inputs
 # decide"): O160R26, quick preset, on the study's dataset. Every model gets the same cells,
 # dropout {its reference value, 0} x class weighting {none, the references'}, at seed 1; KSGN
-# trains with deep supervision, as in Table II. The cell each model's Table II row trains (SGPN as
-# the reference, SGFN and KSGN with dropout 0, none with class weights) is the study's own run
-# (results/runs/o160r26, seeds 1-3), so only the other cells train here; SGPN also with its union
-# mask as two indicator channels (sgpn::MaskEncoding::OneHot). `ksgn table` then writes
-# OUT/variants.md over both: validation RE of seed 1 selects a cell per model. Finished runs are
+# trains with deep supervision, as in Table II; SGPN's cells read the union mask as the reference's
+# one value channel, and one more cell reads it as two indicator channels
+# (sgpn::MaskEncoding::OneHot). The cell each model's Table II row trains (SGPN with the indicators
+# and the reference's dropout, SGFN and KSGN with dropout 0, none with class weighting) is the
+# study's own run (results/runs/o160r26, seeds 1-3), so only the other cells train here.
+# `ksgn table` then writes OUT/variants.md over both: validation RE of seed 1 selects a cell per model. Finished runs are
 # skipped (a rerun resumes).
 #   [JOBS=2] scripts/tuning-grid.sh [OUT=results/tuning]
 set -euo pipefail
@@ -49,17 +50,17 @@ par() { # a cell in the background, at most JOBS at once
   if [ "$(jobs -rp | wc -l)" -ge "$JOBS" ]; then wait -n; fi
 }
 DREF_SGFN=(atten_dropout=0.5 gnn_dropout=0.5 classifier_dropout=0.3)
+VALUE=mask_encoding=\"value\"
 for w in none reference; do
   W=class_weighting=\"$w\"
   par sgfn-dref-w$w-s1 sgfn 1 "${DREF_SGFN[@]}" "$W"
-  par sgpn-d0-w$w-s1 sgpn 1 classifier_dropout=0.0 "$W"
+  par sgpn-d0-w$w-s1 sgpn 1 classifier_dropout=0.0 "$W" "$VALUE"
+  par sgpn-dref-w$w-s1 sgpn 1 "$W" "$VALUE"
   par ksgnds-d05-w$w-s1 ksgn 1 deep_supervision=true dropout=0.5 "$W"
 done
 W=class_weighting=\"reference\"
 par sgfn-d0-wreference-s1 sgfn 1 "$W"
-par sgpn-dref-wreference-s1 sgpn 1 "$W"
 par ksgnds-d0-wreference-s1 ksgn 1 deep_supervision=true "$W"
-par sgpn1h-dref-wnone-s1 sgpn 1 mask_encoding=\"one_hot\"
 wait
 "$K" table --runs "$OUT/o160r26" "$RECORD"/sgpn-seed* "$RECORD"/sgfn-seed* "$RECORD"/ksgn-deep-external-seed* \
     --reference none --out "$OUT"

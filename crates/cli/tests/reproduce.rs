@@ -173,7 +173,11 @@ fn table_from_runs_rebuilds_the_studys_table() {
     assert_eq!(r.code, Some(0), "{}", r.describe());
     let csv = |p: &std::path::Path| std::fs::read_to_string(p.join("table2.csv")).unwrap();
     assert_eq!(csv(&out), csv(study), "ksgn table and the study disagree");
-    assert!(r.stdout.contains("KSGN (external KG)") && r.stdout.contains("*Paper:*"), "{}", r.describe());
+    assert!(
+        r.stdout.contains("| KSGN (external KG, deep supervision) |") && r.stdout.contains("*Paper:*"),
+        "{}",
+        r.describe()
+    );
     assert!(out.join("ablation.md").exists() && out.join("table2.tex").exists());
 
     // Hand-made: two runs copied elsewhere, listed one by one.

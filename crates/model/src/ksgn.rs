@@ -1202,14 +1202,10 @@ mod tests {
 /// graph (twin ↔ parent edges in the Visual Genome slots, plus both twins subjects of one predicate
 /// whose objects are the parents, as the probe graph has) can tell the twins apart.
 ///
-/// Measured (`knowledge_path_over_seeds`, T = 3, 600 iterations, seeds 1–5, after the batched
-/// send MLP and the PointNet max move), twin accuracy: no graph 0.510 0.530 0.480 0.505 0.530
-/// (chance); internal 0.965 0.925 0.420 0.990 0.985; external with the MLP readout 0.605 0.975
-/// 0.975 1.000 0.570; external with the dot readout 0.995 1.000 0.990 1.000 0.990. So the fixed
-/// edges carry the rule, but with the paper's MLP readout the class knowledge reaches the object
-/// head only as the entity bridge's mixture of class-node messages, which is 50/50 between the
-/// twins while the twin is ambiguous, and arrives at the last of the three steps: learning it is
-/// seed-dependent (two seeds in five stay near chance). GB-Net's dot readout applies each class
+/// With the paper's MLP readout the class knowledge reaches the object head only as the entity
+/// bridge's mixture of class-node messages, which is 50/50 between the twins while the twin is
+/// ambiguous, and arrives at the last of the three steps: learning it is
+/// seed-dependent (the test below learns it at two of three seeds). GB-Net's dot readout applies each class
 /// node's state to its own logit.
 #[cfg(test)]
 mod knowledge_path {
@@ -1296,27 +1292,5 @@ mod knowledge_path {
         assert!(learned >= 2, "external graph, MLP readout: twin accuracy {mlp:?} (learned at {learned} of 3 seeds)");
         let none = twin_accuracy(KgMode::None, Readout::Mlp, 600, 1);
         assert!(none <= 0.65, "no graph: twin accuracy {none} (should be chance, 0.5)");
-    }
-
-    /// Over seeds, every mode and readout (reports, does not assert; not part of `cargo test`):
-    /// `[KSGN_KP_SEEDS=3] [KSGN_KP_ITERATIONS=600] cargo test -p ksgn-model --lib knowledge_path_over_seeds -- --ignored --nocapture`.
-    #[test]
-    #[ignore]
-    fn knowledge_path_over_seeds() {
-        let env = |k: &str, d: i64| std::env::var(k).ok().map_or(d, |v| v.parse().unwrap());
-        let (seeds, iterations) = (env("KSGN_KP_SEEDS", 3), env("KSGN_KP_ITERATIONS", 600));
-        for (mode, readout) in [
-            (KgMode::None, Readout::Mlp),
-            (KgMode::Internal, Readout::Mlp),
-            (KgMode::External, Readout::Mlp),
-            (KgMode::External, Readout::Dot),
-        ] {
-            let acc: Vec<String> =
-                (1..=seeds).map(|s| format!("{:.3}", twin_accuracy(mode, readout, iterations, s))).collect();
-            eprintln!(
-                "{mode:?} {readout:?}, {iterations} iterations, seeds 1..={seeds}: twin accuracy {}",
-                acc.join(" ")
-            );
-        }
     }
 }

@@ -39,9 +39,8 @@ pub struct Config {
     pub classifier_widths: [i64; 2],
     /// Dropout inside the classifier heads.
     pub classifier_dropout: f64,
-    /// How the union encoder sees the subject/object mask channel (module doc). Written to a
-    /// config only when not the reference's `value`, so saved configs keep their meaning.
-    #[serde(skip_serializing_if = "MaskEncoding::is_value")]
+    /// How the union encoder sees the subject/object mask channel (module doc). A config without
+    /// it was trained with the reference's `value` (the [`Config::default`]).
     pub mask_encoding: MaskEncoding,
 }
 
@@ -58,10 +57,6 @@ pub enum MaskEncoding {
 }
 
 impl MaskEncoding {
-    fn is_value(&self) -> bool {
-        *self == MaskEncoding::Value
-    }
-
     /// Channels the union PointNet reads for `point_channels` point channels.
     fn channels(self, point_channels: i64) -> i64 {
         match self {
@@ -90,7 +85,9 @@ impl Config {
     pub const PAPER_ITERATIONS: u64 = 300_000;
 
     /// Small widths for CPU experiments: ~1500 training steps on 9-object / 72-edge sub-graphs
-    /// take a few minutes on 2 cores (see the benchmark's "quick" rows).
+    /// take a few minutes on 2 cores (see the benchmark's "quick" rows). The mask as two
+    /// indicator channels: the validation grid's choice at this budget (docs/findings.md,
+    /// "Baselines that learn what their inputs decide").
     pub fn quick() -> Self {
         Config {
             point_widths: vec![32, 64],
@@ -100,7 +97,7 @@ impl Config {
             gcn_layers: 2,
             classifier_widths: [128, 64],
             classifier_dropout: 0.3,
-            mask_encoding: MaskEncoding::Value,
+            mask_encoding: MaskEncoding::OneHot,
         }
     }
 }

@@ -155,13 +155,15 @@ mod tests {
         let mut cfg = TrainConfig::preset(Preset::Quick, ModelKind::Sgfn, None, ksgn_vocab::Setting::O27R7);
         cfg.prep.edge_rule = ksgn_pointcloud::config::EdgeRule::BBoxOverlap { margin_m: 0.5 };
         assert!(commented(&cfg).unwrap().contains("# bbox rule: metres\nmargin_m = 0.5"));
-        // Keys written only when set are documented too (SGPN's mask as indicators).
+        // SGPN's mask encoding is written either way (the quick preset's indicators, the
+        // reference's value), so a saved config says which the run trained with.
         let mut cfg = TrainConfig::preset(Preset::Quick, ModelKind::Sgpn, None, ksgn_vocab::Setting::O160R26);
+        assert!(commented(&cfg).unwrap().contains("mask_encoding = \"one_hot\""));
         if let ksgn_model::ModelConfig::Sgpn(c) = &mut cfg.model {
-            c.mask_encoding = ksgn_model::sgpn::MaskEncoding::OneHot;
+            c.mask_encoding = ksgn_model::sgpn::MaskEncoding::Value;
         }
         let t = commented(&cfg).expect("every key commented");
-        assert!(t.contains("mask_encoding = \"one_hot\""), "{t}");
+        assert!(t.contains("mask_encoding = \"value\""), "{t}");
         assert_eq!(toml::from_str::<TrainConfig>(&t).unwrap(), cfg);
     }
 }

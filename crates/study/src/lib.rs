@@ -672,9 +672,10 @@ pub fn write_reports(
     let footnote = |table: String| format!("{table}\n{knowledge}");
     // What each Table II row was trained with, from the config of its first run.
     let mut training = String::from(
-        "Training of each row (its runs' config.toml; SGFN's dropout and KSGN's deep supervision \
-         were selected on the validation split, and deep supervision is a deviation from the paper \
-         under which the knowledge probe finds the knowledge path working: docs/findings.md):\n",
+        "Training of each row (its runs' config.toml; SGPN's mask encoding, SGFN's dropout and \
+         KSGN's deep supervision were selected on the validation split, results/tuning/variants.md; \
+         the mask indicators and deep supervision are deviations from the references, and under \
+         deep supervision the knowledge probe finds the knowledge path working: docs/findings.md):\n",
     );
     let mut seen = Vec::new();
     for (run, _, dir) in results.iter().filter(|(r, _, _)| !r.ablation) {
@@ -917,7 +918,7 @@ fn results_readme(
         "- Wall time of this invocation: {total:.0} s (it trains only the runs not yet done; the stages \
          below are summed over every invocation that built this directory)\n"
     );
-    let _ = writeln!(s, "Files: `table2.md` / `table2.tex` / `table2.csv` (Table II with the paper's reference rows), `comparison.md` (each row's difference to SGFN with a 95 % scene-level bootstrap interval, RE per predicate group, triplet recall), `plots/` (convergence), `error_analysis.md`, `runs/<setting>/<run>/` (config.toml, metrics.csv, eval-test/), `kg/` (the graphs and what their sources cover), `baselines/<setting>/` (how hard the data is){}{}.\n", if opts.ablate.is_on() { ", `ablation.md`" } else { "" }, if opts.plateau_check { ", `plateau.md` (the budget against twice it)" } else { "" });
+    let _ = writeln!(s, "Files: `table2.md` / `table2.tex` / `table2.csv` (Table II with the paper's reference rows), `comparison.md` (each row's difference to SGFN with a 95 % two-level bootstrap interval over seeds and test scenes, the knowledge pairs with their power, RE per predicate group, triplet recall, convergence both ways), `plots/` (validation RE and training loss), `error_analysis.md`, `runs/<setting>/<run>/` (config.toml, metrics.csv, eval-test/), `kg/` (the graphs and what their sources cover), `baselines/<setting>/` (how hard the data is){}{}.\n", if opts.ablate.is_on() { ", `ablation.md`" } else { "" }, if opts.plateau_check { ", `plateau.md` (the budget against twice it)" } else { "" });
     // The baselines beside the models: how much of Table II the boxes or the classes alone give.
     for setting in SETTINGS {
         let path = opts.out.join("baselines").join(setting.name()).join("baselines.md");
@@ -1127,12 +1128,15 @@ mod tests {
             assert!(dir.path().join(f).exists(), "{f}");
         }
         let cmp = std::fs::read_to_string(dir.path().join("comparison.md")).unwrap();
-        assert!(cmp.contains("| KSGN (external KG) | 1 | 2 |") && cmp.contains("; Δ "), "{cmp}");
+        assert!(cmp.contains("| KSGN (external KG, deep supervision) | 1 | 2 |") && cmp.contains("; Δ "), "{cmp}");
         assert!(cmp.contains("| model | support | viewpoint | comparative | semantic |"), "{cmp}");
         assert!(cmp.contains("- viewpoint = left, right, front, behind, close by"), "{cmp}");
-        assert!(cmp.contains("| o27r7 | KSGN (external KG) | 1 | 6 |"), "{cmp}");
-        assert!(cmp.contains("KSGN (external KG) − KSGN (internal KG): RE Δ "), "{cmp}");
+        assert!(cmp.contains("| o27r7 | KSGN (external KG, deep supervision) | 1 | 6 |"), "{cmp}");
+        assert!(
+            cmp.contains("KSGN (external KG, deep supervision) − KSGN (internal KG, deep supervision): RE Δ "),
+            "{cmp}"
+        );
         let ea = std::fs::read_to_string(dir.path().join("error_analysis.md")).unwrap();
-        assert!(ea.contains("KSGN (external KG) — o27r7"), "{ea}");
+        assert!(ea.contains("KSGN (external KG, deep supervision) — o27r7"), "{ea}");
     }
 }
