@@ -307,9 +307,10 @@ pub fn measure(o: &BenchOptions, threads: i32) -> ThreadRun {
         let vs = nn::VarStore::new(Device::Cpu);
         let sgpn = sgpn::Sgpn::new(&vs.root(), &sgpn_cfg, o.n_classes, o.n_predicates, o.point_channels);
         let [enc_obj, enc_union] = sgpn.encoders();
+        let union_input = sgpn.union_encoder_input(&b.union_points);
         for (name, enc, input, rows, pts) in [
             ("object", enc_obj, &b.object_points, size.objects, size.points),
-            ("union", enc_union, &b.union_points, size.edges, size.union_points),
+            ("union", enc_union, &union_input, size.edges, size.union_points),
         ] {
             let (w, r) = (plan.warmups, plan.runs);
             let matmul = tch::no_grad(|| Timing::measure(w, r, || drop(enc.forward(input))));

@@ -60,7 +60,20 @@ fn plot_of_the_committed_runs_is_the_studys_plots() {
         }
     }
     assert_eq!(runs.len(), 24, "4 Table II models × 2 settings × 3 seeds: {runs:?}");
+    // The committed files of each run only, as a clone has them: a run trained here also keeps
+    // its (ignored) train.jsonl, from which `ksgn plot` draws a finer loss curve.
     let t = tempfile::tempdir().unwrap();
+    let runs: Vec<PathBuf> = runs
+        .iter()
+        .map(|run| {
+            let copy = t.path().join(run.parent().unwrap().file_name().unwrap()).join(run.file_name().unwrap());
+            std::fs::create_dir_all(&copy).unwrap();
+            for file in ["config.toml", "metrics.csv"] {
+                std::fs::copy(run.join(file), copy.join(file)).unwrap();
+            }
+            copy
+        })
+        .collect();
     let out = t.path().join("plots");
     let mut args: Vec<&dyn AsRef<std::ffi::OsStr>> = vec![&"plot", &"--out", &out, &"--runs"];
     args.extend(runs.iter().map(|r| r as &dyn AsRef<std::ffi::OsStr>));

@@ -199,6 +199,11 @@ impl Sgpn {
     pub fn encoders(&self) -> [&PointNet; 2] {
         [&self.object_encoder, &self.union_encoder]
     }
+
+    /// `[E, C + 1, P]` union points as the union encoder reads them (the mask encoding applied).
+    pub fn union_encoder_input(&self, union_points: &Tensor) -> Tensor {
+        self.mask_encoding.encode(union_points)
+    }
 }
 
 impl SceneGraphModel for Sgpn {
