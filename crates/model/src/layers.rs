@@ -35,12 +35,12 @@ pub struct Mlp {
 }
 
 impl Mlp {
-    /// `xavier` picks the init: Xavier-normal (true) or PyTorch default (false).
     /// The device of the weights.
     pub fn device(&self) -> tch::Device {
         self.layers.first().map_or(tch::Device::Cpu, |l| l.ws.device())
     }
 
+    /// `xavier` picks the init: Xavier-normal (true) or PyTorch default (false).
     pub fn new(p: &nn::Path, dims: &[i64], relu_last: bool, xavier: bool) -> Self {
         let layers = dims
             .windows(2)

@@ -13,7 +13,9 @@
 //! the union PointNet (per-point linear layers and ReLU, then a max over points) must carve the
 //! subject's points out of the middle value before it can compare where subject and object lie;
 //! on a dataset where only that offset decides `left` it never does, and with the indicators it
-//! does (`crates/train/tests/learns_geometry.rs`; the measurement is in `docs/findings.md`).
+//! does (`crates/train/tests/learns_geometry.rs`; the measurement is in `docs/findings.md`). On
+//! the synthetic default the union encodings then tell `left` from `right`, but the TripletGCN
+//! edge updates lose it in training (the `edge_direction` example of `ksgn-run` measures each stage).
 
 use crate::layers::{scatter_add, ClassifierHead, Mlp, PointNet};
 use crate::{profile, EncodedForward, SceneBatch, SceneGraphModel, SceneInputs, SceneOutput, SceneShape};

@@ -178,48 +178,7 @@ impl SampleBuilder {
                 LeftOut::object(LeftOutKind::SemsegObjectWithoutPoints { label: label.clone() }, id)
             }));
         }
-        let mut nodes: Vec<(u32, i64)> = Vec::new();
-        for (&id, verts) in groups.iter().filter(|(&id, _)| id != 0) {
-            let class = match truth.labels {
-                None => -1,
-                Some(l) => match l.get(&id) {
-                    None => {
-                        skips.objects_without_semseg += 1;
-                        left_out.push(LeftOut::object(LeftOutKind::ObjectWithoutSemseg, id));
-                        continue;
-                    }
-                    Some(label) => match ls.class_of_label(label) {
-                        None => {
-                            skips.objects_unmapped_label += 1;
-                            let kind = LeftOutKind::ObjectLabelOutsideSetting { label: label.clone() };
-                            left_out.push(LeftOut::object(kind, id));
-                            continue;
-                        }
-                        Some(c) => c as i64,
-                    },
-                },
-            };
-            if verts.len() < cfg.min_object_points {
-                match self.too_few {
-                    TooFewPoints::Skip => {
-                        skips.objects_too_few_points += 1;
-                        let kind =
-                            LeftOutKind::ObjectTooFewPoints { points: verts.len(), min_points: cfg.min_object_points };
-                        left_out.push(LeftOut::object(kind, id));
-                        continue;
-                    }
-                    TooFewPoints::Error => {
-                        return Err(PrepError::TooFewPoints {
-                            scan: scan_id.to_string(),
-                            object_id: id,
-                            n_points: verts.len(),
-                            min_points: cfg.min_object_points,
-                        })
-                    }
-                }
-            }
-            nodes.push((id, class));
-        }
+        let nodes = select_nodes(scan_id, groups, truth, cfg, self.too_few, &mut skips, &mut left_out)?;
         cfg.limits.check_objects(scan_id, nodes.len())?;
         let node_of: HashMap<u32, usize> = nodes.iter().enumerate().map(|(i, nd)| (nd.0, i)).collect();
 
@@ -259,23 +218,7 @@ impl SampleBuilder {
         drop(test);
         let candidate_edges_s = candidates_start.elapsed().as_secs_f64();
         if let Some(max) = cfg.max_edges_per_scan {
-            let max_pairs = max / 2;
-            if pairs.len() > max_pairs {
-                let (mut keep, mut rest): (Vec<_>, Vec<_>) = pairs.iter().partition(|pr| gt_pairs.contains(pr));
-                if keep.len() > max_pairs {
-                    let idx = rand::seq::index::sample(&mut rng, keep.len(), max_pairs).into_vec();
-                    keep = idx.into_iter().map(|i| keep[i]).collect();
-                } else {
-                    let need = max_pairs - keep.len();
-                    let idx = rand::seq::index::sample(&mut rng, rest.len(), need).into_vec();
-                    keep.extend(idx.into_iter().map(|i| rest[i]));
-                    rest.clear();
-                }
-                keep.sort_unstable();
-                skips.edges_over_cap = 2 * (pairs.len() - keep.len());
-                left_out.push(LeftOut::scan(LeftOutKind::EdgesOverCap { count: skips.edges_over_cap }));
-                pairs = keep;
-            }
+            pairs = cap_pairs(pairs, max / 2, &gt_pairs, &mut rng, &mut skips, &mut left_out);
         }
         let mut edges: Vec<[u32; 2]> = pairs.iter().flat_map(|&(i, j)| [[i, j], [j, i]]).collect();
         edges.sort_unstable();
@@ -296,22 +239,7 @@ impl SampleBuilder {
 
         // 6. targets
         let r = ls.n_predicates();
-        let edge_index: HashMap<(u32, u32), usize> = edges.iter().enumerate().map(|(k, e)| ((e[0], e[1]), k)).collect();
-        let mut predicate_targets = vec![0f32; edges.len() * r];
-        for t in &gt_triplets {
-            match edge_index.get(&(t[0], t[1])) {
-                Some(&k) => predicate_targets[k * r + t[2] as usize] = 1.0,
-                None => {
-                    skips.triplets_not_candidate += 1;
-                    let (subject, object) = (nodes[t[0] as usize].0, nodes[t[1] as usize].0);
-                    let predicate = ls.predicate_name(t[2] as usize).to_string();
-                    left_out.push(LeftOut::object(
-                        LeftOutKind::TripletNotCandidate { subject, object, predicate },
-                        subject,
-                    ));
-                }
-            }
-        }
+        let predicate_targets = predicate_targets(&edges, &gt_triplets, &nodes, ls, &mut skips, &mut left_out);
         let labels = nodes.iter().map(|nd| nd.1).collect();
         let sample = assemble(scan_id, cfg, &parts, edges, &edge_parts, labels, predicate_targets, r, gt_triplets)
             .map_err(input_err)?;
@@ -319,6 +247,118 @@ impl SampleBuilder {
         let geometry = parts.iter().map(|p| p.geometry).collect();
         Ok(PreparedScan { geometry, sample, skips, dropped, left_out, reuse, candidate_edges_s })
     }
+}
+
+/// The nodes of a scan, `(instance id, class)` in id order (class −1 without labels): every
+/// instance but 0 that has a label of the setting and enough points; each one left out is
+/// counted and recorded.
+fn select_nodes(
+    scan_id: &str,
+    groups: &BTreeMap<u32, Vec<u32>>,
+    truth: &GroundTruth,
+    cfg: &PrepConfig,
+    too_few: TooFewPoints,
+    skips: &mut ScanSkips,
+    left_out: &mut Vec<LeftOut>,
+) -> Result<Vec<(u32, i64)>, PrepError> {
+    let ls = cfg.setting.labels();
+    let mut nodes = Vec::new();
+    for (&id, verts) in groups.iter().filter(|(&id, _)| id != 0) {
+        let class = match truth.labels {
+            None => -1,
+            Some(l) => match l.get(&id) {
+                None => {
+                    skips.objects_without_semseg += 1;
+                    left_out.push(LeftOut::object(LeftOutKind::ObjectWithoutSemseg, id));
+                    continue;
+                }
+                Some(label) => match ls.class_of_label(label) {
+                    None => {
+                        skips.objects_unmapped_label += 1;
+                        let kind = LeftOutKind::ObjectLabelOutsideSetting { label: label.clone() };
+                        left_out.push(LeftOut::object(kind, id));
+                        continue;
+                    }
+                    Some(c) => c as i64,
+                },
+            },
+        };
+        if verts.len() < cfg.min_object_points {
+            match too_few {
+                TooFewPoints::Skip => {
+                    skips.objects_too_few_points += 1;
+                    let kind = LeftOutKind::ObjectTooFewPoints { points: verts.len(), min_points: cfg.min_object_points };
+                    left_out.push(LeftOut::object(kind, id));
+                    continue;
+                }
+                TooFewPoints::Error => {
+                    return Err(PrepError::TooFewPoints {
+                        scan: scan_id.to_string(),
+                        object_id: id,
+                        n_points: verts.len(),
+                        min_points: cfg.min_object_points,
+                    })
+                }
+            }
+        }
+        nodes.push((id, class));
+    }
+    Ok(nodes)
+}
+
+/// At most `max_pairs` of the candidate `pairs` (sorted): the annotated ones first, then a random
+/// draw of the rest (or of the annotated ones when they alone are too many).
+fn cap_pairs(
+    pairs: Vec<(u32, u32)>,
+    max_pairs: usize,
+    gt_pairs: &HashSet<(u32, u32)>,
+    rng: &mut ChaCha8Rng,
+    skips: &mut ScanSkips,
+    left_out: &mut Vec<LeftOut>,
+) -> Vec<(u32, u32)> {
+    if pairs.len() <= max_pairs {
+        return pairs;
+    }
+    let (mut keep, rest): (Vec<_>, Vec<_>) = pairs.iter().partition(|pr| gt_pairs.contains(pr));
+    if keep.len() > max_pairs {
+        let idx = rand::seq::index::sample(rng, keep.len(), max_pairs).into_vec();
+        keep = idx.into_iter().map(|i| keep[i]).collect();
+    } else {
+        let need = max_pairs - keep.len();
+        let idx = rand::seq::index::sample(rng, rest.len(), need).into_vec();
+        keep.extend(idx.into_iter().map(|i| rest[i]));
+    }
+    keep.sort_unstable();
+    skips.edges_over_cap = 2 * (pairs.len() - keep.len());
+    left_out.push(LeftOut::scan(LeftOutKind::EdgesOverCap { count: skips.edges_over_cap }));
+    keep
+}
+
+/// `[E × R]` multi-hot targets of `edges` from the node-index triplets; a triplet whose pair is
+/// not a candidate edge is counted and recorded.
+fn predicate_targets(
+    edges: &[[u32; 2]],
+    gt_triplets: &[[u32; 3]],
+    nodes: &[(u32, i64)],
+    ls: &LabelSet,
+    skips: &mut ScanSkips,
+    left_out: &mut Vec<LeftOut>,
+) -> Vec<f32> {
+    let r = ls.n_predicates();
+    let edge_index: HashMap<(u32, u32), usize> = edges.iter().enumerate().map(|(k, e)| ((e[0], e[1]), k)).collect();
+    let mut targets = vec![0f32; edges.len() * r];
+    for t in gt_triplets {
+        match edge_index.get(&(t[0], t[1])) {
+            Some(&k) => targets[k * r + t[2] as usize] = 1.0,
+            None => {
+                skips.triplets_not_candidate += 1;
+                let (subject, object) = (nodes[t[0] as usize].0, nodes[t[1] as usize].0);
+                let predicate = ls.predicate_name(t[2] as usize).to_string();
+                left_out.push(LeftOut::object(LeftOutKind::TripletNotCandidate { subject, object, predicate }, subject));
+            }
+        }
+    }
+    targets
 }
 
 /// The vertices of every instance id (0 included), each list in file order.

@@ -518,6 +518,167 @@ pub(crate) fn place(
     objects
 }
 
+/// A pose drawn for one placement attempt of [`try_place`], before the room, collision and
+/// support checks.
+struct Pose {
+    yaw: f64,
+    /// Bottom centre.
+    base: [f64; 3],
+    /// Objects whose boxes the new one may overlap (its containers, a built-in parent).
+    contained: Vec<u32>,
+    /// Built into a wall or floor: may reach outside the room box.
+    allow_outside: bool,
+}
+
+/// One attempt's outcome: a pose, a draw that does not fit (try again), or a support that can
+/// never hold the object (give up).
+enum Attempt {
+    Pose(Pose),
+    Retry,
+    Impossible,
+}
+
+/// Draws a pose for an object of `model` held by `support` (see [`try_place`]).
+fn propose_pose(
+    rng: &mut ChaCha8Rng,
+    objects: &[SynthObject],
+    model: &shapes::Instance,
+    support: Option<(usize, u8)>,
+    room: [f64; 3],
+) -> Attempt {
+    let [w, d, h] = room;
+    let size = model.size;
+    let mut yaw = free_yaw(rng);
+    let base;
+    let mut contained: Vec<u32> = Vec::new();
+    let mut allow_outside = false;
+    match support {
+        Some((pi, pred)) => {
+            let par = &objects[pi];
+            let Some(kind) = support_kind(pred) else { return Attempt::Impossible };
+            contained.extend(par.containers.iter().copied());
+            match par.shape {
+                ShapeKind::Wall => {
+                    let Some(n) = par.inner_normal else { return Attempt::Impossible };
+                    // Back (+y local) towards the wall: quarter from the inward normal.
+                    yaw = quarter_yaw(match (n[0] as i32, n[1] as i32) {
+                        (0, -1) => 0,
+                        (1, 0) => 1,
+                        (0, 1) => 2,
+                        _ => 3,
+                    });
+                    let e = rotated_extent(size, yaw);
+                    let along = if n[1] != 0.0 { 0 } else { 1 };
+                    let (lo, hi) = (par.min[along] + 0.5 * e[along], par.max[along] - 0.5 * e[along]);
+                    if lo > hi {
+                        return Attempt::Impossible;
+                    }
+                    let t = rng.gen_range(lo..=hi);
+                    let inset = if kind == SupportKind::BuildIn { 0.5 * WALL_T.min(e[1 - along]) } else { 0.0 };
+                    let face = if n[0] + n[1] > 0.0 { par.max[1 - along] } else { par.min[1 - along] };
+                    let c = face + (n[0] + n[1]) * (0.5 * e[1 - along] - inset);
+                    let z = match model.wall_z {
+                        Some(z) if pred != 19 => (z + rng.gen_range(-0.1..0.1)).clamp(0.0, (h - size[2]).max(0.0)),
+                        _ => 0.0,
+                    };
+                    base = if along == 0 { [t, c, z] } else { [c, t, z] };
+                    if kind == SupportKind::BuildIn {
+                        contained.push(par.id);
+                        allow_outside = true;
+                    }
+                }
+                ShapeKind::Ceiling => {
+                    let e = rotated_extent(size, yaw);
+                    if e[0] > w || e[1] > d {
+                        return Attempt::Retry;
+                    }
+                    base = [
+                        rng.gen_range(0.5 * e[0]..=w - 0.5 * e[0]),
+                        rng.gen_range(0.5 * e[1]..=d - 0.5 * e[1]),
+                        h - size[2],
+                    ];
+                }
+                _ => {
+                    if kind == SupportKind::Inside {
+                        let levels = shapes::interiors(par.shape, par.size);
+                        if levels.is_empty() {
+                            return Attempt::Impossible;
+                        }
+                        let (fx, fy, fz) = levels[rng.gen_range(0..levels.len())];
+                        // Things inside a container are mostly squared to it: a quarter turn
+                        // relative to the parent, ±15°.
+                        let rel = quarter_yaw(rng.gen_range(0..4)) + rng.gen_range(-0.26..0.26);
+                        yaw = par.yaw + rel;
+                        let e = rotated_extent(size, rel);
+                        let (lx, ly) = (
+                            [fx[0] * par.size[0], fx[1] * par.size[0]],
+                            [fy[0] * par.size[1], fy[1] * par.size[1]],
+                        );
+                        if e[0] > lx[1] - lx[0] || e[1] > ly[1] - ly[0] || e[2] > (fz[1] - fz[0]) * par.size[2] {
+                            return Attempt::Retry;
+                        }
+                        let (x, y) = (
+                            rng.gen_range(lx[0] + 0.5 * e[0]..=lx[1] - 0.5 * e[0]),
+                            rng.gen_range(ly[0] + 0.5 * e[1]..=ly[1] - 0.5 * e[1]),
+                        );
+                        base = parent_point(par, x, y, fz[0]);
+                        contained.push(par.id);
+                    } else if kind == SupportKind::Contact
+                        && par.shape == ShapeKind::Panel
+                        && (0..3).all(|k| size[k] <= par.size[k])
+                    {
+                        // A panel inside a panel (door belonging to its doorframe): nested, touching.
+                        yaw = par.yaw;
+                        base = parent_point(par, 0.0, 0.0, 0.0);
+                        contained.push(par.id);
+                    } else {
+                        let (fx, fy, fz) = shapes::top_surface(par.shape);
+                        let e = rotated_extent(size, yaw);
+                        let top = parent_point(par, 0.0, 0.0, fz);
+                        let (cx, cy) = if par.shape == ShapeKind::Floor {
+                            if e[0] > w || e[1] > d {
+                                return Attempt::Retry;
+                            }
+                            (rng.gen_range(0.5 * e[0]..=w - 0.5 * e[0]), rng.gen_range(0.5 * e[1]..=d - 0.5 * e[1]))
+                        } else {
+                            let p = parent_point(
+                                par,
+                                rng.gen_range(fx[0]..=fx[1]) * par.size[0],
+                                rng.gen_range(fy[0]..=fy[1]) * par.size[1],
+                                fz,
+                            );
+                            (p[0], p[1])
+                        };
+                        let smin = top;
+                        let sink = if kind == SupportKind::BuildIn {
+                            if par.shape == ShapeKind::Floor {
+                                FLOOR_T.min(0.1 * size[2]) * 0.8
+                            } else {
+                                0.3 * size[2]
+                            }
+                        } else {
+                            0.0
+                        };
+                        base = [cx, cy, smin[2] - sink];
+                        if kind == SupportKind::BuildIn {
+                            contained.push(par.id);
+                            allow_outside = true;
+                        }
+                    }
+                }
+            }
+        }
+        None => {
+            let e = rotated_extent(size, yaw);
+            if e[0] > w || e[1] > d {
+                return Attempt::Retry;
+            }
+            base = [rng.gen_range(0.5 * e[0]..=w - 0.5 * e[0]), rng.gen_range(0.5 * e[1]..=d - 0.5 * e[1]), 0.0];
+        }
+    }
+    Attempt::Pose(Pose { yaw, base, contained, allow_outside })
+}
+
 /// Tries up to 40 positions for one object held by `support = (parent object index, predicate)`
 /// (`None` = free on the floor plane without a floor object): the first valid one, or with
 /// `near` one of the first [`PROXIMITY_CANDIDATES`] valid ones drawn by [`Proximity::weight`].
@@ -541,134 +702,11 @@ fn try_place(
         if valid.len() == wanted {
             break;
         }
-        let mut yaw = free_yaw(rng);
-        let mut base;
-        let mut contained: Vec<u32> = Vec::new();
-        let mut allow_outside = false;
-        match support {
-            Some((pi, pred)) => {
-                let par = &objects[pi];
-                let kind = support_kind(pred)?;
-                contained.extend(par.containers.iter().copied());
-                match par.shape {
-                    ShapeKind::Wall => {
-                        let n = par.inner_normal?;
-                        // Back (+y local) towards the wall: quarter from the inward normal.
-                        yaw = quarter_yaw(match (n[0] as i32, n[1] as i32) {
-                            (0, -1) => 0,
-                            (1, 0) => 1,
-                            (0, 1) => 2,
-                            _ => 3,
-                        });
-                        let e = rotated_extent(size, yaw);
-                        let along = if n[1] != 0.0 { 0 } else { 1 };
-                        let (lo, hi) = (par.min[along] + 0.5 * e[along], par.max[along] - 0.5 * e[along]);
-                        if lo > hi {
-                            return None;
-                        }
-                        let t = rng.gen_range(lo..=hi);
-                        let inset = if kind == SupportKind::BuildIn { 0.5 * WALL_T.min(e[1 - along]) } else { 0.0 };
-                        let face = if n[0] + n[1] > 0.0 { par.max[1 - along] } else { par.min[1 - along] };
-                        let c = face + (n[0] + n[1]) * (0.5 * e[1 - along] - inset);
-                        let z = match model.wall_z {
-                            Some(z) if pred != 19 => (z + rng.gen_range(-0.1..0.1)).clamp(0.0, (h - size[2]).max(0.0)),
-                            _ => 0.0,
-                        };
-                        base = if along == 0 { [t, c, z] } else { [c, t, z] };
-                        if kind == SupportKind::BuildIn {
-                            contained.push(par.id);
-                            allow_outside = true;
-                        }
-                    }
-                    ShapeKind::Ceiling => {
-                        let e = rotated_extent(size, yaw);
-                        if e[0] > w || e[1] > d {
-                            continue;
-                        }
-                        base = [
-                            rng.gen_range(0.5 * e[0]..=w - 0.5 * e[0]),
-                            rng.gen_range(0.5 * e[1]..=d - 0.5 * e[1]),
-                            h - size[2],
-                        ];
-                    }
-                    _ => {
-                        if kind == SupportKind::Inside {
-                            let levels = shapes::interiors(par.shape, par.size);
-                            if levels.is_empty() {
-                                return None;
-                            }
-                            let (fx, fy, fz) = levels[rng.gen_range(0..levels.len())];
-                            // Things inside a container are mostly squared to it: a quarter turn
-                            // relative to the parent, ±15°.
-                            let rel = quarter_yaw(rng.gen_range(0..4)) + rng.gen_range(-0.26..0.26);
-                            yaw = par.yaw + rel;
-                            let e = rotated_extent(size, rel);
-                            let (lx, ly) = (
-                                [fx[0] * par.size[0], fx[1] * par.size[0]],
-                                [fy[0] * par.size[1], fy[1] * par.size[1]],
-                            );
-                            if e[0] > lx[1] - lx[0] || e[1] > ly[1] - ly[0] || e[2] > (fz[1] - fz[0]) * par.size[2] {
-                                continue;
-                            }
-                            let (x, y) = (
-                                rng.gen_range(lx[0] + 0.5 * e[0]..=lx[1] - 0.5 * e[0]),
-                                rng.gen_range(ly[0] + 0.5 * e[1]..=ly[1] - 0.5 * e[1]),
-                            );
-                            base = parent_point(par, x, y, fz[0]);
-                            contained.push(par.id);
-                        } else if kind == SupportKind::Contact
-                            && par.shape == ShapeKind::Panel
-                            && (0..3).all(|k| size[k] <= par.size[k])
-                        {
-                            // A panel inside a panel (door belonging to its doorframe): nested, touching.
-                            yaw = par.yaw;
-                            base = parent_point(par, 0.0, 0.0, 0.0);
-                            contained.push(par.id);
-                        } else {
-                            let (fx, fy, fz) = shapes::top_surface(par.shape);
-                            let e = rotated_extent(size, yaw);
-                            let top = parent_point(par, 0.0, 0.0, fz);
-                            let (cx, cy) = if par.shape == ShapeKind::Floor {
-                                if e[0] > w || e[1] > d {
-                                    continue;
-                                }
-                                (rng.gen_range(0.5 * e[0]..=w - 0.5 * e[0]), rng.gen_range(0.5 * e[1]..=d - 0.5 * e[1]))
-                            } else {
-                                let p = parent_point(
-                                    par,
-                                    rng.gen_range(fx[0]..=fx[1]) * par.size[0],
-                                    rng.gen_range(fy[0]..=fy[1]) * par.size[1],
-                                    fz,
-                                );
-                                (p[0], p[1])
-                            };
-                            let smin = top;
-                            let sink = if kind == SupportKind::BuildIn {
-                                if par.shape == ShapeKind::Floor {
-                                    FLOOR_T.min(0.1 * size[2]) * 0.8
-                                } else {
-                                    0.3 * size[2]
-                                }
-                            } else {
-                                0.0
-                            };
-                            base = [cx, cy, smin[2] - sink];
-                            if kind == SupportKind::BuildIn {
-                                contained.push(par.id);
-                                allow_outside = true;
-                            }
-                        }
-                    }
-                }
-            }
-            None => {
-                let e = rotated_extent(size, yaw);
-                if e[0] > w || e[1] > d {
-                    continue;
-                }
-                base = [rng.gen_range(0.5 * e[0]..=w - 0.5 * e[0]), rng.gen_range(0.5 * e[1]..=d - 0.5 * e[1]), 0.0];
-            }
-        }
+        let Pose { mut yaw, mut base, contained, allow_outside } = match propose_pose(rng, objects, &model, support, room) {
+            Attempt::Pose(p) => p,
+            Attempt::Retry => continue,
+            Attempt::Impossible => return None,
+        };
         // Free floor objects are pushed against a wall half of the time (back to the wall).
         if matches!(support, Some((pi, 15)) if objects[pi].shape == ShapeKind::Floor) && rng.gen::<f64>() < 0.5 {
             let side: u8 = rng.gen_range(0..4);

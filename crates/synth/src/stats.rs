@@ -99,27 +99,7 @@ fn stats_err(file: &Path, entry: impl Into<String>, msg: impl Into<String>) -> S
 /// naming an object absent from its scan is an error naming the scan entry.
 pub fn fit_statistics(relationships_json: &Path) -> Result<SceneStatistics, SynthError> {
     let file = read_relationships(relationships_json)?;
-    // scan -> (object id -> label, tuples)
-    let mut scans: BTreeMap<String, (BTreeMap<u32, String>, BTreeSet<(u32, u32, u8)>)> = BTreeMap::new();
-    for (i, s) in file.scans.iter().enumerate() {
-        let entry = format!("scans[{i}] (scan {}, split {:?})", s.scan, s.split);
-        let objects = s.objects.as_ref().ok_or_else(|| {
-            stats_err(relationships_json, &entry, "has no \"objects\" map (need the 3DSSG_subset format with labels)")
-        })?;
-        let e = scans.entry(s.scan.clone()).or_default();
-        for (id, label) in objects {
-            let id: u32 = id
-                .parse()
-                .map_err(|_| stats_err(relationships_json, &entry, format!("object id '{id}' is not a number")))?;
-            e.0.insert(id, label.clone());
-        }
-        for t in &s.relationships {
-            if t.2 == 0 || t.2 as usize >= ksgn_vocab::N_PREDICATE_IDS {
-                return Err(stats_err(relationships_json, &entry, format!("predicate id {} out of range 1..=26", t.2)));
-            }
-            e.1.insert((t.0, t.1, t.2));
-        }
-    }
+    let scans = objects_and_tuples(&file, relationships_json)?;
     if scans.is_empty() {
         return Err(stats_err(relationships_json, "scans", "no scans"));
     }
@@ -251,6 +231,38 @@ pub fn fit_statistics(relationships_json: &Path) -> Result<SceneStatistics, Synt
     };
     stats.validate(relationships_json)?;
     Ok(stats)
+}
+
+/// A scan's objects (id → label) and its distinct `(subject, object, predicate)` tuples.
+type ScanTuples = (BTreeMap<u32, String>, BTreeSet<(u32, u32, u8)>);
+
+/// Every scan of the file by scan id (a scan's sub-graphs merged), refusing an entry without
+/// labels, a non-numeric object id or a predicate id out of range, each named by its position.
+fn objects_and_tuples(
+    file: &RelationshipsFile,
+    relationships_json: &Path,
+) -> Result<BTreeMap<String, ScanTuples>, SynthError> {
+    let mut scans: BTreeMap<String, ScanTuples> = BTreeMap::new();
+    for (i, s) in file.scans.iter().enumerate() {
+        let entry = format!("scans[{i}] (scan {}, split {:?})", s.scan, s.split);
+        let objects = s.objects.as_ref().ok_or_else(|| {
+            stats_err(relationships_json, &entry, "has no \"objects\" map (need the 3DSSG_subset format with labels)")
+        })?;
+        let e = scans.entry(s.scan.clone()).or_default();
+        for (id, label) in objects {
+            let id: u32 = id
+                .parse()
+                .map_err(|_| stats_err(relationships_json, &entry, format!("object id '{id}' is not a number")))?;
+            e.0.insert(id, label.clone());
+        }
+        for t in &s.relationships {
+            if t.2 == 0 || t.2 as usize >= ksgn_vocab::N_PREDICATE_IDS {
+                return Err(stats_err(relationships_json, &entry, format!("predicate id {} out of range 1..=26", t.2)));
+            }
+            e.1.insert((t.0, t.1, t.2));
+        }
+    }
+    Ok(scans)
 }
 
 /// Reads a `relationships*.json` with an error naming the file (and line/column for JSON errors).
