@@ -287,7 +287,8 @@ fn select_nodes(
             match too_few {
                 TooFewPoints::Skip => {
                     skips.objects_too_few_points += 1;
-                    let kind = LeftOutKind::ObjectTooFewPoints { points: verts.len(), min_points: cfg.min_object_points };
+                    let kind =
+                        LeftOutKind::ObjectTooFewPoints { points: verts.len(), min_points: cfg.min_object_points };
                     left_out.push(LeftOut::object(kind, id));
                     continue;
                 }
@@ -354,7 +355,8 @@ fn predicate_targets(
                 skips.triplets_not_candidate += 1;
                 let (subject, object) = (nodes[t[0] as usize].0, nodes[t[1] as usize].0);
                 let predicate = ls.predicate_name(t[2] as usize).to_string();
-                left_out.push(LeftOut::object(LeftOutKind::TripletNotCandidate { subject, object, predicate }, subject));
+                left_out
+                    .push(LeftOut::object(LeftOutKind::TripletNotCandidate { subject, object, predicate }, subject));
             }
         }
     }

@@ -610,10 +610,8 @@ fn propose_pose(
                         let rel = quarter_yaw(rng.gen_range(0..4)) + rng.gen_range(-0.26..0.26);
                         yaw = par.yaw + rel;
                         let e = rotated_extent(size, rel);
-                        let (lx, ly) = (
-                            [fx[0] * par.size[0], fx[1] * par.size[0]],
-                            [fy[0] * par.size[1], fy[1] * par.size[1]],
-                        );
+                        let (lx, ly) =
+                            ([fx[0] * par.size[0], fx[1] * par.size[0]], [fy[0] * par.size[1], fy[1] * par.size[1]]);
                         if e[0] > lx[1] - lx[0] || e[1] > ly[1] - ly[0] || e[2] > (fz[1] - fz[0]) * par.size[2] {
                             return Attempt::Retry;
                         }
@@ -702,11 +700,12 @@ fn try_place(
         if valid.len() == wanted {
             break;
         }
-        let Pose { mut yaw, mut base, contained, allow_outside } = match propose_pose(rng, objects, &model, support, room) {
-            Attempt::Pose(p) => p,
-            Attempt::Retry => continue,
-            Attempt::Impossible => return None,
-        };
+        let Pose { mut yaw, mut base, contained, allow_outside } =
+            match propose_pose(rng, objects, &model, support, room) {
+                Attempt::Pose(p) => p,
+                Attempt::Retry => continue,
+                Attempt::Impossible => return None,
+            };
         // Free floor objects are pushed against a wall half of the time (back to the wall).
         if matches!(support, Some((pi, 15)) if objects[pi].shape == ShapeKind::Floor) && rng.gen::<f64>() < 0.5 {
             let side: u8 = rng.gen_range(0..4);
