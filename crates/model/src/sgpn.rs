@@ -206,6 +206,23 @@ impl Sgpn {
     pub fn union_encoder_input(&self, union_points: &Tensor) -> Tensor {
         self.mask_encoding.encode(union_points)
     }
+
+    /// The node and edge features after each TripletGCN layer, as the next layer (after the last:
+    /// the heads) reads them: ReLU between layers, none after the last. `objects`/`edges` are the
+    /// encodings ([`EncodedForward`]), `edge_index` `[2, E]` (subject, object).
+    pub fn message_passing(&self, objects: &Tensor, edges: &Tensor, edge_index: &Tensor) -> Vec<(Tensor, Tensor)> {
+        let (subj, obj) = (edge_index.get(0), edge_index.get(1));
+        let last = self.gcn.len().saturating_sub(1);
+        let mut out: Vec<(Tensor, Tensor)> = Vec::with_capacity(self.gcn.len());
+        for (i, layer) in self.gcn.iter().enumerate() {
+            let (x2, f2) = {
+                let (x, f) = out.last().map_or((objects, edges), |(x, f)| (x, f));
+                layer.forward(x, f, &subj, &obj)
+            };
+            out.push(if i < last { (x2.relu(), f2.relu()) } else { (x2, f2) });
+        }
+        out
+    }
 }
 
 impl SceneGraphModel for Sgpn {
@@ -233,18 +250,12 @@ impl EncodedForward for Sgpn {
 
     fn forward_encoded(&self, objects: &Tensor, edges: &Tensor, inputs: SceneInputs, train: bool) -> SceneOutput {
         let mp = profile::Span::start(profile::MESSAGE_PASSING);
-        let subj = inputs.edge_index.get(0);
-        let obj = inputs.edge_index.get(1);
-        let (mut x, mut f) = (objects.shallow_clone(), edges.shallow_clone());
-        let last = self.gcn.len().saturating_sub(1);
-        for (i, layer) in self.gcn.iter().enumerate() {
-            let (x2, f2) = layer.forward(&x, &f, &subj, &obj);
-            (x, f) = if i < last { (x2.relu(), f2.relu()) } else { (x2, f2) };
-        }
+        let layers = self.message_passing(objects, edges, inputs.edge_index);
+        let (x, f) = layers.last().map_or((objects, edges), |(x, f)| (x, f));
         mp.end();
         profile::span(profile::READOUT, || SceneOutput {
-            object_logits: self.object_head.forward_t(&x, train),
-            predicate_logits: self.predicate_head.forward_t(&f, train),
+            object_logits: self.object_head.forward_t(x, train),
+            predicate_logits: self.predicate_head.forward_t(f, train),
         })
     }
 

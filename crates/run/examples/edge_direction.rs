@@ -3,8 +3,7 @@
 //! features after each TripletGCN layer and of its predicate logits. Each figure is the ROC AUC
 //! on the test split's pairs that carry exactly one of the two predicates; a read-out is a
 //! logistic regression fitted on the training split's pairs (standardised features, full-batch
-//! Adam, 500 steps). The edge features are recomputed from the loaded weights as
-//! `ksgn_model::sgpn` computes them.
+//! Adam, 500 steps). The edge features are `Sgpn::message_passing`'s, the forward's own.
 //!
 //! Prints a Markdown report (`scripts/sgpn-direction.sh` writes it for the study's runs):
 //!
@@ -14,11 +13,13 @@
 //! ```
 
 use ksgn_model::batch::SceneBatch;
-use ksgn_model::ModelConfig;
+use ksgn_model::sgpn::Sgpn;
+use ksgn_model::{EncodedForward, ModelConfig, SceneGraphModel};
 use ksgn_pointcloud::cache::PreparedDataset;
-use ksgn_run::{load_model, Expect, LoadedModel};
+use ksgn_run::checkpoint::load_weights;
+use ksgn_run::{model_checkpoint, run_identity, TrainConfig, CONFIG_FILE};
 use ksgn_vocab::formats::Split;
-use std::collections::HashMap;
+use std::path::Path;
 use tch::nn::{self, Module, OptimizerConfig};
 use tch::{Device, Kind, Tensor};
 
@@ -31,10 +32,7 @@ struct Pairs {
     left: Tensor,
 }
 
-fn pairs(loaded: &LoadedModel, data: &PreparedDataset, split: Split, k: [usize; 2]) -> Result<Pairs, String> {
-    let encoded = loaded.model.encoded().ok_or("a model with PointNet encoders")?;
-    let ModelConfig::Sgpn(cfg) = &loaded.config.model else { return Err("an SGPN run".into()) };
-    let vars = loaded.vs.variables();
+fn pairs(sgpn: &Sgpn, data: &PreparedDataset, split: Split, k: [usize; 2]) -> Result<Pairs, String> {
     let (mut stages, mut logits, mut label) = (Vec::<Vec<Tensor>>::new(), Vec::new(), Vec::new());
     let _guard = tch::no_grad_guard();
     for s in data.load_split(split).map_err(|e| e.to_string())? {
@@ -50,15 +48,15 @@ fn pairs(loaded: &LoadedModel, data: &PreparedDataset, split: Split, k: [usize; 
         }
         let batch = SceneBatch::from_sample(&s, Device::Cpu);
         let idx = Tensor::from_slice(&rows.iter().map(|r| r.0).collect::<Vec<_>>());
-        let edges = encoded.encode_edges(&batch.union_points);
-        let objects = encoded.encode_objects(&batch.object_points);
+        let edges = sgpn.encode_edges(&batch.union_points);
+        let objects = sgpn.encode_objects(&batch.object_points);
         let mut here = vec![edges.shallow_clone()];
-        here.extend(triplet_layers(&vars, cfg.gcn_layers, cfg.gcn_hidden, cfg.edge_dim, objects, edges, &batch.edge_index));
+        here.extend(sgpn.message_passing(&objects, &edges, &batch.edge_index).into_iter().map(|(_, f)| f));
         stages.resize_with(here.len(), Vec::new);
         for (all, t) in stages.iter_mut().zip(here) {
             all.push(t.index_select(0, &idx));
         }
-        logits.push(loaded.model.forward_t(&batch, false).predicate_logits.index_select(0, &idx));
+        logits.push(sgpn.forward_t(&batch, false).predicate_logits.index_select(0, &idx));
         label.extend(rows.iter().map(|r| r.1));
     }
     Ok(Pairs {
@@ -68,32 +66,16 @@ fn pairs(loaded: &LoadedModel, data: &PreparedDataset, split: Split, k: [usize; 
     })
 }
 
-/// The edge output of each TripletGCN layer (`gcn.<l>.nn1.<k>`, `gcn.<l>.nn2.<k>`): t =
-/// nn1([x_object, f, x_subject]) split into (a, f', b); nodes x + nn2(Σ at the object of a + b);
-/// ReLU on both between layers.
-fn triplet_layers(
-    vars: &HashMap<String, Tensor>,
-    layers: usize,
-    dh: i64,
-    de: i64,
-    objects: Tensor,
-    edges: Tensor,
-    edge_index: &Tensor,
-) -> Vec<Tensor> {
-    let lin = |name: String, x: &Tensor| x.linear(&vars[&format!("{name}.weight")], Some(&vars[&format!("{name}.bias")]));
-    let (subj, obj) = (edge_index.get(0), edge_index.get(1));
-    let (mut x, mut f) = (objects, edges);
-    let mut out = Vec::new();
-    for l in 0..layers {
-        let input = Tensor::cat(&[x.index_select(0, &obj), f.shallow_clone(), x.index_select(0, &subj)], 1);
-        let t = lin(format!("gcn.{l}.nn1.1"), &lin(format!("gcn.{l}.nn1.0"), &input).relu()).relu();
-        let parts = t.split_with_sizes([dh, de, dh], 1);
-        let agg = Tensor::zeros([x.size()[0], dh], (x.kind(), x.device())).index_add(0, &obj, &(&parts[0] + &parts[2]));
-        let x2 = &x + lin(format!("gcn.{l}.nn2.1"), &lin(format!("gcn.{l}.nn2.0"), &agg).relu());
-        out.push(parts[1].shallow_clone());
-        (x, f) = if l + 1 < layers { (x2.relu(), parts[1].relu()) } else { (x2, parts[1].shallow_clone()) };
-    }
-    out
+/// The run's SGPN with its best (else last) checkpoint's weights, checked against the run.
+fn load_sgpn(run: &Path) -> Result<(Sgpn, nn::VarStore, TrainConfig), Box<dyn std::error::Error>> {
+    let cfg = TrainConfig::load(&run.join(CONFIG_FILE))?;
+    let ModelConfig::Sgpn(model) = &cfg.model else { return Err(format!("{}: not an SGPN run", run.display()).into()) };
+    let labels = cfg.setting.labels();
+    let channels = cfg.prep.prep_config(cfg.setting).channels() as i64;
+    let mut vs = nn::VarStore::new(Device::Cpu);
+    let sgpn = Sgpn::new(&vs.root(), model, labels.n_classes() as i64, labels.n_predicates() as i64, channels);
+    load_weights(&model_checkpoint(run)?, &mut vs, Some(&run_identity(&cfg, run)?))?;
+    Ok((sgpn, vs, cfg))
 }
 
 /// ROC AUC of `score` for the positives of `label` (ties count one half).
@@ -104,7 +86,13 @@ fn auc(score: &Tensor, label: &Tensor) -> f64 {
     let mut wins = 0.0;
     for (p, _) in &pos {
         for (n, _) in &neg {
-            wins += if p > n { 1.0 } else if p == n { 0.5 } else { 0.0 };
+            wins += if p > n {
+                1.0
+            } else if p == n {
+                0.5
+            } else {
+                0.0
+            };
         }
     }
     wins / (pos.len() * neg.len()) as f64
@@ -131,12 +119,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         return Err("usage: edge_direction RUN_DIR CACHE_DIR".into());
     };
     tch::set_num_threads(2);
-    let loaded = load_model(std::path::Path::new(run), &Expect::default(), Device::Cpu)?;
-    let labels = loaded.setting.labels();
+    let (sgpn, _weights, cfg) = load_sgpn(Path::new(run))?;
+    let labels = cfg.setting.labels();
     let find = |name: &str| (0..labels.n_predicates()).find(|&k| labels.predicate_name(k) == name).unwrap();
     let k = [find("left"), find("right")];
-    let data = PreparedDataset::open(std::path::Path::new(cache))?;
-    let (train, test) = (pairs(&loaded, &data, Split::Train, k)?, pairs(&loaded, &data, Split::Test, k)?);
+    let data = PreparedDataset::open(Path::new(cache))?;
+    let (train, test) = (pairs(&sgpn, &data, Split::Train, k)?, pairs(&sgpn, &data, Split::Test, k)?);
     println!("# left against right in {run}\n");
     println!("{} training pairs, {} test pairs (`{cache}`).\n", train.left.size()[0], test.left.size()[0]);
     println!("| read-out | test AUC |\n|---|---:|");
@@ -144,9 +132,16 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     println!("| the model's scores (left − right logit) | {:.3} |", auc(&own(&test), &test.left));
     println!("| the same on the training pairs | {:.3} |", auc(&own(&train), &train.left));
     for (l, (tr, te)) in train.stages.iter().zip(&test.stages).enumerate() {
-        let what = if l == 0 { "the union encodings".to_string() } else { format!("the edge features after TripletGCN layer {l}") };
+        let what = if l == 0 {
+            "the union encodings".to_string()
+        } else {
+            format!("the edge features after TripletGCN layer {l}")
+        };
         println!("| linear read-out of {what} | {:.3} |", linear_probe(tr, &train.left, te, &test.left));
     }
-    println!("| linear read-out of the predicate logits | {:.3} |", linear_probe(&train.logits, &train.left, &test.logits, &test.left));
+    println!(
+        "| linear read-out of the predicate logits | {:.3} |",
+        linear_probe(&train.logits, &train.left, &test.logits, &test.left)
+    );
     Ok(())
 }
